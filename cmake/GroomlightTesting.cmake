@@ -1,0 +1,18 @@
+include(GoogleTest)
+
+# groomlight_add_gtest(NAME SOURCES a.cpp b.cpp LIBS lib... LABELS unit|integration|slow)
+# One executable per module; every TEST becomes one ctest entry carrying the labels.
+function(groomlight_add_gtest name)
+  cmake_parse_arguments(ARG "" "TIMEOUT" "SOURCES;LIBS;LABELS" ${ARGN})
+  add_executable(${name} ${ARG_SOURCES})
+  target_link_libraries(${name} PRIVATE ${ARG_LIBS} GTest::gtest GTest::gtest_main groomlight_warnings)
+  target_compile_definitions(${name} PRIVATE
+    GROOMLIGHT_SHARED_DATA="${GROOMLIGHT_SHARED_DATA}"
+    GROOMLIGHT_TEST_OUTPUT="${CMAKE_BINARY_DIR}/test-output"
+    GROOMLIGHT_BIN_DIR="${CMAKE_BINARY_DIR}/bin")
+  if(NOT ARG_TIMEOUT)
+    set(ARG_TIMEOUT 600)
+  endif()
+  gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60
+    PROPERTIES LABELS "${ARG_LABELS}" TIMEOUT ${ARG_TIMEOUT})
+endfunction()

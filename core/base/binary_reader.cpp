@@ -1,0 +1,99 @@
+#include "core/base/binary_reader.h"
+
+#include <fcntl.h>
+#include <unistd.h>
+
+#include <cerrno>
+#include <fstream>
+
+#include "core/base/strings.h"
+
+namespace groomlight {
+
+StatusOr<std::vector<uint8_t>> ReadFileBytes(const std::filesystem::path& path) {
+    std::error_code ec;
+    if (!std::filesystem::exists(path, ec)) {
+        return absl::NotFoundError(StrCat("file '", path.string(), "': not found"));
+    }
+    if (std::filesystem::is_directory(path, ec)) {
+        return absl::InvalidArgumentError(
+            StrCat("file '", path.string(), "': is a directory, expected a file"));
+    }
+    std::ifstream in(path, std::ios::binary);
+    if (!in) {
+        return absl::PermissionDeniedError(
+            StrCat("file '", path.string(), "': cannot be opened for reading"));
+    }
+    in.seekg(0, std::ios::end);
+    std::streamoff size = in.tellg();
+    in.seekg(0, std::ios::beg);
+    std::vector<uint8_t> bytes(static_cast<size_t>(size));
+    if (size > 0 && !in.read(reinterpret_cast<char*>(bytes.data()), size)) {
+        return absl::DataLossError(StrCat("file '", path.string(), "': read failed"));
+    }
+    return bytes;
+}
+
+Status WriteFileBytesAtomically(const std::filesystem::path& path, const void* data, size_t size) {
+    std::filesystem::path tmp = path;
+    tmp += ".tmp-" + std::to_string(::getpid());
+    int fd = ::open(tmp.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
+    if (fd < 0) {
+        return absl::PermissionDeniedError(
+            StrCat("file '", path.string(), "': cannot create: ", std::strerror(errno)));
+    }
+    const auto* p = static_cast<const uint8_t*>(data);
+    size_t left = size;
+    while (left > 0) {
+        ssize_t n = ::write(fd, p, left);
+        if (n < 0) {
+            if (errno == EINTR) continue;
+            int err = errno;
+            ::close(fd);
+            ::unlink(tmp.c_str());
+            return absl::DataLossError(
+                StrCat("file '", path.string(), "': write failed: ", std::strerror(err)));
+        }
+        p += n;
+        left -= static_cast<size_t>(n);
+    }
+    if (::fsync(fd) != 0 || ::close(fd) != 0) {
+        ::unlink(tmp.c_str());
+        return absl::DataLossError(StrCat("file '", path.string(), "': fsync failed"));
+    }
+    if (::rename(tmp.c_str(), path.c_str()) != 0) {
+        int err = errno;
+        ::unlink(tmp.c_str());
+        return absl::DataLossError(
+            StrCat("file '", path.string(), "': rename failed: ", std::strerror(err)));
+    }
+    return Status();
+}
+
+Status BinaryReader::Require(size_t count, std::string_view what) const {
+    if (count > remaining()) {
+        return Error(what, StrCat("expected ", count, " bytes, but the file ends at byte ",
+                                        bytes_.size()));
+    }
+    return Status();
+}
+
+Status BinaryReader::ExpectEnd() const {
+    if (offset_ != bytes_.size()) {
+        return Error("end of data", StrCat("expected the file to end here, but ",
+                                                 remaining(), " trailing bytes follow"));
+    }
+    return Status();
+}
+
+Status BinaryReader::Error(std::string_view what, std::string_view expected) const {
+    return ErrorAt(offset_, what, expected);
+}
+
+Status BinaryReader::ErrorAt(size_t offset, std::string_view what,
+                             std::string_view expected) const {
+    return absl::InvalidArgumentError(
+        StrCat(label_, ": byte offset ", offset, ": ", what, ": ", expected));
+}
+
+}  // namespace groomlight

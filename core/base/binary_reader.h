@@ -1,0 +1,78 @@
+// Bounds-checked little-endian reading of a whole file held in memory. Every failure names the
+// file, the byte offset and what was expected, so that strand readers never crash on truncated
+// or corrupted input and never allocate from a count they have not checked against the size.
+#pragma once
+
+#include <cstdint>
+#include <cstring>
+#include <filesystem>
+#include <string>
+#include <string_view>
+#include <type_traits>
+#include <vector>
+
+#include "core/base/status.h"
+#include "core/base/strings.h"
+
+namespace groomlight {
+
+/// Reads the whole file; NOT_FOUND when it does not exist, with the path in the message.
+StatusOr<std::vector<uint8_t>> ReadFileBytes(const std::filesystem::path& path);
+
+/// Writes bytes to `path` through a temporary file and a rename, so a failed write never leaves
+/// a half-written file under the final name.
+Status WriteFileBytesAtomically(const std::filesystem::path& path, const void* data, size_t size);
+
+class BinaryReader {
+public:
+    BinaryReader(const std::vector<uint8_t>& bytes, std::string file_label)
+        : bytes_(bytes), label_(std::move(file_label)) {}
+
+    size_t offset() const { return offset_; }
+    size_t size() const { return bytes_.size(); }
+    size_t remaining() const { return bytes_.size() - offset_; }
+    void Seek(size_t offset) { offset_ = offset; }
+
+    /// Reads one trivially copyable value (memcpy, so unaligned data is fine).
+    template <typename T>
+    StatusOr<T> Read(std::string_view what) {
+        static_assert(std::is_trivially_copyable_v<T>);
+        GROOMLIGHT_RETURN_IF_ERROR(Require(sizeof(T), what));
+        T value;
+        std::memcpy(&value, bytes_.data() + offset_, sizeof(T));
+        offset_ += sizeof(T);
+        return value;
+    }
+
+    /// Reads `count` values into `out` after checking that they fit in the rest of the file.
+    template <typename T>
+    Status ReadArray(size_t count, std::string_view what, std::vector<T>& out) {
+        static_assert(std::is_trivially_copyable_v<T>);
+        if (count > remaining() / sizeof(T)) {
+            return Error(what, "expected " + std::to_string(count) + " x " +
+                                   std::to_string(sizeof(T)) + " bytes, but only " +
+                                   std::to_string(remaining()) + " bytes remain");
+        }
+        out.resize(count);
+        if (count) std::memcpy(out.data(), bytes_.data() + offset_, count * sizeof(T));
+        offset_ += count * sizeof(T);
+        return Status();
+    }
+
+    /// Fails unless `count` more bytes are available.
+    Status Require(size_t count, std::string_view what) const;
+
+    /// Fails unless the whole file has been consumed (trailing bytes are an error).
+    Status ExpectEnd() const;
+
+    /// An INVALID_ARGUMENT / DATA_LOSS status naming file, current offset and expectation.
+    Status Error(std::string_view what, std::string_view expected) const;
+    Status ErrorAt(size_t offset, std::string_view what, std::string_view expected) const;
+
+private:
+    const std::vector<uint8_t>& bytes_;
+    std::string label_;
+    size_t offset_ = 0;
+};
+
+}  // namespace groomlight

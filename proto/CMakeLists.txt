@@ -1,0 +1,1 @@
+# groomlight.v1 protos and the generated library land with the service (issue 7).
