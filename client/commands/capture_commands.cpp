@@ -1,0 +1,84 @@
+// groomlight capture check
+#include <fstream>
+#include <iostream>
+
+#include <nlohmann/json.hpp>
+
+#include "client/commands/commands.h"
+#include "core/capture/manifest.h"
+
+namespace groomlight::cli {
+namespace {
+
+struct CheckArgs {
+    std::string dir;
+    bool json = false;
+    bool shallow = false;
+};
+
+int RunCheck(const CheckArgs& args) {
+    capture::ManifestReport report;
+    std::optional<capture::Capture> cap;
+    auto loaded = capture::LoadCapture(args.dir);
+    if (loaded.ok()) {
+        cap = std::move(*loaded);
+        if (!args.shallow) capture::DeepCheckCapture(*cap, report);
+    } else if (loaded.status().code() == absl::StatusCode::kInvalidArgument) {
+        // Re-run validation to get the structured issue list.
+        std::ifstream in(std::filesystem::path(args.dir) / "capture.json");
+        std::string text((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+        capture::ParseCaptureManifest(text, args.dir, {}, report);
+    } else {
+        return ReportError(loaded.status());
+    }
+    size_t test_frames = 0;
+    if (cap) {
+        for (const auto& f : cap->frames) test_frames += cap->IsTestCamera(f.camera) || cap->IsTestLight(f.light);
+    }
+    if (args.json) {
+        nlohmann::json j;
+        j["capture"] = args.dir;
+        j["valid"] = report.ok();
+        j["errors"] = nlohmann::json::array();
+        for (const auto& issue : report.issues) j["errors"].push_back({{"pointer", issue.pointer}, {"message", issue.message}});
+        if (cap) {
+            j["cameras"] = cap->cameras.size();
+            j["lights"] = cap->lights.size();
+            j["frames"] = cap->frames.size();
+            j["test_frames"] = test_frames;
+            j["strands"] = cap->hair.strands;
+            j["head"] = cap->head ? cap->head->mesh : "";
+        }
+        std::cout << j.dump(2) << "\n";
+    } else if (report.ok()) {
+        std::cout << "capture " << args.dir << " is valid\n"
+                  << "  cameras  " << cap->cameras.size() << " (" << cap->cameras[0].width << "x"
+                  << cap->cameras[0].height << " first)\n"
+                  << "  lights   " << cap->lights.size() << "\n"
+                  << "  frames   " << cap->frames.size() << " (" << test_frames << " held out by splits)\n"
+                  << "  strands  " << cap->hair.strands << ", radius " << cap->hair.radius * 1e6 << " um\n"
+                  << "  head     " << (cap->head ? cap->head->mesh : std::string("none")) << "\n";
+    } else {
+        std::cerr << "capture " << args.dir << " has " << report.issues.size() << " problem"
+                  << (report.issues.size() == 1 ? "" : "s") << ":\n";
+        for (const auto& issue : report.issues) std::cerr << "  " << issue.ToString() << "\n";
+    }
+    return report.ok() ? 0 : 2;
+}
+
+}  // namespace
+
+void AddCaptureCommands(CLI::App& app, Runner& run) {
+    CLI::App* capture = app.add_subcommand("capture", "Work with capture directories (capture.json)");
+    capture->require_subcommand(1);
+    auto check = std::make_shared<CheckArgs>();
+    CLI::App* cmd = capture->add_subcommand(
+        "check", "Validate a capture: the manifest, then every image, mask, strand and head file. "
+                 "Exit 0 when valid; otherwise every problem is listed with its JSON pointer");
+    cmd->add_option("DIR", check->dir, "Capture directory (holds capture.json)")->required();
+    cmd->add_flag("--json", check->json, "Print the result as JSON");
+    cmd->add_flag("--shallow", check->shallow, "Check the manifest and file existence only");
+    cmd->callback([check, &run] { run = [check] { return RunCheck(*check); }; });
+}
+
+}  // namespace groomlight::cli

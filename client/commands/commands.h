@@ -1,0 +1,22 @@
+// Sub-command registration for the groomlight CLI. Each Add*Commands attaches its sub-commands
+// to `app`; when one is selected, its callback stores the work to run in `run`, which returns a
+// process exit code (0 success, 2 invalid input, 3 not found, 1 other failure).
+#pragma once
+
+#include <functional>
+
+#include <CLI/CLI.hpp>
+
+#include "core/base/status.h"
+
+namespace groomlight::cli {
+
+using Runner = std::function<int()>;
+
+void AddStrandsCommands(CLI::App& app, Runner& run);
+void AddCaptureCommands(CLI::App& app, Runner& run);
+
+/// Prints a status to stderr as "groomlight: error: ..." and returns its exit code.
+int ReportError(const absl::Status& status);
+
+}  // namespace groomlight::cli

@@ -1,0 +1,55 @@
+// groomlight: the GroomLight command-line tool.
+#include <iostream>
+
+#include "client/commands/commands.h"
+#include "core/base/log.h"
+
+namespace groomlight::cli {
+
+int ReportError(const absl::Status& status) {
+    std::cerr << "groomlight: error: " << status.message() << "\n";
+    return ExitCodeFor(status);
+}
+
+}  // namespace groomlight::cli
+
+int main(int argc, char** argv) {
+    using namespace groomlight;
+    CLI::App app{"GroomLight: relightable hair appearance from light-stage captures.\n"
+                 "Inspect and convert strand files, validate captures (more commands arrive with "
+                 "the renderer, the fitting stages and the service)."};
+    app.require_subcommand(1);
+    std::string log_level = "warn";
+    app.add_option("--log-level", log_level, "trace, debug, info, warn, error or off")
+        ->capture_default_str();
+    cli::Runner run;
+    cli::AddStrandsCommands(app, run);
+    cli::AddCaptureCommands(app, run);
+    try {
+        app.parse(argc, argv);
+    } catch (const CLI::CallForHelp& e) {
+        return app.exit(e);
+    } catch (const CLI::CallForAllHelp& e) {
+        return app.exit(e);
+    } catch (const CLI::ParseError& e) {
+        app.exit(e);  // prints the message and a pointer to --help
+        return 2;
+    }
+    if (!InitLogging(log_level)) {
+        std::cerr << "groomlight: error: --log-level: unknown level '" << log_level << "'\n";
+        return 2;
+    }
+    if (!run) {
+        std::cerr << app.help();
+        return 2;
+    }
+    try {
+        return run();
+    } catch (const std::bad_alloc&) {
+        std::cerr << "groomlight: error: out of memory\n";
+        return 1;
+    } catch (const std::exception& e) {
+        std::cerr << "groomlight: internal error: " << e.what() << "\n";
+        return 1;
+    }
+}

@@ -1,0 +1,517 @@
+#include "core/capture/manifest.h"
+
+#include <cmath>
+#include <map>
+#include <set>
+
+#include <nlohmann/json.hpp>
+
+#include "core/base/binary_reader.h"
+#include "core/base/strings.h"
+#include "core/capture/image_io.h"
+#include "core/geometry/head_mesh.h"
+#include "core/geometry/strand_io.h"
+
+namespace groomlight::capture {
+namespace {
+
+using json = nlohmann::json;
+
+std::string Child(const std::string& pointer, const std::string& key) {
+    std::string escaped;
+    for (char c : key) {
+        if (c == '~') escaped += "~0";
+        else if (c == '/') escaped += "~1";
+        else escaped += c;
+    }
+    return pointer + "/" + escaped;
+}
+// Python's json module writes NaN, Infinity and -Infinity as bare tokens, which JSON forbids.
+// Turn them into marker strings so that validation can name the field that holds one.
+constexpr std::string_view kNonFiniteMarker = "\x01groomlight-non-finite:";
+
+std::string MarkNonFiniteTokens(const std::string& text) {
+    std::string out;
+    out.reserve(text.size());
+    bool in_string = false;
+    for (size_t i = 0; i < text.size(); ++i) {
+        char c = text[i];
+        if (in_string) {
+            out += c;
+            if (c == '\\' && i + 1 < text.size()) out += text[++i];
+            else if (c == '"') in_string = false;
+            continue;
+        }
+        if (c == '"') { in_string = true; out += c; continue; }
+        bool matched = false;
+        for (std::string_view token : {"-Infinity", "Infinity", "NaN"}) {
+            if (text.compare(i, token.size(), token) == 0) {
+                out += "\"\\u0001groomlight-non-finite:";
+                out += token;
+                out += '"';
+                i += token.size() - 1;
+                matched = true;
+                break;
+            }
+        }
+        if (!matched) out += c;
+    }
+    return out;
+}
+
+std::string Child(const std::string& pointer, size_t index) { return pointer + "/" + std::to_string(index); }
+
+// Walks one JSON object, recording type errors and unknown keys against its pointer.
+class ObjectChecker {
+public:
+    ObjectChecker(const json& object, std::string pointer, ManifestReport& report)
+        : object_(object), pointer_(std::move(pointer)), report_(report) {
+        ok_ = object_.is_object();
+        if (!ok_) report_.Add(pointer_, "expected an object");
+    }
+    bool ok() const { return ok_; }
+    const std::string& pointer() const { return pointer_; }
+
+    const json* Get(const std::string& key, bool required) {
+        known_.insert(key);
+        if (!ok_) return nullptr;
+        auto it = object_.find(key);
+        if (it == object_.end()) {
+            if (required) report_.Add(Child(pointer_, key), "required field is missing");
+            return nullptr;
+        }
+        return &*it;
+    }
+
+    std::optional<std::string> String(const std::string& key, bool required) {
+        const json* v = Get(key, required);
+        if (!v) return std::nullopt;
+        if (!v->is_string()) { report_.Add(Child(pointer_, key), "expected a string"); return std::nullopt; }
+        return v->get<std::string>();
+    }
+
+    std::optional<double> Number(const std::string& key, bool required) {
+        const json* v = Get(key, required);
+        if (!v) return std::nullopt;
+        return NumberAt(*v, Child(pointer_, key));
+    }
+
+    std::optional<double> NumberAt(const json& v, const std::string& ptr) {
+        if (v.is_string() && v.get<std::string>().rfind(kNonFiniteMarker, 0) == 0) {
+            report_.Add(ptr, StrCat("expected a finite number, found ",
+                                    v.get<std::string>().substr(kNonFiniteMarker.size())));
+            return std::nullopt;
+        }
+        if (!v.is_number()) { report_.Add(ptr, "expected a number"); return std::nullopt; }
+        double d = v.get<double>();
+        if (!std::isfinite(d)) { report_.Add(ptr, "expected a finite number (NaN or Inf given)"); return std::nullopt; }
+        return d;
+    }
+
+    // A fixed-shape matrix of finite numbers (rows x cols; rows == 0 means a flat vector).
+    std::optional<std::vector<double>> Matrix(const std::string& key, size_t rows, size_t cols, bool required) {
+        const json* v = Get(key, required);
+        if (!v) return std::nullopt;
+        std::string ptr = Child(pointer_, key);
+        std::string shape = rows ? StrCat(rows, "x", cols, " matrix (array of ", rows, " arrays of ", cols, " numbers)")
+                                 : StrCat("array of ", cols, " numbers");
+        std::vector<double> out;
+        bool good = true;
+        auto take_row = [&](const json& row, const std::string& row_ptr) {
+            if (!row.is_array() || row.size() != cols) {
+                report_.Add(row_ptr, StrCat("wrong shape: expected a ", shape));
+                good = false;
+                return;
+            }
+            for (size_t c = 0; c < cols; ++c) {
+                auto d = NumberAt(row[c], Child(row_ptr, c));
+                if (!d) good = false; else out.push_back(*d);
+            }
+        };
+        if (rows == 0) {
+            take_row(*v, ptr);
+        } else if (!v->is_array() || v->size() != rows) {
+            report_.Add(ptr, StrCat("wrong shape: expected a ", shape));
+            return std::nullopt;
+        } else {
+            for (size_t r = 0; r < rows; ++r) take_row((*v)[r], Child(ptr, r));
+        }
+        if (!good) return std::nullopt;
+        return out;
+    }
+
+    void RejectUnknownKeys() {
+        if (!ok_) return;
+        for (auto it = object_.begin(); it != object_.end(); ++it) {
+            if (!known_.count(it.key()) && it.key() != "extra") {
+                report_.Add(Child(pointer_, it.key()), "unknown key (put custom data under \"extra\")");
+            }
+        }
+    }
+
+private:
+    const json& object_;
+    std::string pointer_;
+    ManifestReport& report_;
+    std::set<std::string> known_;
+    bool ok_ = true;
+};
+
+void CheckFile(const Capture& capture, const std::string& relative, const std::string& pointer,
+               const ManifestOptions& options, ManifestReport& report) {
+    if (relative.empty()) { report.Add(pointer, "empty path"); return; }
+    std::filesystem::path p(relative);
+    if (p.is_absolute()) { report.Add(pointer, "path must be relative to the capture directory"); return; }
+    for (const auto& part : p) {
+        if (part == "..") { report.Add(pointer, "path must not leave the capture directory ('..')"); return; }
+    }
+    std::error_code ec;
+    if (options.check_files_exist && !std::filesystem::is_regular_file(capture.Resolve(relative), ec)) {
+        report.Add(pointer, StrCat("file not found: '", relative, "'"));
+    }
+}
+
+// An id array (splits) whose entries must name known ids.
+std::vector<std::string> IdList(ObjectChecker& obj, const std::string& key,
+                                const std::map<std::string, size_t>& known, const char* what,
+                                ManifestReport& report) {
+    std::vector<std::string> out;
+    const json* v = obj.Get(key, false);
+    if (!v) return out;
+    std::string ptr = Child(obj.pointer(), key);
+    if (!v->is_array()) { report.Add(ptr, "expected an array of ids"); return out; }
+    for (size_t i = 0; i < v->size(); ++i) {
+        const json& e = (*v)[i];
+        if (!e.is_string()) { report.Add(Child(ptr, i), "expected a string id"); continue; }
+        std::string id = e.get<std::string>();
+        if (!known.count(id)) report.Add(Child(ptr, i), StrCat("unknown ", what, " id '", id, "'"));
+        else out.push_back(id);
+    }
+    return out;
+}
+
+}  // namespace
+
+bool Capture::IsTestCamera(size_t camera) const {
+    for (const auto& id : splits.test_cameras) if (cameras[camera].id == id) return true;
+    return false;
+}
+
+bool Capture::IsTestLight(size_t light) const {
+    for (const auto& id : splits.test_lights) if (lights[light].id == id) return true;
+    return false;
+}
+
+Status ManifestReport::ToStatus(const std::string& context) const {
+    if (issues.empty()) return Status();
+    std::string message = StrCat(context, ": ", issues.size(), " problem", issues.size() == 1 ? "" : "s");
+    for (const auto& issue : issues) message += "\n  " + issue.ToString();
+    return absl::InvalidArgumentError(message);
+}
+
+std::optional<Capture> ParseCaptureManifest(const std::string& text,
+                                            const std::filesystem::path& directory,
+                                            const ManifestOptions& options, ManifestReport& report) {
+    json doc;
+    try {
+        doc = json::parse(MarkNonFiniteTokens(text));
+    } catch (const json::exception& e) {
+        report.Add("", StrCat("not valid JSON: ", e.what()));
+        return std::nullopt;
+    }
+    Capture capture;
+    capture.directory = directory;
+    ObjectChecker root(doc, "", report);
+    if (!root.ok()) return std::nullopt;
+
+    if (auto format = root.String("format", true); format && *format != kCaptureFormat) {
+        report.Add("/format", StrCat("expected \"", kCaptureFormat, "\", found \"", *format, "\""));
+    }
+    if (auto units = root.String("units", false)) {
+        if (*units != "meters") report.Add("/units", "only \"meters\" is supported");
+    }
+
+    // Cameras.
+    std::map<std::string, size_t> camera_ids, light_ids;
+    if (const json* cams = root.Get("cameras", true)) {
+        if (!cams->is_array() || cams->empty()) report.Add("/cameras", "expected a non-empty array");
+        else for (size_t i = 0; i < cams->size(); ++i) {
+            ObjectChecker cam((*cams)[i], Child("/cameras", i), report);
+            if (!cam.ok()) continue;
+            Camera c;
+            auto id = cam.String("id", true);
+            auto width = cam.Number("width", true), height = cam.Number("height", true);
+            auto K = cam.Matrix("K", 3, 3, true);
+            auto Rt = cam.Matrix("world_to_camera", 3, 4, true);
+            if (id) {
+                if (camera_ids.count(*id)) report.Add(Child(cam.pointer(), "id"), StrCat("duplicate camera id '", *id, "'"));
+                camera_ids.emplace(*id, i);
+                c.id = *id;
+            }
+            for (auto [value, key] : {std::pair{width, "width"}, std::pair{height, "height"}}) {
+                if (value && (*value < 1 || *value > 65536 || *value != std::floor(*value))) {
+                    report.Add(Child(cam.pointer(), key), "expected an integer in 1..65536");
+                }
+            }
+            if (width) c.width = int(*width);
+            if (height) c.height = int(*height);
+            if (K) {
+                const auto& k = *K;
+                if (k[3] != 0 || k[6] != 0 || k[7] != 0 || k[8] != 1)
+                    report.Add(Child(cam.pointer(), "K"), "last row must be [0, 0, 1] and K[1][0] must be 0");
+                if (!(k[0] > 0) || !(k[4] > 0))
+                    report.Add(Child(cam.pointer(), "K"), "focal lengths K[0][0] and K[1][1] must be positive");
+                c.fx = k[0]; c.skew = k[1]; c.cx = k[2]; c.fy = k[4]; c.cy = k[5];
+            }
+            if (Rt) {
+                const auto& m = *Rt;
+                for (int r = 0; r < 3; ++r) {
+                    for (int col = 0; col < 3; ++col) c.R[r][col] = m[r * 4 + col];
+                }
+                c.t = Vec3d(m[3], m[7], m[11]);
+                // R must be a rotation: orthonormal rows and determinant +1.
+                double worst = 0;
+                for (int a = 0; a < 3; ++a) for (int b = 0; b < 3; ++b) {
+                    double d = c.R[a][0] * c.R[b][0] + c.R[a][1] * c.R[b][1] + c.R[a][2] * c.R[b][2];
+                    worst = std::max(worst, std::abs(d - (a == b ? 1.0 : 0.0)));
+                }
+                double det = c.R[0][0] * (c.R[1][1] * c.R[2][2] - c.R[1][2] * c.R[2][1]) -
+                             c.R[0][1] * (c.R[1][0] * c.R[2][2] - c.R[1][2] * c.R[2][0]) +
+                             c.R[0][2] * (c.R[1][0] * c.R[2][1] - c.R[1][1] * c.R[2][0]);
+                if (worst > 1e-4 || det < 0)
+                    report.Add(Child(cam.pointer(), "world_to_camera"),
+                               StrCat("the 3x3 part is not a rotation (orthonormality error ", worst, ", det ", det, ")"));
+            }
+            if (const json* dist = cam.Get("distortion", false)) {
+                std::string ptr = Child(cam.pointer(), "distortion");
+                if (!dist->is_array() || (dist->size() != 4 && dist->size() != 5)) {
+                    report.Add(ptr, "wrong shape: expected [k1, k2, p1, p2] or [k1, k2, p1, p2, k3]");
+                } else {
+                    for (size_t d = 0; d < dist->size(); ++d) {
+                        if (auto v = cam.NumberAt((*dist)[d], Child(ptr, d))) c.distortion[d] = *v;
+                    }
+                }
+            }
+            cam.RejectUnknownKeys();
+            capture.cameras.push_back(c);
+        }
+    }
+
+    // Lights.
+    if (const json* lights = root.Get("lights", true)) {
+        if (!lights->is_array() || lights->empty()) report.Add("/lights", "expected a non-empty array");
+        else for (size_t i = 0; i < lights->size(); ++i) {
+            ObjectChecker l((*lights)[i], Child("/lights", i), report);
+            if (!l.ok()) continue;
+            PointLight light;
+            if (auto id = l.String("id", true)) {
+                if (light_ids.count(*id)) report.Add(Child(l.pointer(), "id"), StrCat("duplicate light id '", *id, "'"));
+                light_ids.emplace(*id, i);
+                light.id = *id;
+            }
+            if (auto type = l.String("type", false); type && *type != "point")
+                report.Add(Child(l.pointer(), "type"), StrCat("unsupported light type '", *type, "' (only \"point\")"));
+            if (auto p = l.Matrix("position", 0, 3, true)) light.position = Vec3d((*p)[0], (*p)[1], (*p)[2]);
+            if (auto e = l.Matrix("intensity", 0, 3, true)) {
+                light.intensity = Vec3d((*e)[0], (*e)[1], (*e)[2]);
+                if ((*e)[0] < 0 || (*e)[1] < 0 || (*e)[2] < 0)
+                    report.Add(Child(l.pointer(), "intensity"), "must be non-negative");
+            }
+            l.RejectUnknownKeys();
+            capture.lights.push_back(light);
+        }
+    }
+
+    // Frames.
+    if (const json* frames = root.Get("frames", true)) {
+        if (!frames->is_array() || frames->empty()) report.Add("/frames", "expected a non-empty array");
+        else {
+            std::set<std::pair<size_t, size_t>> pairs;
+            for (size_t i = 0; i < frames->size(); ++i) {
+                ObjectChecker f((*frames)[i], Child("/frames", i), report);
+                if (!f.ok()) continue;
+                Frame frame;
+                bool refs_ok = true;
+                if (auto cam = f.String("camera", true)) {
+                    auto it = camera_ids.find(*cam);
+                    if (it == camera_ids.end()) { report.Add(Child(f.pointer(), "camera"), StrCat("unknown camera id '", *cam, "'")); refs_ok = false; }
+                    else frame.camera = it->second;
+                } else refs_ok = false;
+                if (auto light = f.String("light", true)) {
+                    auto it = light_ids.find(*light);
+                    if (it == light_ids.end()) { report.Add(Child(f.pointer(), "light"), StrCat("unknown light id '", *light, "'")); refs_ok = false; }
+                    else frame.light = it->second;
+                } else refs_ok = false;
+                if (refs_ok && !pairs.insert({frame.camera, frame.light}).second)
+                    report.Add(f.pointer(), "duplicate frame: this camera and light already have a frame");
+                if (auto image = f.String("image", true)) {
+                    frame.image = *image;
+                    CheckFile(capture, *image, Child(f.pointer(), "image"), options, report);
+                }
+                if (auto mask = f.String("mask", false)) {
+                    frame.mask = *mask;
+                    CheckFile(capture, *mask, Child(f.pointer(), "mask"), options, report);
+                }
+                if (auto exposure = f.Number("exposure", false)) {
+                    if (!(*exposure > 0)) report.Add(Child(f.pointer(), "exposure"), "must be positive");
+                    frame.exposure = *exposure;
+                }
+                f.RejectUnknownKeys();
+                capture.frames.push_back(frame);
+            }
+        }
+    }
+
+    // Hair and head.
+    if (const json* hair = root.Get("hair", true)) {
+        ObjectChecker h(*hair, "/hair", report);
+        if (h.ok()) {
+            if (auto strands = h.String("strands", true)) {
+                capture.hair.strands = *strands;
+                CheckFile(capture, *strands, "/hair/strands", options, report);
+                if (!geometry::StrandFormatFromPath(*strands).ok())
+                    report.Add("/hair/strands", "unsupported strand format (expected .hair, .data, .tfx or .ply)");
+            }
+            if (auto s = h.Number("scale_to_meters", false)) {
+                if (!(*s > 0)) report.Add("/hair/scale_to_meters", "must be positive");
+                capture.hair.scale_to_meters = *s;
+            }
+            if (auto r = h.Number("radius", false)) {
+                if (!(*r > 0) || *r > 0.01) report.Add("/hair/radius", "must be in (0, 0.01] metres");
+                capture.hair.radius = *r;
+            }
+            h.RejectUnknownKeys();
+        }
+    }
+    if (const json* head = root.Get("head", false)) {
+        ObjectChecker h(*head, "/head", report);
+        if (h.ok()) {
+            HeadReference ref;
+            if (auto mesh = h.String("mesh", true)) {
+                ref.mesh = *mesh;
+                CheckFile(capture, *mesh, "/head/mesh", options, report);
+            }
+            if (auto s = h.Number("scale_to_meters", false)) {
+                if (!(*s > 0)) report.Add("/head/scale_to_meters", "must be positive");
+                ref.scale_to_meters = *s;
+            }
+            h.RejectUnknownKeys();
+            capture.head = ref;
+        }
+    }
+    if (const json* splits = root.Get("splits", false)) {
+        ObjectChecker s(*splits, "/splits", report);
+        if (s.ok()) {
+            capture.splits.test_cameras = IdList(s, "test_cameras", camera_ids, "camera", report);
+            capture.splits.test_lights = IdList(s, "test_lights", light_ids, "light", report);
+            s.RejectUnknownKeys();
+        }
+    }
+    if (const json* extra = root.Get("extra", false)) capture.extra_json = extra->dump();
+    root.RejectUnknownKeys();
+    if (!report.ok()) return std::nullopt;
+    return capture;
+}
+
+StatusOr<Capture> LoadCapture(const std::filesystem::path& directory, const ManifestOptions& options) {
+    std::filesystem::path manifest = directory / "capture.json";
+    auto bytes = ReadFileBytes(manifest);
+    if (!bytes.ok()) {
+        return Status(bytes.status().code(), StrCat("capture '", directory.string(),
+                                                    "': no readable capture.json (", bytes.status().message(), ")"));
+    }
+    ManifestReport report;
+    auto capture = ParseCaptureManifest(std::string(bytes->begin(), bytes->end()), directory, options, report);
+    if (!capture) return report.ToStatus(StrCat("capture '", directory.string(), "'"));
+    return std::move(*capture);
+}
+
+std::string CaptureManifestToJson(const Capture& c) {
+    json doc;
+    doc["format"] = kCaptureFormat;
+    doc["units"] = c.units;
+    json cams = json::array();
+    for (const Camera& cam : c.cameras) {
+        json j;
+        j["id"] = cam.id;
+        j["width"] = cam.width;
+        j["height"] = cam.height;
+        j["K"] = {{cam.fx, cam.skew, cam.cx}, {0.0, cam.fy, cam.cy}, {0.0, 0.0, 1.0}};
+        json rt = json::array();
+        for (int r = 0; r < 3; ++r) rt.push_back({cam.R[r][0], cam.R[r][1], cam.R[r][2], cam.t[size_t(r)]});
+        j["world_to_camera"] = rt;
+        if (cam.has_distortion()) j["distortion"] = cam.distortion;
+        cams.push_back(j);
+    }
+    doc["cameras"] = cams;
+    json lights = json::array();
+    for (const PointLight& l : c.lights) {
+        lights.push_back({{"id", l.id}, {"type", "point"},
+                          {"position", {l.position.x, l.position.y, l.position.z}},
+                          {"intensity", {l.intensity.x, l.intensity.y, l.intensity.z}}});
+    }
+    doc["lights"] = lights;
+    json frames = json::array();
+    for (const Frame& f : c.frames) {
+        json j = {{"camera", c.cameras[f.camera].id}, {"light", c.lights[f.light].id},
+                  {"image", f.image}, {"exposure", f.exposure}};
+        if (!f.mask.empty()) j["mask"] = f.mask;
+        frames.push_back(j);
+    }
+    doc["frames"] = frames;
+    doc["hair"] = {{"strands", c.hair.strands}, {"scale_to_meters", c.hair.scale_to_meters},
+                   {"radius", c.hair.radius}};
+    if (c.head) doc["head"] = {{"mesh", c.head->mesh}, {"scale_to_meters", c.head->scale_to_meters}};
+    doc["splits"] = {{"test_cameras", c.splits.test_cameras}, {"test_lights", c.splits.test_lights}};
+    if (!c.extra_json.empty()) doc["extra"] = json::parse(c.extra_json, nullptr, false);
+    return doc.dump(1);
+}
+
+Status WriteCaptureManifest(const Capture& capture) {
+    std::string text = CaptureManifestToJson(capture);
+    return WriteFileBytesAtomically(capture.directory / "capture.json", text.data(), text.size());
+}
+
+void DeepCheckCapture(const Capture& capture, ManifestReport& report) {
+    std::map<std::string, ImageInfo> mask_cache;
+    for (size_t i = 0; i < capture.frames.size(); ++i) {
+        const Frame& f = capture.frames[i];
+        const Camera& cam = capture.cameras[f.camera];
+        std::string ptr = Child("/frames", i);
+        auto info = ReadImageInfo(capture.Resolve(f.image));
+        if (!info.ok()) {
+            report.Add(Child(ptr, "image"), std::string(info.status().message()));
+        } else if (info->width != cam.width || info->height != cam.height) {
+            report.Add(Child(ptr, "image"), StrCat("image is ", info->width, "x", info->height, " but camera '",
+                                                   cam.id, "' is ", cam.width, "x", cam.height));
+        } else if (info->channels < 3 && info->channels != 1) {
+            report.Add(Child(ptr, "image"), StrCat("expected 1, 3 or 4 channels, found ", info->channels));
+        } else {
+            // Decoding every pixel catches truncated files and NaN values.
+            auto image = ReadImage(capture.Resolve(f.image));
+            if (!image.ok()) report.Add(Child(ptr, "image"), std::string(image.status().message()));
+        }
+        if (!f.mask.empty()) {
+            auto it = mask_cache.find(f.mask);
+            if (it == mask_cache.end()) {
+                auto mask = ReadMask(capture.Resolve(f.mask));
+                ImageInfo mi;
+                if (mask.ok()) mi = {mask->width, mask->height, 1, true};
+                else report.Add(Child(ptr, "mask"), std::string(mask.status().message()));
+                it = mask_cache.emplace(f.mask, mi).first;
+            }
+            if (it->second.width && (it->second.width != cam.width || it->second.height != cam.height)) {
+                report.Add(Child(ptr, "mask"), StrCat("mask is ", it->second.width, "x", it->second.height,
+                                                      " but camera '", cam.id, "' is ", cam.width, "x", cam.height));
+            }
+        }
+    }
+    auto strands = geometry::ReadStrands(capture.Resolve(capture.hair.strands));
+    if (!strands.ok()) report.Add("/hair/strands", std::string(strands.status().message()));
+    if (capture.head) {
+        auto head = geometry::ReadHeadMesh(capture.Resolve(capture.head->mesh));
+        if (!head.ok()) report.Add("/head/mesh", std::string(head.status().message()));
+    }
+}
+
+}  // namespace groomlight::capture

@@ -1,0 +1,108 @@
+// The capture manifest `capture.json` ("groomlight.capture/1", DESIGN.md 3.1): cameras, point
+// lights, frames (one light per frame), reference strands, optional head, splits.
+//
+// Validation reports every problem at once, each with the JSON pointer of the field
+// ("/frames/12/image: file not found"). Unknown keys are errors except under "extra".
+#pragma once
+
+#include <filesystem>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "core/base/status.h"
+#include "core/base/vec.h"
+#include "core/capture/camera.h"
+
+namespace groomlight::capture {
+
+inline constexpr const char* kCaptureFormat = "groomlight.capture/1";
+inline constexpr double kDefaultHairRadius = 4.0e-5;  // metres, the paper's value
+
+struct PointLight {
+    std::string id;
+    Vec3d position;   ///< metres, world space
+    Vec3d intensity;  ///< radiant intensity (RGB); irradiance at distance d is I / d^2
+};
+
+struct Frame {
+    size_t camera = 0;  ///< index into Capture::cameras
+    size_t light = 0;   ///< index into Capture::lights
+    std::string image;  ///< relative to the capture directory
+    std::string mask;   ///< relative; empty when none
+    double exposure = 1.0;
+};
+
+struct HairReference {
+    std::string strands;  ///< relative path of the strand file
+    double scale_to_meters = 1.0;
+    double radius = kDefaultHairRadius;
+};
+
+struct HeadReference {
+    std::string mesh;
+    double scale_to_meters = 1.0;
+};
+
+struct Splits {
+    std::vector<std::string> test_cameras;
+    std::vector<std::string> test_lights;
+};
+
+struct Capture {
+    std::filesystem::path directory;
+    std::string units = "meters";
+    std::vector<Camera> cameras;
+    std::vector<PointLight> lights;
+    std::vector<Frame> frames;
+    HairReference hair;
+    std::optional<HeadReference> head;
+    Splits splits;
+    std::string extra_json;  ///< the "extra" object, serialised; kept verbatim
+
+    std::filesystem::path Resolve(const std::string& relative) const { return directory / relative; }
+    bool IsTestCamera(size_t camera) const;
+    bool IsTestLight(size_t light) const;
+};
+
+struct ManifestIssue {
+    std::string pointer;  ///< JSON pointer, "" for the whole document
+    std::string message;
+    std::string ToString() const { return pointer.empty() ? message : pointer + ": " + message; }
+};
+
+struct ManifestReport {
+    std::vector<ManifestIssue> issues;
+    bool ok() const { return issues.empty(); }
+    void Add(std::string pointer, std::string message) {
+        issues.push_back({std::move(pointer), std::move(message)});
+    }
+    /// All issues, one per line, as an INVALID_ARGUMENT status (OK when there are none).
+    Status ToStatus(const std::string& context) const;
+};
+
+struct ManifestOptions {
+    bool check_files_exist = true;
+};
+
+/// Parses and validates `text` as a manifest of a capture in `directory`. Always fills `report`;
+/// returns the capture only when the report is empty.
+std::optional<Capture> ParseCaptureManifest(const std::string& text,
+                                            const std::filesystem::path& directory,
+                                            const ManifestOptions& options, ManifestReport& report);
+
+/// Reads `directory/capture.json` and validates it; the error lists every issue.
+StatusOr<Capture> LoadCapture(const std::filesystem::path& directory,
+                              const ManifestOptions& options = {});
+
+/// Serialises a capture back to manifest JSON (pretty-printed).
+std::string CaptureManifestToJson(const Capture& capture);
+
+/// Writes `capture.directory/capture.json` atomically.
+Status WriteCaptureManifest(const Capture& capture);
+
+/// Deep checks before any long work: every image and mask decodes and matches its camera's
+/// size, the strands load and the head mesh loads. Adds issues with JSON pointers to `report`.
+void DeepCheckCapture(const Capture& capture, ManifestReport& report);
+
+}  // namespace groomlight::capture

@@ -1,0 +1,91 @@
+// Runs the real groomlight binary as a user would and checks its output and exit codes.
+#include <sys/wait.h>
+
+#include <array>
+#include <cstdio>
+#include <filesystem>
+#include <string>
+
+#include <gtest/gtest.h>
+#include <nlohmann/json.hpp>
+
+#include "core/geometry/strand_io.h"
+
+namespace {
+
+const std::string kBin = std::string(GROOMLIGHT_BIN_DIR) + "/groomlight";
+const std::string kData = GROOMLIGHT_SHARED_DATA;
+
+struct Result {
+    int code;
+    std::string out;
+};
+
+Result RunCli(const std::string& args) {
+    std::string cmd = kBin + " " + args + " 2>&1";
+    FILE* pipe = popen(cmd.c_str(), "r");
+    std::string out;
+    std::array<char, 4096> buf;
+    size_t n;
+    while ((n = fread(buf.data(), 1, buf.size(), pipe)) > 0) out.append(buf.data(), n);
+    int status = pclose(pipe);
+    return {WIFEXITED(status) ? WEXITSTATUS(status) : -1, out};
+}
+
+TEST(Cli, StrandsInfoJson) {
+    Result r = RunCli("strands info --json " + kData + "/sintel/sintel_hair_16pt.tfx");
+    ASSERT_EQ(r.code, 0) << r.out;
+    auto j = nlohmann::json::parse(r.out);
+    EXPECT_EQ(j["strands"], 11400);
+    EXPECT_EQ(j["points"], 182400);
+    EXPECT_EQ(j["min_points"], 16);
+    EXPECT_EQ(j["max_points"], 16);
+    EXPECT_NEAR(j["bbox_min"][1].get<double>(), 1.396, 0.002);
+    EXPECT_NEAR(j["mean_length"].get<double>(), 0.103, 0.002);
+}
+
+TEST(Cli, ConvertRoundTrip) {
+    auto dir = std::filesystem::path(GROOMLIGHT_TEST_OUTPUT) / "cli";
+    std::filesystem::create_directories(dir);
+    Result r = RunCli("strands convert " + kData + "/ponytail/tail.tfx " + (dir / "tail.data").string());
+    ASSERT_EQ(r.code, 0) << r.out;
+    r = RunCli("strands convert " + (dir / "tail.data").string() + " " + (dir / "tail.ply").string());
+    ASSERT_EQ(r.code, 0) << r.out;
+    auto a = groomlight::geometry::ReadStrands(kData + "/ponytail/tail.tfx");
+    auto b = groomlight::geometry::ReadStrands(dir / "tail.ply");
+    ASSERT_TRUE(a.ok() && b.ok());
+    EXPECT_EQ(a->points, b->points);
+    EXPECT_EQ(a->offsets, b->offsets);
+}
+
+TEST(Cli, BadArgumentsGiveUsageAndNonZeroExit) {
+    Result none = RunCli("");
+    EXPECT_EQ(none.code, 2);
+    Result unknown = RunCli("strands info");
+    EXPECT_EQ(unknown.code, 2);
+    EXPECT_NE(unknown.out.find("FILE"), std::string::npos) << unknown.out;
+    Result flag = RunCli("strands info --frobnicate x.hair");
+    EXPECT_EQ(flag.code, 2);
+    Result help = RunCli("strands convert --help");
+    EXPECT_EQ(help.code, 0);
+    EXPECT_NE(help.out.find("--resample"), std::string::npos);
+}
+
+TEST(Cli, MissingAndCorruptFilesNamed) {
+    Result missing = RunCli("strands info /no/such/file.hair");
+    EXPECT_EQ(missing.code, 3);
+    EXPECT_NE(missing.out.find("/no/such/file.hair"), std::string::npos);
+    auto dir = std::filesystem::path(GROOMLIGHT_TEST_OUTPUT) / "cli";
+    std::filesystem::create_directories(dir);
+    FILE* f = fopen((dir / "bad.hair").c_str(), "wb");
+    fputs("HAIRxx", f);
+    fclose(f);
+    Result bad = RunCli("strands info " + (dir / "bad.hair").string());
+    EXPECT_EQ(bad.code, 2);
+    EXPECT_NE(bad.out.find("byte offset"), std::string::npos) << bad.out;
+    Result nocap = RunCli("capture check " + dir.string());
+    EXPECT_NE(nocap.code, 0);
+    EXPECT_NE(nocap.out.find("capture.json"), std::string::npos) << nocap.out;
+}
+
+}  // namespace
