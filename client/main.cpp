@@ -25,6 +25,7 @@ int main(int argc, char** argv) {
     cli::Runner run;
     cli::AddStrandsCommands(app, run);
     cli::AddCaptureCommands(app, run);
+    cli::AddBsdfCommands(app, run);
     try {
         app.parse(argc, argv);
     } catch (const CLI::CallForHelp& e) {

@@ -1,0 +1,251 @@
+#include "core/render/path_tracer.h"
+
+#include <chrono>
+#include <cmath>
+
+#include <tbb/blocked_range.h>
+#include <tbb/combinable.h>
+#include <tbb/parallel_for.h>
+
+#include "core/base/log.h"
+#include "core/base/rng.h"
+#include "core/base/strings.h"
+#include "core/bsdf/chiang_hair.h"
+#include "core/bsdf/hair_frame.h"
+
+namespace groomlight::render {
+namespace {
+
+constexpr float kPiF = 3.14159265358979f;
+
+float PowerHeuristic(float a, float b) { return a * a / (a * a + b * b); }
+
+struct LocalStats {
+    uint64_t camera = 0, shadow = 0, continuation = 0, nonfinite = 0;
+};
+
+// Hair shading at a hit: the BSDF in the (possibly rotated) fibre frame.
+struct HairShading {
+    bsdf::HairFrame<double> frame;
+    std::optional<bsdf::ChiangHair<double>> bsdf;
+};
+
+HairShading ShadeHair(const SurfaceHit& hit, const HairMaterial& m) {
+    HairShading s;
+    Vec3d t(hit.tangent), n(hit.normal);
+    s.frame = bsdf::HairFrame<double>::FromTangentNormal(t, n);
+    float u = hit.u;
+    Vec3f sigma = m.sigma_a;
+    if (!m.point_sigma_a.empty()) sigma = m.point_sigma_a[hit.point] * (1 - u) + m.point_sigma_a[hit.point + 1] * u;
+    if (!m.point_rotation.empty()) {
+        Vec3f r = m.point_rotation[hit.point] * (1 - u) + m.point_rotation[hit.point + 1] * u;
+        s.frame = s.frame.Rotated(Vec3d(r));
+    }
+    s.bsdf.emplace(double(hit.h), double(m.eta), bsdf::Rgb<double>(sigma.x, sigma.y, sigma.z), double(m.beta_m),
+                   double(m.beta_n), double(m.alpha_degrees));
+    return s;
+}
+
+Vec3f CosineHemisphere(const Vec3f& n, float u0, float u1, float& pdf) {
+    float r = std::sqrt(u0), phi = 2 * kPiF * u1;
+    float x = r * std::cos(phi), y = r * std::sin(phi), z = std::sqrt(std::max(0.f, 1 - u0));
+    Vec3f a = std::abs(n.x) < 0.9f ? Vec3f(1, 0, 0) : Vec3f(0, 1, 0);
+    Vec3f b1 = Normalize(Cross(a, n)), b2 = Cross(n, b1);
+    pdf = z / kPiF;
+    return b1 * x + b2 * y + n * z;
+}
+
+class Integrator {
+public:
+    Integrator(const HairScene& scene, const HairMaterial& material, const Lighting& lighting,
+               const RenderSettings& settings)
+        : scene_(scene), material_(material), lighting_(lighting), settings_(settings) {}
+
+    // Radiance along a camera ray; `hit_hair` reports whether the first hit is hair.
+    Vec3f Li(Vec3f org, Vec3f dir, Pcg32& rng, LocalStats& st, bool& hit_hair) const {
+        Vec3f L(0, 0, 0), beta(1, 1, 1);
+        uint32_t skip = kNoStrand;
+        float last_bsdf_pdf = 0;  // 0 = the previous direction was not BSDF sampled (camera)
+        const Environment* env = lighting_.environment;
+        hit_hair = false;
+        for (int depth = 0; depth < settings_.max_bounces; ++depth) {
+            SurfaceHit hit = scene_.Intersect(org, dir, 0.f, INFINITY, skip);
+            if (depth == 0) ++st.camera; else ++st.continuation;
+            if (hit.kind == SurfaceHit::Kind::kNone) {
+                if (env) {
+                    Vec3f le = env->Radiance(dir);
+                    float w = last_bsdf_pdf > 0 ? PowerHeuristic(last_bsdf_pdf, env->Pdf(dir)) : 1.f;
+                    L += Vec3f(beta.x * le.x, beta.y * le.y, beta.z * le.z) * w;
+                }
+                break;
+            }
+            if (depth == 0) hit_hair = hit.kind == SurfaceHit::Kind::kHair;
+            Vec3f wo = -Normalize(dir);
+            Vec3f p = hit.position;
+            bool hair = hit.kind == SurfaceHit::Kind::kHair;
+            HairShading shading;
+            if (hair) shading = ShadeHair(hit, material_);
+            uint32_t self = hair ? hit.strand : kNoStrand;
+            Vec3f origin = hair ? p : p + hit.normal * settings_.shadow_epsilon;
+            Vec3d wo_local = hair ? shading.frame.ToLocal(Vec3d(wo)) : Vec3d();
+
+            // F(wo, wi) = f |cos| for hair, albedo/pi |cos| for the head.
+            auto eval = [&](const Vec3f& wi, float* pdf) -> Vec3f {
+                if (hair) {
+                    Vec3d wl = shading.frame.ToLocal(Vec3d(wi));
+                    bsdf::Rgb<double> F = shading.bsdf->EvalProjected(wo_local, wl);
+                    if (pdf) *pdf = float(shading.bsdf->Pdf(wo_local, wl));
+                    return Vec3f(float(F.x), float(F.y), float(F.z));
+                }
+                float c = std::max(0.f, Dot(wi, hit.normal));
+                if (pdf) *pdf = c / kPiF;
+                return settings_.head_albedo * (c / kPiF);
+            };
+
+            // Next-event estimation: every point light, one shadow ray each.
+            for (const capture::PointLight& light : lighting_.point_lights) {
+                Vec3f to = Vec3f(light.position) - origin;
+                float d2 = LengthSquared(to);
+                if (!(d2 > 0)) continue;
+                float d = std::sqrt(d2);
+                Vec3f wi = to / d;
+                Vec3f F = eval(wi, nullptr);
+                if (F.x <= 0 && F.y <= 0 && F.z <= 0) continue;
+                ++st.shadow;
+                if (scene_.Occluded(origin, wi, 0.f, d * (1 - 1e-4f), self)) continue;
+                Vec3f I(light.intensity);
+                L += Vec3f(beta.x * F.x * I.x, beta.y * F.y * I.y, beta.z * F.z * I.z) / d2;
+            }
+            // Environment: light sample with MIS against the BSDF.
+            if (env) {
+                Environment::Sample ls = env->SampleDirection(rng.NextFloat(), rng.NextFloat());
+                if (ls.pdf > 0) {
+                    float bsdf_pdf = 0;
+                    Vec3f F = eval(ls.direction, &bsdf_pdf);
+                    if (F.x > 0 || F.y > 0 || F.z > 0) {
+                        ++st.shadow;
+                        if (!scene_.Occluded(origin, ls.direction, 0.f, INFINITY, self)) {
+                            // On the last bounce no BSDF sample follows: the light sample takes it all.
+                            bool last = depth + 1 >= settings_.max_bounces;
+                            float w = last ? 1.f : PowerHeuristic(ls.pdf, bsdf_pdf);
+                            L += Vec3f(beta.x * F.x * ls.radiance.x, beta.y * F.y * ls.radiance.y,
+                                       beta.z * F.z * ls.radiance.z) * (w / ls.pdf);
+                        }
+                    }
+                }
+            }
+            if (depth + 1 >= settings_.max_bounces) break;
+
+            // Continuation.
+            Vec3f wi;
+            Vec3f weight;
+            float pdf = 0;
+            if (hair) {
+                auto s = shading.bsdf->Sample(wo_local, rng.NextDouble(), rng.NextDouble(), rng.NextDouble(),
+                                              rng.NextDouble());
+                if (!(s.pdf > 0)) break;
+                wi = Vec3f(shading.frame.FromLocal(s.wi));
+                double c = std::abs(s.wi.z);
+                weight = Vec3f(float(s.f.x * c / s.pdf), float(s.f.y * c / s.pdf), float(s.f.z * c / s.pdf));
+                pdf = float(s.pdf);
+            } else {
+                wi = CosineHemisphere(hit.normal, rng.NextFloat(), rng.NextFloat(), pdf);
+                if (!(pdf > 0)) break;
+                weight = settings_.head_albedo;
+            }
+            beta = Vec3f(beta.x * weight.x, beta.y * weight.y, beta.z * weight.z);
+            if (depth + 1 >= settings_.rr_depth) {
+                float q = std::min(0.95f, std::max({beta.x, beta.y, beta.z}));
+                if (rng.NextFloat() >= q) break;
+                beta = beta / q;
+            }
+            if (!(beta.x > 0 || beta.y > 0 || beta.z > 0)) break;
+            org = origin;
+            dir = wi;
+            skip = self;
+            last_bsdf_pdf = pdf;
+        }
+        return L;
+    }
+
+private:
+    const HairScene& scene_;
+    const HairMaterial& material_;
+    const Lighting& lighting_;
+    const RenderSettings& settings_;
+};
+
+}  // namespace
+
+StatusOr<capture::Image> RenderImage(const HairScene& scene, const HairMaterial& material,
+                                     const capture::Camera& camera, const Lighting& lighting,
+                                     const RenderSettings& settings, RenderStats* stats,
+                                     const RenderControl& control) {
+    size_t np = scene.strands().num_points();
+    if (!material.point_sigma_a.empty() && material.point_sigma_a.size() != np)
+        return absl::InvalidArgumentError(StrCat("material: point_sigma_a has ", material.point_sigma_a.size(),
+                                                 " entries for ", np, " strand points"));
+    if (!material.point_rotation.empty() && material.point_rotation.size() != np)
+        return absl::InvalidArgumentError(StrCat("material: point_rotation has ", material.point_rotation.size(),
+                                                 " entries for ", np, " strand points"));
+    if (settings.spp < 1 || settings.max_bounces < 1)
+        return absl::InvalidArgumentError("render: spp and max_bounces must be >= 1");
+    if (camera.width < 1 || camera.height < 1) return absl::InvalidArgumentError("render: empty camera");
+    auto start = std::chrono::steady_clock::now();
+    capture::Image image(camera.width, camera.height, 4);
+    Integrator integrator(scene, material, lighting, settings);
+    tbb::combinable<LocalStats> local;
+    std::atomic<int> rows_done{0};
+    std::atomic<bool> cancelled{false};
+    Vec3f eye(camera.Position());
+    tbb::parallel_for(tbb::blocked_range<int>(0, camera.height, 1), [&](const tbb::blocked_range<int>& rows) {
+        LocalStats& st = local.local();
+        for (int y = rows.begin(); y < rows.end(); ++y) {
+            if (control.cancel && control.cancel->load(std::memory_order_relaxed)) {
+                cancelled = true;
+                return;
+            }
+            for (int x = 0; x < camera.width; ++x) {
+                Vec3d sum;
+                int covered = 0;
+                uint64_t pixel = uint64_t(y) * uint64_t(camera.width) + uint64_t(x);
+                for (int s = 0; s < settings.spp; ++s) {
+                    Pcg32 rng(HashCombine(settings.seed, pixel), uint64_t(s));
+                    // Pixel centres at integer coordinates: the footprint is [x-0.5, x+0.5).
+                    double px = x, py = y;
+                    if (settings.jitter) { px += rng.NextDouble() - 0.5; py += rng.NextDouble() - 0.5; }
+                    Vec3f dir(camera.PixelDirection(px, py));
+                    bool hair = false;
+                    Vec3f L = integrator.Li(eye, dir, rng, st, hair);
+                    if (!IsFinite(L)) { ++st.nonfinite; L = Vec3f(0, 0, 0); }
+                    sum += Vec3d(L);
+                    covered += hair;
+                }
+                double inv = 1.0 / settings.spp;
+                image.at(x, y, 0) = float(sum.x * inv);
+                image.at(x, y, 1) = float(sum.y * inv);
+                image.at(x, y, 2) = float(sum.z * inv);
+                image.at(x, y, 3) = float(covered * inv);
+            }
+            int done = ++rows_done;
+            if (control.progress) control.progress(done, camera.height);
+        }
+    });
+    RenderStats total;
+    local.combine_each([&](const LocalStats& s) {
+        total.camera_rays += s.camera;
+        total.shadow_rays += s.shadow;
+        total.continuation_rays += s.continuation;
+        total.nonfinite_samples += s.nonfinite;
+    });
+    total.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+    total.cancelled = cancelled;
+    if (total.nonfinite_samples) {
+        GetLogger("core.render")->warn("render: {} non-finite samples were zeroed", total.nonfinite_samples);
+    }
+    if (stats) *stats = total;
+    if (cancelled) return absl::CancelledError("render cancelled");
+    return image;
+}
+
+}  // namespace groomlight::render

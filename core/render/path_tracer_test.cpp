@@ -1,0 +1,239 @@
+#include "core/render/path_tracer.h"
+
+#include <tbb/global_control.h>
+#include <tbb/task_arena.h>
+
+#include <gtest/gtest.h>
+
+#include "core/base/rng.h"
+#include "core/bsdf/chiang_hair.h"
+#include "core/bsdf/hair_frame.h"
+#include "core/geometry/strand_io.h"
+
+namespace groomlight::render {
+namespace {
+
+const std::filesystem::path kData = GROOMLIGHT_SHARED_DATA;
+
+geometry::StrandSet SintelSubset(size_t count) {
+    auto set = geometry::ReadStrands(kData / "sintel/sintel_hair_16pt.tfx");
+    EXPECT_TRUE(set.ok());
+    return geometry::SubsampleStrands(*set, count, 11);
+}
+
+capture::Camera FrontCamera(int size) {
+    return capture::Camera::LookAt("front", size, size, {0.0, 1.55, 0.55}, {0.0, 1.55, 0.0}, {0, 1, 0}, 30);
+}
+
+TEST(HairScene, HitsGiveUnitFrameAndBoundedH) {
+    auto strands = SintelSubset(300);
+    auto scene = HairScene::Create(strands, nullptr, {CurveBasis::kLinear, 2e-4f});
+    ASSERT_TRUE(scene.ok()) << scene.status();
+    capture::Camera cam = FrontCamera(64);
+    int hits = 0;
+    double sum_h = 0;
+    for (int y = 0; y < 64; ++y) {
+        for (int x = 0; x < 64; ++x) {
+            Vec3f dir(cam.PixelDirection(x, y));
+            SurfaceHit hit = (*scene)->Intersect(Vec3f(cam.Position()), dir, 0, INFINITY);
+            if (hit.kind != SurfaceHit::Kind::kHair) continue;
+            ++hits;
+            EXPECT_NEAR(Length(hit.tangent), 1.f, 1e-4);
+            EXPECT_NEAR(Length(hit.normal), 1.f, 1e-4);
+            EXPECT_NEAR(Dot(hit.normal, hit.tangent), 0.f, 1e-4);
+            EXPECT_LE(Dot(hit.normal, dir), 0.f);  // faces the viewer
+            EXPECT_LE(std::abs(hit.h), 1.f);
+            sum_h += hit.h;
+            // A ray leaving the hit point along the same direction, skipping its own strand,
+            // never reports that strand again.
+            SurfaceHit next = (*scene)->Intersect(hit.position, dir, 0, INFINITY, hit.strand);
+            EXPECT_NE(next.strand, hit.strand);
+        }
+    }
+    EXPECT_GT(hits, 50);
+    EXPECT_LT(std::abs(sum_h / hits), 0.25);  // h spread over both sides of the fibres
+}
+
+// sigma_a = 0 in a white environment: energy is conserved, so every pixel converges to 1.
+TEST(PathTracer, WhiteFurnaceConvergesToEnvironmentRadiance) {
+    auto strands = SintelSubset(400);
+    auto scene = HairScene::Create(strands, nullptr, {CurveBasis::kLinear, 3e-4f});
+    ASSERT_TRUE(scene.ok());
+    HairMaterial white;
+    white.sigma_a = {0, 0, 0};
+    Environment env = Environment::Constant({1, 1, 1});
+    Lighting lighting;
+    lighting.environment = &env;
+    RenderSettings settings;
+    settings.spp = 64;
+    settings.max_bounces = 64;
+    settings.rr_depth = 8;
+    RenderStats stats;
+    auto image = RenderImage(**scene, white, FrontCamera(24), lighting, settings, &stats);
+    ASSERT_TRUE(image.ok()) << image.status();
+    double hair_sum = 0, hair_weight = 0;
+    for (int y = 0; y < 24; ++y) {
+        for (int x = 0; x < 24; ++x) {
+            float a = image->at(x, y, 3);
+            double lum = (image->at(x, y, 0) + image->at(x, y, 1) + image->at(x, y, 2)) / 3.0;
+            // pixel = a L_hair + (1 - a) L_background, and the background is exactly 1.
+            hair_sum += lum - (1 - a);
+            hair_weight += a;
+        }
+    }
+    ASSERT_GT(hair_weight, 20);
+    double mean = hair_sum / hair_weight;
+    std::cout << "furnace: mean radiance over hair pixels " << mean << " (hair samples only, "
+              << stats.total_rays() << " rays)\n";
+    EXPECT_NEAR(mean, 1.0, 0.02);
+    EXPECT_EQ(stats.nonfinite_samples, 0u);
+    // Control: absorbing hair must come out darker than the environment.
+    HairMaterial grey = white;
+    grey.sigma_a = {0.5f, 0.5f, 0.5f};
+    auto dark = RenderImage(**scene, grey, FrontCamera(24), lighting, settings);
+    ASSERT_TRUE(dark.ok());
+    double dark_sum = 0;
+    for (int y = 0; y < 24; ++y)
+        for (int x = 0; x < 24; ++x) dark_sum += dark->at(x, y, 1) - (1 - dark->at(x, y, 3));
+    EXPECT_LT(dark_sum / hair_weight, 0.9);
+}
+
+// One bounce = direct lighting only: recompute it independently from the scene and the BSDF.
+TEST(PathTracer, OneBounceEqualsDirectLighting) {
+    auto strands = SintelSubset(500);
+    auto scene = HairScene::Create(strands, nullptr, {CurveBasis::kLinear, 2e-4f});
+    ASSERT_TRUE(scene.ok());
+    HairMaterial m;
+    capture::PointLight light{"L", {0.3, 1.9, 0.6}, {2, 2, 2}};
+    Lighting lighting;
+    lighting.point_lights = {light};
+    RenderSettings settings;
+    settings.spp = 1;
+    settings.max_bounces = 1;
+    settings.jitter = false;
+    capture::Camera cam = FrontCamera(48);
+    auto image = RenderImage(**scene, m, cam, lighting, settings);
+    ASSERT_TRUE(image.ok());
+    double worst = 0, total = 0;
+    for (int y = 0; y < 48; ++y) {
+        for (int x = 0; x < 48; ++x) {
+            Vec3f dir(cam.PixelDirection(x, y));
+            SurfaceHit hit = (*scene)->Intersect(Vec3f(cam.Position()), dir, 0, INFINITY);
+            double expect = 0;
+            if (hit.kind == SurfaceHit::Kind::kHair) {
+                Vec3d to = light.position - Vec3d(hit.position);
+                double d = Length(to);
+                Vec3d wi = to / d;
+                bool blocked = (*scene)->Occluded(hit.position, Vec3f(wi), 0, float(d) * 0.9999f, hit.strand);
+                auto frame = bsdf::HairFrame<double>::FromTangentNormal(Vec3d(hit.tangent), Vec3d(hit.normal));
+                bsdf::ChiangHair<double> b(hit.h, m.eta, {m.sigma_a.x, m.sigma_a.y, m.sigma_a.z}, m.beta_m, m.beta_n,
+                                           m.alpha_degrees);
+                auto F = b.EvalProjected(frame.ToLocal(-Vec3d(dir)), frame.ToLocal(wi));
+                if (!blocked) expect = F.y * light.intensity.y / (d * d);
+            }
+            double got = image->at(x, y, 1);
+            worst = std::max(worst, std::abs(got - expect) / std::max(1e-3, expect));
+            total += got;
+        }
+    }
+    EXPECT_GT(total, 0);
+    EXPECT_LT(worst, 1e-4);
+    // More bounces add indirect light on top.
+    settings.max_bounces = 4;
+    settings.spp = 8;
+    auto multi = RenderImage(**scene, m, cam, lighting, settings);
+    ASSERT_TRUE(multi.ok());
+    double total_multi = 0;
+    for (int y = 0; y < 48; ++y) for (int x = 0; x < 48; ++x) total_multi += multi->at(x, y, 1);
+    EXPECT_GT(total_multi, total * 1.02);
+}
+
+TEST(PathTracer, DeterministicAcrossThreadCounts) {
+    auto strands = SintelSubset(300);
+    auto scene = HairScene::Create(strands, nullptr, {CurveBasis::kLinear, 2e-4f});
+    ASSERT_TRUE(scene.ok());
+    HairMaterial m;
+    Lighting lighting;
+    lighting.point_lights = {{"L", {0.3, 1.9, 0.6}, {2, 2, 2}}};
+    RenderSettings settings;
+    settings.spp = 4;
+    settings.max_bounces = 4;
+    settings.seed = 99;
+    auto render_with = [&](int threads) {
+        tbb::task_arena arena(threads);
+        StatusOr<capture::Image> out = absl::UnknownError("not run");
+        arena.execute([&] { out = RenderImage(**scene, m, FrontCamera(32), lighting, settings); });
+        return out;
+    };
+    auto one = render_with(1), two = render_with(2);
+    ASSERT_TRUE(one.ok() && two.ok());
+    EXPECT_EQ(one->pixels, two->pixels);
+    settings.seed = 100;
+    auto other = render_with(2);
+    EXPECT_NE(other->pixels, two->pixels);
+}
+
+TEST(PathTracer, StrandPointsProjectOntoCoveredPixels) {
+    auto strands = SintelSubset(200);
+    auto scene = HairScene::Create(strands, nullptr, {CurveBasis::kLinear, 1e-3f});
+    ASSERT_TRUE(scene.ok());
+    capture::Camera cam = FrontCamera(64);
+    cam.distortion = {-0.1, 0.02, 0.001, 0.0, 0.0};
+    Lighting lighting;
+    lighting.point_lights = {{"L", {0.3, 1.9, 0.6}, {1, 1, 1}}};
+    RenderSettings settings;
+    settings.spp = 16;
+    settings.max_bounces = 1;
+    auto image = RenderImage(**scene, HairMaterial{}, cam, lighting, settings);
+    ASSERT_TRUE(image.ok());
+    int inside = 0, covered = 0;
+    for (const Vec3f& p : strands.points) {
+        auto px = cam.Project(Vec3d(p));
+        if (!px) continue;
+        int x = int(std::lround(px->x)), y = int(std::lround(px->y));
+        if (x < 0 || y < 0 || x >= 64 || y >= 64) continue;
+        ++inside;
+        covered += image->at(x, y, 3) > 0;
+    }
+    ASSERT_GT(inside, 500);
+    EXPECT_GT(double(covered) / inside, 0.99) << covered << " of " << inside;
+}
+
+TEST(PathTracer, CancellationStopsTheRender) {
+    auto strands = SintelSubset(100);
+    auto scene = HairScene::Create(strands, nullptr, {});
+    ASSERT_TRUE(scene.ok());
+    std::atomic<bool> cancel{true};
+    RenderControl control;
+    control.cancel = &cancel;
+    Lighting lighting;
+    lighting.point_lights = {{"L", {0, 2, 1}, {1, 1, 1}}};
+    auto image = RenderImage(**scene, HairMaterial{}, FrontCamera(16), lighting, RenderSettings{}, nullptr, control);
+    EXPECT_EQ(image.status().code(), absl::StatusCode::kCancelled);
+}
+
+TEST(Environment, ImportanceSamplingPdfIntegratesToOneAndMatches) {
+    capture::Image img(64, 32, 3);
+    for (int y = 0; y < 32; ++y)
+        for (int x = 0; x < 64; ++x)
+            for (int c = 0; c < 3; ++c) img.at(x, y, c) = (x > 40 && x < 46 && y > 8 && y < 12) ? 50.f : 0.1f;
+    auto env = Environment::FromImage(img, 30);
+    ASSERT_TRUE(env.ok());
+    // Estimate the integral of radiance by uniform and by importance sampling.
+    Pcg32 rng(8);
+    double uniform = 0, importance = 0, pdf_int = 0;
+    const int n = 200000;
+    for (int i = 0; i < n; ++i) {
+        float z = 1 - 2 * rng.NextFloat(), phi = 6.2831853f * rng.NextFloat(), r = std::sqrt(std::max(0.f, 1 - z * z));
+        Vec3f d(r * std::cos(phi), z, r * std::sin(phi));
+        uniform += env->Radiance(d).x * 4 * M_PI;
+        pdf_int += env->Pdf(d) * 4 * M_PI;
+        auto s = env->SampleDirection(rng.NextFloat(), rng.NextFloat());
+        if (s.pdf > 0) importance += s.radiance.x / s.pdf;
+    }
+    EXPECT_NEAR(pdf_int / n, 1.0, 0.02);
+    EXPECT_NEAR(importance / n, uniform / n, 0.02 * uniform / n);
+}
+
+}  // namespace
+}  // namespace groomlight::render
