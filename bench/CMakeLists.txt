@@ -1,1 +1,5 @@
-# Benchmarks.
+# Benchmarks: each prints its figures, ratios against a baseline measured in the same run,
+# medians of repeated runs and peak memory. Not tests: run them by hand (see README).
+add_executable(bench_render render_bench.cpp)
+target_link_libraries(bench_render PRIVATE groomlight::render TBB::tbb groomlight_warnings)
+target_compile_definitions(bench_render PRIVATE GROOMLIGHT_SHARED_DATA="${GROOMLIGHT_SHARED_DATA}")

@@ -26,6 +26,7 @@ int main(int argc, char** argv) {
     cli::AddStrandsCommands(app, run);
     cli::AddCaptureCommands(app, run);
     cli::AddBsdfCommands(app, run);
+    cli::AddRenderCommands(app, run);
     try {
         app.parse(argc, argv);
     } catch (const CLI::CallForHelp& e) {

@@ -16,4 +16,12 @@ echo "== strands of the Sintel capture"
 "$gl" strands info "$data/sintel/sintel_hair_16pt.tfx"
 "$gl" strands convert "$data/sintel/sintel_hair_16pt.tfx" "$out/sintel.hair"
 "$gl" strands info "$out/sintel.hair"
-echo "demo: outputs are in $out"
+echo "== the Chiang hair BSDF: lobes of dark-brown hair"
+"$gl" bsdf plot --out "$out/lobes.png"
+echo "== path-traced Sintel hair and head under one point light (8 bounces, 32 spp)"
+"$gl" render --strands "$data/sintel/sintel_hair_16pt.tfx" --head "$data/sintel/head.obj" \
+  --eye 0.25 1.62 0.45 --target 0 1.55 0 --light 0.6 2.2 0.8 --light-intensity 0.6 0.6 0.6 \
+  --eumelanin 0.4 --pheomelanin 0.3 --width 256 --height 256 --spp 32 --bounces 8 \
+  -o "$out/sintel.exr" --png "$out/sintel.png"
+echo "demo: outputs are in $out (sintel.exr: linear RGBA, alpha = hair coverage; sintel.png; lobes.png)"
+echo "Sintel hair and head (c) Blender Foundation | durian.blender.org, CC BY 3.0"

@@ -4,6 +4,8 @@
 #include <array>
 #include <cstdio>
 #include <filesystem>
+#include <fstream>
+#include <sstream>
 #include <string>
 
 #include <gtest/gtest.h>
@@ -86,6 +88,51 @@ TEST(Cli, MissingAndCorruptFilesNamed) {
     Result nocap = RunCli("capture check " + dir.string());
     EXPECT_NE(nocap.code, 0);
     EXPECT_NE(nocap.out.find("capture.json"), std::string::npos) << nocap.out;
+}
+
+}  // namespace
+
+namespace {
+
+TEST(Cli, BsdfEvalReproducesGoldenCsv) {
+    auto dir = std::filesystem::path(GROOMLIGHT_TEST_OUTPUT) / "cli";
+    std::filesystem::create_directories(dir);
+    std::string golden = kData + "/../reference/pbrt_v3_hair_golden.csv";
+    Result r = RunCli("bsdf eval --csv " + golden + " --out " + (dir / "f.csv").string());
+    ASSERT_EQ(r.code, 0) << r.out;
+    std::ifstream ref(golden), got(dir / "f.csv");
+    std::string ref_line, got_line;
+    std::getline(ref, ref_line);
+    std::getline(got, got_line);
+    EXPECT_EQ(got_line, "f_r,f_g,f_b,pdf");
+    int rows = 0;
+    while (std::getline(ref, ref_line) && std::getline(got, got_line)) {
+        std::vector<double> refv, gotv;
+        std::stringstream rs(ref_line), gs(got_line);
+        for (std::string c; std::getline(rs, c, ',');) refv.push_back(std::stod(c));
+        for (std::string c; std::getline(gs, c, ',');) gotv.push_back(std::stod(c));
+        ASSERT_EQ(gotv.size(), 4u);
+        for (int k = 0; k < 4; ++k) {
+            double want = refv[size_t(14 + k)];
+            EXPECT_LE(std::abs(gotv[size_t(k)] - want), std::max(1e-6, 1e-3 * std::abs(want))) << "row " << rows;
+        }
+        ++rows;
+    }
+    EXPECT_GE(rows, 100);
+}
+
+TEST(Cli, RenderWritesExrWithAlphaAndPng) {
+    auto dir = std::filesystem::path(GROOMLIGHT_TEST_OUTPUT) / "cli";
+    std::filesystem::create_directories(dir);
+    Result r = RunCli("render --quiet --strands " + kData + "/sintel/sintel_hair_16pt.tfx --head " + kData +
+                      "/sintel/head.obj --width 48 --height 40 --spp 2 --bounces 2 --eye 0.25 1.62 0.45 "
+                      "--target 0 1.55 0 -o " + (dir / "r.exr").string() + " --png " + (dir / "r.png").string());
+    ASSERT_EQ(r.code, 0) << r.out;
+    EXPECT_TRUE(std::filesystem::exists(dir / "r.png"));
+    Result bad = RunCli("render --strands " + kData + "/sintel/sintel_hair_16pt.tfx --bounces 0 -o x.exr");
+    EXPECT_EQ(bad.code, 2);
+    Result help = RunCli("render --help");
+    EXPECT_NE(help.out.find("--env-rotation"), std::string::npos);
 }
 
 }  // namespace

@@ -218,6 +218,26 @@ SurfaceHit HairScene::Intersect(const Vec3f& org, const Vec3f& dir, float tnear,
     return hit;
 }
 
+float HairScene::IntersectDistance(const Vec3f& org, const Vec3f& dir) const {
+    SkipContext ctx;
+    rtcInitIntersectContext(&ctx.base);
+    ctx.skip_strand = kNoStrand;
+    ctx.segment_strand = segment_strand_.data();
+    RTCRayHit rh;
+    rh.ray.org_x = org.x; rh.ray.org_y = org.y; rh.ray.org_z = org.z;
+    rh.ray.dir_x = dir.x; rh.ray.dir_y = dir.y; rh.ray.dir_z = dir.z;
+    rh.ray.tnear = 0;
+    rh.ray.tfar = INFINITY;
+    rh.ray.time = 0;
+    rh.ray.mask = 0xffffffffu;
+    rh.ray.id = 0;
+    rh.ray.flags = 0;
+    rh.hit.geomID = RTC_INVALID_GEOMETRY_ID;
+    rh.hit.instID[0] = RTC_INVALID_GEOMETRY_ID;
+    rtcIntersect1(impl_->scene, &ctx.base, &rh);
+    return rh.hit.geomID == RTC_INVALID_GEOMETRY_ID ? INFINITY : rh.ray.tfar;
+}
+
 bool HairScene::Occluded(const Vec3f& org, const Vec3f& dir, float tnear, float tfar,
                          uint32_t skip_strand) const {
     SkipContext ctx;

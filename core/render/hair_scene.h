@@ -50,6 +50,9 @@ public:
     /// Closest hit along org + t dir for t in (tnear, tfar); hits on `skip_strand` are ignored.
     SurfaceHit Intersect(const Vec3f& org, const Vec3f& dir, float tnear, float tfar,
                          uint32_t skip_strand = kNoStrand) const;
+    /// Bare Embree closest-hit query (no shading, no filter context): distance or +inf.
+    /// Benchmarks use it as the raw intersection baseline.
+    float IntersectDistance(const Vec3f& org, const Vec3f& dir) const;
     /// True when anything blocks the segment (hair fibres are opaque to shadow rays).
     bool Occluded(const Vec3f& org, const Vec3f& dir, float tnear, float tfar,
                   uint32_t skip_strand = kNoStrand) const;
