@@ -35,6 +35,19 @@ struct SkipContext {
     const uint32_t* segment_strand;
 };
 
+RTCRay MakeRay(const Vec3f& org, const Vec3f& dir, float tnear, float tfar) {
+    RTCRay ray;
+    ray.org_x = org.x; ray.org_y = org.y; ray.org_z = org.z;
+    ray.dir_x = dir.x; ray.dir_y = dir.y; ray.dir_z = dir.z;
+    ray.tnear = tnear;
+    ray.tfar = tfar;
+    ray.time = 0;
+    ray.mask = 0xffffffffu;
+    ray.id = 0;
+    ray.flags = 0;
+    return ray;
+}
+
 void SkipOwnStrand(const RTCFilterFunctionNArguments* args) {
     const auto* ctx = reinterpret_cast<const SkipContext*>(args->context);
     if (ctx->skip_strand == kNoStrand) return;
@@ -165,14 +178,7 @@ SurfaceHit HairScene::Intersect(const Vec3f& org, const Vec3f& dir, float tnear,
     ctx.skip_strand = skip_strand;
     ctx.segment_strand = segment_strand_.data();
     RTCRayHit rh;
-    rh.ray.org_x = org.x; rh.ray.org_y = org.y; rh.ray.org_z = org.z;
-    rh.ray.dir_x = dir.x; rh.ray.dir_y = dir.y; rh.ray.dir_z = dir.z;
-    rh.ray.tnear = tnear;
-    rh.ray.tfar = tfar;
-    rh.ray.time = 0;
-    rh.ray.mask = 0xffffffffu;
-    rh.ray.id = 0;
-    rh.ray.flags = 0;
+    rh.ray = MakeRay(org, dir, tnear, tfar);
     rh.hit.geomID = RTC_INVALID_GEOMETRY_ID;
     rh.hit.instID[0] = RTC_INVALID_GEOMETRY_ID;
     rtcIntersect1(impl_->scene, &ctx.base, &rh);
@@ -224,14 +230,7 @@ float HairScene::IntersectDistance(const Vec3f& org, const Vec3f& dir) const {
     ctx.skip_strand = kNoStrand;
     ctx.segment_strand = segment_strand_.data();
     RTCRayHit rh;
-    rh.ray.org_x = org.x; rh.ray.org_y = org.y; rh.ray.org_z = org.z;
-    rh.ray.dir_x = dir.x; rh.ray.dir_y = dir.y; rh.ray.dir_z = dir.z;
-    rh.ray.tnear = 0;
-    rh.ray.tfar = INFINITY;
-    rh.ray.time = 0;
-    rh.ray.mask = 0xffffffffu;
-    rh.ray.id = 0;
-    rh.ray.flags = 0;
+    rh.ray = MakeRay(org, dir, 0.f, INFINITY);
     rh.hit.geomID = RTC_INVALID_GEOMETRY_ID;
     rh.hit.instID[0] = RTC_INVALID_GEOMETRY_ID;
     rtcIntersect1(impl_->scene, &ctx.base, &rh);
@@ -244,15 +243,7 @@ bool HairScene::Occluded(const Vec3f& org, const Vec3f& dir, float tnear, float 
     rtcInitIntersectContext(&ctx.base);
     ctx.skip_strand = skip_strand;
     ctx.segment_strand = segment_strand_.data();
-    RTCRay ray;
-    ray.org_x = org.x; ray.org_y = org.y; ray.org_z = org.z;
-    ray.dir_x = dir.x; ray.dir_y = dir.y; ray.dir_z = dir.z;
-    ray.tnear = tnear;
-    ray.tfar = tfar;
-    ray.time = 0;
-    ray.mask = 0xffffffffu;
-    ray.id = 0;
-    ray.flags = 0;
+    RTCRay ray = MakeRay(org, dir, tnear, tfar);
     rtcOccluded1(impl_->scene, &ctx.base, &ray);
     return ray.tfar < 0;  // Embree sets tfar = -inf on a hit
 }
