@@ -72,3 +72,23 @@ TEST(Camera, WorldToPixelToWorldRoundTrip) {
 
 }  // namespace
 }  // namespace groomlight::capture
+
+#include "core/capture/light_stage.h"
+
+namespace groomlight::capture {
+namespace {
+
+TEST(LightStage, OpenIlluminationLayout) {
+    auto lights = ReadLightStagePositions(std::string(GROOMLIGHT_SHARED_DATA) +
+                                          "/lightstage/openillumination_142_lights.json");
+    ASSERT_TRUE(lights.ok()) << lights.status();
+    ASSERT_EQ(lights->size(), 142u);
+    for (const Vec3d& p : *lights) {
+        EXPECT_GT(Length(p), 0.9);
+        EXPECT_LT(Length(p), 1.1);
+    }
+    EXPECT_EQ(ReadLightStagePositions("/nope.json").status().code(), absl::StatusCode::kNotFound);
+}
+
+}  // namespace
+}  // namespace groomlight::capture

@@ -1,11 +1,15 @@
 #include "core/geometry/strand_io.h"
 
+#include <algorithm>
+#include <array>
 #include <cstring>
+#include <fstream>
 #include <filesystem>
 
 #include <gtest/gtest.h>
 
 #include "core/base/binary_reader.h"
+#include "core/geometry/head_mesh.h"
 
 namespace groomlight::geometry {
 namespace {
@@ -261,6 +265,38 @@ TEST(StrandIo, UnknownExtensionAndMissingFile) {
     auto missing = ReadStrands("/nonexistent/hair.hair");
     EXPECT_EQ(missing.status().code(), absl::StatusCode::kNotFound);
     EXPECT_NE(missing.status().message().find("/nonexistent/hair.hair"), std::string::npos);
+}
+
+}  // namespace
+}  // namespace groomlight::geometry
+
+namespace groomlight::geometry {
+namespace {
+
+size_t UniquePositions(const HeadMesh& mesh) {
+    std::vector<std::array<float, 3>> p;
+    for (const Vec3f& v : mesh.positions) p.push_back({v.x, v.y, v.z});
+    std::sort(p.begin(), p.end());
+    return size_t(std::unique(p.begin(), p.end()) - p.begin());
+}
+
+TEST(HeadMeshIo, EveryHeadInSharedData) {
+    struct Case { const char* path; size_t vertices, triangles; bool uvs; };
+    const Case cases[] = {{"sintel/head.obj", 3046, 5952, true},
+                          {"sintel/head_collider.obj", 341, 678, false},
+                          {"sintel_lite/head.obj", 3046, 5952, false}};
+    for (const Case& c : cases) {
+        auto mesh = ReadHeadMesh(kData / c.path);
+        ASSERT_TRUE(mesh.ok()) << c.path << ": " << mesh.status();
+        EXPECT_EQ(mesh->triangles.size(), c.triangles) << c.path;
+        EXPECT_EQ(UniquePositions(*mesh), c.vertices) << c.path;
+        EXPECT_EQ(mesh->has_uvs(), c.uvs) << c.path;
+    }
+    auto missing = ReadHeadMesh(kData / "sintel/nope.obj");
+    EXPECT_EQ(missing.status().code(), absl::StatusCode::kNotFound);
+    auto dir = TempDir();
+    std::ofstream(dir / "bad.obj") << "v 0 0 0\nthis is not obj\n";
+    EXPECT_FALSE(ReadHeadMesh(dir / "bad.obj").ok());
 }
 
 }  // namespace
