@@ -1,5 +1,4 @@
 // groomlight capture check
-#include <fstream>
 #include <iostream>
 
 #include <nlohmann/json.hpp>
@@ -19,17 +18,12 @@ struct CheckArgs {
 int RunCheck(const CheckArgs& args) {
     capture::ManifestReport report;
     std::optional<capture::Capture> cap;
-    auto loaded = capture::LoadCapture(args.dir);
+    auto loaded = capture::LoadCapture(args.dir, {}, &report);
     if (loaded.ok()) {
         cap = std::move(*loaded);
         if (!args.shallow) capture::DeepCheckCapture(*cap, report);
-    } else if (loaded.status().code() == absl::StatusCode::kInvalidArgument) {
-        // Re-run validation to get the structured issue list.
-        std::ifstream in(std::filesystem::path(args.dir) / "capture.json");
-        std::string text((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
-        capture::ParseCaptureManifest(text, args.dir, {}, report);
-    } else {
-        return ReportError(loaded.status());
+    } else if (report.ok()) {
+        return ReportError(loaded.status());  // no manifest to validate (missing, unreadable)
     }
     size_t test_frames = 0;
     if (cap) {

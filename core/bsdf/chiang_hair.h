@@ -215,7 +215,21 @@ public:
         Geometry g = ComputeGeometry(wo);
         std::array<Rgb<T>, kPMax + 1> ap = Ap(g);
         Rgb<T> sum;
-        Lobes(wo, wi, g, [&](int p, const T& weight) { sum += ap[size_t(p)] * weight; });
+        Lobes(wi, g, [&](int p, const T& weight) { sum += ap[size_t(p)] * weight; });
+        return sum;
+    }
+
+    /// EvalProjected and Pdf from one pass over the lobes (one geometry, one A_p).
+    Rgb<T> EvalProjectedWithPdf(const Vec3<T>& wo, const Vec3<T>& wi, T& pdf) const {
+        Geometry g = ComputeGeometry(wo);
+        std::array<Rgb<T>, kPMax + 1> ap = Ap(g);
+        std::array<T, kPMax + 1> ap_pdf = ApPdf(ap);
+        Rgb<T> sum;
+        pdf = T(0);
+        Lobes(wi, g, [&](int p, const T& weight) {
+            sum += ap[size_t(p)] * weight;
+            pdf += ap_pdf[size_t(p)] * weight;
+        });
         return sum;
     }
 
@@ -231,14 +245,14 @@ public:
     /// Solid-angle pdf of Sample at wi (section 3.7).
     T Pdf(const Vec3<T>& wo, const Vec3<T>& wi) const {
         Geometry g = ComputeGeometry(wo);
-        std::array<T, kPMax + 1> ap_pdf = ApPdf(g);
+        std::array<T, kPMax + 1> ap_pdf = ApPdf(Ap(g));
         T sum(0);
-        Lobes(wo, wi, g, [&](int p, const T& weight) { sum += ap_pdf[size_t(p)] * weight; });
+        Lobes(wi, g, [&](int p, const T& weight) { sum += ap_pdf[size_t(p)] * weight; });
         return sum;
     }
 
     /// Lobe selection probabilities (luminance of A_p, normalised).
-    std::array<T, kPMax + 1> LobeProbabilities(const Vec3<T>& wo) const { return ApPdf(ComputeGeometry(wo)); }
+    std::array<T, kPMax + 1> LobeProbabilities(const Vec3<T>& wo) const { return ApPdf(Ap(ComputeGeometry(wo))); }
 
     /// Samples wi from four uniform numbers: lobe, azimuth, longitudinal xi1, cone angle xi2.
     /// `abs_cos_tilted` takes |cos theta_o'| before sampling (pbrt-v4, Mitsuba); pbrt-v3 does not.
@@ -251,7 +265,7 @@ public:
         using std::sin;
         using std::abs;
         Geometry g = ComputeGeometry(wo);
-        std::array<T, kPMax + 1> ap_pdf = ApPdf(g);
+        std::array<T, kPMax + 1> ap_pdf = ApPdf(Ap(g));
         int p = 0;
         for (; p < kPMax; ++p) {
             if (u_lobe < ap_pdf[size_t(p)]) break;
@@ -277,8 +291,10 @@ public:
         HairSample<T> out;
         out.wi = Vec3<T>(sin_theta_i, cos_theta_i * cos(phi_i), cos_theta_i * sin(phi_i));
         out.lobe = p;
-        out.pdf = Pdf(wo, out.wi);
-        out.f = Eval(wo, out.wi);
+        // Value and pdf of the whole mixture at wi; f divides by |wi.z| like Eval.
+        out.f = EvalProjectedWithPdf(wo, out.wi, out.pdf);
+        T c = abs(out.wi.z);
+        if (Value(c) > 0) out.f = out.f / c;
         return out;
     }
 
@@ -349,8 +365,7 @@ private:
         return ap;
     }
 
-    std::array<T, kPMax + 1> ApPdf(const Geometry& g) const {
-        std::array<Rgb<T>, kPMax + 1> ap = Ap(g);
+    static std::array<T, kPMax + 1> ApPdf(const std::array<Rgb<T>, kPMax + 1>& ap) {
         std::array<T, kPMax + 1> pdf;
         T sum(0);
         for (int p = 0; p <= kPMax; ++p) { pdf[size_t(p)] = Luminance(ap[size_t(p)]); sum += pdf[size_t(p)]; }
@@ -382,10 +397,9 @@ private:
 
     // Calls visit(p, Mp * Np) for each lobe (Np = 1/2pi for the residual).
     template <typename Visit>
-    void Lobes(const Vec3<T>& wo, const Vec3<T>& wi, const Geometry& g, Visit&& visit) const {
+    void Lobes(const Vec3<T>& wi, const Geometry& g, Visit&& visit) const {
         using std::abs;
         using std::atan2;
-        (void)wo;
         T sin_theta_i = Clamp(wi.x, -1.0, 1.0);
         T cos_theta_i = SafeSqrt(T(1) - sin_theta_i * sin_theta_i);
         T phi = atan2(wi.z, wi.y) - g.phi_o;

@@ -72,6 +72,10 @@ TEST(ChiangHair, MatchesPbrtV3GoldenValues) {
             EXPECT_LT(err, 1e-3) << "row " << i << " channel " << c << ": " << value[c] << " vs " << ref;
         }
         double p = bsdf.Pdf(o, in);
+        double p_joint = 0;
+        Rgb<double> F_joint = bsdf.EvalProjectedWithPdf(o, in, p_joint);
+        EXPECT_EQ(p_joint, p) << "row " << i;
+        EXPECT_EQ(F_joint, bsdf.EvalProjected(o, in)) << "row " << i;
         double perr = std::abs(p - r[pdf]) <= 1e-6 ? 0 : RelErr(p, r[pdf]);
         max_pdf = std::max(max_pdf, perr);
         EXPECT_LT(perr, 1e-3) << "row " << i << ": pdf " << p << " vs " << r[pdf];

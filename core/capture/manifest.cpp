@@ -413,14 +413,16 @@ std::optional<Capture> ParseCaptureManifest(const std::string& text,
     return capture;
 }
 
-StatusOr<Capture> LoadCapture(const std::filesystem::path& directory, const ManifestOptions& options) {
+StatusOr<Capture> LoadCapture(const std::filesystem::path& directory, const ManifestOptions& options,
+                              ManifestReport* report_out) {
     std::filesystem::path manifest = directory / "capture.json";
     auto bytes = ReadFileBytes(manifest);
     if (!bytes.ok()) {
         return Status(bytes.status().code(), StrCat("capture '", directory.string(),
                                                     "': no readable capture.json (", bytes.status().message(), ")"));
     }
-    ManifestReport report;
+    ManifestReport local;
+    ManifestReport& report = report_out ? *report_out : local;
     auto capture = ParseCaptureManifest(std::string(bytes->begin(), bytes->end()), directory, options, report);
     if (!capture) return report.ToStatus(StrCat("capture '", directory.string(), "'"));
     return std::move(*capture);

@@ -91,9 +91,10 @@ std::optional<Capture> ParseCaptureManifest(const std::string& text,
                                             const std::filesystem::path& directory,
                                             const ManifestOptions& options, ManifestReport& report);
 
-/// Reads `directory/capture.json` and validates it; the error lists every issue.
+/// Reads `directory/capture.json` and validates it; the error lists every issue. When
+/// `report` is given, the structured issues are appended to it as well.
 StatusOr<Capture> LoadCapture(const std::filesystem::path& directory,
-                              const ManifestOptions& options = {});
+                              const ManifestOptions& options = {}, ManifestReport* report = nullptr);
 
 /// Serialises a capture back to manifest JSON (pretty-printed).
 std::string CaptureManifestToJson(const Capture& capture);

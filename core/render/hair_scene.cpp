@@ -35,6 +35,14 @@ struct SkipContext {
     const uint32_t* segment_strand;
 };
 
+SkipContext MakeSkipContext(uint32_t skip_strand, const uint32_t* segment_strand) {
+    SkipContext ctx;
+    rtcInitIntersectContext(&ctx.base);
+    ctx.skip_strand = skip_strand;
+    ctx.segment_strand = segment_strand;
+    return ctx;
+}
+
 RTCRay MakeRay(const Vec3f& org, const Vec3f& dir, float tnear, float tfar) {
     RTCRay ray;
     ray.org_x = org.x; ray.org_y = org.y; ray.org_z = org.z;
@@ -171,17 +179,20 @@ StatusOr<std::unique_ptr<HairScene>> HairScene::Create(const geometry::StrandSet
     return s;
 }
 
-SurfaceHit HairScene::Intersect(const Vec3f& org, const Vec3f& dir, float tnear, float tfar,
+RTCRayHit HairScene::ClosestHit(const Vec3f& org, const Vec3f& dir, float tnear, float tfar,
                                 uint32_t skip_strand) const {
-    SkipContext ctx;
-    rtcInitIntersectContext(&ctx.base);
-    ctx.skip_strand = skip_strand;
-    ctx.segment_strand = segment_strand_.data();
+    SkipContext ctx = MakeSkipContext(skip_strand, segment_strand_.data());
     RTCRayHit rh;
     rh.ray = MakeRay(org, dir, tnear, tfar);
     rh.hit.geomID = RTC_INVALID_GEOMETRY_ID;
     rh.hit.instID[0] = RTC_INVALID_GEOMETRY_ID;
     rtcIntersect1(impl_->scene, &ctx.base, &rh);
+    return rh;
+}
+
+SurfaceHit HairScene::Intersect(const Vec3f& org, const Vec3f& dir, float tnear, float tfar,
+                                uint32_t skip_strand) const {
+    RTCRayHit rh = ClosestHit(org, dir, tnear, tfar, skip_strand);
     SurfaceHit hit;
     if (rh.hit.geomID == RTC_INVALID_GEOMETRY_ID) return hit;
     hit.t = rh.ray.tfar;
@@ -225,24 +236,13 @@ SurfaceHit HairScene::Intersect(const Vec3f& org, const Vec3f& dir, float tnear,
 }
 
 float HairScene::IntersectDistance(const Vec3f& org, const Vec3f& dir) const {
-    SkipContext ctx;
-    rtcInitIntersectContext(&ctx.base);
-    ctx.skip_strand = kNoStrand;
-    ctx.segment_strand = segment_strand_.data();
-    RTCRayHit rh;
-    rh.ray = MakeRay(org, dir, 0.f, INFINITY);
-    rh.hit.geomID = RTC_INVALID_GEOMETRY_ID;
-    rh.hit.instID[0] = RTC_INVALID_GEOMETRY_ID;
-    rtcIntersect1(impl_->scene, &ctx.base, &rh);
+    RTCRayHit rh = ClosestHit(org, dir, 0.f, INFINITY, kNoStrand);
     return rh.hit.geomID == RTC_INVALID_GEOMETRY_ID ? INFINITY : rh.ray.tfar;
 }
 
 bool HairScene::Occluded(const Vec3f& org, const Vec3f& dir, float tnear, float tfar,
                          uint32_t skip_strand) const {
-    SkipContext ctx;
-    rtcInitIntersectContext(&ctx.base);
-    ctx.skip_strand = skip_strand;
-    ctx.segment_strand = segment_strand_.data();
+    SkipContext ctx = MakeSkipContext(skip_strand, segment_strand_.data());
     RTCRay ray = MakeRay(org, dir, tnear, tfar);
     rtcOccluded1(impl_->scene, &ctx.base, &ray);
     return ray.tfar < 0;  // Embree sets tfar = -inf on a hit

@@ -12,6 +12,8 @@
 #include "core/geometry/head_mesh.h"
 #include "core/geometry/strands.h"
 
+struct RTCRayHit;
+
 namespace groomlight::render {
 
 enum class CurveBasis { kLinear, kBSpline };
@@ -66,6 +68,9 @@ public:
 
 private:
     HairScene() = default;
+    // The one closest-hit query behind Intersect and IntersectDistance.
+    RTCRayHit ClosestHit(const Vec3f& org, const Vec3f& dir, float tnear, float tfar,
+                         uint32_t skip_strand) const;
     static constexpr unsigned kInvalid = 0xffffffffu;
 
     struct Impl;

@@ -93,8 +93,14 @@ public:
             auto eval = [&](const Vec3f& wi, float* pdf) -> Vec3f {
                 if (hair) {
                     Vec3d wl = shading.frame.ToLocal(Vec3d(wi));
-                    bsdf::Rgb<double> F = shading.bsdf->EvalProjected(wo_local, wl);
-                    if (pdf) *pdf = float(shading.bsdf->Pdf(wo_local, wl));
+                    bsdf::Rgb<double> F;
+                    if (pdf) {
+                        double p_bsdf = 0;
+                        F = shading.bsdf->EvalProjectedWithPdf(wo_local, wl, p_bsdf);
+                        *pdf = float(p_bsdf);
+                    } else {
+                        F = shading.bsdf->EvalProjected(wo_local, wl);
+                    }
                     return Vec3f(float(F.x), float(F.y), float(F.z));
                 }
                 float c = std::max(0.f, Dot(wi, hit.normal));
