@@ -48,6 +48,9 @@ template <typename T>
 inline Vec3<T> Cross(const Vec3<T>& a, const Vec3<T>& b) {
     return {a.y * b.z - a.z * b.y, a.z * b.x - a.x * b.z, a.x * b.y - a.y * b.x};
 }
+/// Component-wise product (RGB colours are Vec3 too).
+template <typename T>
+inline Vec3<T> Mul(const Vec3<T>& a, const Vec3<T>& b) { return {a.x * b.x, a.y * b.y, a.z * b.z}; }
 template <typename T>
 inline T LengthSquared(const Vec3<T>& v) { return Dot(v, v); }
 template <typename T>

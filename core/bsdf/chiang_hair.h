@@ -35,9 +35,6 @@ inline constexpr int kPMax = 3;
 template <typename T>
 using Rgb = Vec3<T>;
 
-template <typename T>
-inline Rgb<T> Mul(const Rgb<T>& a, const Rgb<T>& b) { return {a.x * b.x, a.y * b.y, a.z * b.z}; }
-
 /// pbrt-v3 Spectrum::y() luminance weights.
 template <typename T>
 inline T Luminance(const Rgb<T>& c) { return 0.212671 * c.x + 0.715160 * c.y + 0.072169 * c.z; }

@@ -66,6 +66,13 @@ double SeamFraction(const std::vector<Vec3f>& roots, const std::vector<Vec2f>& u
     return double(jumps) / double(n);
 }
 
+// Lambert azimuthal equal-area radius of unit direction d about the pole:
+// rho = 2 sin(theta/2) = sqrt(2 - 2 cos theta), in [0, 2].
+float EqualAreaRadius(const Vec3f& d, const Vec3f& pole) {
+    float cos_theta = std::clamp(Dot(d, pole), -1.f, 1.f);
+    return std::sqrt(std::max(0.f, 2.f - 2.f * cos_theta));
+}
+
 }  // namespace
 
 const char* ScalpMethodName(ScalpMethod m) {
@@ -109,9 +116,7 @@ StatusOr<ScalpMap> ScalpMap::Build(const StrandSet& strands, const HeadMesh* hea
     map.axis_v_ = Cross(map.pole_, map.axis_u_);
     map.rho_max_ = 1e-6f;
     for (const Vec3f& r : roots) {
-        Vec3f d = Normalize(r - centre);
-        float rho = std::sqrt(std::max(0.f, 2.f - 2.f * Dot(d, map.pole_)));
-        map.rho_max_ = std::max(map.rho_max_, rho);
+        map.rho_max_ = std::max(map.rho_max_, EqualAreaRadius(Normalize(r - centre), map.pole_));
     }
     map.rho_max_ *= 1.0001f;
 
@@ -162,9 +167,7 @@ Vec2f ScalpMap::EqualArea(const Vec3f& root) const {
     float len = Length(d);
     if (!(len > 0)) return {0.5f, 0.5f};
     d = d / len;
-    // Lambert azimuthal equal-area: rho = 2 sin(theta/2) = sqrt(2 - 2 cos theta).
-    float cos_theta = std::clamp(Dot(d, pole_), -1.f, 1.f);
-    float rho = std::sqrt(std::max(0.f, 2.f - 2.f * cos_theta));
+    float rho = EqualAreaRadius(d, pole_);
     float a = Dot(d, axis_u_), b = Dot(d, axis_v_);
     float planar = std::sqrt(a * a + b * b);
     float x = planar > 0 ? rho * a / planar : 0.f, y = planar > 0 ? rho * b / planar : 0.f;
@@ -172,26 +175,25 @@ Vec2f ScalpMap::EqualArea(const Vec3f& root) const {
             std::clamp(0.5f + 0.5f * y / rho_max_, 0.f, 1.f)};
 }
 
-Vec2f ScalpMap::MapRoot(const Vec3f& root) const {
+std::vector<Vec2f> ScalpMap::MapRoots(const std::vector<Vec3f>& roots) const {
+    std::vector<Vec2f> uv(roots.size());
     if (method_ == ScalpMethod::kMeshUv) {
-        ClosestPoint cp = ClosestPoints(mesh_copy_, {root})[0];
-        return NormalizeUv(UvAt(mesh_copy_, cp));
+        std::vector<ClosestPoint> cps = ClosestPoints(mesh_copy_, roots);
+        for (size_t i = 0; i < cps.size(); ++i) uv[i] = NormalizeUv(UvAt(mesh_copy_, cps[i]));
+    } else {
+        for (size_t i = 0; i < roots.size(); ++i) uv[i] = EqualArea(roots[i]);
     }
-    return EqualArea(root);
+    return uv;
 }
+
+Vec2f ScalpMap::MapRoot(const Vec3f& root) const { return MapRoots({root})[0]; }
 
 std::vector<Vec3f> ScalpMap::MapPoints(const StrandSet& strands) const {
     std::vector<float> w = NormalizedArcLength(strands);
+    std::vector<Vec3f> r(strands.num_strands());
+    for (size_t s = 0; s < r.size(); ++s) r[s] = strands.root(s);
+    std::vector<Vec2f> roots = MapRoots(r);
     std::vector<Vec3f> out(strands.num_points());
-    std::vector<Vec2f> roots;
-    if (method_ == ScalpMethod::kMeshUv) {
-        std::vector<Vec3f> r(strands.num_strands());
-        for (size_t s = 0; s < r.size(); ++s) r[s] = strands.root(s);
-        std::vector<ClosestPoint> cps = ClosestPoints(mesh_copy_, r);
-        for (const auto& cp : cps) roots.push_back(NormalizeUv(UvAt(mesh_copy_, cp)));
-    } else {
-        for (size_t s = 0; s < strands.num_strands(); ++s) roots.push_back(EqualArea(strands.root(s)));
-    }
     for (size_t s = 0; s < strands.num_strands(); ++s) {
         for (uint32_t k = strands.offsets[s]; k < strands.offsets[s + 1]; ++k)
             out[k] = Vec3f(roots[s].x, roots[s].y, w[k]);

@@ -49,6 +49,9 @@ public:
     /// Maps an arbitrary root position (metres) with the same parameters (clamped to [0,1]^2).
     Vec2f MapRoot(const Vec3f& root) const;
 
+    /// Maps many root positions at once (one closest-point pass for the mesh-UV method).
+    std::vector<Vec2f> MapRoots(const std::vector<Vec3f>& roots) const;
+
     /// (u, v, w) of every point of `strands` (w = normalised arc length), roots mapped anew.
     std::vector<Vec3f> MapPoints(const StrandSet& strands) const;
 

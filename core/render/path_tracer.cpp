@@ -75,7 +75,7 @@ public:
                 if (env) {
                     Vec3f le = env->Radiance(dir);
                     float w = last_bsdf_pdf > 0 ? PowerHeuristic(last_bsdf_pdf, env->Pdf(dir)) : 1.f;
-                    L += Vec3f(beta.x * le.x, beta.y * le.y, beta.z * le.z) * w;
+                    L += Mul(beta, le) * w;
                 }
                 break;
             }
@@ -120,7 +120,7 @@ public:
                 ++st.shadow;
                 if (scene_.Occluded(origin, wi, 0.f, d * (1 - 1e-4f), self)) continue;
                 Vec3f I(light.intensity);
-                L += Vec3f(beta.x * F.x * I.x, beta.y * F.y * I.y, beta.z * F.z * I.z) / d2;
+                L += Mul(Mul(beta, F), I) / d2;
             }
             // Environment: light sample with MIS against the BSDF.
             if (env) {
@@ -134,8 +134,7 @@ public:
                             // On the last bounce no BSDF sample follows: the light sample takes it all.
                             bool last = depth + 1 >= settings_.max_bounces;
                             float w = last ? 1.f : PowerHeuristic(ls.pdf, bsdf_pdf);
-                            L += Vec3f(beta.x * F.x * ls.radiance.x, beta.y * F.y * ls.radiance.y,
-                                       beta.z * F.z * ls.radiance.z) * (w / ls.pdf);
+                            L += Mul(Mul(beta, F), ls.radiance) * (w / ls.pdf);
                         }
                     }
                 }
@@ -159,7 +158,7 @@ public:
                 if (!(pdf > 0)) break;
                 weight = settings_.head_albedo;
             }
-            beta = Vec3f(beta.x * weight.x, beta.y * weight.y, beta.z * weight.z);
+            beta = Mul(beta, weight);
             if (depth + 1 >= settings_.rr_depth) {
                 float q = std::min(0.95f, std::max({beta.x, beta.y, beta.z}));
                 if (rng.NextFloat() >= q) break;
