@@ -23,6 +23,14 @@ StatusOr<std::vector<uint8_t>> ReadFileBytes(const std::filesystem::path& path);
 /// a half-written file under the final name.
 Status WriteFileBytesAtomically(const std::filesystem::path& path, const void* data, size_t size);
 
+/// Appends the bytes of a trivially copyable value (little-endian on our targets), for writers.
+template <typename T>
+void AppendBytes(std::vector<uint8_t>& out, const T& value) {
+    static_assert(std::is_trivially_copyable_v<T>);
+    const auto* p = reinterpret_cast<const uint8_t*>(&value);
+    out.insert(out.end(), p, p + sizeof(T));
+}
+
 class BinaryReader {
 public:
     BinaryReader(const std::vector<uint8_t>& bytes, std::string file_label)

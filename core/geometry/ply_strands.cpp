@@ -363,10 +363,7 @@ std::vector<uint8_t> EncodePlyStrands(const StrandSet& set, bool ascii) {
     h << "element strand " << set.num_strands() << "\nproperty ushort nsegs\nend_header\n";
     std::string head = h.str();
     std::vector<uint8_t> out(head.begin(), head.end());
-    auto put = [&](const auto& v) {
-        const auto* p = reinterpret_cast<const uint8_t*>(&v);
-        out.insert(out.end(), p, p + sizeof(v));
-    };
+    auto put = [&out](const auto& v) { AppendBytes(out, v); };
     for (size_t i = 0; i < set.num_points(); ++i) {
         const Vec3f& p = set.points[i];
         if (ascii) {

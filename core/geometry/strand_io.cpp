@@ -15,12 +15,6 @@ namespace {
 constexpr uint32_t kHairSegmentsBit = 1, kHairPointsBit = 2, kHairThicknessBit = 4,
                    kHairTransparencyBit = 8, kHairColorsBit = 16, kHairUvsBit = 32;
 
-template <typename T>
-void Append(std::vector<uint8_t>& out, const T& value) {
-    const auto* p = reinterpret_cast<const uint8_t*>(&value);
-    out.insert(out.end(), p, p + sizeof(T));
-}
-
 // Rejects NaN/Inf coordinates with the byte offset of the offending float.
 Status CheckFinitePoints(const BinaryReader& reader, const std::vector<float>& xyz,
                          size_t first_byte, size_t stride_floats, size_t used_floats) {
@@ -177,20 +171,20 @@ std::vector<uint8_t> EncodeCyHair(const StrandSet& set) {
     uint32_t arrays = kHairSegmentsBit | kHairPointsBit;
     if (!set.radius.empty()) arrays |= kHairThicknessBit;
     if (!set.color.empty()) arrays |= kHairColorsBit;
-    Append(out, static_cast<uint32_t>(set.num_strands()));
-    Append(out, static_cast<uint32_t>(set.num_points()));
-    Append(out, arrays);
-    Append(out, uint32_t{0});
-    Append(out, 1.0f);
-    Append(out, 0.0f);
-    Append(out, 1.0f); Append(out, 1.0f); Append(out, 1.0f);
+    AppendBytes(out, static_cast<uint32_t>(set.num_strands()));
+    AppendBytes(out, static_cast<uint32_t>(set.num_points()));
+    AppendBytes(out, arrays);
+    AppendBytes(out, uint32_t{0});
+    AppendBytes(out, 1.0f);
+    AppendBytes(out, 0.0f);
+    AppendBytes(out, 1.0f); AppendBytes(out, 1.0f); AppendBytes(out, 1.0f);
     char info[88] = "groomlight";
     out.insert(out.end(), info, info + 88);
     for (size_t i = 0; i < set.num_strands(); ++i)
-        Append(out, static_cast<uint16_t>(set.strand_size(i) - 1));
-    for (const Vec3f& p : set.points) { Append(out, p.x); Append(out, p.y); Append(out, p.z); }
-    for (float r : set.radius) Append(out, 2.f * r);
-    for (const Vec3f& c : set.color) { Append(out, c.x); Append(out, c.y); Append(out, c.z); }
+        AppendBytes(out, static_cast<uint16_t>(set.strand_size(i) - 1));
+    for (const Vec3f& p : set.points) { AppendBytes(out, p.x); AppendBytes(out, p.y); AppendBytes(out, p.z); }
+    for (float r : set.radius) AppendBytes(out, 2.f * r);
+    for (const Vec3f& c : set.color) { AppendBytes(out, c.x); AppendBytes(out, c.y); AppendBytes(out, c.z); }
     return out;
 }
 
@@ -237,11 +231,11 @@ StatusOr<StrandSet> ParseUscData(const std::vector<uint8_t>& bytes, const std::s
 std::vector<uint8_t> EncodeUscData(const StrandSet& set) {
     std::vector<uint8_t> out;
     out.reserve(4 + 4 * set.num_strands() + 12 * set.num_points());
-    Append(out, static_cast<int32_t>(set.num_strands()));
+    AppendBytes(out, static_cast<int32_t>(set.num_strands()));
     for (size_t s = 0; s < set.num_strands(); ++s) {
-        Append(out, static_cast<int32_t>(set.strand_size(s)));
+        AppendBytes(out, static_cast<int32_t>(set.strand_size(s)));
         for (uint32_t k = set.offsets[s]; k < set.offsets[s + 1]; ++k) {
-            Append(out, set.points[k].x); Append(out, set.points[k].y); Append(out, set.points[k].z);
+            AppendBytes(out, set.points[k].x); AppendBytes(out, set.points[k].y); AppendBytes(out, set.points[k].z);
         }
     }
     return out;
@@ -271,7 +265,6 @@ StatusOr<StrandSet> ParseTressFx(const std::vector<uint8_t>& bytes, const std::s
         uint64_t points = uint64_t{strands} * per_strand;
         r.Seek(pos_offset);
         std::vector<float> xyzw;
-        GROOMLIGHT_RETURN_IF_ERROR(r.Require(0, "vertex positions"));
         GROOMLIGHT_RETURN_IF_ERROR(r.ReadArray(4 * points, "vertex positions (float4)", xyzw));
         GROOMLIGHT_RETURN_IF_ERROR(CheckFinitePoints(r, xyzw, pos_offset, 4, 3));
         size_t end = r.offset();
