@@ -3,6 +3,7 @@
 // on the thread count or the scheduling order.
 #pragma once
 
+#include <cmath>
 #include <cstdint>
 
 namespace groomlight {
@@ -53,6 +54,12 @@ public:
             uint32_t r = NextU32();
             if (r >= threshold) return r % bound;
         }
+    }
+
+    /// Standard normal deviate (Box-Muller; consumes two doubles).
+    double NextGaussian() {
+        double u1 = 1.0 - NextDouble(), u2 = NextDouble();  // u1 in (0, 1]: log is finite
+        return std::sqrt(-2.0 * std::log(u1)) * std::cos(6.283185307179586 * u2);
     }
 
     uint64_t state() const { return state_; }

@@ -1,5 +1,6 @@
 #include "core/render/path_tracer.h"
 
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 
@@ -24,10 +25,12 @@ struct LocalStats {
     uint64_t camera = 0, shadow = 0, continuation = 0, nonfinite = 0;
 };
 
-// Hair shading at a hit: the BSDF in the (possibly rotated) fibre frame.
+// Hair shading at a hit: the BSDF in the (possibly rotated) fibre frame, plus the truth-only
+// sheen strength of the strand.
 struct HairShading {
     bsdf::HairFrame<double> frame;
     std::optional<bsdf::ChiangHair<double>> bsdf;
+    float glint = 0;
 };
 
 HairShading ShadeHair(const SurfaceHit& hit, const HairMaterial& m) {
@@ -41,9 +44,21 @@ HairShading ShadeHair(const SurfaceHit& hit, const HairMaterial& m) {
         Vec3f r = m.point_rotation[hit.point] * (1 - u) + m.point_rotation[hit.point + 1] * u;
         s.frame = s.frame.Rotated(Vec3d(r));
     }
-    s.bsdf.emplace(double(hit.h), double(m.eta), bsdf::Rgb<double>(sigma.x, sigma.y, sigma.z), double(m.beta_m),
-                   double(m.beta_n), double(m.alpha_degrees));
+    double roughness = m.strand_roughness_scale.empty() ? 1.0 : m.strand_roughness_scale[hit.strand];
+    if (!m.strand_glint.empty()) s.glint = m.strand_glint[hit.strand];
+    s.bsdf.emplace(double(hit.h), double(m.eta), bsdf::Rgb<double>(sigma.x, sigma.y, sigma.z),
+                   double(m.beta_m) * roughness, double(m.beta_n) * roughness, double(m.alpha_degrees));
     return s;
+}
+
+// The truth-only sheen (projected, white): a Gaussian around untilted mirror reflection in
+// longitudinal angle (theta_i = -theta_o) with back-scattering azimuthal weight (1 + cos phi)/2.
+// Chiang's R lobe is tilted by alpha and shaped by beta_m, so no global parameter reproduces it.
+float SheenProjected(const Vec3d& wo, const Vec3d& wi, float width_rad) {
+    double theta_d = std::asin(std::clamp(wo.x, -1.0, 1.0)) + std::asin(std::clamp(wi.x, -1.0, 1.0));
+    double phi = std::atan2(wi.z, wi.y) - std::atan2(wo.z, wo.y);
+    double g = std::exp(-0.5 * theta_d * theta_d / (double(width_rad) * width_rad));
+    return float(g * 0.5 * (1 + std::cos(phi)) * std::abs(wi.z));
 }
 
 Vec3f CosineHemisphere(const Vec3f& n, float u0, float u1, float& pdf) {
@@ -61,9 +76,12 @@ public:
                const RenderSettings& settings)
         : scene_(scene), material_(material), lighting_(lighting), settings_(settings) {}
 
-    // Radiance along a camera ray; `hit_hair` reports whether the first hit is hair.
-    Vec3f Li(Vec3f org, Vec3f dir, Pcg32& rng, LocalStats& st, bool& hit_hair) const {
-        Vec3f L(0, 0, 0), beta(1, 1, 1);
+    // Radiance along a camera ray, added into `L`: with `per_light`, point light k goes to L[k]
+    // and the environment to L[num lights]; otherwise everything goes to L[0]. `hit_hair`
+    // reports whether the first hit is hair.
+    void Li(Vec3f org, Vec3f dir, Pcg32& rng, LocalStats& st, bool& hit_hair, Vec3f* L, bool per_light) const {
+        Vec3f beta(1, 1, 1);
+        const size_t env_channel = per_light ? lighting_.point_lights.size() : 0;
         uint32_t skip = kNoStrand;
         float last_bsdf_pdf = 0;  // 0 = the previous direction was not BSDF sampled (camera)
         const Environment* env = lighting_.environment;
@@ -75,7 +93,7 @@ public:
                 if (env) {
                     Vec3f le = env->Radiance(dir);
                     float w = last_bsdf_pdf > 0 ? PowerHeuristic(last_bsdf_pdf, env->Pdf(dir)) : 1.f;
-                    L += Mul(beta, le) * w;
+                    L[env_channel] += Mul(beta, le) * w;
                 }
                 break;
             }
@@ -89,10 +107,14 @@ public:
             Vec3f origin = hair ? p : p + hit.normal * settings_.shadow_epsilon;
             Vec3d wo_local = hair ? shading.frame.ToLocal(Vec3d(wo)) : Vec3d();
 
-            // F(wo, wi) = f |cos| for hair, albedo/pi |cos| for the head.
-            auto eval = [&](const Vec3f& wi, float* pdf) -> Vec3f {
+            const float glint_width = material_.glint_width_degrees * kPiF / 180.f;
+            // F(wo, wi) = f |cos| for hair, albedo/pi |cos| for the head; `sheen` gets the
+            // truth-only sheen, which has no sampling counterpart (direct light only).
+            auto eval = [&](const Vec3f& wi, float* pdf, float& sheen) -> Vec3f {
+                sheen = 0;
                 if (hair) {
                     Vec3d wl = shading.frame.ToLocal(Vec3d(wi));
+                    if (shading.glint > 0) sheen = shading.glint * SheenProjected(wo_local, wl, glint_width);
                     bsdf::Rgb<double> F;
                     if (pdf) {
                         double p_bsdf = 0;
@@ -109,32 +131,35 @@ public:
             };
 
             // Next-event estimation: every point light, one shadow ray each.
-            for (const capture::PointLight& light : lighting_.point_lights) {
+            for (size_t k = 0; k < lighting_.point_lights.size(); ++k) {
+                const capture::PointLight& light = lighting_.point_lights[k];
                 Vec3f to = Vec3f(light.position) - origin;
                 float d2 = LengthSquared(to);
                 if (!(d2 > 0)) continue;
                 float d = std::sqrt(d2);
                 Vec3f wi = to / d;
-                Vec3f F = eval(wi, nullptr);
+                float sheen = 0;
+                Vec3f F = eval(wi, nullptr, sheen) + Vec3f(sheen, sheen, sheen);
                 if (F.x <= 0 && F.y <= 0 && F.z <= 0) continue;
                 ++st.shadow;
                 if (scene_.Occluded(origin, wi, 0.f, d * (1 - 1e-4f), self)) continue;
                 Vec3f I(light.intensity);
-                L += Mul(Mul(beta, F), I) / d2;
+                L[per_light ? k : 0] += Mul(Mul(beta, F), I) / d2;
             }
             // Environment: light sample with MIS against the BSDF.
             if (env) {
                 Environment::Sample ls = env->SampleDirection(rng.NextFloat(), rng.NextFloat());
                 if (ls.pdf > 0) {
-                    float bsdf_pdf = 0;
-                    Vec3f F = eval(ls.direction, &bsdf_pdf);
-                    if (F.x > 0 || F.y > 0 || F.z > 0) {
+                    float bsdf_pdf = 0, sheen = 0;
+                    Vec3f F = eval(ls.direction, &bsdf_pdf, sheen);
+                    if (F.x > 0 || F.y > 0 || F.z > 0 || sheen > 0) {
                         ++st.shadow;
                         if (!scene_.Occluded(origin, ls.direction, 0.f, INFINITY, self)) {
                             // On the last bounce no BSDF sample follows: the light sample takes it all.
                             bool last = depth + 1 >= settings_.max_bounces;
                             float w = last ? 1.f : PowerHeuristic(ls.pdf, bsdf_pdf);
-                            L += Mul(Mul(beta, F), ls.radiance) * (w / ls.pdf);
+                            Vec3f Fw = F * w + Vec3f(sheen, sheen, sheen);
+                            L[env_channel] += Mul(Mul(beta, Fw), ls.radiance) / ls.pdf;
                         }
                     }
                 }
@@ -170,7 +195,6 @@ public:
             skip = self;
             last_bsdf_pdf = pdf;
         }
-        return L;
     }
 
 private:
@@ -180,24 +204,28 @@ private:
     const RenderSettings& settings_;
 };
 
-}  // namespace
 
-StatusOr<capture::Image> RenderImage(const HairScene& scene, const HairMaterial& material,
-                                     const capture::Camera& camera, const Lighting& lighting,
-                                     const RenderSettings& settings, RenderStats* stats,
-                                     const RenderControl& control) {
-    size_t np = scene.strands().num_points();
-    if (!material.point_sigma_a.empty() && material.point_sigma_a.size() != np)
-        return absl::InvalidArgumentError(StrCat("material: point_sigma_a has ", material.point_sigma_a.size(),
-                                                 " entries for ", np, " strand points"));
-    if (!material.point_rotation.empty() && material.point_rotation.size() != np)
-        return absl::InvalidArgumentError(StrCat("material: point_rotation has ", material.point_rotation.size(),
-                                                 " entries for ", np, " strand points"));
+// The shared pixel loop: `channels` images, filled as Li's channels.
+StatusOr<std::vector<capture::Image>> RenderChannels(const HairScene& scene, const HairMaterial& material,
+                                                     const capture::Camera& camera, const Lighting& lighting,
+                                                     const RenderSettings& settings, bool per_light,
+                                                     RenderStats* stats, const RenderControl& control) {
+    size_t np = scene.strands().num_points(), ns = scene.strands().num_strands();
+    auto check_size = [](const char* name, size_t have, size_t want, const char* what) -> Status {
+        if (have == 0 || have == want) return Status();
+        return absl::InvalidArgumentError(StrCat("material: ", name, " has ", have, " entries for ", want, " ", what));
+    };
+    GROOMLIGHT_RETURN_IF_ERROR(check_size("point_sigma_a", material.point_sigma_a.size(), np, "strand points"));
+    GROOMLIGHT_RETURN_IF_ERROR(check_size("point_rotation", material.point_rotation.size(), np, "strand points"));
+    GROOMLIGHT_RETURN_IF_ERROR(check_size("strand_roughness_scale", material.strand_roughness_scale.size(), ns, "strands"));
+    GROOMLIGHT_RETURN_IF_ERROR(check_size("strand_glint", material.strand_glint.size(), ns, "strands"));
     if (settings.spp < 1 || settings.max_bounces < 1)
         return absl::InvalidArgumentError("render: spp and max_bounces must be >= 1");
     if (camera.width < 1 || camera.height < 1) return absl::InvalidArgumentError("render: empty camera");
     auto start = std::chrono::steady_clock::now();
-    capture::Image image(camera.width, camera.height, 4);
+    const size_t channels = per_light ? lighting.point_lights.size() + (lighting.environment ? 1 : 0) : 1;
+    std::vector<capture::Image> images(per_light ? lighting.point_lights.size() : 1,
+                                       capture::Image(camera.width, camera.height, 4));
     Integrator integrator(scene, material, lighting, settings);
     tbb::combinable<LocalStats> local;
     std::atomic<int> rows_done{0};
@@ -205,13 +233,15 @@ StatusOr<capture::Image> RenderImage(const HairScene& scene, const HairMaterial&
     Vec3f eye(camera.Position());
     tbb::parallel_for(tbb::blocked_range<int>(0, camera.height, 1), [&](const tbb::blocked_range<int>& rows) {
         LocalStats& st = local.local();
+        std::vector<Vec3f> L(channels);
+        std::vector<Vec3d> sum(channels);
         for (int y = rows.begin(); y < rows.end(); ++y) {
             if (control.cancel && control.cancel->load(std::memory_order_relaxed)) {
                 cancelled = true;
                 return;
             }
             for (int x = 0; x < camera.width; ++x) {
-                Vec3d sum;
+                std::fill(sum.begin(), sum.end(), Vec3d());
                 int covered = 0;
                 uint64_t pixel = uint64_t(y) * uint64_t(camera.width) + uint64_t(x);
                 for (int s = 0; s < settings.spp; ++s) {
@@ -221,16 +251,23 @@ StatusOr<capture::Image> RenderImage(const HairScene& scene, const HairMaterial&
                     if (settings.jitter) { px += rng.NextDouble() - 0.5; py += rng.NextDouble() - 0.5; }
                     Vec3f dir(camera.PixelDirection(px, py));
                     bool hair = false;
-                    Vec3f L = integrator.Li(eye, dir, rng, st, hair);
-                    if (!IsFinite(L)) { ++st.nonfinite; L = Vec3f(0, 0, 0); }
-                    sum += Vec3d(L);
+                    std::fill(L.begin(), L.end(), Vec3f(0, 0, 0));
+                    integrator.Li(eye, dir, rng, st, hair, L.data(), per_light);
+                    for (size_t c = 0; c < channels; ++c) {
+                        if (!IsFinite(L[c])) { ++st.nonfinite; L[c] = Vec3f(0, 0, 0); }
+                        sum[c] += Vec3d(L[c]);
+                    }
                     covered += hair;
                 }
                 double inv = 1.0 / settings.spp;
-                image.at(x, y, 0) = float(sum.x * inv);
-                image.at(x, y, 1) = float(sum.y * inv);
-                image.at(x, y, 2) = float(sum.z * inv);
-                image.at(x, y, 3) = float(covered * inv);
+                for (size_t i = 0; i < images.size(); ++i) {
+                    // Without per-light output, channel 0 holds everything; the environment
+                    // channel of a per-light render is dropped (RenderOlat has none).
+                    images[i].at(x, y, 0) = float(sum[i].x * inv);
+                    images[i].at(x, y, 1) = float(sum[i].y * inv);
+                    images[i].at(x, y, 2) = float(sum[i].z * inv);
+                    images[i].at(x, y, 3) = float(covered * inv);
+                }
             }
             int done = ++rows_done;
             if (control.progress) control.progress(done, camera.height);
@@ -250,7 +287,29 @@ StatusOr<capture::Image> RenderImage(const HairScene& scene, const HairMaterial&
     }
     if (stats) *stats = total;
     if (cancelled) return absl::CancelledError("render cancelled");
-    return image;
+    return images;
+}
+
+}  // namespace
+
+StatusOr<capture::Image> RenderImage(const HairScene& scene, const HairMaterial& material,
+                                     const capture::Camera& camera, const Lighting& lighting,
+                                     const RenderSettings& settings, RenderStats* stats,
+                                     const RenderControl& control) {
+    GROOMLIGHT_ASSIGN_OR_RETURN(auto images,
+                                RenderChannels(scene, material, camera, lighting, settings, false, stats, control));
+    return std::move(images[0]);
+}
+
+StatusOr<std::vector<capture::Image>> RenderOlat(const HairScene& scene, const HairMaterial& material,
+                                                 const capture::Camera& camera,
+                                                 const std::vector<capture::PointLight>& lights,
+                                                 const RenderSettings& settings, RenderStats* stats,
+                                                 const RenderControl& control) {
+    if (lights.empty()) return absl::InvalidArgumentError("render: no lights for a one-light-at-a-time render");
+    Lighting lighting;
+    lighting.point_lights = lights;
+    return RenderChannels(scene, material, camera, lighting, settings, true, stats, control);
 }
 
 }  // namespace groomlight::render

@@ -30,6 +30,11 @@ struct HairMaterial {
     float beta_m = 0.3f, beta_n = 0.3f, alpha_degrees = 2.f, eta = 1.55f;
     std::vector<Vec3f> point_sigma_a;   ///< empty, or one per strand point (overrides sigma_a)
     std::vector<Vec3f> point_rotation;  ///< empty, or one Rodrigues vector per strand point
+
+    // Effects outside the fitted model, used only to render synthetic truth (synth/):
+    std::vector<float> strand_roughness_scale;  ///< empty, or per strand: multiplies beta_m and beta_n
+    std::vector<float> strand_glint;            ///< empty, or per strand: strength of a white sheen lobe
+    float glint_width_degrees = 4.f;            ///< longitudinal width of that lobe
 };
 
 struct RenderSettings {
@@ -65,5 +70,15 @@ StatusOr<capture::Image> RenderImage(const HairScene& scene, const HairMaterial&
                                      const capture::Camera& camera, const Lighting& lighting,
                                      const RenderSettings& settings, RenderStats* stats = nullptr,
                                      const RenderControl& control = {});
+
+/// One-light-at-a-time rendering: camera paths are traced once and every vertex connects to
+/// every light, giving one RGBA image per light. Image k equals RenderImage with lights[k] alone
+/// (same seed), since path sampling never depends on the lights; the cost is one set of paths
+/// plus one shadow ray per vertex and light.
+StatusOr<std::vector<capture::Image>> RenderOlat(const HairScene& scene, const HairMaterial& material,
+                                                 const capture::Camera& camera,
+                                                 const std::vector<capture::PointLight>& lights,
+                                                 const RenderSettings& settings, RenderStats* stats = nullptr,
+                                                 const RenderControl& control = {});
 
 }  // namespace groomlight::render

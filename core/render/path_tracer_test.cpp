@@ -8,6 +8,7 @@
 #include "core/base/rng.h"
 #include "core/bsdf/chiang_hair.h"
 #include "core/bsdf/hair_frame.h"
+#include "core/geometry/head_mesh.h"
 #include "core/geometry/strand_io.h"
 
 namespace groomlight::render {
@@ -197,6 +198,42 @@ TEST(PathTracer, StrandPointsProjectOntoCoveredPixels) {
     }
     ASSERT_GT(inside, 500);
     EXPECT_GT(double(covered) / inside, 0.99) << covered << " of " << inside;
+}
+
+// Paths never depend on the lights, so the one-light-at-a-time render of light k is the
+// single-light render of light k, bit for bit (same seed, same sample streams).
+TEST(PathTracer, OlatImagesEqualSingleLightRenders) {
+    auto strands = SintelSubset(300);
+    auto scene = HairScene::Create(strands, nullptr, {CurveBasis::kLinear, 2e-4f});
+    ASSERT_TRUE(scene.ok());
+    HairMaterial m;
+    m.strand_glint.assign(strands.num_strands(), 0.5f);  // the truth-only sheen is light-independent too
+    std::vector<capture::PointLight> lights = {{"A", {0.4, 1.9, 0.6}, {1, 1, 1}},
+                                               {"B", {-0.5, 1.2, 0.3}, {2, 1, 0.5}},
+                                               {"C", {0.0, 1.6, -0.8}, {1, 1, 1}}};
+    RenderSettings settings;
+    settings.spp = 4;
+    settings.max_bounces = 4;
+    settings.rr_depth = 2;
+    auto olat = RenderOlat(**scene, m, FrontCamera(20), lights, settings);
+    ASSERT_TRUE(olat.ok()) << olat.status();
+    ASSERT_EQ(olat->size(), 3u);
+    for (size_t k = 0; k < lights.size(); ++k) {
+        Lighting one;
+        one.point_lights = {lights[k]};
+        auto single = RenderImage(**scene, m, FrontCamera(20), one, settings);
+        ASSERT_TRUE(single.ok());
+        EXPECT_EQ(single->pixels, (*olat)[k].pixels) << "light " << k;
+    }
+}
+
+TEST(HairScene, HeadOnlySceneHasNoHair) {
+    auto head = geometry::ReadHeadMesh(kData / "sintel/head.obj");
+    ASSERT_TRUE(head.ok()) << head.status();
+    auto scene = HairScene::Create(geometry::StrandSet{}, &*head);
+    ASSERT_TRUE(scene.ok()) << scene.status();
+    SurfaceHit hit = (*scene)->Intersect({0.f, 1.55f, 0.6f}, {0.f, 0.f, -1.f}, 0, INFINITY);
+    EXPECT_EQ(hit.kind, SurfaceHit::Kind::kHead);
 }
 
 TEST(PathTracer, CancellationStopsTheRender) {
