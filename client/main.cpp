@@ -16,8 +16,8 @@ int ReportError(const absl::Status& status) {
 int main(int argc, char** argv) {
     using namespace groomlight;
     CLI::App app{"GroomLight: relightable hair appearance from light-stage captures.\n"
-                 "Inspect and convert strand files, validate captures (more commands arrive with "
-                 "the renderer, the fitting stages and the service)."};
+                 "Inspect and convert strand files, validate and synthesise captures, evaluate and render "
+                 "the hair BSDF (fitting and the service arrive with their issues)."};
     app.require_subcommand(1);
     std::string log_level = "warn";
     app.add_option("--log-level", log_level, "trace, debug, info, warn, error or off")
@@ -27,6 +27,7 @@ int main(int argc, char** argv) {
     cli::AddCaptureCommands(app, run);
     cli::AddBsdfCommands(app, run);
     cli::AddRenderCommands(app, run);
+    cli::AddSynthCommands(app, run);
     try {
         app.parse(argc, argv);
     } catch (const CLI::CallForHelp& e) {

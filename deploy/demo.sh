@@ -23,5 +23,8 @@ echo "== path-traced Sintel hair and head under one point light (8 bounces, 32 s
   --eye 0.25 1.62 0.45 --target 0 1.55 0 --light 0.6 2.2 0.8 --light-intensity 0.6 0.6 0.6 \
   --eumelanin 0.4 --pheomelanin 0.3 --width 256 --height 256 --spp 32 --bounces 8 \
   -o "$out/sintel.exr" --png "$out/sintel.png"
-echo "demo: outputs are in $out (sintel.exr: linear RGBA, alpha = hair coverage; sintel.png; lobes.png)"
+echo "== a synthetic OLAT capture of 3,000 Sintel strands (8 cameras x 24 lights) with known truth"
+"$gl" synth --preset small --overwrite --out "$out/capture_small"
+"$gl" capture check "$out/capture_small"
+echo "demo: outputs are in $out (sintel.exr: linear RGBA, alpha = hair coverage; sintel.png; lobes.png; capture_small/ with preview/contact_sheet.png)"
 echo "Sintel hair and head (c) Blender Foundation | durian.blender.org, CC BY 3.0"

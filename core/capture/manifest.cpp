@@ -357,6 +357,13 @@ std::optional<Capture> ParseCaptureManifest(const std::string& text,
                     frame.exposure = *exposure;
                 }
                 f.RejectUnknownKeys();
+                const json& fj = (*frames)[i];
+                if (auto e = fj.find("extra"); e != fj.end() && e->is_object()) {
+                    if (auto b = e->find("back_lit"); b != e->end()) {
+                        if (b->is_boolean()) frame.back_lit = b->get<bool>();
+                        else report.Add(Child(Child(f.pointer(), "extra"), "back_lit"), "expected true or false");
+                    }
+                }
                 capture.frames.push_back(frame);
             }
         }
@@ -458,6 +465,7 @@ std::string CaptureManifestToJson(const Capture& c) {
         json j = {{"camera", c.cameras[f.camera].id}, {"light", c.lights[f.light].id},
                   {"image", f.image}, {"exposure", f.exposure}};
         if (!f.mask.empty()) j["mask"] = f.mask;
+        if (f.back_lit) j["extra"] = {{"back_lit", true}};
         frames.push_back(j);
     }
     doc["frames"] = frames;

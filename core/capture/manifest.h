@@ -31,6 +31,7 @@ struct Frame {
     std::string image;  ///< relative to the capture directory
     std::string mask;   ///< relative; empty when none
     double exposure = 1.0;
+    bool back_lit = false;  ///< "extra": {"back_lit": true}: the light is behind the hair (fits skip it)
 };
 
 struct HairReference {

@@ -2,11 +2,13 @@
 
 #include <algorithm>
 #include <cmath>
+#include <sstream>
 
 #include <assimp/Importer.hpp>
 #include <assimp/postprocess.h>
 #include <assimp/scene.h>
 
+#include "core/base/binary_reader.h"
 #include "core/base/strings.h"
 
 namespace groomlight::geometry {
@@ -90,6 +92,24 @@ Vec3f ClosestOnTriangle(const Vec3f& p, const Vec3f& a, const Vec3f& b, const Ve
 }
 
 }  // namespace
+
+Status WriteHeadMeshObj(const HeadMesh& mesh, const std::filesystem::path& path) {
+    std::ostringstream out;
+    out.precision(9);
+    out << "# written by groomlight\n";
+    for (const Vec3f& p : mesh.positions) out << "v " << p.x << " " << p.y << " " << p.z << "\n";
+    for (const Vec2f& t : mesh.uvs) out << "vt " << t.x << " " << t.y << "\n";
+    for (const auto& tri : mesh.triangles) {
+        out << "f";
+        for (uint32_t v : tri) {
+            out << " " << v + 1;
+            if (mesh.has_uvs()) out << "/" << v + 1;
+        }
+        out << "\n";
+    }
+    std::string text = out.str();
+    return WriteFileBytesAtomically(path, text.data(), text.size());
+}
 
 std::vector<ClosestPoint> ClosestPoints(const HeadMesh& mesh, const std::vector<Vec3f>& queries) {
     struct Sphere { Vec3f c; float r; };

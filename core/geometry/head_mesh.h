@@ -25,6 +25,9 @@ struct HeadMesh {
 /// non-finite vertices.
 StatusOr<HeadMesh> ReadHeadMesh(const std::filesystem::path& path);
 
+/// Writes a Wavefront OBJ (positions, UVs when present, triangles), atomically.
+Status WriteHeadMeshObj(const HeadMesh& mesh, const std::filesystem::path& path);
+
 struct ClosestPoint {
     uint32_t triangle = 0;
     float b1 = 0, b2 = 0;  ///< barycentric weights of vertices 1 and 2 (vertex 0: 1 - b1 - b2)
