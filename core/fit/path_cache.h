@@ -1,0 +1,102 @@
+// The stage-1 gradient engine of DESIGN.md 4.3: camera sub-paths traced once per camera under
+// the sampling parameters theta_0 and shared by all of that camera's lights (one shadow ray and
+// one visibility bit per vertex and light); each iteration re-weights the stored paths under the
+// current theta -- f(theta) over the stored pdf(theta_0), an unbiased estimator at any theta since
+// stage 1 never changes intersections -- and differentiates them per vertex with the BSDF's dual
+// type, accumulated as in path replay backpropagation (Vicini et al. 2021).
+#pragma once
+
+#include <cstdint>
+#include <vector>
+
+#include "core/base/status.h"
+#include "core/capture/camera.h"
+#include "core/capture/image_io.h"
+#include "core/capture/manifest.h"
+#include "core/fit/stage1_params.h"
+#include "core/render/hair_scene.h"
+
+namespace groomlight::fit {
+
+/// What every cache of a fit shares: the scene, lights, per-point (u, v, w) and the head albedo.
+struct EngineContext {
+    const render::HairScene* scene = nullptr;
+    std::vector<capture::PointLight> lights;  ///< as written in the manifest (gains refine them)
+    std::vector<Vec3f> point_uvw;             ///< scalp coordinates of every strand point
+    Vec3f head_albedo{0.35f, 0.25f, 0.2f};
+    int max_bounces = 4, rr_depth = 3;
+};
+
+struct CacheVertex {
+    bool hair = true;
+    uint32_t point = 0;  ///< first point of the hit segment
+    float u = 0, h = 0;
+    Vec3f position, tangent, normal, wo, wi;  ///< wi: sampled continuation (when has_next)
+    float pdf0 = 0;      ///< pdf of wi under theta_0
+    float rr = 1;        ///< Russian-roulette factor applied after this vertex
+    float lum0 = 0;      ///< luminance of the continuation weight under theta_0 (spread check)
+    bool has_next = false;
+};
+
+struct CachedPath {
+    uint32_t pixel = 0, first = 0, count = 0;
+};
+
+class CameraCache {
+public:
+    /// Traces `spp` paths per pixel of `camera` under `params`; `seed` makes it deterministic.
+    static CameraCache Build(const EngineContext& ctx, const Stage1Params& params, const capture::Camera& camera,
+                             size_t camera_index, int spp, uint64_t seed);
+
+    size_t camera_index() const { return camera_index_; }
+    int width() const { return width_; }
+    int height() const { return height_; }
+    int spp() const { return spp_; }
+    size_t num_vertices() const { return vertices_.size(); }
+    size_t bytes() const;
+    bool Visible(size_t vertex, size_t light) const {
+        return (visibility_[vertex * words_ + light / 64] >> (light % 64)) & 1u;
+    }
+    const std::vector<CacheVertex>& vertices() const { return vertices_; }
+    const std::vector<CachedPath>& paths() const { return paths_; }
+    /// Paths of pixel p are paths()[pixel_begin[p], pixel_begin[p+1]).
+    const std::vector<uint32_t>& pixel_begin() const { return pixel_begin_; }
+
+private:
+    size_t camera_index_ = 0;
+    int width_ = 0, height_ = 0, spp_ = 1;
+    size_t words_ = 1;
+    std::vector<CacheVertex> vertices_;
+    std::vector<uint64_t> visibility_;
+    std::vector<CachedPath> paths_;
+    std::vector<uint32_t> pixel_begin_;
+};
+
+/// One image of the loss: a camera's cache, one light, the observed image and mask.
+struct LossImage {
+    const CameraCache* cache = nullptr;
+    size_t light = 0;
+    const capture::Image* observed = nullptr;  ///< RGB(A), radiance x exposure
+    const capture::Image* mask = nullptr;      ///< one channel
+    double exposure = 1.0;
+};
+
+enum class LossKind { kL1, kL2 };
+
+struct EngineResult {
+    double loss = 0;             ///< mean over the images of the mean per masked pixel and channel
+    std::vector<double> grad;    ///< d loss / d raw parameter (empty when not requested)
+    double log_weight_spread = 0;  ///< RMS of log(w(theta)/w(theta_0)) over continuation vertices
+    uint64_t nonfinite = 0;      ///< non-finite vertex terms zeroed
+};
+
+/// Loss (and gradient) of a batch, by re-weighting the caches under `params`. Deterministic
+/// whatever the thread count (fixed pixel blocks reduced in order).
+EngineResult EvaluateLoss(const EngineContext& ctx, const Stage1Params& params, const std::vector<LossImage>& batch,
+                          LossKind kind, bool want_grad);
+
+/// The re-weighted estimate of one image (RGB), for validation and tests.
+capture::Image EstimateImage(const EngineContext& ctx, const Stage1Params& params, const CameraCache& cache,
+                             size_t light);
+
+}  // namespace groomlight::fit

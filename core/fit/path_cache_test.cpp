@@ -1,0 +1,143 @@
+#include "core/fit/path_cache.h"
+
+#include <cmath>
+
+#include <gtest/gtest.h>
+
+#include "core/base/rng.h"
+#include "core/bsdf/chiang_hair.h"
+#include "core/eval/metrics.h"
+#include "core/geometry/head_mesh.h"
+#include "core/geometry/scalp_map.h"
+#include "core/geometry/strand_io.h"
+#include "core/render/path_tracer.h"
+#include "core/synth/synthesize.h"
+
+namespace groomlight::fit {
+namespace {
+
+namespace fs = std::filesystem;
+const fs::path kData = GROOMLIGHT_SHARED_DATA;
+
+// A tiny synthetic capture with a homogeneous truth, loaded as stage 1 would see it.
+struct Fixture {
+    capture::Capture cap;
+    geometry::StrandSet strands;
+    std::optional<geometry::HeadMesh> head;
+    std::unique_ptr<render::HairScene> scene;
+    EngineContext ctx;
+    std::vector<capture::Image> images, masks;
+
+    explicit Fixture(const std::string& name) {
+        auto config = synth::Preset("tiny");
+        for (const char* o : {"render/train_spp=8", "render/truth_spp=8", "appearance/glint_fraction=0",
+                              "imperfection/photons_per_unit=0", "imperfection/read_noise=0"})
+            config = synth::ApplyOverride(*config, o);
+        fs::path dir = fs::path(GROOMLIGHT_TEST_OUTPUT) / "fit" / name;
+        synth::SynthControl control;
+        control.overwrite = true;
+        auto r = synth::Synthesize(*config, dir, kData, control);
+        EXPECT_TRUE(r.ok()) << r.status();
+        cap = *capture::LoadCapture(dir);
+        strands = *geometry::ReadStrands(cap.Resolve(cap.hair.strands));
+        head = *geometry::ReadHeadMesh(cap.Resolve(cap.head->mesh));
+        render::SceneOptions so;
+        so.default_radius = float(cap.hair.radius);
+        scene = std::move(*render::HairScene::Create(strands, &*head, so));
+        auto map = geometry::ScalpMap::Build(strands, &*head);
+        ctx.scene = scene.get();
+        ctx.lights = cap.lights;
+        ctx.point_uvw = map->MapPoints(strands);
+        for (const auto& f : cap.frames) images.push_back(*capture::ReadImage(cap.Resolve(f.image)));
+        for (const auto& f : cap.frames) masks.push_back(*capture::ReadMask(cap.Resolve(f.mask)));
+    }
+
+    Stage1Params Start() const {
+        Stage1Params p({2, 3, 3}, {2, 3, 3}, cap.lights.size(), 10);
+        p.Initialise(0.25, 0.35, 1.5, 1.5, bsdf::SigmaAFromConcentration(1.0, 0.1));
+        // Away from the symmetric start so that every partial is exercised.
+        Pcg32 rng(5);
+        for (size_t i = p.sigma_offset(); i < p.size(); ++i) p.raw()[i] += 0.1 * (rng.NextDouble() - 0.5);
+        return p;
+    }
+};
+
+TEST(Stage1Engine, GradientMatchesFiniteDifferencesOfTheReweightedLoss) {
+    Fixture fx("grad");
+    Stage1Params p = fx.Start();
+    CameraCache cache = CameraCache::Build(fx.ctx, p, fx.cap.cameras[0], 0, 2, 7);
+    ASSERT_GT(cache.num_vertices(), 1000u);
+    std::vector<LossImage> batch;
+    for (size_t i = 0; i < fx.cap.frames.size(); ++i)
+        if (fx.cap.frames[i].camera == 0 && batch.size() < 3)
+            batch.push_back({&cache, fx.cap.frames[i].light, &fx.images[i], &fx.masks[i], 1.0});
+    for (LossKind kind : {LossKind::kL2, LossKind::kL1}) {
+        EngineResult r = EvaluateLoss(fx.ctx, p, batch, kind, true);
+        ASSERT_EQ(r.grad.size(), p.size());
+        EXPECT_EQ(r.nonfinite, 0u);
+        // Globals, a few texels of each volume, the gains of the batch's lights.
+        std::vector<size_t> check = {0, 1, 2, 3};
+        for (size_t t : {0, 7, 13}) check.push_back(p.sigma_offset() + 3 * t + t % 3);
+        for (size_t t : {1, 8, 12}) check.push_back(p.rotation_offset() + 3 * t + t % 3);
+        for (const auto& b : batch) check.push_back(p.gain_offset() + 3 * b.light + 1);
+        int compared = 0;
+        for (size_t i : check) {
+            // Small steps: pbrt's LogI0 switches to its asymptotic form at x = 12 with a jump of
+            // ~5e-4 relative, and h = 1e-4 already carries one vertex of this capture across it.
+            double h = 1e-6;
+            Stage1Params a = p, b = p;
+            a.raw()[i] += h;
+            b.raw()[i] -= h;
+            double fd = (EvaluateLoss(fx.ctx, a, batch, kind, false).loss - EvaluateLoss(fx.ctx, b, batch, kind, false).loss) / (2 * h);
+            double tol = (kind == LossKind::kL2 ? 2e-3 : 2e-2) * std::abs(fd) + 1e-7;
+            if (std::abs(r.grad[i]) < 1e-9 && std::abs(fd) < 1e-9) continue;
+            ++compared;
+            EXPECT_NEAR(r.grad[i], fd, tol) << GroupName(p.GroupOf(i)) << " parameter " << i
+                                            << (kind == LossKind::kL1 ? " L1" : " L2");
+        }
+        EXPECT_GE(compared, 10);
+    }
+}
+
+// The cached estimator at theta != theta_0 is unbiased: it agrees with fresh renders at theta
+// (different paths, same expectation) to within the renders' own noise.
+TEST(Stage1Engine, ReweightedEstimatesAgreeWithFreshRenders) {
+    Fixture fx("reweight");
+    Stage1Params theta0 = fx.Start(), theta = theta0;
+    theta.raw()[0] += 0.4;  // beta_m up
+    theta.raw()[3] -= 0.3;  // eta down
+    for (size_t i = theta.sigma_offset(); i < theta.rotation_offset(); ++i) theta.raw()[i] += 0.3;  // darker
+    const capture::Camera& cam = fx.cap.cameras[0];
+    CameraCache cache = CameraCache::Build(fx.ctx, theta0, cam, 0, 64, 11);
+    render::HairMaterial m = theta.ToMaterial(fx.ctx.point_uvw);
+    render::RenderSettings s;
+    s.spp = 64;
+    s.max_bounces = fx.ctx.max_bounces;
+    s.rr_depth = fx.ctx.rr_depth;
+    s.head_albedo = fx.ctx.head_albedo;
+    capture::Image mask = fx.masks[0];
+    for (size_t light : {size_t(0), size_t(3)}) {
+        capture::Image reweighted = EstimateImage(fx.ctx, theta, cache, light);
+        render::Lighting lighting;
+        lighting.point_lights = {fx.cap.lights[light]};
+        s.seed = 21;
+        capture::Image fresh_a = *render::RenderImage(*fx.scene, m, cam, lighting, s);
+        s.seed = 22;
+        capture::Image fresh_b = *render::RenderImage(*fx.scene, m, cam, lighting, s);
+        double noise = eval::CompareMasked(fresh_a, fresh_b, mask)->mse;
+        double err = eval::CompareMasked(reweighted, fresh_a, mask)->mse;
+        // Independent estimates of one image: their difference has about the pair's variance.
+        EXPECT_LT(err, 2.0 * noise) << "light " << light;
+        // And the mean over the mask agrees closely (bias check).
+        double sr = 0, sf = 0;
+        for (int y = 0; y < cam.height; ++y)
+            for (int x = 0; x < cam.width; ++x)
+                if (mask.at(x, y, 0) > 0.5f)
+                    for (int c = 0; c < 3; ++c) { sr += reweighted.at(x, y, c); sf += 0.5 * (fresh_a.at(x, y, c) + fresh_b.at(x, y, c)); }
+        EXPECT_NEAR(sr / sf, 1.0, 0.03) << "light " << light;
+        // Re-weighting at theta_0 reproduces the renderer at theta_0 in expectation as well.
+    }
+}
+
+}  // namespace
+}  // namespace groomlight::fit

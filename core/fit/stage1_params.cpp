@@ -1,0 +1,108 @@
+#include "core/fit/stage1_params.h"
+
+#include <algorithm>
+#include <cmath>
+
+namespace groomlight::fit {
+
+const char* GroupName(Group g) {
+    switch (g) {
+        case Group::kGlobal: return "globals";
+        case Group::kSigma: return "sigma_a volume";
+        case Group::kRotation: return "rotation correctives";
+        case Group::kGain: return "light gains";
+    }
+    return "?";
+}
+
+Stencil VolumeStencil(const VolumeSize& size, const Vec3f& uvw) {
+    // Texel centres at (i + 0.5) / n; outside the outer centres the value is held constant.
+    auto axis = [](float t, int n, int& i0, float& f) {
+        float x = std::clamp(t, 0.f, 1.f) * float(n) - 0.5f;
+        x = std::clamp(x, 0.f, float(n - 1));
+        i0 = std::min(int(x), std::max(0, n - 2));
+        f = n > 1 ? x - float(i0) : 0.f;
+    };
+    int iu, iv, iw;
+    float fu, fv, fw;
+    axis(uvw.x, size.width, iu, fu);
+    axis(uvw.y, size.height, iv, fv);
+    axis(uvw.z, size.layers, iw, fw);
+    Stencil s;
+    int k = 0;
+    for (int dw = 0; dw < 2; ++dw)
+        for (int dv = 0; dv < 2; ++dv)
+            for (int du = 0; du < 2; ++du, ++k) {
+                int w = std::min(iw + dw, size.layers - 1), v = std::min(iv + dv, size.height - 1),
+                    u = std::min(iu + du, size.width - 1);
+                s.texel[size_t(k)] = uint32_t((w * size.height + v) * size.width + u);
+                s.weight[size_t(k)] = (dw ? fw : 1 - fw) * (dv ? fv : 1 - fv) * (du ? fu : 1 - fu);
+            }
+    return s;
+}
+
+Stage1Params::Stage1Params(VolumeSize sigma, VolumeSize rotation, size_t lights, double max_rotation_degrees)
+    : sigma_size_(sigma), rotation_size_(rotation), lights_(lights),
+      max_rotation_(max_rotation_degrees * 3.14159265358979323846 / 180) {
+    raw_.assign(kGlobals + 3 * sigma.texels() + 3 * rotation.texels() + 3 * lights, 0.0);
+}
+
+void Stage1Params::Initialise(double beta_m, double beta_n, double alpha_degrees, double eta, const Vec3d& sigma_a) {
+    auto logit = [](double p) { return std::log(p / (1 - p)); };
+    raw_[0] = logit((beta_m - kBetaMin) / (kBetaMax - kBetaMin));
+    raw_[1] = logit((beta_n - kBetaMin) / (kBetaMax - kBetaMin));
+    raw_[2] = kAlphaMax * std::atanh(alpha_degrees / kAlphaMax);
+    raw_[3] = logit((eta - kEtaMin) / (kEtaMax - kEtaMin));
+    for (size_t t = 0; t < sigma_size_.texels(); ++t)
+        for (int c = 0; c < 3; ++c) raw_[sigma_offset() + 3 * t + size_t(c)] = std::log(std::max(1e-6, sigma_a[size_t(c)]));
+    std::fill(raw_.begin() + long(rotation_offset()), raw_.end(), 0.0);
+}
+
+Group Stage1Params::GroupOf(size_t i) const {
+    if (i < size_t(kGlobals)) return Group::kGlobal;
+    if (i < rotation_offset()) return Group::kSigma;
+    if (i < gain_offset()) return Group::kRotation;
+    return Group::kGain;
+}
+
+double Stage1Params::GlobalJacobian(int i) const {
+    double s = Sigmoid(raw_[size_t(i)]);
+    switch (i) {
+        case 0: case 1: return (kBetaMax - kBetaMin) * s * (1 - s);
+        case 2: { double t = std::tanh(raw_[2] / kAlphaMax); return 1 - t * t; }
+        default: return (kEtaMax - kEtaMin) * s * (1 - s);
+    }
+}
+
+Vec3d Stage1Params::SigmaAt(const Stencil& s) const {
+    Vec3d out;
+    for (size_t k = 0; k < 8; ++k)
+        for (int c = 0; c < 3; ++c) out[size_t(c)] += s.weight[k] * SigmaTexel(s.texel[k], c);
+    return out;
+}
+
+Vec3d Stage1Params::RotationAt(const Stencil& s) const {
+    Vec3d out;
+    for (size_t k = 0; k < 8; ++k)
+        for (int c = 0; c < 3; ++c) out[size_t(c)] += s.weight[k] * RotationTexel(s.texel[k], c);
+    return out;
+}
+
+render::HairMaterial Stage1Params::ToMaterial(const std::vector<Vec3f>& point_uvw) const {
+    render::HairMaterial m;
+    m.beta_m = float(beta_m());
+    m.beta_n = float(beta_n());
+    m.alpha_degrees = float(alpha_degrees());
+    m.eta = float(eta());
+    m.point_sigma_a.resize(point_uvw.size());
+    m.point_rotation.resize(point_uvw.size());
+    for (size_t p = 0; p < point_uvw.size(); ++p) {
+        m.point_sigma_a[p] = Vec3f(SigmaAt(VolumeStencil(sigma_size_, point_uvw[p])));
+        m.point_rotation[p] = Vec3f(RotationAt(VolumeStencil(rotation_size_, point_uvw[p])));
+    }
+    m.sigma_a = m.point_sigma_a.empty() ? Vec3f(SigmaAt(VolumeStencil(sigma_size_, {0.5f, 0.5f, 0.f})))
+                                        : m.point_sigma_a[0];
+    return m;
+}
+
+}  // namespace groomlight::fit

@@ -1,0 +1,95 @@
+// Stage-1 parameters (GroomLight section 3.2): global Chiang parameters, the scalp-aligned
+// absorption volume sigma_a(u, v, w), the rotation-corrective volume r(u, v, w) and a gain per
+// light. The optimiser works on unconstrained values; smooth maps keep every physical value in
+// its range (sigmoids for beta and eta, tanh for alpha and rotations, exp for sigma_a and gains).
+#pragma once
+
+#include <array>
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include "core/base/status.h"
+#include "core/base/vec.h"
+#include "core/render/path_tracer.h"
+
+namespace groomlight::fit {
+
+struct VolumeSize {
+    int layers = 4, height = 8, width = 8;  ///< along w (root to tip), v, u
+    size_t texels() const { return size_t(layers) * size_t(height) * size_t(width); }
+};
+
+/// Which groups move; the paper's ablations: orig = homogeneous sigma_a, no correctives;
+/// nocorr = volume, no correctives; full = everything.
+struct ParamGroups {
+    bool globals = true, sigma_volume = true, rotations = true, gains = true;
+};
+
+enum class Group { kGlobal, kSigma, kRotation, kGain };
+const char* GroupName(Group g);
+
+/// Trilinear stencil into a volume: bilinear in (u, v), linear in w, clamped at the borders.
+struct Stencil {
+    std::array<uint32_t, 8> texel{};
+    std::array<float, 8> weight{};
+};
+Stencil VolumeStencil(const VolumeSize& size, const Vec3f& uvw);
+
+class Stage1Params {
+public:
+    static constexpr int kGlobals = 4;  // beta_m, beta_n, alpha, eta
+    Stage1Params() = default;
+    Stage1Params(VolumeSize sigma, VolumeSize rotation, size_t lights, double max_rotation_degrees);
+
+    /// Start: the given globals, a homogeneous sigma_a, no rotation, unit gains.
+    void Initialise(double beta_m, double beta_n, double alpha_degrees, double eta, const Vec3d& sigma_a);
+
+    const VolumeSize& sigma_size() const { return sigma_size_; }
+    const VolumeSize& rotation_size() const { return rotation_size_; }
+    size_t num_lights() const { return lights_; }
+    size_t size() const { return raw_.size(); }
+    std::vector<double>& raw() { return raw_; }
+    const std::vector<double>& raw() const { return raw_; }
+    Group GroupOf(size_t index) const;
+    size_t sigma_offset() const { return kGlobals; }
+    size_t rotation_offset() const { return kGlobals + 3 * sigma_size_.texels(); }
+    size_t gain_offset() const { return rotation_offset() + 3 * rotation_size_.texels(); }
+
+    // Physical values and their derivative with respect to the raw value.
+    double beta_m() const { return BetaOf(raw_[0]); }
+    double beta_n() const { return BetaOf(raw_[1]); }
+    double alpha_degrees() const { return kAlphaMax * std::tanh(raw_[2] / kAlphaMax); }
+    double eta() const { return kEtaMin + (kEtaMax - kEtaMin) * Sigmoid(raw_[3]); }
+    /// d(physical)/d(raw) of global i.
+    double GlobalJacobian(int i) const;
+    double SigmaTexel(size_t texel, int c) const { return std::exp(raw_[sigma_offset() + 3 * texel + size_t(c)]); }
+    double RotationTexel(size_t texel, int c) const {
+        return max_rotation_ * std::tanh(raw_[rotation_offset() + 3 * texel + size_t(c)] / max_rotation_);
+    }
+    double RotationJacobian(size_t texel, int c) const {
+        double t = std::tanh(raw_[rotation_offset() + 3 * texel + size_t(c)] / max_rotation_);
+        return 1 - t * t;
+    }
+    double Gain(size_t light, int c) const { return std::exp(raw_[gain_offset() + 3 * light + size_t(c)]); }
+
+    Vec3d SigmaAt(const Stencil& s) const;
+    Vec3d RotationAt(const Stencil& s) const;
+
+    /// The renderer's material: globals plus per-point sigma_a and rotation from the volumes at
+    /// the strands' (u, v, w).
+    render::HairMaterial ToMaterial(const std::vector<Vec3f>& point_uvw) const;
+
+    static constexpr double kBetaMin = 0.02, kBetaMax = 0.98, kAlphaMax = 8.0, kEtaMin = 1.3, kEtaMax = 1.9;
+    double max_rotation_radians() const { return max_rotation_; }
+
+private:
+    static double Sigmoid(double x) { return 1 / (1 + std::exp(-x)); }
+    static double BetaOf(double x) { return kBetaMin + (kBetaMax - kBetaMin) * Sigmoid(x); }
+    VolumeSize sigma_size_, rotation_size_;
+    size_t lights_ = 0;
+    double max_rotation_ = 0.1;
+    std::vector<double> raw_;
+};
+
+}  // namespace groomlight::fit
