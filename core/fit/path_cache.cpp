@@ -118,7 +118,7 @@ CameraCache CameraCache::Build(const EngineContext& ctx, const Stage1Params& par
                     Vec3f org = eye;
                     Vec3f dir(camera.PixelDirection(x + rng.NextDouble() - 0.5, y + rng.NextDouble() - 0.5));
                     uint32_t skip = render::kNoStrand;
-                    CachedPath path{uint32_t(pixel), uint32_t(blk.vertices.size()), 0};
+                    CachedPath path{uint32_t(pixel), uint32_t(blk.vertices.size()), 0, uint32_t(s)};
                     Vec3f beta(1, 1, 1);
                     for (int depth = 0; depth < ctx.max_bounces; ++depth) {
                         render::SurfaceHit hit = ctx.scene->Intersect(org, dir, 0.f, INFINITY, skip);
@@ -223,7 +223,7 @@ struct VertexTerms {
 }  // namespace
 
 EngineResult EvaluateLoss(const EngineContext& ctx, const Stage1Params& params, const std::vector<LossImage>& batch,
-                          LossKind kind, bool want_grad) {
+                          LossKind kind, bool want_grad, bool decorrelate) {
     EngineResult result;
     PointValues pv = ComputePointValues(ctx, params);
     std::vector<double> grad_point_sigma, grad_point_rot;  // per point, 3 each
@@ -262,7 +262,8 @@ EngineResult EvaluateLoss(const EngineContext& ctx, const Stage1Params& params, 
                     int x = int(pixel % size_t(cache.width())), y = int(pixel / size_t(cache.width()));
                     if (!(img.mask->at(x, y, 0) > 0.5f)) continue;
                     // Forward: every path of the pixel, value and dual terms.
-                    Vec3d I;
+                    Vec3d I, I_even, I_odd;
+                    const bool split = decorrelate && cache.spp() >= 2;
                     size_t first_term = 0;
                     terms.clear();
                     std::vector<std::pair<size_t, size_t>> ranges;
@@ -304,28 +305,36 @@ EngineResult EvaluateLoss(const EngineContext& ctx, const Stage1Params& params, 
                                 }
                             }
                             I += t.C;
+                            (path.sample % 2 ? I_odd : I_even) += t.C;
                             terms.push_back(t);
                         }
                         ranges.push_back({first_term, terms.size()});
                     }
                     I = I * inv_spp;
+                    // Halves, each an estimate of the pixel on its own (even: ceil(spp/2) samples).
+                    double n_even = double((cache.spp() + 1) / 2), n_odd = double(cache.spp() / 2);
+                    Vec3d I_adjoint = split ? I_even / n_even : I;
+                    double derivative_scale = split ? 1.0 / n_odd : inv_spp;
                     if (!IsFinite(I)) { ++bo.nonfinite; continue; }
                     // Loss and its adjoint per channel.
                     Vec3d adj;
                     for (int c = 0; c < 3; ++c) {
                         double r = img.exposure * I[size_t(c)] - img.observed->at(x, y, c);
-                        if (kind == LossKind::kL1) { bo.loss += std::abs(r); adj[size_t(c)] = (r > 0) - (r < 0); }
-                        else { bo.loss += r * r; adj[size_t(c)] = 2 * r; }
-                        adj[size_t(c)] *= img.exposure * inv_spp;
+                        double ra = img.exposure * I_adjoint[size_t(c)] - img.observed->at(x, y, c);
+                        if (kind == LossKind::kL1) { bo.loss += std::abs(r); adj[size_t(c)] = (ra > 0) - (ra < 0); }
+                        else { bo.loss += r * r; adj[size_t(c)] = 2 * ra; }
+                        adj[size_t(c)] *= img.exposure * derivative_scale;
                     }
                     ++bo.pixels;
                     if (!want_grad) continue;
                     // d/d raw gain = sum_c adj_c I_c (gain = exp(raw)), per light.
-                    for (int c = 0; c < 3; ++c) bo.gain_grad[size_t(c)] += adj[size_t(c)] * I[size_t(c)] / inv_spp;
+                    Vec3d I_derivative = split ? I_odd : I / inv_spp;  // unnormalised sum of the derivative half
+                    for (int c = 0; c < 3; ++c) bo.gain_grad[size_t(c)] += adj[size_t(c)] * I_derivative[size_t(c)];
                     // Backward along each path: suffix sums of contributions after each vertex.
                     size_t pi = cache.pixel_begin()[pixel];
                     for (auto [t0, t1] : ranges) {
                         const CachedPath& path = cache.paths()[pi++];
+                        if (split && path.sample % 2 == 0) continue;
                         Vec3d suffix;
                         for (size_t ti = t1; ti-- > t0;) {
                             const VertexTerms& t = terms[ti];

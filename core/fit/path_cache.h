@@ -40,6 +40,7 @@ struct CacheVertex {
 
 struct CachedPath {
     uint32_t pixel = 0, first = 0, count = 0;
+    uint32_t sample = 0;  ///< sample index in the pixel (even/odd halves decorrelate the gradient)
 };
 
 class CameraCache {
@@ -91,9 +92,12 @@ struct EngineResult {
 };
 
 /// Loss (and gradient) of a batch, by re-weighting the caches under `params`. Deterministic
-/// whatever the thread count (fixed pixel blocks reduced in order).
+/// whatever the thread count (fixed pixel blocks reduced in order). With spp >= 2 the loss's
+/// adjoint comes from the even samples and the derivative of the image from the odd ones, so
+/// that the noise of one does not correlate with the other (the same samples for both bias a
+/// non-linear loss towards low-variance parameters).
 EngineResult EvaluateLoss(const EngineContext& ctx, const Stage1Params& params, const std::vector<LossImage>& batch,
-                          LossKind kind, bool want_grad);
+                          LossKind kind, bool want_grad, bool decorrelate = true);
 
 /// The re-weighted estimate of one image (RGB), for validation and tests.
 capture::Image EstimateImage(const EngineContext& ctx, const Stage1Params& params, const CameraCache& cache,

@@ -72,7 +72,7 @@ TEST(Stage1Engine, GradientMatchesFiniteDifferencesOfTheReweightedLoss) {
         if (fx.cap.frames[i].camera == 0 && batch.size() < 3)
             batch.push_back({&cache, fx.cap.frames[i].light, &fx.images[i], &fx.masks[i], 1.0});
     for (LossKind kind : {LossKind::kL2, LossKind::kL1}) {
-        EngineResult r = EvaluateLoss(fx.ctx, p, batch, kind, true);
+        EngineResult r = EvaluateLoss(fx.ctx, p, batch, kind, true, /*decorrelate=*/false);
         ASSERT_EQ(r.grad.size(), p.size());
         EXPECT_EQ(r.nonfinite, 0u);
         // Globals, a few texels of each volume, the gains of the batch's lights.

@@ -1,0 +1,311 @@
+#include "core/fit/stage1_fit.h"
+
+#include <chrono>
+#include <cmath>
+#include <cstring>
+#include <map>
+
+#include "core/base/binary_reader.h"
+#include "core/base/log.h"
+#include "core/base/rng.h"
+#include "core/base/strings.h"
+#include "core/eval/metrics.h"
+#include "core/geometry/head_mesh.h"
+#include "core/geometry/scalp_map.h"
+#include "core/geometry/strand_io.h"
+
+namespace groomlight::fit {
+namespace {
+
+constexpr char kCheckpointMagic[8] = {'G', 'L', 'S', '1', 'C', 'K', 'P', '1'};
+
+struct FitState {
+    int iteration = 0, refreshes = 0, stale = 0;
+    double best_psnr = -1e300;
+    std::vector<double> raw, m, v, cache_raw;
+    uint64_t rng_state = 0, rng_inc = 0;
+};
+
+Status WriteCheckpoint(const std::filesystem::path& path, const FitState& s) {
+    std::vector<uint8_t> bytes(kCheckpointMagic, kCheckpointMagic + 8);
+    AppendBytes(bytes, int64_t(s.iteration));
+    AppendBytes(bytes, int64_t(s.refreshes));
+    AppendBytes(bytes, int64_t(s.stale));
+    AppendBytes(bytes, s.best_psnr);
+    AppendBytes(bytes, s.rng_state);
+    AppendBytes(bytes, s.rng_inc);
+    AppendBytes(bytes, uint64_t(s.raw.size()));
+    for (const auto* vec : {&s.raw, &s.m, &s.v, &s.cache_raw})
+        for (double x : *vec) AppendBytes(bytes, x);
+    return WriteFileBytesAtomically(path, bytes.data(), bytes.size());
+}
+
+StatusOr<FitState> ReadCheckpoint(const std::filesystem::path& path, size_t expected) {
+    GROOMLIGHT_ASSIGN_OR_RETURN(std::vector<uint8_t> bytes, ReadFileBytes(path));
+    BinaryReader r(bytes, path.string());
+    std::vector<char> magic;
+    GROOMLIGHT_RETURN_IF_ERROR(r.ReadArray(8, "magic", magic));
+    if (std::memcmp(magic.data(), kCheckpointMagic, 8) != 0)
+        return absl::InvalidArgumentError(StrCat(path.string(), ": not a stage-1 checkpoint"));
+    FitState s;
+    GROOMLIGHT_ASSIGN_OR_RETURN(int64_t it, r.Read<int64_t>("iteration"));
+    GROOMLIGHT_ASSIGN_OR_RETURN(int64_t refreshes, r.Read<int64_t>("refreshes"));
+    GROOMLIGHT_ASSIGN_OR_RETURN(int64_t stale, r.Read<int64_t>("stale"));
+    GROOMLIGHT_ASSIGN_OR_RETURN(s.best_psnr, r.Read<double>("best psnr"));
+    GROOMLIGHT_ASSIGN_OR_RETURN(s.rng_state, r.Read<uint64_t>("rng state"));
+    GROOMLIGHT_ASSIGN_OR_RETURN(s.rng_inc, r.Read<uint64_t>("rng increment"));
+    GROOMLIGHT_ASSIGN_OR_RETURN(uint64_t n, r.Read<uint64_t>("parameter count"));
+    if (n != expected)
+        return absl::InvalidArgumentError(StrCat(path.string(), ": ", n, " parameters, this fit has ", expected));
+    s.iteration = int(it);
+    s.refreshes = int(refreshes);
+    s.stale = int(stale);
+    for (auto* vec : {&s.raw, &s.m, &s.v, &s.cache_raw}) GROOMLIGHT_RETURN_IF_ERROR(r.ReadArray(n, "parameters", *vec));
+    GROOMLIGHT_RETURN_IF_ERROR(r.ExpectEnd());
+    return s;
+}
+
+// Squared differences between neighbouring layers along w, on the raw values.
+double Smoothness(const Stage1Params& p, size_t offset, const VolumeSize& size, double weight, std::vector<double>* grad) {
+    if (weight <= 0 || size.layers < 2) return 0;
+    double loss = 0;
+    size_t plane = size_t(size.height) * size_t(size.width);
+    for (int l = 0; l + 1 < size.layers; ++l)
+        for (size_t t = 0; t < plane; ++t)
+            for (size_t c = 0; c < 3; ++c) {
+                size_t a = offset + 3 * (size_t(l) * plane + t) + c, b = a + 3 * plane;
+                double d = p.raw()[b] - p.raw()[a];
+                loss += weight * d * d;
+                if (grad) { (*grad)[b] += 2 * weight * d; (*grad)[a] -= 2 * weight * d; }
+            }
+    return loss / double(plane * 3);
+}
+
+}  // namespace
+
+StatusOr<Variant> ParseVariant(const std::string& name) {
+    if (name == "orig") return Variant::kOrig;
+    if (name == "nocorr") return Variant::kNoCorr;
+    if (name == "full") return Variant::kFull;
+    return absl::InvalidArgumentError(StrCat("variant '", name, "': expected orig, nocorr or full"));
+}
+
+Status PrecheckCapture(const capture::Capture& capture) {
+    // Strands must project onto the masks: most projected root-to-tip points of a camera land
+    // inside its mask.
+    GROOMLIGHT_ASSIGN_OR_RETURN(geometry::StrandSet strands, geometry::ReadStrands(capture.Resolve(capture.hair.strands)));
+    strands.scale_to_meters = capture.hair.scale_to_meters;
+    geometry::ConvertToMeters(strands);
+    std::map<std::string, capture::Image> masks;
+    std::vector<double> light_energy(capture.lights.size(), 0.0);
+    for (size_t i = 0; i < capture.frames.size(); ++i) {
+        const capture::Frame& f = capture.frames[i];
+        if (f.mask.empty()) return absl::InvalidArgumentError(StrCat("/frames/", i, "/mask: stage 1 needs a hair mask"));
+        if (!masks.count(f.mask)) {
+            GROOMLIGHT_ASSIGN_OR_RETURN(capture::Image m, capture::ReadMask(capture.Resolve(f.mask)));
+            const capture::Camera& cam = capture.cameras[f.camera];
+            size_t inside = 0, projected = 0;
+            for (size_t p = 0; p < strands.points.size(); p += 3) {
+                auto px = cam.Project(Vec3d(strands.points[p]));
+                if (!px) continue;
+                int x = int(std::lround(px->x)), y = int(std::lround(px->y));
+                if (x < 0 || y < 0 || x >= m.width || y >= m.height) continue;
+                ++projected;
+                inside += m.at(x, y, 0) > 0.5f;
+            }
+            if (projected == 0 || inside < projected / 4)
+                return absl::InvalidArgumentError(StrCat("/frames/", i, "/mask: the strands do not project onto the mask of camera '",
+                                                         cam.id, "' (", inside, " of ", projected,
+                                                         " projected points inside); check the calibration and strand units"));
+            masks.emplace(f.mask, std::move(m));
+        }
+        GROOMLIGHT_ASSIGN_OR_RETURN(capture::Image im, capture::ReadImage(capture.Resolve(f.image)));
+        const capture::Image& m = masks.at(f.mask);
+        double sum = 0;
+        for (int y = 0; y < im.height; ++y)
+            for (int x = 0; x < im.width; ++x)
+                if (m.at(x, y, 0) > 0.5f) sum += im.at(x, y, 0) + im.at(x, y, 1) + im.at(x, y, 2);
+        light_energy[f.light] += sum;
+    }
+    bool all_black = true;
+    for (double e : light_energy) all_black &= !(e > 0);
+    if (all_black) return absl::InvalidArgumentError("every image is black inside the hair masks");
+    for (size_t l = 0; l < light_energy.size(); ++l)
+        if (!(light_energy[l] > 0) && !capture.IsTestLight(l))
+            return absl::InvalidArgumentError(StrCat("/lights/", l, ": light '", capture.lights[l].id,
+                                                     "' lights no hair in any image (all black in the masks)"));
+    return Status();
+}
+
+StatusOr<Stage1Result> FitStage1(const capture::Capture& capture, const Stage1Options& o, const Stage1Control& control) {
+    auto start = std::chrono::steady_clock::now();
+    auto log = GetLogger("core.fit");
+    GROOMLIGHT_RETURN_IF_ERROR(PrecheckCapture(capture));
+    GROOMLIGHT_ASSIGN_OR_RETURN(geometry::StrandSet strands, geometry::ReadStrands(capture.Resolve(capture.hair.strands)));
+    strands.scale_to_meters = capture.hair.scale_to_meters;
+    geometry::ConvertToMeters(strands);
+    std::optional<geometry::HeadMesh> head;
+    if (capture.head) {
+        GROOMLIGHT_ASSIGN_OR_RETURN(head, geometry::ReadHeadMesh(capture.Resolve(capture.head->mesh)));
+        head->Scale(float(capture.head->scale_to_meters));
+    }
+    render::SceneOptions so;
+    so.default_radius = float(capture.hair.radius);
+    GROOMLIGHT_ASSIGN_OR_RETURN(auto scene, render::HairScene::Create(strands, head ? &*head : nullptr, so));
+    GROOMLIGHT_ASSIGN_OR_RETURN(geometry::ScalpMap map, geometry::ScalpMap::Build(strands, head ? &*head : nullptr));
+    EngineContext ctx;
+    ctx.scene = scene.get();
+    ctx.lights = capture.lights;
+    ctx.point_uvw = map.MapPoints(strands);
+    ctx.max_bounces = o.bounces;
+    ctx.rr_depth = o.rr_depth;
+
+    // Parameters of the variant; frozen groups keep their start.
+    VolumeSize one{1, 1, 1};
+    VolumeSize sigma_size = o.variant == Variant::kOrig ? one : o.sigma_volume;
+    VolumeSize rot_size = o.variant == Variant::kFull ? o.rotation_volume : one;
+    Stage1Params params(sigma_size, rot_size, capture.lights.size(), o.max_rotation_degrees);
+    params.Initialise(o.start_beta_m, o.start_beta_n, o.start_alpha, o.start_eta, o.start_sigma_a);
+    auto frozen = [&](Group g) { return g == Group::kRotation && o.variant != Variant::kFull; };
+    auto lr_of = [&](Group g) {
+        switch (g) {
+            case Group::kGlobal: return o.lr_globals;
+            case Group::kSigma: return o.lr_sigma;
+            case Group::kRotation: return o.lr_rotation;
+            case Group::kGain: return o.lr_gains;
+        }
+        return 0.0;
+    };
+
+    // Frames: training (not held out, not back-lit) and held-out validation.
+    std::vector<capture::Image> images(capture.frames.size()), masks(capture.frames.size());
+    std::vector<size_t> train, held;
+    for (size_t i = 0; i < capture.frames.size(); ++i) {
+        const capture::Frame& f = capture.frames[i];
+        if (f.back_lit) continue;
+        bool test = capture.IsTestCamera(f.camera) || capture.IsTestLight(f.light);
+        (test ? held : train).push_back(i);
+        GROOMLIGHT_ASSIGN_OR_RETURN(images[i], capture::ReadImage(capture.Resolve(f.image)));
+        GROOMLIGHT_ASSIGN_OR_RETURN(masks[i], capture::ReadMask(capture.Resolve(f.mask)));
+    }
+    if (train.empty()) return absl::InvalidArgumentError("no training frames (all held out or back-lit)");
+
+    FitState state;
+    state.raw = params.raw();
+    state.m.assign(params.size(), 0.0);
+    state.v.assign(params.size(), 0.0);
+    state.cache_raw = state.raw;
+    Pcg32 rng(HashCombine(o.seed, 0x737461676531ULL));
+    if (control.resume && !o.checkpoint.empty() && std::filesystem::exists(o.checkpoint)) {
+        GROOMLIGHT_ASSIGN_OR_RETURN(state, ReadCheckpoint(o.checkpoint, params.size()));
+        rng.Restore(state.rng_state, state.rng_inc);
+        params.raw() = state.raw;
+        log->info("stage 1: resuming from {} at iteration {}", o.checkpoint.string(), state.iteration);
+    }
+
+    std::vector<std::unique_ptr<CameraCache>> caches(capture.cameras.size());
+    std::vector<bool> camera_used(capture.cameras.size(), false);
+    for (size_t i : train) camera_used[capture.frames[i].camera] = true;
+    for (size_t i : held) camera_used[capture.frames[i].camera] = true;
+    Stage1Result result;
+    auto rebuild = [&](int refresh_index) {
+        Stage1Params at = params;
+        at.raw() = state.cache_raw;
+        for (size_t c = 0; c < caches.size(); ++c)
+            if (camera_used[c])
+                caches[c] = std::make_unique<CameraCache>(CameraCache::Build(
+                    ctx, at, capture.cameras[c], c, o.cache_spp, HashCombine(o.seed, 1000 + uint64_t(refresh_index))));
+        result.cache_bytes = 0;
+        for (const auto& c : caches) if (c) result.cache_bytes += c->bytes();
+    };
+    bool have_cache = false;
+    if (state.iteration > 0) { rebuild(state.refreshes - 1); have_cache = true; }
+    auto validate = [&]() {
+        if (held.empty()) return 0.0;
+        double sum = 0;
+        int n = 0;
+        for (size_t i : held) {
+            const capture::Frame& f = capture.frames[i];
+            capture::Image est = EstimateImage(ctx, params, *caches[f.camera], f.light);
+            for (float& x : est.pixels) x *= float(f.exposure);
+            auto e = eval::CompareMasked(est, images[i], masks[i]);
+            if (e.ok()) { sum += e->psnr_db; ++n; }
+        }
+        return n ? sum / n : 0.0;
+    };
+
+    double spread = 0, loss = 0;
+    for (; state.iteration < o.iterations; ++state.iteration) {
+        if (control.cancel && control.cancel->load()) return absl::CancelledError(StrCat("stage 1 cancelled at iteration ", state.iteration));
+        int it = state.iteration;
+        if (!have_cache || o.retrace_every_iteration || (o.refresh_every > 0 && it % o.refresh_every == 0) ||
+            spread > o.refresh_spread) {
+            state.cache_raw = params.raw();
+            rebuild(state.refreshes++);
+            have_cache = true;
+            ++result.cache_refreshes;
+        }
+        std::vector<LossImage> batch;
+        for (int b = 0; b < o.batch; ++b) {
+            size_t i = train[rng.NextBounded(uint32_t(train.size()))];
+            const capture::Frame& f = capture.frames[i];
+            batch.push_back({caches[f.camera].get(), f.light, &images[i], &masks[i], f.exposure});
+        }
+        EngineResult r = EvaluateLoss(ctx, params, batch, o.loss, true);
+        r.loss += Smoothness(params, params.sigma_offset(), sigma_size, o.smooth_sigma, &r.grad);
+        if (o.variant == Variant::kFull)
+            r.loss += Smoothness(params, params.rotation_offset(), rot_size, o.smooth_rotation, &r.grad);
+        if (!std::isfinite(r.loss))
+            return absl::InternalError(StrCat("stage 1: the loss is not finite at iteration ", it,
+                                              " (last checkpoint kept: ", o.checkpoint.string(), ")"));
+        for (size_t i = 0; i < r.grad.size(); ++i)
+            if (!std::isfinite(r.grad[i]))
+                return absl::InternalError(StrCat("stage 1: non-finite gradient at iteration ", it, " in the ",
+                                                  GroupName(params.GroupOf(i)), " group (last checkpoint kept: ",
+                                                  o.checkpoint.string(), ")"));
+        loss = r.loss;
+        spread = r.log_weight_spread;
+        // Adam with an exponential learning-rate decay.
+        double decay = std::pow(o.final_lr_fraction, double(it) / std::max(1, o.iterations - 1));
+        const double b1 = 0.9, b2 = 0.999, eps = 1e-8;
+        double c1 = 1 - std::pow(b1, it + 1), c2 = 1 - std::pow(b2, it + 1);
+        for (size_t i = 0; i < params.size(); ++i) {
+            Group g = params.GroupOf(i);
+            if (frozen(g)) continue;
+            state.m[i] = b1 * state.m[i] + (1 - b1) * r.grad[i];
+            state.v[i] = b2 * state.v[i] + (1 - b2) * r.grad[i] * r.grad[i];
+            params.raw()[i] -= lr_of(g) * decay * (state.m[i] / c1) / (std::sqrt(state.v[i] / c2) + eps);
+        }
+        Stage1Progress prog{it + 1, o.iterations, loss, 0, 0, 0};
+        bool last = it + 1 == o.iterations;
+        if (o.validate_every > 0 && ((it + 1) % o.validate_every == 0 || last)) {
+            prog.heldout_psnr_db = result.heldout_psnr_db = validate();
+            if (prog.heldout_psnr_db > state.best_psnr + 0.01) { state.best_psnr = prog.heldout_psnr_db; state.stale = 0; }
+            else ++state.stale;
+        }
+        prog.elapsed_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+        prog.eta_s = prog.elapsed_s / (it + 1) * (o.iterations - it - 1);
+        if (control.progress) control.progress(prog);
+        if (o.checkpoint_every > 0 && !o.checkpoint.empty() && (it + 1) % o.checkpoint_every == 0) {
+            FitState snap = state;
+            snap.iteration = it + 1;
+            snap.raw = params.raw();
+            snap.rng_state = rng.state();
+            snap.rng_inc = rng.increment();
+            GROOMLIGHT_RETURN_IF_ERROR(WriteCheckpoint(o.checkpoint, snap));
+        }
+        if (o.patience > 0 && state.stale >= o.patience) {
+            log->info("stage 1: held-out PSNR plateaued at iteration {}", it + 1);
+            ++state.iteration;
+            break;
+        }
+    }
+    result.params = params;
+    result.point_uvw = ctx.point_uvw;
+    result.iterations_run = state.iteration;
+    result.final_loss = loss;
+    result.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+    return result;
+}
+
+}  // namespace groomlight::fit

@@ -1,0 +1,71 @@
+// The stage-1 optimiser: Adam with per-group learning rates and a decaying schedule over random
+// batches of training images (back-lit frames excluded), masked L1 or L2 loss, smoothness along
+// w, held-out validation on re-weighted estimates, cache refresh every K iterations or when the
+// re-weighting spreads, checkpoints from which a run resumes to the same result.
+#pragma once
+
+#include <atomic>
+#include <filesystem>
+#include <functional>
+#include <string>
+#include <vector>
+
+#include "core/base/status.h"
+#include "core/capture/manifest.h"
+#include "core/fit/path_cache.h"
+#include "core/fit/stage1_params.h"
+
+namespace groomlight::fit {
+
+enum class Variant { kOrig, kNoCorr, kFull };
+StatusOr<Variant> ParseVariant(const std::string& name);
+
+struct Stage1Options {
+    Variant variant = Variant::kFull;
+    VolumeSize sigma_volume{4, 8, 8}, rotation_volume{4, 8, 8};
+    double max_rotation_degrees = 10;
+    int iterations = 200, batch = 8;
+    double lr_globals = 0.03, lr_sigma = 0.05, lr_rotation = 0.05, lr_gains = 0.01;
+    double final_lr_fraction = 0.1;  ///< exponential decay to this fraction at the last iteration
+    LossKind loss = LossKind::kL1;
+    double smooth_sigma = 0.5, smooth_rotation = 10;  ///< weights of the squared w-differences
+    int cache_spp = 4, refresh_every = 50;
+    double refresh_spread = 0.7;     ///< refresh when RMS log re-weighting passes this
+    bool retrace_every_iteration = false;
+    int validate_every = 25, patience = 4;  ///< early stop after this many validations without gain
+    int checkpoint_every = 0;               ///< 0 = no checkpoints
+    std::filesystem::path checkpoint;
+    uint64_t seed = 1;
+    int bounces = 4, rr_depth = 3;
+    // The start (defaults: a middle brown).
+    double start_beta_m = 0.25, start_beta_n = 0.35, start_alpha = 2.0, start_eta = 1.5;
+    Vec3d start_sigma_a{0.5, 0.8, 1.5};
+};
+
+struct Stage1Progress {
+    int iteration = 0, total = 0;
+    double loss = 0, heldout_psnr_db = 0, elapsed_s = 0, eta_s = 0;
+};
+
+struct Stage1Control {
+    std::function<void(const Stage1Progress&)> progress;
+    const std::atomic<bool>* cancel = nullptr;
+    bool resume = false;  ///< continue from options.checkpoint when it exists
+};
+
+struct Stage1Result {
+    Stage1Params params;
+    std::vector<Vec3f> point_uvw;
+    int iterations_run = 0, cache_refreshes = 0;
+    double final_loss = 0, heldout_psnr_db = 0, seconds = 0;
+    size_t cache_bytes = 0;
+};
+
+/// Checks before any long work: strands project onto the masks, images are not all black,
+/// every training light sees hair. Errors say which frame or light.
+Status PrecheckCapture(const capture::Capture& capture);
+
+StatusOr<Stage1Result> FitStage1(const capture::Capture& capture, const Stage1Options& options,
+                                 const Stage1Control& control = {});
+
+}  // namespace groomlight::fit

@@ -1,0 +1,74 @@
+#include "core/fit/stage1_fit.h"
+
+#include <cmath>
+
+#include <gtest/gtest.h>
+
+#include "core/synth/synthesize.h"
+
+namespace groomlight::fit {
+namespace {
+
+namespace fs = std::filesystem;
+
+// A clean tiny capture: homogeneous truth, no perturbation, no noise, no calibration error.
+capture::Capture CleanTiny(const std::string& name, std::initializer_list<const char*> extra = {}) {
+    auto config = synth::Preset("tiny");
+    std::vector<const char*> overrides = {
+        "render/train_spp=16", "render/truth_spp=16", "appearance/glint_fraction=0", "appearance/wisp_sigma=0",
+        "appearance/odd_fraction=0", "appearance/roughness_sigma=0", "appearance/tip_lightening=0",
+        "appearance/beta_m=0.35", "appearance/beta_n=0.45", "appearance/eta=1.55", "appearance/eumelanin=1.6",
+        "imperfection/tangent_degrees=0", "imperfection/light_position_error=0",
+        "imperfection/light_intensity_error=0", "imperfection/photons_per_unit=0", "imperfection/read_noise=0"};
+    for (const char* e : extra) overrides.push_back(e);
+    for (const char* o : overrides) config = synth::ApplyOverride(*config, o);
+    fs::path dir = fs::path(GROOMLIGHT_TEST_OUTPUT) / "stage1" / name;
+    synth::SynthControl control;
+    control.overwrite = true;
+    auto r = synth::Synthesize(*config, dir, GROOMLIGHT_SHARED_DATA, control);
+    EXPECT_TRUE(r.ok()) << r.status();
+    return *capture::LoadCapture(dir);
+}
+
+TEST(Stage1Fit, ResumeFromACheckpointGivesTheSameParameters) {
+    capture::Capture cap = CleanTiny("resume");
+    Stage1Options o;
+    o.iterations = 12;
+    o.batch = 3;
+    o.cache_spp = 1;
+    o.refresh_every = 5;
+    o.validate_every = 0;
+    o.sigma_volume = {2, 3, 3};
+    o.rotation_volume = {2, 3, 3};
+    auto full = FitStage1(cap, o);
+    ASSERT_TRUE(full.ok()) << full.status();
+    // Interrupted at iteration 7 (checkpoint at 6), then resumed.
+    o.checkpoint = fs::path(GROOMLIGHT_TEST_OUTPUT) / "stage1" / "resume.ckpt";
+    fs::remove(o.checkpoint);
+    o.checkpoint_every = 3;
+    std::atomic<bool> cancel{false};
+    Stage1Control c1;
+    c1.cancel = &cancel;
+    c1.progress = [&](const Stage1Progress& p) { if (p.iteration == 7) cancel = true; };
+    auto cut = FitStage1(cap, o, c1);
+    ASSERT_FALSE(cut.ok());
+    EXPECT_EQ(cut.status().code(), absl::StatusCode::kCancelled);
+    Stage1Control c2;
+    c2.resume = true;
+    auto resumed = FitStage1(cap, o, c2);
+    ASSERT_TRUE(resumed.ok()) << resumed.status();
+    EXPECT_EQ(resumed->params.raw(), full->params.raw());
+}
+
+TEST(Stage1Fit, BadCapturesFailBeforeAnyLongWork) {
+    capture::Capture cap = CleanTiny("bad", {"render/train_spp=1", "render/truth_spp=1"});
+    capture::Capture moved = cap;
+    for (auto& cam : moved.cameras) cam.t = cam.t + Vec3d(0.5, 0, 0);  // calibration off by 50 cm
+    auto r = FitStage1(moved, Stage1Options{});
+    ASSERT_FALSE(r.ok());
+    EXPECT_NE(r.status().message().find("do not project onto the mask"), std::string::npos) << r.status();
+    EXPECT_TRUE(PrecheckCapture(cap).ok());
+}
+
+}  // namespace
+}  // namespace groomlight::fit
