@@ -28,6 +28,7 @@ int main(int argc, char** argv) {
     cli::AddBsdfCommands(app, run);
     cli::AddRenderCommands(app, run);
     cli::AddSynthCommands(app, run);
+    cli::AddFitCommands(app, run);
     try {
         app.parse(argc, argv);
     } catch (const CLI::CallForHelp& e) {

@@ -18,6 +18,7 @@ void AddCaptureCommands(CLI::App& app, Runner& run);
 void AddBsdfCommands(CLI::App& app, Runner& run);
 void AddRenderCommands(CLI::App& app, Runner& run);
 void AddSynthCommands(CLI::App& app, Runner& run);
+void AddFitCommands(CLI::App& app, Runner& run);
 
 /// Prints a status to stderr as "groomlight: error: ..." and returns its exit code.
 int ReportError(const absl::Status& status);

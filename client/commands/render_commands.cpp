@@ -8,6 +8,8 @@
 #include "core/base/strings.h"
 #include "core/bsdf/chiang_hair.h"
 #include "core/capture/manifest.h"
+#include "core/fit/appearance_assets.h"
+#include "core/geometry/scalp_map.h"
 #include "core/geometry/strand_io.h"
 #include "core/render/path_tracer.h"
 
@@ -15,7 +17,7 @@ namespace groomlight::cli {
 namespace {
 
 struct RenderArgs {
-    std::string strands, head, capture, camera_id, out_exr, out_png, env, basis = "linear";
+    std::string strands, head, capture, camera_id, out_exr, out_png, env, basis = "linear", assets;
     std::vector<double> eye, target, up{0, 1, 0}, light_pos, light_intensity{1, 1, 1}, sigma_a, color;
     double fov = 30, scale = 1, radius = 4e-5, env_rotation = 0, env_scale = 1;
     double eumelanin = 1.3, pheomelanin = 0, beta_m = 0.3, beta_n = 0.3, alpha = 2, eta = 1.55;
@@ -62,7 +64,28 @@ int RunRender(const RenderArgs& a) {
         }
     }
     geometry::ConvertToMeters(strands);
-    if (a.subsample) strands = geometry::SubsampleStrands(strands, a.subsample, a.seed);
+    // Fitted assets: the volumes are looked up by the scalp map of the full groom (as in the fit).
+    std::optional<fit::Stage1Assets> assets;
+    std::vector<Vec3f> point_uvw;
+    if (!a.assets.empty()) {
+        auto read = fit::ReadStage1Assets(a.assets);
+        if (!read.ok()) return ReportError(read.status());
+        assets = std::move(*read);
+        auto map = geometry::ScalpMap::Build(strands, head ? &*head : nullptr);
+        if (!map.ok()) return ReportError(map.status());
+        point_uvw = map->MapPoints(strands);
+    }
+    if (a.subsample) {
+        std::vector<uint32_t> chosen;
+        geometry::StrandSet full = strands;
+        strands = geometry::SubsampleStrands(full, a.subsample, a.seed, &chosen);
+        if (!point_uvw.empty()) {
+            std::vector<Vec3f> kept;
+            for (uint32_t s : chosen)
+                for (uint32_t p = full.offsets[s]; p < full.offsets[s + 1]; ++p) kept.push_back(point_uvw[p]);
+            point_uvw = std::move(kept);
+        }
+    }
 
     render::SceneOptions scene_options;
     scene_options.default_radius = float(radius);
@@ -111,6 +134,7 @@ int RunRender(const RenderArgs& a) {
     material.beta_n = float(a.beta_n);
     material.alpha_degrees = float(a.alpha);
     material.eta = float(a.eta);
+    if (assets) material = assets->params.ToMaterial(point_uvw);
 
     render::RenderSettings settings;
     settings.spp = a.spp;
@@ -193,6 +217,9 @@ void AddRenderCommands(CLI::App& app, Runner& run) {
     mat->add_option("--beta-n", a->beta_n, "Azimuthal roughness [0.01, 1]")->capture_default_str();
     mat->add_option("--alpha", a->alpha, "Cuticle tilt, degrees")->capture_default_str();
     mat->add_option("--eta", a->eta, "Index of refraction (>= 1)")->capture_default_str();
+    mat->add_option("--assets", a->assets,
+                    "Fitted appearance bundle (groomlight fit -o DIR): global parameters, absorption volume and "
+                    "rotation correctives replace the material flags");
     auto* q = r->add_option_group("quality", "sampling");
     q->add_option("--spp", a->spp, "Samples per pixel")->check(CLI::Range(1, 1 << 20))->capture_default_str();
     q->add_option("--bounces", a->bounces, "Maximum scattering events (1 = direct only)")->check(CLI::Range(1, 1024))->capture_default_str();

@@ -1,4 +1,4 @@
-add_library(groomlight_fit stage1_params.cpp path_cache.cpp stage1_fit.cpp)
+add_library(groomlight_fit stage1_params.cpp path_cache.cpp stage1_fit.cpp appearance_assets.cpp)
 add_library(groomlight::fit ALIAS groomlight_fit)
 target_link_libraries(groomlight_fit
   PUBLIC groomlight::render groomlight::capture groomlight::geometry

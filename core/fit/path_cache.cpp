@@ -116,7 +116,10 @@ CameraCache CameraCache::Build(const EngineContext& ctx, const Stage1Params& par
                 for (int s = 0; s < spp; ++s) {
                     Pcg32 rng(HashCombine(seed, pixel), uint64_t(s));
                     Vec3f org = eye;
-                    Vec3f dir(camera.PixelDirection(x + rng.NextDouble() - 0.5, y + rng.NextDouble() - 0.5));
+                    // The renderer's order of random numbers (x jitter, then y), so that a cache and
+                    // a render with one seed trace the same paths.
+                    double jx = rng.NextDouble(), jy = rng.NextDouble();
+                    Vec3f dir(camera.PixelDirection(x + jx - 0.5, y + jy - 0.5));
                     uint32_t skip = render::kNoStrand;
                     CachedPath path{uint32_t(pixel), uint32_t(blk.vertices.size()), 0, uint32_t(s)};
                     Vec3f beta(1, 1, 1);

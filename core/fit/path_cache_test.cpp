@@ -99,6 +99,50 @@ TEST(Stage1Engine, GradientMatchesFiniteDifferencesOfTheReweightedLoss) {
     }
 }
 
+// The renderer's lights with the parameters' gains applied (the renderer has no gains).
+render::Lighting GainedLight(const Fixture& fx, const Stage1Params& p, size_t light) {
+    render::Lighting lighting;
+    capture::PointLight l = fx.cap.lights[light];
+    for (int c = 0; c < 3; ++c) l.intensity[size_t(c)] *= p.Gain(light, c);
+    lighting.point_lights = {l};
+    return lighting;
+}
+
+render::RenderSettings SettingsOf(const EngineContext& ctx, int spp, uint64_t seed) {
+    render::RenderSettings s;
+    s.spp = spp;
+    s.max_bounces = ctx.max_bounces;
+    s.rr_depth = ctx.rr_depth;
+    s.head_albedo = ctx.head_albedo;
+    s.seed = seed;
+    return s;
+}
+
+// With one seed, a cache and a render trace the same camera paths: direct lighting re-weighted
+// at theta_0 equals the renderer's image up to float rounding.
+TEST(Stage1Engine, CacheAtSamplingParametersReproducesTheRenderer) {
+    Fixture fx("same");
+    fx.ctx.max_bounces = 1;
+    Stage1Params p = fx.Start();
+    const capture::Camera& cam = fx.cap.cameras[0];
+    CameraCache cache = CameraCache::Build(fx.ctx, p, cam, 0, 4, 11);
+    render::HairMaterial m = p.ToMaterial(fx.ctx.point_uvw);
+    for (size_t light : {size_t(0), size_t(3)}) {
+        capture::Image cached = EstimateImage(fx.ctx, p, cache, light);
+        capture::Image rendered = *render::RenderImage(*fx.scene, m, cam, GainedLight(fx, p, light), SettingsOf(fx.ctx, 4, 11));
+        double max_rel = 0, sum = 0;
+        for (int y = 0; y < cam.height; ++y)
+            for (int x = 0; x < cam.width; ++x)
+                for (int c = 0; c < 3; ++c) {
+                    double a = cached.at(x, y, c), b = rendered.at(x, y, c);
+                    max_rel = std::max(max_rel, std::abs(a - b) / (1e-3 + std::abs(b)));
+                    sum += b;
+                }
+        EXPECT_GT(sum, 1.0) << "light " << light << " lights the hair";
+        EXPECT_LT(max_rel, 1e-3) << "light " << light;
+    }
+}
+
 // The cached estimator at theta != theta_0 is unbiased: it agrees with fresh renders at theta
 // (different paths, same expectation) to within the renders' own noise.
 TEST(Stage1Engine, ReweightedEstimatesAgreeWithFreshRenders) {
@@ -108,34 +152,26 @@ TEST(Stage1Engine, ReweightedEstimatesAgreeWithFreshRenders) {
     theta.raw()[3] -= 0.3;  // eta down
     for (size_t i = theta.sigma_offset(); i < theta.rotation_offset(); ++i) theta.raw()[i] += 0.3;  // darker
     const capture::Camera& cam = fx.cap.cameras[0];
-    CameraCache cache = CameraCache::Build(fx.ctx, theta0, cam, 0, 64, 11);
+    CameraCache cache = CameraCache::Build(fx.ctx, theta0, cam, 0, 256, 11);
     render::HairMaterial m = theta.ToMaterial(fx.ctx.point_uvw);
-    render::RenderSettings s;
-    s.spp = 64;
-    s.max_bounces = fx.ctx.max_bounces;
-    s.rr_depth = fx.ctx.rr_depth;
-    s.head_albedo = fx.ctx.head_albedo;
     capture::Image mask = fx.masks[0];
     for (size_t light : {size_t(0), size_t(3)}) {
         capture::Image reweighted = EstimateImage(fx.ctx, theta, cache, light);
-        render::Lighting lighting;
-        lighting.point_lights = {fx.cap.lights[light]};
-        s.seed = 21;
-        capture::Image fresh_a = *render::RenderImage(*fx.scene, m, cam, lighting, s);
-        s.seed = 22;
-        capture::Image fresh_b = *render::RenderImage(*fx.scene, m, cam, lighting, s);
+        render::Lighting lighting = GainedLight(fx, theta, light);
+        capture::Image fresh_a = *render::RenderImage(*fx.scene, m, cam, lighting, SettingsOf(fx.ctx, 256, 21));
+        capture::Image fresh_b = *render::RenderImage(*fx.scene, m, cam, lighting, SettingsOf(fx.ctx, 256, 22));
         double noise = eval::CompareMasked(fresh_a, fresh_b, mask)->mse;
         double err = eval::CompareMasked(reweighted, fresh_a, mask)->mse;
-        // Independent estimates of one image: their difference has about the pair's variance.
-        EXPECT_LT(err, 2.0 * noise) << "light " << light;
-        // And the mean over the mask agrees closely (bias check).
+        // Independent estimates of one image: their difference has about the pair's variance
+        // (re-weighting adds some: the paths were sampled for theta_0).
+        EXPECT_LT(err, 1.5 * noise) << "light " << light;
+        // The mean over the mask agrees closely (bias check).
         double sr = 0, sf = 0;
         for (int y = 0; y < cam.height; ++y)
             for (int x = 0; x < cam.width; ++x)
                 if (mask.at(x, y, 0) > 0.5f)
                     for (int c = 0; c < 3; ++c) { sr += reweighted.at(x, y, c); sf += 0.5 * (fresh_a.at(x, y, c) + fresh_b.at(x, y, c)); }
-        EXPECT_NEAR(sr / sf, 1.0, 0.03) << "light " << light;
-        // Re-weighting at theta_0 reproduces the renderer at theta_0 in expectation as well.
+        EXPECT_NEAR(sr / sf, 1.0, 0.01) << "light " << light;
     }
 }
 

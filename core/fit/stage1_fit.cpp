@@ -22,7 +22,8 @@ constexpr char kCheckpointMagic[8] = {'G', 'L', 'S', '1', 'C', 'K', 'P', '1'};
 struct FitState {
     int iteration = 0, refreshes = 0, stale = 0;
     double best_psnr = -1e300;
-    std::vector<double> raw, m, v, cache_raw;
+    std::vector<double> raw, m, v, cache_raw, average;  ///< average: of the iterates in the tail
+    int averaged = 0;
     uint64_t rng_state = 0, rng_inc = 0;
 };
 
@@ -31,11 +32,12 @@ Status WriteCheckpoint(const std::filesystem::path& path, const FitState& s) {
     AppendBytes(bytes, int64_t(s.iteration));
     AppendBytes(bytes, int64_t(s.refreshes));
     AppendBytes(bytes, int64_t(s.stale));
+    AppendBytes(bytes, int64_t(s.averaged));
     AppendBytes(bytes, s.best_psnr);
     AppendBytes(bytes, s.rng_state);
     AppendBytes(bytes, s.rng_inc);
     AppendBytes(bytes, uint64_t(s.raw.size()));
-    for (const auto* vec : {&s.raw, &s.m, &s.v, &s.cache_raw})
+    for (const auto* vec : {&s.raw, &s.m, &s.v, &s.cache_raw, &s.average})
         for (double x : *vec) AppendBytes(bytes, x);
     return WriteFileBytesAtomically(path, bytes.data(), bytes.size());
 }
@@ -51,6 +53,7 @@ StatusOr<FitState> ReadCheckpoint(const std::filesystem::path& path, size_t expe
     GROOMLIGHT_ASSIGN_OR_RETURN(int64_t it, r.Read<int64_t>("iteration"));
     GROOMLIGHT_ASSIGN_OR_RETURN(int64_t refreshes, r.Read<int64_t>("refreshes"));
     GROOMLIGHT_ASSIGN_OR_RETURN(int64_t stale, r.Read<int64_t>("stale"));
+    GROOMLIGHT_ASSIGN_OR_RETURN(int64_t averaged, r.Read<int64_t>("averaged"));
     GROOMLIGHT_ASSIGN_OR_RETURN(s.best_psnr, r.Read<double>("best psnr"));
     GROOMLIGHT_ASSIGN_OR_RETURN(s.rng_state, r.Read<uint64_t>("rng state"));
     GROOMLIGHT_ASSIGN_OR_RETURN(s.rng_inc, r.Read<uint64_t>("rng increment"));
@@ -60,7 +63,8 @@ StatusOr<FitState> ReadCheckpoint(const std::filesystem::path& path, size_t expe
     s.iteration = int(it);
     s.refreshes = int(refreshes);
     s.stale = int(stale);
-    for (auto* vec : {&s.raw, &s.m, &s.v, &s.cache_raw}) GROOMLIGHT_RETURN_IF_ERROR(r.ReadArray(n, "parameters", *vec));
+    s.averaged = int(averaged);
+    for (auto* vec : {&s.raw, &s.m, &s.v, &s.cache_raw, &s.average}) GROOMLIGHT_RETURN_IF_ERROR(r.ReadArray(n, "parameters", *vec));
     GROOMLIGHT_RETURN_IF_ERROR(r.ExpectEnd());
     return s;
 }
@@ -195,6 +199,7 @@ StatusOr<Stage1Result> FitStage1(const capture::Capture& capture, const Stage1Op
     state.m.assign(params.size(), 0.0);
     state.v.assign(params.size(), 0.0);
     state.cache_raw = state.raw;
+    state.average.assign(params.size(), 0.0);
     Pcg32 rng(HashCombine(o.seed, 0x737461676531ULL));
     if (control.resume && !o.checkpoint.empty() && std::filesystem::exists(o.checkpoint)) {
         GROOMLIGHT_ASSIGN_OR_RETURN(state, ReadCheckpoint(o.checkpoint, params.size()));
@@ -265,6 +270,8 @@ StatusOr<Stage1Result> FitStage1(const capture::Capture& capture, const Stage1Op
                                                   o.checkpoint.string(), ")"));
         loss = r.loss;
         spread = r.log_weight_spread;
+        log->debug("stage 1: iteration {} loss {:.6g} beta_m {:.4f} beta_n {:.4f} eta {:.4f} spread {:.3f}", it, r.loss,
+                   params.beta_m(), params.beta_n(), params.eta(), spread);
         // Adam with an exponential learning-rate decay.
         double decay = std::pow(o.final_lr_fraction, double(it) / std::max(1, o.iterations - 1));
         const double b1 = 0.9, b2 = 0.999, eps = 1e-8;
@@ -275,6 +282,12 @@ StatusOr<Stage1Result> FitStage1(const capture::Capture& capture, const Stage1Op
             state.m[i] = b1 * state.m[i] + (1 - b1) * r.grad[i];
             state.v[i] = b2 * state.v[i] + (1 - b2) * r.grad[i] * r.grad[i];
             params.raw()[i] -= lr_of(g) * decay * (state.m[i] / c1) / (std::sqrt(state.v[i] / c2) + eps);
+        }
+        // Tail averaging (Polyak-Ruppert): the mean of the iterates over the last part of the run
+        // cancels most of the gradient noise that the iterates still carry.
+        if (it >= int(o.average_from * o.iterations)) {
+            ++state.averaged;
+            for (size_t i = 0; i < params.size(); ++i) state.average[i] += (params.raw()[i] - state.average[i]) / state.averaged;
         }
         Stage1Progress prog{it + 1, o.iterations, loss, 0, 0, 0};
         bool last = it + 1 == o.iterations;
@@ -300,6 +313,8 @@ StatusOr<Stage1Result> FitStage1(const capture::Capture& capture, const Stage1Op
             break;
         }
     }
+    if (state.averaged > 0) params.raw() = state.average;
+    if (o.validate_every > 0 && state.averaged > 0) result.heldout_psnr_db = validate();
     result.params = params;
     result.point_uvw = ctx.point_uvw;
     result.iterations_run = state.iteration;

@@ -27,6 +27,7 @@ struct Stage1Options {
     int iterations = 200, batch = 8;
     double lr_globals = 0.03, lr_sigma = 0.05, lr_rotation = 0.05, lr_gains = 0.01;
     double final_lr_fraction = 0.1;  ///< exponential decay to this fraction at the last iteration
+    double average_from = 0.5;       ///< the result averages the iterates from this fraction of the run on
     LossKind loss = LossKind::kL1;
     double smooth_sigma = 0.5, smooth_rotation = 10;  ///< weights of the squared w-differences
     int cache_spp = 4, refresh_every = 50;
