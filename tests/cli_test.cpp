@@ -162,3 +162,29 @@ TEST(Cli, SynthTinyThenCaptureCheck) {
 }
 
 }  // namespace
+
+namespace {
+
+// The local fitting path end to end: synth -> fit --local -> render --assets.
+TEST(Cli, FitLocalThenRenderWithTheAssets) {
+    auto root = std::filesystem::path(GROOMLIGHT_TEST_OUTPUT) / "cli";
+    auto cap = root / "fit_tiny", assets = root / "fit_tiny_assets";
+    Result s = RunCli("synth --preset tiny --quiet --overwrite --set render/train_spp=4 --set render/truth_spp=8 --out " + cap.string());
+    ASSERT_EQ(s.code, 0) << s.out;
+    std::filesystem::remove_all(assets);
+    Result f = RunCli("fit --local " + cap.string() + " -o " + assets.string() + " --iterations 30 --variant nocorr");
+    ASSERT_EQ(f.code, 0) << f.out;
+    EXPECT_NE(f.out.find("stage 1 ["), std::string::npos) << "progress bar: " << f.out;
+    EXPECT_NE(f.out.find("held-out PSNR"), std::string::npos) << f.out;
+    for (const char* file : {"appearance.json", "sigma_a.exr", "rotation.exr", "stage1.ckpt"})
+        EXPECT_TRUE(std::filesystem::exists(assets / file)) << file;
+    Result r = RunCli("render --capture " + cap.string() + " --camera cam00 --assets " + assets.string() +
+                      " --spp 4 --quiet -o " + (root / "fit_tiny.exr").string());
+    ASSERT_EQ(r.code, 0) << r.out;
+    EXPECT_TRUE(std::filesystem::exists(root / "fit_tiny.exr"));
+    Result bad = RunCli("fit --local " + cap.string() + " -o " + assets.string() + " --variant best");
+    EXPECT_EQ(bad.code, 2) << bad.out;
+    EXPECT_NE(bad.out.find("orig, nocorr or full"), std::string::npos) << bad.out;
+}
+
+}  // namespace

@@ -89,7 +89,7 @@ size_t CameraCache::bytes() const {
 }
 
 CameraCache CameraCache::Build(const EngineContext& ctx, const Stage1Params& params, const capture::Camera& camera,
-                               size_t camera_index, int spp, uint64_t seed) {
+                               size_t camera_index, int spp, uint64_t seed, const std::vector<bool>* lights) {
     CameraCache cache;
     cache.camera_index_ = camera_index;
     cache.width_ = camera.width;
@@ -140,6 +140,7 @@ CameraCache CameraCache::Build(const EngineContext& ctx, const Stage1Params& par
                         size_t vis0 = blk.visibility.size();
                         blk.visibility.resize(vis0 + cache.words_, 0);
                         for (size_t k = 0; k < ctx.lights.size(); ++k) {
+                            if (lights && !(*lights)[k]) continue;
                             Vec3f wi;
                             double g;
                             if (!LightAt(ctx, k, v.position, wi, g)) continue;

@@ -46,8 +46,9 @@ struct CachedPath {
 class CameraCache {
 public:
     /// Traces `spp` paths per pixel of `camera` under `params`; `seed` makes it deterministic.
+    /// `lights` (when given) limits the shadow rays to the lights marked true (re-trace mode).
     static CameraCache Build(const EngineContext& ctx, const Stage1Params& params, const capture::Camera& camera,
-                             size_t camera_index, int spp, uint64_t seed);
+                             size_t camera_index, int spp, uint64_t seed, const std::vector<bool>* lights = nullptr);
 
     size_t camera_index() const { return camera_index_; }
     int width() const { return width_; }

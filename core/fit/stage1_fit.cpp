@@ -87,6 +87,60 @@ double Smoothness(const Stage1Params& p, size_t offset, const VolumeSize& size, 
 
 }  // namespace
 
+StatusOr<CaptureScene> LoadCaptureScene(const capture::Capture& capture) {
+    CaptureScene cs;
+    GROOMLIGHT_ASSIGN_OR_RETURN(cs.strands, geometry::ReadStrands(capture.Resolve(capture.hair.strands)));
+    cs.strands.scale_to_meters = capture.hair.scale_to_meters;
+    geometry::ConvertToMeters(cs.strands);
+    if (capture.head) {
+        GROOMLIGHT_ASSIGN_OR_RETURN(cs.head, geometry::ReadHeadMesh(capture.Resolve(capture.head->mesh)));
+        cs.head->Scale(float(capture.head->scale_to_meters));
+    }
+    render::SceneOptions so;
+    so.default_radius = float(capture.hair.radius);
+    GROOMLIGHT_ASSIGN_OR_RETURN(cs.scene, render::HairScene::Create(cs.strands, cs.head ? &*cs.head : nullptr, so));
+    return cs;
+}
+
+StatusOr<HeldOutScore> RenderHeldOut(const capture::Capture& capture, const CaptureScene& cs, const Stage1Params& params,
+                                     const std::vector<Vec3f>& point_uvw, int spp, int bounces, int rr_depth,
+                                     uint64_t seed) {
+    render::HairMaterial material = params.ToMaterial(point_uvw);
+    render::RenderSettings settings;
+    settings.spp = spp;
+    settings.max_bounces = bounces;
+    settings.rr_depth = rr_depth;
+    HeldOutScore score;
+    double sum = 0;
+    for (size_t c = 0; c < capture.cameras.size(); ++c) {
+        std::vector<size_t> frames;
+        std::vector<capture::PointLight> lights;
+        for (size_t i = 0; i < capture.frames.size(); ++i) {
+            const capture::Frame& f = capture.frames[i];
+            if (f.camera != c || f.back_lit || !(capture.IsTestCamera(c) || capture.IsTestLight(f.light))) continue;
+            frames.push_back(i);
+            capture::PointLight l = capture.lights[f.light];
+            for (int k = 0; k < 3; ++k) l.intensity[size_t(k)] *= params.Gain(f.light, k);
+            lights.push_back(l);
+        }
+        if (frames.empty()) continue;
+        settings.seed = HashCombine(seed, c);
+        GROOMLIGHT_ASSIGN_OR_RETURN(auto images, render::RenderOlat(*cs.scene, material, capture.cameras[c], lights, settings));
+        for (size_t k = 0; k < frames.size(); ++k) {
+            const capture::Frame& f = capture.frames[frames[k]];
+            GROOMLIGHT_ASSIGN_OR_RETURN(capture::Image observed, capture::ReadImage(capture.Resolve(f.image)));
+            GROOMLIGHT_ASSIGN_OR_RETURN(capture::Image mask, capture::ReadMask(capture.Resolve(f.mask)));
+            for (float& v : images[k].pixels) v *= float(f.exposure);
+            GROOMLIGHT_ASSIGN_OR_RETURN(eval::MaskedError e, eval::CompareMasked(images[k], observed, mask));
+            sum += e.psnr_db;
+            ++score.frames;
+        }
+    }
+    if (score.frames == 0) return absl::InvalidArgumentError("the capture has no held-out frames (splits are empty)");
+    score.mean_psnr_db = sum / double(score.frames);
+    return score;
+}
+
 StatusOr<Variant> ParseVariant(const std::string& name) {
     if (name == "orig") return Variant::kOrig;
     if (name == "nocorr") return Variant::kNoCorr;
@@ -145,17 +199,10 @@ StatusOr<Stage1Result> FitStage1(const capture::Capture& capture, const Stage1Op
     auto start = std::chrono::steady_clock::now();
     auto log = GetLogger("core.fit");
     GROOMLIGHT_RETURN_IF_ERROR(PrecheckCapture(capture));
-    GROOMLIGHT_ASSIGN_OR_RETURN(geometry::StrandSet strands, geometry::ReadStrands(capture.Resolve(capture.hair.strands)));
-    strands.scale_to_meters = capture.hair.scale_to_meters;
-    geometry::ConvertToMeters(strands);
-    std::optional<geometry::HeadMesh> head;
-    if (capture.head) {
-        GROOMLIGHT_ASSIGN_OR_RETURN(head, geometry::ReadHeadMesh(capture.Resolve(capture.head->mesh)));
-        head->Scale(float(capture.head->scale_to_meters));
-    }
-    render::SceneOptions so;
-    so.default_radius = float(capture.hair.radius);
-    GROOMLIGHT_ASSIGN_OR_RETURN(auto scene, render::HairScene::Create(strands, head ? &*head : nullptr, so));
+    GROOMLIGHT_ASSIGN_OR_RETURN(CaptureScene loaded, LoadCaptureScene(capture));
+    const geometry::StrandSet& strands = loaded.strands;
+    const std::optional<geometry::HeadMesh>& head = loaded.head;
+    const auto& scene = loaded.scene;
     GROOMLIGHT_ASSIGN_OR_RETURN(geometry::ScalpMap map, geometry::ScalpMap::Build(strands, head ? &*head : nullptr));
     EngineContext ctx;
     ctx.scene = scene.get();
@@ -213,20 +260,31 @@ StatusOr<Stage1Result> FitStage1(const capture::Capture& capture, const Stage1Op
     for (size_t i : train) camera_used[capture.frames[i].camera] = true;
     for (size_t i : held) camera_used[capture.frames[i].camera] = true;
     Stage1Result result;
-    auto rebuild = [&](int refresh_index) {
+    // (Re)traces the cameras marked in `which` (all used ones by default) under cache_raw.
+    auto rebuild = [&](int refresh_index, const std::vector<bool>* which = nullptr,
+                       const std::vector<bool>* lights = nullptr) {
         Stage1Params at = params;
         at.raw() = state.cache_raw;
         for (size_t c = 0; c < caches.size(); ++c)
-            if (camera_used[c])
+            if (which ? (*which)[c] : camera_used[c])
                 caches[c] = std::make_unique<CameraCache>(CameraCache::Build(
-                    ctx, at, capture.cameras[c], c, o.cache_spp, HashCombine(o.seed, 1000 + uint64_t(refresh_index))));
-        result.cache_bytes = 0;
-        for (const auto& c : caches) if (c) result.cache_bytes += c->bytes();
+                    ctx, at, capture.cameras[c], c, o.cache_spp, HashCombine(o.seed, 1000 + uint64_t(refresh_index)), lights));
+        size_t bytes = 0;
+        for (const auto& c : caches) if (c) bytes += c->bytes();
+        result.cache_bytes = std::max(result.cache_bytes, bytes);
+    };
+    // Re-trace mode: only the frames' cameras, shadow rays only to the frames' lights.
+    auto retrace_for = [&](const std::vector<size_t>& frames, int refresh_index) {
+        std::vector<bool> cams(capture.cameras.size(), false), lights(capture.lights.size(), false);
+        for (size_t i : frames) { cams[capture.frames[i].camera] = true; lights[capture.frames[i].light] = true; }
+        state.cache_raw = params.raw();
+        rebuild(refresh_index, &cams, &lights);
     };
     bool have_cache = false;
-    if (state.iteration > 0) { rebuild(state.refreshes - 1); have_cache = true; }
+    if (state.iteration > 0 && !o.retrace_every_iteration) { rebuild(state.refreshes - 1); have_cache = true; }
     auto validate = [&]() {
         if (held.empty()) return 0.0;
+        if (o.retrace_every_iteration) retrace_for(held, state.refreshes++);
         double sum = 0;
         int n = 0;
         for (size_t i : held) {
@@ -243,16 +301,21 @@ StatusOr<Stage1Result> FitStage1(const capture::Capture& capture, const Stage1Op
     for (; state.iteration < o.iterations; ++state.iteration) {
         if (control.cancel && control.cancel->load()) return absl::CancelledError(StrCat("stage 1 cancelled at iteration ", state.iteration));
         int it = state.iteration;
-        if (!have_cache || o.retrace_every_iteration || (o.refresh_every > 0 && it % o.refresh_every == 0) ||
-            spread > o.refresh_spread) {
+        if (!o.retrace_every_iteration && (!have_cache || (o.refresh_every > 0 && it % o.refresh_every == 0) ||
+                                           spread > o.refresh_spread)) {
             state.cache_raw = params.raw();
             rebuild(state.refreshes++);
             have_cache = true;
             ++result.cache_refreshes;
         }
+        std::vector<size_t> chosen;
+        for (int b = 0; b < o.batch; ++b) chosen.push_back(train[rng.NextBounded(uint32_t(train.size()))]);
+        if (o.retrace_every_iteration) {
+            retrace_for(chosen, state.refreshes++);
+            ++result.cache_refreshes;
+        }
         std::vector<LossImage> batch;
-        for (int b = 0; b < o.batch; ++b) {
-            size_t i = train[rng.NextBounded(uint32_t(train.size()))];
+        for (size_t i : chosen) {
             const capture::Frame& f = capture.frames[i];
             batch.push_back({caches[f.camera].get(), f.light, &images[i], &masks[i], f.exposure});
         }

@@ -7,6 +7,8 @@
 #include <atomic>
 #include <filesystem>
 #include <functional>
+#include <memory>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -14,6 +16,9 @@
 #include "core/capture/manifest.h"
 #include "core/fit/path_cache.h"
 #include "core/fit/stage1_params.h"
+#include "core/geometry/head_mesh.h"
+#include "core/geometry/strands.h"
+#include "core/render/hair_scene.h"
 
 namespace groomlight::fit {
 
@@ -61,6 +66,25 @@ struct Stage1Result {
     double final_loss = 0, heldout_psnr_db = 0, seconds = 0;
     size_t cache_bytes = 0;
 };
+
+/// The capture's reference strands (metres), head and their Embree scene.
+struct CaptureScene {
+    geometry::StrandSet strands;
+    std::optional<geometry::HeadMesh> head;
+    std::unique_ptr<render::HairScene> scene;
+};
+StatusOr<CaptureScene> LoadCaptureScene(const capture::Capture& capture);
+
+/// Held-out score by fresh renders (not re-weighted estimates): every held-out, non-back-lit
+/// frame rendered with the fitted material and gains at `spp`, PSNR in its mask against the
+/// capture's image, averaged over frames.
+struct HeldOutScore {
+    double mean_psnr_db = 0;
+    size_t frames = 0;
+};
+StatusOr<HeldOutScore> RenderHeldOut(const capture::Capture& capture, const CaptureScene& scene,
+                                     const Stage1Params& params, const std::vector<Vec3f>& point_uvw, int spp,
+                                     int bounces, int rr_depth, uint64_t seed = 7);
 
 /// Checks before any long work: strands project onto the masks, images are not all black,
 /// every training light sees hair. Errors say which frame or light.

@@ -9,21 +9,32 @@ namespace groomlight::synth {
 constexpr double kPi = 3.14159265358979323846;
 
 geometry::StrandSet PerturbStrandTangents(const geometry::StrandSet& strands, double degrees, double wavelength,
-                                          uint64_t seed) {
+                                          uint64_t seed, double coherence_length) {
     geometry::StrandSet out = strands;
     if (degrees <= 0) return out;
     // d(s) = A (sin(k s + p1) - sin p1) n1 + A (sin(k s + p2) - sin p2) n2, zero at the root. Each
     // term has RMS slope A k / sqrt 2 and they are orthogonal, so the RMS tangent turn is A k.
+    // The phases vary smoothly with the root position (over `coherence_length`), so that
+    // neighbouring strands share their error as a reconstruction's systematic error would, and
+    // a scalp-aligned corrective volume can learn it.
     double k = 2 * kPi / wavelength;
     double amplitude = std::tan(degrees * kPi / 180) / k;
+    Pcg32 field(HashCombine(seed, 0x6669656c64ULL));
+    auto random_unit = [&] {
+        Vec3d v(field.NextGaussian(), field.NextGaussian(), field.NextGaussian());
+        return Normalize(v);
+    };
+    Vec3d a1 = random_unit(), a2 = random_unit();
+    double c1 = 2 * kPi * field.NextDouble(), c2 = 2 * kPi * field.NextDouble();
+    double kr = 2 * kPi / coherence_length;
     for (size_t s = 0; s < strands.num_strands(); ++s) {
-        Pcg32 rng(HashCombine(seed, s));
         uint32_t b = strands.offsets[s], e = strands.offsets[s + 1];
         Vec3d axis = Normalize(Vec3d(strands.points[e - 1] - strands.points[b]));
         if (!IsFinite(axis)) continue;
         Vec3d helper = std::abs(axis.x) < 0.9 ? Vec3d(1, 0, 0) : Vec3d(0, 1, 0);
         Vec3d n1 = Normalize(Cross(axis, helper)), n2 = Cross(axis, n1);
-        double p1 = 2 * kPi * rng.NextDouble(), p2 = 2 * kPi * rng.NextDouble();
+        Vec3d root(strands.points[b]);
+        double p1 = kr * Dot(root, a1) + c1, p2 = kr * Dot(root, a2) + c2;
         double arc = 0;
         for (uint32_t p = b; p < e; ++p) {
             if (p > b) arc += Length(Vec3d(strands.points[p] - strands.points[p - 1]));

@@ -18,8 +18,10 @@ namespace groomlight::synth {
 /// with amplitude A chosen so that the tangent turns by about `degrees` (RMS): A = tan(degrees)
 /// wavelength / (2 pi), so 3 degrees over 4 cm moves points by at most 2 sqrt(2) A = 1.2 mm.
 /// degrees == 0 returns the strands unchanged.
+/// The phases vary smoothly with the root position over `coherence_length` (metres), so that
+/// neighbouring strands share their error (a reconstruction's systematic error).
 geometry::StrandSet PerturbStrandTangents(const geometry::StrandSet& strands, double degrees, double wavelength,
-                                          uint64_t seed);
+                                          uint64_t seed, double coherence_length = 0.1);
 
 /// Mean angle in degrees between corresponding segments of two strand sets of equal shape.
 double MeanSegmentAngleDegrees(const geometry::StrandSet& a, const geometry::StrandSet& b);

@@ -13,7 +13,7 @@ NLOHMANN_DEFINE_TYPE_NON_INTRUSIVE_WITH_DEFAULT(AppearanceConfig, eumelanin, phe
                                                 alpha_degrees, eta, tip_lightening, wisp_strands, wisp_sigma,
                                                 odd_fraction, odd_eumelanin, odd_pheomelanin, roughness_sigma,
                                                 glint_fraction, glint_strength, glint_width_degrees)
-NLOHMANN_DEFINE_TYPE_NON_INTRUSIVE_WITH_DEFAULT(ImperfectionConfig, tangent_degrees, tangent_wavelength,
+NLOHMANN_DEFINE_TYPE_NON_INTRUSIVE_WITH_DEFAULT(ImperfectionConfig, tangent_degrees, tangent_wavelength, tangent_coherence,
                                                 light_position_error, light_intensity_error, exposure,
                                                 photons_per_unit, read_noise)
 NLOHMANN_DEFINE_TYPE_NON_INTRUSIVE_WITH_DEFAULT(RenderBudget, train_spp, truth_spp, bounces, rr_depth)
@@ -177,6 +177,7 @@ Status ValidateSynthConfig(const SynthConfig& c) {
     const ImperfectionConfig& im = c.imperfection;
     if (im.tangent_degrees < 0 || im.tangent_degrees > 30) return fail("imperfection/tangent_degrees", "must be in [0, 30]");
     if (!(im.tangent_wavelength > 0)) return fail("imperfection/tangent_wavelength", "must be positive");
+    if (!(im.tangent_coherence > 0)) return fail("imperfection/tangent_coherence", "must be positive");
     if (im.light_position_error < 0 || im.light_intensity_error < 0 || im.photons_per_unit < 0 || im.read_noise < 0)
         return fail("imperfection", "errors and noise levels must be >= 0");
     if (!(im.exposure > 0)) return fail("imperfection/exposure", "must be positive");

@@ -41,7 +41,8 @@ struct AppearanceConfig {
 
 struct ImperfectionConfig {
     double tangent_degrees = 3.0;     ///< RMS tangent change of the written strands
-    double tangent_wavelength = 0.04; ///< metres along the strand
+    double tangent_wavelength = 0.1;  ///< metres along the strand
+    double tangent_coherence = 0.1;   ///< metres across the scalp over which strands share the error
     double light_position_error = 0.01;   ///< metres, standard deviation per axis
     double light_intensity_error = 0.03;  ///< relative standard deviation per channel
     double exposure = 1.0;

@@ -110,7 +110,8 @@ StatusOr<SynthReport> Synthesize(const SynthConfig& config, const fs::path& out_
     TruthAppearance truth = BuildTruthAppearance(truth_strands, config.appearance, config.seed);
     const ImperfectionConfig& imp = config.imperfection;
     geometry::StrandSet written_strands = PerturbStrandTangents(truth_strands, imp.tangent_degrees,
-                                                                imp.tangent_wavelength, HashCombine(config.seed, 2));
+                                                                imp.tangent_wavelength, HashCombine(config.seed, 2),
+                                                                imp.tangent_coherence);
     std::vector<capture::PointLight> written_lights = PerturbLights(
         rig.lights, imp.light_position_error, imp.light_intensity_error, HashCombine(config.seed, 3));
 

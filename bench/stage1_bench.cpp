@@ -1,0 +1,140 @@
+// Stage-1 benchmark: the cached/re-weighted engine against re-tracing every iteration, on a
+// synthetic capture (default: the `small` preset, generated once under build/bench-data/).
+// Prints wall time per iteration (median) and to the end of the run, held-out PSNR from fresh
+// renders, the per-iteration ratio, and the peak memory of each mode (each mode runs in its own
+// child process so that its peak is its own).
+//
+//   bench_stage1 [--preset small|demo] [--capture DIR] [--iterations N] [--retrace-iterations M]
+//   bench_stage1 --table1 ...   held-out PSNR of the orig, nocorr and full variants instead
+#include <sys/resource.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <algorithm>
+#include <chrono>
+#include <cstdio>
+#include <cstring>
+#include <string>
+#include <vector>
+
+#include "core/capture/manifest.h"
+#include "core/fit/stage1_fit.h"
+#include "core/geometry/scalp_map.h"
+#include "core/synth/synthesize.h"
+
+using namespace groomlight;
+
+namespace {
+
+double PeakRssMiB() { rusage u{}; getrusage(RUSAGE_SELF, &u); return double(u.ru_maxrss) / 1024.0; }
+
+struct ModeResult {
+    double per_iteration_s = 0, total_s = 0, heldout_db = 0, peak_mib = 0;
+    int iterations = 0;
+};
+
+ModeResult RunMode(const capture::Capture& cap, bool retrace, int iterations, fit::Variant variant = fit::Variant::kFull) {
+    fit::Stage1Options o;
+    o.variant = variant;
+    o.iterations = iterations;
+    o.retrace_every_iteration = retrace;
+    o.validate_every = 0;
+    o.patience = 0;
+    std::vector<double> stamps;
+    auto start = std::chrono::steady_clock::now();
+    fit::Stage1Control control;
+    control.progress = [&](const fit::Stage1Progress&) {
+        stamps.push_back(std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count());
+    };
+    auto r = fit::FitStage1(cap, o, control);
+    ModeResult m;
+    if (!r.ok()) { std::fprintf(stderr, "fit failed: %s\n", std::string(r.status().message()).c_str()); return m; }
+    std::vector<double> dt;
+    for (size_t i = 1; i < stamps.size(); ++i) dt.push_back(stamps[i] - stamps[i - 1]);
+    std::sort(dt.begin(), dt.end());
+    m.per_iteration_s = dt.empty() ? r->seconds : dt[dt.size() / 2];
+    m.total_s = r->seconds;
+    m.iterations = r->iterations_run;
+    auto scene = fit::LoadCaptureScene(cap);
+    auto score = fit::RenderHeldOut(cap, *scene, r->params, r->point_uvw, 32, o.bounces, o.rr_depth);
+    m.heldout_db = score.ok() ? score->mean_psnr_db : 0;
+    m.peak_mib = PeakRssMiB();
+    return m;
+}
+
+// Runs one mode in a child process and reads its figures back through a pipe.
+ModeResult InChild(const capture::Capture& cap, bool retrace, int iterations, fit::Variant variant = fit::Variant::kFull) {
+    int fd[2];
+    if (pipe(fd) != 0) return {};
+    pid_t pid = fork();
+    if (pid == 0) {
+        close(fd[0]);
+        ModeResult m = RunMode(cap, retrace, iterations, variant);
+        ssize_t n = write(fd[1], &m, sizeof(m));
+        _exit(n == ssize_t(sizeof(m)) ? 0 : 1);
+    }
+    close(fd[1]);
+    ModeResult m;
+    ssize_t n = read(fd[0], &m, sizeof(m));
+    close(fd[0]);
+    int status = 0;
+    waitpid(pid, &status, 0);
+    if (n != ssize_t(sizeof(m))) std::fprintf(stderr, "child failed\n");
+    return m;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+    std::string preset = "small", dir;
+    int iterations = 200, retrace_iterations = 20;
+    bool table1 = false;
+    for (int i = 1; i < argc; ++i) {
+        std::string a = argv[i];
+        auto next = [&] { return i + 1 < argc ? std::string(argv[++i]) : std::string(); };
+        if (a == "--preset") preset = next();
+        else if (a == "--capture") dir = next();
+        else if (a == "--iterations") iterations = std::stoi(next());
+        else if (a == "--retrace-iterations") retrace_iterations = std::stoi(next());
+        else if (a == "--table1") table1 = true;
+        else { std::fprintf(stderr, "usage: bench_stage1 [--preset P] [--capture DIR] [--iterations N] [--retrace-iterations M]\n"); return 2; }
+    }
+    if (dir.empty()) {
+        dir = std::string(GROOMLIGHT_BENCH_DATA) + "/" + preset;
+        if (!std::filesystem::exists(dir + "/capture.json")) {
+            auto config = synth::Preset(preset);
+            if (!config.ok()) { std::fprintf(stderr, "%s\n", std::string(config.status().message()).c_str()); return 2; }
+            std::printf("generating the %s capture in %s ...\n", preset.c_str(), dir.c_str());
+            synth::SynthControl control;
+            control.overwrite = true;
+            auto r = synth::Synthesize(*config, dir, GROOMLIGHT_SHARED_DATA, control);
+            if (!r.ok()) { std::fprintf(stderr, "%s\n", std::string(r.status().message()).c_str()); return 1; }
+        }
+    }
+    auto cap = capture::LoadCapture(dir);
+    if (!cap.ok()) { std::fprintf(stderr, "%s\n", std::string(cap.status().message()).c_str()); return 1; }
+    std::printf("capture %s: %zu cameras x %zu lights, %dx%d\n", dir.c_str(), cap->cameras.size(), cap->lights.size(),
+                cap->cameras[0].width, cap->cameras[0].height);
+    std::printf("stage 1, variant full, batch 8, cache 4 spp; held-out PSNR from fresh 32-spp renders\n");
+    if (table1) {
+        // The paper's Table 1 ablation on this capture: held-out PSNR of the three variants.
+        std::printf("%-8s %14s %12s %10s\n", "variant", "held-out dB", "total s", "peak MiB");
+        for (auto [name, v] : {std::pair{"orig", fit::Variant::kOrig}, std::pair{"nocorr", fit::Variant::kNoCorr},
+                               std::pair{"full", fit::Variant::kFull}}) {
+            ModeResult m = InChild(*cap, false, iterations, v);
+            std::printf("%-8s %14.2f %12.1f %10.0f\n", name, m.heldout_db, m.total_s, m.peak_mib);
+        }
+        return 0;
+    }
+    ModeResult cached = InChild(*cap, false, iterations);
+    ModeResult retrace = InChild(*cap, true, retrace_iterations);
+    std::printf("%-24s %14s %12s %12s %14s %10s\n", "mode", "s/iteration", "iterations", "total s", "held-out dB", "peak MiB");
+    std::printf("%-24s %14.4f %12d %12.1f %14.2f %10.0f\n", "cached + re-weighted", cached.per_iteration_s, cached.iterations,
+                cached.total_s, cached.heldout_db, cached.peak_mib);
+    std::printf("%-24s %14.4f %12d %12.1f %14.2f %10.0f\n", "re-trace every iteration", retrace.per_iteration_s,
+                retrace.iterations, retrace.total_s, retrace.heldout_db, retrace.peak_mib);
+    std::printf("per-iteration ratio (re-trace / cached): %.2fx (same batch, same spp per image)\n",
+                cached.per_iteration_s > 0 ? retrace.per_iteration_s / cached.per_iteration_s : 0.0);
+    std::printf("re-trace to the cached run's iteration count would take %.0f s\n", retrace.per_iteration_s * cached.iterations);
+    return 0;
+}
