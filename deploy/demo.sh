@@ -26,5 +26,11 @@ echo "== path-traced Sintel hair and head under one point light (8 bounces, 32 s
 echo "== a synthetic OLAT capture of 3,000 Sintel strands (8 cameras x 24 lights) with known truth"
 "$gl" synth --preset small --overwrite --out "$out/capture_small"
 "$gl" capture check "$out/capture_small"
-echo "demo: outputs are in $out (sintel.exr: linear RGBA, alpha = hair coverage; sintel.png; lobes.png; capture_small/ with preview/contact_sheet.png)"
+echo "== stage 1: fit the extended Chiang BSDF (absorption volume, rotation correctives, light gains)"
+"$gl" fit --local "$out/capture_small" -o "$out/assets_small" --iterations 150
+echo "== render a held-out camera of the capture with the fitted appearance"
+"$gl" render --capture "$out/capture_small" --camera cam01 --assets "$out/assets_small" \
+  --light 0.6 2.2 0.8 --light-intensity 0.6 0.6 0.6 --spp 64 --bounces 6 \
+  -o "$out/fitted_cam01.exr" --png "$out/fitted_cam01.png"
+echo "demo: outputs are in $out (sintel.exr: linear RGBA, alpha = hair coverage; sintel.png; lobes.png; capture_small/ with preview/contact_sheet.png; assets_small/ = appearance.json + EXR volumes; fitted_cam01.png)"
 echo "Sintel hair and head (c) Blender Foundation | durian.blender.org, CC BY 3.0"
