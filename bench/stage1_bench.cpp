@@ -26,6 +26,8 @@ using namespace groomlight;
 
 namespace {
 
+double g_smooth_rotation = -1, g_lr_rotation = -1, g_max_rotation = -1;
+
 double PeakRssMiB() { rusage u{}; getrusage(RUSAGE_SELF, &u); return double(u.ru_maxrss) / 1024.0; }
 
 struct ModeResult {
@@ -36,6 +38,9 @@ struct ModeResult {
 ModeResult RunMode(const capture::Capture& cap, bool retrace, int iterations, fit::Variant variant = fit::Variant::kFull) {
     fit::Stage1Options o;
     o.variant = variant;
+    if (g_smooth_rotation >= 0) o.smooth_rotation = g_smooth_rotation;
+    if (g_lr_rotation >= 0) o.lr_rotation = g_lr_rotation;
+    if (g_max_rotation >= 0) o.max_rotation_degrees = g_max_rotation;
     o.iterations = iterations;
     o.retrace_every_iteration = retrace;
     o.validate_every = 0;
@@ -97,6 +102,9 @@ int main(int argc, char** argv) {
         else if (a == "--iterations") iterations = std::stoi(next());
         else if (a == "--retrace-iterations") retrace_iterations = std::stoi(next());
         else if (a == "--table1") table1 = true;
+        else if (a == "--smooth-rotation") g_smooth_rotation = std::stod(next());
+        else if (a == "--lr-rotation") g_lr_rotation = std::stod(next());
+        else if (a == "--max-rotation") g_max_rotation = std::stod(next());
         else { std::fprintf(stderr, "usage: bench_stage1 [--preset P] [--capture DIR] [--iterations N] [--retrace-iterations M]\n"); return 2; }
     }
     if (dir.empty()) {

@@ -8,3 +8,9 @@ if(GROOMLIGHT_BUILD_TESTS)
   groomlight_add_gtest(groomlight_fit_tests SOURCES path_cache_test.cpp stage1_fit_test.cpp
     LIBS groomlight::fit groomlight::synth groomlight::eval LABELS unit)
 endif()
+
+if(GROOMLIGHT_BUILD_TESTS)
+  # Slow (about two minutes on two cores), but part of CI.
+  groomlight_add_gtest(groomlight_fit_table1_tests SOURCES stage1_table1_test.cpp
+    LIBS groomlight::fit groomlight::synth LABELS slow)
+endif()

@@ -23,15 +23,50 @@ struct PointValues {
     std::vector<Vec3d> sigma, rotation;
 };
 
+// Texel values (and d value / d raw) of a volume, evaluated once per call rather than per point.
+struct TexelValues {
+    std::vector<Vec3d> value, jacobian;
+};
+
+TexelValues SigmaTexels(const Stage1Params& p) {
+    TexelValues t;
+    for (size_t i = 0; i < p.sigma_size().texels(); ++i) {
+        Vec3d v(p.SigmaTexel(i, 0), p.SigmaTexel(i, 1), p.SigmaTexel(i, 2));
+        t.value.push_back(v);
+        t.jacobian.push_back(v);  // d exp(x) / dx = exp(x)
+    }
+    return t;
+}
+
+TexelValues RotationTexels(const Stage1Params& p) {
+    TexelValues t;
+    for (size_t i = 0; i < p.rotation_size().texels(); ++i) {
+        t.value.emplace_back(p.RotationTexel(i, 0), p.RotationTexel(i, 1), p.RotationTexel(i, 2));
+        t.jacobian.emplace_back(p.RotationJacobian(i, 0), p.RotationJacobian(i, 1), p.RotationJacobian(i, 2));
+    }
+    return t;
+}
+
+Stencil StencilOf(const std::vector<Stencil>& cached, const VolumeSize& size, const EngineContext& ctx, size_t p) {
+    return cached.size() == ctx.point_uvw.size() ? cached[p] : VolumeStencil(size, ctx.point_uvw[p]);
+}
+
+Vec3d Interpolate(const Stencil& s, const std::vector<Vec3d>& texels) {
+    Vec3d out;
+    for (size_t k = 0; k < 8; ++k) out += texels[s.texel[k]] * double(s.weight[k]);
+    return out;
+}
+
 PointValues ComputePointValues(const EngineContext& ctx, const Stage1Params& params) {
     PointValues pv;
     size_t n = ctx.point_uvw.size();
     pv.sigma.resize(n);
     pv.rotation.resize(n);
+    TexelValues sig = SigmaTexels(params), rot = RotationTexels(params);
     tbb::parallel_for(tbb::blocked_range<size_t>(0, n, 4096), [&](const tbb::blocked_range<size_t>& r) {
         for (size_t p = r.begin(); p < r.end(); ++p) {
-            pv.sigma[p] = params.SigmaAt(VolumeStencil(params.sigma_size(), ctx.point_uvw[p]));
-            pv.rotation[p] = params.RotationAt(VolumeStencil(params.rotation_size(), ctx.point_uvw[p]));
+            pv.sigma[p] = Interpolate(StencilOf(ctx.sigma_stencils, params.sigma_size(), ctx, p), sig.value);
+            pv.rotation[p] = Interpolate(StencilOf(ctx.rotation_stencils, params.rotation_size(), ctx, p), rot.value);
         }
     });
     return pv;
@@ -82,6 +117,15 @@ bool LightAt(const EngineContext& ctx, size_t k, const Vec3f& origin, Vec3f& wi,
 constexpr size_t kBlockPixels = 128;
 
 }  // namespace
+
+void PrepareStencils(EngineContext& ctx, const Stage1Params& params) {
+    ctx.sigma_stencils.resize(ctx.point_uvw.size());
+    ctx.rotation_stencils.resize(ctx.point_uvw.size());
+    for (size_t p = 0; p < ctx.point_uvw.size(); ++p) {
+        ctx.sigma_stencils[p] = VolumeStencil(params.sigma_size(), ctx.point_uvw[p]);
+        ctx.rotation_stencils[p] = VolumeStencil(params.rotation_size(), ctx.point_uvw[p]);
+    }
+}
 
 size_t CameraCache::bytes() const {
     return vertices_.size() * sizeof(CacheVertex) + visibility_.size() * 8 + paths_.size() * sizeof(CachedPath) +
@@ -213,16 +257,203 @@ CameraCache CameraCache::Build(const EngineContext& ctx, const Stage1Params& par
 
 namespace {
 
-// Contribution bookkeeping of one path for one light, on doubles, with the dual terms needed by
-// the backward pass.
-struct VertexTerms {
-    Vec3d C;          ///< contribution of this vertex to the pixel (light k)
-    Vec3d beta;       ///< throughput before this vertex
-    Vec3d light;      ///< gain x I / d^2 x visibility
-    D F[3];           ///< projected BSDF towards the light (per channel)
-    D w[3];           ///< continuation weight f |cos| / pdf0 x rr (per channel)
-    bool hair = false, lit = false, next = false;
+// One light of a camera group: where its terms go.
+struct GroupLight {
+    const LossImage* image = nullptr;
+    Vec3d scale;        ///< gain x intensity
+    double norm = 0;    ///< 1 / (3 x masked pixels x images in the batch)
 };
+
+// Per vertex of one path: what the backward pass needs, shared by the group's lights.
+struct VertexState {
+    Vec3d beta;             ///< throughput before the vertex
+    D w[3];                 ///< continuation weight f |cos| / pdf0 x rr (per channel)
+    bool hair = false, next = false;
+    uint32_t vertex = 0;
+    uint32_t sample = 0;
+};
+
+// Per vertex and light.
+struct LightTerm {
+    Vec3d C;                ///< contribution (beta x F x light x g)
+    Vec3d light;            ///< scale x g (zero when not visible)
+    D F[3];
+};
+
+struct BlockOut {
+    std::vector<double> loss;       ///< per group light
+    std::vector<uint64_t> pixels;   ///< per group light
+    uint64_t nonfinite = 0;
+    double spread = 0;
+    uint64_t spread_n = 0;
+    std::vector<Vec3d> gain_grad;   ///< per group light
+    std::array<double, 4> globals{};
+    std::vector<std::pair<uint32_t, std::array<double, 6>>> vertex_grads;
+};
+
+// All lights of one camera in a single pass over its cached paths: shading and continuation
+// weights are evaluated once per vertex, only F is per light (the OLAT sharing of DESIGN 4.3).
+void EvaluateGroup(const EngineContext& ctx, const Stage1Params& params, const PointValues& pv,
+                   const CameraCache& cache, const std::vector<GroupLight>& lights, LossKind kind, bool want_grad,
+                   bool decorrelate, std::vector<BlockOut>& out) {
+    size_t npix = size_t(cache.width()) * size_t(cache.height());
+    size_t blocks = (npix + kBlockPixels - 1) / kBlockPixels;
+    size_t nl = lights.size();
+    out.assign(blocks, BlockOut{});
+    const bool split = decorrelate && cache.spp() >= 2;
+    const double inv_spp = 1.0 / cache.spp();
+    tbb::parallel_for(tbb::blocked_range<size_t>(0, blocks, 1), [&](const tbb::blocked_range<size_t>& br) {
+        std::vector<VertexState> states;
+        std::vector<LightTerm> terms;  // states.size() x nl
+        std::vector<std::pair<size_t, size_t>> ranges;
+        std::vector<Vec3d> I(nl), path_sum, path_adj(nl);
+        std::vector<char> active(nl);
+        for (size_t b = br.begin(); b < br.end(); ++b) {
+            BlockOut& bo = out[b];
+            bo.loss.assign(nl, 0.0);
+            bo.pixels.assign(nl, 0);
+            bo.gain_grad.assign(nl, Vec3d());
+            for (size_t pixel = b * kBlockPixels; pixel < std::min(npix, (b + 1) * kBlockPixels); ++pixel) {
+                int x = int(pixel % size_t(cache.width())), y = int(pixel / size_t(cache.width()));
+                bool any = false;
+                for (size_t k = 0; k < nl; ++k) any |= (active[k] = lights[k].image->mask->at(x, y, 0) > 0.5f) != 0;
+                if (!any) continue;
+                // Forward over every path of the pixel.
+                states.clear();
+                terms.clear();
+                ranges.clear();
+                std::fill(I.begin(), I.end(), Vec3d());
+                path_sum.clear();
+                for (uint32_t pi = cache.pixel_begin()[pixel]; pi < cache.pixel_begin()[pixel + 1]; ++pi) {
+                    const CachedPath& path = cache.paths()[pi];
+                    size_t first = states.size();
+                    size_t sum0 = path_sum.size();
+                    path_sum.resize(sum0 + nl, Vec3d());
+                    Vec3d beta(1, 1, 1);
+                    for (uint32_t vi = path.first; vi < path.first + path.count; ++vi) {
+                        const CacheVertex& v = cache.vertices()[vi];
+                        VertexState st;
+                        st.beta = beta;
+                        st.hair = v.hair;
+                        st.next = v.has_next;
+                        st.vertex = vi;
+                        st.sample = path.sample;
+                        std::optional<VertexShading<D>> sh;
+                        if (v.hair) sh = Shade<D>(v, params, pv);
+                        for (size_t k = 0; k < nl; ++k) {
+                            LightTerm t;
+                            Vec3f wi;
+                            double g = 0;
+                            size_t light = lights[k].image->light;
+                            if (active[k] && cache.Visible(vi, light) && LightAt(ctx, light, v.position, wi, g)) {
+                                t.light = lights[k].scale * g;
+                                Vec3<D> F;
+                                if (v.hair) F = EvalF(*sh, wi);
+                                else {
+                                    double c = std::max(0.0, double(Dot(wi, v.normal))) / kPi;
+                                    F = Vec3<D>(D(ctx.head_albedo.x * c), D(ctx.head_albedo.y * c), D(ctx.head_albedo.z * c));
+                                }
+                                for (int c = 0; c < 3; ++c) t.F[c] = F[size_t(c)];
+                                t.C = Mul(Mul(beta, Vec3d(F.x.v, F.y.v, F.z.v)), t.light);
+                                I[k] += t.C;
+                                path_sum[sum0 + k] += t.C;
+                            }
+                            terms.push_back(t);
+                        }
+                        if (v.has_next) {
+                            Vec3<D> w;
+                            if (v.hair) w = EvalF(*sh, v.wi) * (double(v.rr) / double(v.pdf0));
+                            else w = Vec3<D>(D(ctx.head_albedo.x * v.rr), D(ctx.head_albedo.y * v.rr), D(ctx.head_albedo.z * v.rr));
+                            for (int c = 0; c < 3; ++c) st.w[c] = w[size_t(c)];
+                            beta = Mul(beta, Vec3d(w.x.v, w.y.v, w.z.v));
+                            if (v.hair && v.lum0 > 0) {
+                                double lum = bsdf::Luminance(Vec3d(w.x.v, w.y.v, w.z.v)) / v.rr;
+                                if (lum > 0) { double l = std::log(lum / v.lum0); bo.spread += l * l; ++bo.spread_n; }
+                            }
+                        }
+                        states.push_back(st);
+                    }
+                    ranges.push_back({first, states.size()});
+                }
+                // Loss per light; the adjoint is per path below (leave-one-out).
+                bool any_adjoint = false;
+                for (size_t k = 0; k < nl; ++k) {
+                    if (!active[k]) continue;
+                    Vec3d Ik = I[k] * inv_spp;
+                    if (!IsFinite(Ik)) { ++bo.nonfinite; active[k] = 0; continue; }
+                    const LossImage& img = *lights[k].image;
+                    for (int c = 0; c < 3; ++c) {
+                        double r = img.exposure * Ik[size_t(c)] - img.observed->at(x, y, c);
+                        bo.loss[k] += kind == LossKind::kL1 ? std::abs(r) : r * r;
+                    }
+                    ++bo.pixels[k];
+                    any_adjoint = true;
+                }
+                // d loss / d I at the estimate of the pixel without sample s: independent of
+                // sample s's own derivative, so the product is unbiased for a loss linear in
+                // its adjoint (L2), and every sample serves both roles.
+                auto adjoint_for = [&](size_t path_index) {
+                    for (size_t k = 0; k < nl; ++k) {
+                        path_adj[k] = Vec3d();
+                        if (!active[k]) continue;
+                        const LossImage& img = *lights[k].image;
+                        Vec3d Ia = split ? (I[k] - path_sum[path_index * nl + k]) / double(cache.spp() - 1) : I[k] * inv_spp;
+                        for (int c = 0; c < 3; ++c) {
+                            double ra = img.exposure * Ia[size_t(c)] - img.observed->at(x, y, c);
+                            double a = kind == LossKind::kL1 ? double((ra > 0) - (ra < 0)) : 2 * ra;
+                            path_adj[k][size_t(c)] = a * img.exposure * inv_spp * lights[k].norm;
+                        }
+                    }
+                };
+                if (!want_grad || !any_adjoint) continue;
+                // Backward along each path: per light, the suffix of contributions after a vertex.
+                for (size_t ri = 0; ri < ranges.size(); ++ri) {
+                    auto [s0, s1] = ranges[ri];
+                    if (s0 == s1) continue;
+                    adjoint_for(ri);
+                    for (size_t k = 0; k < nl; ++k)  // d I / d raw gain = I (gain = exp(raw))
+                        for (int c = 0; c < 3; ++c) bo.gain_grad[k][size_t(c)] += path_adj[k][size_t(c)] * path_sum[ri * nl + k][size_t(c)];
+                    std::vector<Vec3d> suffix(nl);
+                    for (size_t si = s1; si-- > s0;) {
+                        const VertexState& st = states[si];
+                        std::array<double, kLocal> local{};
+                        for (size_t k = 0; k < nl; ++k) {
+                            if (!active[k]) continue;
+                            const LightTerm& t = terms[si * nl + k];
+                            for (int c = 0; c < 3; ++c) {
+                                double a = path_adj[k][size_t(c)];
+                                if (a == 0) continue;
+                                if (t.light[size_t(c)] != 0) {
+                                    double sc = a * st.beta[size_t(c)] * t.light[size_t(c)];
+                                    for (int j = 0; j < kLocal; ++j) local[size_t(j)] += sc * t.F[c].d[size_t(j)];
+                                }
+                                if (st.next && st.w[c].v != 0 && suffix[k][size_t(c)] != 0) {
+                                    double sc = a * suffix[k][size_t(c)] / st.w[c].v;
+                                    for (int j = 0; j < kLocal; ++j) local[size_t(j)] += sc * st.w[c].d[size_t(j)];
+                                }
+                            }
+                            suffix[k] += t.C;
+                        }
+                        if (!st.hair) continue;
+                        bool finite = true;
+                        for (double g : local) finite &= std::isfinite(g);
+                        if (!finite) { ++bo.nonfinite; continue; }
+                        for (int j = 0; j < 4; ++j) bo.globals[size_t(j)] += local[size_t(6 + j)];
+                        std::array<double, 6> sr;
+                        for (int j = 0; j < 6; ++j) sr[size_t(j)] = local[size_t(j)];
+                        bo.vertex_grads.push_back({st.vertex, sr});
+                    }
+                }
+            }
+        }
+    });
+}
+
+size_t MaskedPixels(const capture::Image& mask) {
+    size_t n = 0;
+    for (float v : mask.pixels) n += v > 0.5f;
+    return n;
+}
 
 }  // namespace
 
@@ -239,157 +470,39 @@ EngineResult EvaluateLoss(const EngineContext& ctx, const Stage1Params& params, 
     }
     double spread_sum = 0;
     uint64_t spread_n = 0;
-    for (const LossImage& img : batch) {
-        const CameraCache& cache = *img.cache;
-        size_t npix = size_t(cache.width()) * size_t(cache.height());
-        size_t blocks = (npix + kBlockPixels - 1) / kBlockPixels;
-        struct BlockOut {
-            double loss = 0;
-            size_t pixels = 0;
-            uint64_t nonfinite = 0;
-            double spread = 0;
-            uint64_t spread_n = 0;
-            Vec3d gain_grad;
-            std::array<double, 4> globals{};
-            // (vertex, local gradient) pairs, scattered to points after the parallel part.
-            std::vector<std::pair<uint32_t, std::array<double, 6>>> vertex_grads;
-        };
-        std::vector<BlockOut> out(blocks);
-        Vec3d gain(params.Gain(img.light, 0), params.Gain(img.light, 1), params.Gain(img.light, 2));
-        Vec3d intensity = ctx.lights[img.light].intensity;
-        double inv_spp = 1.0 / cache.spp();
-        tbb::parallel_for(tbb::blocked_range<size_t>(0, blocks, 1), [&](const tbb::blocked_range<size_t>& br) {
-            std::vector<VertexTerms> terms;
-            for (size_t b = br.begin(); b < br.end(); ++b) {
-                BlockOut& bo = out[b];
-                for (size_t pixel = b * kBlockPixels; pixel < std::min(npix, (b + 1) * kBlockPixels); ++pixel) {
-                    int x = int(pixel % size_t(cache.width())), y = int(pixel / size_t(cache.width()));
-                    if (!(img.mask->at(x, y, 0) > 0.5f)) continue;
-                    // Forward: every path of the pixel, value and dual terms.
-                    Vec3d I, I_even, I_odd;
-                    const bool split = decorrelate && cache.spp() >= 2;
-                    size_t first_term = 0;
-                    terms.clear();
-                    std::vector<std::pair<size_t, size_t>> ranges;
-                    for (uint32_t pi = cache.pixel_begin()[pixel]; pi < cache.pixel_begin()[pixel + 1]; ++pi) {
-                        const CachedPath& path = cache.paths()[pi];
-                        first_term = terms.size();
-                        Vec3d beta(1, 1, 1);
-                        for (uint32_t vi = path.first; vi < path.first + path.count; ++vi) {
-                            const CacheVertex& v = cache.vertices()[vi];
-                            VertexTerms t;
-                            t.beta = beta;
-                            t.hair = v.hair;
-                            t.next = v.has_next;
-                            std::optional<VertexShading<D>> sh;
-                            if (v.hair) sh = Shade<D>(v, params, pv);
-                            Vec3f wi;
-                            double g = 0;
-                            if (cache.Visible(vi, img.light) && LightAt(ctx, img.light, v.position, wi, g)) {
-                                t.lit = true;
-                                t.light = Mul(gain, intensity) * g;
-                                Vec3<D> F;
-                                if (v.hair) F = EvalF(*sh, wi);
-                                else {
-                                    double c = std::max(0.0, double(Dot(wi, v.normal))) / kPi;
-                                    F = Vec3<D>(D(ctx.head_albedo.x * c), D(ctx.head_albedo.y * c), D(ctx.head_albedo.z * c));
-                                }
-                                for (int c = 0; c < 3; ++c) t.F[c] = F[size_t(c)];
-                                t.C = Mul(Mul(beta, Vec3d(F.x.v, F.y.v, F.z.v)), t.light);
-                            }
-                            if (v.has_next) {
-                                Vec3<D> w;
-                                if (v.hair) w = EvalF(*sh, v.wi) * (double(v.rr) / double(v.pdf0));
-                                else w = Vec3<D>(D(ctx.head_albedo.x * v.rr), D(ctx.head_albedo.y * v.rr), D(ctx.head_albedo.z * v.rr));
-                                for (int c = 0; c < 3; ++c) t.w[c] = w[size_t(c)];
-                                beta = Mul(beta, Vec3d(w.x.v, w.y.v, w.z.v));
-                                if (v.hair && v.lum0 > 0) {
-                                    double lum = bsdf::Luminance(Vec3d(w.x.v, w.y.v, w.z.v)) / v.rr;
-                                    if (lum > 0) { double l = std::log(lum / v.lum0); bo.spread += l * l; ++bo.spread_n; }
-                                }
-                            }
-                            I += t.C;
-                            (path.sample % 2 ? I_odd : I_even) += t.C;
-                            terms.push_back(t);
-                        }
-                        ranges.push_back({first_term, terms.size()});
-                    }
-                    I = I * inv_spp;
-                    // Halves, each an estimate of the pixel on its own (even: ceil(spp/2) samples).
-                    double n_even = double((cache.spp() + 1) / 2), n_odd = double(cache.spp() / 2);
-                    Vec3d I_adjoint = split ? I_even / n_even : I;
-                    double derivative_scale = split ? 1.0 / n_odd : inv_spp;
-                    if (!IsFinite(I)) { ++bo.nonfinite; continue; }
-                    // Loss and its adjoint per channel.
-                    Vec3d adj;
-                    for (int c = 0; c < 3; ++c) {
-                        double r = img.exposure * I[size_t(c)] - img.observed->at(x, y, c);
-                        double ra = img.exposure * I_adjoint[size_t(c)] - img.observed->at(x, y, c);
-                        if (kind == LossKind::kL1) { bo.loss += std::abs(r); adj[size_t(c)] = (ra > 0) - (ra < 0); }
-                        else { bo.loss += r * r; adj[size_t(c)] = 2 * ra; }
-                        adj[size_t(c)] *= img.exposure * derivative_scale;
-                    }
-                    ++bo.pixels;
-                    if (!want_grad) continue;
-                    // d/d raw gain = sum_c adj_c I_c (gain = exp(raw)), per light.
-                    Vec3d I_derivative = split ? I_odd : I / inv_spp;  // unnormalised sum of the derivative half
-                    for (int c = 0; c < 3; ++c) bo.gain_grad[size_t(c)] += adj[size_t(c)] * I_derivative[size_t(c)];
-                    // Backward along each path: suffix sums of contributions after each vertex.
-                    size_t pi = cache.pixel_begin()[pixel];
-                    for (auto [t0, t1] : ranges) {
-                        const CachedPath& path = cache.paths()[pi++];
-                        if (split && path.sample % 2 == 0) continue;
-                        Vec3d suffix;
-                        for (size_t ti = t1; ti-- > t0;) {
-                            const VertexTerms& t = terms[ti];
-                            const CacheVertex& v = cache.vertices()[path.first + (ti - t0)];
-                            std::array<double, kLocal> local{};
-                            for (int c = 0; c < 3; ++c) {
-                                double a = adj[size_t(c)];
-                                if (a == 0) continue;
-                                if (t.lit) {
-                                    double s = a * t.beta[size_t(c)] * t.light[size_t(c)];
-                                    for (int j = 0; j < kLocal; ++j) local[size_t(j)] += s * t.F[c].d[size_t(j)];
-                                }
-                                if (t.next && t.w[c].v != 0 && suffix[size_t(c)] != 0) {
-                                    double s = a * suffix[size_t(c)] / t.w[c].v;
-                                    for (int j = 0; j < kLocal; ++j) local[size_t(j)] += s * t.w[c].d[size_t(j)];
-                                }
-                            }
-                            suffix += t.C;
-                            if (!t.hair) continue;
-                            bool finite = true;
-                            for (double g : local) finite &= std::isfinite(g);
-                            if (!finite) { ++bo.nonfinite; continue; }
-                            for (int j = 0; j < 4; ++j) bo.globals[size_t(j)] += local[size_t(6 + j)];
-                            std::array<double, 6> sr;
-                            for (int j = 0; j < 6; ++j) sr[size_t(j)] = local[size_t(j)];
-                            bo.vertex_grads.push_back({path.first + uint32_t(ti - t0), sr});
-                            (void)v;
-                        }
-                    }
-                }
-            }
-        });
-        double loss = 0;
-        size_t pixels = 0;
-        for (const BlockOut& bo : out) { loss += bo.loss; pixels += bo.pixels; }
-        double norm = pixels ? 1.0 / (3.0 * double(pixels) * double(batch.size())) : 0.0;
-        result.loss += loss * norm;
+    // Group the batch by camera cache, in order of first appearance (deterministic).
+    std::vector<const CameraCache*> order;
+    for (const LossImage& img : batch)
+        if (std::find(order.begin(), order.end(), img.cache) == order.end()) order.push_back(img.cache);
+    std::vector<BlockOut> out;
+    for (const CameraCache* cache : order) {
+        std::vector<GroupLight> group;
+        for (const LossImage& img : batch) {
+            if (img.cache != cache) continue;
+            GroupLight gl;
+            gl.image = &img;
+            for (int c = 0; c < 3; ++c) gl.scale[size_t(c)] = params.Gain(img.light, c) * ctx.lights[img.light].intensity[size_t(c)];
+            size_t masked = MaskedPixels(*img.mask);
+            gl.norm = masked ? 1.0 / (3.0 * double(masked) * double(batch.size())) : 0.0;
+            group.push_back(gl);
+        }
+        EvaluateGroup(ctx, params, pv, *cache, group, kind, want_grad, decorrelate, out);
         for (const BlockOut& bo : out) {
+            for (size_t k = 0; k < group.size(); ++k) result.loss += bo.loss[k] * group[k].norm;
             result.nonfinite += bo.nonfinite;
             spread_sum += bo.spread;
             spread_n += bo.spread_n;
             if (!want_grad) continue;
-            for (int c = 0; c < 3; ++c) grad_gain[3 * img.light + size_t(c)] += bo.gain_grad[size_t(c)] * norm;
-            for (int j = 0; j < 4; ++j) grad_globals[size_t(j)] += bo.globals[size_t(j)] * norm;
+            for (size_t k = 0; k < group.size(); ++k)
+                for (int c = 0; c < 3; ++c) grad_gain[3 * group[k].image->light + size_t(c)] += bo.gain_grad[k][size_t(c)];
+            for (int j = 0; j < 4; ++j) grad_globals[size_t(j)] += bo.globals[size_t(j)];
             for (const auto& [vi, g] : bo.vertex_grads) {
-                const CacheVertex& v = cache.vertices()[vi];
+                const CacheVertex& v = cache->vertices()[vi];
                 for (int c = 0; c < 3; ++c) {
-                    grad_point_sigma[3 * v.point + size_t(c)] += (1 - v.u) * g[size_t(c)] * norm;
-                    grad_point_sigma[3 * (v.point + 1) + size_t(c)] += v.u * g[size_t(c)] * norm;
-                    grad_point_rot[3 * v.point + size_t(c)] += (1 - v.u) * g[size_t(3 + c)] * norm;
-                    grad_point_rot[3 * (v.point + 1) + size_t(c)] += v.u * g[size_t(3 + c)] * norm;
+                    grad_point_sigma[3 * v.point + size_t(c)] += (1 - v.u) * g[size_t(c)];
+                    grad_point_sigma[3 * (v.point + 1) + size_t(c)] += v.u * g[size_t(c)];
+                    grad_point_rot[3 * v.point + size_t(c)] += (1 - v.u) * g[size_t(3 + c)];
+                    grad_point_rot[3 * (v.point + 1) + size_t(c)] += v.u * g[size_t(3 + c)];
                 }
             }
         }
@@ -399,24 +512,20 @@ EngineResult EvaluateLoss(const EngineContext& ctx, const Stage1Params& params, 
     // Chain rule to the raw parameters: points -> texels (stencil weights) -> raw (exp, tanh).
     result.grad.assign(params.size(), 0.0);
     for (int j = 0; j < 4; ++j) result.grad[size_t(j)] = grad_globals[size_t(j)] * params.GlobalJacobian(j);
-    for (size_t p = 0; p < ctx.point_uvw.size(); ++p) {
-        bool any_s = grad_point_sigma[3 * p] != 0 || grad_point_sigma[3 * p + 1] != 0 || grad_point_sigma[3 * p + 2] != 0;
-        bool any_r = grad_point_rot[3 * p] != 0 || grad_point_rot[3 * p + 1] != 0 || grad_point_rot[3 * p + 2] != 0;
-        if (any_s) {
-            Stencil s = VolumeStencil(params.sigma_size(), ctx.point_uvw[p]);
+    TexelValues sig = SigmaTexels(params), rot = RotationTexels(params);
+    // One scatter for both volumes: point gradient x stencil weight x d texel / d raw.
+    auto scatter = [&](const std::vector<double>& point_grad, const std::vector<Stencil>& cached, const VolumeSize& size,
+                       const TexelValues& texels, size_t offset) {
+        for (size_t p = 0; p < ctx.point_uvw.size(); ++p) {
+            if (point_grad[3 * p] == 0 && point_grad[3 * p + 1] == 0 && point_grad[3 * p + 2] == 0) continue;
+            Stencil s = StencilOf(cached, size, ctx, p);
             for (size_t k = 0; k < 8; ++k)
-                for (int c = 0; c < 3; ++c)
-                    result.grad[params.sigma_offset() + 3 * s.texel[k] + size_t(c)] +=
-                        grad_point_sigma[3 * p + size_t(c)] * s.weight[k] * params.SigmaTexel(s.texel[k], c);
+                for (size_t c = 0; c < 3; ++c)
+                    result.grad[offset + 3 * s.texel[k] + c] += point_grad[3 * p + c] * s.weight[k] * texels.jacobian[s.texel[k]][c];
         }
-        if (any_r) {
-            Stencil s = VolumeStencil(params.rotation_size(), ctx.point_uvw[p]);
-            for (size_t k = 0; k < 8; ++k)
-                for (int c = 0; c < 3; ++c)
-                    result.grad[params.rotation_offset() + 3 * s.texel[k] + size_t(c)] +=
-                        grad_point_rot[3 * p + size_t(c)] * s.weight[k] * params.RotationJacobian(s.texel[k], c);
-        }
-    }
+    };
+    scatter(grad_point_sigma, ctx.sigma_stencils, params.sigma_size(), sig, params.sigma_offset());
+    scatter(grad_point_rot, ctx.rotation_stencils, params.rotation_size(), rot, params.rotation_offset());
     for (size_t i = 0; i < grad_gain.size(); ++i) result.grad[params.gain_offset() + i] = grad_gain[i];
     return result;
 }

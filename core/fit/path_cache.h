@@ -25,7 +25,12 @@ struct EngineContext {
     std::vector<Vec3f> point_uvw;             ///< scalp coordinates of every strand point
     Vec3f head_albedo{0.35f, 0.25f, 0.2f};
     int max_bounces = 4, rr_depth = 3;
+    /// Per-point volume stencils (fixed for a fit: (u, v, w) never change); PrepareStencils
+    /// fills them, and they are computed on the fly when absent.
+    std::vector<Stencil> sigma_stencils, rotation_stencils;
 };
+
+void PrepareStencils(EngineContext& ctx, const Stage1Params& params);
 
 struct CacheVertex {
     bool hair = true;

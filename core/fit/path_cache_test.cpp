@@ -175,5 +175,54 @@ TEST(Stage1Engine, ReweightedEstimatesAgreeWithFreshRenders) {
     }
 }
 
+// The engine's gradient against central differences of fresh renders (new paths at every
+// parameter value, common random numbers): d/dtheta of the mean hair radiance of one image,
+// which is L1 against a black image.
+TEST(Stage1Engine, GradientMatchesFiniteDifferencesOfFreshRenders) {
+    Fixture fx("fresh_fd");
+    Stage1Params p = fx.Start();
+    const capture::Camera& cam = fx.cap.cameras[0];
+    const size_t light = 0;
+    const int spp = 512;
+    CameraCache cache = CameraCache::Build(fx.ctx, p, cam, 0, spp, 5);
+    capture::Image black(cam.width, cam.height, 3);
+    capture::Image mask = fx.masks[0];
+    std::vector<LossImage> batch = {{&cache, light, &black, &mask, 1.0}};
+    EngineResult r = EvaluateLoss(fx.ctx, p, batch, LossKind::kL1, true, false);
+    auto mean_radiance = [&](const Stage1Params& q, uint64_t seed) {
+        capture::Image im = *render::RenderImage(*fx.scene, q.ToMaterial(fx.ctx.point_uvw), cam, GainedLight(fx, q, light),
+                                                 SettingsOf(fx.ctx, spp, seed));
+        double sum = 0;
+        size_t n = 0;
+        for (int y = 0; y < cam.height; ++y)
+            for (int x = 0; x < cam.width; ++x)
+                if (mask.at(x, y, 0) > 0.5f) { for (int c = 0; c < 3; ++c) sum += im.at(x, y, c); ++n; }
+        return sum / (3.0 * double(n));
+    };
+    // The strongest texel of each volume (others see few hits), globals and the light's gain.
+    auto strongest = [&](size_t begin, size_t end) {
+        size_t best = begin;
+        for (size_t i = begin; i < end; ++i) if (std::abs(r.grad[i]) > std::abs(r.grad[best])) best = i;
+        return best;
+    };
+    std::vector<size_t> check = {0, 3, strongest(p.sigma_offset(), p.rotation_offset()),
+                                 strongest(p.rotation_offset(), p.gain_offset()), p.gain_offset() + 3 * light + 1};
+    for (size_t i : check) {
+        // Steps well inside the smooth maps (rotations are bounded at 10 degrees).
+        double h = p.GroupOf(i) == Group::kRotation ? 0.04 : 0.15;
+        Stage1Params a = p, b = p;
+        a.raw()[i] += h;
+        b.raw()[i] -= h;
+        // Fresh paths at each value make the difference noisy: two seeds measure that noise,
+        // and the tolerance is 10 % plus three of its standard deviations.
+        double fd5 = (mean_radiance(a, 5) - mean_radiance(b, 5)) / (2 * h);
+        double fd6 = (mean_radiance(a, 6) - mean_radiance(b, 6)) / (2 * h);
+        double fd = 0.5 * (fd5 + fd6), noise = std::abs(fd5 - fd6) / 2;  // sd of the mean of two
+        std::cerr << GroupName(p.GroupOf(i)) << " " << i << ": engine " << r.grad[i] << " fresh-render fd " << fd << " +- " << noise << "\n";
+        EXPECT_NEAR(r.grad[i], fd, 0.1 * std::abs(fd) + 3 * noise + 1e-7)
+            << GroupName(p.GroupOf(i)) << " parameter " << i << " (fd noise " << noise << ")";
+    }
+}
+
 }  // namespace
 }  // namespace groomlight::fit

@@ -217,6 +217,7 @@ StatusOr<Stage1Result> FitStage1(const capture::Capture& capture, const Stage1Op
     VolumeSize rot_size = o.variant == Variant::kFull ? o.rotation_volume : one;
     Stage1Params params(sigma_size, rot_size, capture.lights.size(), o.max_rotation_degrees);
     params.Initialise(o.start_beta_m, o.start_beta_n, o.start_alpha, o.start_eta, o.start_sigma_a);
+    PrepareStencils(ctx, params);
     auto frozen = [&](Group g) { return g == Group::kRotation && o.variant != Variant::kFull; };
     auto lr_of = [&](Group g) {
         switch (g) {
@@ -240,6 +241,11 @@ StatusOr<Stage1Result> FitStage1(const capture::Capture& capture, const Stage1Op
         GROOMLIGHT_ASSIGN_OR_RETURN(masks[i], capture::ReadMask(capture.Resolve(f.mask)));
     }
     if (train.empty()) return absl::InvalidArgumentError("no training frames (all held out or back-lit)");
+    std::map<size_t, std::vector<size_t>> by_camera;
+    for (size_t i : train) by_camera[capture.frames[i].camera].push_back(i);
+    std::vector<size_t> train_cameras;
+    std::vector<std::vector<size_t>> train_of_camera(capture.cameras.size());
+    for (auto& [c, frames] : by_camera) { train_cameras.push_back(c); train_of_camera[c] = frames; }
 
     FitState state;
     state.raw = params.raw();
@@ -308,8 +314,22 @@ StatusOr<Stage1Result> FitStage1(const capture::Capture& capture, const Stage1Op
             have_cache = true;
             ++result.cache_refreshes;
         }
+        // Batch: `batch_cameras` random training cameras, the images spread over them, distinct
+        // frames per camera (partial Fisher-Yates).
         std::vector<size_t> chosen;
-        for (int b = 0; b < o.batch; ++b) chosen.push_back(train[rng.NextBounded(uint32_t(train.size()))]);
+        {
+            std::vector<size_t> cams = train_cameras;
+            size_t nc = std::min(cams.size(), size_t(std::max(1, o.batch_cameras)));
+            for (size_t i = 0; i < nc; ++i) std::swap(cams[i], cams[i + rng.NextBounded(uint32_t(cams.size() - i))]);
+            for (size_t i = 0; i < nc; ++i) {
+                std::vector<size_t> frames = train_of_camera[cams[i]];  // a copy: nothing carries over (resume)
+                size_t want = std::min(frames.size(), size_t(o.batch) / nc + (i < size_t(o.batch) % nc ? 1 : 0));
+                for (size_t j = 0; j < want; ++j) {
+                    std::swap(frames[j], frames[j + rng.NextBounded(uint32_t(frames.size() - j))]);
+                    chosen.push_back(frames[j]);
+                }
+            }
+        }
         if (o.retrace_every_iteration) {
             retrace_for(chosen, state.refreshes++);
             ++result.cache_refreshes;

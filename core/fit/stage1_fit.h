@@ -30,6 +30,9 @@ struct Stage1Options {
     VolumeSize sigma_volume{4, 8, 8}, rotation_volume{4, 8, 8};
     double max_rotation_degrees = 10;
     int iterations = 200, batch = 8;
+    /// The batch's images come from this many random cameras (their lights share the camera's
+    /// cached paths, so more lights per camera cost little: OLAT sharing).
+    int batch_cameras = 2;
     double lr_globals = 0.03, lr_sigma = 0.05, lr_rotation = 0.05, lr_gains = 0.01;
     double final_lr_fraction = 0.1;  ///< exponential decay to this fraction at the last iteration
     double average_from = 0.5;       ///< the result averages the iterates from this fraction of the run on

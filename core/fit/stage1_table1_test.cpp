@@ -1,0 +1,54 @@
+// The paper's Table 1 ordering on the `small` capture (truth with colour variation, strands with
+// tangent error, lights with calibration error, noisy images): held-out PSNR from fresh renders.
+#include <cmath>
+#include <map>
+
+#include <gtest/gtest.h>
+
+#include "core/fit/stage1_fit.h"
+#include "core/synth/synthesize.h"
+
+namespace groomlight::fit {
+namespace {
+
+namespace fs = std::filesystem;
+
+TEST(Stage1Table1, VolumeBeatsHomogeneousAndCorrectivesDoNotHurt) {
+    fs::path dir = fs::path(GROOMLIGHT_TEST_OUTPUT) / "stage1" / "small";
+    auto config = synth::Preset("small");
+    ASSERT_TRUE(config.ok());
+    synth::SynthControl control;
+    control.overwrite = true;
+    auto made = synth::Synthesize(*config, dir, GROOMLIGHT_SHARED_DATA, control);
+    ASSERT_TRUE(made.ok()) << made.status();
+    auto cap = capture::LoadCapture(dir);
+    ASSERT_TRUE(cap.ok());
+    auto scene = LoadCaptureScene(*cap);
+    ASSERT_TRUE(scene.ok());
+    std::map<Variant, double> psnr;
+    Stage1Result full_result;
+    for (Variant v : {Variant::kOrig, Variant::kNoCorr, Variant::kFull}) {
+        Stage1Options o;
+        o.variant = v;
+        o.iterations = 150;
+        o.validate_every = 0;
+        auto r = FitStage1(*cap, o);
+        ASSERT_TRUE(r.ok()) << r.status();
+        auto score = RenderHeldOut(*cap, *scene, r->params, r->point_uvw, 32, o.bounces, o.rr_depth);
+        ASSERT_TRUE(score.ok()) << score.status();
+        psnr[v] = score->mean_psnr_db;
+        if (v == Variant::kFull) full_result = *r;
+    }
+    // The evaluation's own noise: the same parameters, another render seed.
+    auto again = RenderHeldOut(*cap, *scene, full_result.params, full_result.point_uvw, 32, 4, 3, 8);
+    ASSERT_TRUE(again.ok());
+    double eval_noise = std::abs(again->mean_psnr_db - psnr[Variant::kFull]);
+    std::cerr << "held-out PSNR: orig " << psnr[Variant::kOrig] << " nocorr " << psnr[Variant::kNoCorr] << " full "
+              << psnr[Variant::kFull] << " (re-render of full: " << again->mean_psnr_db << ")\n";
+    EXPECT_GE(psnr[Variant::kNoCorr], psnr[Variant::kOrig] + 0.5);
+    // "Not worse", up to the evaluation's noise (at least 0.05 dB).
+    EXPECT_GE(psnr[Variant::kFull], psnr[Variant::kNoCorr] - std::max(0.05, 2 * eval_noise));
+}
+
+}  // namespace
+}  // namespace groomlight::fit
