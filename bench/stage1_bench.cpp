@@ -27,6 +27,7 @@ using namespace groomlight;
 namespace {
 
 double g_smooth_rotation = -1, g_lr_rotation = -1, g_max_rotation = -1;
+int g_eval_spp = 256;  // a 32-spp render caps held-out PSNR near 33 dB by its own noise
 
 double PeakRssMiB() { rusage u{}; getrusage(RUSAGE_SELF, &u); return double(u.ru_maxrss) / 1024.0; }
 
@@ -61,7 +62,7 @@ ModeResult RunMode(const capture::Capture& cap, bool retrace, int iterations, fi
     m.total_s = r->seconds;
     m.iterations = r->iterations_run;
     auto scene = fit::LoadCaptureScene(cap);
-    auto score = fit::RenderHeldOut(cap, *scene, r->params, r->point_uvw, 32, o.bounces, o.rr_depth);
+    auto score = fit::RenderHeldOut(cap, *scene, r->params, r->point_uvw, g_eval_spp, o.bounces, o.rr_depth);
     m.heldout_db = score.ok() ? score->mean_psnr_db : 0;
     m.peak_mib = PeakRssMiB();
     return m;
@@ -105,6 +106,7 @@ int main(int argc, char** argv) {
         else if (a == "--smooth-rotation") g_smooth_rotation = std::stod(next());
         else if (a == "--lr-rotation") g_lr_rotation = std::stod(next());
         else if (a == "--max-rotation") g_max_rotation = std::stod(next());
+        else if (a == "--eval-spp") g_eval_spp = std::stoi(next());
         else { std::fprintf(stderr, "usage: bench_stage1 [--preset P] [--capture DIR] [--iterations N] [--retrace-iterations M]\n"); return 2; }
     }
     if (dir.empty()) {
@@ -123,7 +125,7 @@ int main(int argc, char** argv) {
     if (!cap.ok()) { std::fprintf(stderr, "%s\n", std::string(cap.status().message()).c_str()); return 1; }
     std::printf("capture %s: %zu cameras x %zu lights, %dx%d\n", dir.c_str(), cap->cameras.size(), cap->lights.size(),
                 cap->cameras[0].width, cap->cameras[0].height);
-    std::printf("stage 1, variant full, batch 8, cache 4 spp; held-out PSNR from fresh 32-spp renders\n");
+    std::printf("stage 1, variant full, batch 8, cache 4 spp; held-out PSNR from fresh %d-spp renders\n", g_eval_spp);
     if (table1) {
         // The paper's Table 1 ablation on this capture: held-out PSNR of the three variants.
         std::printf("%-8s %14s %12s %10s\n", "variant", "held-out dB", "total s", "peak MiB");

@@ -34,13 +34,14 @@ TEST(Stage1Table1, VolumeBeatsHomogeneousAndCorrectivesDoNotHurt) {
         o.validate_every = 0;
         auto r = FitStage1(*cap, o);
         ASSERT_TRUE(r.ok()) << r.status();
-        auto score = RenderHeldOut(*cap, *scene, r->params, r->point_uvw, 32, o.bounces, o.rr_depth);
+        // 256 spp: a 32-spp render caps the held-out PSNR near 33 dB by its own noise.
+        auto score = RenderHeldOut(*cap, *scene, r->params, r->point_uvw, 256, o.bounces, o.rr_depth);
         ASSERT_TRUE(score.ok()) << score.status();
         psnr[v] = score->mean_psnr_db;
         if (v == Variant::kFull) full_result = *r;
     }
     // The evaluation's own noise: the same parameters, another render seed.
-    auto again = RenderHeldOut(*cap, *scene, full_result.params, full_result.point_uvw, 32, 4, 3, 8);
+    auto again = RenderHeldOut(*cap, *scene, full_result.params, full_result.point_uvw, 256, 4, 3, 8);
     ASSERT_TRUE(again.ok());
     double eval_noise = std::abs(again->mean_psnr_db - psnr[Variant::kFull]);
     std::cerr << "held-out PSNR: orig " << psnr[Variant::kOrig] << " nocorr " << psnr[Variant::kNoCorr] << " full "
