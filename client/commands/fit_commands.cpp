@@ -42,6 +42,8 @@ Status ApplyFitConfig(const std::string& path, fit::Stage1Options& o) {
         try {
             if (k == "iterations") o.iterations = v;
             else if (k == "batch") o.batch = v;
+            else if (k == "batch_cameras") o.batch_cameras = v;
+            else if (k == "average_from") o.average_from = v;
             else if (k == "loss") {
                 std::string l = v;
                 if (l != "l1" && l != "l2") return absl::InvalidArgumentError(StrCat("--config '", path, "': /loss must be \"l1\" or \"l2\""));

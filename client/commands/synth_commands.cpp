@@ -74,7 +74,9 @@ int RunSynth(const SynthArgs& a) {
               << "  strands     " << r.strands << " (" << r.points << " points)\n"
               << "  rig         " << r.cameras << " cameras x " << r.lights << " lights = " << r.frames << " frames, "
               << r.test_frames << " held out, " << r.back_lit_frames << " back-lit\n"
-              << "  reference   tangent error " << r.tangent_degrees_measured << " deg (mean), lights with calibration error\n"
+              << "  reference   tangent error " << std::round(r.tangent_degrees_measured * 100) / 100
+              << " deg (mean); light error " << config->imperfection.light_position_error * 100 << " cm, "
+              << config->imperfection.light_intensity_error * 100 << " %\n"
               << "  noise floor held-out truth PSNR " << r.floor_median_db << " dB median, " << r.floor_min_db
               << " dB min (truth/truth.json)\n"
               << "  preview     " << a.out << "/preview/contact_sheet.png\n";
