@@ -34,6 +34,16 @@ capture::Capture CleanTiny(const std::string& name, std::initializer_list<const 
     return *capture::LoadCapture(dir);
 }
 
+// A short fit for plumbing tests (not for accuracy).
+Stage1Options Quick(int iterations, int batch) {
+    Stage1Options o;
+    o.iterations = iterations;
+    o.batch = batch;
+    o.cache_spp = 1;
+    o.validate_every = 0;
+    return o;
+}
+
 TEST(Stage1Fit, RecoversHomogeneousTruthOnACleanCapture) {
     // More views and lights and cleaner targets than tiny's defaults: the parameters must be
     // identifiable from the data before recovery can be asked of the fit.
@@ -72,12 +82,8 @@ TEST(Stage1Fit, RecoversHomogeneousTruthOnACleanCapture) {
 
 TEST(Stage1Fit, ResumeFromACheckpointGivesTheSameParameters) {
     capture::Capture cap = CleanTiny("resume");
-    Stage1Options o;
-    o.iterations = 12;
-    o.batch = 3;
-    o.cache_spp = 1;
+    Stage1Options o = Quick(12, 3);
     o.refresh_every = 5;
-    o.validate_every = 0;
     o.sigma_volume = {2, 3, 3};
     o.rotation_volume = {2, 3, 3};
     auto full = FitStage1(cap, o);
@@ -112,12 +118,7 @@ TEST(Stage1Fit, BadCapturesFailBeforeAnyLongWork) {
 
 TEST(Stage1Fit, AssetsRoundTripKeepingUnknownFields) {
     capture::Capture cap = CleanTiny("assets", {"render/train_spp=2", "render/truth_spp=2"});
-    Stage1Options o;
-    o.iterations = 6;
-    o.batch = 2;
-    o.cache_spp = 1;
-    o.validate_every = 0;
-    auto r = FitStage1(cap, o);
+    auto r = FitStage1(cap, Quick(6, 2));
     ASSERT_TRUE(r.ok()) << r.status();
     fs::path dir = fs::path(GROOMLIGHT_TEST_OUTPUT) / "stage1" / "assets_bundle";
     std::vector<std::string> ids;
@@ -152,10 +153,8 @@ TEST(Stage1Fit, AssetsRoundTripKeepingUnknownFields) {
 
 TEST(Stage1Fit, NonFiniteInputStopsTheRunNamingTheIteration) {
     capture::Capture cap = CleanTiny("nan", {"render/train_spp=1", "render/truth_spp=1"});
-    Stage1Options o;
-    o.iterations = 5;
-    o.batch = 2;
-    o.cache_spp = 1;
+    Stage1Options o = Quick(5, 2);
+    o.validate_every = 25;
     o.start_beta_m = std::nan("");  // a parameter group gone non-finite
     auto r = FitStage1(cap, o);
     ASSERT_FALSE(r.ok());
