@@ -59,7 +59,6 @@ TEST(Stage1Fit, RecoversHomogeneousTruthOnACleanCapture) {
     o.refresh_every = 5;  // frequent fresh paths: cache noise averages out instead of biasing a stretch
     o.patience = 0;
     o.lr_gains = 0;       // exact lights: gains stay 1
-    if (const char* seed = std::getenv("GROOMLIGHT_FIT_SEED")) o.seed = std::stoull(seed);
     auto r = FitStage1(cap, o);
     ASSERT_TRUE(r.ok()) << r.status();
     Vec3d truth = bsdf::SigmaAFromConcentration(1.6, 0.2);
