@@ -1,4 +1,6 @@
 // groomlight fit --local: fit stage 1 on this machine (the service runs the same core).
+#include <unistd.h>
+
 #include <chrono>
 #include <cmath>
 #include <fstream>
@@ -100,12 +102,15 @@ int RunFit(const FitArgs& a) {
     fit::Stage1Control control;
     control.resume = a.resume;
     if (!a.quiet) {
-        control.progress = [](const fit::Stage1Progress& p) {
+        // A redrawn bar on a terminal; one line per tenth of the run in a log file.
+        bool tty = isatty(STDERR_FILENO) != 0;
+        control.progress = [tty](const fit::Stage1Progress& p) {
+            if (!tty && p.iteration != p.total && (p.iteration * 10) / p.total == ((p.iteration - 1) * 10) / p.total) return;
             int bar = 30 * p.iteration / p.total;
-            std::cerr << "\rstage 1 [" << std::string(size_t(bar), '#') << std::string(size_t(30 - bar), ' ') << "] "
+            std::cerr << (tty ? "\r" : "") << "stage 1 [" << std::string(size_t(bar), '#') << std::string(size_t(30 - bar), ' ') << "] "
                       << p.iteration << "/" << p.total << " loss " << p.loss;
             if (p.heldout_psnr_db != 0) std::cerr << " held-out " << std::round(p.heldout_psnr_db * 100) / 100 << " dB";
-            std::cerr << ", " << int(p.elapsed_s) << " s, ETA " << int(p.eta_s) << " s   " << std::flush;
+            std::cerr << ", " << int(p.elapsed_s) << " s, ETA " << int(p.eta_s) << " s   " << (tty ? "" : "\n") << std::flush;
         };
     }
     auto result = fit::FitStage1(*cap, o, control);

@@ -1,4 +1,6 @@
 // groomlight render: path-trace a strand file (or a capture's strands and head).
+#include <unistd.h>
+
 #include <chrono>
 #include <cmath>
 #include <iostream>
@@ -145,17 +147,20 @@ int RunRender(const RenderArgs& a) {
     std::mutex print;
     auto start = std::chrono::steady_clock::now();
     if (!a.quiet) {
-        control.progress = [&](int done, int total) {
+        bool tty = isatty(STDERR_FILENO) != 0;
+        control.progress = [&, tty](int done, int total) {
             std::lock_guard<std::mutex> lock(print);
             static int last_percent = -1;
             int percent = 100 * done / total;
             if (percent == last_percent) return;  // one line update per percent
+            if (!tty && percent % 10 != 0 && done != total) return;  // a log file gets tenths
             last_percent = percent;
             double el = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
             double eta_s = done > 0 ? el * (total - done) / done : 0;
             int bar = 30 * done / total;
-            std::cerr << "\rrender [" << std::string(size_t(bar), '#') << std::string(size_t(30 - bar), ' ') << "] "
-                      << done << "/" << total << " rows, " << int(el) << " s, ETA " << int(eta_s) << " s   " << std::flush;
+            std::cerr << (tty ? "\r" : "") << "render [" << std::string(size_t(bar), '#') << std::string(size_t(30 - bar), ' ')
+                      << "] " << done << "/" << total << " rows, " << int(el) << " s, ETA " << int(eta_s) << " s   "
+                      << (tty ? "" : "\n") << std::flush;
         };
     }
     render::RenderStats stats;
