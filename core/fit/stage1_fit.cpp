@@ -4,6 +4,7 @@
 #include <cmath>
 #include <cstring>
 #include <map>
+#include <set>
 
 #include "core/base/binary_reader.h"
 #include "core/base/log.h"
@@ -148,19 +149,36 @@ StatusOr<Variant> ParseVariant(const std::string& name) {
     return absl::InvalidArgumentError(StrCat("variant '", name, "': expected orig, nocorr or full"));
 }
 
-Status PrecheckCapture(const capture::Capture& capture) {
-    // Strands must project onto the masks: most projected root-to-tip points of a camera land
-    // inside its mask.
-    GROOMLIGHT_ASSIGN_OR_RETURN(geometry::StrandSet strands, geometry::ReadStrands(capture.Resolve(capture.hair.strands)));
-    strands.scale_to_meters = capture.hair.scale_to_meters;
-    geometry::ConvertToMeters(strands);
-    std::map<std::string, capture::Image> masks;
-    std::vector<double> light_energy(capture.lights.size(), 0.0);
+namespace {
+
+// Every frame's image and mask, read once for the checks and the fit.
+struct FrameData {
+    std::vector<capture::Image> images, masks;
+};
+
+StatusOr<FrameData> ReadFrames(const capture::Capture& capture) {
+    FrameData d;
     for (size_t i = 0; i < capture.frames.size(); ++i) {
         const capture::Frame& f = capture.frames[i];
         if (f.mask.empty()) return absl::InvalidArgumentError(StrCat("/frames/", i, "/mask: stage 1 needs a hair mask"));
-        if (!masks.count(f.mask)) {
-            GROOMLIGHT_ASSIGN_OR_RETURN(capture::Image m, capture::ReadMask(capture.Resolve(f.mask)));
+        GROOMLIGHT_ASSIGN_OR_RETURN(capture::Image im, capture::ReadImage(capture.Resolve(f.image)));
+        GROOMLIGHT_ASSIGN_OR_RETURN(capture::Image m, capture::ReadMask(capture.Resolve(f.mask)));
+        d.images.push_back(std::move(im));
+        d.masks.push_back(std::move(m));
+    }
+    return d;
+}
+
+// The checks behind PrecheckCapture, on data already read (strands in metres).
+Status CheckFitInputs(const capture::Capture& capture, const geometry::StrandSet& strands, const FrameData& frames) {
+    // Strands must project onto the masks: a quarter of a camera's projected points at least
+    // land inside its mask (checked once per mask file).
+    std::set<std::string> checked;
+    std::vector<double> light_energy(capture.lights.size(), 0.0);
+    for (size_t i = 0; i < capture.frames.size(); ++i) {
+        const capture::Frame& f = capture.frames[i];
+        const capture::Image& m = frames.masks[i];
+        if (checked.insert(f.mask).second) {
             const capture::Camera& cam = capture.cameras[f.camera];
             size_t inside = 0, projected = 0;
             for (size_t p = 0; p < strands.points.size(); p += 3) {
@@ -175,10 +193,8 @@ Status PrecheckCapture(const capture::Capture& capture) {
                 return absl::InvalidArgumentError(StrCat("/frames/", i, "/mask: the strands do not project onto the mask of camera '",
                                                          cam.id, "' (", inside, " of ", projected,
                                                          " projected points inside); check the calibration and strand units"));
-            masks.emplace(f.mask, std::move(m));
         }
-        GROOMLIGHT_ASSIGN_OR_RETURN(capture::Image im, capture::ReadImage(capture.Resolve(f.image)));
-        const capture::Image& m = masks.at(f.mask);
+        const capture::Image& im = frames.images[i];
         double sum = 0;
         for (int y = 0; y < im.height; ++y)
             for (int x = 0; x < im.width; ++x)
@@ -195,11 +211,25 @@ Status PrecheckCapture(const capture::Capture& capture) {
     return Status();
 }
 
+}  // namespace
+
+Status PrecheckCapture(const capture::Capture& capture) {
+    GROOMLIGHT_ASSIGN_OR_RETURN(geometry::StrandSet strands, geometry::ReadStrands(capture.Resolve(capture.hair.strands)));
+    strands.scale_to_meters = capture.hair.scale_to_meters;
+    geometry::ConvertToMeters(strands);
+    GROOMLIGHT_ASSIGN_OR_RETURN(FrameData frames, ReadFrames(capture));
+    return CheckFitInputs(capture, strands, frames);
+}
+
 StatusOr<Stage1Result> FitStage1(const capture::Capture& capture, const Stage1Options& o, const Stage1Control& control) {
     auto start = std::chrono::steady_clock::now();
     auto log = GetLogger("core.fit");
-    GROOMLIGHT_RETURN_IF_ERROR(PrecheckCapture(capture));
+    // Read everything once and check it before any long work.
+    GROOMLIGHT_ASSIGN_OR_RETURN(FrameData frame_data, ReadFrames(capture));
     GROOMLIGHT_ASSIGN_OR_RETURN(CaptureScene loaded, LoadCaptureScene(capture));
+    GROOMLIGHT_RETURN_IF_ERROR(CheckFitInputs(capture, loaded.strands, frame_data));
+    const std::vector<capture::Image>& images = frame_data.images;
+    const std::vector<capture::Image>& masks = frame_data.masks;
     const geometry::StrandSet& strands = loaded.strands;
     const std::optional<geometry::HeadMesh>& head = loaded.head;
     const auto& scene = loaded.scene;
@@ -230,15 +260,12 @@ StatusOr<Stage1Result> FitStage1(const capture::Capture& capture, const Stage1Op
     };
 
     // Frames: training (not held out, not back-lit) and held-out validation.
-    std::vector<capture::Image> images(capture.frames.size()), masks(capture.frames.size());
     std::vector<size_t> train, held;
     for (size_t i = 0; i < capture.frames.size(); ++i) {
         const capture::Frame& f = capture.frames[i];
         if (f.back_lit) continue;
         bool test = capture.IsTestCamera(f.camera) || capture.IsTestLight(f.light);
         (test ? held : train).push_back(i);
-        GROOMLIGHT_ASSIGN_OR_RETURN(images[i], capture::ReadImage(capture.Resolve(f.image)));
-        GROOMLIGHT_ASSIGN_OR_RETURN(masks[i], capture::ReadMask(capture.Resolve(f.mask)));
     }
     if (train.empty()) return absl::InvalidArgumentError("no training frames (all held out or back-lit)");
     std::map<size_t, std::vector<size_t>> by_camera;
