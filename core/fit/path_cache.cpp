@@ -9,7 +9,6 @@
 #include "core/base/rng.h"
 #include "core/bsdf/chiang_hair.h"
 #include "core/bsdf/hair_frame.h"
-#include "core/render/sampling.h"
 
 namespace groomlight::fit {
 namespace {
@@ -210,7 +209,13 @@ CameraCache CameraCache::Build(const EngineContext& ctx, const Stage1Params& par
                                     v.has_next = true;
                                 }
                             } else {
-                                v.wi = render::SampleCosineHemisphere(hit.normal, rng, v.pdf0);
+                                float u0 = rng.NextFloat(), u1 = rng.NextFloat();
+                                float r = std::sqrt(u0), phi = float(2 * kPi) * u1;
+                                Vec3f n = hit.normal;
+                                Vec3f a = std::abs(n.x) < 0.9f ? Vec3f(1, 0, 0) : Vec3f(0, 1, 0);
+                                Vec3f b1 = Normalize(Cross(a, n)), b2 = Cross(n, b1);
+                                v.wi = b1 * (r * std::cos(phi)) + b2 * (r * std::sin(phi)) + n * std::sqrt(std::max(0.f, 1 - u0));
+                                v.pdf0 = std::max(1e-8f, Dot(v.wi, n)) / float(kPi);
                                 weight = ctx.head_albedo;
                                 v.has_next = true;
                             }

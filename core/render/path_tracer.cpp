@@ -13,7 +13,6 @@
 #include "core/base/strings.h"
 #include "core/bsdf/chiang_hair.h"
 #include "core/bsdf/hair_frame.h"
-#include "core/render/sampling.h"
 
 namespace groomlight::render {
 namespace {
@@ -60,6 +59,15 @@ float SheenProjected(const Vec3d& wo, const Vec3d& wi, float width_rad) {
     double phi = std::atan2(wi.z, wi.y) - std::atan2(wo.z, wo.y);
     double g = std::exp(-0.5 * theta_d * theta_d / (double(width_rad) * width_rad));
     return float(g * 0.5 * (1 + std::cos(phi)) * std::abs(wi.z));
+}
+
+Vec3f CosineHemisphere(const Vec3f& n, float u0, float u1, float& pdf) {
+    float r = std::sqrt(u0), phi = 2 * kPiF * u1;
+    float x = r * std::cos(phi), y = r * std::sin(phi), z = std::sqrt(std::max(0.f, 1 - u0));
+    Vec3f a = std::abs(n.x) < 0.9f ? Vec3f(1, 0, 0) : Vec3f(0, 1, 0);
+    Vec3f b1 = Normalize(Cross(a, n)), b2 = Cross(n, b1);
+    pdf = z / kPiF;
+    return b1 * x + b2 * y + n * z;
 }
 
 class Integrator {
@@ -171,7 +179,7 @@ public:
                 weight = Vec3f(float(s.f.x * c / s.pdf), float(s.f.y * c / s.pdf), float(s.f.z * c / s.pdf));
                 pdf = float(s.pdf);
             } else {
-                wi = SampleCosineHemisphere(hit.normal, rng, pdf);
+                wi = CosineHemisphere(hit.normal, rng.NextFloat(), rng.NextFloat(), pdf);
                 if (!(pdf > 0)) break;
                 weight = settings_.head_albedo;
             }
