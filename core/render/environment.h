@@ -31,6 +31,14 @@ public:
     Sample SampleDirection(float u0, float u1) const;
     float Pdf(const Vec3f& direction) const;
 
+    /// The map's texels (for projections such as stage 2's SH): size, the world direction of a
+    /// texel centre (rotation applied) and its radiance (scale applied).
+    int width() const { return image_.width; }
+    int height() const { return image_.height; }
+    Vec3f DirectionAt(float u, float v) const { return FromUv(u, v); }  ///< u, v in [0, 1]
+    Vec3f TexelDirection(int x, int y) const { return FromUv((x + 0.5f) / float(image_.width), (y + 0.5f) / float(image_.height)); }
+    Vec3f TexelRadiance(int x, int y) const { return {image_.at(x, y, 0), image_.at(x, y, 1), image_.at(x, y, 2)}; }
+
 private:
     Vec2f ToUv(const Vec3f& d) const;
     Vec3f FromUv(float u, float v) const;
