@@ -61,7 +61,7 @@ TEST(Sh, UniformEnvironmentProjectsOntoTheConstantOnly) {
     EXPECT_NEAR(e[0].y, s * 0.5, 1e-5);
     EXPECT_NEAR(e[0].z, s * 1.0, 1e-5);
     for (int k = 1; k < 16; ++k)
-        for (size_t c = 0; c < 3; ++c) EXPECT_NEAR(e[size_t(k)][c], 0.0, 1e-5) << "k " << k;
+        for (size_t c = 0; c < 3; ++c) EXPECT_NEAR(e[size_t(k)][c], 0.0, 1e-4) << "k " << k;  // 1e-5 of E_0
 }
 
 TEST(Sh, OneHotEnvironmentProjectsOntoTheTexelDirection) {
