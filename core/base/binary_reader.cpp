@@ -78,6 +78,14 @@ Status BinaryReader::Require(size_t count, std::string_view what) const {
     return Status();
 }
 
+Status BinaryReader::ExpectMagic(std::string_view magic, std::string_view kind) {
+    std::vector<char> got;
+    GROOMLIGHT_RETURN_IF_ERROR(ReadArray(magic.size(), "magic", got));
+    if (std::string_view(got.data(), got.size()) != magic)
+        return absl::InvalidArgumentError(StrCat(label_, ": not ", kind, " (bad magic)"));
+    return Status();
+}
+
 Status BinaryReader::ExpectEnd() const {
     if (offset_ != bytes_.size()) {
         return Error("end of data", StrCat("expected the file to end here, but ",

@@ -70,6 +70,9 @@ public:
     /// Fails unless `count` more bytes are available.
     Status Require(size_t count, std::string_view what) const;
 
+    /// Reads magic.size() bytes and fails, naming the file and `kind`, unless they equal `magic`.
+    Status ExpectMagic(std::string_view magic, std::string_view kind);
+
     /// Fails unless the whole file has been consumed (trailing bytes are an error).
     Status ExpectEnd() const;
 

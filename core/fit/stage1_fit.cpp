@@ -46,10 +46,7 @@ Status WriteCheckpoint(const std::filesystem::path& path, const FitState& s) {
 StatusOr<FitState> ReadCheckpoint(const std::filesystem::path& path, size_t expected) {
     GROOMLIGHT_ASSIGN_OR_RETURN(std::vector<uint8_t> bytes, ReadFileBytes(path));
     BinaryReader r(bytes, path.string());
-    std::vector<char> magic;
-    GROOMLIGHT_RETURN_IF_ERROR(r.ReadArray(8, "magic", magic));
-    if (std::memcmp(magic.data(), kCheckpointMagic, 8) != 0)
-        return absl::InvalidArgumentError(StrCat(path.string(), ": not a stage-1 checkpoint"));
+    GROOMLIGHT_RETURN_IF_ERROR(r.ExpectMagic(std::string_view(kCheckpointMagic, 8), "a stage-1 checkpoint"));
     FitState s;
     GROOMLIGHT_ASSIGN_OR_RETURN(int64_t it, r.Read<int64_t>("iteration"));
     GROOMLIGHT_ASSIGN_OR_RETURN(int64_t refreshes, r.Read<int64_t>("refreshes"));
@@ -149,25 +146,6 @@ StatusOr<Variant> ParseVariant(const std::string& name) {
     return absl::InvalidArgumentError(StrCat("variant '", name, "': expected orig, nocorr or full"));
 }
 
-namespace {
-
-// Every frame's image and mask, read once for the checks and the fit.
-struct FrameData {
-    std::vector<capture::Image> images, masks;
-};
-
-StatusOr<FrameData> ReadFrames(const capture::Capture& capture) {
-    FrameData d;
-    for (size_t i = 0; i < capture.frames.size(); ++i) {
-        const capture::Frame& f = capture.frames[i];
-        if (f.mask.empty()) return absl::InvalidArgumentError(StrCat("/frames/", i, "/mask: stage 1 needs a hair mask"));
-        GROOMLIGHT_ASSIGN_OR_RETURN(capture::Image im, capture::ReadImage(capture.Resolve(f.image)));
-        GROOMLIGHT_ASSIGN_OR_RETURN(capture::Image m, capture::ReadMask(capture.Resolve(f.mask)));
-        d.images.push_back(std::move(im));
-        d.masks.push_back(std::move(m));
-    }
-    return d;
-}
 
 // The checks behind PrecheckCapture, on data already read (strands in metres).
 Status CheckFitInputs(const capture::Capture& capture, const geometry::StrandSet& strands, const FrameData& frames) {
@@ -211,7 +189,19 @@ Status CheckFitInputs(const capture::Capture& capture, const geometry::StrandSet
     return Status();
 }
 
-}  // namespace
+
+StatusOr<FrameData> ReadFrames(const capture::Capture& capture) {
+    FrameData d;
+    for (size_t i = 0; i < capture.frames.size(); ++i) {
+        const capture::Frame& f = capture.frames[i];
+        if (f.mask.empty()) return absl::InvalidArgumentError(StrCat("/frames/", i, "/mask: stage 1 needs a hair mask"));
+        GROOMLIGHT_ASSIGN_OR_RETURN(capture::Image im, capture::ReadImage(capture.Resolve(f.image)));
+        GROOMLIGHT_ASSIGN_OR_RETURN(capture::Image m, capture::ReadMask(capture.Resolve(f.mask)));
+        d.images.push_back(std::move(im));
+        d.masks.push_back(std::move(m));
+    }
+    return d;
+}
 
 Status PrecheckCapture(const capture::Capture& capture) {
     GROOMLIGHT_ASSIGN_OR_RETURN(geometry::StrandSet strands, geometry::ReadStrands(capture.Resolve(capture.hair.strands)));

@@ -89,6 +89,16 @@ StatusOr<HeldOutScore> RenderHeldOut(const capture::Capture& capture, const Capt
                                      const Stage1Params& params, const std::vector<Vec3f>& point_uvw, int spp,
                                      int bounces, int rr_depth, uint64_t seed = 7);
 
+/// Every frame's image and mask, read once for the checks and the fits (stage 1 and 2).
+struct FrameData {
+    std::vector<capture::Image> images, masks;
+};
+/// Errors name the frame (/frames/N/mask) when a mask is missing or a file does not decode.
+StatusOr<FrameData> ReadFrames(const capture::Capture& capture);
+
+/// PrecheckCapture on data already read (strands in metres).
+Status CheckFitInputs(const capture::Capture& capture, const geometry::StrandSet& strands, const FrameData& frames);
+
 /// Checks before any long work: strands project onto the masks, images are not all black,
 /// every training light sees hair. Errors say which frame or light.
 Status PrecheckCapture(const capture::Capture& capture);

@@ -91,10 +91,7 @@ Status WriteTruthAppearance(const std::filesystem::path& path, const TruthAppear
 StatusOr<TruthAppearance> ReadTruthAppearance(const std::filesystem::path& path) {
     GROOMLIGHT_ASSIGN_OR_RETURN(std::vector<uint8_t> bytes, ReadFileBytes(path));
     BinaryReader r(bytes, path.string());
-    std::vector<char> magic;
-    GROOMLIGHT_RETURN_IF_ERROR(r.ReadArray(8, "magic", magic));
-    if (std::memcmp(magic.data(), kMagic, 8) != 0)
-        return absl::InvalidArgumentError(StrCat(path.string(), ": not a truth appearance file"));
+    GROOMLIGHT_RETURN_IF_ERROR(r.ExpectMagic(std::string_view(kMagic, 8), "a truth appearance file"));
     GROOMLIGHT_ASSIGN_OR_RETURN(uint64_t np, r.Read<uint64_t>("point count"));
     GROOMLIGHT_ASSIGN_OR_RETURN(uint64_t ns, r.Read<uint64_t>("strand count"));
     TruthAppearance t;

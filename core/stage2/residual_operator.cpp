@@ -1,0 +1,211 @@
+#include "core/stage2/residual_operator.h"
+
+#include <cmath>
+
+#include <tbb/blocked_range.h>
+#include <tbb/parallel_for.h>
+
+namespace groomlight::stage2 {
+
+std::vector<SplatCamera> BuildSplatCameras(const splat::StrandGaussians& gaussians,
+                                           const std::vector<capture::Camera>& cameras) {
+    std::vector<SplatCamera> out;
+    for (const capture::Camera& cam : cameras) {
+        SplatCamera sc;
+        sc.camera = cam;
+        sc.weights = splat::ComputeCompositingWeights(gaussians, cam);
+        sc.local_of.assign(gaussians.gaussians.size(), -1);
+        for (uint32_t& g : sc.weights.gaussian) {
+            if (sc.local_of[g] < 0) {
+                sc.local_of[g] = int32_t(sc.local_gaussians.size());
+                sc.local_gaussians.push_back(g);
+            }
+            g = uint32_t(sc.local_of[g]);
+        }
+        out.push_back(std::move(sc));
+    }
+    return out;
+}
+
+ResidualOperator::ResidualOperator(const ResidualConfig& config, const splat::StrandGaussians& gaussians,
+                                   const std::vector<SplatCamera>& cameras, std::vector<ResidualFrame> frames)
+    : config_(config), gaussians_(&gaussians), cameras_(&cameras), frames_(std::move(frames)) {
+    frames_of_camera_.resize(cameras.size());
+    for (size_t n = 0; n < frames_.size(); ++n) {
+        frames_of_camera_[frames_[n].camera].push_back(n);
+        row_offset_.push_back(row_offset_.back() + 3 * frames_[n].pixels.size());
+    }
+    cols_ = gaussians.num_strands() * size_t(config.anchors) * config.per_anchor();
+}
+
+namespace {
+
+// What the per-Gaussian pass hands to A and A^T for one (Gaussian, camera).
+struct GaussianView {
+    int32_t local = -1;
+    double yv[splat::kMaxShCount];
+    AnchorPair anchors;
+};
+
+// exposure x irradiance (per channel) and the light-SH of a frame's light at a Gaussian.
+void LightTerms(const ResidualConfig& c, const ResidualFrame& f, const splat::Gaussian3D& g, double e[3], double* yl) {
+    Vec3d to_light = f.light.position - Vec3d(g.mean);
+    double d2 = LengthSquared(to_light);
+    splat::EvalSh(c.light_degree, to_light / std::sqrt(d2), yl);
+    for (int ch = 0; ch < 3; ++ch) e[ch] = f.exposure * f.light.intensity[size_t(ch)] / d2;
+}
+
+}  // namespace
+
+template <typename PerCamera>
+void ResidualOperator::ForEachGaussianView(size_t strand, PerCamera&& fn) const {
+    const auto& set = *gaussians_;
+    for (uint32_t i = set.strand_begin[strand]; i < set.strand_begin[strand + 1]; ++i) {
+        const splat::Gaussian3D& g = set.gaussians[i];
+        for (size_t v = 0; v < cameras_->size(); ++v) {
+            if (frames_of_camera_[v].empty()) continue;
+            GaussianView view;
+            view.local = (*cameras_)[v].local_of[i];
+            if (view.local < 0) continue;
+            splat::EvalSh(config_.view_degree, Normalize(Vec3d(g.mean) - (*cameras_)[v].camera.Position()), view.yv);
+            view.anchors = AnchorsAt(config_.anchors, g.s);
+            fn(g, v, view);
+        }
+    }
+}
+
+void ResidualOperator::Apply(const std::vector<double>& x, std::vector<double>& y) const {
+    const int nv = config_.nv(), nl = config_.nl();
+    // Per frame, the colour of every Gaussian its camera sees.
+    std::vector<std::vector<float>> colors(frames_.size());
+    for (size_t n = 0; n < frames_.size(); ++n)
+        colors[n].assign(3 * (*cameras_)[frames_[n].camera].local_gaussians.size(), 0.f);
+    tbb::parallel_for(tbb::blocked_range<size_t>(0, gaussians_->num_strands()), [&](const tbb::blocked_range<size_t>& r) {
+        double u[3][splat::kMaxShCount], yl[splat::kMaxShCount], e[3];
+        for (size_t s = r.begin(); s < r.end(); ++s) {
+            ForEachGaussianView(s, [&](const splat::Gaussian3D& g, size_t v, const GaussianView& view) {
+                // u_c = sum_a lambda_a C_{a,c}^T Y_v: the view contracted once per camera.
+                for (int c = 0; c < 3; ++c) {
+                    std::fill(u[c], u[c] + nl, 0.0);
+                    for (int side = 0; side < 2; ++side) {
+                        float w = side == 0 ? view.anchors.w0 : view.anchors.w1;
+                        if (w == 0) continue;
+                        const double* C = &x[CoefficientOffset(config_, s, side == 0 ? view.anchors.a0 : view.anchors.a1, c)];
+                        for (int jv = 0; jv < nv; ++jv) {
+                            double a = w * view.yv[jv];
+                            for (int jl = 0; jl < nl; ++jl) u[c][jl] += a * C[jv * nl + jl];
+                        }
+                    }
+                }
+                for (size_t n : frames_of_camera_[v]) {
+                    LightTerms(config_, frames_[n], g, e, yl);
+                    for (int c = 0; c < 3; ++c) {
+                        double dot = 0;
+                        for (int jl = 0; jl < nl; ++jl) dot += u[c][jl] * yl[jl];
+                        colors[n][3 * size_t(view.local) + size_t(c)] = float(e[c] * dot);
+                    }
+                }
+            });
+        }
+    });
+    y.assign(rows(), 0.0);
+    tbb::parallel_for(size_t(0), frames_.size(), [&](size_t n) {
+        const splat::CompositingWeights& w = (*cameras_)[frames_[n].camera].weights;
+        double* out = &y[row_offset_[n]];
+        for (size_t k = 0; k < frames_[n].pixels.size(); ++k) {
+            uint32_t p = frames_[n].pixels[k];
+            double acc[3] = {0, 0, 0};
+            for (uint32_t j = w.pixel_begin[p]; j < w.pixel_begin[p + 1]; ++j)
+                for (int c = 0; c < 3; ++c) acc[c] += double(w.weight[j]) * colors[n][3 * size_t(w.gaussian[j]) + size_t(c)];
+            for (int c = 0; c < 3; ++c) out[3 * k + size_t(c)] = acc[c];
+        }
+    });
+}
+
+void ResidualOperator::ApplyAdjoint(const std::vector<double>& y, std::vector<double>& x) const {
+    const int nv = config_.nv(), nl = config_.nl();
+    // Colour backward per frame: g_i = sum_p w(p, i) r_p.
+    std::vector<std::vector<double>> grads(frames_.size());
+    tbb::parallel_for(size_t(0), frames_.size(), [&](size_t n) {
+        const SplatCamera& cam = (*cameras_)[frames_[n].camera];
+        std::vector<double>& g = grads[n];
+        g.assign(3 * cam.local_gaussians.size(), 0.0);
+        const double* in = &y[row_offset_[n]];
+        for (size_t k = 0; k < frames_[n].pixels.size(); ++k) {
+            uint32_t p = frames_[n].pixels[k];
+            for (uint32_t j = cam.weights.pixel_begin[p]; j < cam.weights.pixel_begin[p + 1]; ++j)
+                for (int c = 0; c < 3; ++c) g[3 * size_t(cam.weights.gaussian[j]) + size_t(c)] += double(cam.weights.weight[j]) * in[3 * k + size_t(c)];
+        }
+    });
+    x.assign(cols_, 0.0);
+    tbb::parallel_for(tbb::blocked_range<size_t>(0, gaussians_->num_strands()), [&](const tbb::blocked_range<size_t>& r) {
+        double h[3][splat::kMaxShCount], yl[splat::kMaxShCount], e[3];
+        for (size_t s = r.begin(); s < r.end(); ++s) {
+            ForEachGaussianView(s, [&](const splat::Gaussian3D& g, size_t v, const GaussianView& view) {
+                // h_c = sum over the camera's frames of exposure E g_i Y_l, then C_a += lambda Y_v h^T.
+                for (auto& hc : h) std::fill(hc, hc + nl, 0.0);
+                for (size_t n : frames_of_camera_[v]) {
+                    LightTerms(config_, frames_[n], g, e, yl);
+                    for (int c = 0; c < 3; ++c) {
+                        double a = e[c] * grads[n][3 * size_t(view.local) + size_t(c)];
+                        if (a == 0) continue;
+                        for (int jl = 0; jl < nl; ++jl) h[c][jl] += a * yl[jl];
+                    }
+                }
+                for (int c = 0; c < 3; ++c) {
+                    for (int side = 0; side < 2; ++side) {
+                        float w = side == 0 ? view.anchors.w0 : view.anchors.w1;
+                        if (w == 0) continue;
+                        double* C = &x[CoefficientOffset(config_, s, side == 0 ? view.anchors.a0 : view.anchors.a1, c)];
+                        for (int jv = 0; jv < nv; ++jv) {
+                            double a = w * view.yv[jv];
+                            for (int jl = 0; jl < nl; ++jl) C[jv * nl + jl] += a * h[c][jl];
+                        }
+                    }
+                }
+            });
+        }
+    });
+}
+
+std::vector<double> ResidualOperator::ApproxDiagonal() const {
+    const int nv = config_.nv(), nl = config_.nl();
+    // Per frame and Gaussian: sum over its masked pixels of w^2.
+    std::vector<std::vector<double>> w2(frames_.size());
+    tbb::parallel_for(size_t(0), frames_.size(), [&](size_t n) {
+        const SplatCamera& cam = (*cameras_)[frames_[n].camera];
+        w2[n].assign(cam.local_gaussians.size(), 0.0);
+        for (uint32_t p : frames_[n].pixels)
+            for (uint32_t j = cam.weights.pixel_begin[p]; j < cam.weights.pixel_begin[p + 1]; ++j)
+                w2[n][cam.weights.gaussian[j]] += double(cam.weights.weight[j]) * cam.weights.weight[j];
+    });
+    std::vector<double> d(cols_, 0.0);
+    tbb::parallel_for(tbb::blocked_range<size_t>(0, gaussians_->num_strands()), [&](const tbb::blocked_range<size_t>& r) {
+        double h[3][splat::kMaxShCount], yl[splat::kMaxShCount], e[3];
+        for (size_t s = r.begin(); s < r.end(); ++s) {
+            ForEachGaussianView(s, [&](const splat::Gaussian3D& g, size_t v, const GaussianView& view) {
+                for (auto& hc : h) std::fill(hc, hc + nl, 0.0);
+                for (size_t n : frames_of_camera_[v]) {
+                    LightTerms(config_, frames_[n], g, e, yl);
+                    double ww = w2[n][size_t(view.local)];
+                    for (int c = 0; c < 3; ++c)
+                        for (int jl = 0; jl < nl; ++jl) h[c][jl] += ww * e[c] * e[c] * yl[jl] * yl[jl];
+                }
+                for (int c = 0; c < 3; ++c) {
+                    for (int side = 0; side < 2; ++side) {
+                        float w = side == 0 ? view.anchors.w0 : view.anchors.w1;
+                        if (w == 0) continue;
+                        double* D = &d[CoefficientOffset(config_, s, side == 0 ? view.anchors.a0 : view.anchors.a1, c)];
+                        for (int jv = 0; jv < nv; ++jv) {
+                            double a = double(w) * w * view.yv[jv] * view.yv[jv];
+                            for (int jl = 0; jl < nl; ++jl) D[jv * nl + jl] += a * h[c][jl];
+                        }
+                    }
+                }
+            });
+        }
+    });
+    return d;
+}
+
+}  // namespace groomlight::stage2

@@ -1,0 +1,442 @@
+#include "core/stage2/stage2_fit.h"
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <map>
+#include <memory>
+#include <set>
+
+#include <nlohmann/json.hpp>
+
+#include "core/base/binary_reader.h"
+#include "core/base/log.h"
+#include "core/base/rng.h"
+#include "core/base/strings.h"
+#include "core/fit/stage1_fit.h"
+#include "core/geometry/scalp_map.h"
+#include "core/render/path_tracer.h"
+#include "core/splat/sh.h"
+#include "core/stage2/residual_operator.h"
+#include "core/stage2/solvers.h"
+
+namespace groomlight::stage2 {
+
+namespace {
+
+using nlohmann::json;
+namespace fs = std::filesystem;
+
+// Frames of one role with their targets, rows in the operator's order.
+struct FrameSet {
+    std::vector<size_t> capture_frames;
+    std::vector<ResidualFrame> frames;
+    Vector b;           ///< target: observed - exposure x stage 1 (or observed for whole_image)
+    Vector stage1;      ///< exposure x stage-1 render at the rows (zero for whole_image)
+};
+
+// Gaussians and per-camera weights for one strand fraction (shared by the candidates using it).
+struct SplatSetup {
+    splat::StrandGaussians gaussians;
+    std::vector<SplatCamera> cameras;
+};
+
+double PsnrOfMse(double mse) { return mse > 0 ? 10 * std::log10(1.0 / mse) : 99.0; }
+
+size_t Coefficients(const ResidualConfig& c, size_t strands) { return strands * size_t(c.anchors) * c.per_anchor(); }
+
+bool SameModel(const ResidualConfig& a, const ResidualConfig& b) {
+    return a.view_degree == b.view_degree && a.light_degree == b.light_degree && a.anchors == b.anchors &&
+           a.strand_fraction == b.strand_fraction;
+}
+
+json CandidateJson(const Candidate& c) {
+    return {{"view_degree", c.config.view_degree}, {"light_degree", c.config.light_degree}, {"anchors", c.config.anchors},
+            {"strand_fraction", c.config.strand_fraction}, {"coefficients", c.coefficients},
+            {"validation_psnr_db", c.validation_psnr_db}, {"iterations", c.iterations},
+            {"best_iteration", c.best_iteration}, {"seconds", c.seconds}};
+}
+
+Status WriteCheckpoint(const fs::path& path, const std::vector<Candidate>& done) {
+    json j = {{"format", "groomlight.stage2-checkpoint/1"}, {"candidates", json::array()}};
+    for (const Candidate& c : done) j["candidates"].push_back(CandidateJson(c));
+    std::string text = j.dump(1);
+    return WriteFileBytesAtomically(path, text.data(), text.size());
+}
+
+StatusOr<std::vector<Candidate>> ReadCheckpoint(const fs::path& path, const ResidualConfig& base) {
+    GROOMLIGHT_ASSIGN_OR_RETURN(std::vector<uint8_t> bytes, ReadFileBytes(path));
+    json j = json::parse(bytes.begin(), bytes.end(), nullptr, false);
+    if (!j.is_object() || j.value("format", "") != "groomlight.stage2-checkpoint/1")
+        return absl::InvalidArgumentError(StrCat(path.string(), ": not a stage-2 checkpoint"));
+    std::vector<Candidate> out;
+    try {
+        for (const json& e : j.at("candidates")) {
+            Candidate c;
+            c.config = base;
+            c.config.view_degree = e.at("view_degree");
+            c.config.light_degree = e.at("light_degree");
+            c.config.anchors = e.at("anchors");
+            c.config.strand_fraction = e.at("strand_fraction");
+            c.coefficients = e.at("coefficients");
+            c.validation_psnr_db = e.at("validation_psnr_db");
+            c.iterations = e.at("iterations");
+            c.best_iteration = e.at("best_iteration");
+            c.seconds = e.at("seconds");
+            out.push_back(c);
+        }
+    } catch (const json::exception& e) {
+        return absl::InvalidArgumentError(StrCat(path.string(), ": ", e.what()));
+    }
+    return out;
+}
+
+}  // namespace
+
+StatusOr<Stage2Result> FitStage2(const capture::Capture& capture, const fit::Stage1Params& stage1,
+                                 const Stage2Options& o, const Stage2Control& control) {
+    auto start = std::chrono::steady_clock::now();
+    auto elapsed = [&] { return std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count(); };
+    auto log = GetLogger("core.stage2");
+    auto cancelled = [&] { return control.cancel && control.cancel->load(); };
+    auto report = [&](const std::string& phase, int step, int total, double loss, double psnr) {
+        if (!control.progress) return;
+        Stage2Progress p;
+        p.phase = phase;
+        p.step = step;
+        p.total = total;
+        p.loss = loss;
+        p.heldout_psnr_db = psnr;
+        p.elapsed_s = elapsed();
+        p.eta_s = step > 0 ? p.elapsed_s * double(total - step) / double(step) : 0;
+        control.progress(p);
+    };
+    for (int d : o.view_degrees) if (d < 0 || d > 3) return absl::InvalidArgumentError("stage2: view degrees must be in 0..3");
+    for (int d : o.light_degrees) if (d < 0 || d > 3) return absl::InvalidArgumentError("stage2: light degrees must be in 0..3");
+    for (int k : o.anchor_counts) if (k < 1 || k > 64) return absl::InvalidArgumentError("stage2: anchor counts must be in 1..64");
+    for (double f : o.strand_fractions)
+        if (!(f > 0 && f <= 1)) return absl::InvalidArgumentError("stage2: strand fractions must be in (0, 1]");
+    if (o.select && (o.view_degrees.empty() || o.light_degrees.empty() || o.anchor_counts.empty() || o.strand_fractions.empty()))
+        return absl::InvalidArgumentError("stage2: model selection needs at least one value of every knob");
+
+    // Everything read and checked before long work.
+    GROOMLIGHT_ASSIGN_OR_RETURN(fit::FrameData data, fit::ReadFrames(capture));
+    GROOMLIGHT_ASSIGN_OR_RETURN(fit::CaptureScene scene, fit::LoadCaptureScene(capture));
+    GROOMLIGHT_RETURN_IF_ERROR(fit::CheckFitInputs(capture, scene.strands, data));
+    GROOMLIGHT_ASSIGN_OR_RETURN(geometry::ScalpMap map, geometry::ScalpMap::Build(scene.strands, scene.head ? &*scene.head : nullptr));
+    render::HairMaterial material = stage1.ToMaterial(map.MapPoints(scene.strands));
+
+    // Roles: training frames solve, every n-th training light is held back for stopping and
+    // selection, the capture's held-out frames (novel views, novel lights) score the result.
+    std::set<size_t> train_lights;
+    for (const capture::Frame& f : capture.frames)
+        if (!f.back_lit && !capture.IsTestCamera(f.camera) && !capture.IsTestLight(f.light)) train_lights.insert(f.light);
+    if (train_lights.size() < 2) return absl::InvalidArgumentError("stage2: needs at least two training lights");
+    std::set<size_t> validation_lights;
+    {
+        size_t i = 0;
+        int every = std::max(2, o.validation_light_every);
+        for (size_t l : train_lights) if (int(i++ % size_t(every)) == every / 2) validation_lights.insert(l);
+        if (validation_lights.empty()) validation_lights.insert(*train_lights.rbegin());
+    }
+    enum Role { kSolve, kValidate, kTest };
+    FrameSet sets[3];
+    std::vector<int> role(capture.frames.size(), -1);
+    for (size_t i = 0; i < capture.frames.size(); ++i) {
+        const capture::Frame& f = capture.frames[i];
+        if (f.back_lit) continue;
+        bool test = capture.IsTestCamera(f.camera) || capture.IsTestLight(f.light);
+        role[i] = test ? kTest : (validation_lights.count(f.light) ? kValidate : kSolve);
+    }
+
+    // Stage-1 renders, one OLAT pass per camera and role group (training at target_spp,
+    // held-out at eval_spp); deterministic per camera.
+    Stage2Result result;
+    std::vector<capture::Image> stage1_images(capture.frames.size());
+    {
+        int total = 0, done = 0;
+        std::vector<std::vector<size_t>> groups;  // frame indices sharing a camera and spp
+        for (size_t c = 0; c < capture.cameras.size(); ++c) {
+            for (int test = 0; test < 2; ++test) {
+                std::vector<size_t> g;
+                for (size_t i = 0; i < capture.frames.size(); ++i)
+                    if (role[i] >= 0 && capture.frames[i].camera == c && (role[i] == kTest) == (test == 1) &&
+                        !(o.whole_image && role[i] != kTest))
+                        g.push_back(i);
+                if (!g.empty()) groups.push_back(g);
+            }
+        }
+        total = int(groups.size());
+        for (const auto& g : groups) {
+            if (cancelled()) return absl::CancelledError("stage 2 cancelled while rendering targets");
+            const capture::Frame& f0 = capture.frames[g[0]];
+            bool test = role[g[0]] == kTest;
+            std::vector<capture::PointLight> lights;
+            for (size_t i : g) {
+                capture::PointLight l = capture.lights[capture.frames[i].light];
+                for (int k = 0; k < 3; ++k) l.intensity[size_t(k)] *= stage1.Gain(capture.frames[i].light, k);
+                lights.push_back(l);
+            }
+            render::RenderSettings rs;
+            rs.spp = test ? o.eval_spp : o.target_spp;
+            rs.max_bounces = o.bounces;
+            rs.rr_depth = o.rr_depth;
+            rs.seed = HashCombine(o.seed, HashCombine(f0.camera, test ? 2 : 1));
+            GROOMLIGHT_ASSIGN_OR_RETURN(auto images, render::RenderOlat(*scene.scene, material, capture.cameras[f0.camera], lights, rs));
+            for (size_t k = 0; k < g.size(); ++k) stage1_images[g[k]] = std::move(images[k]);
+            report("targets", ++done, total, 0, 0);
+        }
+        result.target_seconds = elapsed();
+    }
+    // Rows and targets.
+    for (size_t i = 0; i < capture.frames.size(); ++i) {
+        if (role[i] < 0) continue;
+        const capture::Frame& f = capture.frames[i];
+        FrameSet& s = sets[role[i]];
+        ResidualFrame rf;
+        rf.camera = f.camera;
+        rf.light = capture.lights[f.light];
+        for (int k = 0; k < 3; ++k) rf.light.intensity[size_t(k)] *= stage1.Gain(f.light, k);
+        rf.exposure = f.exposure;
+        const capture::Image& mask = data.masks[i];
+        const capture::Image& obs = data.images[i];
+        const capture::Image* s1 = stage1_images[i].pixels.empty() ? nullptr : &stage1_images[i];
+        for (int y = 0; y < mask.height; ++y) {
+            for (int x = 0; x < mask.width; ++x) {
+                if (mask.at(x, y, 0) <= 0.5f) continue;
+                rf.pixels.push_back(uint32_t(y) * uint32_t(mask.width) + uint32_t(x));
+                for (int c = 0; c < 3; ++c) {
+                    double pbr = s1 ? f.exposure * double(s1->at(x, y, c)) : 0.0;
+                    double t = double(obs.at(x, y, c)) - pbr;
+                    if (!std::isfinite(t)) return absl::InvalidArgumentError(StrCat("/frames/", i, "/image: non-finite pixel at ", x, ",", y));
+                    s.b.push_back(t);
+                    s.stage1.push_back(pbr);
+                }
+            }
+        }
+        s.capture_frames.push_back(i);
+        s.frames.push_back(std::move(rf));
+    }
+    if (sets[kSolve].frames.empty()) return absl::InvalidArgumentError("stage2: no training frames");
+    stage1_images.clear();
+
+    // Candidate solves.
+    std::map<double, std::unique_ptr<SplatSetup>> setups;
+    auto setup_for = [&](double fraction) -> const SplatSetup& {
+        auto& slot = setups[fraction];
+        if (!slot) {
+            slot = std::make_unique<SplatSetup>();
+            ResidualConfig c = o.model;
+            c.strand_fraction = fraction;
+            slot->gaussians = splat::BuildStrandGaussians(scene.strands, capture.hair.radius, c.gaussian_options());
+            slot->cameras = BuildSplatCameras(slot->gaussians, capture.cameras);
+        }
+        return *slot;
+    };
+    size_t groom_strands = scene.strands.num_strands();
+    int planned = 1, evaluated = 0;
+    auto solve = [&](const ResidualConfig& config, Candidate& cand, Vector* coeffs) -> Status {
+        auto t0 = std::chrono::steady_clock::now();
+        const SplatSetup& su = setup_for(config.strand_fraction);
+        ResidualOperator A(config, su.gaussians, su.cameras, sets[kSolve].frames);
+        ResidualOperator V(config, su.gaussians, su.cameras, sets[kValidate].frames);
+        LeastSquaresProblem p;
+        p.rows = A.rows();
+        p.cols = A.cols();
+        p.b = &sets[kSolve].b;
+        p.apply = [&](const Vector& x, Vector& y) { A.Apply(x, y); };
+        p.adjoint = [&](const Vector& y, Vector& x) { A.ApplyAdjoint(y, x); };
+        p.diagonal = A.ApproxDiagonal();
+        double mean = 0;
+        size_t seen = 0;
+        for (double d : p.diagonal) if (d > 0) { mean += d; ++seen; }
+        mean = seen ? mean / double(seen) : 1.0;
+        // Sobolev ridge: heavier on high view and light bands.
+        p.ridge.resize(p.cols);
+        const int nv = config.nv(), nl = config.nl();
+        for (size_t q = 0; q < p.cols; ++q) {
+            int jv = int((q / size_t(nl)) % size_t(nv)), jl = int(q % size_t(nl));
+            int lv = splat::ShBand(jv), ll = splat::ShBand(jl);
+            p.ridge[q] = o.ridge * mean * (1 + lv * (lv + 1) + ll * (ll + 1));
+        }
+        Vector yv;
+        const Vector& bv = sets[kValidate].b;
+        SolveControl sc;
+        sc.max_iterations = o.max_iterations;
+        sc.patience = o.patience;
+        sc.cancel = control.cancel;
+        sc.validate = [&](const Vector& x) {
+            V.Apply(x, yv);
+            double s = 0;
+            for (size_t i = 0; i < yv.size(); ++i) s += (yv[i] - bv[i]) * (yv[i] - bv[i]);
+            return s / double(std::max<size_t>(1, yv.size()));
+        };
+        sc.progress = [&](int it, double train, double held) {
+            report(coeffs ? "solve" : "select", evaluated, planned, train, PsnrOfMse(held));
+            (void)it;
+        };
+        SolveResult r = o.solver == Solver::kCgls ? SolveCgls(p, sc) : SolveAdam(p, sc, AdamOptions{});
+        if (r.cancelled) return absl::CancelledError("stage 2 cancelled");
+        for (double v : r.x)
+            if (!std::isfinite(v)) return absl::InternalError(StrCat("stage 2: non-finite coefficients in ", config.ToString()));
+        result.passes += r.iterations;
+        cand.config = config;
+        cand.coefficients = p.cols;
+        cand.validation_psnr_db = PsnrOfMse(r.heldout_loss);
+        cand.iterations = r.iterations;
+        cand.best_iteration = r.best_iteration;
+        cand.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+        if (coeffs) *coeffs = std::move(r.x);
+        return Status();
+    };
+
+    std::vector<Candidate> done;
+    if (control.resume && !o.checkpoint.empty() && fs::exists(o.checkpoint)) {
+        GROOMLIGHT_ASSIGN_OR_RETURN(done, ReadCheckpoint(o.checkpoint, o.model));
+        log->info("stage 2: resuming with {} candidates done", done.size());
+    }
+    auto evaluate = [&](const ResidualConfig& config) -> StatusOr<const Candidate*> {
+        for (const Candidate& c : done) if (SameModel(c.config, config)) return &c;
+        Candidate cand;
+        GROOMLIGHT_RETURN_IF_ERROR(solve(config, cand, nullptr));
+        ++evaluated;
+        log->info("stage 2: {} -> {:.2f} dB held-back, {} coefficients, {} iterations", config.ToString(),
+                  cand.validation_psnr_db, cand.coefficients, cand.iterations);
+        done.push_back(cand);
+        if (!o.checkpoint.empty()) GROOMLIGHT_RETURN_IF_ERROR(WriteCheckpoint(o.checkpoint, done));
+        return &done.back();
+    };
+
+    ResidualConfig chosen = o.model;
+    if (o.select) {
+        // Coordinate-wise search from the largest model: each knob lowered alone, then the
+        // combination of the smallest values that kept each within the tolerance.
+        ResidualConfig top = o.model;
+        top.view_degree = *std::max_element(o.view_degrees.begin(), o.view_degrees.end());
+        top.light_degree = *std::max_element(o.light_degrees.begin(), o.light_degrees.end());
+        top.anchors = *std::max_element(o.anchor_counts.begin(), o.anchor_counts.end());
+        top.strand_fraction = *std::max_element(o.strand_fractions.begin(), o.strand_fractions.end());
+        std::vector<ResidualConfig> plan{top};
+        for (int v : o.view_degrees) if (v != top.view_degree) { auto c = top; c.view_degree = v; plan.push_back(c); }
+        for (int l : o.light_degrees) if (l != top.light_degree) { auto c = top; c.light_degree = l; plan.push_back(c); }
+        for (int k : o.anchor_counts) if (k != top.anchors) { auto c = top; c.anchors = k; plan.push_back(c); }
+        for (double f : o.strand_fractions) if (f != top.strand_fraction) { auto c = top; c.strand_fraction = f; plan.push_back(c); }
+        planned = int(plan.size()) + 2;
+        for (const ResidualConfig& c : plan) {
+            if (cancelled()) return absl::CancelledError("stage 2 cancelled");
+            GROOMLIGHT_ASSIGN_OR_RETURN(const Candidate* cand, evaluate(c));
+            (void)cand;
+        }
+        double best = -1e30;
+        for (const Candidate& c : done) best = std::max(best, c.validation_psnr_db);
+        auto within = [&](const Candidate& c) { return c.validation_psnr_db >= best - o.tolerance_db; };
+        // Smallest value of each knob whose single-knob candidate stays within the tolerance.
+        ResidualConfig combined = top;
+        for (const Candidate& c : done) {
+            if (!within(c)) continue;
+            if (c.config.light_degree == top.light_degree && c.config.anchors == top.anchors && c.config.strand_fraction == top.strand_fraction)
+                combined.view_degree = std::min(combined.view_degree, c.config.view_degree);
+            if (c.config.view_degree == top.view_degree && c.config.anchors == top.anchors && c.config.strand_fraction == top.strand_fraction)
+                combined.light_degree = std::min(combined.light_degree, c.config.light_degree);
+            if (c.config.view_degree == top.view_degree && c.config.light_degree == top.light_degree && c.config.strand_fraction == top.strand_fraction)
+                combined.anchors = std::min(combined.anchors, c.config.anchors);
+            if (c.config.view_degree == top.view_degree && c.config.light_degree == top.light_degree && c.config.anchors == top.anchors)
+                combined.strand_fraction = std::min(combined.strand_fraction, c.config.strand_fraction);
+        }
+        GROOMLIGHT_ASSIGN_OR_RETURN(const Candidate* comb, evaluate(combined));
+        best = std::max(best, comb->validation_psnr_db);
+        // The smallest evaluated model within the tolerance of the best.
+        const Candidate* pick = nullptr;
+        for (const Candidate& c : done)
+            if (within(c) && (!pick || c.coefficients < pick->coefficients)) pick = &c;
+        chosen = pick->config;
+    }
+    // The chosen model's coefficients: one more (deterministic) solve of it.
+    Candidate final_cand;
+    Vector coeffs;
+    GROOMLIGHT_RETURN_IF_ERROR(solve(chosen, final_cand, &coeffs));
+    if (!o.select) done.push_back(final_cand);
+    result.candidates = done;
+    for (size_t i = 0; i < done.size(); ++i) if (SameModel(done[i].config, chosen)) result.chosen = i;
+    const SplatSetup& su = setup_for(chosen.strand_fraction);
+    result.model = ResidualModel(chosen, su.gaussians.num_strands());
+    result.model.coeffs() = std::move(coeffs);
+    result.paper_coefficients = PaperCoefficients(groom_strands);
+
+    // Held-out score: per frame PSNR in the mask, stage 1 alone and with the residual.
+    const FrameSet& test = sets[kTest];
+    if (!test.frames.empty()) {
+        report("evaluate", 0, 1, 0, 0);
+        ResidualOperator T(chosen, su.gaussians, su.cameras, test.frames);
+        Vector yt;
+        T.Apply(result.model.coeffs(), yt);
+        double sum1 = 0, sum2 = 0;
+        for (size_t n = 0; n < test.frames.size(); ++n) {
+            size_t r0 = T.row_offset(n), r1 = T.row_offset(n + 1);
+            double e1 = 0, e2 = 0;
+            for (size_t r = r0; r < r1; ++r) {
+                double obs = test.b[r] + test.stage1[r];
+                double p1 = test.stage1[r], p2 = test.stage1[r] + yt[r];
+                e1 += (p1 - obs) * (p1 - obs);
+                e2 += (p2 - obs) * (p2 - obs);
+            }
+            double rows = double(std::max<size_t>(1, r1 - r0));
+            HeldOutFrame h;
+            h.frame = test.capture_frames[n];
+            h.novel_light = capture.IsTestLight(capture.frames[h.frame].light);
+            h.psnr_stage1_db = PsnrOfMse(e1 / rows);
+            h.psnr_db = PsnrOfMse(e2 / rows);
+            result.heldout.push_back(h);
+            sum1 += h.psnr_stage1_db;
+            sum2 += h.psnr_db;
+        }
+        result.heldout_frames = test.frames.size();
+        result.heldout_psnr_stage1_db = sum1 / double(test.frames.size());
+        result.heldout_psnr_db = sum2 / double(test.frames.size());
+        report("evaluate", 1, 1, 0, result.heldout_psnr_db);
+    }
+    result.seconds = elapsed();
+    log->info("stage 2: chose {} ({} coefficients; the paper's configuration: {}), held-out {:.2f} -> {:.2f} dB",
+              chosen.ToString(), result.model.coeffs().size(), result.paper_coefficients,
+              result.heldout_psnr_stage1_db, result.heldout_psnr_db);
+    return result;
+}
+
+Status WriteStage2Assets(const fs::path& dir, const Stage2Result& r) {
+    if (!fs::exists(dir / "appearance.json"))
+        return absl::FailedPreconditionError(StrCat("'", dir.string(), "' has no appearance.json: write stage 1 first"));
+    GROOMLIGHT_RETURN_IF_ERROR(WriteResidual(dir / "residual.bin", r.model));
+    GROOMLIGHT_ASSIGN_OR_RETURN(std::vector<uint8_t> bytes, ReadFileBytes(dir / "appearance.json"));
+    json doc = json::parse(bytes.begin(), bytes.end(), nullptr, false);
+    if (!doc.is_object()) return absl::InvalidArgumentError(StrCat((dir / "appearance.json").string(), ": not a JSON object"));
+    const ResidualConfig& c = r.model.config();
+    json selection = json::array();
+    for (const Candidate& cand : r.candidates) selection.push_back(CandidateJson(cand));
+    doc["residual"] = {{"file", "residual.bin"},
+                       {"kind", "dual-level spherical harmonics on Gaussians along strands"},
+                       {"view_degree", c.view_degree}, {"light_degree", c.light_degree}, {"anchors", c.anchors},
+                       {"strand_fraction", c.strand_fraction}, {"segments", c.segments}, {"seed", c.seed},
+                       {"carrying_strands", r.model.num_strands()}, {"coefficients", r.model.coeffs().size()},
+                       {"paper_coefficients", r.paper_coefficients},
+                       {"metrics", {{"heldout_psnr_stage1_db", r.heldout_psnr_stage1_db},
+                                    {"heldout_psnr_db", r.heldout_psnr_db}, {"heldout_frames", r.heldout_frames},
+                                    {"passes", r.passes}, {"seconds", r.seconds}}},
+                       {"selection", selection}};
+    std::string text = doc.dump(2);
+    return WriteFileBytesAtomically(dir / "appearance.json", text.data(), text.size());
+}
+
+StatusOr<Stage2Assets> ReadStage2Assets(const fs::path& dir) {
+    GROOMLIGHT_ASSIGN_OR_RETURN(std::vector<uint8_t> bytes, ReadFileBytes(dir / "appearance.json"));
+    json doc = json::parse(bytes.begin(), bytes.end(), nullptr, false);
+    if (!doc.is_object()) return absl::InvalidArgumentError(StrCat((dir / "appearance.json").string(), ": not a JSON object"));
+    if (!doc.contains("residual")) return absl::NotFoundError(StrCat((dir / "appearance.json").string(), ": no residual (stage 2 not fitted)"));
+    std::string file = doc["residual"].value("file", "residual.bin");
+    if (file.find('/') != std::string::npos || file.find("..") != std::string::npos)
+        return absl::InvalidArgumentError(StrCat((dir / "appearance.json").string(), ": /residual/file must be a file name in the bundle"));
+    Stage2Assets a;
+    GROOMLIGHT_ASSIGN_OR_RETURN(a.model, ReadResidual(dir / file));
+    return a;
+}
+
+}  // namespace groomlight::stage2

@@ -1,0 +1,95 @@
+// Stage 2 end to end: the stage-1 renders of every training frame (once, cached), the residual
+// targets (captured minus stage 1), Gaussians and compositing weights per strand fraction, a
+// regularised CGLS solve per candidate model stopped on held-back training lights, and model
+// selection: the smallest model whose held-back PSNR is within a tolerance of the best. Scored
+// at the end on the capture's held-out frames (novel views and novel lights), which no choice
+// above has seen.
+#pragma once
+
+#include <atomic>
+#include <filesystem>
+#include <functional>
+#include <string>
+#include <vector>
+
+#include "core/base/status.h"
+#include "core/capture/manifest.h"
+#include "core/fit/stage1_params.h"
+#include "core/stage2/residual_model.h"
+
+namespace groomlight::stage2 {
+
+enum class Solver { kCgls, kAdam };
+
+struct Stage2Options {
+    ResidualConfig model;  ///< the model when `select` is false; segments and seed always
+    bool select = true;
+    std::vector<int> view_degrees{0, 1, 2, 3}, light_degrees{0, 1, 2, 3}, anchor_counts{1, 2, 4, 8};
+    std::vector<double> strand_fractions{0.25, 0.5, 1.0};
+    double tolerance_db = 0.1;   ///< selection: smallest model within this of the best
+    double ridge = 1e-4;         ///< Sobolev ridge, relative to the mean of diag(A^T A)
+    Solver solver = Solver::kCgls;
+    int max_iterations = 60, patience = 6;
+    int validation_light_every = 5;  ///< every n-th training light is held back for stopping/selection
+    int target_spp = 64;         ///< stage-1 renders of the training frames
+    int eval_spp = 128;          ///< stage-1 renders of the held-out frames
+    int bounces = 4, rr_depth = 3;
+    /// GaussianHair-like baseline: the same Gaussians fitted to the whole image (no BSDF).
+    bool whole_image = false;
+    std::filesystem::path checkpoint;  ///< candidates done so far ("" = none)
+    uint64_t seed = 11;
+};
+
+struct Stage2Progress {
+    std::string phase;  ///< "targets", "select", "solve", "evaluate"
+    int step = 0, total = 0;
+    double loss = 0, heldout_psnr_db = 0, elapsed_s = 0, eta_s = 0;
+};
+
+struct Stage2Control {
+    std::function<void(const Stage2Progress&)> progress;
+    const std::atomic<bool>* cancel = nullptr;
+    bool resume = false;  ///< skip the candidates recorded in options.checkpoint
+};
+
+struct Candidate {
+    ResidualConfig config;
+    size_t coefficients = 0;
+    double validation_psnr_db = 0;
+    int iterations = 0, best_iteration = 0;
+    double seconds = 0;
+};
+
+struct HeldOutFrame {
+    size_t frame = 0;           ///< index into the capture's frames
+    bool novel_light = false;   ///< its light is one of the capture's test lights
+    double psnr_stage1_db = 0, psnr_db = 0;
+};
+
+struct Stage2Result {
+    ResidualModel model;
+    std::vector<Candidate> candidates;  ///< in evaluation order
+    size_t chosen = 0;                  ///< index into candidates
+    size_t paper_coefficients = 0;
+    double heldout_psnr_stage1_db = 0;  ///< held-out frames, stage 1 alone
+    double heldout_psnr_db = 0;         ///< held-out frames, stage 1 + residual (or the baseline alone)
+    size_t heldout_frames = 0;
+    std::vector<HeldOutFrame> heldout;  ///< per held-out frame
+    int passes = 0;                     ///< A + A^T over the training frames, all solves
+    double seconds = 0, target_seconds = 0;
+};
+
+/// `stage1` comes from the stage-1 bundle (for whole_image it is ignored).
+StatusOr<Stage2Result> FitStage2(const capture::Capture& capture, const fit::Stage1Params& stage1,
+                                 const Stage2Options& options, const Stage2Control& control = {});
+
+/// Adds residual.bin and the "residual" section (model, sizes, selection, metrics) to a bundle
+/// that already holds stage 1; other fields of appearance.json are kept.
+Status WriteStage2Assets(const std::filesystem::path& dir, const Stage2Result& result);
+struct Stage2Assets {
+    ResidualModel model;
+};
+/// Empty optional-like: NOT_FOUND when the bundle has no residual.
+StatusOr<Stage2Assets> ReadStage2Assets(const std::filesystem::path& dir);
+
+}  // namespace groomlight::stage2
