@@ -14,6 +14,8 @@
 #include "core/geometry/scalp_map.h"
 #include "core/geometry/strand_io.h"
 #include "core/render/path_tracer.h"
+#include "core/stage2/residual_render.h"
+#include "core/stage2/stage2_fit.h"
 
 namespace groomlight::cli {
 namespace {
@@ -26,7 +28,7 @@ struct RenderArgs {
     int width = 256, height = 256, spp = 16, bounces = 8, rr_depth = 5;
     uint64_t seed = 1;
     size_t subsample = 0;
-    bool quiet = false;
+    bool quiet = false, no_residual = false;
 };
 
 Vec3d ToVec(const std::vector<double>& v) { return {v[0], v[1], v[2]}; }
@@ -68,11 +70,17 @@ int RunRender(const RenderArgs& a) {
     geometry::ConvertToMeters(strands);
     // Fitted assets: the volumes are looked up by the scalp map of the full groom (as in the fit).
     std::optional<fit::Stage1Assets> assets;
+    std::optional<stage2::Stage2Assets> residual;
     std::vector<Vec3f> point_uvw;
     if (!a.assets.empty()) {
         auto read = fit::ReadStage1Assets(a.assets);
         if (!read.ok()) return ReportError(read.status());
         assets = std::move(*read);
+        if (!a.no_residual) {
+            auto r = stage2::ReadStage2Assets(a.assets);
+            if (r.ok()) residual = std::move(*r);
+            else if (!absl::IsNotFound(r.status())) return ReportError(r.status());
+        }
         auto map = geometry::ScalpMap::Build(strands, head ? &*head : nullptr);
         if (!map.ok()) return ReportError(map.status());
         point_uvw = map->MapPoints(strands);
@@ -167,6 +175,15 @@ int RunRender(const RenderArgs& a) {
     auto image = render::RenderImage(**scene, material, camera, lighting, settings, &stats, control);
     if (!a.quiet) std::cerr << "\n";
     if (!image.ok()) return ReportError(image.status());
+    if (residual) {
+        // Stage 2: the residual raster (shadowed like the fit) on top of the path-traced image.
+        stage2::ResidualLighting rl;
+        rl.point_lights = lighting.point_lights;
+        rl.environment = lighting.environment;
+        auto res = stage2::RenderResidual(residual->model, strands, radius, camera, rl, scene->get());
+        if (!res.ok()) return ReportError(res.status());
+        stage2::AddResidual(*image, *res);
+    }
     Status s = capture::WriteExr(a.out_exr, *image, /*half=*/false);
     if (!s.ok()) return ReportError(s);
     if (!a.out_png.empty()) {
@@ -180,7 +197,8 @@ int RunRender(const RenderArgs& a) {
     std::cout << "rendered " << camera.width << "x" << camera.height << " at " << a.spp << " spp, " << a.bounces
               << " bounces, " << strands.num_strands() << " strands in " << stats.seconds << " s ("
               << stats.total_rays() / std::max(1e-9, stats.seconds) / 1e6 << " Mrays/s); wrote " << a.out_exr
-              << (a.out_png.empty() ? "" : " and " + a.out_png) << "\n";
+              << (a.out_png.empty() ? "" : " and " + a.out_png)
+              << (residual ? " (stage 1 + residual)" : assets ? " (stage 1 only)" : "") << "\n";
     if (stats.nonfinite_samples) std::cout << "warning: " << stats.nonfinite_samples << " non-finite samples zeroed\n";
     return 0;
 }
@@ -224,7 +242,8 @@ void AddRenderCommands(CLI::App& app, Runner& run) {
     mat->add_option("--eta", a->eta, "Index of refraction (>= 1)")->capture_default_str();
     mat->add_option("--assets", a->assets,
                     "Fitted appearance bundle (groomlight fit -o DIR): global parameters, absorption volume and "
-                    "rotation correctives replace the material flags");
+                    "rotation correctives replace the material flags; the stage-2 residual is added when the bundle has one");
+    mat->add_flag("--no-residual", a->no_residual, "With --assets: render stage 1 only (no stage-2 residual)");
     auto* q = r->add_option_group("quality", "sampling");
     q->add_option("--spp", a->spp, "Samples per pixel")->check(CLI::Range(1, 1 << 20))->capture_default_str();
     q->add_option("--bounces", a->bounces, "Maximum scattering events (1 = direct only)")->check(CLI::Range(1, 1024))->capture_default_str();

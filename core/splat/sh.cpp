@@ -36,9 +36,10 @@ void EvalSh(int degree, const Vec3d& d, double* out) {
     out[15] = 0.5900435899266435 * x * (x * x - 3 * y * y);
 }
 
-std::array<Vec3d, kMaxShCount> ProjectEnvironment(const render::Environment& env) {
-    std::array<Vec3d, kMaxShCount> e{};
+std::vector<ShCell> ProjectEnvironmentCells(const render::Environment& env, int rows) {
     const int w = env.width(), h = env.height();
+    rows = std::max(1, rows);
+    std::vector<ShCell> cells(size_t(rows) * size_t(2 * rows));
     // Each texel is constant radiance over its patch; the patch integral of Y_k is taken on a
     // sub-grid (at least 256 rows in all) with the exact solid angle of every sub-row, so that
     // small maps (a constant furnace of 4x2 texels) project as exactly as large ones.
@@ -47,13 +48,25 @@ std::array<Vec3d, kMaxShCount> ProjectEnvironment(const render::Environment& env
     double y_sh[kMaxShCount];
     for (int v = 0; v < H; ++v) {
         double d_omega = (2 * M_PI / W) * (std::cos(M_PI * v / H) - std::cos(M_PI * (v + 1) / H));
+        size_t row = size_t(std::min(rows - 1, v * rows / H));
         for (int u = 0; u < W; ++u) {
             Vec3f dir = env.DirectionAt((u + 0.5f) / float(W), (v + 0.5f) / float(H));
             EvalSh(kMaxShDegree, Vec3d(dir), y_sh);
             Vec3d L(env.TexelRadiance(u / sub, v / sub));
-            for (int k = 0; k < kMaxShCount; ++k) e[size_t(k)] += L * (y_sh[k] * d_omega);
+            ShCell& cell = cells[row * size_t(2 * rows) + size_t(std::min(2 * rows - 1, u * 2 * rows / W))];
+            cell.direction += Vec3d(dir) * d_omega;
+            for (int k = 0; k < kMaxShCount; ++k) cell.e[size_t(k)] += L * (y_sh[k] * d_omega);
         }
     }
+    for (ShCell& c : cells)
+        if (LengthSquared(c.direction) > 0) c.direction = Normalize(c.direction);
+    return cells;
+}
+
+std::array<Vec3d, kMaxShCount> ProjectEnvironment(const render::Environment& env) {
+    std::array<Vec3d, kMaxShCount> e{};
+    for (const ShCell& c : ProjectEnvironmentCells(env, 1))
+        for (int k = 0; k < kMaxShCount; ++k) e[size_t(k)] += c.e[size_t(k)];
     return e;
 }
 

@@ -4,6 +4,7 @@
 #pragma once
 
 #include <array>
+#include <vector>
 
 #include "core/base/vec.h"
 
@@ -27,5 +28,15 @@ void EvalSh(int degree, const Vec3d& d, double* out);
 /// E_k = integral of L(w) Y_k(w) dw per channel, k < 16, by the exact per-row solid angle of the
 /// map's own texels (the environment's direction mapping and rotation).
 std::array<Vec3d, kMaxShCount> ProjectEnvironment(const render::Environment& environment);
+
+/// The same projection split over a coarse lat-long grid of `rows` x 2 `rows` cells: each cell's
+/// share of E_k and its mean direction. A response with a direction-dependent weight (a fibre's
+/// cos theta_i) projects as sum_cells weight(direction) x share, exact where the weight is
+/// constant over a cell.
+struct ShCell {
+    Vec3d direction;
+    std::array<Vec3d, kMaxShCount> e{};
+};
+std::vector<ShCell> ProjectEnvironmentCells(const render::Environment& environment, int rows = 32);
 
 }  // namespace groomlight::splat

@@ -16,6 +16,26 @@ std::string ResidualConfig::ToString() const {
     return StrCat("l_v ", view_degree, ", l_l ", light_degree, ", k ", anchors, ", strands ", strand_fraction);
 }
 
+double FibreIrradiance(const splat::Gaussian3D& g, const Vec3d& light_position, Vec3d& to_light) {
+    Vec3d d = light_position - Vec3d(g.mean);
+    double d2 = LengthSquared(d);
+    if (!(d2 > 0)) { to_light = Vec3d(0, 0, 1); return 0; }
+    to_light = d / std::sqrt(d2);
+    double along = Dot(to_light, Vec3d(g.axis));
+    return std::sqrt(std::max(0.0, 1 - along * along)) / d2;
+}
+
+std::array<Vec3d, splat::kMaxShCount> FibreEnvironmentSh(const std::vector<splat::ShCell>& cells, const Vec3f& axis) {
+    std::array<Vec3d, splat::kMaxShCount> e{};
+    const Vec3d t(axis);
+    for (const splat::ShCell& c : cells) {
+        double along = Dot(c.direction, t);
+        double cos_i = std::sqrt(std::max(0.0, 1 - along * along));
+        for (int k = 0; k < splat::kMaxShCount; ++k) e[size_t(k)] += c.e[size_t(k)] * cos_i;
+    }
+    return e;
+}
+
 AnchorPair AnchorsAt(int anchors, float s) {
     AnchorPair p;
     if (anchors <= 1) return p;
@@ -52,13 +72,13 @@ Vec3d ResidualModel::Contract(const splat::Gaussian3D& g, const Vec3d& eye, cons
 }
 
 Vec3d ResidualModel::PointLightColor(const splat::Gaussian3D& g, const Vec3d& eye, const capture::PointLight& light) const {
-    Vec3d to_light = light.position - Vec3d(g.mean);
-    double d2 = LengthSquared(to_light);
+    Vec3d w;
+    double irradiance = FibreIrradiance(g, light.position, w);
     double yl[splat::kMaxShCount];
-    splat::EvalSh(config_.light_degree, to_light / std::sqrt(d2), yl);
+    splat::EvalSh(config_.light_degree, w, yl);
     const double* sh[3] = {yl, yl, yl};
     Vec3d c = Contract(g, eye, sh);
-    return Mul(c, light.intensity) / d2;
+    return Mul(c, light.intensity) * irradiance;
 }
 
 Vec3d ResidualModel::EnvironmentColor(const splat::Gaussian3D& g, const Vec3d& eye,

@@ -43,6 +43,15 @@ inline size_t CoefficientOffset(const ResidualConfig& c, size_t strand, uint32_t
 /// Coefficient count of the paper's configuration for `strands` strands (k = 8, l_v = l_l = 3).
 inline size_t PaperCoefficients(size_t strands) { return strands * 8 * 16 * 16 * 3; }
 
+/// Irradiance onto a fibre segment from a unit-intensity point light: cos(theta_i) / d^2 with
+/// theta_i the longitudinal angle (the light's angle to the fibre's normal plane), as in the hair
+/// measurement equation; `to_light` receives the unit direction to the light.
+double FibreIrradiance(const splat::Gaussian3D& g, const Vec3d& light_position, Vec3d& to_light);
+
+/// The light-SH projection of an environment as one fibre sees it, integral of L(w) cos(theta_i)
+/// Y_k(w) dw with theta_i taken against the fibre's `axis`, summed over the map's coarse cells.
+std::array<Vec3d, splat::kMaxShCount> FibreEnvironmentSh(const std::vector<splat::ShCell>& cells, const Vec3f& axis);
+
 /// The two anchors around on-strand coordinate s and their linear weights (k = 1: one anchor).
 struct AnchorPair {
     uint32_t a0 = 0, a1 = 0;
@@ -66,7 +75,8 @@ public:
 
     /// Colour of Gaussian g seen from `eye` under a point light (linear radiance).
     Vec3d PointLightColor(const splat::Gaussian3D& g, const Vec3d& eye, const capture::PointLight& light) const;
-    /// Colour under a distant environment given by its light-SH projection E_k (per channel).
+    /// Colour under a distant environment given by its light-SH projection E_k (per channel) as
+    /// seen by this Gaussian's fibre (FibreEnvironmentSh of its axis).
     Vec3d EnvironmentColor(const splat::Gaussian3D& g, const Vec3d& eye, const std::array<Vec3d, splat::kMaxShCount>& env) const;
 
 private:

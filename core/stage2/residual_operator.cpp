@@ -42,17 +42,19 @@ namespace {
 
 // What the per-Gaussian pass hands to A and A^T for one (Gaussian, camera).
 struct GaussianView {
+    uint32_t global = 0;
     int32_t local = -1;
     double yv[splat::kMaxShCount];
     AnchorPair anchors;
 };
 
-// exposure x irradiance (per channel) and the light-SH of a frame's light at a Gaussian.
-void LightTerms(const ResidualConfig& c, const ResidualFrame& f, const splat::Gaussian3D& g, double e[3], double* yl) {
-    Vec3d to_light = f.light.position - Vec3d(g.mean);
-    double d2 = LengthSquared(to_light);
-    splat::EvalSh(c.light_degree, to_light / std::sqrt(d2), yl);
-    for (int ch = 0; ch < 3; ++ch) e[ch] = f.exposure * f.light.intensity[size_t(ch)] / d2;
+// exposure x irradiance (per channel, shadowed) and the light-SH of a frame's light at Gaussian i.
+void LightTerms(const ResidualConfig& c, const ResidualFrame& f, const splat::Gaussian3D& g, uint32_t i, double e[3], double* yl) {
+    double v = f.visibility ? double((*f.visibility)[i]) : 1.0;
+    Vec3d w;
+    double irradiance = FibreIrradiance(g, f.light.position, w) * v * f.exposure;
+    splat::EvalSh(c.light_degree, w, yl);
+    for (int ch = 0; ch < 3; ++ch) e[ch] = irradiance * f.light.intensity[size_t(ch)];
 }
 
 }  // namespace
@@ -65,6 +67,7 @@ void ResidualOperator::ForEachGaussianView(size_t strand, PerCamera&& fn) const 
         for (size_t v = 0; v < cameras_->size(); ++v) {
             if (frames_of_camera_[v].empty()) continue;
             GaussianView view;
+            view.global = i;
             view.local = (*cameras_)[v].local_of[i];
             if (view.local < 0) continue;
             splat::EvalSh(config_.view_degree, Normalize(Vec3d(g.mean) - (*cameras_)[v].camera.Position()), view.yv);
@@ -98,7 +101,7 @@ void ResidualOperator::Apply(const std::vector<double>& x, std::vector<double>& 
                     }
                 }
                 for (size_t n : frames_of_camera_[v]) {
-                    LightTerms(config_, frames_[n], g, e, yl);
+                    LightTerms(config_, frames_[n], g, view.global, e, yl);
                     for (int c = 0; c < 3; ++c) {
                         double dot = 0;
                         for (int jl = 0; jl < nl; ++jl) dot += u[c][jl] * yl[jl];
@@ -145,7 +148,7 @@ void ResidualOperator::ApplyAdjoint(const std::vector<double>& y, std::vector<do
                 // h_c = sum over the camera's frames of exposure E g_i Y_l, then C_a += lambda Y_v h^T.
                 for (auto& hc : h) std::fill(hc, hc + nl, 0.0);
                 for (size_t n : frames_of_camera_[v]) {
-                    LightTerms(config_, frames_[n], g, e, yl);
+                    LightTerms(config_, frames_[n], g, view.global, e, yl);
                     for (int c = 0; c < 3; ++c) {
                         double a = e[c] * grads[n][3 * size_t(view.local) + size_t(c)];
                         if (a == 0) continue;
@@ -186,7 +189,7 @@ std::vector<double> ResidualOperator::ApproxDiagonal() const {
             ForEachGaussianView(s, [&](const splat::Gaussian3D& g, size_t v, const GaussianView& view) {
                 for (auto& hc : h) std::fill(hc, hc + nl, 0.0);
                 for (size_t n : frames_of_camera_[v]) {
-                    LightTerms(config_, frames_[n], g, e, yl);
+                    LightTerms(config_, frames_[n], g, view.global, e, yl);
                     double ww = w2[n][size_t(view.local)];
                     for (int c = 0; c < 3; ++c)
                         for (int jl = 0; jl < nl; ++jl) h[c][jl] += ww * e[c] * e[c] * yl[jl] * yl[jl];

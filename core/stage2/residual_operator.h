@@ -33,6 +33,8 @@ struct ResidualFrame {
     capture::PointLight light;     ///< intensity with the fitted gain applied
     double exposure = 1;
     std::vector<uint32_t> pixels;  ///< rows: masked pixel indices (y x width + x)
+    /// Per global Gaussian, the fraction of the light it sees (null: unshadowed).
+    std::shared_ptr<const std::vector<float>> visibility;
 };
 
 class ResidualOperator {

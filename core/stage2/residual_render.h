@@ -12,6 +12,8 @@
 #include "core/capture/image_io.h"
 #include "core/capture/manifest.h"
 #include "core/geometry/strands.h"
+#include "core/render/environment.h"
+#include "core/render/hair_scene.h"
 #include "core/splat/sh.h"
 #include "core/stage2/residual_model.h"
 
@@ -19,13 +21,15 @@ namespace groomlight::stage2 {
 
 struct ResidualLighting {
     std::vector<capture::PointLight> point_lights;
-    const std::array<Vec3d, splat::kMaxShCount>* environment_sh = nullptr;  ///< ProjectEnvironment
+    const render::Environment* environment = nullptr;
 };
 
-/// RGB residual (linear radiance). Fails when the groom's strand subset does not match the
-/// model's strand count.
+/// RGB residual (linear radiance). With `scene` (the groom's path-tracing scene) the irradiance
+/// at each Gaussian is shadowed as in the fit; null renders unshadowed. Fails when the groom's
+/// strand subset does not match the model's strand count.
 StatusOr<capture::Image> RenderResidual(const ResidualModel& model, const geometry::StrandSet& strands, double radius,
-                                        const capture::Camera& camera, const ResidualLighting& lighting);
+                                        const capture::Camera& camera, const ResidualLighting& lighting,
+                                        const render::HairScene* scene = nullptr);
 
 /// Adds the RGB of `residual` to the first three channels of `image`.
 void AddResidual(capture::Image& image, const capture::Image& residual);

@@ -17,6 +17,7 @@
 #include "core/geometry/scalp_map.h"
 #include "core/render/path_tracer.h"
 #include "core/splat/sh.h"
+#include "core/stage2/light_visibility.h"
 #include "core/stage2/residual_operator.h"
 #include "core/stage2/solvers.h"
 
@@ -29,7 +30,7 @@ namespace fs = std::filesystem;
 
 // Frames of one role with their targets, rows in the operator's order.
 struct FrameSet {
-    std::vector<size_t> capture_frames;
+    std::vector<size_t> capture_frames, lights;
     std::vector<ResidualFrame> frames;
     Vector b;           ///< target: observed - exposure x stage 1 (or observed for whole_image)
     Vector stage1;      ///< exposure x stage-1 render at the rows (zero for whole_image)
@@ -39,11 +40,18 @@ struct FrameSet {
 struct SplatSetup {
     splat::StrandGaussians gaussians;
     std::vector<SplatCamera> cameras;
+    std::vector<std::shared_ptr<const std::vector<float>>> visibility;  ///< per capture light, when shadowed
+
+    // The frames of a set with this setup's visibility attached.
+    std::vector<ResidualFrame> Frames(const FrameSet& set) const {
+        std::vector<ResidualFrame> out = set.frames;
+        if (!visibility.empty())
+            for (size_t n = 0; n < out.size(); ++n) out[n].visibility = visibility[set.lights[n]];
+        return out;
+    }
 };
 
 double PsnrOfMse(double mse) { return mse > 0 ? 10 * std::log10(1.0 / mse) : 99.0; }
-
-size_t Coefficients(const ResidualConfig& c, size_t strands) { return strands * size_t(c.anchors) * c.per_anchor(); }
 
 bool SameModel(const ResidualConfig& a, const ResidualConfig& b) {
     return a.view_degree == b.view_degree && a.light_degree == b.light_degree && a.anchors == b.anchors &&
@@ -215,6 +223,7 @@ StatusOr<Stage2Result> FitStage2(const capture::Capture& capture, const fit::Sta
             }
         }
         s.capture_frames.push_back(i);
+        s.lights.push_back(f.light);
         s.frames.push_back(std::move(rf));
     }
     if (sets[kSolve].frames.empty()) return absl::InvalidArgumentError("stage2: no training frames");
@@ -230,6 +239,14 @@ StatusOr<Stage2Result> FitStage2(const capture::Capture& capture, const fit::Sta
             c.strand_fraction = fraction;
             slot->gaussians = splat::BuildStrandGaussians(scene.strands, capture.hair.radius, c.gaussian_options());
             slot->cameras = BuildSplatCameras(slot->gaussians, capture.cameras);
+            if (o.shadowed) {
+                slot->visibility.resize(capture.lights.size());
+                for (const FrameSet& fs : sets)
+                    for (size_t l : fs.lights)
+                        if (!slot->visibility[l])
+                            slot->visibility[l] = std::make_shared<const std::vector<float>>(
+                                PointLightVisibility(*scene.scene, slot->gaussians, capture.lights[l].position));
+            }
         }
         return *slot;
     };
@@ -238,8 +255,8 @@ StatusOr<Stage2Result> FitStage2(const capture::Capture& capture, const fit::Sta
     auto solve = [&](const ResidualConfig& config, Candidate& cand, Vector* coeffs) -> Status {
         auto t0 = std::chrono::steady_clock::now();
         const SplatSetup& su = setup_for(config.strand_fraction);
-        ResidualOperator A(config, su.gaussians, su.cameras, sets[kSolve].frames);
-        ResidualOperator V(config, su.gaussians, su.cameras, sets[kValidate].frames);
+        ResidualOperator A(config, su.gaussians, su.cameras, su.Frames(sets[kSolve]));
+        ResidualOperator V(config, su.gaussians, su.cameras, su.Frames(sets[kValidate]));
         LeastSquaresProblem p;
         p.rows = A.rows();
         p.cols = A.cols();
@@ -367,7 +384,7 @@ StatusOr<Stage2Result> FitStage2(const capture::Capture& capture, const fit::Sta
     const FrameSet& test = sets[kTest];
     if (!test.frames.empty()) {
         report("evaluate", 0, 1, 0, 0);
-        ResidualOperator T(chosen, su.gaussians, su.cameras, test.frames);
+        ResidualOperator T(chosen, su.gaussians, su.cameras, su.Frames(test));
         Vector yt;
         T.Apply(result.model.coeffs(), yt);
         double sum1 = 0, sum2 = 0;

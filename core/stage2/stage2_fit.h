@@ -34,6 +34,8 @@ struct Stage2Options {
     int target_spp = 64;         ///< stage-1 renders of the training frames
     int eval_spp = 128;          ///< stage-1 renders of the held-out frames
     int bounces = 4, rr_depth = 3;
+    /// Irradiance at a Gaussian includes its visibility of the light (shadow rays).
+    bool shadowed = true;
     /// GaussianHair-like baseline: the same Gaussians fitted to the whole image (no BSDF).
     bool whole_image = false;
     std::filesystem::path checkpoint;  ///< candidates done so far ("" = none)

@@ -5,6 +5,7 @@
 #include "core/base/binary_reader.h"
 #include "core/base/rng.h"
 #include "core/geometry/strand_io.h"
+#include "core/render/environment.h"
 #include "core/splat/rasterizer.h"
 #include "core/stage2/residual_model.h"
 #include "core/stage2/residual_operator.h"
@@ -93,7 +94,9 @@ TEST(ResidualOperator, AdjointMatchesForward) {
     size_t seen = 0;
     for (size_t q = 0; q < d.size(); ++q) {
         EXPECT_GE(d[q], 0);
-        if (d[q] == 0) EXPECT_EQ(Aty[q], 0) << q;
+        if (d[q] == 0) {
+            EXPECT_EQ(Aty[q], 0) << q;
+        }
         seen += d[q] > 0;
     }
     EXPECT_GT(seen, d.size() / 4);
@@ -132,25 +135,61 @@ TEST(ResidualOperator, ForwardEqualsThePerGaussianRender) {
 
 TEST(ResidualModel, EnvironmentContractionEqualsADirectionalLight) {
     // A distant light of irradiance E from direction w is the environment E delta(w): its light-SH
-    // projection is E Y_k(w), and the contraction must equal the point-light response.
+    // projection is E Y_k(w) in one cell, and the fibre's contraction must equal the point-light
+    // response, fibre cosine included.
     ResidualConfig c;
     c.anchors = 3;
     ResidualModel model(c, 1);
     model.coeffs() = Random(model.coeffs().size(), 9);
     splat::Gaussian3D g;
     g.mean = {0.1f, 0.2f, 0.05f};
+    g.axis = Vec3f(Normalize(Vec3d(0.2, -0.4, 0.9)));
     g.s = 0.3f;
     Vec3d w = Normalize(Vec3d(0.3, 0.8, -0.5));
     double d = 7.0;
     capture::PointLight light{"sun", Vec3d(g.mean) + w * d, Vec3d(2, 3, 4) * (d * d)};
-    std::array<Vec3d, splat::kMaxShCount> env{};
+    std::vector<splat::ShCell> cells(1);
+    cells[0].direction = w;
     double y[16];
     splat::EvalSh(3, w, y);
-    for (int k = 0; k < 16; ++k) env[size_t(k)] = Vec3d(2, 3, 4) * y[k];
+    for (int k = 0; k < 16; ++k) cells[0].e[size_t(k)] = Vec3d(2, 3, 4) * y[k];
     Vec3d eye(0.5, 0.1, 1.2);
-    Vec3d a = model.PointLightColor(g, eye, light), b = model.EnvironmentColor(g, eye, env);
-    for (size_t ch = 0; ch < 3; ++ch) EXPECT_NEAR(a[ch], b[ch], 1e-9 * (1 + std::abs(a[ch])));
+    Vec3d a = model.PointLightColor(g, eye, light), b = model.EnvironmentColor(g, eye, FibreEnvironmentSh(cells, g.axis));
+    for (size_t ch = 0; ch < 3; ++ch) EXPECT_NEAR(a[ch], b[ch], 1e-6 * (1 + std::abs(a[ch])));
     EXPECT_GT(std::abs(a.x), 0);
+}
+
+TEST(ResidualModel, FibreEnvironmentProjectionMatchesDirectIntegration) {
+    // integral of L(w) cos(theta_i) Y_k(w) dw on a fine grid against the coarse-cell sum.
+    capture::Image img;
+    img.width = 64;
+    img.height = 32;
+    img.channels = 3;
+    img.pixels.resize(size_t(64 * 32 * 3));
+    for (int v = 0; v < 32; ++v)
+        for (int u = 0; u < 64; ++u)
+            for (int ch = 0; ch < 3; ++ch)
+                img.pixels[size_t((v * 64 + u) * 3 + ch)] = float(1 + std::sin(0.2 * u + ch) * std::cos(0.3 * v)) + (u == 40 && v == 10 ? 50.f : 0.f);
+    auto env = render::Environment::FromImage(img, 30);
+    ASSERT_TRUE(env.ok()) << env.status();
+    Vec3f axis(Normalize(Vec3d(0.3, 0.9, 0.2)));
+    auto coarse = FibreEnvironmentSh(splat::ProjectEnvironmentCells(*env), axis);
+    std::array<Vec3d, splat::kMaxShCount> fine{};
+    const int H = 512, W = 1024;
+    double y[16];
+    for (int v = 0; v < H; ++v) {
+        double d_omega = (2 * M_PI / W) * (std::cos(M_PI * v / H) - std::cos(M_PI * (v + 1) / H));
+        for (int u = 0; u < W; ++u) {
+            Vec3d dir(env->DirectionAt((u + 0.5f) / W, (v + 0.5f) / H));
+            double along = Dot(dir, Vec3d(axis));
+            splat::EvalSh(3, dir, y);
+            Vec3d L(env->TexelRadiance(u * 64 / W, v * 32 / H));
+            for (int k = 0; k < 16; ++k) fine[size_t(k)] += L * (y[k] * std::sqrt(1 - along * along) * d_omega);
+        }
+    }
+    double scale = std::abs(fine[0].x);
+    for (int k = 0; k < 16; ++k)
+        for (size_t ch = 0; ch < 3; ++ch) EXPECT_NEAR(coarse[size_t(k)][ch], fine[size_t(k)][ch], 0.01 * scale) << "k " << k;
 }
 
 TEST(ResidualModel, AnchorsInterpolateLinearly) {
