@@ -3,6 +3,6 @@
 add_executable(groomlight main.cpp commands/strands_commands.cpp commands/capture_commands.cpp
   commands/bsdf_commands.cpp commands/render_commands.cpp commands/synth_commands.cpp
   commands/fit_commands.cpp)
-target_link_libraries(groomlight PRIVATE groomlight::geometry groomlight::capture groomlight::bsdf groomlight::render groomlight::synth groomlight::fit groomlight::stage2
+target_link_libraries(groomlight PRIVATE groomlight::geometry groomlight::capture groomlight::bsdf groomlight::render groomlight::synth groomlight::fit groomlight::stage2 groomlight::pipeline
   CLI11::CLI11 nlohmann_json::nlohmann_json groomlight_warnings)
 target_compile_definitions(groomlight PRIVATE GROOMLIGHT_DEFAULT_DATA_DIR="${GROOMLIGHT_SHARED_DATA}")

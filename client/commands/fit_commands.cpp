@@ -1,4 +1,4 @@
-// groomlight fit --local: fit stage 1 on this machine (the service runs the same core).
+// groomlight fit --local: fit both stages on this machine (the service runs the same jobs).
 #include <unistd.h>
 
 #include <chrono>
@@ -12,9 +12,7 @@
 #include "client/commands/commands.h"
 #include "core/base/strings.h"
 #include "core/capture/manifest.h"
-#include "core/fit/appearance_assets.h"
-#include "core/fit/stage1_fit.h"
-#include "core/stage2/stage2_fit.h"
+#include "core/pipeline/fit_job.h"
 
 namespace groomlight::cli {
 namespace {
@@ -22,109 +20,10 @@ namespace {
 using nlohmann::json;
 
 struct FitArgs {
-    std::string capture, out, config, variant = "full", checkpoint, stage = "both";
+    std::string capture, out, config, variant, checkpoint, stage = "both";
     std::optional<int> iterations;
     bool resume = false, quiet = false;
 };
-
-// The "stage2" object of a fit configuration.
-Status ApplyStage2Config(const std::string& path, const json& j, stage2::Stage2Options& o) {
-    if (!j.is_object()) return absl::InvalidArgumentError(StrCat("--config '", path, "': /stage2 must be an object"));
-    for (auto it = j.begin(); it != j.end(); ++it) {
-        const std::string& k = it.key();
-        const json& v = *it;
-        try {
-            if (k == "select") o.select = v;
-            else if (k == "view_degrees") o.view_degrees = v.get<std::vector<int>>();
-            else if (k == "light_degrees") o.light_degrees = v.get<std::vector<int>>();
-            else if (k == "anchor_counts") o.anchor_counts = v.get<std::vector<int>>();
-            else if (k == "strand_fractions") o.strand_fractions = v.get<std::vector<double>>();
-            else if (k == "view_degree") o.model.view_degree = v;
-            else if (k == "light_degree") o.model.light_degree = v;
-            else if (k == "anchors") o.model.anchors = v;
-            else if (k == "strand_fraction") o.model.strand_fraction = v;
-            else if (k == "segments") o.model.segments = v;
-            else if (k == "tolerance_db") o.tolerance_db = v;
-            else if (k == "ridge") o.ridge = v;
-            else if (k == "solver") {
-                std::string name = v;
-                if (name != "cgls" && name != "adam") return absl::InvalidArgumentError(StrCat("--config '", path, "': /stage2/solver must be \"cgls\" or \"adam\""));
-                o.solver = name == "cgls" ? stage2::Solver::kCgls : stage2::Solver::kAdam;
-            }
-            else if (k == "max_iterations") o.max_iterations = v;
-            else if (k == "patience") o.patience = v;
-            else if (k == "validation_light_every") o.validation_light_every = v;
-            else if (k == "target_spp") o.target_spp = v;
-            else if (k == "eval_spp") o.eval_spp = v;
-            else if (k == "seed") o.seed = v;
-            else return absl::InvalidArgumentError(StrCat("--config '", path, "': unknown key /stage2/", k));
-        } catch (const json::exception& e) {
-            return absl::InvalidArgumentError(StrCat("--config '", path, "': /stage2/", k, ": ", e.what()));
-        }
-    }
-    if (o.max_iterations < 1 || o.target_spp < 1 || o.eval_spp < 1 || o.model.segments < 1)
-        return absl::InvalidArgumentError(StrCat("--config '", path, "': /stage2: max_iterations, target_spp, eval_spp and segments must be >= 1"));
-    return Status();
-}
-
-// Fit configuration file: every key optional, unknown keys are errors naming them; stage-2
-// settings live under "stage2".
-Status ApplyFitConfig(const std::string& path, fit::Stage1Options& o, stage2::Stage2Options& o2) {
-    std::ifstream in(path);
-    if (!in) return absl::NotFoundError(StrCat("--config '", path, "': cannot read"));
-    json j = json::parse(in, nullptr, false);
-    if (j.is_discarded() || !j.is_object()) return absl::InvalidArgumentError(StrCat("--config '", path, "': not a JSON object"));
-    auto volume = [](const json& v, fit::VolumeSize& s) {
-        s.layers = v.at(0);
-        s.height = v.at(1);
-        s.width = v.at(2);
-    };
-    for (auto it = j.begin(); it != j.end(); ++it) {
-        const std::string& k = it.key();
-        const json& v = *it;
-        try {
-            if (k == "stage2") {
-                GROOMLIGHT_RETURN_IF_ERROR(ApplyStage2Config(path, v, o2));
-                continue;
-            }
-            if (k == "iterations") o.iterations = v;
-            else if (k == "batch") o.batch = v;
-            else if (k == "batch_cameras") o.batch_cameras = v;
-            else if (k == "average_from") o.average_from = v;
-            else if (k == "loss") {
-                std::string l = v;
-                if (l != "l1" && l != "l2") return absl::InvalidArgumentError(StrCat("--config '", path, "': /loss must be \"l1\" or \"l2\""));
-                o.loss = l == "l1" ? fit::LossKind::kL1 : fit::LossKind::kL2;
-            }
-            else if (k == "sigma_volume") volume(v, o.sigma_volume);
-            else if (k == "rotation_volume") volume(v, o.rotation_volume);
-            else if (k == "max_rotation_degrees") o.max_rotation_degrees = v;
-            else if (k == "lr_globals") o.lr_globals = v;
-            else if (k == "lr_sigma") o.lr_sigma = v;
-            else if (k == "lr_rotation") o.lr_rotation = v;
-            else if (k == "lr_gains") o.lr_gains = v;
-            else if (k == "final_lr_fraction") o.final_lr_fraction = v;
-            else if (k == "smooth_sigma") o.smooth_sigma = v;
-            else if (k == "smooth_rotation") o.smooth_rotation = v;
-            else if (k == "cache_spp") o.cache_spp = v;
-            else if (k == "refresh_every") o.refresh_every = v;
-            else if (k == "refresh_spread") o.refresh_spread = v;
-            else if (k == "retrace_every_iteration") o.retrace_every_iteration = v;
-            else if (k == "validate_every") o.validate_every = v;
-            else if (k == "patience") o.patience = v;
-            else if (k == "checkpoint_every") o.checkpoint_every = v;
-            else if (k == "seed") o.seed = v;
-            else if (k == "bounces") o.bounces = v;
-            else if (k == "rr_depth") o.rr_depth = v;
-            else return absl::InvalidArgumentError(StrCat("--config '", path, "': unknown key /", k));
-        } catch (const json::exception& e) {
-            return absl::InvalidArgumentError(StrCat("--config '", path, "': /", k, ": ", e.what()));
-        }
-    }
-    if (o.iterations < 1 || o.batch < 1 || o.cache_spp < 1 || o.bounces < 1)
-        return absl::InvalidArgumentError(StrCat("--config '", path, "': iterations, batch, cache_spp and bounces must be >= 1"));
-    return Status();
-}
 
 // A redrawn bar on a terminal; one line per tenth of the work in a log file.
 void DrawBar(bool tty, const std::string& label, int step, int total, const std::string& detail, double elapsed_s, double eta_s) {
@@ -137,10 +36,13 @@ void DrawBar(bool tty, const std::string& label, int step, int total, const std:
 
 std::string Db(double v) { return StrCat(std::round(v * 100) / 100, " dB"); }
 
-int RunStage1(const FitArgs& a, const capture::Capture& cap, fit::Stage1Options o) {
-    auto variant = fit::ParseVariant(a.variant);
-    if (!variant.ok()) return ReportError(variant.status());
-    o.variant = *variant;
+int RunStage1(const FitArgs& a, const capture::Capture& cap, pipeline::FitConfig& config) {
+    fit::Stage1Options& o = config.stage1;
+    if (!a.variant.empty()) {
+        auto variant = fit::ParseVariant(a.variant);
+        if (!variant.ok()) return ReportError(variant.status());
+        o.variant = *variant;
+    }
     if (a.iterations) o.iterations = *a.iterations;
     o.checkpoint = a.checkpoint.empty() ? std::filesystem::path(a.out) / "stage1.ckpt" : std::filesystem::path(a.checkpoint);
     if (o.checkpoint_every == 0) o.checkpoint_every = 25;
@@ -155,21 +57,9 @@ int RunStage1(const FitArgs& a, const capture::Capture& cap, fit::Stage1Options 
             DrawBar(tty, "stage 1", p.iteration, p.total, detail, p.elapsed_s, p.eta_s);
         };
     }
-    auto result = fit::FitStage1(cap, o, control);
+    auto result = pipeline::RunStage1Job(cap, config, a.out, "groomlight fit --local", control);
     if (!a.quiet) std::cerr << "\n";
     if (!result.ok()) return ReportError(result.status());
-    std::vector<std::string> ids;
-    for (const auto& l : cap.lights) ids.push_back(l.id);
-    json extra = {{"provenance", {{"capture", std::filesystem::absolute(a.capture).string()},
-                                  {"variant", a.variant},
-                                  {"iterations", result->iterations_run},
-                                  {"generator", "groomlight fit --local"}}},
-                  {"metrics", {{"stage1_heldout_psnr_db", result->heldout_psnr_db},
-                               {"stage1_final_loss", result->final_loss},
-                               {"stage1_seconds", result->seconds},
-                               {"stage1_cache_refreshes", result->cache_refreshes}}}};
-    Status w = fit::WriteStage1Assets(a.out, result->params, ids, extra.dump());
-    if (!w.ok()) return ReportError(w);
     std::cout << "stage 1: " << result->iterations_run << " iterations in " << std::round(result->seconds * 10) / 10
               << " s, held-out PSNR " << result->heldout_psnr_db << " dB (re-weighted estimate)\n"
               << "  beta_m " << result->params.beta_m() << ", beta_n " << result->params.beta_n() << ", alpha "
@@ -178,15 +68,7 @@ int RunStage1(const FitArgs& a, const capture::Capture& cap, fit::Stage1Options 
     return 0;
 }
 
-int RunStage2(const FitArgs& a, const capture::Capture& cap, stage2::Stage2Options o, const fit::Stage1Options& s1) {
-    auto assets = fit::ReadStage1Assets(a.out);
-    if (!assets.ok()) return ReportError(Status(assets.status().code(), StrCat("--stage 2 needs a stage-1 bundle in -o: ", assets.status().message())));
-    if (assets->params.num_lights() != cap.lights.size())
-        return ReportError(absl::InvalidArgumentError(StrCat("the stage-1 bundle in '", a.out, "' has gains for ", assets->params.num_lights(),
-                                                             " lights but the capture has ", cap.lights.size(), ": fitted on another capture?")));
-    o.bounces = s1.bounces;
-    o.rr_depth = s1.rr_depth;
-    o.checkpoint = std::filesystem::path(a.out) / "stage2.ckpt";
+int RunStage2(const FitArgs& a, const capture::Capture& cap, const pipeline::FitConfig& config) {
     stage2::Stage2Control control;
     control.resume = a.resume;
     if (!a.quiet) {
@@ -202,11 +84,9 @@ int RunStage2(const FitArgs& a, const capture::Capture& cap, stage2::Stage2Optio
             DrawBar(tty, label, p.step, p.total, detail, p.elapsed_s, p.eta_s);
         };
     }
-    auto result = stage2::FitStage2(cap, assets->params, o, control);
+    auto result = pipeline::RunStage2Job(cap, config, a.out, control);
     if (!a.quiet) std::cerr << "\n";
     if (!result.ok()) return ReportError(result.status());
-    Status w = stage2::WriteStage2Assets(a.out, *result);
-    if (!w.ok()) return ReportError(w);
     const stage2::Candidate& c = result->candidates[result->chosen];
     std::cout << "stage 2: " << result->candidates.size() << " models tried in " << std::round(result->seconds * 10) / 10
               << " s (" << result->passes << " passes); chose " << c.config.ToString() << ", " << c.coefficients
@@ -231,20 +111,19 @@ int RunFit(const FitArgs& a) {
         return ReportError(absl::InvalidArgumentError(StrCat("--stage '", a.stage, "': expected 1, 2 or both")));
     auto cap = capture::LoadCapture(a.capture);
     if (!cap.ok()) return ReportError(cap.status());
-    fit::Stage1Options o;
-    stage2::Stage2Options o2;
+    pipeline::FitConfig config;
     if (!a.config.empty()) {
-        Status s = ApplyFitConfig(a.config, o, o2);
-        if (!s.ok()) return ReportError(s);
+        Status s = pipeline::ApplyFitConfigFile(a.config, config);
+        if (!s.ok()) return ReportError(Status(s.code(), StrCat("--config ", s.message())));
     }
     std::error_code ec;
     std::filesystem::create_directories(a.out, ec);
     if (ec) return ReportError(absl::PermissionDeniedError(StrCat("-o '", a.out, "': ", ec.message())));
     if (a.stage != "2") {
-        int rc = RunStage1(a, *cap, o);
+        int rc = RunStage1(a, *cap, config);
         if (rc != 0 || a.stage == "1") return rc;
     }
-    return RunStage2(a, *cap, o2, o);
+    return RunStage2(a, *cap, config);
 }
 
 }  // namespace
@@ -260,8 +139,7 @@ void AddFitCommands(CLI::App& app, Runner& run) {
     cmd->add_option("-o,--out", args->out, "Asset bundle directory to write")->required();
     cmd->add_option("--stage", args->stage, "1 (physically based fit), 2 (light-aware residual on the stage-1 bundle in -o) or both")
         ->capture_default_str();
-    cmd->add_option("--variant", args->variant, "orig (homogeneous sigma_a), nocorr (volume), full (volume + correctives)")
-        ->capture_default_str();
+    cmd->add_option("--variant", args->variant, "orig (homogeneous sigma_a), nocorr (volume), full (volume + correctives; the default)");
     cmd->add_option("--config", args->config, "JSON fit configuration (iterations, batch, loss, volumes, rates, ...; stage-2 keys under \"stage2\")");
     cmd->add_option("--iterations", args->iterations, "Iterations (overrides --config)");
     cmd->add_option("--checkpoint", args->checkpoint, "Checkpoint file (default OUT/stage1.ckpt, every 25 iterations)");

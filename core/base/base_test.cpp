@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 
 #include "core/base/binary_reader.h"
+#include "core/base/digest.h"
 #include "core/base/rng.h"
 #include "core/base/status.h"
 
@@ -68,3 +69,15 @@ TEST(Status, ExitCodes) {
 
 }  // namespace
 }  // namespace groomlight
+
+TEST(Digest, Sha256KnownVectors) {
+    // FIPS 180-2 examples.
+    EXPECT_EQ(groomlight::DigestOfBytes("abc").hash, "ba7816bf8f01cfea414140de5dae2223b00361a396177a9cb410ff61f20015ad");
+    EXPECT_EQ(groomlight::DigestOfBytes("").hash, "e3b0c44298fc1c149afbf4c8996fb92427ae41e4649b934ca495991b7852b855");
+    groomlight::Sha256 h;
+    h.Update("ab");
+    h.Update("c");
+    EXPECT_EQ(h.HexDigest(), groomlight::DigestOfBytes("abc").hash);
+    EXPECT_TRUE(groomlight::IsSha256Hex(groomlight::DigestOfBytes("x").hash));
+    EXPECT_FALSE(groomlight::IsSha256Hex("ABC"));
+}

@@ -67,6 +67,16 @@ Status WriteFileBytesAtomically(const std::filesystem::path& path, const void* d
         return absl::DataLossError(
             StrCat("file '", path.string(), "': rename failed: ", std::strerror(err)));
     }
+    return FsyncDirectory(path.has_parent_path() ? path.parent_path() : std::filesystem::path("."));
+}
+
+Status FsyncDirectory(const std::filesystem::path& dir) {
+    int fd = ::open(dir.c_str(), O_RDONLY | O_DIRECTORY);
+    if (fd < 0) return absl::DataLossError(StrCat("directory '", dir.string(), "': cannot open: ", std::strerror(errno)));
+    int rc = ::fsync(fd);
+    int err = errno;
+    ::close(fd);
+    if (rc != 0) return absl::DataLossError(StrCat("directory '", dir.string(), "': fsync failed: ", std::strerror(err)));
     return Status();
 }
 

@@ -19,9 +19,12 @@ namespace groomlight {
 /// Reads the whole file; NOT_FOUND when it does not exist, with the path in the message.
 StatusOr<std::vector<uint8_t>> ReadFileBytes(const std::filesystem::path& path);
 
-/// Writes bytes to `path` through a temporary file and a rename, so a failed write never leaves
-/// a half-written file under the final name.
+/// Writes bytes to `path` through a temporary file, fsync, a rename and an fsync of the
+/// directory, so a failed write or a crash never leaves a half-written file under the final name.
 Status WriteFileBytesAtomically(const std::filesystem::path& path, const void* data, size_t size);
+
+/// fsync of a directory: makes a rename or a new entry in it durable.
+Status FsyncDirectory(const std::filesystem::path& dir);
 
 /// Appends the bytes of a trivially copyable value (little-endian on our targets), for writers.
 template <typename T>

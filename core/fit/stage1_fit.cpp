@@ -271,11 +271,13 @@ StatusOr<Stage1Result> FitStage1(const capture::Capture& capture, const Stage1Op
     state.cache_raw = state.raw;
     state.average.assign(params.size(), 0.0);
     Pcg32 rng(HashCombine(o.seed, 0x737461676531ULL));
+    int resumed_from = 0;
     if (control.resume && !o.checkpoint.empty() && std::filesystem::exists(o.checkpoint)) {
         GROOMLIGHT_ASSIGN_OR_RETURN(state, ReadCheckpoint(o.checkpoint, params.size()));
         rng.Restore(state.rng_state, state.rng_inc);
         params.raw() = state.raw;
         log->info("stage 1: resuming from {} at iteration {}", o.checkpoint.string(), state.iteration);
+        resumed_from = state.iteration;
     }
 
     std::vector<std::unique_ptr<CameraCache>> caches(capture.cameras.size());
@@ -283,6 +285,7 @@ StatusOr<Stage1Result> FitStage1(const capture::Capture& capture, const Stage1Op
     for (size_t i : train) camera_used[capture.frames[i].camera] = true;
     for (size_t i : held) camera_used[capture.frames[i].camera] = true;
     Stage1Result result;
+    result.resumed_from = resumed_from;
     // (Re)traces the cameras marked in `which` (all used ones by default) under cache_raw.
     auto rebuild = [&](int refresh_index, const std::vector<bool>* which = nullptr,
                        const std::vector<bool>* lights = nullptr) {
@@ -406,6 +409,7 @@ StatusOr<Stage1Result> FitStage1(const capture::Capture& capture, const Stage1Op
             snap.rng_state = rng.state();
             snap.rng_inc = rng.increment();
             GROOMLIGHT_RETURN_IF_ERROR(WriteCheckpoint(o.checkpoint, snap));
+            if (control.checkpointed) control.checkpointed(snap.iteration);
         }
         if (o.patience > 0 && state.stale >= o.patience) {
             log->info("stage 1: held-out PSNR plateaued at iteration {}", it + 1);

@@ -60,12 +60,15 @@ struct Stage1Control {
     std::function<void(const Stage1Progress&)> progress;
     const std::atomic<bool>* cancel = nullptr;
     bool resume = false;  ///< continue from options.checkpoint when it exists
+    /// Called after each checkpoint is written (and renamed into place), with its iteration.
+    std::function<void(int iteration)> checkpointed;
 };
 
 struct Stage1Result {
     Stage1Params params;
     std::vector<Vec3f> point_uvw;
     int iterations_run = 0, cache_refreshes = 0;
+    int resumed_from = 0;  ///< the checkpoint's iteration when the run resumed, else 0
     double final_loss = 0, heldout_psnr_db = 0, seconds = 0;
     size_t cache_bytes = 0;
 };

@@ -1,5 +1,7 @@
 #include "core/stage2/residual_render.h"
 
+#include <algorithm>
+
 #include <tbb/parallel_for.h>
 
 #include "core/base/strings.h"
@@ -41,7 +43,10 @@ StatusOr<capture::Image> RenderResidual(const ResidualModel& model, const geomet
 
 void AddResidual(capture::Image& image, const capture::Image& residual) {
     for (size_t p = 0, n = size_t(image.width) * size_t(image.height); p < n; ++p)
-        for (size_t c = 0; c < 3; ++c) image.pixels[p * size_t(image.channels) + c] += residual.pixels[3 * p + c];
+        for (size_t c = 0; c < 3; ++c) {
+            float& v = image.pixels[p * size_t(image.channels) + c];
+            v = std::max(0.f, v + residual.pixels[3 * p + c]);  // radiance is never negative
+        }
 }
 
 }  // namespace groomlight::stage2

@@ -31,7 +31,7 @@ StatusOr<capture::Image> RenderResidual(const ResidualModel& model, const geomet
                                         const capture::Camera& camera, const ResidualLighting& lighting,
                                         const render::HairScene* scene = nullptr);
 
-/// Adds the RGB of `residual` to the first three channels of `image`.
+/// image += residual in RGB, clipped at zero (radiance is never negative; alpha untouched).
 void AddResidual(capture::Image& image, const capture::Image& residual);
 
 }  // namespace groomlight::stage2

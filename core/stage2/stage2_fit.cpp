@@ -303,7 +303,10 @@ StatusOr<Stage2Result> FitStage2(const capture::Capture& capture, const fit::Sta
         cand.iterations = r.iterations;
         cand.best_iteration = r.best_iteration;
         cand.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-        if (coeffs) *coeffs = std::move(r.x);
+        if (coeffs) {
+            *coeffs = std::move(r.x);
+            result.final_history = std::move(r.history);
+        }
         return Status();
     };
 
@@ -393,7 +396,8 @@ StatusOr<Stage2Result> FitStage2(const capture::Capture& capture, const fit::Sta
             double e1 = 0, e2 = 0;
             for (size_t r = r0; r < r1; ++r) {
                 double obs = test.b[r] + test.stage1[r];
-                double p1 = test.stage1[r], p2 = test.stage1[r] + yt[r];
+                // Radiance is never negative: a signed residual is clipped where it would make it so.
+                double p1 = test.stage1[r], p2 = std::max(0.0, test.stage1[r] + yt[r]);
                 e1 += (p1 - obs) * (p1 - obs);
                 e2 += (p2 - obs) * (p2 - obs);
             }

@@ -16,6 +16,7 @@
 #include "core/capture/manifest.h"
 #include "core/fit/stage1_params.h"
 #include "core/stage2/residual_model.h"
+#include "core/stage2/solvers.h"
 
 namespace groomlight::stage2 {
 
@@ -78,6 +79,7 @@ struct Stage2Result {
     size_t heldout_frames = 0;
     std::vector<HeldOutFrame> heldout;  ///< per held-out frame
     int passes = 0;                     ///< A + A^T over the training frames, all solves
+    std::vector<SolveStep> final_history;  ///< the chosen model's solve, per iteration
     double seconds = 0, target_seconds = 0;
 };
 

@@ -1,0 +1,24 @@
+// Fit configuration (FIT.json): every key optional, unknown keys are errors naming them; the
+// stage-2 settings live under "stage2". Read by `groomlight fit --local` and by the daemon's
+// workers, which then run the same stage runners (fit_job.h).
+#pragma once
+
+#include <filesystem>
+#include <string>
+
+#include "core/base/status.h"
+#include "core/fit/stage1_fit.h"
+#include "core/stage2/stage2_fit.h"
+
+namespace groomlight::pipeline {
+
+struct FitConfig {
+    fit::Stage1Options stage1;
+    stage2::Stage2Options stage2;
+};
+
+/// `text` is the JSON; `source` names it in errors (a path, "spec.config_json").
+Status ApplyFitConfigText(const std::string& text, const std::string& source, FitConfig& config);
+Status ApplyFitConfigFile(const std::filesystem::path& path, FitConfig& config);
+
+}  // namespace groomlight::pipeline

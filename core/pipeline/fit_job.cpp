@@ -1,0 +1,51 @@
+#include "core/pipeline/fit_job.h"
+
+#include <nlohmann/json.hpp>
+
+#include "core/base/strings.h"
+#include "core/fit/appearance_assets.h"
+
+namespace groomlight::pipeline {
+
+StatusOr<fit::Stage1Result> RunStage1Job(const capture::Capture& capture, const FitConfig& config,
+                                         const std::filesystem::path& out, const std::string& generator,
+                                         const fit::Stage1Control& control) {
+    std::error_code ec;
+    std::filesystem::create_directories(out, ec);
+    if (ec) return absl::PermissionDeniedError(StrCat("'", out.string(), "': ", ec.message()));
+    GROOMLIGHT_ASSIGN_OR_RETURN(fit::Stage1Result result, fit::FitStage1(capture, config.stage1, control));
+    std::vector<std::string> ids;
+    for (const auto& l : capture.lights) ids.push_back(l.id);
+    const char* variants[] = {"orig", "nocorr", "full"};
+    // Nothing machine-specific (paths, hosts) goes in: a served fit and a local one of the same
+    // capture and seed write the same bundle, up to the timing metrics.
+    nlohmann::json extra = {{"provenance", {{"variant", variants[int(config.stage1.variant)]},
+                                            {"iterations", result.iterations_run},
+                                            {"seed", config.stage1.seed},
+                                            {"generator", generator}}},
+                            {"metrics", {{"stage1_heldout_psnr_db", result.heldout_psnr_db},
+                                         {"stage1_final_loss", result.final_loss},
+                                         {"stage1_seconds", result.seconds},
+                                         {"stage1_cache_refreshes", result.cache_refreshes}}}};
+    GROOMLIGHT_RETURN_IF_ERROR(fit::WriteStage1Assets(out, result.params, ids, extra.dump()));
+    return result;
+}
+
+StatusOr<stage2::Stage2Result> RunStage2Job(const capture::Capture& capture, const FitConfig& config,
+                                            const std::filesystem::path& out, const stage2::Stage2Control& control) {
+    auto assets = fit::ReadStage1Assets(out);
+    if (!assets.ok())
+        return Status(assets.status().code(), StrCat("stage 2 needs a stage-1 bundle in '", out.string(), "': ", assets.status().message()));
+    if (assets->params.num_lights() != capture.lights.size())
+        return absl::InvalidArgumentError(StrCat("the stage-1 bundle in '", out.string(), "' has gains for ", assets->params.num_lights(),
+                                                 " lights but the capture has ", capture.lights.size(), ": fitted on another capture?"));
+    stage2::Stage2Options o = config.stage2;
+    o.bounces = config.stage1.bounces;
+    o.rr_depth = config.stage1.rr_depth;
+    if (o.checkpoint.empty()) o.checkpoint = out / "stage2.ckpt";
+    GROOMLIGHT_ASSIGN_OR_RETURN(stage2::Stage2Result result, stage2::FitStage2(capture, assets->params, o, control));
+    GROOMLIGHT_RETURN_IF_ERROR(stage2::WriteStage2Assets(out, result));
+    return result;
+}
+
+}  // namespace groomlight::pipeline

@@ -1,0 +1,61 @@
+// The daemon's durable state in SQLite (WAL, synchronous=FULL, one connection behind a mutex):
+// captures, jobs (the Job message serialised, with its queue columns beside it), each job's
+// numbered events, and idempotency keys. Every change is one transaction.
+#pragma once
+
+#include <cstdint>
+#include <filesystem>
+#include <mutex>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "core/base/status.h"
+#include "groomlight/v1/captures.pb.h"
+#include "groomlight/v1/jobs.pb.h"
+
+struct sqlite3;
+
+namespace groomlight::server {
+
+class StateStore {
+public:
+    static StatusOr<std::unique_ptr<StateStore>> Open(const std::filesystem::path& file);
+    ~StateStore();
+
+    // Captures, keyed by (owner, name).
+    Status PutCapture(const v1::Capture& capture);
+    StatusOr<v1::Capture> GetCapture(const std::string& owner, const std::string& name);
+    /// Page of captures after `after_name` (by name).
+    StatusOr<std::vector<v1::Capture>> ListCaptures(const std::string& owner, const std::string& after_name, int limit);
+    Status DeleteCapture(const std::string& owner, const std::string& name);
+    /// Jobs of `owner` on `capture` that are not terminal.
+    StatusOr<int> ActiveJobsOnCapture(const std::string& owner, const std::string& name);
+
+    /// Inserts a job (its name is assigned here) with its first event; when (owner, request_id)
+    /// exists already, returns that job instead and sets *existed.
+    StatusOr<v1::Job> CreateJob(v1::Job job, const std::string& request_id, bool* existed);
+    StatusOr<v1::Job> GetJob(int64_t id);
+    /// Writes the job and appends `events` (their sequences assigned here) in one transaction.
+    Status UpdateJob(const v1::Job& job, std::vector<v1::JobEvent> events = {});
+    StatusOr<std::vector<v1::Job>> ListJobs(const std::string& owner, int64_t after_id, int limit, v1::State state);
+    /// Every job in one of `states`, in queue order (priority desc, id asc); owner "" = all.
+    StatusOr<std::vector<v1::Job>> JobsInStates(const std::vector<v1::State>& states);
+    StatusOr<std::vector<v1::JobEvent>> EventsAfter(int64_t job_id, int64_t after_sequence, int limit);
+    StatusOr<int64_t> CountQueued(const std::string& owner);
+
+private:
+    explicit StateStore(sqlite3* db) : db_(db) {}
+    Status Exec(const char* sql);
+    Status AppendEvents(int64_t job_id, std::vector<v1::JobEvent>& events);
+
+    sqlite3* db_ = nullptr;
+    std::mutex mu_;
+};
+
+/// The numeric id in "jobs/{id}"; INVALID_ARGUMENT naming `field` otherwise.
+StatusOr<int64_t> ParseJobName(const std::string& name, const std::string& field);
+bool IsTerminal(v1::State s);
+int64_t NowUnixMs();
+
+}  // namespace groomlight::server
