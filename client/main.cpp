@@ -17,7 +17,8 @@ int main(int argc, char** argv) {
     using namespace groomlight;
     CLI::App app{"GroomLight: relightable hair appearance from light-stage captures.\n"
                  "Inspect and convert strand files, validate and synthesise captures, evaluate and render "
-                 "the hair BSDF (fitting and the service arrive with their issues)."};
+                 "the hair BSDF, fit captures here (fit --local) or on a groomlightd server (upload, submit, watch, "
+                 "download, or run for all of it)."};
     app.require_subcommand(1);
     std::string log_level = "warn";
     app.add_option("--log-level", log_level, "trace, debug, info, warn, error or off")
@@ -29,6 +30,7 @@ int main(int argc, char** argv) {
     cli::AddRenderCommands(app, run);
     cli::AddSynthCommands(app, run);
     cli::AddFitCommands(app, run);
+    cli::AddServiceCommands(app, run);
     try {
         app.parse(argc, argv);
     } catch (const CLI::CallForHelp& e) {

@@ -19,6 +19,8 @@ void AddBsdfCommands(CLI::App& app, Runner& run);
 void AddRenderCommands(CLI::App& app, Runner& run);
 void AddSynthCommands(CLI::App& app, Runner& run);
 void AddFitCommands(CLI::App& app, Runner& run);
+/// upload, submit, watch, jobs list, cancel, pause, resume, retry, logs, download, run.
+void AddServiceCommands(CLI::App& app, Runner& run);
 
 /// Prints a status to stderr as "groomlight: error: ..." and returns its exit code.
 int ReportError(const absl::Status& status);

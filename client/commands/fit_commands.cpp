@@ -10,6 +10,7 @@
 #include <nlohmann/json.hpp>
 
 #include "client/commands/commands.h"
+#include "client/commands/progress.h"
 #include "core/base/strings.h"
 #include "core/capture/manifest.h"
 #include "core/pipeline/fit_job.h"
@@ -24,15 +25,6 @@ struct FitArgs {
     std::optional<int> iterations;
     bool resume = false, quiet = false;
 };
-
-// A redrawn bar on a terminal; one line per tenth of the work in a log file.
-void DrawBar(bool tty, const std::string& label, int step, int total, const std::string& detail, double elapsed_s, double eta_s) {
-    if (total <= 0) return;
-    int bar = 30 * std::clamp(step, 0, total) / total;
-    std::cerr << (tty ? "\r" : "") << label << " [" << std::string(size_t(bar), '#') << std::string(size_t(30 - bar), ' ') << "] "
-              << step << "/" << total << " " << detail << ", " << int(elapsed_s) << " s, ETA " << int(eta_s) << " s   "
-              << (tty ? "" : "\n") << std::flush;
-}
 
 std::string Db(double v) { return StrCat(std::round(v * 100) / 100, " dB"); }
 

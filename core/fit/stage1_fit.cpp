@@ -324,8 +324,25 @@ StatusOr<Stage1Result> FitStage1(const capture::Capture& capture, const Stage1Op
     };
 
     double spread = 0, loss = 0;
+    // The state at the start of iteration `iteration`: parameters, moments, RNG.
+    auto write_checkpoint = [&](int iteration) -> Status {
+        FitState snap = state;
+        snap.iteration = iteration;
+        snap.raw = params.raw();
+        snap.rng_state = rng.state();
+        snap.rng_inc = rng.increment();
+        GROOMLIGHT_RETURN_IF_ERROR(WriteCheckpoint(o.checkpoint, snap));
+        if (control.checkpointed) control.checkpointed(iteration);
+        return Status();
+    };
     for (; state.iteration < o.iterations; ++state.iteration) {
-        if (control.cancel && control.cancel->load()) return absl::CancelledError(StrCat("stage 1 cancelled at iteration ", state.iteration));
+        if (control.cancel && control.cancel->load()) {
+            // A checkpoint of exactly here, so that a pause or a shutdown loses no iteration.
+            if (o.checkpoint_every > 0 && !o.checkpoint.empty() && state.iteration > 0) {
+                GROOMLIGHT_RETURN_IF_ERROR(write_checkpoint(state.iteration));
+            }
+            return absl::CancelledError(StrCat("stage 1 cancelled at iteration ", state.iteration));
+        }
         int it = state.iteration;
         if (!o.retrace_every_iteration && (!have_cache || (o.refresh_every > 0 && it % o.refresh_every == 0) ||
                                            spread > o.refresh_spread)) {
@@ -403,13 +420,7 @@ StatusOr<Stage1Result> FitStage1(const capture::Capture& capture, const Stage1Op
         prog.eta_s = prog.elapsed_s / (it + 1) * (o.iterations - it - 1);
         if (control.progress) control.progress(prog);
         if (o.checkpoint_every > 0 && !o.checkpoint.empty() && (it + 1) % o.checkpoint_every == 0) {
-            FitState snap = state;
-            snap.iteration = it + 1;
-            snap.raw = params.raw();
-            snap.rng_state = rng.state();
-            snap.rng_inc = rng.increment();
-            GROOMLIGHT_RETURN_IF_ERROR(WriteCheckpoint(o.checkpoint, snap));
-            if (control.checkpointed) control.checkpointed(snap.iteration);
+            GROOMLIGHT_RETURN_IF_ERROR(write_checkpoint(it + 1));
         }
         if (o.patience > 0 && state.stale >= o.patience) {
             log->info("stage 1: held-out PSNR plateaued at iteration {}", it + 1);

@@ -1,0 +1,11 @@
+// Progress bars of the CLI: redrawn in place on a terminal, one line per tenth of the work
+// otherwise (logs, CI).
+#pragma once
+
+#include <string>
+
+namespace groomlight::cli {
+
+void DrawBar(bool tty, const std::string& label, int step, int total, const std::string& detail, double elapsed_s, double eta_s);
+
+}  // namespace groomlight::cli

@@ -1,0 +1,349 @@
+// Service commands: upload, submit, watch, jobs list, cancel/pause/resume/retry, logs, download
+// and run (all of them in one go), talking to groomlightd over gRPC.
+#include <unistd.h>
+
+#include <cmath>
+#include <cstdlib>
+#include <fstream>
+#include <iostream>
+#include <sstream>
+
+#include <google/protobuf/util/json_util.h>
+
+#include "client/commands/commands.h"
+#include "client/commands/progress.h"
+#include "client/service/service_client.h"
+#include "core/base/strings.h"
+#include "core/capture/manifest.h"
+#include "core/fit/stage1_fit.h"
+#include "core/pipeline/fit_config.h"
+
+namespace groomlight::cli {
+namespace {
+
+namespace fs = std::filesystem;
+
+struct ConnectArgs {
+    std::string server, token, tls_ca;
+    bool json = false, quiet = false;
+    client::ConnectOptions Options() const {
+        client::ConnectOptions o;
+        const char* env_server = std::getenv("GROOMLIGHT_SERVER");
+        const char* env_token = std::getenv("GROOMLIGHT_TOKEN");
+        o.server = !server.empty() ? server : env_server ? env_server : "127.0.0.1:50151";
+        o.token = !token.empty() ? token : env_token ? env_token : "";
+        o.tls_ca = tls_ca;
+        return o;
+    }
+};
+
+void AddConnectOptions(CLI::App* cmd, ConnectArgs& c) {
+    cmd->add_option("--server", c.server, "groomlightd address (default $GROOMLIGHT_SERVER or 127.0.0.1:50151)");
+    cmd->add_option("--token", c.token, "Bearer token (default $GROOMLIGHT_TOKEN)");
+    cmd->add_option("--tls-ca", c.tls_ca, "PEM CA certificate: connect with TLS and trust this CA");
+    cmd->add_flag("--json", c.json, "Machine-readable output: one JSON object per line");
+    cmd->add_flag("--quiet", c.quiet, "No progress bars");
+}
+
+std::string Json(const google::protobuf::Message& m) {
+    std::string out;
+    google::protobuf::util::JsonPrintOptions o;
+    o.preserve_proto_field_names = true;
+    (void)google::protobuf::util::MessageToJsonString(m, &out, o);
+    return out;
+}
+
+std::string Mib(int64_t bytes) { return StrCat(std::round(double(bytes) / 1048576.0 * 10) / 10, " MiB"); }
+
+// Local validation before anything travels: the same checks the server runs.
+Status ValidateLocally(const fs::path& dir) {
+    GROOMLIGHT_ASSIGN_OR_RETURN(capture::Capture cap, capture::LoadCapture(dir));
+    return fit::PrecheckCapture(cap);
+}
+
+StatusOr<v1::Capture> Upload(client::ServiceClient& c, const ConnectArgs& a, const fs::path& dir) {
+    GROOMLIGHT_RETURN_IF_ERROR(ValidateLocally(dir));
+    bool tty = isatty(STDERR_FILENO) != 0 && !a.quiet && !a.json;
+    int last_tenth = -1;
+    auto cap = c.UploadCapture(dir, [&](const client::UploadProgress& p) {
+        if (a.quiet || a.json || p.bytes_total == 0) return;
+        int tenth = int(10 * p.bytes_done / std::max<int64_t>(1, p.bytes_total));
+        if (!tty && tenth == last_tenth) return;
+        last_tenth = tenth;
+        double rate = p.elapsed_s > 0 ? double(p.bytes_done - p.bytes_skipped) / p.elapsed_s : 0;
+        int kib_total = int(p.bytes_total / 1024);
+        DrawBar(tty, "upload", int(p.bytes_done / 1024), std::max(1, kib_total),
+                StrCat("KiB, ", p.files_done, "/", p.files_total, " files, ", Mib(int64_t(rate)), "/s, ", Mib(p.bytes_skipped), " already there"),
+                p.elapsed_s, rate > 0 ? double(p.bytes_total - p.bytes_done) / rate : 0);
+    });
+    if (!a.quiet && !a.json) std::cerr << "\n";
+    return cap;
+}
+
+void PrintJob(const v1::Job& j, bool json) {
+    if (json) { std::cout << Json(j) << "\n"; return; }
+    std::cout << j.name() << "  stage " << int(j.spec().stage()) << "  " << v1::State_Name(j.state()) << "  attempt " << j.attempt() << "/"
+              << j.spec().max_attempts();
+    if (j.has_progress()) std::cout << "  " << j.progress().stage() << " " << j.progress().iteration() << "/" << j.progress().total_iterations();
+    if (j.has_latest_checkpoint()) std::cout << "  checkpoint @" << j.latest_checkpoint().iteration();
+    if (j.has_error()) std::cout << "  error: " << j.error().message();
+    std::cout << "\n";
+}
+
+// Watch to the end with a live bar; returns the exit code for the job's outcome.
+int WatchToEnd(client::ServiceClient& c, const ConnectArgs& a, const std::string& name) {
+    bool tty = isatty(STDERR_FILENO) != 0;
+    std::string last_stage;
+    int last_tenth = -1;
+    auto job = c.Watch(name, [&](const v1::JobEvent& e) {
+        if (a.json) { std::cout << Json(e) << "\n" << std::flush; return; }
+        if (a.quiet) return;
+        if (e.has_state_change()) {
+            std::cerr << (tty && !last_stage.empty() ? "\n" : "") << name << ": " << v1::State_Name(e.state_change().to()) << " ("
+                      << e.state_change().reason() << ")\n";
+            last_stage.clear();
+        } else if (e.has_progress()) {
+            const v1::Progress& p = e.progress();
+            int tenth = p.total_iterations() > 0 ? 10 * p.iteration() / p.total_iterations() : 0;
+            if (p.stage() != last_stage) { if (tty && !last_stage.empty()) std::cerr << "\n"; last_stage = p.stage(); last_tenth = -1; }
+            if (!tty && tenth == last_tenth) return;
+            last_tenth = tenth;
+            std::string detail = StrCat("loss ", p.loss());
+            if (p.heldout_psnr_db() != 0) detail += StrCat(", held-out ", std::round(p.heldout_psnr_db() * 100) / 100, " dB");
+            DrawBar(tty, p.stage(), p.iteration(), p.total_iterations(), detail, p.elapsed_s(), p.eta_s());
+        } else if (e.has_checkpoint() && !tty) {
+            std::cerr << name << ": checkpoint at iteration " << e.checkpoint().iteration() << "\n";
+        }
+    });
+    if (!job.ok()) return ReportError(job.status());
+    if (!a.json) PrintJob(*job, false);
+    if (job->state() == v1::SUCCEEDED) return 0;
+    if (job->state() == v1::FAILED) return ExitCodeFor(Status(absl::StatusCode(job->error().code()), job->error().message())) == 0 ? 1 : 1;
+    return 1;
+}
+
+StatusOr<std::string> ReadConfig(const std::string& path) {
+    if (path.empty()) return std::string();
+    std::ifstream in(path);
+    if (!in) return absl::NotFoundError(StrCat("--config '", path, "': cannot read"));
+    std::stringstream ss;
+    ss << in.rdbuf();
+    pipeline::FitConfig check;  // errors here, before anything is sent
+    GROOMLIGHT_RETURN_IF_ERROR(pipeline::ApplyFitConfigText(ss.str(), StrCat("--config ", path), check));
+    return ss.str();
+}
+
+struct SubmitArgs {
+    std::string capture, stage = "both", config, depends, request_id;
+    int priority = 0, max_attempts = 0;
+    bool validate_only = false;
+};
+
+// Stage 1, stage 2 or both (stage 2 depending on the stage-1 job); returns the jobs.
+StatusOr<std::vector<v1::Job>> Submit(client::ServiceClient& c, const SubmitArgs& s) {
+    if (s.stage != "1" && s.stage != "2" && s.stage != "both") return absl::InvalidArgumentError(StrCat("--stage '", s.stage, "': 1, 2 or both"));
+    GROOMLIGHT_ASSIGN_OR_RETURN(std::string config, ReadConfig(s.config));
+    std::vector<v1::Job> out;
+    v1::JobSpec spec;
+    spec.set_capture(s.capture);
+    spec.set_priority(s.priority);
+    spec.set_max_attempts(s.max_attempts);
+    spec.set_config_json(config);
+    std::string depends = s.depends;
+    if (s.stage != "2") {
+        spec.set_stage(v1::STAGE_1);
+        GROOMLIGHT_ASSIGN_OR_RETURN(v1::Job j, c.CreateJob(spec, s.request_id.empty() ? "" : s.request_id + "-1", s.validate_only));
+        out.push_back(j);
+        depends = j.name();
+    }
+    if (s.stage != "1") {
+        if (depends.empty()) return absl::InvalidArgumentError("--stage 2 needs --depends JOB (its stage-1 job)");
+        spec.set_stage(v1::STAGE_2);
+        spec.add_depends_on(depends);
+        if (s.validate_only && s.stage == "both") return out;  // its dependency does not exist yet
+        GROOMLIGHT_ASSIGN_OR_RETURN(v1::Job j, c.CreateJob(spec, s.request_id.empty() ? "" : s.request_id + "-2", s.validate_only));
+        out.push_back(j);
+    }
+    return out;
+}
+
+std::string NewRequestId() {
+    std::ifstream in("/proc/sys/kernel/random/uuid");
+    std::string id;
+    std::getline(in, id);
+    return id;
+}
+
+}  // namespace
+
+void AddServiceCommands(CLI::App& app, Runner& run) {
+    auto conn = std::make_shared<ConnectArgs>();
+    auto client_of = [conn] { return std::make_shared<client::ServiceClient>(conn->Options()); };
+
+    {
+        auto dir = std::make_shared<std::string>();
+        CLI::App* cmd = app.add_subcommand("upload", "Validate a capture folder locally, upload the files the server lacks (resuming "
+                                                     "an interrupted upload) and create the capture; prints its name.");
+        cmd->add_option("DIR", *dir, "Capture folder (capture.json and the files it names; truth/ and preview/ stay here)")->required();
+        AddConnectOptions(cmd, *conn);
+        cmd->callback([=, &run] {
+            run = [=] {
+                auto c = client_of();
+                auto cap = Upload(*c, *conn, *dir);
+                if (!cap.ok()) return ReportError(cap.status());
+                if (conn->json) std::cout << Json(*cap) << "\n";
+                else std::cout << cap->name() << "  " << cap->file_count() << " files, " << Mib(cap->total_bytes()) << "\n";
+                return 0;
+            };
+        });
+    }
+    {
+        auto s = std::make_shared<SubmitArgs>();
+        CLI::App* cmd = app.add_subcommand("submit", "Queue fits of an uploaded capture: stage 1, stage 2 (on a stage-1 job) or both.");
+        cmd->add_option("CAPTURE", s->capture, "Capture name (captures/...) from `groomlight upload`")->required();
+        cmd->add_option("--stage", s->stage, "1, 2 or both")->capture_default_str();
+        cmd->add_option("--config", s->config, "FIT.json, as for `groomlight fit --config`");
+        cmd->add_option("--depends", s->depends, "The stage-1 job of a --stage 2 job");
+        cmd->add_option("--priority", s->priority, "Higher runs first")->capture_default_str();
+        cmd->add_option("--max-attempts", s->max_attempts, "Attempts before the job fails (0 = the server's default)");
+        cmd->add_option("--request-id", s->request_id, "Idempotency key: repeating the submit returns the same jobs");
+        cmd->add_flag("--validate-only", s->validate_only, "Check the request without queueing anything");
+        AddConnectOptions(cmd, *conn);
+        cmd->callback([=, &run] {
+            run = [=] {
+                auto c = client_of();
+                auto jobs = Submit(*c, *s);
+                if (!jobs.ok()) return ReportError(jobs.status());
+                for (const auto& j : *jobs) PrintJob(j, conn->json);
+                return 0;
+            };
+        });
+    }
+    {
+        auto name = std::make_shared<std::string>();
+        CLI::App* cmd = app.add_subcommand("watch", "Follow a job live (stage, iteration, loss, held-out PSNR, ETA) until it ends; "
+                                                    "reconnects on a dropped stream without missing events.");
+        cmd->add_option("JOB", *name, "Job name (jobs/N)")->required();
+        AddConnectOptions(cmd, *conn);
+        cmd->callback([=, &run] { run = [=] { auto c = client_of(); return WatchToEnd(*c, *conn, *name); }; });
+    }
+    {
+        CLI::App* jobs = app.add_subcommand("jobs", "List jobs");
+        jobs->require_subcommand(1);
+        auto state = std::make_shared<std::string>();
+        CLI::App* cmd = jobs->add_subcommand("list", "Your jobs, oldest first");
+        cmd->add_option("--state", *state, "Only jobs in this state (QUEUED, RUNNING, SUCCEEDED, ...)");
+        AddConnectOptions(cmd, *conn);
+        cmd->callback([=, &run] {
+            run = [=] {
+                v1::State st = v1::STATE_UNSPECIFIED;
+                if (!state->empty() && !v1::State_Parse(*state, &st))
+                    return ReportError(absl::InvalidArgumentError(StrCat("--state '", *state, "': not a job state")));
+                auto c = client_of();
+                std::string token;
+                do {
+                    auto page = c->ListJobs(100, token, st);
+                    if (!page.ok()) return ReportError(page.status());
+                    for (const auto& j : page->jobs()) PrintJob(j, conn->json);
+                    token = page->next_page_token();
+                } while (!token.empty());
+                return 0;
+            };
+        });
+    }
+    for (const char* op : {"cancel", "pause", "resume", "retry"}) {
+        auto name = std::make_shared<std::string>();
+        std::string help = std::string(op) == "cancel" ? "Cancel a job (any unfinished state; idempotent)"
+                         : std::string(op) == "pause"  ? "Pause a job: it stops at a checkpoint and releases its worker"
+                         : std::string(op) == "resume" ? "Queue a paused job again; it continues from its checkpoint"
+                                                       : "Queue a failed or cancelled job again, from its last checkpoint";
+        CLI::App* cmd = app.add_subcommand(op, help);
+        cmd->add_option("JOB", *name, "Job name (jobs/N)")->required();
+        AddConnectOptions(cmd, *conn);
+        std::string o = op;
+        cmd->callback([=, &run] {
+            run = [=] {
+                auto c = client_of();
+                auto j = c->Control(o, *name);
+                if (!j.ok()) return ReportError(j.status());
+                PrintJob(*j, conn->json);
+                return 0;
+            };
+        });
+    }
+    {
+        auto name = std::make_shared<std::string>();
+        auto attempt = std::make_shared<int>(0);
+        auto follow = std::make_shared<bool>(false);
+        CLI::App* cmd = app.add_subcommand("logs", "Print a job attempt's log");
+        cmd->add_option("JOB", *name, "Job name (jobs/N)")->required();
+        cmd->add_option("--attempt", *attempt, "Attempt (default: the current one)");
+        cmd->add_flag("--follow,-f", *follow, "Keep printing until the attempt ends");
+        AddConnectOptions(cmd, *conn);
+        cmd->callback([=, &run] {
+            run = [=] {
+                auto c = client_of();
+                Status s = c->Logs(*name, *attempt, *follow, [](const std::string& d) { std::cout << d << std::flush; });
+                return s.ok() ? 0 : ReportError(s);
+            };
+        });
+    }
+    {
+        auto name = std::make_shared<std::string>();
+        auto out = std::make_shared<std::string>();
+        CLI::App* cmd = app.add_subcommand("download", "Download a finished job's asset bundle, verifying every digest");
+        cmd->add_option("JOB", *name, "Job name (jobs/N)")->required();
+        cmd->add_option("-o,--out", *out, "Folder to write the bundle into")->required();
+        AddConnectOptions(cmd, *conn);
+        cmd->callback([=, &run] {
+            run = [=] {
+                auto c = client_of();
+                auto j = c->GetJob(*name);
+                if (!j.ok()) return ReportError(j.status());
+                Status s = c->Download(*j, *out);
+                if (!s.ok()) return ReportError(s);
+                std::cout << *out << ": " << j->artifacts_size() << " files from " << j->name() << " (digests verified)\n";
+                return 0;
+            };
+        });
+    }
+    {
+        auto dir = std::make_shared<std::string>();
+        auto out = std::make_shared<std::string>();
+        auto s = std::make_shared<SubmitArgs>();
+        CLI::App* cmd = app.add_subcommand("run", "Upload a capture, fit it on the server (stage 1, then stage 2), watch both live "
+                                                  "and download the asset bundle: all in one go.");
+        cmd->add_option("DIR", *dir, "Capture folder")->required();
+        cmd->add_option("-o,--out", *out, "Folder for the asset bundle")->required();
+        cmd->add_option("--stage", s->stage, "1, 2 or both")->capture_default_str();
+        cmd->add_option("--config", s->config, "FIT.json, as for `groomlight fit --config`");
+        cmd->add_option("--priority", s->priority, "Higher runs first")->capture_default_str();
+        AddConnectOptions(cmd, *conn);
+        cmd->callback([=, &run] {
+            run = [=] {
+                if (s->stage == "2") return ReportError(absl::InvalidArgumentError("run: --stage 1 or both (stage 2 needs a stage-1 job: use submit)"));
+                auto c = client_of();
+                auto cap = Upload(*c, *conn, *dir);
+                if (!cap.ok()) return ReportError(cap.status());
+                if (!conn->json) std::cout << "uploaded " << cap->name() << " (" << cap->file_count() << " files, " << Mib(cap->total_bytes()) << ")\n";
+                SubmitArgs sub = *s;
+                sub.capture = cap->name();
+                sub.request_id = NewRequestId();
+                auto jobs = Submit(*c, sub);
+                if (!jobs.ok()) return ReportError(jobs.status());
+                for (const auto& j : *jobs) {
+                    int rc = WatchToEnd(*c, *conn, j.name());
+                    if (rc != 0) return rc;
+                }
+                auto last = c->GetJob(jobs->back().name());
+                if (!last.ok()) return ReportError(last.status());
+                Status d = c->Download(*last, *out);
+                if (!d.ok()) return ReportError(d);
+                std::cout << "assets   " << *out << " (" << last->artifacts_size() << " files from " << last->name() << ", digests verified)\n";
+                return 0;
+            };
+        });
+    }
+}
+
+}  // namespace groomlight::cli

@@ -1,0 +1,85 @@
+// The job queues: one queue per stage, each served by its own worker threads running the real
+// core fits (pipeline::RunStage1Job / RunStage2Job) with progress, cancellation, pause and
+// checkpoints stored as blobs. Every transition goes through the state store first, so a crash
+// at any point leaves a state that Recover() turns back into queued work.
+#pragma once
+
+#include <atomic>
+#include <condition_variable>
+#include <filesystem>
+#include <map>
+#include <memory>
+#include <mutex>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include "core/base/status.h"
+#include "groomlight/v1/jobs.pb.h"
+#include "server/blob_store.h"
+#include "server/capture_library.h"
+#include "server/state_store.h"
+
+namespace groomlight::server {
+
+struct RunnerOptions {
+    std::filesystem::path state_dir;
+    int stage1_workers = 1, stage2_workers = 1;
+    int threads_per_job = 0;       ///< 0 = every core
+    int default_max_attempts = 3;
+    int checkpoint_every = 10;     ///< stage-1 iterations between checkpoints (unless the config says)
+    double progress_interval_s = 0.25;  ///< progress events are at most this frequent
+};
+
+class JobRunner {
+public:
+    JobRunner(StateStore& store, BlobStore& blobs, CaptureLibrary& captures, RunnerOptions options);
+    ~JobRunner();
+
+    /// Before serving: RUNNING/PAUSING -> QUEUED (attempt counted; past max_attempts -> FAILED,
+    /// the crash-loop guard), CANCELLING -> CANCELLED. Returns the jobs re-queued.
+    StatusOr<int> Recover();
+    void Start();
+    /// Stops the workers: running fits are interrupted and go back to QUEUED (they resume from
+    /// their checkpoint on the next start). Returns within about a fit iteration.
+    void Stop();
+
+    /// New work or a dependency change: wake the workers.
+    void Notify();
+    StatusOr<v1::Job> Cancel(int64_t id);
+    StatusOr<v1::Job> Pause(int64_t id);
+    StatusOr<v1::Job> Resume(int64_t id);
+    StatusOr<v1::Job> Retry(int64_t id);
+
+    /// Blocks until job `id` has an event after `after_sequence`, or the timeout, or Stop.
+    void WaitForEvent(int64_t id, int64_t after_sequence, double timeout_s);
+    bool stopping() const { return stopping_.load(); }
+    std::filesystem::path LogPath(int64_t id, int attempt) const;
+
+private:
+    struct Running {
+        std::atomic<bool> interrupt{false};
+        std::atomic<int> why{0};  // v1::State the interruption leads to (CANCELLED, PAUSED, QUEUED)
+    };
+    void WorkerLoop(v1::Stage stage);
+    bool ClaimNext(v1::Stage stage, v1::Job& job);
+    void RunJob(v1::Job job);
+    /// Moves WAITING_DEPENDENCY jobs whose dependency finished to QUEUED, or FAILED.
+    void ReconcileDependencies();
+    Status Transition(v1::Job& job, v1::State to, const std::string& reason, std::vector<v1::JobEvent> extra = {});
+    void Announce();
+
+    StateStore& store_;
+    BlobStore& blobs_;
+    CaptureLibrary& captures_;
+    RunnerOptions options_;
+    std::vector<std::thread> workers_;
+    std::atomic<bool> stopping_{false};
+    std::mutex claim_mu_;         // one claim at a time
+    std::mutex mu_;               // the running map and the condition variables (never held while taking a job row)
+    std::condition_variable work_cv_, event_cv_;
+    uint64_t event_epoch_ = 0;
+    std::map<int64_t, std::shared_ptr<Running>> running_;
+};
+
+}  // namespace groomlight::server

@@ -1,0 +1,193 @@
+// groomlightd: the GroomLight reconstruction daemon. Holds the stage-1 and stage-2 job queues in
+// a state directory (SQLite job store, blob store, checkpoints, logs) and serves groomlight.v1
+// over gRPC. See `groomlightd --help`.
+#include <fcntl.h>
+#include <signal.h>
+#include <sys/file.h>
+#include <unistd.h>
+
+#include <CLI/CLI.hpp>
+#include <grpcpp/ext/proto_server_reflection_plugin.h>
+#include <grpcpp/grpcpp.h>
+#include <grpcpp/health_check_service_interface.h>
+#include <grpcpp/security/server_credentials.h>
+
+#include <atomic>
+#include <chrono>
+#include <fstream>
+#include <iostream>
+#include <sstream>
+#include <thread>
+
+#include "core/base/log.h"
+#include "core/base/strings.h"
+#include "server/service.h"
+
+using namespace groomlight;
+using namespace groomlight::server;
+namespace fs = std::filesystem;
+
+namespace {
+
+bool IsLoopback(const std::string& address) {
+    return address.rfind("127.", 0) == 0 || address.rfind("localhost:", 0) == 0 || address.rfind("[::1]:", 0) == 0 ||
+           address.rfind("unix:", 0) == 0;
+}
+
+std::string ReadText(const std::string& path) {
+    std::ifstream in(path);
+    std::stringstream ss;
+    ss << in.rdbuf();
+    return ss.str();
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+    CLI::App app{"groomlightd: the GroomLight reconstruction service. Fits stage 1 (physically based hair BSDF) and stage 2 "
+                 "(light-aware residual) of uploaded light-stage captures in durable job queues and serves them over gRPC "
+                 "(groomlight.v1: Blobs, Captures, Jobs; health and reflection). Use the `groomlight` client to upload, submit, "
+                 "watch and download."};
+    std::string listen = "127.0.0.1:50151", state_dir, port_file, tokens, tls_cert, tls_key, config_file;
+    RunnerOptions ro;
+    Limits limits;
+    int64_t max_blob_mib = 4096;
+    double drain_timeout_s = 30;
+    app.set_config("--config", "", "TOML or INI file with any of these flags (key = value)");
+    app.add_option("--listen", listen, "Address to serve on (host:port; port 0 picks a free one)")->capture_default_str();
+    app.add_option("--state-dir", state_dir, "State directory: jobs.sqlite, cas/, captures/, jobs/ (created)")->required();
+    app.add_option("--port-file", port_file, "Write the bound port here once serving (for --listen HOST:0)");
+    app.add_option("--stage1-workers", ro.stage1_workers, "Concurrent stage-1 fits")->capture_default_str();
+    app.add_option("--stage2-workers", ro.stage2_workers, "Concurrent stage-2 fits")->capture_default_str();
+    app.add_option("--threads-per-job", ro.threads_per_job, "Threads per fit (0 = all cores; results do not depend on it)")->capture_default_str();
+    app.add_option("--checkpoint-every", ro.checkpoint_every, "Stage-1 iterations between checkpoints (unless the job's config sets it)")->capture_default_str();
+    app.add_option("--max-blob-mib", max_blob_mib, "Largest blob accepted")->capture_default_str();
+    app.add_option("--max-queued-jobs", limits.max_queued_jobs_per_principal, "Queued jobs per principal")->capture_default_str();
+    app.add_option("--heartbeat-s", limits.heartbeat_s, "Seconds between heartbeats on quiet Watch streams")->capture_default_str();
+    app.add_option("--drain-timeout-s", drain_timeout_s, "On SIGTERM, how long running fits get to stop before exit")->capture_default_str();
+    app.add_option("--tokens", tokens, "Tokens file: 'TOKEN PRINCIPAL' per line. Required unless listening on loopback");
+    app.add_option("--tls-cert", tls_cert, "PEM certificate chain (enables TLS, with --tls-key)");
+    app.add_option("--tls-key", tls_key, "PEM private key");
+    CLI11_PARSE(app, argc, argv);
+    auto log = GetLogger("server");
+
+    fs::path root = fs::absolute(state_dir);
+    std::error_code ec;
+    fs::create_directories(root, ec);
+    if (ec) { std::cerr << "groomlightd: error: --state-dir '" << state_dir << "': " << ec.message() << "\n"; return 2; }
+    // One daemon per state directory.
+    int lock_fd = ::open((root / "state.lock").c_str(), O_RDWR | O_CREAT | O_CLOEXEC, 0644);
+    if (lock_fd < 0 || ::flock(lock_fd, LOCK_EX | LOCK_NB) != 0) {
+        std::cerr << "groomlightd: error: state directory '" << root.string()
+                  << "' is in use by another groomlightd (state.lock is held); stop it or use another --state-dir\n";
+        return 1;
+    }
+
+    Auth auth;
+    if (!tokens.empty()) {
+        auto a = Auth::FromTokensFile(tokens);
+        if (!a.ok()) { std::cerr << "groomlightd: error: " << a.status().message() << "\n"; return 2; }
+        auth = *a;
+    } else if (IsLoopback(listen)) {
+        auth.allow_local = true;
+        log->warn("no --tokens: serving on loopback ({}) without authentication, every caller is principal 'local'", listen);
+    } else {
+        std::cerr << "groomlightd: error: --listen " << listen << " is not loopback; give --tokens (and preferably --tls-cert/--tls-key)\n";
+        return 2;
+    }
+    if (tls_cert.empty() != tls_key.empty()) { std::cerr << "groomlightd: error: --tls-cert and --tls-key go together\n"; return 2; }
+
+    auto store = StateStore::Open(root / "jobs.sqlite");
+    if (!store.ok()) { std::cerr << "groomlightd: error: " << store.status().message() << "\n"; return 1; }
+    BlobStore blobs(root, max_blob_mib << 20);
+    if (Status s = blobs.Init(); !s.ok()) { std::cerr << "groomlightd: error: " << s.message() << "\n"; return 1; }
+    fs::create_directories(root / "captures", ec);
+    CaptureLibrary captures(root / "captures", blobs);
+    ro.state_dir = root;
+    JobRunner runner(**store, blobs, captures, ro);
+    // Transitional states are fixed before anything is served.
+    auto requeued = runner.Recover();
+    if (!requeued.ok()) { std::cerr << "groomlightd: error: recovery: " << requeued.status().message() << "\n"; return 1; }
+    if (*requeued > 0) log->info("recovery: {} interrupted jobs queued again; they resume from their checkpoints", *requeued);
+
+    // Signals are taken by a dedicated thread (sigwait), never by an async handler.
+    sigset_t sigs;
+    sigemptyset(&sigs);
+    sigaddset(&sigs, SIGTERM);
+    sigaddset(&sigs, SIGINT);
+    pthread_sigmask(SIG_BLOCK, &sigs, nullptr);
+
+    std::atomic<bool> draining{false};
+    ServiceContext ctx;
+    ctx.store = store->get();
+    ctx.blobs = &blobs;
+    ctx.captures = &captures;
+    ctx.runner = &runner;
+    ctx.auth = auth;
+    ctx.limits = limits;
+    ctx.draining = &draining;
+    auto blobs_svc = MakeBlobsService(ctx);
+    auto captures_svc = MakeCapturesService(ctx);
+    auto jobs_svc = MakeJobsService(ctx);
+
+    grpc::EnableDefaultHealthCheckService(true);
+    grpc::reflection::InitProtoReflectionServerBuilderPlugin();
+    grpc::ServerBuilder builder;
+    std::shared_ptr<grpc::ServerCredentials> creds;
+    if (!tls_cert.empty()) {
+        grpc::SslServerCredentialsOptions ssl;
+        ssl.pem_key_cert_pairs.push_back({ReadText(tls_key), ReadText(tls_cert)});
+        creds = grpc::SslServerCredentials(ssl);
+    } else {
+        creds = grpc::InsecureServerCredentials();
+    }
+    int port = 0;
+    builder.AddListeningPort(listen, creds, &port);
+    builder.SetMaxReceiveMessageSize(int(limits.max_message_bytes));
+    builder.SetMaxSendMessageSize(int(limits.max_message_bytes));
+    // Sync streams pin a thread each: a bounded pool answers RESOURCE_EXHAUSTED past it.
+    grpc::ResourceQuota quota("groomlightd");
+    quota.SetMaxThreads(256);
+    builder.SetResourceQuota(quota);
+    builder.AddChannelArgument(GRPC_ARG_HTTP2_MIN_RECV_PING_INTERVAL_WITHOUT_DATA_MS, 10000);
+    builder.AddChannelArgument(GRPC_ARG_KEEPALIVE_PERMIT_WITHOUT_CALLS, 1);
+    builder.RegisterService(blobs_svc.get());
+    builder.RegisterService(captures_svc.get());
+    builder.RegisterService(jobs_svc.get());
+    std::unique_ptr<grpc::Server> server = builder.BuildAndStart();
+    if (!server || port == 0) { std::cerr << "groomlightd: error: cannot listen on " << listen << "\n"; return 1; }
+    auto* health = server->GetHealthCheckService();
+    for (const char* name : {"", "groomlight.v1.Blobs", "groomlight.v1.Captures", "groomlight.v1.Jobs"}) health->SetServingStatus(name, true);
+    runner.Start();
+    if (!port_file.empty()) {
+        std::string tmp = port_file + ".tmp";
+        { std::ofstream(tmp) << port << "\n"; }
+        fs::rename(tmp, port_file, ec);
+    }
+    log->info("groomlightd serving on port {} (state {}, {} stage-1 and {} stage-2 workers{})", port, root.string(), ro.stage1_workers,
+              ro.stage2_workers, tls_cert.empty() ? "" : ", TLS");
+
+    int sig = 0;
+    sigwait(&sigs, &sig);
+    log->info("signal {}: draining (health NOT_SERVING, new jobs refused, running fits stop at their next iteration)", sig);
+    auto t0 = std::chrono::steady_clock::now();
+    draining = true;
+    health->Shutdown();
+    // A second signal while draining exits at once; the store stays consistent (every
+    // transition is one transaction) and the next start recovers.
+    std::thread second([&] {
+        int s2 = 0;
+        sigwait(&sigs, &s2);
+        log->warn("second signal {}: exiting now", s2);
+        std::_Exit(1);
+    });
+    second.detach();
+    std::thread stopper([&] { runner.Stop(); });
+    auto deadline = t0 + std::chrono::duration<double>(drain_timeout_s);
+    server->Shutdown(std::chrono::system_clock::now() + std::chrono::seconds(2));
+    stopper.join();
+    log->info("drained in {:.2f} s", std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count());
+    (void)deadline;
+    ::close(lock_fd);
+    return 0;
+}
