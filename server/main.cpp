@@ -53,6 +53,7 @@ int main(int argc, char** argv) {
     Limits limits;
     int64_t max_blob_mib = 4096;
     double drain_timeout_s = 30;
+    std::string log_level = "info";
     app.set_config("--config", "", "TOML or INI file with any of these flags (key = value)");
     app.add_option("--listen", listen, "Address to serve on (host:port; port 0 picks a free one)")->capture_default_str();
     app.add_option("--state-dir", state_dir, "State directory: jobs.sqlite, cas/, captures/, jobs/ (created)")->required();
@@ -68,7 +69,9 @@ int main(int argc, char** argv) {
     app.add_option("--tokens", tokens, "Tokens file: 'TOKEN PRINCIPAL' per line. Required unless listening on loopback");
     app.add_option("--tls-cert", tls_cert, "PEM certificate chain (enables TLS, with --tls-key)");
     app.add_option("--tls-key", tls_key, "PEM private key");
+    app.add_option("--log-level", log_level, "trace, debug, info, warn, error or off")->capture_default_str();
     CLI11_PARSE(app, argc, argv);
+    if (!InitLogging(log_level)) { std::cerr << "groomlightd: error: --log-level: unknown level '" << log_level << "'\n"; return 2; }
     auto log = GetLogger("server");
 
     fs::path root = fs::absolute(state_dir);

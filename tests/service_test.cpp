@@ -1,0 +1,624 @@
+// groomlightd end to end on 127.0.0.1 port 0: the real daemon binary, real gRPC, real SQLite and
+// blob store, real stage-1 and stage-2 fits on the `tiny` capture.
+#include <fcntl.h>
+#include <signal.h>
+#include <spawn.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <chrono>
+#include <filesystem>
+#include <fstream>
+#include <set>
+#include <sstream>
+#include <thread>
+
+#include <gtest/gtest.h>
+#include <nlohmann/json.hpp>
+
+#include "client/service/service_client.h"
+#include "core/capture/image_io.h"
+#include "core/capture/manifest.h"
+#include "core/pipeline/fit_job.h"
+#include "core/synth/synthesize.h"
+
+extern char** environ;
+
+namespace groomlight {
+namespace {
+
+namespace fs = std::filesystem;
+using Clock = std::chrono::steady_clock;
+
+const fs::path kOut = fs::path(GROOMLIGHT_TEST_OUTPUT) / "service";
+
+bool IsTerminalState(v1::State s) { return s == v1::SUCCEEDED || s == v1::FAILED || s == v1::CANCELLED; }
+
+// The tiny capture, made once for the whole suite.
+const fs::path& TinyCapture() {
+    static fs::path dir = [] {
+        // Per process: ctest runs each TEST in its own process, two at a time.
+        fs::path d = kOut / ("tiny-" + std::to_string(::getpid()));
+        auto config = synth::Preset("tiny");
+        synth::SynthControl c;
+        c.overwrite = true;
+        auto r = synth::Synthesize(*config, d, GROOMLIGHT_SHARED_DATA, c);
+        EXPECT_TRUE(r.ok()) << r.status();
+        return d;
+    }();
+    return dir;
+}
+
+std::string ReadText(const fs::path& p) {
+    std::ifstream in(p, std::ios::binary);
+    std::stringstream ss;
+    ss << in.rdbuf();
+    return ss.str();
+}
+
+// One groomlightd process on a state directory.
+class Daemon {
+public:
+    explicit Daemon(fs::path state, std::vector<std::string> extra = {}, std::string listen = "127.0.0.1:0")
+        : state_(std::move(state)), extra_(std::move(extra)), listen_(std::move(listen)) {}
+    ~Daemon() { Kill(SIGKILL); }
+
+    // Starts and waits for the port file; false if the process exits first.
+    bool Start() {
+        fs::path port_file = state_.string() + ".port";
+        fs::remove(port_file);
+        std::vector<std::string> args = {GROOMLIGHTD, "--state-dir", state_.string(), "--listen", listen_, "--port-file",
+                                         port_file.string(), "--log-level", "warn", "--checkpoint-every", "10"};
+        for (auto& e : extra_) args.push_back(e);
+        std::vector<char*> argv;
+        for (auto& a : args) argv.push_back(a.data());
+        argv.push_back(nullptr);
+        posix_spawn_file_actions_t fa;
+        posix_spawn_file_actions_init(&fa);
+        log_ = state_.string() + ".log";
+        posix_spawn_file_actions_addopen(&fa, 2, log_.c_str(), O_WRONLY | O_CREAT | O_APPEND, 0644);
+        int rc = posix_spawn(&pid_, args[0].c_str(), &fa, nullptr, argv.data(), environ);
+        posix_spawn_file_actions_destroy(&fa);
+        if (rc != 0) return false;
+        for (int i = 0; i < 300; ++i) {
+            if (fs::exists(port_file)) {
+                port_ = std::stoi(ReadText(port_file));
+                return true;
+            }
+            int status = 0;
+            if (waitpid(pid_, &status, WNOHANG) == pid_) { exit_code_ = WIFEXITED(status) ? WEXITSTATUS(status) : 128; pid_ = 0; return false; }
+            std::this_thread::sleep_for(std::chrono::milliseconds(20));
+        }
+        return false;
+    }
+    void Kill(int sig) {
+        if (pid_ <= 0) return;
+        ::kill(pid_, sig);
+        int status = 0;
+        waitpid(pid_, &status, 0);
+        exit_code_ = WIFEXITED(status) ? WEXITSTATUS(status) : 128 + WTERMSIG(status);
+        pid_ = 0;
+    }
+    // SIGTERM; returns the seconds to exit (or -1 past `bound_s`, then kills).
+    double Terminate(double bound_s) {
+        auto t0 = Clock::now();
+        ::kill(pid_, SIGTERM);
+        while (std::chrono::duration<double>(Clock::now() - t0).count() < bound_s) {
+            int status = 0;
+            if (waitpid(pid_, &status, WNOHANG) == pid_) {
+                exit_code_ = WIFEXITED(status) ? WEXITSTATUS(status) : 128 + WTERMSIG(status);
+                pid_ = 0;
+                return std::chrono::duration<double>(Clock::now() - t0).count();
+            }
+            std::this_thread::sleep_for(std::chrono::milliseconds(20));
+        }
+        Kill(SIGKILL);
+        return -1;
+    }
+    std::string address() const { return "127.0.0.1:" + std::to_string(port_); }
+    pid_t pid() const { return pid_; }
+    int exit_code() const { return exit_code_; }
+    std::string log() const { return ReadText(log_); }
+    client::ServiceClient Client(const std::string& token = "") const {
+        client::ConnectOptions o;
+        o.server = address();
+        o.token = token;
+        return client::ServiceClient(o);
+    }
+
+private:
+    fs::path state_;
+    std::vector<std::string> extra_;
+    std::string listen_;
+    std::string log_;
+    pid_t pid_ = 0;
+    int port_ = 0, exit_code_ = -1;
+};
+
+fs::path FreshState(const std::string& name) {
+    fs::path p = kOut / name;
+    fs::remove_all(p);
+    fs::create_directories(p.parent_path());
+    return p;
+}
+
+v1::JobSpec Spec(const std::string& capture, v1::Stage stage, const std::string& config, const std::string& depends = "") {
+    v1::JobSpec s;
+    s.set_capture(capture);
+    s.set_stage(stage);
+    s.set_config_json(config);
+    if (!depends.empty()) s.add_depends_on(depends);
+    return s;
+}
+
+const char* kQuickConfig =
+    R"({"iterations": 40, "stage2": {"select": false, "view_degree": 1, "light_degree": 0, "anchors": 2, "strand_fraction": 0.5}})";
+const char* kLongConfig = R"({"iterations": 400, "validate_every": 0, "patience": 0})";
+
+// Waits until `pred(job)` or the timeout.
+StatusOr<v1::Job> WaitFor(client::ServiceClient& c, const std::string& name, const std::function<bool(const v1::Job&)>& pred, double timeout_s = 60) {
+    auto t0 = Clock::now();
+    while (true) {
+        auto j = c.GetJob(name);
+        if (!j.ok() || pred(*j)) return j;
+        if (std::chrono::duration<double>(Clock::now() - t0).count() > timeout_s) return absl::DeadlineExceededError("timed out: " + j->DebugString());
+        std::this_thread::sleep_for(std::chrono::milliseconds(50));
+    }
+}
+
+// appearance.json without the fields that time a run.
+nlohmann::json WithoutTimings(nlohmann::json j) {
+    if (j.is_object()) {
+        nlohmann::json out = nlohmann::json::object();
+        for (auto it = j.begin(); it != j.end(); ++it)
+            if (it.key().find("seconds") == std::string::npos && it.key() != "stage1_cache_refreshes")
+                out[it.key()] = WithoutTimings(it.value());
+        return out;
+    }
+    if (j.is_array()) {
+        nlohmann::json out = nlohmann::json::array();
+        for (auto& e : j) out.push_back(WithoutTimings(e));
+        return out;
+    }
+    return j;
+}
+
+// Same fitted content: the volumes' pixels bit for bit (the EXR headers carry a write time),
+// residual.bin byte for byte, appearance.json up to timings and the cache-refresh count (a
+// resumed run rebuilds its cache once more, from the same sampling parameters).
+void ExpectSameBundle(const fs::path& a, const fs::path& b) {
+    for (const char* f : {"sigma_a.exr", "rotation.exr"}) {
+        auto ia = capture::ReadImage(a / f), ib = capture::ReadImage(b / f);
+        ASSERT_TRUE(ia.ok() && ib.ok()) << f;
+        EXPECT_EQ(ia->pixels, ib->pixels) << f << " differs";
+    }
+    if (fs::exists(a / "residual.bin") || fs::exists(b / "residual.bin")) EXPECT_EQ(ReadText(a / "residual.bin"), ReadText(b / "residual.bin"));
+    EXPECT_EQ(WithoutTimings(nlohmann::json::parse(ReadText(a / "appearance.json"))),
+              WithoutTimings(nlohmann::json::parse(ReadText(b / "appearance.json"))));
+}
+
+TEST(Service, UploadFitWatchDownloadMatchesALocalFit) {
+    Daemon d(FreshState("e2e"));
+    ASSERT_TRUE(d.Start()) << d.log();
+    auto c = d.Client();
+    int64_t uploaded = 0;
+    auto cap = c.UploadCapture(TinyCapture(), [&](const client::UploadProgress& p) { uploaded = p.bytes_done; });
+    ASSERT_TRUE(cap.ok()) << cap.status();
+    EXPECT_EQ(uploaded, cap->total_bytes());
+    auto j1 = c.CreateJob(Spec(cap->name(), v1::STAGE_1, kQuickConfig), "e2e-1");
+    ASSERT_TRUE(j1.ok()) << j1.status();
+    auto j2 = c.CreateJob(Spec(cap->name(), v1::STAGE_2, kQuickConfig, j1->name()), "e2e-2");
+    ASSERT_TRUE(j2.ok()) << j2.status();
+    for (const auto* job : {&*j1, &*j2}) {
+        std::vector<int64_t> seqs;
+        int progress = 0;
+        auto done = c.Watch(job->name(), [&](const v1::JobEvent& e) {
+            if (e.sequence() > 0) seqs.push_back(e.sequence());
+            progress += e.has_progress();
+        });
+        ASSERT_TRUE(done.ok()) << done.status();
+        ASSERT_EQ(done->state(), v1::SUCCEEDED) << done->DebugString();
+        EXPECT_GT(progress, 0);
+        for (size_t i = 0; i < seqs.size(); ++i) ASSERT_EQ(seqs[i], int64_t(i + 1)) << "events numbered 1, 2, ... without gaps";
+    }
+    auto final_job = c.GetJob(j2->name());
+    ASSERT_TRUE(final_job.ok());
+    fs::path served = kOut / "e2e-assets";
+    fs::remove_all(served);
+    ASSERT_TRUE(c.Download(*final_job, served).ok());
+
+    // The same fit here, same configuration and seeds.
+    pipeline::FitConfig config;
+    ASSERT_TRUE(pipeline::ApplyFitConfigText(kQuickConfig, "test", config).ok());
+    config.stage1.checkpoint_every = 10;
+    config.stage1.checkpoint = kOut / "local.ckpt";
+    auto local_cap = capture::LoadCapture(TinyCapture());
+    ASSERT_TRUE(local_cap.ok());
+    fs::path local = kOut / "e2e-local";
+    fs::remove_all(local);
+    ASSERT_TRUE(pipeline::RunStage1Job(*local_cap, config, local, "groomlightd", {}).ok());
+    stage2::Stage2Control s2c;
+    config.stage2.checkpoint = kOut / "local-stage2.ckpt";
+    fs::remove(config.stage2.checkpoint);
+    ASSERT_TRUE(pipeline::RunStage2Job(*local_cap, config, local, s2c).ok());
+    ExpectSameBundle(served, local);
+
+    // A second upload sends nothing: every blob is there.
+    int64_t skipped = 0;
+    auto again = c.UploadCapture(TinyCapture(), [&](const client::UploadProgress& p) { skipped = p.bytes_skipped; });
+    ASSERT_TRUE(again.ok());
+    EXPECT_EQ(again->name(), cap->name());
+    EXPECT_EQ(skipped, cap->total_bytes());
+}
+
+TEST(Service, InterruptedUploadResumesAndBadDigestsAreRejected) {
+    Daemon d(FreshState("upload"));
+    ASSERT_TRUE(d.Start()) << d.log();
+    auto c = d.Client();
+    std::string bytes(3 << 20, '\0');
+    for (size_t i = 0; i < bytes.size(); ++i) bytes[i] = char((i * 2654435761u) >> 13);
+    fs::path file = kOut / "upload.bin";
+    { std::ofstream(file, std::ios::binary) << bytes; }
+    ContentDigest dg = DigestOfBytes(bytes);
+    std::string resource = "uploads/abc-1/blobs/" + dg.hash + "/" + std::to_string(dg.size);
+    {   // 1.5 MiB, then the stream ends without finish_write (as a dropped connection would).
+        auto ctx = c.Context();
+        v1::WriteResponse resp;
+        auto w = c.blobs().Write(ctx.get(), &resp);
+        v1::WriteRequest r;
+        r.set_resource_name(resource);
+        r.set_data(bytes.substr(0, 1 << 20));
+        ASSERT_TRUE(w->Write(r));
+        v1::WriteRequest r2;
+        r2.set_write_offset(1 << 20);
+        r2.set_data(bytes.substr(1 << 20, 1 << 19));
+        ASSERT_TRUE(w->Write(r2));
+        w->WritesDone();
+        ASSERT_TRUE(w->Finish().ok());
+        EXPECT_EQ(resp.committed_size(), (1 << 20) + (1 << 19));
+    }
+    v1::QueryWriteStatusRequest q;
+    q.set_resource_name(resource);
+    v1::QueryWriteStatusResponse qs;
+    auto qc = c.Context();
+    ASSERT_TRUE(c.blobs().QueryWriteStatus(qc.get(), q, &qs).ok());
+    EXPECT_EQ(qs.committed_size(), (1 << 20) + (1 << 19));
+    EXPECT_FALSE(qs.complete());
+    {   // A wrong write_offset is refused.
+        auto ctx = c.Context();
+        v1::WriteResponse resp;
+        auto w = c.blobs().Write(ctx.get(), &resp);
+        v1::WriteRequest r;
+        r.set_resource_name(resource);
+        r.set_write_offset(7);
+        r.set_data("xyz");
+        w->Write(r);
+        w->WritesDone();
+        EXPECT_EQ(w->Finish().error_code(), grpc::StatusCode::INVALID_ARGUMENT);
+    }
+    {   // Continue from the committed size and finish: the stored blob's digest matches.
+        auto ctx = c.Context();
+        v1::WriteResponse resp;
+        auto w = c.blobs().Write(ctx.get(), &resp);
+        v1::WriteRequest r;
+        r.set_resource_name(resource);
+        r.set_write_offset(qs.committed_size());
+        r.set_data(bytes.substr(size_t(qs.committed_size())));
+        r.set_finish_write(true);
+        ASSERT_TRUE(w->Write(r));
+        w->WritesDone();
+        ASSERT_TRUE(w->Finish().ok());
+        EXPECT_EQ(resp.committed_size(), dg.size);
+    }
+    fs::path back = kOut / "upload.back";
+    ASSERT_TRUE(c.ReadBlob(dg, back).ok());
+    EXPECT_EQ(DigestOfFile(back)->hash, dg.hash);
+
+    // Bytes that do not match their name: rejected, nothing stored.
+    std::string other = "not the bytes the digest names";
+    ContentDigest lie = DigestOfBytes("something else entirely!!!!!!!");
+    lie.size = int64_t(other.size());
+    {
+        auto ctx = c.Context();
+        v1::WriteResponse resp;
+        auto w = c.blobs().Write(ctx.get(), &resp);
+        v1::WriteRequest r;
+        r.set_resource_name("uploads/lie/blobs/" + lie.hash + "/" + std::to_string(lie.size));
+        r.set_data(other);
+        r.set_finish_write(true);
+        w->Write(r);
+        w->WritesDone();
+        grpc::Status st = w->Finish();
+        EXPECT_EQ(st.error_code(), grpc::StatusCode::INVALID_ARGUMENT);
+        EXPECT_NE(st.error_message().find("DIGEST_MISMATCH"), std::string::npos) << st.error_message();
+    }
+    // The right hash with the wrong size is rejected too.
+    ContentDigest right = DigestOfBytes(other);
+    {
+        auto ctx = c.Context();
+        v1::WriteResponse resp;
+        auto w = c.blobs().Write(ctx.get(), &resp);
+        v1::WriteRequest r;
+        r.set_resource_name("uploads/size/blobs/" + right.hash + "/" + std::to_string(right.size + 5));
+        r.set_data(other);
+        r.set_finish_write(true);
+        w->Write(r);
+        w->WritesDone();
+        EXPECT_EQ(w->Finish().error_code(), grpc::StatusCode::INVALID_ARGUMENT);
+    }
+    v1::FindMissingBlobsRequest fm;
+    auto* m1 = fm.add_digests();
+    m1->set_hash(lie.hash);
+    m1->set_size_bytes(lie.size);
+    auto* m2 = fm.add_digests();
+    m2->set_hash(dg.hash);
+    m2->set_size_bytes(dg.size);
+    v1::FindMissingBlobsResponse missing;
+    auto fc = c.Context();
+    ASSERT_TRUE(c.blobs().FindMissingBlobs(fc.get(), fm, &missing).ok());
+    ASSERT_EQ(missing.missing_size(), 1);
+    EXPECT_EQ(missing.missing(0).hash(), lie.hash);
+}
+
+TEST(Service, CaptureValidationNamesTheFileAndIdempotentCreateMakesOneJob) {
+    Daemon d(FreshState("validate"));
+    ASSERT_TRUE(d.Start()) << d.log();
+    auto c = d.Client();
+    // A copy of tiny with one image that does not decode.
+    fs::path broken = kOut / "tiny-broken";
+    fs::remove_all(broken);
+    fs::copy(TinyCapture(), broken, fs::copy_options::recursive);
+    auto cap_def = capture::LoadCapture(broken);
+    ASSERT_TRUE(cap_def.ok());
+    fs::path image = cap_def->Resolve(cap_def->frames[3].image);
+    { std::ofstream(image, std::ios::binary | std::ios::trunc) << "not an image"; }
+    auto bad = c.UploadCapture(broken);
+    ASSERT_FALSE(bad.ok());
+    EXPECT_EQ(bad.status().code(), absl::StatusCode::kInvalidArgument) << bad.status();
+    EXPECT_NE(std::string(bad.status().message()).find(image.filename().string()), std::string::npos) << bad.status();
+
+    auto cap = c.UploadCapture(TinyCapture());
+    ASSERT_TRUE(cap.ok()) << cap.status();
+    auto a = c.CreateJob(Spec(cap->name(), v1::STAGE_1, kQuickConfig), "same-key");
+    auto b = c.CreateJob(Spec(cap->name(), v1::STAGE_1, kQuickConfig), "same-key");
+    ASSERT_TRUE(a.ok() && b.ok());
+    EXPECT_EQ(a->name(), b->name());
+    auto list = c.ListJobs(100, "", v1::STATE_UNSPECIFIED);
+    ASSERT_TRUE(list.ok());
+    EXPECT_EQ(list->jobs_size(), 1);
+    // A bad configuration is refused at the edge, naming the key.
+    auto badcfg = c.CreateJob(Spec(cap->name(), v1::STAGE_1, R"({"iterationz": 3})"), "");
+    ASSERT_FALSE(badcfg.ok());
+    EXPECT_NE(std::string(badcfg.status().message()).find("iterationz"), std::string::npos) << badcfg.status();
+}
+
+TEST(Service, CancelInEveryState) {
+    Daemon d(FreshState("cancel"));
+    ASSERT_TRUE(d.Start()) << d.log();
+    auto c = d.Client();
+    auto cap = c.UploadCapture(TinyCapture());
+    ASSERT_TRUE(cap.ok()) << cap.status();
+    // One stage-1 worker: `running` holds it, so `queued` waits.
+    auto running = c.CreateJob(Spec(cap->name(), v1::STAGE_1, kLongConfig), "");
+    ASSERT_TRUE(running.ok());
+    ASSERT_TRUE(WaitFor(c, running->name(), [](const v1::Job& j) { return j.state() == v1::RUNNING && j.progress().iteration() > 0; }).ok());
+    auto queued = c.CreateJob(Spec(cap->name(), v1::STAGE_1, kLongConfig), "");
+    auto waiting = c.CreateJob(Spec(cap->name(), v1::STAGE_2, "", running->name()), "");
+    auto paused = c.CreateJob(Spec(cap->name(), v1::STAGE_1, kLongConfig), "");
+    ASSERT_TRUE(queued.ok() && waiting.ok() && paused.ok());
+    EXPECT_EQ(queued->state(), v1::QUEUED);
+    EXPECT_EQ(waiting->state(), v1::WAITING_DEPENDENCY);
+    ASSERT_EQ(c.Control("pause", paused->name())->state(), v1::PAUSED);
+    for (const auto* j : {&*queued, &*waiting, &*paused}) {
+        auto r = c.Control("cancel", j->name());
+        ASSERT_TRUE(r.ok()) << r.status();
+        EXPECT_EQ(r->state(), v1::CANCELLED) << j->name();
+        EXPECT_TRUE(c.Control("cancel", j->name()).ok()) << "cancel is idempotent";
+    }
+    auto t0 = Clock::now();
+    auto r = c.Control("cancel", running->name());
+    ASSERT_TRUE(r.ok());
+    auto ended = WaitFor(c, running->name(), [](const v1::Job& j) { return j.state() == v1::CANCELLED; }, 10);
+    ASSERT_TRUE(ended.ok()) << ended.status();
+    EXPECT_LT(std::chrono::duration<double>(Clock::now() - t0).count(), 2.0) << "cooperative cancel within 2 s";
+    // A finished job cannot be cancelled.
+    auto quick = c.CreateJob(Spec(cap->name(), v1::STAGE_1, kQuickConfig), "");
+    ASSERT_TRUE(WaitFor(c, quick->name(), [](const v1::Job& j) { return j.state() == v1::SUCCEEDED; }).ok());
+    auto late = c.Control("cancel", quick->name());
+    ASSERT_FALSE(late.ok());
+    EXPECT_EQ(late.status().code(), absl::StatusCode::kFailedPrecondition);
+}
+
+TEST(Service, TokensAndOwnership) {
+    fs::path state = FreshState("auth");
+    fs::path tokens = kOut / "tokens.txt";
+    { std::ofstream(tokens) << "# test tokens\nalice-token-0123456789 alice\nbob-token-0123456789ab bob\n"; }
+    Daemon d(state, {"--tokens", tokens.string()});
+    ASSERT_TRUE(d.Start()) << d.log();
+    auto none = d.Client();
+    EXPECT_EQ(none.ListJobs(10, "", v1::STATE_UNSPECIFIED).status().code(), absl::StatusCode::kUnauthenticated);
+    auto wrong = d.Client("mallory-token-000000000");
+    EXPECT_EQ(wrong.ListJobs(10, "", v1::STATE_UNSPECIFIED).status().code(), absl::StatusCode::kUnauthenticated);
+    auto alice = d.Client("alice-token-0123456789");
+    auto bob = d.Client("bob-token-0123456789ab");
+    auto cap = alice.UploadCapture(TinyCapture());
+    ASSERT_TRUE(cap.ok()) << cap.status();
+    auto job = alice.CreateJob(Spec(cap->name(), v1::STAGE_1, kQuickConfig), "");
+    ASSERT_TRUE(job.ok()) << job.status();
+    EXPECT_EQ(bob.GetJob(job->name()).status().code(), absl::StatusCode::kNotFound);
+    EXPECT_EQ(bob.Control("cancel", job->name()).status().code(), absl::StatusCode::kNotFound);
+    EXPECT_EQ(bob.ListJobs(10, "", v1::STATE_UNSPECIFIED)->jobs_size(), 0);
+    // Bob cannot fit Alice's capture by naming it either.
+    EXPECT_EQ(bob.CreateJob(Spec(cap->name(), v1::STAGE_1, kQuickConfig), "").status().code(), absl::StatusCode::kInvalidArgument);
+    EXPECT_TRUE(alice.GetJob(job->name()).ok());
+    // Not on loopback without tokens: refuses to start.
+    Daemon open(FreshState("auth-open"), {}, "0.0.0.0:0");
+    EXPECT_FALSE(open.Start());
+    EXPECT_EQ(open.exit_code(), 2);
+    EXPECT_NE(open.log().find("not loopback"), std::string::npos) << open.log();
+}
+
+TEST(Service, Kill9DuringStage1ResumesFromItsCheckpoint) {
+    fs::path state = FreshState("kill9");
+    auto d = std::make_unique<Daemon>(state);
+    ASSERT_TRUE(d->Start()) << d->log();
+    auto c = d->Client();
+    auto cap = c.UploadCapture(TinyCapture());
+    ASSERT_TRUE(cap.ok()) << cap.status();
+    auto job = c.CreateJob(Spec(cap->name(), v1::STAGE_1, kLongConfig), "kill9");
+    ASSERT_TRUE(job.ok());
+    auto mid = WaitFor(c, job->name(), [](const v1::Job& j) { return j.latest_checkpoint().iteration() >= 30; }, 120);
+    ASSERT_TRUE(mid.ok()) << mid.status();
+    d->Kill(SIGKILL);
+    int checkpoint = mid->latest_checkpoint().iteration();
+    // A second daemon on the same state directory refuses while one holds it.
+    d = std::make_unique<Daemon>(state);
+    ASSERT_TRUE(d->Start()) << d->log();
+    Daemon second(state);
+    EXPECT_FALSE(second.Start());
+    EXPECT_NE(second.exit_code(), 0);
+    auto c2 = d->Client();
+    auto done = WaitFor(c2, job->name(), [](const v1::Job& j) { return j.state() == v1::SUCCEEDED || j.state() == v1::FAILED; }, 180);
+    ASSERT_TRUE(done.ok()) << done.status();
+    ASSERT_EQ(done->state(), v1::SUCCEEDED) << done->DebugString();
+    EXPECT_EQ(done->attempt(), 2);
+    EXPECT_GE(done->resumed_from_iteration(), checkpoint) << "resumed from its checkpoint, not from zero";
+    std::cerr << "kill -9 at checkpoint " << checkpoint << "; attempt 2 resumed from iteration " << done->resumed_from_iteration() << "\n";
+    auto list = c2.ListJobs(100, "", v1::STATE_UNSPECIFIED);
+    EXPECT_EQ(list->jobs_size(), 1);
+    // The resumed fit ends where an uninterrupted one does.
+    fs::path served = kOut / "kill9-assets";
+    fs::remove_all(served);
+    ASSERT_TRUE(c2.Download(*done, served).ok());
+    pipeline::FitConfig config;
+    ASSERT_TRUE(pipeline::ApplyFitConfigText(kLongConfig, "test", config).ok());
+    config.stage1.checkpoint_every = 10;
+    config.stage1.checkpoint = kOut / "kill9-local.ckpt";
+    auto local_cap = capture::LoadCapture(TinyCapture());
+    fs::path local = kOut / "kill9-local";
+    fs::remove_all(local);
+    ASSERT_TRUE(pipeline::RunStage1Job(*local_cap, config, local, "groomlightd", {}).ok());
+    ExpectSameBundle(served, local);
+}
+
+TEST(Service, WatchReconnectsWithoutMissingEventsAndStreamsLeaveNothingBehind) {
+    Daemon d(FreshState("watch"), {"--heartbeat-s", "0.3"});
+    ASSERT_TRUE(d.Start()) << d.log();
+    auto c = d.Client();
+    auto cap = c.UploadCapture(TinyCapture());
+    ASSERT_TRUE(cap.ok());
+    auto count = [&](const char* what) {
+        if (std::string(what) == "fd") {
+            int n = 0;
+            for (auto& e : fs::directory_iterator("/proc/" + std::to_string(d.pid()) + "/fd")) { (void)e; ++n; }
+            return n;
+        }
+        std::ifstream in("/proc/" + std::to_string(d.pid()) + "/status");
+        std::string line;
+        while (std::getline(in, line))
+            if (line.rfind("Threads:", 0) == 0) return std::stoi(line.substr(8));
+        return -1;
+    };
+    auto job = c.CreateJob(Spec(cap->name(), v1::STAGE_1, kLongConfig), "");
+    ASSERT_TRUE(job.ok());
+    // Watch in pieces: read a few events, drop the stream, reconnect after the last sequence.
+    std::vector<int64_t> seen;
+    int heartbeats = 0;
+    while (true) {
+        auto ctx = c.Context();
+        v1::WatchJobRequest req;
+        req.set_name(job->name());
+        req.set_after_sequence(seen.empty() ? 0 : seen.back());
+        auto reader = c.jobs().WatchJob(ctx.get(), req);
+        v1::JobEvent e;
+        int taken = 0;
+        bool terminal = false;
+        while (taken < 5 && reader->Read(&e)) {
+            if (e.has_heartbeat()) { ++heartbeats; continue; }
+            if (e.sequence() == 0) continue;  // the snapshot
+            seen.push_back(e.sequence());
+            ++taken;
+            if (e.has_state_change() && IsTerminalState(e.state_change().to())) terminal = true;
+        }
+        ctx->TryCancel();
+        (void)reader->Finish();
+        if (terminal) break;
+        if (seen.size() > 5000) FAIL() << "runaway watch";
+    }
+    for (size_t i = 0; i < seen.size(); ++i) ASSERT_EQ(seen[i], int64_t(i + 1)) << "pieces join without gaps or repeats";
+    std::vector<int64_t> all;
+    ASSERT_TRUE(c.Watch(job->name(), [&](const v1::JobEvent& e) { if (e.sequence() > 0) all.push_back(e.sequence()); }).ok());
+    EXPECT_EQ(all, seen);
+
+    // A quiet stream gets heartbeats: watch a paused job for a second.
+    auto quiet = c.CreateJob(Spec(cap->name(), v1::STAGE_1, kLongConfig), "");
+    ASSERT_TRUE(c.Control("pause", quiet->name()).ok());
+    {
+        auto ctx = c.Context(1.2);
+        v1::WatchJobRequest req;
+        req.set_name(quiet->name());
+        auto reader = c.jobs().WatchJob(ctx.get(), req);
+        v1::JobEvent e;
+        int hb = 0;
+        while (reader->Read(&e)) hb += e.has_heartbeat();
+        (void)reader->Finish();
+        EXPECT_GE(hb, 2);
+    }
+
+    // 100 connect/disconnect cycles: no thread or descriptor stays behind.
+    std::this_thread::sleep_for(std::chrono::milliseconds(300));
+    int fd0 = count("fd"), th0 = count("threads");
+    for (int i = 0; i < 100; ++i) {
+        auto ctx = c.Context();
+        v1::WatchJobRequest req;
+        req.set_name(quiet->name());
+        auto reader = c.jobs().WatchJob(ctx.get(), req);
+        v1::JobEvent e;
+        reader->Read(&e);
+        ctx->TryCancel();
+        (void)reader->Finish();
+    }
+    std::this_thread::sleep_for(std::chrono::milliseconds(800));
+    int fd1 = count("fd"), th1 = count("threads");
+    std::cerr << "after 100 watch cycles: fds " << fd0 << " -> " << fd1 << ", threads " << th0 << " -> " << th1 << "\n";
+    EXPECT_LE(fd1, fd0 + 2);
+    EXPECT_LE(th1, th0 + 2);
+}
+
+TEST(Service, SigtermDrainsWithinItsBoundAndTheJobResumes) {
+    fs::path state = FreshState("sigterm");
+    auto d = std::make_unique<Daemon>(state);
+    ASSERT_TRUE(d->Start()) << d->log();
+    auto c = d->Client();
+    auto cap = c.UploadCapture(TinyCapture());
+    ASSERT_TRUE(cap.ok());
+    auto job = c.CreateJob(Spec(cap->name(), v1::STAGE_1, kLongConfig), "");
+    ASSERT_TRUE(job.ok());
+    ASSERT_TRUE(WaitFor(c, job->name(), [](const v1::Job& j) { return j.progress().iteration() >= 15; }, 60).ok());
+    // A watcher is open during the drain; it must end, not hang.
+    std::thread watcher([&] {
+        auto w = d->Client();
+        auto ctx = w.Context(20);
+        v1::WatchJobRequest req;
+        req.set_name(job->name());
+        auto reader = w.jobs().WatchJob(ctx.get(), req);
+        v1::JobEvent e;
+        while (reader->Read(&e)) {}
+        (void)reader->Finish();
+    });
+    double took = d->Terminate(10);
+    watcher.join();
+    ASSERT_GE(took, 0) << "groomlightd did not exit within 10 s of SIGTERM";
+    EXPECT_EQ(d->exit_code(), 0);
+    std::cerr << "SIGTERM during a fit: exited in " << took << " s\n";
+    d = std::make_unique<Daemon>(state);
+    ASSERT_TRUE(d->Start()) << d->log();
+    auto c2 = d->Client();
+    auto done = WaitFor(c2, job->name(), [](const v1::Job& j) { return IsTerminalState(j.state()); }, 180);
+    ASSERT_TRUE(done.ok()) << done.status();
+    EXPECT_EQ(done->state(), v1::SUCCEEDED) << done->DebugString();
+    EXPECT_GE(done->resumed_from_iteration(), 15);
+}
+
+}  // namespace
+}  // namespace groomlight
