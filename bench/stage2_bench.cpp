@@ -38,9 +38,14 @@ struct RunFigures {
     double heldout_loss[kMaxHistory] = {};  // per iteration of the final solve
 };
 
-RunFigures Run(const capture::Capture& cap, const fit::Stage1Params& s1, stage2::Stage2Options o) {
+// Everything that reads images happens here, in the child: OpenEXR's and TBB's thread pools must
+// not exist in the parent when it forks.
+RunFigures Run(const std::string& cap_dir, const std::string& assets_dir, stage2::Stage2Options o) {
     RunFigures f;
-    auto r = stage2::FitStage2(cap, s1, o);
+    auto cap = capture::LoadCapture(cap_dir);
+    auto assets = fit::ReadStage1Assets(assets_dir);
+    if (!cap.ok() || !assets.ok()) { std::fprintf(stderr, "cannot read the capture or the stage-1 bundle\n"); return f; }
+    auto r = stage2::FitStage2(*cap, assets->params, o);
     if (!r.ok()) { std::fprintf(stderr, "stage 2 failed: %s\n", std::string(r.status().message()).c_str()); return f; }
     f.ok = true;
     f.seconds = r->seconds;
@@ -61,13 +66,13 @@ RunFigures Run(const capture::Capture& cap, const fit::Stage1Params& s1, stage2:
     return f;
 }
 
-RunFigures InChild(const capture::Capture& cap, const fit::Stage1Params& s1, const stage2::Stage2Options& o) {
+RunFigures InChild(const std::string& cap_dir, const std::string& assets_dir, const stage2::Stage2Options& o) {
     int fd[2];
     if (pipe(fd) != 0) return {};
     pid_t pid = fork();
     if (pid == 0) {
         close(fd[0]);
-        RunFigures f = Run(cap, s1, o);
+        RunFigures f = Run(cap_dir, assets_dir, o);
         const char* p = reinterpret_cast<const char*>(&f);
         size_t left = sizeof(f);
         while (left > 0) {
@@ -107,9 +112,38 @@ void PrintRun(const char* name, const RunFigures& f) {
                 f.heldout_stage1_db, f.heldout_db, f.peak_mib);
 }
 
+// Makes the preset's capture (if absent) and a 150-iteration stage-1 fit of it (if absent).
+int Prepare(const std::string& preset, const std::string& cap_dir, const std::string& assets_dir) {
+    if (!fs::exists(cap_dir + "/capture.json")) {
+        auto config = synth::Preset(preset);
+        if (!config.ok()) { std::fprintf(stderr, "%s\n", std::string(config.status().message()).c_str()); return 2; }
+        std::printf("generating the %s capture in %s ...\n", preset.c_str(), cap_dir.c_str());
+        std::fflush(stdout);
+        synth::SynthControl control;
+        control.overwrite = true;
+        auto r = synth::Synthesize(*config, cap_dir, GROOMLIGHT_SHARED_DATA, control);
+        if (!r.ok()) { std::fprintf(stderr, "%s\n", std::string(r.status().message()).c_str()); return 1; }
+    }
+    auto cap = capture::LoadCapture(cap_dir);
+    if (!cap.ok()) { std::fprintf(stderr, "%s\n", std::string(cap.status().message()).c_str()); return 1; }
+    if (!fs::exists(assets_dir + "/appearance.json")) {
+        std::printf("fitting stage 1 (150 iterations) into %s ...\n", assets_dir.c_str());
+        fit::Stage1Options s1o;
+        s1o.iterations = 150;
+        auto r = fit::FitStage1(*cap, s1o);
+        if (!r.ok()) { std::fprintf(stderr, "%s\n", std::string(r.status().message()).c_str()); return 1; }
+        std::vector<std::string> ids;
+        for (const auto& l : cap->lights) ids.push_back(l.id);
+        Status w = fit::WriteStage1Assets(assets_dir, r->params, ids, "{}");
+        if (!w.ok()) { std::fprintf(stderr, "%s\n", std::string(w.message()).c_str()); return 1; }
+    }
+    return 0;
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
+    setvbuf(stdout, nullptr, _IOLBF, 0);
     std::string preset = "small", cap_dir, assets_dir;
     int adam_iterations = 400;
     bool paper = true;
@@ -129,38 +163,26 @@ int main(int argc, char** argv) {
     if (cap_dir.empty()) {
         cap_dir = std::string(GROOMLIGHT_BENCH_DATA) + "/" + preset;
         assets_dir = cap_dir + "-stage1";
-        if (!fs::exists(cap_dir + "/capture.json")) {
-            auto config = synth::Preset(preset);
-            if (!config.ok()) { std::fprintf(stderr, "%s\n", std::string(config.status().message()).c_str()); return 2; }
-            std::printf("generating the %s capture in %s ...\n", preset.c_str(), cap_dir.c_str());
-            synth::SynthControl control;
-            control.overwrite = true;
-            auto r = synth::Synthesize(*config, cap_dir, GROOMLIGHT_SHARED_DATA, control);
-            if (!r.ok()) { std::fprintf(stderr, "%s\n", std::string(r.status().message()).c_str()); return 1; }
-        }
+    }
+    if (assets_dir.empty()) { std::fprintf(stderr, "--capture needs --assets (a stage-1 bundle)\n"); return 2; }
+    // The capture and its stage-1 fit are made in a child process: the parent never starts TBB's
+    // threads, so that the measuring children it forks start clean.
+    if (!fs::exists(cap_dir + "/capture.json") || !fs::exists(assets_dir + "/appearance.json")) {
+        pid_t pid = fork();
+        if (pid == 0) _exit(Prepare(preset, cap_dir, assets_dir));
+        int status = 0;
+        waitpid(pid, &status, 0);
+        if (!WIFEXITED(status) || WEXITSTATUS(status) != 0) return 1;
     }
     auto cap = capture::LoadCapture(cap_dir);
     if (!cap.ok()) { std::fprintf(stderr, "%s\n", std::string(cap.status().message()).c_str()); return 1; }
     if (assets_dir.empty()) { std::fprintf(stderr, "--capture needs --assets (a stage-1 bundle)\n"); return 2; }
-    if (!fs::exists(assets_dir + "/appearance.json")) {
-        std::printf("fitting stage 1 (150 iterations) into %s ...\n", assets_dir.c_str());
-        fit::Stage1Options s1o;
-        s1o.iterations = 150;
-        auto r = fit::FitStage1(*cap, s1o);
-        if (!r.ok()) { std::fprintf(stderr, "%s\n", std::string(r.status().message()).c_str()); return 1; }
-        std::vector<std::string> ids;
-        for (const auto& l : cap->lights) ids.push_back(l.id);
-        Status w = fit::WriteStage1Assets(assets_dir, r->params, ids, "{}");
-        if (!w.ok()) { std::fprintf(stderr, "%s\n", std::string(w.message()).c_str()); return 1; }
-    }
-    auto assets = fit::ReadStage1Assets(assets_dir);
-    if (!assets.ok()) { std::fprintf(stderr, "%s\n", std::string(assets.status().message()).c_str()); return 1; }
     std::printf("capture %s: %zu cameras x %zu lights; stage 1 from %s\n", cap_dir.c_str(), cap->cameras.size(),
                 cap->lights.size(), assets_dir.c_str());
 
     // 1. Model selection (the default job).
     stage2::Stage2Options sel;
-    RunFigures selected = InChild(*cap, assets->params, sel);
+    RunFigures selected = InChild(cap_dir, assets_dir, sel);
     if (!selected.ok) return 1;
     PrintRun("selected (CGLS)", selected);
 
@@ -175,7 +197,7 @@ int main(int argc, char** argv) {
     adam.solver = stage2::Solver::kAdam;
     adam.max_iterations = std::min(adam_iterations, kMaxHistory - 1);
     adam.patience = adam.max_iterations;
-    RunFigures rc = InChild(*cap, assets->params, cg), ra = InChild(*cap, assets->params, adam);
+    RunFigures rc = InChild(cap_dir, assets_dir, cg), ra = InChild(cap_dir, assets_dir, adam);
     if (!rc.ok || !ra.ok) return 1;
     PrintRun("fixed model, CGLS", rc);
     PrintRun("fixed model, Adam", ra);
@@ -196,7 +218,7 @@ int main(int argc, char** argv) {
         p.model.view_degree = p.model.light_degree = 3;
         p.model.anchors = 8;
         p.model.strand_fraction = 1.0;
-        RunFigures rp = InChild(*cap, assets->params, p);
+        RunFigures rp = InChild(cap_dir, assets_dir, p);
         if (!rp.ok) return 1;
         PrintRun("paper's configuration", rp);
         std::printf("selected model: %.0f coefficients = %.4f of the paper's %.0f; held-out %.2f dB vs the paper's configuration %.2f dB\n",

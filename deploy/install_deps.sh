@@ -8,7 +8,7 @@ PACKAGES=(
   libembree-dev libtbb-dev
   libopenimageio-dev openimageio-tools libopenexr-dev
   libgrpc++-dev libprotobuf-dev protobuf-compiler protobuf-compiler-grpc
-  libeigen3-dev libspdlog-dev libsqlite3-dev libssl-dev libcli11-dev nlohmann-json3-dev
+  libeigen3-dev libspdlog-dev libsqlite3-dev libssl-dev openssl libcli11-dev nlohmann-json3-dev
   libassimp-dev
   libgtest-dev libgmock-dev libbenchmark-dev
   python3 python3-matplotlib

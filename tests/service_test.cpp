@@ -458,6 +458,44 @@ TEST(Service, TokensAndOwnership) {
     EXPECT_NE(open.log().find("not loopback"), std::string::npos) << open.log();
 }
 
+// A self-signed certificate for 127.0.0.1 (openssl is one of deploy/install_deps.sh's packages).
+void MakeCertificate(const fs::path& dir, const std::string& name) {
+    std::string cmd = "openssl req -x509 -newkey rsa:2048 -nodes -days 1 -subj /CN=127.0.0.1 -addext subjectAltName=IP:127.0.0.1 -keyout " +
+                      (dir / (name + ".key")).string() + " -out " + (dir / (name + ".crt")).string() + " 2>/dev/null";
+    ASSERT_EQ(std::system(cmd.c_str()), 0) << cmd;
+}
+
+TEST(Service, TlsWithTokens) {
+    fs::path state = FreshState("tls");
+    fs::create_directories(kOut / "tls-certs");
+    MakeCertificate(kOut / "tls-certs", "server");
+    MakeCertificate(kOut / "tls-certs", "other");
+    fs::path tokens = kOut / "tls-tokens.txt";
+    { std::ofstream(tokens) << "carol-token-0123456789 carol\n"; }
+    Daemon d(state, {"--tokens", tokens.string(), "--tls-cert", (kOut / "tls-certs/server.crt").string(), "--tls-key",
+                     (kOut / "tls-certs/server.key").string()});
+    ASSERT_TRUE(d.Start()) << d.log();
+    auto connect = [&](const std::string& ca, const std::string& token) {
+        client::ConnectOptions o;
+        o.server = d.address();
+        o.tls_ca = ca;
+        o.token = token;
+        return client::ServiceClient(o);
+    };
+    auto good = connect((kOut / "tls-certs/server.crt").string(), "carol-token-0123456789");
+    auto listed = good.ListJobs(10, "", v1::STATE_UNSPECIFIED);
+    EXPECT_TRUE(listed.ok()) << listed.status();
+    auto no_token = connect((kOut / "tls-certs/server.crt").string(), "");
+    EXPECT_EQ(no_token.ListJobs(10, "", v1::STATE_UNSPECIFIED).status().code(), absl::StatusCode::kUnauthenticated);
+    // A client that trusts another CA, or speaks plaintext, never gets through.
+    auto wrong_ca = connect((kOut / "tls-certs/other.crt").string(), "carol-token-0123456789");
+    auto r1 = wrong_ca.ListJobs(10, "", v1::STATE_UNSPECIFIED);
+    EXPECT_EQ(r1.status().code(), absl::StatusCode::kUnavailable) << r1.status();
+    auto plain = connect("", "carol-token-0123456789");
+    auto r2 = plain.ListJobs(10, "", v1::STATE_UNSPECIFIED);
+    EXPECT_EQ(r2.status().code(), absl::StatusCode::kUnavailable) << r2.status();
+}
+
 TEST(Service, Kill9DuringStage1ResumesFromItsCheckpoint) {
     fs::path state = FreshState("kill9");
     auto d = std::make_unique<Daemon>(state);
