@@ -32,6 +32,18 @@ void SetState(v1::Job& job, v1::State to, const std::string& reason, std::vector
     if (IsTerminal(to)) job.set_end_time_unix_ms(NowUnixMs());
 }
 
+v1::Progress MakeProgress(const std::string& stage, int step, int total, double loss, double psnr, double elapsed, double eta) {
+    v1::Progress p;
+    p.set_stage(stage);
+    p.set_iteration(step);
+    p.set_total_iterations(total);
+    p.set_loss(loss);
+    p.set_heldout_psnr_db(psnr);
+    p.set_elapsed_s(elapsed);
+    p.set_eta_s(eta);
+    return p;
+}
+
 // Errors that a retry cannot fix fail the job at once.
 bool Permanent(const Status& s) {
     return absl::IsInvalidArgument(s) || absl::IsFailedPrecondition(s) || absl::IsNotFound(s) || absl::IsOutOfRange(s);
@@ -88,6 +100,12 @@ void JobRunner::Announce() {
 }
 
 void JobRunner::Notify() { work_cv_.notify_all(); }
+
+std::shared_ptr<JobRunner::Running> JobRunner::RunningOf(int64_t id) {
+    std::lock_guard lock(mu_);
+    auto it = running_.find(id);
+    return it == running_.end() ? nullptr : it->second;
+}
 
 void JobRunner::WaitForEvent(int64_t, int64_t, double timeout_s) {
     std::unique_lock lock(mu_);
@@ -214,11 +232,7 @@ bool JobRunner::ClaimNext(v1::Stage stage, v1::Job& out) {
 void JobRunner::RunJob(v1::Job job) {
     const int64_t id = *ParseJobName(job.name(), "job");
     const int attempt = job.attempt();
-    std::shared_ptr<Running> running;
-    {
-        std::lock_guard lock(mu_);
-        running = running_[id];
-    }
+    std::shared_ptr<Running> running = RunningOf(id);  // registered by ClaimNext
     auto log = GetLogger("server.jobs");
     AttemptLog alog(LogPath(id, attempt));
     const fs::path job_dir = options_.state_dir / "jobs" / std::to_string(id);
@@ -270,15 +284,8 @@ void JobRunner::RunJob(v1::Job job) {
                 }
             }
             control.progress = [&](const fit::Stage1Progress& p) {
-                v1::Progress pr;
-                pr.set_stage("stage 1");
-                pr.set_iteration(p.iteration);
-                pr.set_total_iterations(p.total);
-                pr.set_loss(p.loss);
-                pr.set_heldout_psnr_db(p.heldout_psnr_db);
-                pr.set_elapsed_s(p.elapsed_s);
-                pr.set_eta_s(p.eta_s);
-                publish_progress(pr, p.iteration == p.total || p.heldout_psnr_db != 0);
+                publish_progress(MakeProgress("stage 1", p.iteration, p.total, p.loss, p.heldout_psnr_db, p.elapsed_s, p.eta_s),
+                                 p.iteration == p.total || p.heldout_psnr_db != 0);
             };
             control.checkpointed = [&](int iteration) {
                 auto d = blobs_.PutFile(o.checkpoint);
@@ -316,15 +323,8 @@ void JobRunner::RunJob(v1::Job job) {
             control.cancel = &running->interrupt;
             control.resume = true;  // the candidates of an interrupted attempt are not solved again
             control.progress = [&](const stage2::Stage2Progress& p) {
-                v1::Progress pr;
-                pr.set_stage("stage 2: " + p.phase);
-                pr.set_iteration(p.step);
-                pr.set_total_iterations(p.total);
-                pr.set_loss(p.loss);
-                pr.set_heldout_psnr_db(p.heldout_psnr_db);
-                pr.set_elapsed_s(p.elapsed_s);
-                pr.set_eta_s(p.eta_s);
-                publish_progress(pr, p.step == p.total);
+                publish_progress(MakeProgress("stage 2: " + p.phase, p.step, p.total, p.loss, p.heldout_psnr_db, p.elapsed_s, p.eta_s),
+                                 p.step == p.total);
             };
             GROOMLIGHT_ASSIGN_OR_RETURN(stage2::Stage2Result r, pipeline::RunStage2Job(cap, config, out, control));
             alog.Line(StrCat("stage 2 done: ", r.model.config().ToString(), ", held-out ", r.heldout_psnr_stage1_db, " -> ",
@@ -428,9 +428,7 @@ StatusOr<v1::Job> JobRunner::Cancel(int64_t id) {
                 return Status();
             case v1::RUNNING: case v1::PAUSING: {
                 SetState(j, v1::CANCELLING, "cancel requested", ev);
-                std::lock_guard lock(mu_);
-                auto it = running_.find(id);
-                if (it != running_.end()) running = it->second;
+                running = RunningOf(id);
                 return Status();
             }
             case v1::CANCELLING: case v1::CANCELLED:
@@ -457,9 +455,7 @@ StatusOr<v1::Job> JobRunner::Pause(int64_t id) {
                 return Status();
             case v1::RUNNING: {
                 SetState(j, v1::PAUSING, "pause requested", ev);
-                std::lock_guard lock(mu_);
-                auto it = running_.find(id);
-                if (it != running_.end()) running = it->second;
+                running = RunningOf(id);
                 return Status();
             }
             case v1::PAUSING: case v1::PAUSED:

@@ -61,6 +61,7 @@ private:
         std::atomic<bool> interrupt{false};
         std::atomic<int> why{0};  // v1::State the interruption leads to (CANCELLED, PAUSED, QUEUED)
     };
+    std::shared_ptr<Running> RunningOf(int64_t id);  ///< null when the job is not on a worker
     void WorkerLoop(v1::Stage stage);
     bool ClaimNext(v1::Stage stage, v1::Job& job);
     void RunJob(v1::Job job);

@@ -70,6 +70,18 @@ StatusOr<Msg> Parse(const std::string& bytes, const char* what) {
     return m;
 }
 
+// Every row of a one-column query of serialised messages.
+template <typename Msg>
+StatusOr<std::vector<Msg>> CollectRows(Stmt& st, const char* what) {
+    std::vector<Msg> out;
+    while (true) {
+        GROOMLIGHT_ASSIGN_OR_RETURN(bool row, st.Step());
+        if (!row) return out;
+        GROOMLIGHT_ASSIGN_OR_RETURN(Msg m, Parse<Msg>(st.Blob(0), what));
+        out.push_back(std::move(m));
+    }
+}
+
 constexpr int kSchemaVersion = 1;
 
 }  // namespace
@@ -166,14 +178,7 @@ StatusOr<std::vector<v1::Capture>> StateStore::ListCaptures(const std::string& o
     Stmt st(db_, "SELECT capture FROM captures WHERE owner = ? AND name > ? ORDER BY name LIMIT ?");
     GROOMLIGHT_RETURN_IF_ERROR(st.ok());
     st.Bind(1, owner).Bind(2, after).Bind(3, int64_t(limit));
-    std::vector<v1::Capture> out;
-    while (true) {
-        GROOMLIGHT_ASSIGN_OR_RETURN(bool row, st.Step());
-        if (!row) break;
-        GROOMLIGHT_ASSIGN_OR_RETURN(v1::Capture c, Parse<v1::Capture>(st.Blob(0), "capture"));
-        out.push_back(std::move(c));
-    }
-    return out;
+    return CollectRows<v1::Capture>(st, "capture");
 }
 
 Status StateStore::DeleteCapture(const std::string& owner, const std::string& name) {
@@ -278,14 +283,7 @@ StatusOr<std::vector<v1::Job>> StateStore::ListJobs(const std::string& owner, in
     Stmt st(db_, "SELECT job FROM jobs WHERE owner = ? AND id > ? AND (? = 0 OR state = ?) ORDER BY id LIMIT ?");
     GROOMLIGHT_RETURN_IF_ERROR(st.ok());
     st.Bind(1, owner).Bind(2, after_id).Bind(3, int64_t(state)).Bind(4, int64_t(state)).Bind(5, int64_t(limit));
-    std::vector<v1::Job> out;
-    while (true) {
-        GROOMLIGHT_ASSIGN_OR_RETURN(bool row, st.Step());
-        if (!row) break;
-        GROOMLIGHT_ASSIGN_OR_RETURN(v1::Job j, Parse<v1::Job>(st.Blob(0), "job"));
-        out.push_back(std::move(j));
-    }
-    return out;
+    return CollectRows<v1::Job>(st, "job");
 }
 
 StatusOr<std::vector<v1::Job>> StateStore::JobsInStates(const std::vector<v1::State>& states) {
@@ -295,14 +293,7 @@ StatusOr<std::vector<v1::Job>> StateStore::JobsInStates(const std::vector<v1::St
     std::string sql = StrCat("SELECT job FROM jobs WHERE state IN (", in, ") ORDER BY priority DESC, id ASC");
     Stmt st(db_, sql.c_str());
     GROOMLIGHT_RETURN_IF_ERROR(st.ok());
-    std::vector<v1::Job> out;
-    while (true) {
-        GROOMLIGHT_ASSIGN_OR_RETURN(bool row, st.Step());
-        if (!row) break;
-        GROOMLIGHT_ASSIGN_OR_RETURN(v1::Job j, Parse<v1::Job>(st.Blob(0), "job"));
-        out.push_back(std::move(j));
-    }
-    return out;
+    return CollectRows<v1::Job>(st, "job");
 }
 
 StatusOr<std::vector<v1::JobEvent>> StateStore::EventsAfter(int64_t job_id, int64_t after, int limit) {
@@ -310,14 +301,7 @@ StatusOr<std::vector<v1::JobEvent>> StateStore::EventsAfter(int64_t job_id, int6
     Stmt st(db_, "SELECT event FROM events WHERE job_id = ? AND sequence > ? ORDER BY sequence LIMIT ?");
     GROOMLIGHT_RETURN_IF_ERROR(st.ok());
     st.Bind(1, job_id).Bind(2, after).Bind(3, int64_t(limit));
-    std::vector<v1::JobEvent> out;
-    while (true) {
-        GROOMLIGHT_ASSIGN_OR_RETURN(bool row, st.Step());
-        if (!row) break;
-        GROOMLIGHT_ASSIGN_OR_RETURN(v1::JobEvent e, Parse<v1::JobEvent>(st.Blob(0), "event"));
-        out.push_back(std::move(e));
-    }
-    return out;
+    return CollectRows<v1::JobEvent>(st, "event");
 }
 
 StatusOr<int64_t> StateStore::CountQueued(const std::string& owner) {

@@ -186,6 +186,23 @@ nlohmann::json WithoutTimings(nlohmann::json j) {
 // Same fitted content: the volumes' pixels bit for bit (the EXR headers carry a write time),
 // residual.bin byte for byte, appearance.json up to timings and the cache-refresh count (a
 // resumed run rebuilds its cache once more, from the same sampling parameters).
+// A stage-1 fit of tiny here, as the daemon runs it (same configuration, checkpoints every 10).
+void LocalStage1(const char* config_json, const fs::path& out, pipeline::FitConfig& config) {
+    ASSERT_TRUE(pipeline::ApplyFitConfigText(config_json, "test", config).ok());
+    config.stage1.checkpoint_every = 10;
+    config.stage1.checkpoint = out.string() + ".ckpt";
+    auto cap = capture::LoadCapture(TinyCapture());
+    ASSERT_TRUE(cap.ok());
+    fs::remove_all(out);
+    ASSERT_TRUE(pipeline::RunStage1Job(*cap, config, out, "groomlightd", {}).ok());
+}
+
+// The artifacts of a finished job, downloaded (and digest-checked) into a fresh folder.
+void DownloadTo(client::ServiceClient& c, const v1::Job& job, const fs::path& dir) {
+    fs::remove_all(dir);
+    ASSERT_TRUE(c.Download(job, dir).ok());
+}
+
 void ExpectSameBundle(const fs::path& a, const fs::path& b) {
     for (const char* f : {"sigma_a.exr", "rotation.exr"}) {
         auto ia = capture::ReadImage(a / f), ib = capture::ReadImage(b / f);
@@ -224,19 +241,13 @@ TEST(Service, UploadFitWatchDownloadMatchesALocalFit) {
     auto final_job = c.GetJob(j2->name());
     ASSERT_TRUE(final_job.ok());
     fs::path served = kOut / "e2e-assets";
-    fs::remove_all(served);
-    ASSERT_TRUE(c.Download(*final_job, served).ok());
+    DownloadTo(c, *final_job, served);
 
     // The same fit here, same configuration and seeds.
     pipeline::FitConfig config;
-    ASSERT_TRUE(pipeline::ApplyFitConfigText(kQuickConfig, "test", config).ok());
-    config.stage1.checkpoint_every = 10;
-    config.stage1.checkpoint = kOut / "local.ckpt";
-    auto local_cap = capture::LoadCapture(TinyCapture());
-    ASSERT_TRUE(local_cap.ok());
     fs::path local = kOut / "e2e-local";
-    fs::remove_all(local);
-    ASSERT_TRUE(pipeline::RunStage1Job(*local_cap, config, local, "groomlightd", {}).ok());
+    LocalStage1(kQuickConfig, local, config);
+    auto local_cap = capture::LoadCapture(TinyCapture());
     stage2::Stage2Control s2c;
     config.stage2.checkpoint = kOut / "local-stage2.ckpt";
     fs::remove(config.stage2.checkpoint);
@@ -526,16 +537,10 @@ TEST(Service, Kill9DuringStage1ResumesFromItsCheckpoint) {
     EXPECT_EQ(list->jobs_size(), 1);
     // The resumed fit ends where an uninterrupted one does.
     fs::path served = kOut / "kill9-assets";
-    fs::remove_all(served);
-    ASSERT_TRUE(c2.Download(*done, served).ok());
+    DownloadTo(c2, *done, served);
     pipeline::FitConfig config;
-    ASSERT_TRUE(pipeline::ApplyFitConfigText(kLongConfig, "test", config).ok());
-    config.stage1.checkpoint_every = 10;
-    config.stage1.checkpoint = kOut / "kill9-local.ckpt";
-    auto local_cap = capture::LoadCapture(TinyCapture());
     fs::path local = kOut / "kill9-local";
-    fs::remove_all(local);
-    ASSERT_TRUE(pipeline::RunStage1Job(*local_cap, config, local, "groomlightd", {}).ok());
+    LocalStage1(kLongConfig, local, config);
     ExpectSameBundle(served, local);
 }
 
