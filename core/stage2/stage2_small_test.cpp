@@ -45,13 +45,21 @@ TEST(Stage2Small, ResidualBeatsStage1AndTheWholeImageBaseline) {
     auto s1 = fit::FitStage1(*cap, s1o);
     ASSERT_TRUE(s1.ok()) << s1.status();
 
-    // The default job: model selection, CGLS, checkpointed; interrupted after its third
-    // candidate and resumed, it must choose as an uninterrupted run does.
+    // The default job: model selection over the full grid, CGLS.
+    auto full = FitStage2(*cap, s1->params, Stage2Options{});
+    ASSERT_TRUE(full.ok()) << full.status();
+
+    // Checkpointed selection (a smaller grid, to keep CI short), interrupted after its third
+    // candidate and resumed: it must choose and solve exactly as an uninterrupted run does.
     Stage2Options o;
+    o.view_degrees = {0, 1};
+    o.light_degrees = {0, 1};
+    o.anchor_counts = {1, 2};
+    o.strand_fractions = {0.25, 0.5};
     o.checkpoint = dir / "stage2_checkpoint.json";
     fs::remove(o.checkpoint);
-    auto full = FitStage2(*cap, s1->params, o);
-    ASSERT_TRUE(full.ok()) << full.status();
+    auto whole = FitStage2(*cap, s1->params, o);
+    ASSERT_TRUE(whole.ok()) << whole.status();
     fs::remove(o.checkpoint);
     std::atomic<bool> cancel{false};
     Stage2Control interrupted;
@@ -68,11 +76,11 @@ TEST(Stage2Small, ResidualBeatsStage1AndTheWholeImageBaseline) {
     resume.resume = true;
     auto resumed = FitStage2(*cap, s1->params, o, resume);
     ASSERT_TRUE(resumed.ok()) << resumed.status();
-    EXPECT_EQ(resumed->model.config().ToString(), full->model.config().ToString());
-    EXPECT_EQ(resumed->candidates.size(), full->candidates.size());
-    EXPECT_LT(resumed->passes, full->passes);  // the candidates done before the cut were not solved again
-    ASSERT_EQ(resumed->model.coeffs().size(), full->model.coeffs().size());
-    for (size_t i = 0; i < full->model.coeffs().size(); ++i) ASSERT_EQ(resumed->model.coeffs()[i], full->model.coeffs()[i]) << i;
+    EXPECT_EQ(resumed->model.config().ToString(), whole->model.config().ToString());
+    EXPECT_EQ(resumed->candidates.size(), whole->candidates.size());
+    EXPECT_LT(resumed->passes, whole->passes);  // the candidates done before the cut were not solved again
+    ASSERT_EQ(resumed->model.coeffs().size(), whole->model.coeffs().size());
+    for (size_t i = 0; i < whole->model.coeffs().size(); ++i) ASSERT_EQ(resumed->model.coeffs()[i], whole->model.coeffs()[i]) << i;
 
     Means ours = NovelLightMeans(*full);
     ASSERT_GT(ours.n, 0);
