@@ -1,9 +1,11 @@
 include(GoogleTest)
 
-# groomlight_add_gtest(NAME SOURCES a.cpp b.cpp LIBS lib... LABELS unit|integration|slow)
-# One executable per module; every TEST becomes one ctest entry carrying the labels.
+# groomlight_add_gtest(NAME SOURCES a.cpp b.cpp LIBS lib... LABELS unit|integration|slow
+#                      [FIXTURES fixture...])
+# One executable per module; every TEST becomes one ctest entry carrying the labels (and
+# requiring the fixtures, e.g. small_capture: the `small` capture made once per ctest run).
 function(groomlight_add_gtest name)
-  cmake_parse_arguments(ARG "" "TIMEOUT" "SOURCES;LIBS;LABELS" ${ARGN})
+  cmake_parse_arguments(ARG "" "TIMEOUT" "SOURCES;LIBS;LABELS;FIXTURES" ${ARGN})
   add_executable(${name} ${ARG_SOURCES})
   target_link_libraries(${name} PRIVATE ${ARG_LIBS} GTest::gtest GTest::gtest_main groomlight_warnings)
   target_compile_definitions(${name} PRIVATE
@@ -14,5 +16,5 @@ function(groomlight_add_gtest name)
     set(ARG_TIMEOUT 600)
   endif()
   gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60
-    PROPERTIES LABELS "${ARG_LABELS}" TIMEOUT ${ARG_TIMEOUT})
+    PROPERTIES LABELS "${ARG_LABELS}" TIMEOUT ${ARG_TIMEOUT} FIXTURES_REQUIRED "${ARG_FIXTURES}")
 endfunction()

@@ -185,12 +185,19 @@ int main(int argc, char** argv) {
         std::_Exit(1);
     });
     second.detach();
-    std::thread stopper([&] { runner.Stop(); });
-    auto deadline = t0 + std::chrono::duration<double>(drain_timeout_s);
+    std::atomic<bool> stopped{false};
+    std::thread stopper([&] { runner.Stop(); stopped = true; });
     server->Shutdown(std::chrono::system_clock::now() + std::chrono::seconds(2));
+    // Fits stop at their next iteration; one that does not within the bound is abandoned (its
+    // job is still RUNNING in the store, and the next start queues it again from its checkpoint).
+    while (!stopped && std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count() < drain_timeout_s)
+        std::this_thread::sleep_for(std::chrono::milliseconds(20));
+    if (!stopped) {
+        log->error("drain: fits did not stop within {} s; exiting, they resume on the next start", drain_timeout_s);
+        std::_Exit(1);
+    }
     stopper.join();
     log->info("drained in {:.2f} s", std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count());
-    (void)deadline;
     ::close(lock_fd);
     return 0;
 }

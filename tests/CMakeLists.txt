@@ -1,4 +1,11 @@
 # Cross-module and end-to-end tests (real binaries, real files).
+
+# The `small` capture, made once per ctest run for the slow tests that need it
+# (FIXTURES small_capture); a test binary run by hand makes it itself when it is missing.
+add_test(NAME synth_small_capture
+  COMMAND groomlight synth --preset small --overwrite --quiet --data ${GROOMLIGHT_SHARED_DATA}
+          --out ${CMAKE_BINARY_DIR}/test-output/small)
+set_tests_properties(synth_small_capture PROPERTIES FIXTURES_SETUP small_capture LABELS slow TIMEOUT 600)
 groomlight_add_gtest(groomlight_cli_tests SOURCES cli_test.cpp
   LIBS groomlight::geometry nlohmann_json::nlohmann_json LABELS integration)
 add_dependencies(groomlight_cli_tests groomlight)

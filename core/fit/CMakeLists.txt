@@ -12,5 +12,5 @@ endif()
 if(GROOMLIGHT_BUILD_TESTS)
   # Slow (about two minutes on two cores), but part of CI.
   groomlight_add_gtest(groomlight_fit_table1_tests SOURCES stage1_table1_test.cpp
-    LIBS groomlight::fit groomlight::synth LABELS slow)
+    LIBS groomlight::fit groomlight::synth LABELS slow FIXTURES small_capture)
 endif()

@@ -14,13 +14,16 @@ namespace {
 namespace fs = std::filesystem;
 
 TEST(Stage1Table1, VolumeBeatsHomogeneousAndCorrectivesDoNotHurt) {
-    fs::path dir = fs::path(GROOMLIGHT_TEST_OUTPUT) / "stage1" / "small";
-    auto config = synth::Preset("small");
-    ASSERT_TRUE(config.ok());
-    synth::SynthControl control;
-    control.overwrite = true;
-    auto made = synth::Synthesize(*config, dir, GROOMLIGHT_SHARED_DATA, control);
-    ASSERT_TRUE(made.ok()) << made.status();
+    // The ctest fixture small_capture makes it once per run (`groomlight synth --preset small`).
+    fs::path dir = fs::path(GROOMLIGHT_TEST_OUTPUT) / "small";
+    if (!fs::exists(dir / "capture.json")) {
+        auto config = synth::Preset("small");
+        ASSERT_TRUE(config.ok());
+        synth::SynthControl control;
+        control.overwrite = true;
+        auto made = synth::Synthesize(*config, dir, GROOMLIGHT_SHARED_DATA, control);
+        ASSERT_TRUE(made.ok()) << made.status();
+    }
     auto cap = capture::LoadCapture(dir);
     ASSERT_TRUE(cap.ok());
     auto scene = LoadCaptureScene(*cap);

@@ -12,5 +12,5 @@ endif()
 if(GROOMLIGHT_BUILD_TESTS)
   # Slow (a few minutes on two cores), but part of CI.
   groomlight_add_gtest(groomlight_stage2_small_tests SOURCES stage2_small_test.cpp
-    LIBS groomlight::stage2 groomlight::synth groomlight::fit LABELS slow)
+    LIBS groomlight::stage2 groomlight::synth groomlight::fit LABELS slow FIXTURES small_capture)
 endif()

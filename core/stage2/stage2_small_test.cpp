@@ -31,13 +31,16 @@ Means NovelLightMeans(const Stage2Result& r) {
 }
 
 TEST(Stage2Small, ResidualBeatsStage1AndTheWholeImageBaseline) {
-    fs::path dir = fs::path(GROOMLIGHT_TEST_OUTPUT) / "stage2" / "small";
-    auto config = synth::Preset("small");
-    ASSERT_TRUE(config.ok());
-    synth::SynthControl sc;
-    sc.overwrite = true;
-    auto made = synth::Synthesize(*config, dir, GROOMLIGHT_SHARED_DATA, sc);
-    ASSERT_TRUE(made.ok()) << made.status();
+    // The ctest fixture small_capture makes it once per run (`groomlight synth --preset small`).
+    fs::path dir = fs::path(GROOMLIGHT_TEST_OUTPUT) / "small";
+    if (!fs::exists(dir / "capture.json")) {
+        auto config = synth::Preset("small");
+        ASSERT_TRUE(config.ok());
+        synth::SynthControl control;
+        control.overwrite = true;
+        auto made = synth::Synthesize(*config, dir, GROOMLIGHT_SHARED_DATA, control);
+        ASSERT_TRUE(made.ok()) << made.status();
+    }
     auto cap = capture::LoadCapture(dir);
     ASSERT_TRUE(cap.ok());
     fit::Stage1Options s1o;
@@ -45,18 +48,16 @@ TEST(Stage2Small, ResidualBeatsStage1AndTheWholeImageBaseline) {
     auto s1 = fit::FitStage1(*cap, s1o);
     ASSERT_TRUE(s1.ok()) << s1.status();
 
-    // The default job: model selection over the full grid, CGLS.
-    auto full = FitStage2(*cap, s1->params, Stage2Options{});
-    ASSERT_TRUE(full.ok()) << full.status();
-
-    // Checkpointed selection (a smaller grid, to keep CI short), interrupted after its third
-    // candidate and resumed: it must choose and solve exactly as an uninterrupted run does.
+    // Checkpointed model selection with CGLS (on a smaller grid than the default, to keep CI
+    // short: it holds the model the default grid chooses here, see README), then the same run
+    // interrupted after its third candidate and resumed: it must choose and solve exactly as the
+    // uninterrupted run does.
     Stage2Options o;
     o.view_degrees = {0, 1};
     o.light_degrees = {0, 1};
     o.anchor_counts = {1, 2};
     o.strand_fractions = {0.25, 0.5};
-    o.checkpoint = dir / "stage2_checkpoint.json";
+    o.checkpoint = fs::path(GROOMLIGHT_TEST_OUTPUT) / "stage2_checkpoint.json";
     fs::remove(o.checkpoint);
     auto whole = FitStage2(*cap, s1->params, o);
     ASSERT_TRUE(whole.ok()) << whole.status();
@@ -82,6 +83,7 @@ TEST(Stage2Small, ResidualBeatsStage1AndTheWholeImageBaseline) {
     ASSERT_EQ(resumed->model.coeffs().size(), whole->model.coeffs().size());
     for (size_t i = 0; i < whole->model.coeffs().size(); ++i) ASSERT_EQ(resumed->model.coeffs()[i], whole->model.coeffs()[i]) << i;
 
+    const auto& full = whole;
     Means ours = NovelLightMeans(*full);
     ASSERT_GT(ours.n, 0);
     std::cerr << "held-out (all " << full->heldout_frames << " frames): stage 1 " << full->heldout_psnr_stage1_db << " dB, stage 1 + residual "
