@@ -38,7 +38,7 @@ echo '{"iterations": 150}' > "$out/fit.json"
 
 echo "== relight: a held-out camera under a light that is not in the capture (both stages)"
 "$gl" render --capture "$out/capture_small" --camera cam01 --assets "$out/assets_small" \
-  --light 0.9 1.2 -0.7 --light-intensity 0.8 0.7 0.6 --spp 64 --bounces 6 \
+  --light 0.9 2.0 1.0 --light-intensity 9 8.5 8 --spp 64 --bounces 6 \
   -o "$out/relit_cam01.exr" --png "$out/relit_cam01.png"
 
 stop_daemon
