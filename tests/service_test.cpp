@@ -440,6 +440,39 @@ TEST(Service, CancelInEveryState) {
     EXPECT_EQ(late.status().code(), absl::StatusCode::kFailedPrecondition);
 }
 
+TEST(Service, LimitsAnswerResourceExhausted) {
+    Daemon d(FreshState("limits"), {"--max-queued-jobs", "1", "--max-blob-mib", "1"});
+    ASSERT_TRUE(d.Start()) << d.log();
+    auto c = d.Client();
+    auto cap = c.UploadCapture(TinyCapture());
+    ASSERT_TRUE(cap.ok()) << cap.status();
+    auto a = c.CreateJob(Spec(cap->name(), v1::STAGE_1, kLongConfig), "");
+    ASSERT_TRUE(a.ok());
+    ASSERT_TRUE(WaitFor(c, a->name(), [](const v1::Job& j) { return j.state() == v1::RUNNING; }).ok());
+    auto b = c.CreateJob(Spec(cap->name(), v1::STAGE_1, kLongConfig), "");
+    ASSERT_TRUE(b.ok()) << b.status();  // one queued job is within the limit
+    auto over = c.CreateJob(Spec(cap->name(), v1::STAGE_1, kLongConfig), "");
+    ASSERT_FALSE(over.ok());
+    EXPECT_EQ(over.status().code(), absl::StatusCode::kResourceExhausted) << over.status();
+    EXPECT_NE(std::string(over.status().message()).find("principal:local"), std::string::npos) << over.status();
+    // A blob over --max-blob-mib is refused before any byte is stored.
+    std::string big(size_t(2) << 20, 'x');
+    ContentDigest dg = DigestOfBytes(big);
+    auto ctx = c.Context();
+    v1::WriteResponse resp;
+    auto w = c.blobs().Write(ctx.get(), &resp);
+    v1::WriteRequest r;
+    r.set_resource_name("uploads/big/blobs/" + dg.hash + "/" + std::to_string(dg.size));
+    r.set_data(big.substr(0, 1 << 19));
+    w->Write(r);
+    w->WritesDone();
+    EXPECT_EQ(w->Finish().error_code(), grpc::StatusCode::RESOURCE_EXHAUSTED);
+    // A page size below zero is invalid; a huge one is coerced.
+    EXPECT_EQ(c.ListJobs(-1, "", v1::STATE_UNSPECIFIED).status().code(), absl::StatusCode::kInvalidArgument);
+    EXPECT_EQ(c.ListJobs(100000, "", v1::STATE_UNSPECIFIED)->jobs_size(), 2);
+    for (const auto* j : {&*a, &*b}) EXPECT_TRUE(c.Control("cancel", j->name()).ok());
+}
+
 TEST(Service, TokensAndOwnership) {
     fs::path state = FreshState("auth");
     fs::path tokens = kOut / "tokens.txt";
