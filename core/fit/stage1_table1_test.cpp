@@ -16,14 +16,8 @@ namespace fs = std::filesystem;
 TEST(Stage1Table1, VolumeBeatsHomogeneousAndCorrectivesDoNotHurt) {
     // The ctest fixture small_capture makes it once per run (`groomlight synth --preset small`).
     fs::path dir = fs::path(GROOMLIGHT_TEST_OUTPUT) / "small";
-    if (!fs::exists(dir / "capture.json")) {
-        auto config = synth::Preset("small");
-        ASSERT_TRUE(config.ok());
-        synth::SynthControl control;
-        control.overwrite = true;
-        auto made = synth::Synthesize(*config, dir, GROOMLIGHT_SHARED_DATA, control);
-        ASSERT_TRUE(made.ok()) << made.status();
-    }
+    Status made = synth::EnsurePresetCapture("small", dir, GROOMLIGHT_SHARED_DATA);
+    ASSERT_TRUE(made.ok()) << made;
     auto cap = capture::LoadCapture(dir);
     ASSERT_TRUE(cap.ok());
     auto scene = LoadCaptureScene(*cap);

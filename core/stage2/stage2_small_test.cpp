@@ -33,14 +33,8 @@ Means NovelLightMeans(const Stage2Result& r) {
 TEST(Stage2Small, ResidualBeatsStage1AndTheWholeImageBaseline) {
     // The ctest fixture small_capture makes it once per run (`groomlight synth --preset small`).
     fs::path dir = fs::path(GROOMLIGHT_TEST_OUTPUT) / "small";
-    if (!fs::exists(dir / "capture.json")) {
-        auto config = synth::Preset("small");
-        ASSERT_TRUE(config.ok());
-        synth::SynthControl control;
-        control.overwrite = true;
-        auto made = synth::Synthesize(*config, dir, GROOMLIGHT_SHARED_DATA, control);
-        ASSERT_TRUE(made.ok()) << made.status();
-    }
+    Status made = synth::EnsurePresetCapture("small", dir, GROOMLIGHT_SHARED_DATA);
+    ASSERT_TRUE(made.ok()) << made;
     auto cap = capture::LoadCapture(dir);
     ASSERT_TRUE(cap.ok());
     fit::Stage1Options s1o;

@@ -68,6 +68,17 @@ TEST(Synth, TinyPassesTheCaptureCheck) {
     for (const auto& f : report.floors) EXPECT_TRUE(std::isfinite(f.floor_psnr_db)) << f.camera << " " << f.light;
 }
 
+TEST(Synth, EnsurePresetCaptureMakesItOnce) {
+    fs::path dir = kOut / "ensure-tiny";
+    fs::remove_all(dir);
+    ASSERT_TRUE(EnsurePresetCapture("tiny", dir, GROOMLIGHT_SHARED_DATA).ok());
+    ASSERT_TRUE(fs::exists(dir / "capture.json"));
+    auto written = fs::last_write_time(dir / "capture.json");
+    ASSERT_TRUE(EnsurePresetCapture("tiny", dir, GROOMLIGHT_SHARED_DATA).ok());
+    EXPECT_EQ(fs::last_write_time(dir / "capture.json"), written) << "an existing capture is kept";
+    EXPECT_FALSE(EnsurePresetCapture("no-such-preset", kOut / "ensure-none", GROOMLIGHT_SHARED_DATA).ok());
+}
+
 TEST(Synth, SameSeedSameCaptureWhateverTheThreadCount) {
     SynthConfig c = Tiny({"render/train_spp=4", "render/truth_spp=8"});
     fs::path a, b;

@@ -78,6 +78,14 @@ capture::Image ContactSheet(const std::vector<std::vector<const capture::Image*>
 
 }  // namespace
 
+Status EnsurePresetCapture(const std::string& preset, const fs::path& dir, const fs::path& data_dir) {
+    if (fs::exists(dir / "capture.json")) return Status();
+    GROOMLIGHT_ASSIGN_OR_RETURN(SynthConfig config, Preset(preset));
+    SynthControl control;
+    control.overwrite = true;
+    return Synthesize(config, dir, data_dir, control).status();
+}
+
 StatusOr<SynthReport> Synthesize(const SynthConfig& config, const fs::path& out_dir, const fs::path& data_dir,
                                  const SynthControl& control) {
     GROOMLIGHT_RETURN_IF_ERROR(ValidateSynthConfig(config));
