@@ -111,15 +111,9 @@ int main(int argc, char** argv) {
     }
     if (dir.empty()) {
         dir = std::string(GROOMLIGHT_BENCH_DATA) + "/" + preset;
-        if (!std::filesystem::exists(dir + "/capture.json")) {
-            auto config = synth::Preset(preset);
-            if (!config.ok()) { std::fprintf(stderr, "%s\n", std::string(config.status().message()).c_str()); return 2; }
-            std::printf("generating the %s capture in %s ...\n", preset.c_str(), dir.c_str());
-            synth::SynthControl control;
-            control.overwrite = true;
-            auto r = synth::Synthesize(*config, dir, GROOMLIGHT_SHARED_DATA, control);
-            if (!r.ok()) { std::fprintf(stderr, "%s\n", std::string(r.status().message()).c_str()); return 1; }
-        }
+        if (!std::filesystem::exists(dir + "/capture.json")) std::printf("generating the %s capture in %s ...\n", preset.c_str(), dir.c_str());
+        Status made = synth::EnsurePresetCapture(preset, dir, GROOMLIGHT_SHARED_DATA);
+        if (!made.ok()) { std::fprintf(stderr, "%s\n", std::string(made.message()).c_str()); return ExitCodeFor(made); }
     }
     auto cap = capture::LoadCapture(dir);
     if (!cap.ok()) { std::fprintf(stderr, "%s\n", std::string(cap.status().message()).c_str()); return 1; }

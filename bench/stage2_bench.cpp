@@ -114,16 +114,9 @@ void PrintRun(const char* name, const RunFigures& f) {
 
 // Makes the preset's capture (if absent) and a 150-iteration stage-1 fit of it (if absent).
 int Prepare(const std::string& preset, const std::string& cap_dir, const std::string& assets_dir) {
-    if (!fs::exists(cap_dir + "/capture.json")) {
-        auto config = synth::Preset(preset);
-        if (!config.ok()) { std::fprintf(stderr, "%s\n", std::string(config.status().message()).c_str()); return 2; }
-        std::printf("generating the %s capture in %s ...\n", preset.c_str(), cap_dir.c_str());
-        std::fflush(stdout);
-        synth::SynthControl control;
-        control.overwrite = true;
-        auto r = synth::Synthesize(*config, cap_dir, GROOMLIGHT_SHARED_DATA, control);
-        if (!r.ok()) { std::fprintf(stderr, "%s\n", std::string(r.status().message()).c_str()); return 1; }
-    }
+    if (!fs::exists(cap_dir + "/capture.json")) std::printf("generating the %s capture in %s ...\n", preset.c_str(), cap_dir.c_str());
+    Status made = synth::EnsurePresetCapture(preset, cap_dir, GROOMLIGHT_SHARED_DATA);
+    if (!made.ok()) { std::fprintf(stderr, "%s\n", std::string(made.message()).c_str()); return ExitCodeFor(made); }
     auto cap = capture::LoadCapture(cap_dir);
     if (!cap.ok()) { std::fprintf(stderr, "%s\n", std::string(cap.status().message()).c_str()); return 1; }
     if (!fs::exists(assets_dir + "/appearance.json")) {

@@ -107,7 +107,7 @@ std::shared_ptr<JobRunner::Running> JobRunner::RunningOf(int64_t id) {
     return it == running_.end() ? nullptr : it->second;
 }
 
-void JobRunner::WaitForEvent(int64_t, int64_t, double timeout_s) {
+void JobRunner::WaitForEvent(double timeout_s) {
     std::unique_lock lock(mu_);
     uint64_t epoch = event_epoch_;
     event_cv_.wait_for(lock, std::chrono::duration<double>(timeout_s), [&] { return event_epoch_ != epoch || stopping_.load(); });

@@ -51,8 +51,8 @@ public:
     StatusOr<v1::Job> Resume(int64_t id);
     StatusOr<v1::Job> Retry(int64_t id);
 
-    /// Blocks until job `id` has an event after `after_sequence`, or the timeout, or Stop.
-    void WaitForEvent(int64_t id, int64_t after_sequence, double timeout_s);
+    /// Blocks until any job gets an event, or the timeout, or Stop (callers re-read the store).
+    void WaitForEvent(double timeout_s);
     bool stopping() const { return stopping_.load(); }
     std::filesystem::path LogPath(int64_t id, int attempt) const;
 

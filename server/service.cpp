@@ -179,11 +179,17 @@ public:
         if (n_missing > 0)
             return ToGrpc(absl::FailedPreconditionError(StrCat("MISSING_BLOB: ", n_missing, " files not uploaded: ", missing, n_missing > 3 ? ", ..." : "")));
         ContentDigest digest = CanonicalManifestDigest(m);
+        const std::string name = "captures/" + digest.hash;
+        // Content-addressed: a capture this principal already has was validated when it was made.
+        if (auto existing = ctx_.store->GetCapture(principal, name); existing.ok()) {
+            *out = *existing;
+            return grpc::Status::OK;
+        }
         auto dir = ctx_.captures->Materialise(m, digest);
         if (!dir.ok()) return ToGrpc(dir.status());
         GL_TRY(CaptureLibrary::Validate(*dir));
         v1::Capture c;
-        c.set_name("captures/" + digest.hash);
+        c.set_name(name);
         c.mutable_manifest_digest()->set_hash(digest.hash);
         c.mutable_manifest_digest()->set_size_bytes(digest.size);
         c.set_total_bytes(digest.size);
@@ -191,11 +197,7 @@ public:
         c.set_create_time_unix_ms(NowUnixMs());
         c.set_owner(principal);
         *c.mutable_manifest() = m;
-        if (!req->validate_only()) {
-            auto existing = ctx_.store->GetCapture(principal, c.name());
-            if (existing.ok()) c = *existing;
-            else GL_TRY(ctx_.store->PutCapture(c));
-        }
+        if (!req->validate_only()) GL_TRY(ctx_.store->PutCapture(c));
         *out = c;
         return grpc::Status::OK;
     }
@@ -342,7 +344,7 @@ public:
             *out = *job;
             if (IsTerminal(job->state()) || std::chrono::steady_clock::now() >= deadline || sc->IsCancelled() || ctx_.runner->stopping())
                 return grpc::Status::OK;
-            ctx_.runner->WaitForEvent(0, 0, 0.1);
+            ctx_.runner->WaitForEvent(0.1);
         }
     }
 
@@ -386,7 +388,7 @@ public:
                 if (!writer->Write(hb)) return grpc::Status(grpc::StatusCode::CANCELLED, "client went away");
                 last_write = std::chrono::steady_clock::now();
             }
-            ctx_.runner->WaitForEvent(id, last, 0.1);
+            ctx_.runner->WaitForEvent(0.1);
         }
     }
 
@@ -423,7 +425,7 @@ public:
             if (!req->follow() || attempt_over) return grpc::Status::OK;
             if ((ctx_.draining && ctx_.draining->load()) || ctx_.runner->stopping())
                 return grpc::Status(grpc::StatusCode::UNAVAILABLE, "server shutting down; reconnect at the offset");
-            ctx_.runner->WaitForEvent(id, 0, 0.1);
+            ctx_.runner->WaitForEvent(0.1);
         }
     }
 

@@ -1,13 +1,8 @@
 // groomlight fit --local: fit both stages on this machine (the service runs the same jobs).
 #include <unistd.h>
 
-#include <chrono>
 #include <cmath>
-#include <fstream>
 #include <iostream>
-#include <sstream>
-
-#include <nlohmann/json.hpp>
 
 #include "client/commands/commands.h"
 #include "client/commands/progress.h"
@@ -17,8 +12,6 @@
 
 namespace groomlight::cli {
 namespace {
-
-using nlohmann::json;
 
 struct FitArgs {
     std::string capture, out, config, variant, checkpoint, stage = "both";

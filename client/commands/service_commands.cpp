@@ -117,9 +117,7 @@ int WatchToEnd(client::ServiceClient& c, const ConnectArgs& a, const std::string
     });
     if (!job.ok()) return ReportError(job.status());
     if (!a.json) PrintJob(*job, false);
-    if (job->state() == v1::SUCCEEDED) return 0;
-    if (job->state() == v1::FAILED) return ExitCodeFor(Status(absl::StatusCode(job->error().code()), job->error().message())) == 0 ? 1 : 1;
-    return 1;
+    return job->state() == v1::SUCCEEDED ? 0 : 1;
 }
 
 StatusOr<std::string> ReadConfig(const std::string& path) {

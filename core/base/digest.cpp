@@ -23,7 +23,6 @@ Sha256::~Sha256() { EVP_MD_CTX_free(impl_->ctx); }
 
 void Sha256::Update(const void* data, size_t size) {
     EVP_DigestUpdate(impl_->ctx, data, size);
-    size_ += int64_t(size);
 }
 
 std::string Sha256::HexDigest() {

@@ -32,7 +32,6 @@ public:
 private:
     struct Impl;
     std::unique_ptr<Impl> impl_;
-    int64_t size_ = 0;
 };
 
 ContentDigest DigestOfBytes(std::string_view bytes);
