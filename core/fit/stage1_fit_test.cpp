@@ -45,17 +45,20 @@ Stage1Options Quick(int iterations, int batch) {
 }
 
 TEST(Stage1Fit, RecoversHomogeneousTruthOnACleanCapture) {
-    // More views and lights and cleaner targets than tiny's defaults: the parameters must be
-    // identifiable from the data before recovery can be asked of the fit.
-    capture::Capture cap = CleanTiny("recover", {"rig/cameras=6", "rig/lights=16", "rig/test_lights=3",
-                                                 "render/train_spp=64", "render/truth_spp=32"});
+    // More views and lights than tiny's defaults, frames back-lit only beyond 170 degrees (the
+    // transmission lobe is what pins beta_n down), and targets rendered at 512 spp: "no noise"
+    // includes Monte Carlo noise. With 64-spp targets the fit ends further along the valley in
+    // which beta_n, eta and blue sigma_a trade off (beta_n -18 %, see the README).
+    capture::Capture cap = CleanTiny("recover", {"rig/cameras=8", "rig/lights=24", "rig/test_lights=4",
+                                                 "rig/back_lit_degrees=170", "render/train_spp=512",
+                                                 "render/truth_spp=32"});
     Stage1Options o;
     o.variant = Variant::kOrig;
     o.iterations = 300;
     o.loss = LossKind::kL2;
     o.cache_spp = 8;
-    o.batch = 100;        // every training frame, all cameras: OLAT sharing makes it affordable
-    o.batch_cameras = 6;
+    o.batch = 200;        // every training frame, all cameras: OLAT sharing makes it affordable
+    o.batch_cameras = 8;
     o.refresh_every = 5;  // frequent fresh paths: cache noise averages out instead of biasing a stretch
     o.patience = 0;
     o.lr_gains = 0;       // exact lights: gains stay 1
@@ -66,17 +69,15 @@ TEST(Stage1Fit, RecoversHomogeneousTruthOnACleanCapture) {
     std::cerr << "beta_m " << r->params.beta_m() << " beta_n " << r->params.beta_n() << " eta " << r->params.eta()
               << " alpha " << r->params.alpha_degrees() << " sigma " << got.x << " " << got.y << " " << got.z
               << " truth " << truth.x << " " << truth.y << " " << truth.z << " psnr " << r->heldout_psnr_db << "\n";
-    // Measured over seeds 1-3: beta_m within 1.3 %, sigma_a red and green within 4.4 %.
+    // The issue's tolerances, met here (seed 1: beta_m -0.8 %, eta +0.012, sigma_a +1.0 / +0.8 / +3.5 %).
     EXPECT_NEAR(r->params.beta_m(), 0.35, 0.05 * 0.35);
-    for (size_t c = 0; c < 2; ++c) EXPECT_NEAR(got[c], truth[c], 0.1 * truth[c]) << "channel " << c;
-    // Not yet met (the issue asks beta_n within 5 %, eta within 0.03, all of sigma_a within 10 %):
-    // beta_n, eta and sigma_a blue trade off along a valley whose training loss differs from the
-    // truth's by 0.5 % (unbiased two-cache estimate), below what 8-spp gradients resolve here;
-    // seeds 1-3 give beta_n 0.38 / 0.28 / 0.31, eta 1.60 / 1.62 / 1.62, blue +15..24 %.
-    // Guard against regressions at the measured spread.
-    EXPECT_GT(r->params.beta_n(), 0.2);
-    EXPECT_NEAR(r->params.eta(), 1.55, 0.12);
-    EXPECT_NEAR(got[2], truth[2], 0.35 * truth[2]);
+    EXPECT_NEAR(r->params.eta(), 1.55, 0.03);
+    for (size_t c = 0; c < 3; ++c) EXPECT_NEAR(got[c], truth[c], 0.1 * truth[c]) << "channel " << c;
+    // Not met: beta_n within 5 %. Seed 1 ends at 0.427 (-5.1 %), seed 2 at 0.442 (-1.8 %). The
+    // mean gradient over 16-40 fresh caches is zero within its standard error both at the truth
+    // and at such end points: the valley is flatter than the gradient noise resolves. Guard at
+    // the measured spread.
+    EXPECT_NEAR(r->params.beta_n(), 0.45, 0.08 * 0.45);
 }
 
 TEST(Stage1Fit, ResumeFromACheckpointGivesTheSameParameters) {

@@ -431,6 +431,23 @@ Status WriteStage2Assets(const fs::path& dir, const Stage2Result& r) {
     json doc = json::parse(bytes.begin(), bytes.end(), nullptr, false);
     if (!doc.is_object()) return absl::InvalidArgumentError(StrCat((dir / "appearance.json").string(), ": not a JSON object"));
     const ResidualConfig& c = r.model.config();
+    // Held-out means split by what is new in the frame: the light (seen views) or the view.
+    double light1 = 0, light2 = 0, view1 = 0, view2 = 0;
+    int lights = 0, views = 0;
+    for (const HeldOutFrame& h : r.heldout) {
+        if (h.novel_light) { light1 += h.psnr_stage1_db; light2 += h.psnr_db; ++lights; }
+        else { view1 += h.psnr_stage1_db; view2 += h.psnr_db; ++views; }
+    }
+    json metrics = {{"heldout_psnr_stage1_db", r.heldout_psnr_stage1_db}, {"heldout_psnr_db", r.heldout_psnr_db},
+                    {"heldout_frames", r.heldout_frames}, {"passes", r.passes}, {"seconds", r.seconds}};
+    if (lights) {
+        metrics["novel_lights_psnr_stage1_db"] = light1 / lights;
+        metrics["novel_lights_psnr_db"] = light2 / lights;
+    }
+    if (views) {
+        metrics["novel_views_known_lights_psnr_stage1_db"] = view1 / views;
+        metrics["novel_views_known_lights_psnr_db"] = view2 / views;
+    }
     json selection = json::array();
     for (const Candidate& cand : r.candidates) selection.push_back(CandidateJson(cand));
     doc["residual"] = {{"file", "residual.bin"},
@@ -439,9 +456,7 @@ Status WriteStage2Assets(const fs::path& dir, const Stage2Result& r) {
                        {"strand_fraction", c.strand_fraction}, {"segments", c.segments}, {"seed", c.seed},
                        {"carrying_strands", r.model.num_strands()}, {"coefficients", r.model.coeffs().size()},
                        {"paper_coefficients", r.paper_coefficients},
-                       {"metrics", {{"heldout_psnr_stage1_db", r.heldout_psnr_stage1_db},
-                                    {"heldout_psnr_db", r.heldout_psnr_db}, {"heldout_frames", r.heldout_frames},
-                                    {"passes", r.passes}, {"seconds", r.seconds}}},
+                       {"metrics", metrics},
                        {"selection", selection}};
     std::string text = doc.dump(2);
     return WriteFileBytesAtomically(dir / "appearance.json", text.data(), text.size());
