@@ -33,7 +33,13 @@ struct Stage1Options {
     /// The batch's images come from this many random cameras (their lights share the camera's
     /// cached paths, so more lights per camera cost little: OLAT sharing).
     int batch_cameras = 2;
-    double lr_globals = 0.03, lr_sigma = 0.05, lr_rotation = 0.05, lr_gains = 0.01;
+    double lr_globals = 0.03, lr_sigma = 0.05, lr_rotation = 0.05;
+    /// Light gains learn slowly: each light's gain is seen through few images, and a fast gain
+    /// absorbs the model's light-dependent errors on the training views instead of the light's
+    /// calibration error. On `small` (3 % intensity errors) lr 0.01 gave 36.34 dB held-out for
+    /// stage 1, 0.002 gave 36.71 and frozen gains 36.92; with stage 2 on top, 0.002 is best
+    /// (37.02 against 36.75 and 36.92), so stage 2 takes over what the gains no longer overfit.
+    double lr_gains = 0.002;
     double final_lr_fraction = 0.1;  ///< exponential decay to this fraction at the last iteration
     double average_from = 0.5;       ///< the result averages the iterates from this fraction of the run on
     LossKind loss = LossKind::kL1;

@@ -83,8 +83,8 @@ TEST(Stage2Small, ResidualBeatsStage1AndTheWholeImageBaseline) {
     std::cerr << "held-out (all " << full->heldout_frames << " frames): stage 1 " << full->heldout_psnr_stage1_db << " dB, stage 1 + residual "
               << full->heldout_psnr_db << " dB; novel lights (" << ours.n << "): " << ours.stage1 << " -> " << ours.with << " dB; chose "
               << full->model.config().ToString() << "\n";
-    // Measured on this capture: +0.4 dB on all held-out frames, +0.7 on novel views under known
-    // lights, about +0.05 on novel lights (the issue asks +0.7 there; not reached, see docs).
+    // Measured on this capture: +0.31 dB on all held-out frames, +0.37 on novel views under known
+    // lights, +0.23 on novel lights (the issue asks +0.7 there; not reached, see the README).
     EXPECT_GE(full->heldout_psnr_db, full->heldout_psnr_stage1_db + 0.25);
     EXPECT_GE(ours.with, ours.stage1 - 0.05);
 
