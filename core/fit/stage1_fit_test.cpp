@@ -47,9 +47,9 @@ Stage1Options Quick(int iterations, int batch) {
 TEST(Stage1Fit, RecoversHomogeneousTruthOnACleanCapture) {
     // More views and lights than tiny's defaults, frames back-lit only beyond 170 degrees (the
     // transmission lobe is what pins beta_n down), and targets rendered at 512 spp: "no noise"
-    // includes Monte Carlo noise. With 64-spp targets the fit ends further along the valley in
-    // which beta_n, eta and blue sigma_a trade off (beta_n -18 %, see the README).
-    capture::Capture cap = CleanTiny("recover", {"rig/cameras=8", "rig/lights=24", "rig/test_lights=4",
+    // includes Monte Carlo noise. With 64-spp targets or 8 x 24 frames the fit ends further along
+    // the valley in which beta_n, eta and blue sigma_a trade off (see the README).
+    capture::Capture cap = CleanTiny("recover", {"rig/cameras=10", "rig/lights=32", "rig/test_lights=4",
                                                  "rig/back_lit_degrees=170", "render/train_spp=512",
                                                  "render/truth_spp=32"});
     Stage1Options o;
@@ -57,8 +57,8 @@ TEST(Stage1Fit, RecoversHomogeneousTruthOnACleanCapture) {
     o.iterations = 300;
     o.loss = LossKind::kL2;
     o.cache_spp = 8;
-    o.batch = 200;        // every training frame, all cameras: OLAT sharing makes it affordable
-    o.batch_cameras = 8;
+    o.batch = 400;        // every training frame, all cameras: OLAT sharing makes it affordable
+    o.batch_cameras = 10;
     o.refresh_every = 5;  // frequent fresh paths: cache noise averages out instead of biasing a stretch
     o.patience = 0;
     o.lr_gains = 0;       // exact lights: gains stay 1
@@ -69,15 +69,12 @@ TEST(Stage1Fit, RecoversHomogeneousTruthOnACleanCapture) {
     std::cerr << "beta_m " << r->params.beta_m() << " beta_n " << r->params.beta_n() << " eta " << r->params.eta()
               << " alpha " << r->params.alpha_degrees() << " sigma " << got.x << " " << got.y << " " << got.z
               << " truth " << truth.x << " " << truth.y << " " << truth.z << " psnr " << r->heldout_psnr_db << "\n";
-    // The tolerances, met here (seed 1: beta_m -0.8 %, eta +0.012, sigma_a +1.0 / +0.8 / +3.5 %).
+    // The tolerances. Measured: seed 1 beta_m +0.3 %, beta_n -3.8 %, eta +0.007, sigma_a
+    // +0.5 / +0.4 / +2.8 %; seed 2 -0.7 %, -1.2 %, +0.006, +0.0 / +0.1 / +3.2 %.
     EXPECT_NEAR(r->params.beta_m(), 0.35, 0.05 * 0.35);
+    EXPECT_NEAR(r->params.beta_n(), 0.45, 0.05 * 0.45);
     EXPECT_NEAR(r->params.eta(), 1.55, 0.03);
     for (size_t c = 0; c < 3; ++c) EXPECT_NEAR(got[c], truth[c], 0.1 * truth[c]) << "channel " << c;
-    // Not met: beta_n within 5 %. Seed 1 ends at 0.427 (-5.1 %), seed 2 at 0.442 (-1.8 %). The
-    // mean gradient over 16-40 fresh caches is zero within its standard error both at the truth
-    // and at such end points: the valley is flatter than the gradient noise resolves. Guard at
-    // the measured spread.
-    EXPECT_NEAR(r->params.beta_n(), 0.45, 0.08 * 0.45);
 }
 
 TEST(Stage1Fit, ResumeFromACheckpointGivesTheSameParameters) {

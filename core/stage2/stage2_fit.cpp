@@ -329,19 +329,23 @@ StatusOr<Stage2Result> FitStage2(const capture::Capture& capture, const fit::Sta
 
     ResidualConfig chosen = o.model;
     if (o.select) {
-        // Coordinate-wise search from the largest model: each knob lowered alone, then the
-        // combination of the smallest values that kept each within the tolerance.
+        // Coordinate-wise search in two steps, so that no candidate carries both the largest
+        // degrees and every strand: (1) from the largest l_v, l_l and k on the smallest strand
+        // fraction, each knob lowered alone, then the combination of the smallest values that kept
+        // each within the tolerance; (2) that model on each larger strand fraction.
         ResidualConfig top = o.model;
         top.view_degree = *std::max_element(o.view_degrees.begin(), o.view_degrees.end());
         top.light_degree = *std::max_element(o.light_degrees.begin(), o.light_degrees.end());
         top.anchors = *std::max_element(o.anchor_counts.begin(), o.anchor_counts.end());
-        top.strand_fraction = *std::max_element(o.strand_fractions.begin(), o.strand_fractions.end());
+        top.strand_fraction = *std::min_element(o.strand_fractions.begin(), o.strand_fractions.end());
         std::vector<ResidualConfig> plan{top};
         for (int v : o.view_degrees) if (v != top.view_degree) { auto c = top; c.view_degree = v; plan.push_back(c); }
         for (int l : o.light_degrees) if (l != top.light_degree) { auto c = top; c.light_degree = l; plan.push_back(c); }
         for (int k : o.anchor_counts) if (k != top.anchors) { auto c = top; c.anchors = k; plan.push_back(c); }
-        for (double f : o.strand_fractions) if (f != top.strand_fraction) { auto c = top; c.strand_fraction = f; plan.push_back(c); }
-        planned = int(plan.size()) + 2;
+        std::vector<double> larger;
+        for (double f : o.strand_fractions) if (f != top.strand_fraction) larger.push_back(f);
+        std::sort(larger.begin(), larger.end());
+        planned = int(plan.size()) + 1 + int(larger.size()) + 1;
         for (const ResidualConfig& c : plan) {
             if (cancelled()) return absl::CancelledError("stage 2 cancelled");
             GROOMLIGHT_ASSIGN_OR_RETURN(const Candidate* cand, evaluate(c));
@@ -353,18 +357,23 @@ StatusOr<Stage2Result> FitStage2(const capture::Capture& capture, const fit::Sta
         // Smallest value of each knob whose single-knob candidate stays within the tolerance.
         ResidualConfig combined = top;
         for (const Candidate& c : done) {
-            if (!within(c)) continue;
-            if (c.config.light_degree == top.light_degree && c.config.anchors == top.anchors && c.config.strand_fraction == top.strand_fraction)
+            if (!within(c) || c.config.strand_fraction != top.strand_fraction) continue;
+            if (c.config.light_degree == top.light_degree && c.config.anchors == top.anchors)
                 combined.view_degree = std::min(combined.view_degree, c.config.view_degree);
-            if (c.config.view_degree == top.view_degree && c.config.anchors == top.anchors && c.config.strand_fraction == top.strand_fraction)
+            if (c.config.view_degree == top.view_degree && c.config.anchors == top.anchors)
                 combined.light_degree = std::min(combined.light_degree, c.config.light_degree);
-            if (c.config.view_degree == top.view_degree && c.config.light_degree == top.light_degree && c.config.strand_fraction == top.strand_fraction)
+            if (c.config.view_degree == top.view_degree && c.config.light_degree == top.light_degree)
                 combined.anchors = std::min(combined.anchors, c.config.anchors);
-            if (c.config.view_degree == top.view_degree && c.config.light_degree == top.light_degree && c.config.anchors == top.anchors)
-                combined.strand_fraction = std::min(combined.strand_fraction, c.config.strand_fraction);
         }
         GROOMLIGHT_ASSIGN_OR_RETURN(const Candidate* comb, evaluate(combined));
         best = std::max(best, comb->validation_psnr_db);
+        for (double f : larger) {
+            if (cancelled()) return absl::CancelledError("stage 2 cancelled");
+            ResidualConfig c = combined;
+            c.strand_fraction = f;
+            GROOMLIGHT_ASSIGN_OR_RETURN(const Candidate* cand, evaluate(c));
+            best = std::max(best, cand->validation_psnr_db);
+        }
         // The smallest evaluated model within the tolerance of the best.
         const Candidate* pick = nullptr;
         for (const Candidate& c : done)
