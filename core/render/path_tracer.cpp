@@ -139,7 +139,9 @@ public:
                 float d = std::sqrt(d2);
                 Vec3f wi = to / d;
                 float sheen = 0;
-                Vec3f F = eval(wi, nullptr, sheen) + Vec3f(sheen, sheen, sheen);
+                // Two statements: the operands of + are unsequenced, and the sheen is an output of eval.
+                Vec3f F = eval(wi, nullptr, sheen);
+                F += Vec3f(sheen, sheen, sheen);
                 if (F.x <= 0 && F.y <= 0 && F.z <= 0) continue;
                 ++st.shadow;
                 if (scene_.Occluded(origin, wi, 0.f, d * (1 - 1e-4f), self)) continue;

@@ -227,6 +227,38 @@ TEST(PathTracer, OlatImagesEqualSingleLightRenders) {
     }
 }
 
+// The truth-only sheen adds light, never removes it, and only on strands that carry it; its
+// width changes the image (a regression: an unsequenced read once left it out of every render).
+TEST(PathTracer, SheenAddsLightOnItsStrands) {
+    auto strands = SintelSubset(300);
+    auto scene = HairScene::Create(strands, nullptr, {CurveBasis::kLinear, 2e-4f});
+    ASSERT_TRUE(scene.ok());
+    std::vector<capture::PointLight> lights = {{"A", {0.4, 1.9, 0.6}, {1, 1, 1}}, {"B", {0.0, 1.6, 1.2}, {1, 1, 1}}};
+    RenderSettings settings;
+    settings.spp = 4;
+    settings.max_bounces = 1;  // direct light only: the sheen's whole effect
+    HairMaterial plain, sheen, wide;
+    sheen.strand_glint.assign(strands.num_strands(), 1.5f);
+    wide = sheen;
+    wide.glint_width_degrees = 4 * sheen.glint_width_degrees;
+    auto a = RenderOlat(**scene, plain, FrontCamera(20), lights, settings);
+    auto b = RenderOlat(**scene, sheen, FrontCamera(20), lights, settings);
+    auto c = RenderOlat(**scene, wide, FrontCamera(20), lights, settings);
+    ASSERT_TRUE(a.ok() && b.ok() && c.ok());
+    for (size_t k = 0; k < lights.size(); ++k) {
+        double sum_a = 0, sum_b = 0, sum_c = 0;
+        for (size_t i = 0; i < (*a)[k].pixels.size(); ++i) {
+            if (i % 4 == 3) continue;  // coverage channel
+            EXPECT_GE((*b)[k].pixels[i], (*a)[k].pixels[i] - 1e-6f) << "light " << k << " value " << i;
+            sum_a += (*a)[k].pixels[i];
+            sum_b += (*b)[k].pixels[i];
+            sum_c += (*c)[k].pixels[i];
+        }
+        EXPECT_GT(sum_b, sum_a * 1.001) << "light " << k;
+        EXPECT_GT(sum_c, sum_b * 1.001) << "light " << k;  // a wider lobe reaches more pixels
+    }
+}
+
 TEST(HairScene, HeadOnlySceneHasNoHair) {
     auto head = geometry::ReadHeadMesh(kData / "sintel/head.obj");
     ASSERT_TRUE(head.ok()) << head.status();
