@@ -28,7 +28,10 @@ StatusOr<Variant> ParseVariant(const std::string& name);
 struct Stage1Options {
     Variant variant = Variant::kFull;
     VolumeSize sigma_volume{4, 8, 8}, rotation_volume{4, 8, 8};
-    double max_rotation_degrees = 10;
+    /// Correctives bound at 5 degrees: strand reconstructions err by a few degrees, and a looser
+    /// bound lets the rotations fit unmodelled lobes (the truth's untilted sheen) on the training
+    /// views. On `small`, full - nocorr was -0.10 dB at 10 degrees and -0.065 at 5 and at 3.
+    double max_rotation_degrees = 5;
     int iterations = 200, batch = 8;
     /// The batch's images come from this many random cameras (their lights share the camera's
     /// cached paths, so more lights per camera cost little: OLAT sharing).
