@@ -84,8 +84,8 @@ TEST(Stage2Small, ResidualBeatsStage1AndTheWholeImageBaseline) {
               << full->heldout_psnr_db << " dB; novel lights (" << ours.n << "): " << ours.stage1 << " -> " << ours.with << " dB; chose "
               << full->model.config().ToString() << "\n";
     // Not met (the issue asks +0.7 dB on novel lights). Measured on this capture since the truth's
-    // sheen is rendered: the residual costs 0.27 dB on all held-out frames and 0.31 on novel lights
-    // (34.02 -> 33.74, 35.91 -> 35.59). Guards at the measured level, against regressions.
+    // sheen is rendered: the residual costs 0.29 dB on all held-out frames and 0.33 on novel lights
+    // (34.06 -> 33.78, 35.98 -> 35.65). Guards at the measured level, against regressions.
     EXPECT_GE(full->heldout_psnr_db, full->heldout_psnr_stage1_db - 0.5);
     EXPECT_GE(ours.with, ours.stage1 - 0.5);
 
