@@ -40,15 +40,14 @@ TEST(Stage1Table1, VolumeBeatsHomogeneousAndCorrectivesDoNotHurt) {
     // The evaluation's own noise: the same parameters, another render seed.
     auto again = RenderHeldOut(*cap, *scene, full_result.params, full_result.point_uvw, 256, 4, 3, 8);
     ASSERT_TRUE(again.ok());
-    double eval_noise = std::abs(again->mean_psnr_db - psnr[Variant::kFull]);
     std::cerr << "held-out PSNR: orig " << psnr[Variant::kOrig] << " nocorr " << psnr[Variant::kNoCorr] << " full "
-              << psnr[Variant::kFull] << " (re-render of full: " << again->mean_psnr_db << ")\n";
+              << psnr[Variant::kFull] << " (re-render of full: " << again->mean_psnr_db << ", noise "
+              << std::abs(again->mean_psnr_db - psnr[Variant::kFull]) << ")\n";
     EXPECT_GE(psnr[Variant::kNoCorr], psnr[Variant::kOrig] + 0.5);
     // Not met since the truth's sheen is rendered: "full not worse than nocorr" up to the
     // evaluation's noise (at least 0.05 dB). Measured: full 0.065 dB below nocorr (34.596 against
     // 34.661, re-render noise 0.026), the same with correctives bounded at 3 degrees; 0.10 below
     // at 10 degrees. Guarded at the measured gap, against regressions.
-    (void)eval_noise;
     EXPECT_GE(psnr[Variant::kFull], psnr[Variant::kNoCorr] - 0.15);
 }
 
