@@ -78,13 +78,10 @@ int RunStage2(const FitArgs& a, const capture::Capture& cap, const pipeline::Fit
               << " coefficients (the paper's configuration would need " << result->paper_coefficients << ")\n"
               << "  held-out PSNR: stage 1 " << Db(result->heldout_psnr_stage1_db) << ", stage 1 + residual "
               << Db(result->heldout_psnr_db) << " over " << result->heldout_frames << " frames\n";
-    for (int novel = 0; novel < 2; ++novel) {
-        double base = 0, with = 0;
-        int n = 0;
-        for (const auto& h : result->heldout)
-            if (h.novel_light == (novel == 1)) { base += h.psnr_stage1_db; with += h.psnr_db; ++n; }
-        if (n) std::cout << "    " << (novel ? "novel lights:             " : "novel views, known lights:") << " stage 1 " << Db(base / n)
-                         << ", with residual " << Db(with / n) << " (" << n << " frames)\n";
+    for (bool novel_light : {false, true}) {
+        stage2::HeldOutMeans m = stage2::MeanHeldOut(*result, novel_light);
+        if (m.frames) std::cout << "    " << (novel_light ? "novel lights:             " : "novel views, known lights:") << " stage 1 "
+                                << Db(m.psnr_stage1_db) << ", with residual " << Db(m.psnr_db) << " (" << m.frames << " frames)\n";
     }
     std::cout
               << "  assets   " << a.out << "/residual.bin, appearance.json (residual)\n";

@@ -432,6 +432,14 @@ StatusOr<Stage2Result> FitStage2(const capture::Capture& capture, const fit::Sta
     return result;
 }
 
+HeldOutMeans MeanHeldOut(const Stage2Result& result, bool novel_light) {
+    HeldOutMeans m;
+    for (const HeldOutFrame& h : result.heldout)
+        if (h.novel_light == novel_light) { m.psnr_stage1_db += h.psnr_stage1_db; m.psnr_db += h.psnr_db; ++m.frames; }
+    if (m.frames) { m.psnr_stage1_db /= m.frames; m.psnr_db /= m.frames; }
+    return m;
+}
+
 Status WriteStage2Assets(const fs::path& dir, const Stage2Result& r) {
     if (!fs::exists(dir / "appearance.json"))
         return absl::FailedPreconditionError(StrCat("'", dir.string(), "' has no appearance.json: write stage 1 first"));
@@ -440,22 +448,15 @@ Status WriteStage2Assets(const fs::path& dir, const Stage2Result& r) {
     json doc = json::parse(bytes.begin(), bytes.end(), nullptr, false);
     if (!doc.is_object()) return absl::InvalidArgumentError(StrCat((dir / "appearance.json").string(), ": not a JSON object"));
     const ResidualConfig& c = r.model.config();
-    // Held-out means split by what is new in the frame: the light (seen views) or the view.
-    double light1 = 0, light2 = 0, view1 = 0, view2 = 0;
-    int lights = 0, views = 0;
-    for (const HeldOutFrame& h : r.heldout) {
-        if (h.novel_light) { light1 += h.psnr_stage1_db; light2 += h.psnr_db; ++lights; }
-        else { view1 += h.psnr_stage1_db; view2 += h.psnr_db; ++views; }
-    }
     json metrics = {{"heldout_psnr_stage1_db", r.heldout_psnr_stage1_db}, {"heldout_psnr_db", r.heldout_psnr_db},
                     {"heldout_frames", r.heldout_frames}, {"passes", r.passes}, {"seconds", r.seconds}};
-    if (lights) {
-        metrics["novel_lights_psnr_stage1_db"] = light1 / lights;
-        metrics["novel_lights_psnr_db"] = light2 / lights;
-    }
-    if (views) {
-        metrics["novel_views_known_lights_psnr_stage1_db"] = view1 / views;
-        metrics["novel_views_known_lights_psnr_db"] = view2 / views;
+    // Held-out means split by what is new in the frame: the light (seen views) or the view.
+    for (bool novel_light : {true, false}) {
+        HeldOutMeans m = MeanHeldOut(r, novel_light);
+        if (m.frames == 0) continue;
+        std::string key = novel_light ? "novel_lights_psnr" : "novel_views_known_lights_psnr";
+        metrics[key + "_stage1_db"] = m.psnr_stage1_db;
+        metrics[key + "_db"] = m.psnr_db;
     }
     json selection = json::array();
     for (const Candidate& cand : r.candidates) selection.push_back(CandidateJson(cand));

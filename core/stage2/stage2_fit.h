@@ -83,6 +83,14 @@ struct Stage2Result {
     double seconds = 0, target_seconds = 0;
 };
 
+/// Mean held-out PSNR (stage 1 alone and with the residual) over the frames whose light is one
+/// of the capture's test lights (`novel_light`), or over the others: novel views, known lights.
+struct HeldOutMeans {
+    double psnr_stage1_db = 0, psnr_db = 0;
+    int frames = 0;
+};
+HeldOutMeans MeanHeldOut(const Stage2Result& result, bool novel_light);
+
 /// `stage1` comes from the stage-1 bundle (for whole_image it is ignored).
 StatusOr<Stage2Result> FitStage2(const capture::Capture& capture, const fit::Stage1Params& stage1,
                                  const Stage2Options& options, const Stage2Control& control = {});

@@ -18,18 +18,6 @@ namespace {
 
 namespace fs = std::filesystem;
 
-struct Means {
-    double stage1 = 0, with = 0;
-    int n = 0;
-};
-Means NovelLightMeans(const Stage2Result& r) {
-    Means m;
-    for (const HeldOutFrame& h : r.heldout)
-        if (h.novel_light) { m.stage1 += h.psnr_stage1_db; m.with += h.psnr_db; ++m.n; }
-    if (m.n) { m.stage1 /= m.n; m.with /= m.n; }
-    return m;
-}
-
 TEST(Stage2Small, ResidualBeatsStage1AndTheWholeImageBaseline) {
     // The ctest fixture small_capture makes it once per run (`groomlight synth --preset small`).
     fs::path dir = fs::path(GROOMLIGHT_TEST_OUTPUT) / "small";
@@ -77,17 +65,16 @@ TEST(Stage2Small, ResidualBeatsStage1AndTheWholeImageBaseline) {
     ASSERT_EQ(resumed->model.coeffs().size(), whole->model.coeffs().size());
     for (size_t i = 0; i < whole->model.coeffs().size(); ++i) ASSERT_EQ(resumed->model.coeffs()[i], whole->model.coeffs()[i]) << i;
 
-    const auto& full = whole;
-    Means ours = NovelLightMeans(*full);
-    ASSERT_GT(ours.n, 0);
-    std::cerr << "held-out (all " << full->heldout_frames << " frames): stage 1 " << full->heldout_psnr_stage1_db << " dB, stage 1 + residual "
-              << full->heldout_psnr_db << " dB; novel lights (" << ours.n << "): " << ours.stage1 << " -> " << ours.with << " dB; chose "
-              << full->model.config().ToString() << "\n";
+    HeldOutMeans ours = MeanHeldOut(*whole, true);
+    ASSERT_GT(ours.frames, 0);
+    std::cerr << "held-out (all " << whole->heldout_frames << " frames): stage 1 " << whole->heldout_psnr_stage1_db << " dB, stage 1 + residual "
+              << whole->heldout_psnr_db << " dB; novel lights (" << ours.frames << "): " << ours.psnr_stage1_db << " -> " << ours.psnr_db << " dB; chose "
+              << whole->model.config().ToString() << "\n";
     // Not met (the issue asks +0.7 dB on novel lights). Measured on this capture since the truth's
     // sheen is rendered: the residual costs 0.29 dB on all held-out frames and 0.33 on novel lights
     // (34.06 -> 33.78, 35.98 -> 35.65). Guards at the measured level, against regressions.
-    EXPECT_GE(full->heldout_psnr_db, full->heldout_psnr_stage1_db - 0.5);
-    EXPECT_GE(ours.with, ours.stage1 - 0.5);
+    EXPECT_GE(whole->heldout_psnr_db, whole->heldout_psnr_stage1_db - 0.5);
+    EXPECT_GE(ours.psnr_db, ours.psnr_stage1_db - 0.5);
 
     // GaussianHair-like: no BSDF, the residual alone fitted to the whole image.
     Stage2Options b;
@@ -98,10 +85,10 @@ TEST(Stage2Small, ResidualBeatsStage1AndTheWholeImageBaseline) {
     b.model.strand_fraction = 1.0;
     auto baseline = FitStage2(*cap, s1->params, b);
     ASSERT_TRUE(baseline.ok()) << baseline.status();
-    Means base = NovelLightMeans(*baseline);
-    std::cerr << "GaussianHair-like baseline: novel lights " << base.with << " dB, all held-out " << baseline->heldout_psnr_db << " dB\n";
-    EXPECT_LT(base.with, ours.with - 1.0);
-    EXPECT_LT(baseline->heldout_psnr_db, full->heldout_psnr_db - 1.0);
+    HeldOutMeans base = MeanHeldOut(*baseline, true);
+    std::cerr << "GaussianHair-like baseline: novel lights " << base.psnr_db << " dB, all held-out " << baseline->heldout_psnr_db << " dB\n";
+    EXPECT_LT(base.psnr_db, ours.psnr_db - 1.0);
+    EXPECT_LT(baseline->heldout_psnr_db, whole->heldout_psnr_db - 1.0);
 }
 
 }  // namespace
