@@ -61,9 +61,11 @@ ModeResult RunMode(const capture::Capture& cap, bool retrace, int iterations, fi
     m.per_iteration_s = dt.empty() ? r->seconds : dt[dt.size() / 2];
     m.total_s = r->seconds;
     m.iterations = r->iterations_run;
-    auto scene = fit::LoadCaptureScene(cap);
-    auto score = fit::RenderHeldOut(cap, *scene, r->params, r->point_uvw, g_eval_spp, o.bounces, o.rr_depth);
-    m.heldout_db = score.ok() ? score->mean_psnr_db : 0;
+    if (g_eval_spp > 0) {  // --eval-spp 0 skips the held-out renders (for profiling the fit alone)
+        auto scene = fit::LoadCaptureScene(cap);
+        auto score = fit::RenderHeldOut(cap, *scene, r->params, r->point_uvw, g_eval_spp, o.bounces, o.rr_depth);
+        m.heldout_db = score.ok() ? score->mean_psnr_db : 0;
+    }
     m.peak_mib = PeakRssMiB();
     return m;
 }

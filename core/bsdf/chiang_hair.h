@@ -82,20 +82,34 @@ T FrDielectric(T cos_theta_i, T eta_i, T eta_t) {
 
 namespace hair_detail {
 
-/// Modified Bessel function I0, 10 terms (section 3.4); (i!)^2 in 64-bit integers.
-template <typename T>
-T I0(const T& x) {
-    T val(0);
-    T x2i(1);
+/// Modified Bessel function I0, 10 terms (section 3.4); (i!)^2 in 64-bit integers. With `slope`,
+/// also the derivative of the same truncated series (so that duals differentiate what is evaluated).
+inline double I0Series(double x, double* slope = nullptr) {
+    double val = 0, dval = 0, x2i = 1, x2i_1 = 0;  // x^(2i) and x^(2i-1)
     int64_t ifact = 1;
-    int i4 = 1;
+    double i4 = 1;
     for (int i = 0; i < 10; ++i) {
         if (i > 1) ifact *= i;
-        val += x2i / (double(i4) * double(ifact) * double(ifact));
+        double denom = i4 * double(ifact) * double(ifact);
+        val += x2i / denom;
+        if (i > 0) dval += 2.0 * i * x2i_1 / denom;
+        x2i_1 = x2i * x;
         x2i *= x * x;
         i4 *= 4;
     }
+    if (slope) *slope = dval;
     return val;
+}
+
+template <typename T>
+T I0(const T& x) {
+    if constexpr (IsDual<T>::value) {
+        double slope = 0;
+        double v = I0Series(x.v, &slope);
+        return detail::Apply(x, v, slope);
+    } else {
+        return T(I0Series(double(x)));
+    }
 }
 
 template <typename T>
@@ -105,17 +119,30 @@ T LogI0(const T& x) {
     return log(I0(x));
 }
 
-/// Longitudinal scattering M_p (section 3.4). v is the lobe variance.
+/// The part of M_p that depends on v alone (section 3.4), computed once per lobe: the log of
+/// 1 / (2 v sinh(1/v)) in the log form used for small v (2 sinh(1/v) overflows), else the factor.
 template <typename T>
-T Mp(const T& cos_theta_i, const T& cos_theta_o, const T& sin_theta_i, const T& sin_theta_o, const T& v) {
-    using std::exp;
+T MpNormalisation(const T& v) {
     using std::log;
     using std::sinh;
+    if (Value(v) <= 0.1) return -1.0 / v + 0.6931 + log(1.0 / (2.0 * v));
+    return 1.0 / (sinh(1.0 / v) * 2.0 * v);
+}
+
+/// Longitudinal scattering M_p (section 3.4). v is the lobe variance, `norm` MpNormalisation(v).
+template <typename T>
+T Mp(const T& cos_theta_i, const T& cos_theta_o, const T& sin_theta_i, const T& sin_theta_o, const T& v,
+     const T& norm) {
+    using std::exp;
     T a = cos_theta_i * cos_theta_o / v;
     T b = sin_theta_i * sin_theta_o / v;
-    // 2 sinh(1/v) overflows for small v: use the log form there.
-    if (Value(v) <= 0.1) return exp(LogI0(a) - b - 1.0 / v + 0.6931 + log(1.0 / (2.0 * v)));
-    return exp(-b) * I0(a) / (sinh(1.0 / v) * 2.0 * v);
+    if (Value(v) <= 0.1) return exp(LogI0(a) - b + norm);
+    return exp(-b) * I0(a) * norm;
+}
+
+template <typename T>
+T Mp(const T& cos_theta_i, const T& cos_theta_o, const T& sin_theta_i, const T& sin_theta_o, const T& v) {
+    return Mp(cos_theta_i, cos_theta_o, sin_theta_i, sin_theta_o, v, MpNormalisation(v));
 }
 
 template <typename T>
@@ -134,22 +161,23 @@ T LogisticCdf(const T& x, const T& s) {
 }
 
 template <typename T>
-T TrimmedLogistic(const T& x, const T& s, double a, double b) {
-    return Logistic(x, s) / (LogisticCdf(T(b), s) - LogisticCdf(T(a), s));
-}
-
-template <typename T>
 T Phi(int p, const T& gamma_o, const T& gamma_t) {
     return 2.0 * double(p) * gamma_t - 2.0 * gamma_o + double(p) * kPi;
 }
 
+/// N_p (section 3.6); `trim` is 1 / (LogisticCdf(pi, s) - LogisticCdf(-pi, s)), fixed per s.
 template <typename T>
-T Np(const T& phi, int p, const T& s, const T& gamma_o, const T& gamma_t) {
+T Np(const T& phi, int p, const T& s, const T& gamma_o, const T& gamma_t, const T& trim) {
     T dphi = phi - Phi(p, gamma_o, gamma_t);
     // Wrap into [-pi, pi]; the loop count is tiny because |phi| <= 2 pi and |Phi| <= 4 pi.
     while (Value(dphi) > kPi) dphi -= 2 * kPi;
     while (Value(dphi) < -kPi) dphi += 2 * kPi;
-    return TrimmedLogistic(dphi, s, -kPi, kPi);
+    return Logistic(dphi, s) * trim;
+}
+
+template <typename T>
+T Np(const T& phi, int p, const T& s, const T& gamma_o, const T& gamma_t) {
+    return Np(phi, p, s, gamma_o, gamma_t, 1.0 / (LogisticCdf(T(kPi), s) - LogisticCdf(T(-kPi), s)));
 }
 
 inline uint32_t Compact1By1(uint32_t x) {
@@ -182,52 +210,88 @@ struct HairSample {
 template <typename T>
 class ChiangHair {
 public:
-    /// Inputs are clamped to the model's valid domain (table above); never fails.
-    ChiangHair(T h, T eta, Rgb<T> sigma_a, T beta_m, T beta_n, T alpha_degrees)
-        : h_(Clamp(h, -1.0, 1.0)), eta_(Value(eta) < 1 ? T(1) : eta),
-          sigma_a_(Clamp(sigma_a.x, 0.0, 1e30), Clamp(sigma_a.y, 0.0, 1e30), Clamp(sigma_a.z, 0.0, 1e30)) {
-        using std::cos;
-        using std::pow;
-        using std::sin;
-        gamma_o_ = SafeASin(h_);
-        T bm = Clamp(beta_m, 0.01, 1.0), bn = Clamp(beta_n, 0.01, 1.0);
-        T bm2 = bm * bm, bm4 = bm2 * bm2, bm8 = bm4 * bm4, bm16 = bm8 * bm8, bm20 = bm16 * bm4;
-        T root_v0 = 0.726 * bm + 0.812 * bm2 + 3.7 * bm20;
-        v_[0] = root_v0 * root_v0;
-        v_[1] = 0.25 * v_[0];
-        v_[2] = 4.0 * v_[0];
-        v_[3] = v_[2];
-        T bn2 = bn * bn, bn4 = bn2 * bn2, bn8 = bn4 * bn4, bn16 = bn8 * bn8, bn22 = bn16 * bn4 * bn2;
-        s_ = 0.626657069 * (0.265 * bn + 1.194 * bn2 + 5.372 * bn22);
-        sin2k_alpha_[0] = sin(alpha_degrees * (kPi / 180.0));
-        cos2k_alpha_[0] = SafeSqrt(T(1) - sin2k_alpha_[0] * sin2k_alpha_[0]);
-        for (int i = 1; i < 3; ++i) {
-            sin2k_alpha_[i] = 2.0 * cos2k_alpha_[i - 1] * sin2k_alpha_[i - 1];
-            cos2k_alpha_[i] = cos2k_alpha_[i - 1] * cos2k_alpha_[i - 1] - sin2k_alpha_[i - 1] * sin2k_alpha_[i - 1];
+    /// What depends on beta_m, beta_n and alpha alone: the same for every fibre of a material,
+    /// so a caller shading many vertices with one parameter set computes it once.
+    struct LobeConstants {
+        std::array<T, kPMax + 1> v, mp_norm;  ///< variance and MpNormalisation per lobe
+        T s, trim;                            ///< logistic scale and its trimming normalisation
+        std::array<T, 3> sin2k_alpha, cos2k_alpha;
+
+        LobeConstants(T beta_m, T beta_n, T alpha_degrees) {
+            using std::sin;
+            T bm = Clamp(beta_m, 0.01, 1.0), bn = Clamp(beta_n, 0.01, 1.0);
+            T bm2 = bm * bm, bm4 = bm2 * bm2, bm8 = bm4 * bm4, bm16 = bm8 * bm8, bm20 = bm16 * bm4;
+            T root_v0 = 0.726 * bm + 0.812 * bm2 + 3.7 * bm20;
+            v[0] = root_v0 * root_v0;
+            v[1] = 0.25 * v[0];
+            v[2] = 4.0 * v[0];
+            v[3] = v[2];
+            for (int p = 0; p <= kPMax; ++p) mp_norm[size_t(p)] = hair_detail::MpNormalisation(v[size_t(p)]);
+            T bn2 = bn * bn, bn4 = bn2 * bn2, bn8 = bn4 * bn4, bn16 = bn8 * bn8, bn22 = bn16 * bn4 * bn2;
+            s = 0.626657069 * (0.265 * bn + 1.194 * bn2 + 5.372 * bn22);
+            trim = 1.0 / (hair_detail::LogisticCdf(T(kPi), s) - hair_detail::LogisticCdf(T(-kPi), s));
+            sin2k_alpha[0] = sin(alpha_degrees * (kPi / 180.0));
+            cos2k_alpha[0] = SafeSqrt(T(1) - sin2k_alpha[0] * sin2k_alpha[0]);
+            for (int i = 1; i < 3; ++i) {
+                sin2k_alpha[i] = 2.0 * cos2k_alpha[i - 1] * sin2k_alpha[i - 1];
+                cos2k_alpha[i] = cos2k_alpha[i - 1] * cos2k_alpha[i - 1] - sin2k_alpha[i - 1] * sin2k_alpha[i - 1];
+            }
         }
+    };
+
+    /// Inputs are clamped to the model's valid domain (table above); never fails.
+    ChiangHair(T h, T eta, Rgb<T> sigma_a, const LobeConstants& lobes)
+        : h_(Clamp(h, -1.0, 1.0)), eta_(Value(eta) < 1 ? T(1) : eta),
+          sigma_a_(Clamp(sigma_a.x, 0.0, 1e30), Clamp(sigma_a.y, 0.0, 1e30), Clamp(sigma_a.z, 0.0, 1e30)),
+          gamma_o_(SafeASin(h_)), s_(lobes.s), trim_(lobes.trim), v_(lobes.v), mp_norm_(lobes.mp_norm),
+          sin2k_alpha_(lobes.sin2k_alpha), cos2k_alpha_(lobes.cos2k_alpha) {}
+    ChiangHair(T h, T eta, Rgb<T> sigma_a, T beta_m, T beta_n, T alpha_degrees)
+        : ChiangHair(h, eta, sigma_a, LobeConstants(beta_m, beta_n, alpha_degrees)) {}
+
+    struct Geometry {
+        T sin_theta_o, cos_theta_o, phi_o, gamma_t, cos_gamma_t, cos_theta_t;
+        Rgb<T> transmittance;
+    };
+
+    /// Everything the lobes need of wo alone: geometry, A_p, lobe probabilities and the tilted
+    /// theta_o per lobe. A vertex lit by many lights (OLAT next-event estimation, the stage-1
+    /// engine) prepares it once and evaluates every light against it.
+    struct Outgoing {
+        Geometry g;
+        std::array<Rgb<T>, kPMax + 1> ap;
+        std::array<T, kPMax + 1> ap_pdf;
+        std::array<T, kPMax> sin_op, cos_op;  ///< tilted, cos not yet made absolute
+    };
+
+    Outgoing Prepare(const Vec3<T>& wo) const {
+        Outgoing o;
+        o.g = ComputeGeometry(wo);
+        o.ap = Ap(o.g);
+        o.ap_pdf = ApPdf(o.ap);
+        for (int p = 0; p < kPMax; ++p) Tilt(p, o.g, o.sin_op[size_t(p)], o.cos_op[size_t(p)]);
+        return o;
     }
 
     /// F = f |wi.z|: what a path tracer multiplies radiance by (no division by the cosine).
-    Rgb<T> EvalProjected(const Vec3<T>& wo, const Vec3<T>& wi) const {
-        Geometry g = ComputeGeometry(wo);
-        std::array<Rgb<T>, kPMax + 1> ap = Ap(g);
+    Rgb<T> EvalProjected(const Outgoing& o, const Vec3<T>& wi) const {
         Rgb<T> sum;
-        Lobes(wi, g, [&](int p, const T& weight) { sum += ap[size_t(p)] * weight; });
+        Lobes(wi, o, [&](int p, const T& weight) { sum += o.ap[size_t(p)] * weight; });
         return sum;
     }
+    Rgb<T> EvalProjected(const Vec3<T>& wo, const Vec3<T>& wi) const { return EvalProjected(Prepare(wo), wi); }
 
-    /// EvalProjected and Pdf from one pass over the lobes (one geometry, one A_p).
-    Rgb<T> EvalProjectedWithPdf(const Vec3<T>& wo, const Vec3<T>& wi, T& pdf) const {
-        Geometry g = ComputeGeometry(wo);
-        std::array<Rgb<T>, kPMax + 1> ap = Ap(g);
-        std::array<T, kPMax + 1> ap_pdf = ApPdf(ap);
+    /// EvalProjected and Pdf from one pass over the lobes.
+    Rgb<T> EvalProjectedWithPdf(const Outgoing& o, const Vec3<T>& wi, T& pdf) const {
         Rgb<T> sum;
         pdf = T(0);
-        Lobes(wi, g, [&](int p, const T& weight) {
-            sum += ap[size_t(p)] * weight;
-            pdf += ap_pdf[size_t(p)] * weight;
+        Lobes(wi, o, [&](int p, const T& weight) {
+            sum += o.ap[size_t(p)] * weight;
+            pdf += o.ap_pdf[size_t(p)] * weight;
         });
         return sum;
+    }
+    Rgb<T> EvalProjectedWithPdf(const Vec3<T>& wo, const Vec3<T>& wi, T& pdf) const {
+        return EvalProjectedWithPdf(Prepare(wo), wi, pdf);
     }
 
     /// pbrt-v3 HairBSDF::f: F / |wi.z| when |wi.z| > 0, else F.
@@ -241,10 +305,9 @@ public:
 
     /// Solid-angle pdf of Sample at wi (section 3.7).
     T Pdf(const Vec3<T>& wo, const Vec3<T>& wi) const {
-        Geometry g = ComputeGeometry(wo);
-        std::array<T, kPMax + 1> ap_pdf = ApPdf(Ap(g));
+        Outgoing o = Prepare(wo);
         T sum(0);
-        Lobes(wi, g, [&](int p, const T& weight) { sum += ap_pdf[size_t(p)] * weight; });
+        Lobes(wi, o, [&](int p, const T& weight) { sum += o.ap_pdf[size_t(p)] * weight; });
         return sum;
     }
 
@@ -255,21 +318,24 @@ public:
     /// `abs_cos_tilted` takes |cos theta_o'| before sampling (pbrt-v4, Mitsuba); pbrt-v3 does not.
     HairSample<T> Sample(const Vec3<T>& wo, T u_lobe, T u_azimuth, T u_long, T u_cone,
                          bool abs_cos_tilted = true) const {
+        return Sample(Prepare(wo), u_lobe, u_azimuth, u_long, u_cone, abs_cos_tilted);
+    }
+    HairSample<T> Sample(const Outgoing& o, T u_lobe, T u_azimuth, T u_long, T u_cone,
+                         bool abs_cos_tilted = true) const {
         using std::atan2;
         using std::cos;
         using std::exp;
         using std::log;
         using std::sin;
         using std::abs;
-        Geometry g = ComputeGeometry(wo);
-        std::array<T, kPMax + 1> ap_pdf = ApPdf(Ap(g));
+        const Geometry& g = o.g;
         int p = 0;
         for (; p < kPMax; ++p) {
-            if (u_lobe < ap_pdf[size_t(p)]) break;
-            u_lobe -= ap_pdf[size_t(p)];
+            if (u_lobe < o.ap_pdf[size_t(p)]) break;
+            u_lobe -= o.ap_pdf[size_t(p)];
         }
-        T sin_op, cos_op;
-        Tilt(p, g, sin_op, cos_op);
+        T sin_op = p < kPMax ? o.sin_op[size_t(p)] : g.sin_theta_o;
+        T cos_op = p < kPMax ? o.cos_op[size_t(p)] : g.cos_theta_o;
         if (abs_cos_tilted) cos_op = abs(cos_op);
         u_long = std::max(u_long, T(1e-5));  // e^(-2/v) may underflow: keep log finite
         T cos_theta = 1.0 + v_[size_t(p)] * log(u_long + (1.0 - u_long) * exp(-2.0 / v_[size_t(p)]));
@@ -289,7 +355,7 @@ public:
         out.wi = Vec3<T>(sin_theta_i, cos_theta_i * cos(phi_i), cos_theta_i * sin(phi_i));
         out.lobe = p;
         // Value and pdf of the whole mixture at wi; f divides by |wi.z| like Eval.
-        out.f = EvalProjectedWithPdf(wo, out.wi, out.pdf);
+        out.f = EvalProjectedWithPdf(o, out.wi, out.pdf);
         T c = abs(out.wi.z);
         if (Value(c) > 0) out.f = out.f / c;
         return out;
@@ -306,10 +372,6 @@ public:
     const T& v(int p) const { return v_[size_t(p)]; }
 
 private:
-    struct Geometry {
-        T sin_theta_o, cos_theta_o, phi_o, gamma_t, cos_gamma_t, cos_theta_t;
-        Rgb<T> transmittance;
-    };
 
     static T SampleTrimmedLogistic(const T& u, const T& s, double a, double b) {
         using std::log;
@@ -394,27 +456,27 @@ private:
 
     // Calls visit(p, Mp * Np) for each lobe (Np = 1/2pi for the residual).
     template <typename Visit>
-    void Lobes(const Vec3<T>& wi, const Geometry& g, Visit&& visit) const {
+    void Lobes(const Vec3<T>& wi, const Outgoing& o, Visit&& visit) const {
         using std::abs;
         using std::atan2;
         T sin_theta_i = Clamp(wi.x, -1.0, 1.0);
         T cos_theta_i = SafeSqrt(T(1) - sin_theta_i * sin_theta_i);
-        T phi = atan2(wi.z, wi.y) - g.phi_o;
+        T phi = atan2(wi.z, wi.y) - o.g.phi_o;
         for (int p = 0; p < kPMax; ++p) {
-            T sin_op, cos_op;
-            Tilt(p, g, sin_op, cos_op);
-            cos_op = abs(cos_op);
-            visit(p, hair_detail::Mp(cos_theta_i, cos_op, sin_theta_i, sin_op, v_[size_t(p)]) *
-                         hair_detail::Np(phi, p, s_, gamma_o_, g.gamma_t));
+            T cos_op = abs(o.cos_op[size_t(p)]);
+            visit(p, hair_detail::Mp(cos_theta_i, cos_op, sin_theta_i, o.sin_op[size_t(p)], v_[size_t(p)],
+                                     mp_norm_[size_t(p)]) *
+                         hair_detail::Np(phi, p, s_, gamma_o_, o.g.gamma_t, trim_));
         }
-        visit(kPMax, hair_detail::Mp(cos_theta_i, g.cos_theta_o, sin_theta_i, g.sin_theta_o, v_[kPMax]) *
+        visit(kPMax, hair_detail::Mp(cos_theta_i, o.g.cos_theta_o, sin_theta_i, o.g.sin_theta_o, v_[kPMax],
+                                     mp_norm_[kPMax]) *
                          (1.0 / (2.0 * kPi)));
     }
 
     T h_, eta_;
     Rgb<T> sigma_a_;
-    T gamma_o_, s_;
-    std::array<T, kPMax + 1> v_;
+    T gamma_o_, s_, trim_;
+    std::array<T, kPMax + 1> v_, mp_norm_;
     std::array<T, 3> sin2k_alpha_, cos2k_alpha_;
 };
 

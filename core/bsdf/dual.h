@@ -90,6 +90,16 @@ template <int N> Dual<N> atan2(const Dual<N>& y, const Dual<N>& x) {
     return r;
 }
 
+/// x as a Dual<N> whose derivative slots offset..offset+M-1 are x's: a quantity that depends on
+/// only M of N parameters is computed on the narrow type and widened at the end.
+template <int N, int M>
+Dual<N> Widen(const Dual<M>& x, int offset) {
+    static_assert(M <= N);
+    Dual<N> r(x.v);
+    for (int i = 0; i < M; ++i) r.d[size_t(offset + i)] = x.d[size_t(i)];
+    return r;
+}
+
 /// Value of a scalar or dual number, for branching and for output.
 inline double Value(double x) { return x; }
 inline float Value(float x) { return x; }

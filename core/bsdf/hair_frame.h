@@ -10,27 +10,37 @@
 
 namespace groomlight::bsdf {
 
-/// Rotates v by the Rodrigues vector r: v + a (r x v) + b r x (r x v), a = sin|r|/|r|,
-/// b = (1 - cos|r|)/|r|^2. Uses the Taylor series near r = 0 so values and derivatives stay
-/// exact at the identity, where the optimisation starts.
+/// The rotation by the Rodrigues vector r: v -> v + a (r x v) + b r x (r x v), a = sin|r|/|r|,
+/// b = (1 - cos|r|)/|r|^2, with a and b computed once for every vector it rotates. Uses the
+/// Taylor series near r = 0 so values and derivatives stay exact at the identity, where the
+/// optimisation starts.
 template <typename T>
-Vec3<T> RotateRodrigues(const Vec3<T>& r, const Vec3<T>& v) {
-    using std::cos;
-    using std::sin;
-    using std::sqrt;
-    T theta2 = Dot(r, r);
+struct RodriguesRotation {
+    Vec3<T> r;
     T a, b;
-    if (Value(theta2) < 1e-8) {
-        a = 1.0 - theta2 / 6.0;
-        b = 0.5 - theta2 / 24.0;
-    } else {
-        T theta = sqrt(theta2);
-        a = sin(theta) / theta;
-        b = (1.0 - cos(theta)) / theta2;
+
+    explicit RodriguesRotation(const Vec3<T>& rv) : r(rv) {
+        using std::cos;
+        using std::sin;
+        using std::sqrt;
+        T theta2 = Dot(r, r);
+        if (Value(theta2) < 1e-8) {
+            a = 1.0 - theta2 / 6.0;
+            b = 0.5 - theta2 / 24.0;
+        } else {
+            T theta = sqrt(theta2);
+            a = sin(theta) / theta;
+            b = (1.0 - cos(theta)) / theta2;
+        }
     }
-    Vec3<T> c = Cross(r, v);
-    return v + c * a + Cross(r, c) * b;
-}
+    Vec3<T> operator()(const Vec3<T>& v) const {
+        Vec3<T> c = Cross(r, v);
+        return v + c * a + Cross(r, c) * b;
+    }
+};
+
+template <typename T>
+Vec3<T> RotateRodrigues(const Vec3<T>& r, const Vec3<T>& v) { return RodriguesRotation<T>(r)(v); }
 
 /// Right-handed fibre frame: x = tangent (root to tip), z = shading normal, y = z x x.
 template <typename T>
@@ -42,7 +52,8 @@ struct HairFrame {
 
     /// The frame rotated rigidly by the Rodrigues vector r.
     HairFrame Rotated(const Vec3<T>& r) const {
-        return {RotateRodrigues(r, x), RotateRodrigues(r, y), RotateRodrigues(r, z)};
+        RodriguesRotation<T> rotate(r);
+        return {rotate(x), rotate(y), rotate(z)};
     }
 
     /// Builds the frame from a tangent and an approximate normal (made orthogonal to it).

@@ -78,30 +78,55 @@ struct VertexShading {
     bsdf::HairFrame<T> frame;
     std::optional<bsdf::ChiangHair<T>> bsdf;
     Vec3<T> wo_local;
+    typename bsdf::ChiangHair<T>::Outgoing outgoing;  ///< wo's share, once for every light
 };
 
+// A parameter as scalar T: a dual variable in derivative slot `index`, or the plain value.
 template <typename T>
-VertexShading<T> Shade(const CacheVertex& v, const Stage1Params& params, const PointValues& pv) {
+T Var(double value, int index) {
+    if constexpr (std::is_same_v<T, double>) { (void)index; return value; }
+    else return T::Variable(value, index);
+}
+
+template <typename T>
+using LobeConstants = typename bsdf::ChiangHair<T>::LobeConstants;
+
+// The global roughness and tilt's share of the BSDF, once per evaluation rather than per vertex.
+template <typename T>
+LobeConstants<T> LobesOf(const Stage1Params& params) {
+    return LobeConstants<T>(Var<T>(params.beta_m(), 6), Var<T>(params.beta_n(), 7), Var<T>(params.alpha_degrees(), 8));
+}
+
+template <typename T>
+VertexShading<T> Shade(const CacheVertex& v, const Stage1Params& params, const PointValues& pv,
+                       const LobeConstants<T>& lobes) {
     auto lerp = [&](const std::vector<Vec3d>& a) { return a[v.point] * (1.0 - v.u) + a[v.point + 1] * double(v.u); };
     Vec3d sig = lerp(pv.sigma), rot = lerp(pv.rotation);
-    auto var = [](double value, int index) {
-        if constexpr (std::is_same_v<T, double>) { (void)index; return value; }
-        else return T::Variable(value, index);
-    };
+    auto var = [](double value, int index) { return Var<T>(value, index); };
     Vec3<T> s(var(sig.x, 0), var(sig.y, 1), var(sig.z, 2));
-    Vec3<T> r(var(rot.x, 3), var(rot.y, 4), var(rot.z, 5));
     VertexShading<T> out;
-    bsdf::HairFrame<T> base = bsdf::HairFrame<T>::FromTangentNormal(Vec3<T>(Vec3d(v.tangent)), Vec3<T>(Vec3d(v.normal)));
-    out.frame = base.Rotated(r);
-    out.bsdf.emplace(T(double(v.h)), var(params.eta(), 9), s, var(params.beta_m(), 6), var(params.beta_n(), 7),
-                     var(params.alpha_degrees(), 8));
+    auto base = bsdf::HairFrame<double>::FromTangentNormal(Vec3d(v.tangent), Vec3d(v.normal));
+    if constexpr (std::is_same_v<T, double>) {
+        out.frame = base.Rotated(rot);
+    } else {
+        // The frame depends on the rotation's 3 slots only: rotate on Dual<3>, widen into 3..5.
+        using R = bsdf::Dual<3>;
+        Vec3<R> r3(R::Variable(rot.x, 0), R::Variable(rot.y, 1), R::Variable(rot.z, 2));
+        bsdf::HairFrame<R> f3 = bsdf::HairFrame<R>{Vec3<R>(base.x), Vec3<R>(base.y), Vec3<R>(base.z)}.Rotated(r3);
+        auto widen = [](const Vec3<R>& a) {
+            return Vec3<T>(bsdf::Widen<kLocal>(a.x, 3), bsdf::Widen<kLocal>(a.y, 3), bsdf::Widen<kLocal>(a.z, 3));
+        };
+        out.frame = {widen(f3.x), widen(f3.y), widen(f3.z)};
+    }
+    out.bsdf.emplace(T(double(v.h)), var(params.eta(), 9), s, lobes);
     out.wo_local = out.frame.ToLocal(Vec3<T>(Vec3d(v.wo)));
+    out.outgoing = out.bsdf->Prepare(out.wo_local);
     return out;
 }
 
 template <typename T>
 Vec3<T> EvalF(const VertexShading<T>& s, const Vec3f& wi_world) {
-    return s.bsdf->EvalProjected(s.wo_local, s.frame.ToLocal(Vec3<T>(Vec3d(wi_world))));
+    return s.bsdf->EvalProjected(s.outgoing, s.frame.ToLocal(Vec3<T>(Vec3d(wi_world))));
 }
 
 // Light k's radiance scale at a vertex (I_k / d^2) and direction; false when behind/at the light.
@@ -151,6 +176,7 @@ CameraCache CameraCache::Build(const EngineContext& ctx, const Stage1Params& par
     };
     std::vector<Block> out(blocks);
     Vec3f eye(camera.Position());
+    const LobeConstants<double> lobes = LobesOf<double>(params);
     tbb::parallel_for(tbb::blocked_range<size_t>(0, blocks, 1), [&](const tbb::blocked_range<size_t>& br) {
         for (size_t b = br.begin(); b < br.end(); ++b) {
             Block& blk = out[b];
@@ -198,8 +224,8 @@ CameraCache CameraCache::Build(const EngineContext& ctx, const Stage1Params& par
                         Vec3f weight;
                         if (!last) {
                             if (v.hair) {
-                                VertexShading<double> sh = Shade<double>(v, params, pv);
-                                auto smp = sh.bsdf->Sample(sh.wo_local, rng.NextDouble(), rng.NextDouble(),
+                                VertexShading<double> sh = Shade<double>(v, params, pv, lobes);
+                                auto smp = sh.bsdf->Sample(sh.outgoing, rng.NextDouble(), rng.NextDouble(),
                                                            rng.NextDouble(), rng.NextDouble());
                                 if (smp.pdf > 0) {
                                     v.wi = Vec3f(sh.frame.FromLocal(smp.wi));
@@ -302,6 +328,7 @@ void EvaluateGroup(const EngineContext& ctx, const Stage1Params& params, const P
     out.assign(blocks, BlockOut{});
     const bool split = decorrelate && cache.spp() >= 2;
     const double inv_spp = 1.0 / cache.spp();
+    const LobeConstants<D> lobes = LobesOf<D>(params);
     tbb::parallel_for(tbb::blocked_range<size_t>(0, blocks, 1), [&](const tbb::blocked_range<size_t>& br) {
         std::vector<VertexState> states;
         std::vector<LightTerm> terms;  // states.size() x nl
@@ -339,7 +366,7 @@ void EvaluateGroup(const EngineContext& ctx, const Stage1Params& params, const P
                         st.vertex = vi;
                         st.sample = path.sample;
                         std::optional<VertexShading<D>> sh;
-                        if (v.hair) sh = Shade<D>(v, params, pv);
+                        if (v.hair) sh = Shade<D>(v, params, pv, lobes);
                         for (size_t k = 0; k < nl; ++k) {
                             LightTerm t;
                             Vec3f wi;
@@ -537,6 +564,7 @@ capture::Image EstimateImage(const EngineContext& ctx, const Stage1Params& param
     Vec3d gain(params.Gain(light, 0), params.Gain(light, 1), params.Gain(light, 2));
     Vec3d scale = Mul(gain, ctx.lights[light].intensity) / double(cache.spp());
     size_t npix = size_t(cache.width()) * size_t(cache.height());
+    const LobeConstants<double> lobes = LobesOf<double>(params);
     tbb::parallel_for(tbb::blocked_range<size_t>(0, npix, kBlockPixels), [&](const tbb::blocked_range<size_t>& r) {
         for (size_t pixel = r.begin(); pixel < r.end(); ++pixel) {
             Vec3d I;
@@ -546,7 +574,7 @@ capture::Image EstimateImage(const EngineContext& ctx, const Stage1Params& param
                 for (uint32_t vi = path.first; vi < path.first + path.count; ++vi) {
                     const CacheVertex& v = cache.vertices()[vi];
                     std::optional<VertexShading<double>> sh;
-                    if (v.hair) sh = Shade<double>(v, params, pv);
+                    if (v.hair) sh = Shade<double>(v, params, pv, lobes);
                     Vec3f wi;
                     double g = 0;
                     if (cache.Visible(vi, light) && LightAt(ctx, light, v.position, wi, g)) {

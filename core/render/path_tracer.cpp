@@ -106,6 +106,9 @@ public:
             uint32_t self = hair ? hit.strand : kNoStrand;
             Vec3f origin = hair ? p : p + hit.normal * settings_.shadow_epsilon;
             Vec3d wo_local = hair ? shading.frame.ToLocal(Vec3d(wo)) : Vec3d();
+            // wo's share of the BSDF, once for every light and the continuation.
+            bsdf::ChiangHair<double>::Outgoing outgoing{};
+            if (hair) outgoing = shading.bsdf->Prepare(wo_local);
 
             const float glint_width = material_.glint_width_degrees * kPiF / 180.f;
             // F(wo, wi) = f |cos| for hair, albedo/pi |cos| for the head; `sheen` gets the
@@ -118,10 +121,10 @@ public:
                     bsdf::Rgb<double> F;
                     if (pdf) {
                         double p_bsdf = 0;
-                        F = shading.bsdf->EvalProjectedWithPdf(wo_local, wl, p_bsdf);
+                        F = shading.bsdf->EvalProjectedWithPdf(outgoing, wl, p_bsdf);
                         *pdf = float(p_bsdf);
                     } else {
-                        F = shading.bsdf->EvalProjected(wo_local, wl);
+                        F = shading.bsdf->EvalProjected(outgoing, wl);
                     }
                     return Vec3f(float(F.x), float(F.y), float(F.z));
                 }
@@ -173,7 +176,7 @@ public:
             Vec3f weight;
             float pdf = 0;
             if (hair) {
-                auto s = shading.bsdf->Sample(wo_local, rng.NextDouble(), rng.NextDouble(), rng.NextDouble(),
+                auto s = shading.bsdf->Sample(outgoing, rng.NextDouble(), rng.NextDouble(), rng.NextDouble(),
                                               rng.NextDouble());
                 if (!(s.pdf > 0)) break;
                 wi = Vec3f(shading.frame.FromLocal(s.wi));
