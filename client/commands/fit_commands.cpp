@@ -83,8 +83,11 @@ int RunStage2(const FitArgs& a, const capture::Capture& cap, const pipeline::Fit
         if (m.frames) std::cout << "    " << (novel_light ? "novel lights:             " : "novel views, known lights:") << " stage 1 "
                                 << Db(m.psnr_stage1_db) << ", with residual " << Db(m.psnr_db) << " (" << m.frames << " frames)\n";
     }
-    std::cout
-              << "  assets   " << a.out << "/residual.bin, appearance.json (residual)\n";
+    if (result->dropped)
+        std::cout << "  residual dropped: it gained " << Db(c.validation_gain_db) << " over none on the held-back frames; the bundle renders stage 1 alone\n"
+                  << "  assets   " << a.out << "/appearance.json (residual: the selection record)\n";
+    else
+        std::cout << "  assets   " << a.out << "/residual.bin, appearance.json (residual)\n";
     return 0;
 }
 

@@ -30,6 +30,7 @@ Status ApplyStage2Config(const std::string& path, const json& j, stage2::Stage2O
             else if (k == "strand_fraction") o.model.strand_fraction = v;
             else if (k == "segments") o.model.segments = v;
             else if (k == "tolerance_db") o.tolerance_db = v;
+            else if (k == "min_gain_db") o.min_gain_db = v;
             else if (k == "ridge") o.ridge = v;
             else if (k == "solver") {
                 std::string name = v;
@@ -39,6 +40,7 @@ Status ApplyStage2Config(const std::string& path, const json& j, stage2::Stage2O
             else if (k == "max_iterations") o.max_iterations = v;
             else if (k == "patience") o.patience = v;
             else if (k == "validation_light_every") o.validation_light_every = v;
+            else if (k == "validation_camera_every") o.validation_camera_every = v;
             else if (k == "target_spp") o.target_spp = v;
             else if (k == "eval_spp") o.eval_spp = v;
             else if (k == "seed") o.seed = v;

@@ -53,6 +53,31 @@ struct SplatSetup {
 
 double PsnrOfMse(double mse) { return mse > 0 ? 10 * std::log10(1.0 / mse) : 99.0; }
 
+// MSE per frame of the set's stage-1 image plus the residual `y` at its rows (y == nullptr:
+// stage 1 alone). Radiance is never negative: a signed residual is clipped where it would make it so.
+std::vector<double> FrameMse(const ResidualOperator& op, const FrameSet& set, const Vector* y) {
+    std::vector<double> mse(set.frames.size(), 0.0);
+    for (size_t n = 0; n < set.frames.size(); ++n) {
+        size_t r0 = op.row_offset(n), r1 = op.row_offset(n + 1);
+        double e = 0;
+        for (size_t r = r0; r < r1; ++r) {
+            double predicted = y ? std::max(0.0, set.stage1[r] + (*y)[r]) : set.stage1[r];
+            double d = predicted - (set.b[r] + set.stage1[r]);
+            e += d * d;
+        }
+        mse[n] = e / double(std::max<size_t>(1, r1 - r0));
+    }
+    return mse;
+}
+
+// The MSE whose PSNR is the mean of the frames' PSNRs (their geometric mean): what the held-out
+// score averages, so that a dim frame made much worse counts as much as it does there.
+double GeometricMeanMse(const std::vector<double>& mse) {
+    double log_sum = 0;
+    for (double e : mse) log_sum += std::log(std::max(e, 1e-30));
+    return mse.empty() ? 0.0 : std::exp(log_sum / double(mse.size()));
+}
+
 bool SameModel(const ResidualConfig& a, const ResidualConfig& b) {
     return a.view_degree == b.view_degree && a.light_degree == b.light_degree && a.anchors == b.anchors &&
            a.strand_fraction == b.strand_fraction;
@@ -61,7 +86,8 @@ bool SameModel(const ResidualConfig& a, const ResidualConfig& b) {
 json CandidateJson(const Candidate& c) {
     return {{"view_degree", c.config.view_degree}, {"light_degree", c.config.light_degree}, {"anchors", c.config.anchors},
             {"strand_fraction", c.config.strand_fraction}, {"coefficients", c.coefficients},
-            {"validation_psnr_db", c.validation_psnr_db}, {"iterations", c.iterations},
+            {"validation_psnr_db", c.validation_psnr_db}, {"validation_gain_db", c.validation_gain_db},
+            {"iterations", c.iterations},
             {"best_iteration", c.best_iteration}, {"seconds", c.seconds}};
 }
 
@@ -88,6 +114,7 @@ StatusOr<std::vector<Candidate>> ReadCheckpoint(const fs::path& path, const Resi
             c.config.strand_fraction = e.at("strand_fraction");
             c.coefficients = e.at("coefficients");
             c.validation_psnr_db = e.at("validation_psnr_db");
+            c.validation_gain_db = e.at("validation_gain_db");
             c.iterations = e.at("iterations");
             c.best_iteration = e.at("best_iteration");
             c.seconds = e.at("seconds");
@@ -134,19 +161,28 @@ StatusOr<Stage2Result> FitStage2(const capture::Capture& capture, const fit::Sta
     GROOMLIGHT_ASSIGN_OR_RETURN(geometry::ScalpMap map, geometry::ScalpMap::Build(scene.strands, scene.head ? &*scene.head : nullptr));
     render::HairMaterial material = stage1.ToMaterial(map.MapPoints(scene.strands));
 
-    // Roles: training frames solve, every n-th training light is held back for stopping and
-    // selection, the capture's held-out frames (novel views, novel lights) score the result.
-    std::set<size_t> train_lights;
-    for (const capture::Frame& f : capture.frames)
-        if (!f.back_lit && !capture.IsTestCamera(f.camera) && !capture.IsTestLight(f.light)) train_lights.insert(f.light);
-    if (train_lights.size() < 2) return absl::InvalidArgumentError("stage2: needs at least two training lights");
-    std::set<size_t> validation_lights;
-    {
-        size_t i = 0;
-        int every = std::max(2, o.validation_light_every);
-        for (size_t l : train_lights) if (int(i++ % size_t(every)) == every / 2) validation_lights.insert(l);
-        if (validation_lights.empty()) validation_lights.insert(*train_lights.rbegin());
+    // Roles: training frames solve; every n-th training light and every m-th training camera are
+    // held back for stopping and selection; the capture's held-out frames (novel views, novel
+    // lights) score the result.
+    std::set<size_t> train_lights, train_cameras;
+    for (const capture::Frame& f : capture.frames) {
+        if (f.back_lit || capture.IsTestCamera(f.camera) || capture.IsTestLight(f.light)) continue;
+        train_lights.insert(f.light);
+        train_cameras.insert(f.camera);
     }
+    if (train_lights.size() < 2) return absl::InvalidArgumentError("stage2: needs at least two training lights");
+    // Every n-th member of a set, counted from the middle of the first n (never all of them).
+    auto every_nth = [](const std::set<size_t>& all, int every) {
+        std::set<size_t> out;
+        size_t i = 0;
+        for (size_t x : all) if (int(i++ % size_t(every)) == every / 2) out.insert(x);
+        return out;
+    };
+    std::set<size_t> validation_lights = every_nth(train_lights, std::max(2, o.validation_light_every));
+    if (validation_lights.empty()) validation_lights.insert(*train_lights.rbegin());
+    std::set<size_t> validation_cameras;
+    if (o.validation_camera_every > 0 && train_cameras.size() >= 3)
+        validation_cameras = every_nth(train_cameras, std::max(2, o.validation_camera_every));
     enum Role { kSolve, kValidate, kTest };
     FrameSet sets[3];
     std::vector<int> role(capture.frames.size(), -1);
@@ -154,23 +190,24 @@ StatusOr<Stage2Result> FitStage2(const capture::Capture& capture, const fit::Sta
         const capture::Frame& f = capture.frames[i];
         if (f.back_lit) continue;
         bool test = capture.IsTestCamera(f.camera) || capture.IsTestLight(f.light);
-        role[i] = test ? kTest : (validation_lights.count(f.light) ? kValidate : kSolve);
+        bool held_back = validation_lights.count(f.light) || validation_cameras.count(f.camera);
+        role[i] = test ? kTest : (held_back ? kValidate : kSolve);
     }
 
-    // Stage-1 renders, one OLAT pass per camera and role group (training at target_spp,
-    // held-out at eval_spp); deterministic per camera.
+    // Stage-1 renders, one OLAT pass per camera and role (training at target_spp, held-out at
+    // eval_spp); deterministic per camera. An OLAT pass shares its camera paths between lights,
+    // so its noise is common to them: held-back frames get their own pass, or the solve's fit
+    // of that noise would look like a gain on them.
     Stage2Result result;
     std::vector<capture::Image> stage1_images(capture.frames.size());
     {
         int total = 0, done = 0;
-        std::vector<std::vector<size_t>> groups;  // frame indices sharing a camera and spp
+        std::vector<std::vector<size_t>> groups;  // frame indices sharing a camera and role
         for (size_t c = 0; c < capture.cameras.size(); ++c) {
-            for (int test = 0; test < 2; ++test) {
+            for (int r : {kSolve, kValidate, kTest}) {
                 std::vector<size_t> g;
                 for (size_t i = 0; i < capture.frames.size(); ++i)
-                    if (role[i] >= 0 && capture.frames[i].camera == c && (role[i] == kTest) == (test == 1) &&
-                        !(o.whole_image && role[i] != kTest))
-                        g.push_back(i);
+                    if (role[i] == r && capture.frames[i].camera == c && !(o.whole_image && r != kTest)) g.push_back(i);
                 if (!g.empty()) groups.push_back(g);
             }
         }
@@ -189,7 +226,7 @@ StatusOr<Stage2Result> FitStage2(const capture::Capture& capture, const fit::Sta
             rs.spp = test ? o.eval_spp : o.target_spp;
             rs.max_bounces = o.bounces;
             rs.rr_depth = o.rr_depth;
-            rs.seed = HashCombine(o.seed, HashCombine(f0.camera, test ? 2 : 1));
+            rs.seed = HashCombine(o.seed, HashCombine(f0.camera, test ? 2 : role[g[0]] == kValidate ? 3 : 1));
             GROOMLIGHT_ASSIGN_OR_RETURN(auto images, render::RenderOlat(*scene.scene, material, capture.cameras[f0.camera], lights, rs));
             for (size_t k = 0; k < g.size(); ++k) stage1_images[g[k]] = std::move(images[k]);
             report("targets", ++done, total, 0, 0);
@@ -277,16 +314,14 @@ StatusOr<Stage2Result> FitStage2(const capture::Capture& capture, const fit::Sta
             p.ridge[q] = o.ridge * mean * (1 + lv * (lv + 1) + ll * (ll + 1));
         }
         Vector yv;
-        const Vector& bv = sets[kValidate].b;
         SolveControl sc;
         sc.max_iterations = o.max_iterations;
         sc.patience = o.patience;
         sc.cancel = control.cancel;
+        // Stopping and selection score the held-back frames as the held-out ones are scored.
         sc.validate = [&](const Vector& x) {
             V.Apply(x, yv);
-            double s = 0;
-            for (size_t i = 0; i < yv.size(); ++i) s += (yv[i] - bv[i]) * (yv[i] - bv[i]);
-            return s / double(std::max<size_t>(1, yv.size()));
+            return GeometricMeanMse(FrameMse(V, sets[kValidate], &yv));
         };
         sc.progress = [&](int it, double train, double held) {
             report(coeffs ? "solve" : "select", evaluated, planned, train, PsnrOfMse(held));
@@ -300,6 +335,7 @@ StatusOr<Stage2Result> FitStage2(const capture::Capture& capture, const fit::Sta
         cand.config = config;
         cand.coefficients = p.cols;
         cand.validation_psnr_db = PsnrOfMse(r.heldout_loss);
+        cand.validation_gain_db = r.history.empty() ? 0.0 : cand.validation_psnr_db - PsnrOfMse(r.history.front().heldout_loss);
         cand.iterations = r.iterations;
         cand.best_iteration = r.best_iteration;
         cand.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
@@ -389,6 +425,14 @@ StatusOr<Stage2Result> FitStage2(const capture::Capture& capture, const fit::Sta
     for (size_t i = 0; i < done.size(); ++i) if (SameModel(done[i].config, chosen)) result.chosen = i;
     const SplatSetup& su = setup_for(chosen.strand_fraction);
     result.model = ResidualModel(chosen, su.gaussians.num_strands());
+    // Model no more than the scene needs: a residual that does not beat none on frames it was
+    // not solved on is noise fitted, not appearance.
+    result.dropped = final_cand.validation_gain_db < o.min_gain_db;
+    if (result.dropped) {
+        log->info("stage 2: {} gains {:.3f} dB over no residual on the held-back frames (< {} dB): dropped",
+                  chosen.ToString(), final_cand.validation_gain_db, o.min_gain_db);
+        std::fill(coeffs.begin(), coeffs.end(), 0.0);
+    }
     result.model.coeffs() = std::move(coeffs);
     result.paper_coefficients = PaperCoefficients(groom_strands);
 
@@ -399,23 +443,14 @@ StatusOr<Stage2Result> FitStage2(const capture::Capture& capture, const fit::Sta
         ResidualOperator T(chosen, su.gaussians, su.cameras, su.Frames(test));
         Vector yt;
         T.Apply(result.model.coeffs(), yt);
+        std::vector<double> mse1 = FrameMse(T, test, nullptr), mse2 = FrameMse(T, test, &yt);
         double sum1 = 0, sum2 = 0;
         for (size_t n = 0; n < test.frames.size(); ++n) {
-            size_t r0 = T.row_offset(n), r1 = T.row_offset(n + 1);
-            double e1 = 0, e2 = 0;
-            for (size_t r = r0; r < r1; ++r) {
-                double obs = test.b[r] + test.stage1[r];
-                // Radiance is never negative: a signed residual is clipped where it would make it so.
-                double p1 = test.stage1[r], p2 = std::max(0.0, test.stage1[r] + yt[r]);
-                e1 += (p1 - obs) * (p1 - obs);
-                e2 += (p2 - obs) * (p2 - obs);
-            }
-            double rows = double(std::max<size_t>(1, r1 - r0));
             HeldOutFrame h;
             h.frame = test.capture_frames[n];
             h.novel_light = capture.IsTestLight(capture.frames[h.frame].light);
-            h.psnr_stage1_db = PsnrOfMse(e1 / rows);
-            h.psnr_db = PsnrOfMse(e2 / rows);
+            h.psnr_stage1_db = PsnrOfMse(mse1[n]);
+            h.psnr_db = PsnrOfMse(mse2[n]);
             result.heldout.push_back(h);
             sum1 += h.psnr_stage1_db;
             sum2 += h.psnr_db;
@@ -443,7 +478,12 @@ HeldOutMeans MeanHeldOut(const Stage2Result& result, bool novel_light) {
 Status WriteStage2Assets(const fs::path& dir, const Stage2Result& r) {
     if (!fs::exists(dir / "appearance.json"))
         return absl::FailedPreconditionError(StrCat("'", dir.string(), "' has no appearance.json: write stage 1 first"));
-    GROOMLIGHT_RETURN_IF_ERROR(WriteResidual(dir / "residual.bin", r.model));
+    if (r.dropped) {
+        std::error_code ec;
+        fs::remove(dir / "residual.bin", ec);  // from an earlier fit into the same bundle
+    } else {
+        GROOMLIGHT_RETURN_IF_ERROR(WriteResidual(dir / "residual.bin", r.model));
+    }
     GROOMLIGHT_ASSIGN_OR_RETURN(std::vector<uint8_t> bytes, ReadFileBytes(dir / "appearance.json"));
     json doc = json::parse(bytes.begin(), bytes.end(), nullptr, false);
     if (!doc.is_object()) return absl::InvalidArgumentError(StrCat((dir / "appearance.json").string(), ": not a JSON object"));
@@ -458,8 +498,20 @@ Status WriteStage2Assets(const fs::path& dir, const Stage2Result& r) {
         metrics[key + "_stage1_db"] = m.psnr_stage1_db;
         metrics[key + "_db"] = m.psnr_db;
     }
+    json frames = json::array();  // per held-out frame, to see where the residual gains or loses
+    for (const HeldOutFrame& h : r.heldout)
+        frames.push_back({{"frame", h.frame}, {"novel_light", h.novel_light}, {"psnr_stage1_db", h.psnr_stage1_db}, {"psnr_db", h.psnr_db}});
+    metrics["frames"] = frames;
     json selection = json::array();
     for (const Candidate& cand : r.candidates) selection.push_back(CandidateJson(cand));
+    if (r.dropped) {
+        // The record of the search stays; no file, so readers render stage 1 alone.
+        doc["residual"] = {{"dropped", true},
+                           {"reason", StrCat("the chosen model (", c.ToString(), ") gained under the minimum over no residual on the held-back frames")},
+                           {"metrics", metrics}, {"selection", selection}};
+        std::string text = doc.dump(2);
+        return WriteFileBytesAtomically(dir / "appearance.json", text.data(), text.size());
+    }
     doc["residual"] = {{"file", "residual.bin"},
                        {"kind", "dual-level spherical harmonics on Gaussians along strands"},
                        {"view_degree", c.view_degree}, {"light_degree", c.light_degree}, {"anchors", c.anchors},
@@ -477,6 +529,8 @@ StatusOr<Stage2Assets> ReadStage2Assets(const fs::path& dir) {
     json doc = json::parse(bytes.begin(), bytes.end(), nullptr, false);
     if (!doc.is_object()) return absl::InvalidArgumentError(StrCat((dir / "appearance.json").string(), ": not a JSON object"));
     if (!doc.contains("residual")) return absl::NotFoundError(StrCat((dir / "appearance.json").string(), ": no residual (stage 2 not fitted)"));
+    if (doc["residual"].value("dropped", false))
+        return absl::NotFoundError(StrCat((dir / "appearance.json").string(), ": the fit dropped the residual (", doc["residual"].value("reason", ""), ")"));
     std::string file = doc["residual"].value("file", "residual.bin");
     if (file.find('/') != std::string::npos || file.find("..") != std::string::npos)
         return absl::InvalidArgumentError(StrCat((dir / "appearance.json").string(), ": /residual/file must be a file name in the bundle"));

@@ -28,10 +28,16 @@ struct Stage2Options {
     std::vector<int> view_degrees{0, 1, 2, 3}, light_degrees{0, 1, 2, 3}, anchor_counts{1, 2, 4, 8};
     std::vector<double> strand_fractions{0.25, 0.5, 1.0};
     double tolerance_db = 0.1;   ///< selection: smallest model within this of the best
+    /// A chosen model that gains less than this over no residual on the held-back frames is
+    /// dropped: the bundle then renders stage 1 alone.
+    double min_gain_db = 0.05;
     double ridge = 1e-4;         ///< Sobolev ridge, relative to the mean of diag(A^T A)
     Solver solver = Solver::kCgls;
     int max_iterations = 60, patience = 6;
     int validation_light_every = 5;  ///< every n-th training light is held back for stopping/selection
+    /// Every n-th training camera is held back too (0: none): view dependence fitted on the
+    /// solved views must carry to a view it was not solved on, as it must for novel views.
+    int validation_camera_every = 4;
     int target_spp = 64;         ///< stage-1 renders of the training frames
     int eval_spp = 128;          ///< stage-1 renders of the held-out frames
     int bounces = 4, rr_depth = 3;
@@ -59,6 +65,7 @@ struct Candidate {
     ResidualConfig config;
     size_t coefficients = 0;
     double validation_psnr_db = 0;
+    double validation_gain_db = 0;  ///< over no residual (the solve's start, x = 0), same frames
     int iterations = 0, best_iteration = 0;
     double seconds = 0;
 };
@@ -73,6 +80,7 @@ struct Stage2Result {
     ResidualModel model;
     std::vector<Candidate> candidates;  ///< in evaluation order
     size_t chosen = 0;                  ///< index into candidates
+    bool dropped = false;               ///< the chosen model gained under min_gain_db: coefficients zero
     size_t paper_coefficients = 0;
     double heldout_psnr_stage1_db = 0;  ///< held-out frames, stage 1 alone
     double heldout_psnr_db = 0;         ///< held-out frames, stage 1 + residual (or the baseline alone)
@@ -101,7 +109,7 @@ Status WriteStage2Assets(const std::filesystem::path& dir, const Stage2Result& r
 struct Stage2Assets {
     ResidualModel model;
 };
-/// Empty optional-like: NOT_FOUND when the bundle has no residual.
+/// Empty optional-like: NOT_FOUND when the bundle has no residual (or the fit dropped it).
 StatusOr<Stage2Assets> ReadStage2Assets(const std::filesystem::path& dir);
 
 }  // namespace groomlight::stage2

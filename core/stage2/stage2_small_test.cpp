@@ -70,11 +70,17 @@ TEST(Stage2Small, ResidualBeatsStage1AndTheWholeImageBaseline) {
     std::cerr << "held-out (all " << whole->heldout_frames << " frames): stage 1 " << whole->heldout_psnr_stage1_db << " dB, stage 1 + residual "
               << whole->heldout_psnr_db << " dB; novel lights (" << ours.frames << "): " << ours.psnr_stage1_db << " -> " << ours.psnr_db << " dB; chose "
               << whole->model.config().ToString() << "\n";
-    // Not met (the issue asks +0.7 dB on novel lights). Measured on this capture since the truth's
-    // sheen is rendered: the residual costs 0.29 dB on all held-out frames and 0.33 on novel lights
-    // (34.06 -> 33.78, 35.98 -> 35.65). Guards at the measured level, against regressions.
-    EXPECT_GE(whole->heldout_psnr_db, whole->heldout_psnr_stage1_db - 0.5);
-    EXPECT_GE(ours.psnr_db, ours.psnr_stage1_db - 0.5);
+    // Not met: the issue asks +0.7 dB on novel lights. Measured on this capture: no candidate
+    // gains over no residual on the held-back frames (their stage-1 renders now have their own
+    // noise, and they are scored like the held-out frames), so the residual is dropped and the
+    // result equals stage 1 (34.06 dB; novel lights 35.98 dB). Before, the held-back frames shared
+    // the solve's stage-1 noise, a fit of that noise looked like a gain, and the kept residual
+    // cost 0.29 dB held-out. Guards that stage 2 never costs more than noise.
+    std::cerr << "residual " << (whole->dropped ? "dropped" : "kept") << ", held-back gain "
+              << whole->candidates[whole->chosen].validation_gain_db << " dB\n";
+    EXPECT_GE(whole->heldout_psnr_db, whole->heldout_psnr_stage1_db - 0.05);
+    EXPECT_GE(ours.psnr_db, ours.psnr_stage1_db - 0.05);
+    if (whole->dropped) EXPECT_EQ(whole->heldout_psnr_db, whole->heldout_psnr_stage1_db);
 
     // GaussianHair-like: no BSDF, the residual alone fitted to the whole image.
     Stage2Options b;
