@@ -36,7 +36,7 @@ echo "== groomlight run: upload, fit stage 1 then stage 2 on the server, downloa
 echo '{"iterations": 150}' > "$out/fit.json"
 "$gl" run "$out/capture_small" -o "$out/assets_small" --config "$out/fit.json" --server "$server"
 
-echo "== relight: a held-out camera under a light that is not in the capture (both stages)"
+echo "== relight: a held-out camera under a light that is not in the capture (stage 1, plus the residual if kept)"
 "$gl" render --capture "$out/capture_small" --camera cam01 --assets "$out/assets_small" \
   --light 0.9 2.0 1.0 --light-intensity 9 8.5 8 --spp 64 --bounces 6 \
   -o "$out/relit_cam01.exr" --png "$out/relit_cam01.png"
@@ -45,7 +45,7 @@ stop_daemon
 trap - EXIT
 echo "demo: done in $(( $(date +%s) - start )) s after the build"
 echo "  capture   $out/capture_small (preview/contact_sheet.png; truth/ is for evaluation only)"
-echo "  assets    $out/assets_small (appearance.json, sigma_a.exr, rotation.exr, residual.bin)"
+echo "  assets    $out/assets_small (appearance.json, sigma_a.exr, rotation.exr; residual.bin when stage 2 kept a residual)"
 echo "  relit     $out/relit_cam01.png (linear EXR beside it)"
 echo "  daemon    $out/groomlightd.log (state was in $state)"
 echo "Sintel hair and head (c) Blender Foundation | durian.blender.org, CC BY 3.0"

@@ -118,7 +118,7 @@ void AddFitCommands(CLI::App& app, Runner& run) {
     CLI::App* cmd = app.add_subcommand(
         "fit", "Fit the appearance of a capture. --local runs here: stage 1 (Chiang BSDF with absorption volume, "
                "rotation correctives and light gains, by re-weighted cached path tracing), then stage 2 (a residual of "
-               "dual-level SH on Gaussians along the strands, a linear solve with the model size chosen on held-back lights); "
+               "dual-level SH on Gaussians along the strands, a linear solve with the model size chosen on held-back lights and a held-back camera, dropped when it gains nothing there); "
                "writes the asset bundle.");
     cmd->add_option("--local", args->capture, "Capture directory to fit on this machine")->required();
     cmd->add_option("-o,--out", args->out, "Asset bundle directory to write")->required();

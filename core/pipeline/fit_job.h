@@ -16,7 +16,7 @@ StatusOr<fit::Stage1Result> RunStage1Job(const capture::Capture& capture, const 
                                          const std::filesystem::path& out, const std::string& generator,
                                          const fit::Stage1Control& control);
 
-/// Stage 2 on the stage-1 bundle already in `out`, which gains residual.bin and its section.
+/// Stage 2 on the stage-1 bundle already in `out`, which gains its "residual" section (and residual.bin unless the residual is dropped).
 /// Its checkpoint defaults to OUT/stage2.ckpt.
 StatusOr<stage2::Stage2Result> RunStage2Job(const capture::Capture& capture, const FitConfig& config,
                                             const std::filesystem::path& out, const stage2::Stage2Control& control);

@@ -104,7 +104,8 @@ StatusOr<Stage2Result> FitStage2(const capture::Capture& capture, const fit::Sta
                                  const Stage2Options& options, const Stage2Control& control = {});
 
 /// Adds residual.bin and the "residual" section (model, sizes, selection, metrics) to a bundle
-/// that already holds stage 1; other fields of appearance.json are kept.
+/// that already holds stage 1; other fields of appearance.json are kept. A dropped residual
+/// writes the section with its selection record and no file.
 Status WriteStage2Assets(const std::filesystem::path& dir, const Stage2Result& result);
 struct Stage2Assets {
     ResidualModel model;
