@@ -209,7 +209,9 @@ void ExpectSameBundle(const fs::path& a, const fs::path& b) {
         ASSERT_TRUE(ia.ok() && ib.ok()) << f;
         EXPECT_EQ(ia->pixels, ib->pixels) << f << " differs";
     }
-    if (fs::exists(a / "residual.bin") || fs::exists(b / "residual.bin")) EXPECT_EQ(ReadText(a / "residual.bin"), ReadText(b / "residual.bin"));
+    if (fs::exists(a / "residual.bin") || fs::exists(b / "residual.bin")) {
+        EXPECT_EQ(ReadText(a / "residual.bin"), ReadText(b / "residual.bin"));
+    }
     EXPECT_EQ(WithoutTimings(nlohmann::json::parse(ReadText(a / "appearance.json"))),
               WithoutTimings(nlohmann::json::parse(ReadText(b / "appearance.json"))));
 }

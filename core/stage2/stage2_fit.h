@@ -33,7 +33,9 @@ struct Stage2Options {
     double min_gain_db = 0.05;
     double ridge = 1e-4;         ///< Sobolev ridge, relative to the mean of diag(A^T A)
     Solver solver = Solver::kCgls;
-    int max_iterations = 60, patience = 6;
+    /// CGLS's held-back loss, once past its best, did not come back in any candidate on `small`
+    /// or `demo` (the best iterate is the first or second): 3 stale iterations end a solve.
+    int max_iterations = 60, patience = 3;
     int validation_light_every = 5;  ///< every n-th training light is held back for stopping/selection
     /// Every n-th training camera is held back too (0: none): view dependence fitted on the
     /// solved views must carry to a view it was not solved on, as it must for novel views.

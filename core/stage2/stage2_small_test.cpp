@@ -80,7 +80,9 @@ TEST(Stage2Small, ResidualBeatsStage1AndTheWholeImageBaseline) {
               << whole->candidates[whole->chosen].validation_gain_db << " dB\n";
     EXPECT_GE(whole->heldout_psnr_db, whole->heldout_psnr_stage1_db - 0.05);
     EXPECT_GE(ours.psnr_db, ours.psnr_stage1_db - 0.05);
-    if (whole->dropped) EXPECT_EQ(whole->heldout_psnr_db, whole->heldout_psnr_stage1_db);
+    if (whole->dropped) {
+        EXPECT_EQ(whole->heldout_psnr_db, whole->heldout_psnr_stage1_db);
+    }
 
     // GaussianHair-like: no BSDF, the residual alone fitted to the whole image.
     Stage2Options b;
