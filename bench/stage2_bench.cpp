@@ -133,16 +133,18 @@ int Prepare(const std::string& preset, const std::string& cap_dir, const std::st
     return 0;
 }
 
+enum class Race { kRun, kNothingToReach, kFailed };
+
 // CGLS against Adam on the same objective and data: passes and wall time to the held-back loss
-// both reach. False when CGLS never gets below the loss at x = 0 (nothing to reach).
-bool CompareSolvers(const std::string& cap_dir, const std::string& assets_dir, const stage2::Stage2Options& fixed,
+// both reach; kNothingToReach when CGLS never gets below the loss at x = 0.
+Race CompareSolvers(const std::string& cap_dir, const std::string& assets_dir, const stage2::Stage2Options& fixed,
                     int adam_iterations, const char* what) {
     stage2::Stage2Options cg = fixed, adam = fixed;
     adam.solver = stage2::Solver::kAdam;
     adam.max_iterations = std::min(adam_iterations, kMaxHistory - 1);
     adam.patience = adam.max_iterations;
     RunFigures rc = InChild(cap_dir, assets_dir, cg), ra = InChild(cap_dir, assets_dir, adam);
-    if (!rc.ok || !ra.ok) return true;
+    if (!rc.ok || !ra.ok) return Race::kFailed;
     std::printf("CGLS vs Adam on the %s:\n", what);
     PrintRun("fixed model, CGLS", rc);
     PrintRun("fixed model, Adam", ra);
@@ -151,7 +153,7 @@ bool CompareSolvers(const std::string& cap_dir, const std::string& assets_dir, c
     for (int i = 1; i < ra.history; ++i) best_adam = std::min(best_adam, ra.heldout_loss[i]);
     if (rc.history < 2 || !(best_cg < rc.heldout_loss[0])) {
         std::printf("CGLS never gets below the held-back loss at x = 0 (%.4g): no loss to race to\n", rc.heldout_loss[0]);
-        return false;
+        return Race::kNothingToReach;
     }
     // The loss both reach: the worse of the two bests.
     double target = std::max(best_cg, best_adam);
@@ -160,7 +162,7 @@ bool CompareSolvers(const std::string& cap_dir, const std::string& assets_dir, c
     std::printf("held-back loss both reach %.4g (CGLS best %.4g, Adam best %.4g over %d passes)\n", target, best_cg, best_adam, ra.history - 1);
     std::printf("passes to it: CGLS %d (%.2f s), Adam %d (%.2f s); ratio Adam / CGLS = %.1fx passes\n", pc, pc * sec_per_pass_cg, pa,
                 pa * sec_per_pass_adam, pc > 0 && pa >= 0 ? double(pa) / double(pc) : 0.0);
-    return true;
+    return Race::kRun;
 }
 
 }  // namespace
@@ -218,11 +220,13 @@ int main(int argc, char** argv) {
     fixed.model.strand_fraction = selected.fraction;
     // A model whose held-back loss never falls below its start (the residual dropped) leaves
     // nothing to race to: then the solvers are compared on the whole-image problem, where it does.
-    if (!CompareSolvers(cap_dir, assets_dir, fixed, adam_iterations, "selected model")) {
+    Race race = CompareSolvers(cap_dir, assets_dir, fixed, adam_iterations, "selected model");
+    if (race == Race::kNothingToReach) {
         stage2::Stage2Options whole = fixed;
         whole.whole_image = true;
-        CompareSolvers(cap_dir, assets_dir, whole, adam_iterations, "whole-image (GaussianHair-like) problem");
+        race = CompareSolvers(cap_dir, assets_dir, whole, adam_iterations, "whole-image (GaussianHair-like) problem");
     }
+    if (race == Race::kFailed) return 1;
 
     // 3. The paper's configuration (l_v = l_l = 3, k = 8, every strand) on the same data.
     if (paper) {

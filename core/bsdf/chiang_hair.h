@@ -141,11 +141,6 @@ T Mp(const T& cos_theta_i, const T& cos_theta_o, const T& sin_theta_i, const T& 
 }
 
 template <typename T>
-T Mp(const T& cos_theta_i, const T& cos_theta_o, const T& sin_theta_i, const T& sin_theta_o, const T& v) {
-    return Mp(cos_theta_i, cos_theta_o, sin_theta_i, sin_theta_o, v, MpNormalisation(v));
-}
-
-template <typename T>
 T Logistic(T x, const T& s) {
     using std::abs;
     using std::exp;
@@ -173,11 +168,6 @@ T Np(const T& phi, int p, const T& s, const T& gamma_o, const T& gamma_t, const 
     while (Value(dphi) > kPi) dphi -= 2 * kPi;
     while (Value(dphi) < -kPi) dphi += 2 * kPi;
     return Logistic(dphi, s) * trim;
-}
-
-template <typename T>
-T Np(const T& phi, int p, const T& s, const T& gamma_o, const T& gamma_t) {
-    return Np(phi, p, s, gamma_o, gamma_t, 1.0 / (LogisticCdf(T(kPi), s) - LogisticCdf(T(-kPi), s)));
 }
 
 inline uint32_t Compact1By1(uint32_t x) {
@@ -346,7 +336,7 @@ public:
         T cos_theta_i = SafeSqrt(T(1) - sin_theta_i * sin_theta_i);
         T dphi;
         if (p < kPMax) {
-            dphi = hair_detail::Phi(p, gamma_o_, g.gamma_t) + SampleTrimmedLogistic(u_azimuth, s_, -kPi, kPi);
+            dphi = hair_detail::Phi(p, gamma_o_, g.gamma_t) + SampleTrimmedLogistic(u_azimuth);
         } else {
             dphi = 2.0 * kPi * u_azimuth;
         }
@@ -372,12 +362,11 @@ public:
     const T& v(int p) const { return v_[size_t(p)]; }
 
 private:
-
-    static T SampleTrimmedLogistic(const T& u, const T& s, double a, double b) {
+    // Inverts the CDF of the logistic of scale s_ trimmed to [-pi, pi]; 1 / trim_ is its mass.
+    T SampleTrimmedLogistic(const T& u) const {
         using std::log;
-        T k = hair_detail::LogisticCdf(T(b), s) - hair_detail::LogisticCdf(T(a), s);
-        T x = -s * log(1.0 / (u * k + hair_detail::LogisticCdf(T(a), s)) - 1.0);
-        return Clamp(x, a, b);
+        T x = -s_ * log(1.0 / (u / trim_ + hair_detail::LogisticCdf(T(-kPi), s_)) - 1.0);
+        return Clamp(x, -kPi, kPi);
     }
 
     Geometry ComputeGeometry(const Vec3<T>& wo) const {

@@ -77,7 +77,6 @@ template <typename T>
 struct VertexShading {
     bsdf::HairFrame<T> frame;
     std::optional<bsdf::ChiangHair<T>> bsdf;
-    Vec3<T> wo_local;
     typename bsdf::ChiangHair<T>::Outgoing outgoing;  ///< wo's share, once for every light
 };
 
@@ -102,8 +101,7 @@ VertexShading<T> Shade(const CacheVertex& v, const Stage1Params& params, const P
                        const LobeConstants<T>& lobes) {
     auto lerp = [&](const std::vector<Vec3d>& a) { return a[v.point] * (1.0 - v.u) + a[v.point + 1] * double(v.u); };
     Vec3d sig = lerp(pv.sigma), rot = lerp(pv.rotation);
-    auto var = [](double value, int index) { return Var<T>(value, index); };
-    Vec3<T> s(var(sig.x, 0), var(sig.y, 1), var(sig.z, 2));
+    Vec3<T> s(Var<T>(sig.x, 0), Var<T>(sig.y, 1), Var<T>(sig.z, 2));
     VertexShading<T> out;
     auto base = bsdf::HairFrame<double>::FromTangentNormal(Vec3d(v.tangent), Vec3d(v.normal));
     if constexpr (std::is_same_v<T, double>) {
@@ -118,9 +116,8 @@ VertexShading<T> Shade(const CacheVertex& v, const Stage1Params& params, const P
         };
         out.frame = {widen(f3.x), widen(f3.y), widen(f3.z)};
     }
-    out.bsdf.emplace(T(double(v.h)), var(params.eta(), 9), s, lobes);
-    out.wo_local = out.frame.ToLocal(Vec3<T>(Vec3d(v.wo)));
-    out.outgoing = out.bsdf->Prepare(out.wo_local);
+    out.bsdf.emplace(T(double(v.h)), Var<T>(params.eta(), 9), s, lobes);
+    out.outgoing = out.bsdf->Prepare(out.frame.ToLocal(Vec3<T>(Vec3d(v.wo))));
     return out;
 }
 

@@ -509,17 +509,16 @@ Status WriteStage2Assets(const fs::path& dir, const Stage2Result& r) {
         doc["residual"] = {{"dropped", true},
                            {"reason", StrCat("the chosen model (", c.ToString(), ") gained under the minimum over no residual on the held-back frames")},
                            {"metrics", metrics}, {"selection", selection}};
-        std::string text = doc.dump(2);
-        return WriteFileBytesAtomically(dir / "appearance.json", text.data(), text.size());
+    } else {
+        doc["residual"] = {{"file", "residual.bin"},
+                           {"kind", "dual-level spherical harmonics on Gaussians along strands"},
+                           {"view_degree", c.view_degree}, {"light_degree", c.light_degree}, {"anchors", c.anchors},
+                           {"strand_fraction", c.strand_fraction}, {"segments", c.segments}, {"seed", c.seed},
+                           {"carrying_strands", r.model.num_strands()}, {"coefficients", r.model.coeffs().size()},
+                           {"paper_coefficients", r.paper_coefficients},
+                           {"metrics", metrics},
+                           {"selection", selection}};
     }
-    doc["residual"] = {{"file", "residual.bin"},
-                       {"kind", "dual-level spherical harmonics on Gaussians along strands"},
-                       {"view_degree", c.view_degree}, {"light_degree", c.light_degree}, {"anchors", c.anchors},
-                       {"strand_fraction", c.strand_fraction}, {"segments", c.segments}, {"seed", c.seed},
-                       {"carrying_strands", r.model.num_strands()}, {"coefficients", r.model.coeffs().size()},
-                       {"paper_coefficients", r.paper_coefficients},
-                       {"metrics", metrics},
-                       {"selection", selection}};
     std::string text = doc.dump(2);
     return WriteFileBytesAtomically(dir / "appearance.json", text.data(), text.size());
 }
