@@ -5,7 +5,9 @@
 // child process so that its peak is its own).
 //
 //   bench_stage1 [--preset small|demo] [--capture DIR] [--iterations N] [--retrace-iterations M]
-//   bench_stage1 --table1 ...   held-out PSNR of the orig, nocorr and full variants instead
+//   bench_stage1 --table1 [--variants orig,nocorr,full] ...   held-out PSNR of the variants instead
+//   --config FIT.json   stage-1 options as `groomlight fit --config` reads them (the variant and the
+//                       iteration count still come from the flags)
 #include <sys/resource.h>
 #include <sys/wait.h>
 #include <unistd.h>
@@ -17,16 +19,19 @@
 #include <string>
 #include <vector>
 
+#include "core/base/strings.h"
 #include "core/capture/manifest.h"
 #include "core/fit/stage1_fit.h"
 #include "core/geometry/scalp_map.h"
+#include "core/pipeline/fit_config.h"
 #include "core/synth/synthesize.h"
 
 using namespace groomlight;
 
 namespace {
 
-double g_smooth_rotation = -1, g_lr_rotation = -1, g_max_rotation = -1;
+fit::Stage1Options g_options;  // --config, else the defaults
+bool g_table1 = false;
 int g_eval_spp = 256;  // a 32-spp render caps held-out PSNR near 33 dB by its own noise
 
 double PeakRssMiB() { rusage u{}; getrusage(RUSAGE_SELF, &u); return double(u.ru_maxrss) / 1024.0; }
@@ -34,14 +39,14 @@ double PeakRssMiB() { rusage u{}; getrusage(RUSAGE_SELF, &u); return double(u.ru
 struct ModeResult {
     double per_iteration_s = 0, total_s = 0, heldout_db = 0, peak_mib = 0;
     int iterations = 0;
+    fit::CorrectiveChoice correctives;
 };
 
 ModeResult RunMode(const capture::Capture& cap, bool retrace, int iterations, fit::Variant variant = fit::Variant::kFull) {
-    fit::Stage1Options o;
+    fit::Stage1Options o = g_options;
     o.variant = variant;
-    if (g_smooth_rotation >= 0) o.smooth_rotation = g_smooth_rotation;
-    if (g_lr_rotation >= 0) o.lr_rotation = g_lr_rotation;
-    if (g_max_rotation >= 0) o.max_rotation_degrees = g_max_rotation;
+    // The engine comparison times one fit; the corrective selection (three fits) is Table 1's.
+    if (!g_table1) o.select_correctives = false;
     o.iterations = iterations;
     o.retrace_every_iteration = retrace;
     o.validate_every = 0;
@@ -61,6 +66,7 @@ ModeResult RunMode(const capture::Capture& cap, bool retrace, int iterations, fi
     m.per_iteration_s = dt.empty() ? r->seconds : dt[dt.size() / 2];
     m.total_s = r->seconds;
     m.iterations = r->iterations_run;
+    m.correctives = r->correctives;
     if (g_eval_spp > 0) {  // --eval-spp 0 skips the held-out renders (for profiling the fit alone)
         auto scene = fit::LoadCaptureScene(cap);
         auto score = fit::RenderHeldOut(cap, *scene, r->params, r->point_uvw, g_eval_spp, o.bounces, o.rr_depth);
@@ -96,7 +102,7 @@ ModeResult InChild(const capture::Capture& cap, bool retrace, int iterations, fi
 int main(int argc, char** argv) {
     std::string preset = "small", dir;
     int iterations = 200, retrace_iterations = 20;
-    bool table1 = false;
+    std::string variants = "orig,nocorr,full";
     for (int i = 1; i < argc; ++i) {
         std::string a = argv[i];
         auto next = [&] { return i + 1 < argc ? std::string(argv[++i]) : std::string(); };
@@ -104,10 +110,14 @@ int main(int argc, char** argv) {
         else if (a == "--capture") dir = next();
         else if (a == "--iterations") iterations = std::stoi(next());
         else if (a == "--retrace-iterations") retrace_iterations = std::stoi(next());
-        else if (a == "--table1") table1 = true;
-        else if (a == "--smooth-rotation") g_smooth_rotation = std::stod(next());
-        else if (a == "--lr-rotation") g_lr_rotation = std::stod(next());
-        else if (a == "--max-rotation") g_max_rotation = std::stod(next());
+        else if (a == "--table1") g_table1 = true;
+        else if (a == "--variants") variants = next();
+        else if (a == "--config") {
+            pipeline::FitConfig config;
+            Status read = pipeline::ApplyFitConfigFile(next(), config);
+            if (!read.ok()) { std::fprintf(stderr, "%s\n", std::string(read.message()).c_str()); return ExitCodeFor(read); }
+            g_options = config.stage1;
+        }
         else if (a == "--eval-spp") g_eval_spp = std::stoi(next());
         else { std::fprintf(stderr, "usage: bench_stage1 [--preset P] [--capture DIR] [--iterations N] [--retrace-iterations M]\n"); return 2; }
     }
@@ -122,13 +132,19 @@ int main(int argc, char** argv) {
     std::printf("capture %s: %zu cameras x %zu lights, %dx%d\n", dir.c_str(), cap->cameras.size(), cap->lights.size(),
                 cap->cameras[0].width, cap->cameras[0].height);
     std::printf("stage 1, variant full, batch 8, cache 4 spp; held-out PSNR from fresh %d-spp renders\n", g_eval_spp);
-    if (table1) {
+    if (g_table1) {
         // The paper's Table 1 ablation on this capture: held-out PSNR of the three variants.
-        std::printf("%-8s %14s %12s %10s\n", "variant", "held-out dB", "total s", "peak MiB");
-        for (auto [name, v] : {std::pair{"orig", fit::Variant::kOrig}, std::pair{"nocorr", fit::Variant::kNoCorr},
-                               std::pair{"full", fit::Variant::kFull}}) {
-            ModeResult m = InChild(*cap, false, iterations, v);
-            std::printf("%-8s %14.2f %12.1f %10.0f\n", name, m.heldout_db, m.total_s, m.peak_mib);
+        std::printf("%-8s %14s %12s %10s  %s\n", "variant", "held-out dB", "total s", "peak MiB",
+                    "corrective selection (held-back lights, with / without)");
+        for (std::string_view piece : SplitAny(variants, ",")) {
+            std::string name(piece);
+            auto v = fit::ParseVariant(name);
+            if (!v.ok()) { std::fprintf(stderr, "%s\n", std::string(v.status().message()).c_str()); return 2; }
+            ModeResult m = InChild(*cap, false, iterations, *v);
+            const fit::CorrectiveChoice& c = m.correctives;
+            std::string choice = c.tried ? StrCat(c.kept ? "kept" : "dropped", ": ", c.full_db, " / ", c.nocorr_db, " dB over ",
+                                                 c.frames, " frames") : "";
+            std::printf("%-8s %14.3f %12.1f %10.0f  %s\n", name.c_str(), m.heldout_db, m.total_s, m.peak_mib, choice.c_str());
         }
         return 0;
     }

@@ -50,6 +50,9 @@ int RunStage1(const FitArgs& a, const capture::Capture& cap, pipeline::FitConfig
               << "  beta_m " << result->params.beta_m() << ", beta_n " << result->params.beta_n() << ", alpha "
               << result->params.alpha_degrees() << " deg, eta " << result->params.eta() << "\n"
               << "  assets   " << a.out << "/appearance.json, sigma_a.exr, rotation.exr\n";
+    if (const fit::CorrectiveChoice& c = result->correctives; c.tried)
+        std::cout << "  rotation correctives " << (c.kept ? "kept" : "dropped") << ": " << Db(c.full_db) << " with, "
+                  << Db(c.nocorr_db) << " without, on " << c.frames << " held-back frames\n";
     return 0;
 }
 

@@ -15,6 +15,8 @@
 #include "core/geometry/scalp_map.h"
 #include "core/geometry/strand_io.h"
 
+#include <nlohmann/json.hpp>
+
 namespace groomlight::fit {
 namespace {
 
@@ -100,9 +102,9 @@ StatusOr<CaptureScene> LoadCaptureScene(const capture::Capture& capture) {
     return cs;
 }
 
-StatusOr<HeldOutScore> RenderHeldOut(const capture::Capture& capture, const CaptureScene& cs, const Stage1Params& params,
-                                     const std::vector<Vec3f>& point_uvw, int spp, int bounces, int rr_depth,
-                                     uint64_t seed) {
+StatusOr<HeldOutScore> RenderFrames(const capture::Capture& capture, const CaptureScene& cs, const Stage1Params& params,
+                                    const std::vector<Vec3f>& point_uvw, const std::vector<bool>& scored, int spp,
+                                    int bounces, int rr_depth, uint64_t seed, const FrameData* data) {
     render::HairMaterial material = params.ToMaterial(point_uvw);
     render::RenderSettings settings;
     settings.spp = spp;
@@ -115,7 +117,7 @@ StatusOr<HeldOutScore> RenderHeldOut(const capture::Capture& capture, const Capt
         std::vector<capture::PointLight> lights;
         for (size_t i = 0; i < capture.frames.size(); ++i) {
             const capture::Frame& f = capture.frames[i];
-            if (f.camera != c || f.back_lit || !(capture.IsTestCamera(c) || capture.IsTestLight(f.light))) continue;
+            if (f.camera != c || !scored[i]) continue;
             frames.push_back(i);
             capture::PointLight l = capture.lights[f.light];
             for (int k = 0; k < 3; ++k) l.intensity[size_t(k)] *= params.Gain(f.light, k);
@@ -126,17 +128,37 @@ StatusOr<HeldOutScore> RenderHeldOut(const capture::Capture& capture, const Capt
         GROOMLIGHT_ASSIGN_OR_RETURN(auto images, render::RenderOlat(*cs.scene, material, capture.cameras[c], lights, settings));
         for (size_t k = 0; k < frames.size(); ++k) {
             const capture::Frame& f = capture.frames[frames[k]];
-            GROOMLIGHT_ASSIGN_OR_RETURN(capture::Image observed, capture::ReadImage(capture.Resolve(f.image)));
-            GROOMLIGHT_ASSIGN_OR_RETURN(capture::Image mask, capture::ReadMask(capture.Resolve(f.mask)));
+            capture::Image observed, mask;
+            if (data) {
+                observed = data->images[frames[k]];
+                mask = data->masks[frames[k]];
+            } else {
+                GROOMLIGHT_ASSIGN_OR_RETURN(observed, capture::ReadImage(capture.Resolve(f.image)));
+                GROOMLIGHT_ASSIGN_OR_RETURN(mask, capture::ReadMask(capture.Resolve(f.mask)));
+            }
             for (float& v : images[k].pixels) v *= float(f.exposure);
             GROOMLIGHT_ASSIGN_OR_RETURN(eval::MaskedError e, eval::CompareMasked(images[k], observed, mask));
             sum += e.psnr_db;
             ++score.frames;
         }
     }
-    if (score.frames == 0) return absl::InvalidArgumentError("the capture has no held-out frames (splits are empty)");
+    if (score.frames == 0) return absl::InvalidArgumentError("no frames to score");
     score.mean_psnr_db = sum / double(score.frames);
     return score;
+}
+
+StatusOr<HeldOutScore> RenderHeldOut(const capture::Capture& capture, const CaptureScene& cs, const Stage1Params& params,
+                                     const std::vector<Vec3f>& point_uvw, int spp, int bounces, int rr_depth,
+                                     uint64_t seed) {
+    std::vector<bool> held(capture.frames.size(), false);
+    bool any = false;
+    for (size_t i = 0; i < capture.frames.size(); ++i) {
+        const capture::Frame& f = capture.frames[i];
+        held[i] = !f.back_lit && (capture.IsTestCamera(f.camera) || capture.IsTestLight(f.light));
+        any |= held[i];
+    }
+    if (!any) return absl::InvalidArgumentError("the capture has no held-out frames (splits are empty)");
+    return RenderFrames(capture, cs, params, point_uvw, held, spp, bounces, rr_depth, seed);
 }
 
 StatusOr<Variant> ParseVariant(const std::string& name) {
@@ -211,23 +233,28 @@ Status PrecheckCapture(const capture::Capture& capture) {
     return CheckFitInputs(capture, strands, frames);
 }
 
-StatusOr<Stage1Result> FitStage1(const capture::Capture& capture, const Stage1Options& o, const Stage1Control& control) {
+namespace {
+
+// What every run of one fit shares: the frames, the scene and the strands' scalp coordinates.
+struct FitInputs {
+    const FrameData& frame_data;
+    const CaptureScene& loaded;
+    const std::vector<Vec3f>& point_uvw;
+};
+
+// One optimisation of one variant. Frames lit by a light marked in `held_back_light` are neither
+// trained on nor validated on (the corrective selection scores them afterwards).
+StatusOr<Stage1Result> RunFit(const capture::Capture& capture, const FitInputs& in, const Stage1Options& o,
+                              const Stage1Control& control, const std::vector<bool>& held_back_light) {
     auto start = std::chrono::steady_clock::now();
     auto log = GetLogger("core.fit");
-    // Read everything once and check it before any long work.
-    GROOMLIGHT_ASSIGN_OR_RETURN(FrameData frame_data, ReadFrames(capture));
-    GROOMLIGHT_ASSIGN_OR_RETURN(CaptureScene loaded, LoadCaptureScene(capture));
-    GROOMLIGHT_RETURN_IF_ERROR(CheckFitInputs(capture, loaded.strands, frame_data));
-    const std::vector<capture::Image>& images = frame_data.images;
-    const std::vector<capture::Image>& masks = frame_data.masks;
-    const geometry::StrandSet& strands = loaded.strands;
-    const std::optional<geometry::HeadMesh>& head = loaded.head;
-    const auto& scene = loaded.scene;
-    GROOMLIGHT_ASSIGN_OR_RETURN(geometry::ScalpMap map, geometry::ScalpMap::Build(strands, head ? &*head : nullptr));
+    const std::vector<capture::Image>& images = in.frame_data.images;
+    const std::vector<capture::Image>& masks = in.frame_data.masks;
+    const auto& scene = in.loaded.scene;
     EngineContext ctx;
     ctx.scene = scene.get();
     ctx.lights = capture.lights;
-    ctx.point_uvw = map.MapPoints(strands);
+    ctx.point_uvw = in.point_uvw;
     ctx.max_bounces = o.bounces;
     ctx.rr_depth = o.rr_depth;
 
@@ -253,7 +280,7 @@ StatusOr<Stage1Result> FitStage1(const capture::Capture& capture, const Stage1Op
     std::vector<size_t> train, held;
     for (size_t i = 0; i < capture.frames.size(); ++i) {
         const capture::Frame& f = capture.frames[i];
-        if (f.back_lit) continue;
+        if (f.back_lit || held_back_light[f.light]) continue;
         bool test = capture.IsTestCamera(f.camera) || capture.IsTestLight(f.light);
         (test ? held : train).push_back(i);
     }
@@ -435,6 +462,124 @@ StatusOr<Stage1Result> FitStage1(const capture::Capture& capture, const Stage1Op
     result.iterations_run = state.iteration;
     result.final_loss = loss;
     result.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+    return result;
+}
+
+// The corrective selection's record beside the checkpoint, so that a resumed fit skips it.
+std::filesystem::path SelectionRecordPath(const Stage1Options& o) {
+    return o.checkpoint.empty() ? std::filesystem::path() : std::filesystem::path(o.checkpoint.string() + ".correctives.json");
+}
+
+Status WriteSelectionRecord(const std::filesystem::path& path, const CorrectiveChoice& c) {
+    nlohmann::json j = {{"format", "groomlight.stage1-correctives/1"}, {"kept", c.kept}, {"nocorr_db", c.nocorr_db},
+                        {"full_db", c.full_db}, {"frames", c.frames}};
+    std::string text = j.dump(1);
+    return WriteFileBytesAtomically(path, text.data(), text.size());
+}
+
+StatusOr<CorrectiveChoice> ReadSelectionRecord(const std::filesystem::path& path) {
+    GROOMLIGHT_ASSIGN_OR_RETURN(std::vector<uint8_t> bytes, ReadFileBytes(path));
+    auto j = nlohmann::json::parse(bytes.begin(), bytes.end(), nullptr, false);
+    if (!j.is_object() || j.value("format", "") != "groomlight.stage1-correctives/1")
+        return absl::InvalidArgumentError(StrCat(path.string(), ": not a corrective-selection record"));
+    CorrectiveChoice c;
+    c.tried = true;
+    c.kept = j.value("kept", false);
+    c.nocorr_db = j.value("nocorr_db", 0.0);
+    c.full_db = j.value("full_db", 0.0);
+    c.frames = j.value("frames", 0);
+    return c;
+}
+
+}  // namespace
+
+StatusOr<Stage1Result> FitStage1(const capture::Capture& capture, const Stage1Options& o, const Stage1Control& control) {
+    auto start = std::chrono::steady_clock::now();
+    auto elapsed = [&] { return std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count(); };
+    auto log = GetLogger("core.fit");
+    // Read everything once and check it before any long work.
+    GROOMLIGHT_ASSIGN_OR_RETURN(FrameData frame_data, ReadFrames(capture));
+    GROOMLIGHT_ASSIGN_OR_RETURN(CaptureScene loaded, LoadCaptureScene(capture));
+    GROOMLIGHT_RETURN_IF_ERROR(CheckFitInputs(capture, loaded.strands, frame_data));
+    GROOMLIGHT_ASSIGN_OR_RETURN(geometry::ScalpMap map,
+                                geometry::ScalpMap::Build(loaded.strands, loaded.head ? &*loaded.head : nullptr));
+    std::vector<Vec3f> point_uvw = map.MapPoints(loaded.strands);
+    FitInputs in{frame_data, loaded, point_uvw};
+    const std::vector<bool> none(capture.lights.size(), false);
+
+    // Held-back lights for the selection: every n-th training light (counted from the middle of
+    // the first n), never the capture's held-out lights, which score the result.
+    std::vector<bool> held_back(capture.lights.size(), false);
+    std::vector<bool> scored(capture.frames.size(), false);
+    int scored_frames = 0;
+    if (o.variant == Variant::kFull && o.select_correctives && !o.retrace_every_iteration) {
+        std::set<size_t> train_lights;
+        for (const capture::Frame& f : capture.frames)
+            if (!f.back_lit && !capture.IsTestCamera(f.camera) && !capture.IsTestLight(f.light)) train_lights.insert(f.light);
+        int every = std::max(2, o.selection_light_every);
+        size_t k = 0;
+        for (size_t l : train_lights) held_back[l] = int(k++ % size_t(every)) == every / 2;
+        for (size_t i = 0; i < capture.frames.size(); ++i) {
+            const capture::Frame& f = capture.frames[i];
+            scored[i] = !f.back_lit && !capture.IsTestCamera(f.camera) && held_back[f.light];
+            scored_frames += scored[i];
+        }
+        if (train_lights.size() < 3 || scored_frames == 0) held_back = none;
+    }
+    if (held_back == none) return RunFit(capture, in, o, control, none);
+
+    // Whether the correctives pay (DESIGN 4.5): nocorr and full fitted without the held-back
+    // lights and scored on their frames by fresh renders with common random numbers, so that
+    // the render noise cancels in the comparison; then the chosen variant on every frame.
+    const int total = 3 * o.iterations;
+    auto phase_control = [&](int offset) {
+        Stage1Control c = control;
+        if (!control.progress) return c;
+        double before = elapsed();
+        c.progress = [&control, offset, total, before](const Stage1Progress& p) {
+            Stage1Progress q = p;
+            q.iteration = p.iteration + offset;
+            q.total = total;
+            q.elapsed_s = before + p.elapsed_s;
+            q.eta_s = q.iteration > 0 ? q.elapsed_s / q.iteration * (total - q.iteration) : 0;
+            control.progress(q);
+        };
+        return c;
+    };
+    CorrectiveChoice choice;
+    std::filesystem::path record = SelectionRecordPath(o);
+    if (control.resume && !record.empty() && std::filesystem::exists(record)) {
+        GROOMLIGHT_ASSIGN_OR_RETURN(choice, ReadSelectionRecord(record));
+    } else {
+        Stage1Options so = o;
+        so.checkpoint.clear();
+        so.checkpoint_every = 0;
+        so.validate_every = 0;
+        so.patience = 0;
+        double db[2];
+        for (int k = 0; k < 2; ++k) {
+            so.variant = k == 0 ? Variant::kNoCorr : Variant::kFull;
+            Stage1Control sc = phase_control(k * o.iterations);
+            sc.checkpointed = nullptr;
+            GROOMLIGHT_ASSIGN_OR_RETURN(Stage1Result r, RunFit(capture, in, so, sc, held_back));
+            GROOMLIGHT_ASSIGN_OR_RETURN(HeldOutScore s, RenderFrames(capture, loaded, r.params, point_uvw, scored, o.selection_spp,
+                                                                     o.bounces, o.rr_depth, HashCombine(o.seed, 0x73656c), &frame_data));
+            db[k] = s.mean_psnr_db;
+        }
+        choice.tried = true;
+        choice.nocorr_db = db[0];
+        choice.full_db = db[1];
+        choice.frames = scored_frames;
+        choice.kept = db[1] >= db[0] + o.corrective_tolerance_db;
+        if (!record.empty()) GROOMLIGHT_RETURN_IF_ERROR(WriteSelectionRecord(record, choice));
+    }
+    log->info("stage 1: correctives {} (held-back frames {:.3f} dB with, {:.3f} dB without, {} frames)",
+              choice.kept ? "kept" : "dropped", choice.full_db, choice.nocorr_db, choice.frames);
+    Stage1Options fo = o;
+    fo.variant = choice.kept ? Variant::kFull : Variant::kNoCorr;
+    GROOMLIGHT_ASSIGN_OR_RETURN(Stage1Result result, RunFit(capture, in, fo, phase_control(2 * o.iterations), none));
+    result.correctives = choice;
+    result.seconds = elapsed();
     return result;
 }
 

@@ -32,6 +32,13 @@ struct Stage1Options {
     /// bound lets the rotations fit unmodelled lobes (the truth's untilted sheen) on the training
     /// views. On `small`, full - nocorr was -0.10 dB at 10 degrees and -0.065 at 5 and at 3.
     double max_rotation_degrees = 5;
+    /// Whether the correctives pay is measured per scene (DESIGN 4.5): `full` first fits nocorr
+    /// and full without every n-th training light, scores both on those lights' frames (fresh
+    /// renders at selection_spp), and keeps the correctives only when they gain at least the
+    /// tolerance; then it fits the chosen variant on every frame. Costs three fits.
+    bool select_correctives = true;
+    int selection_light_every = 5, selection_spp = 64;
+    double corrective_tolerance_db = 0.02;
     int iterations = 200, batch = 8;
     /// The batch's images come from this many random cameras (their lights share the camera's
     /// cached paths, so more lights per camera cost little: OLAT sharing).
@@ -73,6 +80,13 @@ struct Stage1Control {
     std::function<void(int iteration)> checkpointed;
 };
 
+/// The outcome of the corrective selection (tried only for `full` with select_correctives).
+struct CorrectiveChoice {
+    bool tried = false, kept = true;
+    double nocorr_db = 0, full_db = 0;  ///< mean PSNR on the held-back frames
+    int frames = 0;
+};
+
 struct Stage1Result {
     Stage1Params params;
     std::vector<Vec3f> point_uvw;
@@ -80,6 +94,7 @@ struct Stage1Result {
     int resumed_from = 0;  ///< the checkpoint's iteration when the run resumed, else 0
     double final_loss = 0, heldout_psnr_db = 0, seconds = 0;
     size_t cache_bytes = 0;
+    CorrectiveChoice correctives;
 };
 
 /// The capture's reference strands (metres), head and their Embree scene.
@@ -107,6 +122,12 @@ struct FrameData {
 };
 /// Errors name the frame (/frames/N/mask) when a mask is missing or a file does not decode.
 StatusOr<FrameData> ReadFrames(const capture::Capture& capture);
+
+/// RenderHeldOut's score over the frames marked in `scored` (images from `data` when given,
+/// else read from the capture).
+StatusOr<HeldOutScore> RenderFrames(const capture::Capture& capture, const CaptureScene& scene, const Stage1Params& params,
+                                    const std::vector<Vec3f>& point_uvw, const std::vector<bool>& scored, int spp,
+                                    int bounces, int rr_depth, uint64_t seed, const FrameData* data = nullptr);
 
 /// PrecheckCapture on data already read (strands in metres).
 Status CheckFitInputs(const capture::Capture& capture, const geometry::StrandSet& strands, const FrameData& frames);

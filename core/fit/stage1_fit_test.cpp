@@ -85,22 +85,65 @@ TEST(Stage1Fit, ResumeFromACheckpointGivesTheSameParameters) {
     o.rotation_volume = {2, 3, 3};
     auto full = FitStage1(cap, o);
     ASSERT_TRUE(full.ok()) << full.status();
-    // Interrupted at iteration 7 (checkpoint at 6), then resumed.
+    ASSERT_TRUE(full->correctives.tried);  // `full` runs the corrective selection first: three fits
+    // Interrupted after the final fit's 7th iteration (the cancellation checkpoints exactly
+    // there), then resumed: the selection's record beside the checkpoint spares the resumed run
+    // the two selection fits, so its first progress is the final fit's 8th iteration.
     o.checkpoint = fs::path(GROOMLIGHT_TEST_OUTPUT) / "stage1" / "resume.ckpt";
     fs::remove(o.checkpoint);
+    fs::remove(o.checkpoint.string() + ".correctives.json");
     o.checkpoint_every = 3;
     std::atomic<bool> cancel{false};
     Stage1Control c1;
     c1.cancel = &cancel;
-    c1.progress = [&](const Stage1Progress& p) { if (p.iteration == 7) cancel = true; };
+    c1.progress = [&](const Stage1Progress& p) { if (p.iteration == p.total - 5) cancel = true; };
     auto cut = FitStage1(cap, o, c1);
     ASSERT_FALSE(cut.ok());
     EXPECT_EQ(cut.status().code(), absl::StatusCode::kCancelled);
     Stage1Control c2;
     c2.resume = true;
+    int first_progress = -1;
+    c2.progress = [&](const Stage1Progress& p) { if (first_progress < 0) first_progress = p.iteration; };
     auto resumed = FitStage1(cap, o, c2);
     ASSERT_TRUE(resumed.ok()) << resumed.status();
+    EXPECT_EQ(first_progress, 2 * o.iterations + 8);
     EXPECT_EQ(resumed->params.raw(), full->params.raw());
+    EXPECT_EQ(resumed->correctives.kept, full->correctives.kept);
+}
+
+// The selection ends in the chosen variant's own fit on every frame: dropping the correctives
+// gives exactly the nocorr fit, keeping them exactly the full fit without a selection.
+TEST(Stage1Fit, CorrectiveSelectionEndsInTheChosenVariantsOwnFit) {
+    capture::Capture cap = CleanTiny("select");
+    Stage1Options o = Quick(10, 3);
+    o.sigma_volume = {2, 3, 3};
+    o.rotation_volume = {2, 3, 3};
+    o.corrective_tolerance_db = 1e9;  // nothing gains that much: dropped
+    auto dropped = FitStage1(cap, o);
+    ASSERT_TRUE(dropped.ok()) << dropped.status();
+    ASSERT_TRUE(dropped->correctives.tried);
+    EXPECT_FALSE(dropped->correctives.kept);
+    EXPECT_GT(dropped->correctives.frames, 0);
+    EXPECT_TRUE(std::isfinite(dropped->correctives.full_db) && std::isfinite(dropped->correctives.nocorr_db));
+    Stage1Options nocorr = o;
+    nocorr.variant = Variant::kNoCorr;
+    auto plain_nocorr = FitStage1(cap, nocorr);
+    ASSERT_TRUE(plain_nocorr.ok());
+    EXPECT_FALSE(plain_nocorr->correctives.tried);
+    EXPECT_EQ(dropped->params.raw(), plain_nocorr->params.raw());
+
+    o.corrective_tolerance_db = -1e9;  // kept whatever they score
+    auto kept = FitStage1(cap, o);
+    ASSERT_TRUE(kept.ok());
+    EXPECT_TRUE(kept->correctives.kept);
+    EXPECT_EQ(kept->correctives.full_db, dropped->correctives.full_db);  // the same selection fits
+    Stage1Options unselected = o;
+    unselected.select_correctives = false;
+    auto plain_full = FitStage1(cap, unselected);
+    ASSERT_TRUE(plain_full.ok());
+    EXPECT_EQ(kept->params.raw(), plain_full->params.raw());
+    EXPECT_EQ(kept->params.raw().size(), plain_full->params.raw().size());
+    EXPECT_GT(kept->params.raw().size(), dropped->params.raw().size());  // the rotation volume is there
 }
 
 TEST(Stage1Fit, BadCapturesFailBeforeAnyLongWork) {

@@ -44,11 +44,14 @@ TEST(Stage1Table1, VolumeBeatsHomogeneousAndCorrectivesDoNotHurt) {
               << psnr[Variant::kFull] << " (re-render of full: " << again->mean_psnr_db << ", noise "
               << std::abs(again->mean_psnr_db - psnr[Variant::kFull]) << ")\n";
     EXPECT_GE(psnr[Variant::kNoCorr], psnr[Variant::kOrig] + 0.5);
-    // Not met since the truth's sheen is rendered: "full not worse than nocorr" up to the
-    // evaluation's noise (at least 0.05 dB). Measured: full 0.065 dB below nocorr (34.596 against
-    // 34.661, re-render noise 0.026), the same with correctives bounded at 3 degrees; 0.10 below
-    // at 10 degrees. Guarded at the measured gap, against regressions.
-    EXPECT_GE(psnr[Variant::kFull], psnr[Variant::kNoCorr] - 0.15);
+    // `full` measures whether the correctives pay on held-back training lights and fits the
+    // winner on every frame. Here they do not: the truth's sheen is what they would fit (without
+    // the selection full was 0.065 dB below nocorr, re-render noise 0.026), so full is nocorr's
+    // own fit. Were they kept, full must still not lose more than a fraction of the noise.
+    std::cerr << "corrective selection: " << (full_result.correctives.kept ? "kept" : "dropped") << ", held-back "
+              << full_result.correctives.full_db << " dB with, " << full_result.correctives.nocorr_db << " dB without\n";
+    EXPECT_TRUE(full_result.correctives.tried);
+    EXPECT_GE(psnr[Variant::kFull], psnr[Variant::kNoCorr] - 0.01);
 }
 
 }  // namespace

@@ -105,13 +105,19 @@ Status ApplyFitConfigJson(const std::string& path, const json& j, fit::Stage1Opt
             else if (k == "seed") o.seed = v;
             else if (k == "bounces") o.bounces = v;
             else if (k == "rr_depth") o.rr_depth = v;
+            else if (k == "select_correctives") o.select_correctives = v;
+            else if (k == "selection_light_every") o.selection_light_every = v;
+            else if (k == "selection_spp") o.selection_spp = v;
+            else if (k == "corrective_tolerance_db") o.corrective_tolerance_db = v;
             else return absl::InvalidArgumentError(StrCat("'", path, "': unknown key /", k));
         } catch (const json::exception& e) {
             return absl::InvalidArgumentError(StrCat("'", path, "': /", k, ": ", e.what()));
         }
     }
-    if (o.iterations < 1 || o.batch < 1 || o.cache_spp < 1 || o.bounces < 1)
-        return absl::InvalidArgumentError(StrCat("'", path, "': iterations, batch, cache_spp and bounces must be >= 1"));
+    if (o.iterations < 1 || o.batch < 1 || o.cache_spp < 1 || o.bounces < 1 || o.selection_spp < 1)
+        return absl::InvalidArgumentError(StrCat("'", path, "': iterations, batch, cache_spp, bounces and selection_spp must be >= 1"));
+    if (o.selection_light_every < 2)
+        return absl::InvalidArgumentError(StrCat("'", path, "': /selection_light_every must be >= 2 (1 would hold back every light)"));
     return Status();
 }
 

@@ -27,6 +27,16 @@ StatusOr<fit::Stage1Result> RunStage1Job(const capture::Capture& capture, const 
                                          {"stage1_final_loss", result.final_loss},
                                          {"stage1_seconds", result.seconds},
                                          {"stage1_cache_refreshes", result.cache_refreshes}}}};
+    const fit::CorrectiveChoice& c = result.correctives;
+    if (c.tried) {
+        // Model economy: whether the correctives paid on this scene, and by how much.
+        extra["correctives"] = {{"selected_by", "held-back training lights (every n-th), fresh renders"},
+                                {"kept", c.kept},
+                                {"heldback_psnr_with_db", c.full_db},
+                                {"heldback_psnr_without_db", c.nocorr_db},
+                                {"tolerance_db", config.stage1.corrective_tolerance_db},
+                                {"frames", c.frames}};
+    }
     GROOMLIGHT_RETURN_IF_ERROR(fit::WriteStage1Assets(out, result.params, ids, extra.dump()));
     return result;
 }
