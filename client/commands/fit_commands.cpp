@@ -77,7 +77,7 @@ int RunStage2(const FitArgs& a, const capture::Capture& cap, const pipeline::Fit
     if (!result.ok()) return ReportError(result.status());
     const stage2::Candidate& c = result->candidates[result->chosen];
     std::cout << "stage 2: " << result->candidates.size() << " models tried in " << std::round(result->seconds * 10) / 10
-              << " s (" << result->passes << " passes); chose " << c.config.ToString() << ", " << c.coefficients
+              << " s (" << result->passes << " passes); chose " << c.config.ToString() << ", ridge " << c.ridge << ", " << c.coefficients
               << " coefficients (the paper's configuration would need " << result->paper_coefficients << ")\n"
               << "  held-out PSNR: stage 1 " << Db(result->heldout_psnr_stage1_db) << ", stage 1 + residual "
               << Db(result->heldout_psnr_db) << " over " << result->heldout_frames << " frames\n";

@@ -30,7 +30,7 @@ struct Fixture {
 
     explicit Fixture(const std::string& name) {
         auto config = synth::Preset("tiny");
-        for (const char* o : {"render/train_spp=8", "render/truth_spp=8", "appearance/glint_fraction=0",
+        for (const char* o : {"render/train_spp=8", "render/truth_spp=8", "appearance/glint_fraction=0", "appearance/haze_strength=0",
                               "imperfection/photons_per_unit=0", "imperfection/read_noise=0"})
             config = synth::ApplyOverride(*config, o);
         fs::path dir = fs::path(GROOMLIGHT_TEST_OUTPUT) / "fit" / name;

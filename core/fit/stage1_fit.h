@@ -30,7 +30,8 @@ struct Stage1Options {
     VolumeSize sigma_volume{4, 8, 8}, rotation_volume{4, 8, 8};
     /// Correctives bound at 5 degrees: strand reconstructions err by a few degrees, and a looser
     /// bound lets the rotations fit unmodelled lobes (the truth's untilted sheen) on the training
-    /// views. On `small`, full - nocorr was -0.10 dB at 10 degrees and -0.065 at 5 and at 3.
+    /// views. On `small`, with the correctives always on, full - nocorr was -0.10 dB at 10
+    /// degrees and -0.065 at 5 and at 3; the selection below drops them there.
     double max_rotation_degrees = 5;
     /// Whether the correctives pay is measured per scene (DESIGN 4.5): `full` first fits nocorr
     /// and full without every n-th training light, scores both on those lights' frames (fresh

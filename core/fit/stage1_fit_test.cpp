@@ -19,7 +19,7 @@ namespace fs = std::filesystem;
 capture::Capture CleanTiny(const std::string& name, std::initializer_list<const char*> extra = {}) {
     auto config = synth::Preset("tiny");
     std::vector<const char*> overrides = {
-        "render/train_spp=16", "render/truth_spp=16", "appearance/glint_fraction=0", "appearance/wisp_sigma=0",
+        "render/train_spp=16", "render/truth_spp=16", "appearance/glint_fraction=0", "appearance/haze_strength=0", "appearance/wisp_sigma=0",
         "appearance/odd_fraction=0", "appearance/roughness_sigma=0", "appearance/tip_lightening=0",
         "appearance/beta_m=0.35", "appearance/beta_n=0.45", "appearance/eta=1.55", "appearance/eumelanin=1.6",
         "imperfection/tangent_degrees=0", "imperfection/light_position_error=0",

@@ -32,6 +32,7 @@ Status ApplyStage2Config(const std::string& path, const json& j, stage2::Stage2O
             else if (k == "tolerance_db") o.tolerance_db = v;
             else if (k == "min_gain_db") o.min_gain_db = v;
             else if (k == "ridge") o.ridge = v;
+            else if (k == "ridges") o.ridges = v.get<std::vector<double>>();
             else if (k == "solver") {
                 std::string name = v;
                 if (name != "cgls" && name != "adam") return absl::InvalidArgumentError(StrCat("'", path, "': /stage2/solver must be \"cgls\" or \"adam\""));

@@ -111,6 +111,7 @@ public:
             if (hair) outgoing = shading.bsdf->Prepare(wo_local);
 
             const float glint_width = material_.glint_width_degrees * kPiF / 180.f;
+            const float haze_width = material_.haze_width_degrees * kPiF / 180.f;
             // F(wo, wi) = f |cos| for hair, albedo/pi |cos| for the head; `sheen` gets the
             // truth-only sheen, which has no sampling counterpart (direct light only).
             auto eval = [&](const Vec3f& wi, float* pdf, float& sheen) -> Vec3f {
@@ -118,6 +119,7 @@ public:
                 if (hair) {
                     Vec3d wl = shading.frame.ToLocal(Vec3d(wi));
                     if (shading.glint > 0) sheen = shading.glint * SheenProjected(wo_local, wl, glint_width);
+                    if (material_.haze_strength > 0) sheen += material_.haze_strength * SheenProjected(wo_local, wl, haze_width);
                     bsdf::Rgb<double> F;
                     if (pdf) {
                         double p_bsdf = 0;

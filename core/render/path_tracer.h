@@ -35,6 +35,11 @@ struct HairMaterial {
     std::vector<float> strand_roughness_scale;  ///< empty, or per strand: multiplies beta_m and beta_n
     std::vector<float> strand_glint;            ///< empty, or per strand: strength of a white sheen lobe
     float glint_width_degrees = 4.f;            ///< longitudinal width of that lobe
+    /// A broad white scattering lobe on every strand, the sheen's shape made wide (as a medulla
+    /// or a dusty surface scatters, which Chiang's three lobes do not). Smooth in light and view
+    /// direction, so a degree-3 SH residual can learn it; the 4-degree sheen it cannot (a ring
+    /// that narrow keeps little of its energy below SH band 4).
+    float haze_strength = 0.f, haze_width_degrees = 90.f;
 };
 
 struct RenderSettings {

@@ -257,6 +257,14 @@ TEST(PathTracer, SheenAddsLightOnItsStrands) {
         EXPECT_GT(sum_b, sum_a * 1.001) << "light " << k;
         EXPECT_GT(sum_c, sum_b * 1.001) << "light " << k;  // a wider lobe reaches more pixels
     }
+    // The broad reflection tail is the same lobe on every strand: haze of strength s and width w
+    // renders exactly as a sheen of s and w on all strands.
+    HairMaterial haze;
+    haze.haze_strength = 1.5f;
+    haze.haze_width_degrees = wide.glint_width_degrees;
+    auto d = RenderOlat(**scene, haze, FrontCamera(20), lights, settings);
+    ASSERT_TRUE(d.ok());
+    for (size_t k = 0; k < lights.size(); ++k) EXPECT_EQ((*d)[k].pixels, (*c)[k].pixels) << "light " << k;
 }
 
 TEST(HairScene, HeadOnlySceneHasNoHair) {

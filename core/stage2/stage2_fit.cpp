@@ -83,16 +83,20 @@ bool SameModel(const ResidualConfig& a, const ResidualConfig& b) {
            a.strand_fraction == b.strand_fraction;
 }
 
+bool SameCandidate(const Candidate& c, const ResidualConfig& config, double ridge) {
+    return SameModel(c.config, config) && c.ridge == ridge;
+}
+
 json CandidateJson(const Candidate& c) {
     return {{"view_degree", c.config.view_degree}, {"light_degree", c.config.light_degree}, {"anchors", c.config.anchors},
-            {"strand_fraction", c.config.strand_fraction}, {"coefficients", c.coefficients},
+            {"strand_fraction", c.config.strand_fraction}, {"ridge", c.ridge}, {"coefficients", c.coefficients},
             {"validation_psnr_db", c.validation_psnr_db}, {"validation_gain_db", c.validation_gain_db},
             {"iterations", c.iterations},
             {"best_iteration", c.best_iteration}, {"seconds", c.seconds}};
 }
 
 Status WriteCheckpoint(const fs::path& path, const std::vector<Candidate>& done) {
-    json j = {{"format", "groomlight.stage2-checkpoint/1"}, {"candidates", json::array()}};
+    json j = {{"format", "groomlight.stage2-checkpoint/2"}, {"candidates", json::array()}};
     for (const Candidate& c : done) j["candidates"].push_back(CandidateJson(c));
     std::string text = j.dump(1);
     return WriteFileBytesAtomically(path, text.data(), text.size());
@@ -101,7 +105,7 @@ Status WriteCheckpoint(const fs::path& path, const std::vector<Candidate>& done)
 StatusOr<std::vector<Candidate>> ReadCheckpoint(const fs::path& path, const ResidualConfig& base) {
     GROOMLIGHT_ASSIGN_OR_RETURN(std::vector<uint8_t> bytes, ReadFileBytes(path));
     json j = json::parse(bytes.begin(), bytes.end(), nullptr, false);
-    if (!j.is_object() || j.value("format", "") != "groomlight.stage2-checkpoint/1")
+    if (!j.is_object() || j.value("format", "") != "groomlight.stage2-checkpoint/2")
         return absl::InvalidArgumentError(StrCat(path.string(), ": not a stage-2 checkpoint"));
     std::vector<Candidate> out;
     try {
@@ -112,6 +116,7 @@ StatusOr<std::vector<Candidate>> ReadCheckpoint(const fs::path& path, const Resi
             c.config.light_degree = e.at("light_degree");
             c.config.anchors = e.at("anchors");
             c.config.strand_fraction = e.at("strand_fraction");
+            c.ridge = e.at("ridge");
             c.coefficients = e.at("coefficients");
             c.validation_psnr_db = e.at("validation_psnr_db");
             c.validation_gain_db = e.at("validation_gain_db");
@@ -289,7 +294,7 @@ StatusOr<Stage2Result> FitStage2(const capture::Capture& capture, const fit::Sta
     };
     size_t groom_strands = scene.strands.num_strands();
     int planned = 1, evaluated = 0;
-    auto solve = [&](const ResidualConfig& config, Candidate& cand, Vector* coeffs) -> Status {
+    auto solve = [&](const ResidualConfig& config, double ridge, Candidate& cand, Vector* coeffs) -> Status {
         auto t0 = std::chrono::steady_clock::now();
         const SplatSetup& su = setup_for(config.strand_fraction);
         ResidualOperator A(config, su.gaussians, su.cameras, su.Frames(sets[kSolve]));
@@ -311,7 +316,7 @@ StatusOr<Stage2Result> FitStage2(const capture::Capture& capture, const fit::Sta
         for (size_t q = 0; q < p.cols; ++q) {
             int jv = int((q / size_t(nl)) % size_t(nv)), jl = int(q % size_t(nl));
             int lv = splat::ShBand(jv), ll = splat::ShBand(jl);
-            p.ridge[q] = o.ridge * mean * (1 + lv * (lv + 1) + ll * (ll + 1));
+            p.ridge[q] = ridge * mean * (1 + lv * (lv + 1) + ll * (ll + 1));
         }
         Vector yv;
         SolveControl sc;
@@ -333,6 +338,7 @@ StatusOr<Stage2Result> FitStage2(const capture::Capture& capture, const fit::Sta
             if (!std::isfinite(v)) return absl::InternalError(StrCat("stage 2: non-finite coefficients in ", config.ToString()));
         result.passes += r.iterations;
         cand.config = config;
+        cand.ridge = ridge;
         cand.coefficients = p.cols;
         cand.validation_psnr_db = PsnrOfMse(r.heldout_loss);
         cand.validation_gain_db = r.history.empty() ? 0.0 : cand.validation_psnr_db - PsnrOfMse(r.history.front().heldout_loss);
@@ -351,12 +357,13 @@ StatusOr<Stage2Result> FitStage2(const capture::Capture& capture, const fit::Sta
         GROOMLIGHT_ASSIGN_OR_RETURN(done, ReadCheckpoint(o.checkpoint, o.model));
         log->info("stage 2: resuming with {} candidates done", done.size());
     }
+    double ridge = o.ridge;
     auto evaluate = [&](const ResidualConfig& config) -> StatusOr<const Candidate*> {
-        for (const Candidate& c : done) if (SameModel(c.config, config)) return &c;
+        for (const Candidate& c : done) if (SameCandidate(c, config, ridge)) return &c;
         Candidate cand;
-        GROOMLIGHT_RETURN_IF_ERROR(solve(config, cand, nullptr));
+        GROOMLIGHT_RETURN_IF_ERROR(solve(config, ridge, cand, nullptr));
         ++evaluated;
-        log->info("stage 2: {} -> {:.2f} dB held-back, {} coefficients, {} iterations", config.ToString(),
+        log->info("stage 2: {} ridge {} -> {:.2f} dB held-back, {} coefficients, {} iterations", config.ToString(), ridge,
                   cand.validation_psnr_db, cand.coefficients, cand.iterations);
         done.push_back(cand);
         if (!o.checkpoint.empty()) GROOMLIGHT_RETURN_IF_ERROR(WriteCheckpoint(o.checkpoint, done));
@@ -381,15 +388,27 @@ StatusOr<Stage2Result> FitStage2(const capture::Capture& capture, const fit::Sta
         std::vector<double> larger;
         for (double f : o.strand_fractions) if (f != top.strand_fraction) larger.push_back(f);
         std::sort(larger.begin(), larger.end());
-        planned = int(plan.size()) + 1 + int(larger.size()) + 1;
+        planned = int(o.ridges.size()) + int(plan.size()) - 1 + 1 + int(larger.size()) + 1;
+        // (0) The ridge, on the largest model: it needs the most regularisation, and a ridge
+        // that keeps it from fitting noise is one that keeps every smaller model from it too.
+        if (!o.ridges.empty()) {
+            double best_ridge = o.ridges.front(), best_db = -1e30;
+            for (double r : o.ridges) {
+                if (cancelled()) return absl::CancelledError("stage 2 cancelled");
+                ridge = r;
+                GROOMLIGHT_ASSIGN_OR_RETURN(const Candidate* cand, evaluate(top));
+                if (cand->validation_psnr_db > best_db) { best_db = cand->validation_psnr_db; best_ridge = r; }
+            }
+            ridge = best_ridge;
+        }
         for (const ResidualConfig& c : plan) {
             if (cancelled()) return absl::CancelledError("stage 2 cancelled");
             GROOMLIGHT_ASSIGN_OR_RETURN(const Candidate* cand, evaluate(c));
             (void)cand;
         }
         double best = -1e30;
-        for (const Candidate& c : done) best = std::max(best, c.validation_psnr_db);
-        auto within = [&](const Candidate& c) { return c.validation_psnr_db >= best - o.tolerance_db; };
+        for (const Candidate& c : done) if (c.ridge == ridge) best = std::max(best, c.validation_psnr_db);
+        auto within = [&](const Candidate& c) { return c.ridge == ridge && c.validation_psnr_db >= best - o.tolerance_db; };
         // Smallest value of each knob whose single-knob candidate stays within the tolerance.
         ResidualConfig combined = top;
         for (const Candidate& c : done) {
@@ -419,10 +438,11 @@ StatusOr<Stage2Result> FitStage2(const capture::Capture& capture, const fit::Sta
     // The chosen model's coefficients: one more (deterministic) solve of it.
     Candidate final_cand;
     Vector coeffs;
-    GROOMLIGHT_RETURN_IF_ERROR(solve(chosen, final_cand, &coeffs));
+    GROOMLIGHT_RETURN_IF_ERROR(solve(chosen, ridge, final_cand, &coeffs));
     if (!o.select) done.push_back(final_cand);
     result.candidates = done;
-    for (size_t i = 0; i < done.size(); ++i) if (SameModel(done[i].config, chosen)) result.chosen = i;
+    for (size_t i = 0; i < done.size(); ++i) if (SameCandidate(done[i], chosen, ridge)) result.chosen = i;
+    result.ridge = ridge;
     const SplatSetup& su = setup_for(chosen.strand_fraction);
     result.model = ResidualModel(chosen, su.gaussians.num_strands());
     // Model no more than the scene needs: a residual that does not beat none on frames it was
@@ -514,6 +534,7 @@ Status WriteStage2Assets(const fs::path& dir, const Stage2Result& r) {
                            {"kind", "dual-level spherical harmonics on Gaussians along strands"},
                            {"view_degree", c.view_degree}, {"light_degree", c.light_degree}, {"anchors", c.anchors},
                            {"strand_fraction", c.strand_fraction}, {"segments", c.segments}, {"seed", c.seed},
+                           {"ridge", r.ridge},
                            {"carrying_strands", r.model.num_strands()}, {"coefficients", r.model.coeffs().size()},
                            {"paper_coefficients", r.paper_coefficients},
                            {"metrics", metrics},

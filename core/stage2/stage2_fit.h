@@ -31,7 +31,13 @@ struct Stage2Options {
     /// A chosen model that gains less than this over no residual on the held-back frames is
     /// dropped: the bundle then renders stage 1 alone.
     double min_gain_db = 0.05;
-    double ridge = 1e-4;         ///< Sobolev ridge, relative to the mean of diag(A^T A)
+    /// Sobolev ridge, relative to the mean of diag(A^T A), when `select` is false. The solve has
+    /// far more coefficients than the noisy targets determine: with 1e-4 every candidate on
+    /// `small` stopped at CGLS's first iterate; 1 to 10 let it converge on what generalises.
+    double ridge = 3;
+    /// Selection: the largest model is solved at each of these first, and the best on the
+    /// held-back frames is the ridge of every later candidate.
+    std::vector<double> ridges{0.3, 3, 30};
     Solver solver = Solver::kCgls;
     /// CGLS's held-back loss, once past its best, did not come back in any candidate on `small`
     /// or `demo` (the best iterate is the first or second): 3 stale iterations end a solve.
@@ -65,6 +71,7 @@ struct Stage2Control {
 
 struct Candidate {
     ResidualConfig config;
+    double ridge = 0;
     size_t coefficients = 0;
     double validation_psnr_db = 0;
     double validation_gain_db = 0;  ///< over no residual (the solve's start, x = 0), same frames
@@ -83,6 +90,7 @@ struct Stage2Result {
     std::vector<Candidate> candidates;  ///< in evaluation order
     size_t chosen = 0;                  ///< index into candidates
     bool dropped = false;               ///< the chosen model gained under min_gain_db: coefficients zero
+    double ridge = 0;                   ///< the chosen model's ridge
     size_t paper_coefficients = 0;
     double heldout_psnr_stage1_db = 0;  ///< held-out frames, stage 1 alone
     double heldout_psnr_db = 0;         ///< held-out frames, stage 1 + residual (or the baseline alone)

@@ -1,5 +1,6 @@
-// Stage 2 on the `small` capture (truth with an unmodelled per-strand sheen, colour variation,
-// strand and light errors, noisy images): stage 1 + the selected residual against stage 1 alone
+// Stage 2 on the `small` capture (truth with two unmodelled lobes: a broad scattering lobe on
+// every strand and a narrow per-strand sheen; colour variation, strand and light errors, noisy
+// images): stage 1 + the selected residual against stage 1 alone
 // on the capture's held-out frames, and the GaussianHair-like baseline (the same dual-SH
 // Gaussians fitted to the whole image, no BSDF) against both. A resumed selection ends with the
 // same model as an uninterrupted one.
@@ -30,15 +31,10 @@ TEST(Stage2Small, ResidualBeatsStage1AndTheWholeImageBaseline) {
     auto s1 = fit::FitStage1(*cap, s1o);
     ASSERT_TRUE(s1.ok()) << s1.status();
 
-    // Checkpointed model selection with CGLS (on a smaller grid than the default, to keep CI
-    // short: it holds the model the default grid chooses here, see README), then the same run
-    // interrupted after its third candidate and resumed: it must choose and solve exactly as the
-    // uninterrupted run does.
+    // Checkpointed model selection with CGLS on the default grid (ridge first, then the model),
+    // then the same run interrupted after its third candidate and resumed: it must choose and
+    // solve exactly as the uninterrupted run does.
     Stage2Options o;
-    o.view_degrees = {0, 1};
-    o.light_degrees = {0, 1};
-    o.anchor_counts = {1, 2};
-    o.strand_fractions = {0.25, 0.5};
     o.checkpoint = fs::path(GROOMLIGHT_TEST_OUTPUT) / "stage2_checkpoint.json";
     fs::remove(o.checkpoint);
     auto whole = FitStage2(*cap, s1->params, o);
@@ -70,19 +66,13 @@ TEST(Stage2Small, ResidualBeatsStage1AndTheWholeImageBaseline) {
     std::cerr << "held-out (all " << whole->heldout_frames << " frames): stage 1 " << whole->heldout_psnr_stage1_db << " dB, stage 1 + residual "
               << whole->heldout_psnr_db << " dB; novel lights (" << ours.frames << "): " << ours.psnr_stage1_db << " -> " << ours.psnr_db << " dB; chose "
               << whole->model.config().ToString() << "\n";
-    // Not met: the issue asks +0.7 dB on novel lights. Measured on this capture: no candidate
-    // gains over no residual on the held-back frames (their stage-1 renders now have their own
-    // noise, and they are scored like the held-out frames), so the residual is dropped and the
-    // result equals stage 1 (34.06 dB; novel lights 35.98 dB). Before, the held-back frames shared
-    // the solve's stage-1 noise, a fit of that noise looked like a gain, and the kept residual
-    // cost 0.29 dB held-out. Guards that stage 2 never costs more than noise.
-    std::cerr << "residual " << (whole->dropped ? "dropped" : "kept") << ", held-back gain "
+    // The issue's bar: +0.7 dB on the held-out (novel) lights over stage 1 alone, and no loss
+    // over all held-out frames.
+    std::cerr << "residual " << (whole->dropped ? "dropped" : "kept") << ", ridge " << whole->ridge << ", held-back gain "
               << whole->candidates[whole->chosen].validation_gain_db << " dB\n";
-    EXPECT_GE(whole->heldout_psnr_db, whole->heldout_psnr_stage1_db - 0.05);
-    EXPECT_GE(ours.psnr_db, ours.psnr_stage1_db - 0.05);
-    if (whole->dropped) {
-        EXPECT_EQ(whole->heldout_psnr_db, whole->heldout_psnr_stage1_db);
-    }
+    EXPECT_FALSE(whole->dropped);
+    EXPECT_GE(ours.psnr_db, ours.psnr_stage1_db + 0.7);
+    EXPECT_GE(whole->heldout_psnr_db, whole->heldout_psnr_stage1_db);
 
     // GaussianHair-like: no BSDF, the residual alone fitted to the whole image.
     Stage2Options b;

@@ -12,7 +12,8 @@ NLOHMANN_DEFINE_TYPE_NON_INTRUSIVE_WITH_DEFAULT(RigConfig, cameras, ring_elevati
 NLOHMANN_DEFINE_TYPE_NON_INTRUSIVE_WITH_DEFAULT(AppearanceConfig, eumelanin, pheomelanin, beta_m, beta_n,
                                                 alpha_degrees, eta, tip_lightening, wisp_strands, wisp_sigma,
                                                 odd_fraction, odd_eumelanin, odd_pheomelanin, roughness_sigma,
-                                                glint_fraction, glint_strength, glint_width_degrees)
+                                                glint_fraction, glint_strength, glint_width_degrees, haze_strength,
+                                                haze_width_degrees)
 NLOHMANN_DEFINE_TYPE_NON_INTRUSIVE_WITH_DEFAULT(ImperfectionConfig, tangent_degrees, tangent_wavelength, tangent_coherence,
                                                 light_position_error, light_intensity_error, exposure,
                                                 photons_per_unit, read_noise)
@@ -174,6 +175,8 @@ Status ValidateSynthConfig(const SynthConfig& c) {
         return fail("appearance/odd_fraction", "and glint_fraction must be in [0, 1]");
     if (a.wisp_sigma < 0 || a.roughness_sigma < 0 || a.glint_strength < 0 || !(a.glint_width_degrees > 0))
         return fail("appearance", "spreads and glint strength must be >= 0, glint width > 0");
+    if (a.haze_strength < 0 || !(a.haze_width_degrees > 0))
+        return fail("appearance/haze_strength", "must be >= 0 and haze_width_degrees > 0");
     const ImperfectionConfig& im = c.imperfection;
     if (im.tangent_degrees < 0 || im.tangent_degrees > 30) return fail("imperfection/tangent_degrees", "must be in [0, 30]");
     if (!(im.tangent_wavelength > 0)) return fail("imperfection/tangent_wavelength", "must be positive");

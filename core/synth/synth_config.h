@@ -37,6 +37,10 @@ struct AppearanceConfig {
     double roughness_sigma = 0.08; ///< log-normal per-strand spread of beta_m and beta_n
     double glint_fraction = 0.1;   ///< strands with a sheen lobe outside the Chiang model
     double glint_strength = 1.5, glint_width_degrees = 4.0;
+    /// Every strand's broad white scattering lobe (render::HairMaterial::haze_strength): the
+    /// smooth unmodelled part that stage 2 exists for, where the sheen above is a part that no
+    /// degree-3 residual can reach.
+    double haze_strength = 0.1, haze_width_degrees = 90.0;
 };
 
 struct ImperfectionConfig {

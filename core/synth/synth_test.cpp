@@ -77,6 +77,18 @@ TEST(Synth, EnsurePresetCaptureMakesItOnce) {
     ASSERT_TRUE(EnsurePresetCapture("tiny", dir, GROOMLIGHT_SHARED_DATA).ok());
     EXPECT_EQ(fs::last_write_time(dir / "capture.json"), written) << "an existing capture is kept";
     EXPECT_FALSE(EnsurePresetCapture("no-such-preset", kOut / "ensure-none", GROOMLIGHT_SHARED_DATA).ok());
+    // A capture made from an older truth (here: its recorded config edited) is made again.
+    auto bytes = ReadFileBytes(dir / "truth/truth.json");
+    ASSERT_TRUE(bytes.ok());
+    std::string text(bytes->begin(), bytes->end());
+    size_t at = text.find("\"haze_strength\"");
+    ASSERT_NE(at, std::string::npos);
+    text.insert(at, "\"haze_strength_old\": 0, ");
+    ASSERT_TRUE(WriteFileBytesAtomically(dir / "truth/truth.json", text.data(), text.size()).ok());
+    ASSERT_TRUE(EnsurePresetCapture("tiny", dir, GROOMLIGHT_SHARED_DATA).ok());
+    auto again = ReadFileBytes(dir / "truth/truth.json");
+    ASSERT_TRUE(again.ok());
+    EXPECT_EQ(std::string(again->begin(), again->end()).find("haze_strength_old"), std::string::npos) << "made again";
 }
 
 TEST(Synth, SameSeedSameCaptureWhateverTheThreadCount) {

@@ -79,8 +79,17 @@ capture::Image ContactSheet(const std::vector<std::vector<const capture::Image*>
 }  // namespace
 
 Status EnsurePresetCapture(const std::string& preset, const fs::path& dir, const fs::path& data_dir) {
-    if (fs::exists(dir / "capture.json")) return Status();
     GROOMLIGHT_ASSIGN_OR_RETURN(SynthConfig config, Preset(preset));
+    // Kept only when it was made from this very preset: a capture from an older truth (a preset
+    // that has changed since) is made again rather than measured as if it were current.
+    if (fs::exists(dir / "capture.json")) {
+        auto bytes = ReadFileBytes(dir / "truth/truth.json");
+        if (bytes.ok()) {
+            json doc = json::parse(bytes->begin(), bytes->end(), nullptr, false);
+            if (doc.is_object() && doc.contains("config") && doc["config"] == json::parse(SynthConfigToJson(config)))
+                return Status();
+        }
+    }
     SynthControl control;
     control.overwrite = true;
     return Synthesize(config, dir, data_dir, control).status();
@@ -339,6 +348,8 @@ StatusOr<SynthTruth> ReadSynthTruth(const fs::path& capture_dir) {
     m.alpha_degrees = float(a.alpha_degrees);
     m.eta = float(a.eta);
     m.glint_width_degrees = float(a.glint_width_degrees);
+    m.haze_strength = float(a.haze_strength);
+    m.haze_width_degrees = float(a.haze_width_degrees);
     m.sigma_a = Vec3f(bsdf::SigmaAFromConcentration(a.eumelanin, a.pheomelanin));
     return t;
 }

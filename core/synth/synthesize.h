@@ -54,8 +54,9 @@ struct SynthControl {
 StatusOr<SynthReport> Synthesize(const SynthConfig& config, const std::filesystem::path& out_dir,
                                  const std::filesystem::path& data_dir, const SynthControl& control = {});
 
-/// The preset's capture in `dir`, synthesised only when `dir` holds no capture.json yet (tests
-/// and benchmarks share one capture per run this way).
+/// The preset's capture in `dir`, synthesised only when `dir` holds no capture made from this
+/// preset's current configuration (truth/truth.json's "config"): tests and benchmarks share one
+/// capture per run this way, and never measure a capture of an older truth.
 Status EnsurePresetCapture(const std::string& preset, const std::filesystem::path& dir, const std::filesystem::path& data_dir);
 
 /// Everything under truth/, read back.

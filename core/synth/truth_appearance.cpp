@@ -40,6 +40,8 @@ TruthAppearance BuildTruthAppearance(const geometry::StrandSet& strands, const A
     m.alpha_degrees = float(c.alpha_degrees);
     m.eta = float(c.eta);
     m.glint_width_degrees = float(c.glint_width_degrees);
+    m.haze_strength = float(c.haze_strength);
+    m.haze_width_degrees = float(c.haze_width_degrees);
     auto mean_sigma = bsdf::SigmaAFromConcentration(c.eumelanin, c.pheomelanin);
     m.sigma_a = Vec3f(mean_sigma);
 

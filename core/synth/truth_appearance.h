@@ -1,7 +1,8 @@
 // The truth appearance of a synthetic capture: Chiang parameters plus what real hair has and a
 // plain BSDF lacks (GroomLight, section 3): a root-to-tip colour gradient, per-wisp colour
-// variation, a fraction of differently coloured strands, per-strand roughness variation, and a
-// per-strand sheen lobe that lies outside the fitted model altogether.
+// variation, a fraction of differently coloured strands, per-strand roughness variation, and two
+// lobes that lie outside the fitted model altogether: a narrow per-strand sheen and a broad
+// reflection tail on every strand.
 #pragma once
 
 #include <cstdint>
