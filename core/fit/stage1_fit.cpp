@@ -15,12 +15,19 @@
 #include "core/geometry/scalp_map.h"
 #include "core/geometry/strand_io.h"
 
-#include <nlohmann/json.hpp>
-
 namespace groomlight::fit {
 namespace {
 
-constexpr char kCheckpointMagic[8] = {'G', 'L', 'S', '1', 'C', 'K', 'P', '1'};
+constexpr char kCheckpointMagic[8] = {'G', 'L', 'S', '1', 'C', 'K', 'P', '2'};
+
+// Where a fit with a corrective selection stands: the phase whose optimiser state the checkpoint
+// holds (0: nocorr without the held-back lights, 1: full without them, 2: the final fit) and
+// the scores of the phases done. A fit without a selection is all phase 2.
+struct SelectionState {
+    int phase = 2;
+    double nocorr_db = 0, full_db = 0;
+    bool kept = true;
+};
 
 struct FitState {
     int iteration = 0, refreshes = 0, stale = 0;
@@ -30,8 +37,12 @@ struct FitState {
     uint64_t rng_state = 0, rng_inc = 0;
 };
 
-Status WriteCheckpoint(const std::filesystem::path& path, const FitState& s) {
+Status WriteCheckpoint(const std::filesystem::path& path, const SelectionState& sel, const FitState& s) {
     std::vector<uint8_t> bytes(kCheckpointMagic, kCheckpointMagic + 8);
+    AppendBytes(bytes, int64_t(sel.phase));
+    AppendBytes(bytes, sel.nocorr_db);
+    AppendBytes(bytes, sel.full_db);
+    AppendBytes(bytes, uint8_t(sel.kept));
     AppendBytes(bytes, int64_t(s.iteration));
     AppendBytes(bytes, int64_t(s.refreshes));
     AppendBytes(bytes, int64_t(s.stale));
@@ -45,10 +56,30 @@ Status WriteCheckpoint(const std::filesystem::path& path, const FitState& s) {
     return WriteFileBytesAtomically(path, bytes.data(), bytes.size());
 }
 
+// The selection part alone, to know which phase to resume.
+StatusOr<SelectionState> ReadCheckpointSelection(BinaryReader& r, const std::filesystem::path& path) {
+    GROOMLIGHT_RETURN_IF_ERROR(r.ExpectMagic(std::string_view(kCheckpointMagic, 8), "a stage-1 checkpoint (version 2)"));
+    SelectionState sel;
+    GROOMLIGHT_ASSIGN_OR_RETURN(int64_t phase, r.Read<int64_t>("selection phase"));
+    if (phase < 0 || phase > 2) return absl::InvalidArgumentError(StrCat(path.string(), ": selection phase ", phase, " is not 0, 1 or 2"));
+    sel.phase = int(phase);
+    GROOMLIGHT_ASSIGN_OR_RETURN(sel.nocorr_db, r.Read<double>("nocorr score"));
+    GROOMLIGHT_ASSIGN_OR_RETURN(sel.full_db, r.Read<double>("full score"));
+    GROOMLIGHT_ASSIGN_OR_RETURN(uint8_t kept, r.Read<uint8_t>("correctives kept"));
+    sel.kept = kept != 0;
+    return sel;
+}
+
+StatusOr<SelectionState> PeekCheckpointSelection(const std::filesystem::path& path) {
+    GROOMLIGHT_ASSIGN_OR_RETURN(std::vector<uint8_t> bytes, ReadFileBytes(path));
+    BinaryReader r(bytes, path.string());
+    return ReadCheckpointSelection(r, path);
+}
+
 StatusOr<FitState> ReadCheckpoint(const std::filesystem::path& path, size_t expected) {
     GROOMLIGHT_ASSIGN_OR_RETURN(std::vector<uint8_t> bytes, ReadFileBytes(path));
     BinaryReader r(bytes, path.string());
-    GROOMLIGHT_RETURN_IF_ERROR(r.ExpectMagic(std::string_view(kCheckpointMagic, 8), "a stage-1 checkpoint"));
+    GROOMLIGHT_RETURN_IF_ERROR(ReadCheckpointSelection(r, path).status());
     FitState s;
     GROOMLIGHT_ASSIGN_OR_RETURN(int64_t it, r.Read<int64_t>("iteration"));
     GROOMLIGHT_ASSIGN_OR_RETURN(int64_t refreshes, r.Read<int64_t>("refreshes"));
@@ -245,7 +276,8 @@ struct FitInputs {
 // One optimisation of one variant. Frames lit by a light marked in `held_back_light` are neither
 // trained on nor validated on (the corrective selection scores them afterwards).
 StatusOr<Stage1Result> RunFit(const capture::Capture& capture, const FitInputs& in, const Stage1Options& o,
-                              const Stage1Control& control, const std::vector<bool>& held_back_light) {
+                              const Stage1Control& control, const std::vector<bool>& held_back_light,
+                              const SelectionState& selection = {}) {
     auto start = std::chrono::steady_clock::now();
     auto log = GetLogger("core.fit");
     const std::vector<capture::Image>& images = in.frame_data.images;
@@ -358,7 +390,7 @@ StatusOr<Stage1Result> RunFit(const capture::Capture& capture, const FitInputs& 
         snap.raw = params.raw();
         snap.rng_state = rng.state();
         snap.rng_inc = rng.increment();
-        GROOMLIGHT_RETURN_IF_ERROR(WriteCheckpoint(o.checkpoint, snap));
+        GROOMLIGHT_RETURN_IF_ERROR(WriteCheckpoint(o.checkpoint, selection, snap));
         if (control.checkpointed) control.checkpointed(iteration);
         return Status();
     };
@@ -465,32 +497,6 @@ StatusOr<Stage1Result> RunFit(const capture::Capture& capture, const FitInputs& 
     return result;
 }
 
-// The corrective selection's record beside the checkpoint, so that a resumed fit skips it.
-std::filesystem::path SelectionRecordPath(const Stage1Options& o) {
-    return o.checkpoint.empty() ? std::filesystem::path() : std::filesystem::path(o.checkpoint.string() + ".correctives.json");
-}
-
-Status WriteSelectionRecord(const std::filesystem::path& path, const CorrectiveChoice& c) {
-    nlohmann::json j = {{"format", "groomlight.stage1-correctives/1"}, {"kept", c.kept}, {"nocorr_db", c.nocorr_db},
-                        {"full_db", c.full_db}, {"frames", c.frames}};
-    std::string text = j.dump(1);
-    return WriteFileBytesAtomically(path, text.data(), text.size());
-}
-
-StatusOr<CorrectiveChoice> ReadSelectionRecord(const std::filesystem::path& path) {
-    GROOMLIGHT_ASSIGN_OR_RETURN(std::vector<uint8_t> bytes, ReadFileBytes(path));
-    auto j = nlohmann::json::parse(bytes.begin(), bytes.end(), nullptr, false);
-    if (!j.is_object() || j.value("format", "") != "groomlight.stage1-correctives/1")
-        return absl::InvalidArgumentError(StrCat(path.string(), ": not a corrective-selection record"));
-    CorrectiveChoice c;
-    c.tried = true;
-    c.kept = j.value("kept", false);
-    c.nocorr_db = j.value("nocorr_db", 0.0);
-    c.full_db = j.value("full_db", 0.0);
-    c.frames = j.value("frames", 0);
-    return c;
-}
-
 }  // namespace
 
 StatusOr<Stage1Result> FitStage1(const capture::Capture& capture, const Stage1Options& o, const Stage1Control& control) {
@@ -530,54 +536,64 @@ StatusOr<Stage1Result> FitStage1(const capture::Capture& capture, const Stage1Op
 
     // Whether the correctives pay (DESIGN 4.5): nocorr and full fitted without the held-back
     // lights and scored on their frames by fresh renders with common random numbers, so that
-    // the render noise cancels in the comparison; then the chosen variant on every frame.
+    // the render noise cancels in the comparison; then the chosen variant on every frame. The
+    // three phases share the checkpoint, which says which phase it holds and what the phases
+    // before it scored, so a resumed fit continues in the phase it was stopped in.
     const int total = 3 * o.iterations;
-    auto phase_control = [&](int offset) {
+    auto phase_control = [&](int phase, bool resume) {
         Stage1Control c = control;
-        if (!control.progress) return c;
+        c.resume = resume;
+        const int offset = phase * o.iterations;
         double before = elapsed();
-        c.progress = [&control, offset, total, before](const Stage1Progress& p) {
-            Stage1Progress q = p;
-            q.iteration = p.iteration + offset;
-            q.total = total;
-            q.elapsed_s = before + p.elapsed_s;
-            q.eta_s = q.iteration > 0 ? q.elapsed_s / q.iteration * (total - q.iteration) : 0;
-            control.progress(q);
-        };
+        if (control.progress)
+            c.progress = [&control, offset, total, before](const Stage1Progress& p) {
+                Stage1Progress q = p;
+                q.iteration = p.iteration + offset;
+                q.total = total;
+                q.elapsed_s = before + p.elapsed_s;
+                q.eta_s = q.iteration > 0 ? q.elapsed_s / q.iteration * (total - q.iteration) : 0;
+                control.progress(q);
+            };
+        if (control.checkpointed) c.checkpointed = [&control, offset](int iteration) { control.checkpointed(iteration + offset); };
         return c;
     };
-    CorrectiveChoice choice;
-    std::filesystem::path record = SelectionRecordPath(o);
-    if (control.resume && !record.empty() && std::filesystem::exists(record)) {
-        GROOMLIGHT_ASSIGN_OR_RETURN(choice, ReadSelectionRecord(record));
-    } else {
+    SelectionState sel;
+    sel.phase = 0;
+    if (control.resume && !o.checkpoint.empty() && std::filesystem::exists(o.checkpoint)) {
+        GROOMLIGHT_ASSIGN_OR_RETURN(sel, PeekCheckpointSelection(o.checkpoint));
+    }
+    const int resume_phase = control.resume ? sel.phase : -1;
+    int resumed_from = 0;
+    for (int phase = sel.phase; phase < 2; ++phase) {
         Stage1Options so = o;
-        so.checkpoint.clear();
-        so.checkpoint_every = 0;
+        so.variant = phase == 0 ? Variant::kNoCorr : Variant::kFull;
         so.validate_every = 0;
         so.patience = 0;
-        double db[2];
-        for (int k = 0; k < 2; ++k) {
-            so.variant = k == 0 ? Variant::kNoCorr : Variant::kFull;
-            Stage1Control sc = phase_control(k * o.iterations);
-            sc.checkpointed = nullptr;
-            GROOMLIGHT_ASSIGN_OR_RETURN(Stage1Result r, RunFit(capture, in, so, sc, held_back));
-            GROOMLIGHT_ASSIGN_OR_RETURN(HeldOutScore s, RenderFrames(capture, loaded, r.params, point_uvw, scored, o.selection_spp,
-                                                                     o.bounces, o.rr_depth, HashCombine(o.seed, 0x73656c), &frame_data));
-            db[k] = s.mean_psnr_db;
-        }
-        choice.tried = true;
-        choice.nocorr_db = db[0];
-        choice.full_db = db[1];
-        choice.frames = scored_frames;
-        choice.kept = db[1] >= db[0] + o.corrective_tolerance_db;
-        if (!record.empty()) GROOMLIGHT_RETURN_IF_ERROR(WriteSelectionRecord(record, choice));
+        sel.phase = phase;
+        GROOMLIGHT_ASSIGN_OR_RETURN(Stage1Result r, RunFit(capture, in, so, phase_control(phase, phase == resume_phase), held_back, sel));
+        if (phase == resume_phase && r.resumed_from > 0) resumed_from = phase * o.iterations + r.resumed_from;
+        GROOMLIGHT_ASSIGN_OR_RETURN(HeldOutScore s, RenderFrames(capture, loaded, r.params, point_uvw, scored, o.selection_spp,
+                                                                 o.bounces, o.rr_depth, HashCombine(o.seed, 0x73656c), &frame_data));
+        (phase == 0 ? sel.nocorr_db : sel.full_db) = s.mean_psnr_db;
     }
+    if (sel.phase < 2) {  // both scored just now: decide
+        sel.kept = sel.full_db >= sel.nocorr_db + o.corrective_tolerance_db;
+        sel.phase = 2;
+    }
+    CorrectiveChoice choice;
+    choice.tried = true;
+    choice.kept = sel.kept;
+    choice.nocorr_db = sel.nocorr_db;
+    choice.full_db = sel.full_db;
+    choice.frames = scored_frames;
     log->info("stage 1: correctives {} (held-back frames {:.3f} dB with, {:.3f} dB without, {} frames)",
               choice.kept ? "kept" : "dropped", choice.full_db, choice.nocorr_db, choice.frames);
     Stage1Options fo = o;
     fo.variant = choice.kept ? Variant::kFull : Variant::kNoCorr;
-    GROOMLIGHT_ASSIGN_OR_RETURN(Stage1Result result, RunFit(capture, in, fo, phase_control(2 * o.iterations), none));
+    GROOMLIGHT_ASSIGN_OR_RETURN(Stage1Result result,
+                                RunFit(capture, in, fo, phase_control(2, resume_phase == 2), none, sel));
+    if (resume_phase == 2 && result.resumed_from > 0) resumed_from = 2 * o.iterations + result.resumed_from;
+    result.resumed_from = resumed_from;
     result.correctives = choice;
     result.seconds = elapsed();
     return result;

@@ -86,29 +86,42 @@ TEST(Stage1Fit, ResumeFromACheckpointGivesTheSameParameters) {
     auto full = FitStage1(cap, o);
     ASSERT_TRUE(full.ok()) << full.status();
     ASSERT_TRUE(full->correctives.tried);  // `full` runs the corrective selection first: three fits
-    // Interrupted after the final fit's 7th iteration (the cancellation checkpoints exactly
-    // there), then resumed: the selection's record beside the checkpoint spares the resumed run
-    // the two selection fits, so its first progress is the final fit's 8th iteration.
+    // Interrupted after the 7th iteration of the selection's full fit (the cancellation
+    // checkpoints exactly there), resumed and interrupted again after the final fit's 7th, then
+    // resumed to the end: each resume continues in the phase it was stopped in, with the scores
+    // of the phases before it from the checkpoint, so its first progress is the next iteration.
     o.checkpoint = fs::path(GROOMLIGHT_TEST_OUTPUT) / "stage1" / "resume.ckpt";
     fs::remove(o.checkpoint);
-    fs::remove(o.checkpoint.string() + ".correctives.json");
     o.checkpoint_every = 3;
     std::atomic<bool> cancel{false};
-    Stage1Control c1;
-    c1.cancel = &cancel;
-    c1.progress = [&](const Stage1Progress& p) { if (p.iteration == p.total - 5) cancel = true; };
-    auto cut = FitStage1(cap, o, c1);
+    int cut_at = o.iterations + 7, first_progress = -1;
+    Stage1Control control;
+    control.cancel = &cancel;
+    control.progress = [&](const Stage1Progress& p) {
+        if (first_progress < 0) first_progress = p.iteration;
+        if (p.iteration == cut_at) cancel = true;
+    };
+    auto cut = FitStage1(cap, o, control);
     ASSERT_FALSE(cut.ok());
     EXPECT_EQ(cut.status().code(), absl::StatusCode::kCancelled);
-    Stage1Control c2;
-    c2.resume = true;
-    int first_progress = -1;
-    c2.progress = [&](const Stage1Progress& p) { if (first_progress < 0) first_progress = p.iteration; };
-    auto resumed = FitStage1(cap, o, c2);
+    control.resume = true;
+    cancel = false;
+    first_progress = -1;
+    cut_at = 2 * o.iterations + 7;
+    auto cut_again = FitStage1(cap, o, control);
+    ASSERT_FALSE(cut_again.ok());
+    EXPECT_EQ(first_progress, o.iterations + 8);
+    cancel = false;
+    first_progress = -1;
+    cut_at = -1;
+    auto resumed = FitStage1(cap, o, control);
     ASSERT_TRUE(resumed.ok()) << resumed.status();
     EXPECT_EQ(first_progress, 2 * o.iterations + 8);
+    EXPECT_EQ(resumed->resumed_from, 2 * o.iterations + 7);
     EXPECT_EQ(resumed->params.raw(), full->params.raw());
     EXPECT_EQ(resumed->correctives.kept, full->correctives.kept);
+    EXPECT_EQ(resumed->correctives.full_db, full->correctives.full_db);
+    EXPECT_EQ(resumed->correctives.nocorr_db, full->correctives.nocorr_db);
 }
 
 // The selection ends in the chosen variant's own fit on every frame: dropping the correctives
