@@ -119,7 +119,11 @@ int Prepare(const std::string& preset, const std::string& cap_dir, const std::st
     if (!made.ok()) { std::fprintf(stderr, "%s\n", std::string(made.message()).c_str()); return ExitCodeFor(made); }
     auto cap = capture::LoadCapture(cap_dir);
     if (!cap.ok()) { std::fprintf(stderr, "%s\n", std::string(cap.status().message()).c_str()); return 1; }
-    if (!fs::exists(assets_dir + "/appearance.json")) {
+    // A stage-1 bundle older than the capture was fitted to an earlier one (a preset remade).
+    std::error_code ec;
+    bool stale = fs::exists(assets_dir + "/appearance.json") &&
+                 fs::last_write_time(assets_dir + "/appearance.json", ec) < fs::last_write_time(cap_dir + "/capture.json", ec);
+    if (!fs::exists(assets_dir + "/appearance.json") || stale) {
         std::printf("fitting stage 1 (150 iterations) into %s ...\n", assets_dir.c_str());
         fit::Stage1Options s1o;
         s1o.iterations = 150;
@@ -190,9 +194,9 @@ int main(int argc, char** argv) {
         assets_dir = cap_dir + "-stage1";
     }
     if (assets_dir.empty()) { std::fprintf(stderr, "--capture needs --assets (a stage-1 bundle)\n"); return 2; }
-    // The capture and its stage-1 fit are made in a child process: the parent never starts TBB's
-    // threads, so that the measuring children it forks start clean.
-    if (!fs::exists(cap_dir + "/capture.json") || !fs::exists(assets_dir + "/appearance.json")) {
+    // The capture and its stage-1 fit are made (or checked current) in a child process: the
+    // parent never starts TBB's threads, so that the measuring children it forks start clean.
+    {
         pid_t pid = fork();
         if (pid == 0) _exit(Prepare(preset, cap_dir, assets_dir));
         int status = 0;
