@@ -25,8 +25,7 @@ constexpr char kCheckpointMagic[8] = {'G', 'L', 'S', '1', 'C', 'K', 'P', '2'};
 // the scores of the phases done. A fit without a selection is all phase 2.
 struct SelectionState {
     int phase = 2;
-    double nocorr_db = 0, full_db = 0;
-    bool kept = true;
+    CorrectiveChoice choice;  ///< the scores so far, and once phase 2 is reached the decision
 };
 
 struct FitState {
@@ -40,9 +39,9 @@ struct FitState {
 Status WriteCheckpoint(const std::filesystem::path& path, const SelectionState& sel, const FitState& s) {
     std::vector<uint8_t> bytes(kCheckpointMagic, kCheckpointMagic + 8);
     AppendBytes(bytes, int64_t(sel.phase));
-    AppendBytes(bytes, sel.nocorr_db);
-    AppendBytes(bytes, sel.full_db);
-    AppendBytes(bytes, uint8_t(sel.kept));
+    AppendBytes(bytes, sel.choice.nocorr_db);
+    AppendBytes(bytes, sel.choice.full_db);
+    AppendBytes(bytes, uint8_t(sel.choice.kept));
     AppendBytes(bytes, int64_t(s.iteration));
     AppendBytes(bytes, int64_t(s.refreshes));
     AppendBytes(bytes, int64_t(s.stale));
@@ -63,10 +62,10 @@ StatusOr<SelectionState> ReadCheckpointSelection(BinaryReader& r, const std::fil
     GROOMLIGHT_ASSIGN_OR_RETURN(int64_t phase, r.Read<int64_t>("selection phase"));
     if (phase < 0 || phase > 2) return absl::InvalidArgumentError(StrCat(path.string(), ": selection phase ", phase, " is not 0, 1 or 2"));
     sel.phase = int(phase);
-    GROOMLIGHT_ASSIGN_OR_RETURN(sel.nocorr_db, r.Read<double>("nocorr score"));
-    GROOMLIGHT_ASSIGN_OR_RETURN(sel.full_db, r.Read<double>("full score"));
+    GROOMLIGHT_ASSIGN_OR_RETURN(sel.choice.nocorr_db, r.Read<double>("nocorr score"));
+    GROOMLIGHT_ASSIGN_OR_RETURN(sel.choice.full_db, r.Read<double>("full score"));
     GROOMLIGHT_ASSIGN_OR_RETURN(uint8_t kept, r.Read<uint8_t>("correctives kept"));
-    sel.kept = kept != 0;
+    sel.choice.kept = kept != 0;
     return sel;
 }
 
@@ -159,14 +158,13 @@ StatusOr<HeldOutScore> RenderFrames(const capture::Capture& capture, const Captu
         GROOMLIGHT_ASSIGN_OR_RETURN(auto images, render::RenderOlat(*cs.scene, material, capture.cameras[c], lights, settings));
         for (size_t k = 0; k < frames.size(); ++k) {
             const capture::Frame& f = capture.frames[frames[k]];
-            capture::Image observed, mask;
-            if (data) {
-                observed = data->images[frames[k]];
-                mask = data->masks[frames[k]];
-            } else {
-                GROOMLIGHT_ASSIGN_OR_RETURN(observed, capture::ReadImage(capture.Resolve(f.image)));
-                GROOMLIGHT_ASSIGN_OR_RETURN(mask, capture::ReadMask(capture.Resolve(f.mask)));
+            capture::Image read_image, read_mask;  // only when the frames are not in `data`
+            if (!data) {
+                GROOMLIGHT_ASSIGN_OR_RETURN(read_image, capture::ReadImage(capture.Resolve(f.image)));
+                GROOMLIGHT_ASSIGN_OR_RETURN(read_mask, capture::ReadMask(capture.Resolve(f.mask)));
             }
+            const capture::Image& observed = data ? data->images[frames[k]] : read_image;
+            const capture::Image& mask = data ? data->masks[frames[k]] : read_mask;
             for (float& v : images[k].pixels) v *= float(f.exposure);
             GROOMLIGHT_ASSIGN_OR_RETURN(eval::MaskedError e, eval::CompareMasked(images[k], observed, mask));
             sum += e.psnr_db;
@@ -190,6 +188,14 @@ StatusOr<HeldOutScore> RenderHeldOut(const capture::Capture& capture, const Capt
     }
     if (!any) return absl::InvalidArgumentError("the capture has no held-out frames (splits are empty)");
     return RenderFrames(capture, cs, params, point_uvw, held, spp, bounces, rr_depth, seed);
+}
+
+std::set<size_t> EveryNth(const std::set<size_t>& all, int every) {
+    every = std::max(2, every);
+    std::set<size_t> out;
+    size_t i = 0;
+    for (size_t x : all) if (int(i++ % size_t(every)) == every / 2) out.insert(x);
+    return out;
 }
 
 StatusOr<Variant> ParseVariant(const std::string& name) {
@@ -522,9 +528,7 @@ StatusOr<Stage1Result> FitStage1(const capture::Capture& capture, const Stage1Op
         std::set<size_t> train_lights;
         for (const capture::Frame& f : capture.frames)
             if (!f.back_lit && !capture.IsTestCamera(f.camera) && !capture.IsTestLight(f.light)) train_lights.insert(f.light);
-        int every = std::max(2, o.selection_light_every);
-        size_t k = 0;
-        for (size_t l : train_lights) held_back[l] = int(k++ % size_t(every)) == every / 2;
+        for (size_t l : EveryNth(train_lights, o.selection_light_every)) held_back[l] = true;
         for (size_t i = 0; i < capture.frames.size(); ++i) {
             const capture::Frame& f = capture.frames[i];
             scored[i] = !f.back_lit && !capture.IsTestCamera(f.camera) && held_back[f.light];
@@ -574,17 +578,14 @@ StatusOr<Stage1Result> FitStage1(const capture::Capture& capture, const Stage1Op
         if (phase == resume_phase && r.resumed_from > 0) resumed_from = phase * o.iterations + r.resumed_from;
         GROOMLIGHT_ASSIGN_OR_RETURN(HeldOutScore s, RenderFrames(capture, loaded, r.params, point_uvw, scored, o.selection_spp,
                                                                  o.bounces, o.rr_depth, HashCombine(o.seed, 0x73656c), &frame_data));
-        (phase == 0 ? sel.nocorr_db : sel.full_db) = s.mean_psnr_db;
+        (phase == 0 ? sel.choice.nocorr_db : sel.choice.full_db) = s.mean_psnr_db;
     }
+    CorrectiveChoice& choice = sel.choice;
     if (sel.phase < 2) {  // both scored just now: decide
-        sel.kept = sel.full_db >= sel.nocorr_db + o.corrective_tolerance_db;
+        choice.kept = choice.full_db >= choice.nocorr_db + o.corrective_tolerance_db;
         sel.phase = 2;
     }
-    CorrectiveChoice choice;
     choice.tried = true;
-    choice.kept = sel.kept;
-    choice.nocorr_db = sel.nocorr_db;
-    choice.full_db = sel.full_db;
     choice.frames = scored_frames;
     log->info("stage 1: correctives {} (held-back frames {:.3f} dB with, {:.3f} dB without, {} frames)",
               choice.kept ? "kept" : "dropped", choice.full_db, choice.nocorr_db, choice.frames);

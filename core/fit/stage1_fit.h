@@ -9,6 +9,7 @@
 #include <functional>
 #include <memory>
 #include <optional>
+#include <set>
 #include <string>
 #include <vector>
 
@@ -129,6 +130,10 @@ StatusOr<FrameData> ReadFrames(const capture::Capture& capture);
 StatusOr<HeldOutScore> RenderFrames(const capture::Capture& capture, const CaptureScene& scene, const Stage1Params& params,
                                     const std::vector<Vec3f>& point_uvw, const std::vector<bool>& scored, int spp,
                                     int bounces, int rr_depth, uint64_t seed, const FrameData* data = nullptr);
+
+/// Every n-th member of `all` (n below 2 counts as 2, so never all of them), counted from the
+/// middle of the first n: how both stages pick the training lights and cameras they hold back.
+std::set<size_t> EveryNth(const std::set<size_t>& all, int every);
 
 /// PrecheckCapture on data already read (strands in metres).
 Status CheckFitInputs(const capture::Capture& capture, const geometry::StrandSet& strands, const FrameData& frames);

@@ -257,7 +257,7 @@ TEST(PathTracer, SheenAddsLightOnItsStrands) {
         EXPECT_GT(sum_b, sum_a * 1.001) << "light " << k;
         EXPECT_GT(sum_c, sum_b * 1.001) << "light " << k;  // a wider lobe reaches more pixels
     }
-    // The broad reflection tail is the same lobe on every strand: haze of strength s and width w
+    // The broad scattering lobe is the same lobe on every strand: haze of strength s and width w
     // renders exactly as a sheen of s and w on all strands.
     HairMaterial haze;
     haze.haze_strength = 1.5f;

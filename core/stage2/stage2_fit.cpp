@@ -176,18 +176,11 @@ StatusOr<Stage2Result> FitStage2(const capture::Capture& capture, const fit::Sta
         train_cameras.insert(f.camera);
     }
     if (train_lights.size() < 2) return absl::InvalidArgumentError("stage2: needs at least two training lights");
-    // Every n-th member of a set, counted from the middle of the first n (never all of them).
-    auto every_nth = [](const std::set<size_t>& all, int every) {
-        std::set<size_t> out;
-        size_t i = 0;
-        for (size_t x : all) if (int(i++ % size_t(every)) == every / 2) out.insert(x);
-        return out;
-    };
-    std::set<size_t> validation_lights = every_nth(train_lights, std::max(2, o.validation_light_every));
+    std::set<size_t> validation_lights = fit::EveryNth(train_lights, o.validation_light_every);
     if (validation_lights.empty()) validation_lights.insert(*train_lights.rbegin());
     std::set<size_t> validation_cameras;
     if (o.validation_camera_every > 0 && train_cameras.size() >= 3)
-        validation_cameras = every_nth(train_cameras, std::max(2, o.validation_camera_every));
+        validation_cameras = fit::EveryNth(train_cameras, o.validation_camera_every);
     enum Role { kSolve, kValidate, kTest };
     FrameSet sets[3];
     std::vector<int> role(capture.frames.size(), -1);

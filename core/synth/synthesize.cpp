@@ -9,7 +9,6 @@
 #include "core/base/binary_reader.h"
 #include "core/base/rng.h"
 #include "core/base/strings.h"
-#include "core/bsdf/chiang_hair.h"
 #include "core/eval/metrics.h"
 #include "core/geometry/head_mesh.h"
 #include "core/geometry/strand_io.h"
@@ -341,16 +340,7 @@ StatusOr<SynthTruth> ReadSynthTruth(const fs::path& capture_dir) {
     }
     GROOMLIGHT_ASSIGN_OR_RETURN(t.strands, geometry::ReadStrands(capture_dir / "truth/hair.hair"));
     GROOMLIGHT_ASSIGN_OR_RETURN(t.appearance, ReadTruthAppearance(capture_dir / "truth/appearance.bin"));
-    const AppearanceConfig& a = t.config.appearance;
-    render::HairMaterial& m = t.appearance.material;
-    m.beta_m = float(a.beta_m);
-    m.beta_n = float(a.beta_n);
-    m.alpha_degrees = float(a.alpha_degrees);
-    m.eta = float(a.eta);
-    m.glint_width_degrees = float(a.glint_width_degrees);
-    m.haze_strength = float(a.haze_strength);
-    m.haze_width_degrees = float(a.haze_width_degrees);
-    m.sigma_a = Vec3f(bsdf::SigmaAFromConcentration(a.eumelanin, a.pheomelanin));
+    SetTruthGlobals(t.config.appearance, t.appearance.material);  // appearance.bin holds the arrays only
     return t;
 }
 

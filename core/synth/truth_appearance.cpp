@@ -32,9 +32,7 @@ std::vector<uint32_t> AssignWisps(const geometry::StrandSet& strands, size_t cou
 
 }  // namespace
 
-TruthAppearance BuildTruthAppearance(const geometry::StrandSet& strands, const AppearanceConfig& c, uint64_t seed) {
-    TruthAppearance t;
-    render::HairMaterial& m = t.material;
+void SetTruthGlobals(const AppearanceConfig& c, render::HairMaterial& m) {
     m.beta_m = float(c.beta_m);
     m.beta_n = float(c.beta_n);
     m.alpha_degrees = float(c.alpha_degrees);
@@ -42,8 +40,13 @@ TruthAppearance BuildTruthAppearance(const geometry::StrandSet& strands, const A
     m.glint_width_degrees = float(c.glint_width_degrees);
     m.haze_strength = float(c.haze_strength);
     m.haze_width_degrees = float(c.haze_width_degrees);
-    auto mean_sigma = bsdf::SigmaAFromConcentration(c.eumelanin, c.pheomelanin);
-    m.sigma_a = Vec3f(mean_sigma);
+    m.sigma_a = Vec3f(bsdf::SigmaAFromConcentration(c.eumelanin, c.pheomelanin));
+}
+
+TruthAppearance BuildTruthAppearance(const geometry::StrandSet& strands, const AppearanceConfig& c, uint64_t seed) {
+    TruthAppearance t;
+    render::HairMaterial& m = t.material;
+    SetTruthGlobals(c, m);
 
     size_t ns = strands.num_strands();
     Pcg32 rng(HashCombine(seed, 0x7275746875ULL));  // one stream: the whole truth from the seed

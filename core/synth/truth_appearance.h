@@ -2,7 +2,7 @@
 // plain BSDF lacks (GroomLight, section 3): a root-to-tip colour gradient, per-wisp colour
 // variation, a fraction of differently coloured strands, per-strand roughness variation, and two
 // lobes that lie outside the fitted model altogether: a narrow per-strand sheen and a broad
-// reflection tail on every strand.
+// scattering lobe on every strand.
 #pragma once
 
 #include <cstdint>
@@ -21,6 +21,10 @@ struct TruthAppearance {
     std::vector<uint32_t> strand_wisp;  ///< wisp index of each strand
     std::vector<uint8_t> strand_odd;    ///< 1 for a differently coloured strand
 };
+
+/// The material's global fields from the config (Chiang parameters, the mean sigma_a, the
+/// sheen's width, the broad lobe); the per-strand and per-point arrays are not touched.
+void SetTruthGlobals(const AppearanceConfig& config, render::HairMaterial& material);
 
 /// Deterministic in `seed`. Strands in metres.
 TruthAppearance BuildTruthAppearance(const geometry::StrandSet& strands, const AppearanceConfig& config,
