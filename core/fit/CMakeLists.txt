@@ -2,11 +2,11 @@ add_library(groomlight_fit stage1_params.cpp path_cache.cpp stage1_fit.cpp appea
 add_library(groomlight::fit ALIAS groomlight_fit)
 target_link_libraries(groomlight_fit
   PUBLIC groomlight::render groomlight::capture groomlight::geometry
-  PRIVATE groomlight::eval nlohmann_json::nlohmann_json TBB::tbb groomlight_warnings)
+  PRIVATE groomlight::metrics nlohmann_json::nlohmann_json TBB::tbb groomlight_warnings)
 
 if(GROOMLIGHT_BUILD_TESTS)
   groomlight_add_gtest(groomlight_fit_tests SOURCES path_cache_test.cpp stage1_fit_test.cpp
-    LIBS groomlight::fit groomlight::synth groomlight::eval LABELS unit)
+    LIBS groomlight::fit groomlight::synth groomlight::metrics LABELS unit)
 endif()
 
 if(GROOMLIGHT_BUILD_TESTS)

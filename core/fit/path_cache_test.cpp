@@ -6,7 +6,7 @@
 
 #include "core/base/rng.h"
 #include "core/bsdf/chiang_hair.h"
-#include "core/eval/metrics.h"
+#include "core/metrics/metrics.h"
 #include "core/geometry/head_mesh.h"
 #include "core/geometry/scalp_map.h"
 #include "core/geometry/strand_io.h"
@@ -160,8 +160,8 @@ TEST(Stage1Engine, ReweightedEstimatesAgreeWithFreshRenders) {
         render::Lighting lighting = GainedLight(fx, theta, light);
         capture::Image fresh_a = *render::RenderImage(*fx.scene, m, cam, lighting, SettingsOf(fx.ctx, 256, 21));
         capture::Image fresh_b = *render::RenderImage(*fx.scene, m, cam, lighting, SettingsOf(fx.ctx, 256, 22));
-        double noise = eval::CompareMasked(fresh_a, fresh_b, mask)->mse;
-        double err = eval::CompareMasked(reweighted, fresh_a, mask)->mse;
+        double noise = metrics::CompareMasked(fresh_a, fresh_b, mask)->mse;
+        double err = metrics::CompareMasked(reweighted, fresh_a, mask)->mse;
         // Independent estimates of one image: their difference has about the pair's variance
         // (re-weighting adds some: the paths were sampled for theta_0).
         EXPECT_LT(err, 1.5 * noise) << "light " << light;

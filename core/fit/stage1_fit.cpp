@@ -10,7 +10,7 @@
 #include "core/base/log.h"
 #include "core/base/rng.h"
 #include "core/base/strings.h"
-#include "core/eval/metrics.h"
+#include "core/metrics/metrics.h"
 #include "core/geometry/head_mesh.h"
 #include "core/geometry/scalp_map.h"
 #include "core/geometry/strand_io.h"
@@ -166,7 +166,7 @@ StatusOr<HeldOutScore> RenderFrames(const capture::Capture& capture, const Captu
             const capture::Image& observed = data ? data->images[frames[k]] : read_image;
             const capture::Image& mask = data ? data->masks[frames[k]] : read_mask;
             for (float& v : images[k].pixels) v *= float(f.exposure);
-            GROOMLIGHT_ASSIGN_OR_RETURN(eval::MaskedError e, eval::CompareMasked(images[k], observed, mask));
+            GROOMLIGHT_ASSIGN_OR_RETURN(metrics::MaskedError e, metrics::CompareMasked(images[k], observed, mask));
             sum += e.psnr_db;
             ++score.frames;
         }
@@ -382,7 +382,7 @@ StatusOr<Stage1Result> RunFit(const capture::Capture& capture, const FitInputs& 
             const capture::Frame& f = capture.frames[i];
             capture::Image est = EstimateImage(ctx, params, *caches[f.camera], f.light);
             for (float& x : est.pixels) x *= float(f.exposure);
-            auto e = eval::CompareMasked(est, images[i], masks[i]);
+            auto e = metrics::CompareMasked(est, images[i], masks[i]);
             if (e.ok()) { sum += e->psnr_db; ++n; }
         }
         return n ? sum / n : 0.0;

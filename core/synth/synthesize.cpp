@@ -9,7 +9,7 @@
 #include "core/base/binary_reader.h"
 #include "core/base/rng.h"
 #include "core/base/strings.h"
-#include "core/eval/metrics.h"
+#include "core/metrics/metrics.h"
 #include "core/geometry/head_mesh.h"
 #include "core/geometry/strand_io.h"
 #include "core/render/hair_scene.h"
@@ -237,10 +237,10 @@ StatusOr<SynthReport> Synthesize(const SynthConfig& config, const fs::path& out_
             ScaleImage(a, float(imp.exposure));
             ScaleImage(b, float(imp.exposure));
             FrameFloor floor{cam.id, rig.lights[held[k]].id};
-            auto pair = eval::CompareMasked(a, b, mask);
+            auto pair = metrics::CompareMasked(a, b, mask);
             if (pair.ok()) {
                 floor.pair_psnr_db = pair->psnr_db;
-                floor.floor_psnr_db = eval::AveragedPairFloorDb(pair->psnr_db);
+                floor.floor_psnr_db = metrics::AveragedPairFloorDb(pair->psnr_db);
                 report.floors.push_back(floor);
             }
             capture::Image avg = a;

@@ -1,11 +1,13 @@
-// Image metrics on linear images, restricted to a mask (hair pixels). Every reported metric of
-// the project (noise floors, held-out scores) goes through these, so they are comparable.
+// Image metrics restricted to a mask (hair pixels). Every reported metric of the project (noise
+// floors, held-out scores) goes through these, so they are comparable: MSE and PSNR on any
+// images (the fits' linear scores), and PSNR, SSIM and FLIP on what a viewer sees (display.h),
+// which the evaluation reports.
 #pragma once
 
 #include "core/base/status.h"
 #include "core/capture/image_io.h"
 
-namespace groomlight::eval {
+namespace groomlight::metrics {
 
 struct MaskedError {
     double mse = 0;        ///< mean squared error over masked pixels and the RGB channels
@@ -23,4 +25,12 @@ StatusOr<MaskedError> CompareMasked(const capture::Image& a, const capture::Imag
 /// 10 log10(4) = 6.02 dB.
 inline double AveragedPairFloorDb(double pair_psnr_db) { return pair_psnr_db + 6.0206; }
 
-}  // namespace groomlight::eval
+/// PSNR (peak 1), SSIM and FLIP of the display images of two linear images (already at the
+/// capture's exposure). Non-finite pixels count as black and are added to `non_finite`.
+struct DisplayScores {
+    double psnr_db = 0, ssim = 0, flip = 0;
+};
+StatusOr<DisplayScores> CompareDisplay(const capture::Image& linear_reference, const capture::Image& linear_test,
+                                       const capture::Image& mask, size_t* non_finite = nullptr);
+
+}  // namespace groomlight::metrics
