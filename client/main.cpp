@@ -17,7 +17,7 @@ int main(int argc, char** argv) {
     using namespace groomlight;
     CLI::App app{"GroomLight: relightable hair appearance from light-stage captures.\n"
                  "Inspect and convert strand files, validate and synthesise captures, evaluate and render "
-                 "the hair BSDF, fit captures here (fit --local) or on a groomlightd server (upload, submit, watch, "
+                 "the hair BSDF, fit captures here (fit --local), score fits (eval) or on a groomlightd server (upload, submit, watch, "
                  "download, or run for all of it)."};
     app.require_subcommand(1);
     std::string log_level = "warn";
@@ -32,6 +32,7 @@ int main(int argc, char** argv) {
     cli::AddFitCommands(app, run);
     cli::AddExportCommands(app, run);
     cli::AddEditCommands(app, run);
+    cli::AddEvalCommands(app, run);
     cli::AddServiceCommands(app, run);
     try {
         app.parse(argc, argv);

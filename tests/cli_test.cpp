@@ -253,8 +253,8 @@ TEST(Cli, FitLocalThenRenderWithTheAssets) {
     EXPECT_EQ(own->pixels, given->pixels);
     // A strand sequence: every frame rendered, numbered like its file.
     std::filesystem::create_directories(root / "frames");
-    for (const char* f : {"0000.data", "0001.data"})
-        ASSERT_EQ(RunCli("strands convert " + (cap / "hair.hair").string() + " " + (root / "frames" / f).string()).code, 0);
+    for (const char* name : {"0000.data", "0001.data"})
+        ASSERT_EQ(RunCli("strands convert " + (cap / "hair.hair").string() + " " + (root / "frames" / name).string()).code, 0);
     Result seq = RunCli("render --capture " + cap.string() + " --camera cam00 --assets " + assets.string() + " --strands '" +
                         (root / "frames").string() + "/%04d.data' --spp 4 --quiet -o " + (root / "seq.exr").string());
     ASSERT_EQ(seq.code, 0) << seq.out;
@@ -324,6 +324,18 @@ TEST(Cli, FitLocalThenRenderWithTheAssets) {
     EXPECT_GT(curves, 0u);
     EXPECT_GE(materials, 1u);
     EXPECT_LE(materials, 3u);
+    // eval: the held-out frames scored beside their floors, as JSON and as a table.
+    Result ev = RunCli("eval --capture " + cap.string() + " --assets " + assets.string() + " --spp 4 --quiet --json");
+    ASSERT_EQ(ev.code, 0) << ev.out;
+    nlohmann::json report = nlohmann::json::parse(ev.out.substr(ev.out.find('{')));
+    EXPECT_EQ(report["format"], "groomlight.eval/1");
+    EXPECT_GT(report["frames"].size(), 0u);
+    EXPECT_TRUE(report["frames"][0].contains("truth_floor"));
+    EXPECT_GT(double(report["mean"]["score"]["psnr_db"]), 10.0);
+    Result table = RunCli("eval --capture " + cap.string() + " --assets " + (root / "edit_bm").string() + " --spp 4 --quiet");
+    ASSERT_EQ(table.code, 0) << table.out;
+    EXPECT_NE(table.out.find("floor: truth"), std::string::npos) << table.out;
+    EXPECT_EQ(RunCli("eval --capture " + cap.string() + " --assets " + assets.string() + " --split held").code, 2);
     Result bad = RunCli("fit --local " + cap.string() + " -o " + assets.string() + " --variant best");
     EXPECT_EQ(bad.code, 2) << bad.out;
     EXPECT_NE(bad.out.find("orig, nocorr or full"), std::string::npos) << bad.out;

@@ -22,6 +22,8 @@ void AddFitCommands(CLI::App& app, Runner& run);
 /// export pbrt.
 void AddExportCommands(CLI::App& app, Runner& run);
 void AddEditCommands(CLI::App& app, Runner& run);
+/// eval: held-out PSNR, SSIM and FLIP with noise floors.
+void AddEvalCommands(CLI::App& app, Runner& run);
 /// upload, submit, watch, jobs list, cancel, pause, resume, retry, logs, download, run.
 void AddServiceCommands(CLI::App& app, Runner& run);
 

@@ -5,9 +5,9 @@
 
 #include "client/commands/commands.h"
 #include "core/apply/groom_transfer.h"
-#include "core/apply/strand_edits.h"
 #include "core/base/strings.h"
 #include "core/capture/manifest.h"
+#include "core/evaluation/fitted_bundle.h"
 #include "core/fit/appearance_assets.h"
 #include "core/fit/stage1_fit.h"
 #include "core/geometry/scalp_map.h"
@@ -32,13 +32,9 @@ int RunExportPbrt(const ExportArgs& a) {
     const capture::Capture* cap = &groom->capture;
     const fit::CaptureScene* scene = &groom->scene;
     // The volumes are looked up by the scalp map of the capture's groom, as in the fit.
-    render::HairMaterial material = assets->params.ToMaterial(groom->map.MapPoints(scene->strands));
-    auto edits = apply::ReadStrandAbsorption(a.assets);
-    if (!edits.ok()) return ReportError(edits.status());
-    if (*edits) {
-        Status st = apply::ApplyStrandAbsorption(**edits, scene->strands, material);
-        if (!st.ok()) return ReportError(st);
-    }
+    auto material_or = evaluation::BundleMaterial(a.assets, assets->params, *groom);
+    if (!material_or.ok()) return ReportError(material_or.status());
+    const render::HairMaterial& material = *material_or;
 
     pbrt::PbrtSceneInput in;
     in.strands = &scene->strands;

@@ -315,8 +315,11 @@ int RunRender(const RenderArgs& a) {
         std::string exr = FramePath(a.out_exr, k, a.turntable), png = png_path.empty() ? "" : FramePath(png_path, k, a.turntable);
         if (a.turntable && !a.quiet) std::cerr << "frame " << k + 1 << "/" << frames << "\n";
         render::RenderStats stats;
-        auto image = render::RenderImage(**scene, material, frame_camera, frame_lighting, settings, &stats, control);
-        if (!a.quiet) std::cerr << "\n";
+        // A GaussianHair-like bundle has no BSDF: its image is the residual alone.
+        const bool residual_only = residual && residual->whole_image;
+        auto image = residual_only ? StatusOr<capture::Image>(capture::Image(frame_camera.width, frame_camera.height, 4))
+                                   : render::RenderImage(**scene, material, frame_camera, frame_lighting, settings, &stats, control);
+        if (!a.quiet && !residual_only) std::cerr << "\n";
         if (!image.ok()) return ReportError(image.status());
         if (residual) {
             // Stage 2: the residual raster (shadowed like the fit) on top of the path-traced image.

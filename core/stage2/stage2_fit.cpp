@@ -197,6 +197,7 @@ StatusOr<Stage2Result> FitStage2(const capture::Capture& capture, const fit::Sta
     // so its noise is common to them: held-back frames get their own pass, or the solve's fit
     // of that noise would look like a gain on them.
     Stage2Result result;
+    result.whole_image = o.whole_image;
     std::vector<capture::Image> stage1_images(capture.frames.size());
     {
         int total = 0, done = 0;
@@ -579,7 +580,7 @@ Status WriteStage2Assets(const fs::path& dir, const Stage2Result& r) {
                            {"kind", "dual-level spherical harmonics on Gaussians along strands"},
                            {"view_degree", c.view_degree}, {"light_degree", c.light_degree}, {"anchors", c.anchors},
                            {"strand_fraction", c.strand_fraction}, {"segments", c.segments}, {"seed", c.seed},
-                           {"ridge", r.ridge},
+                           {"ridge", r.ridge}, {"whole_image", r.whole_image},
                            {"carrying_strands", r.model.num_strands()}, {"coefficients", r.model.coeffs().size()},
                            {"paper_coefficients", r.paper_coefficients},
                            {"metrics", metrics},
@@ -601,6 +602,7 @@ StatusOr<Stage2Assets> ReadStage2Assets(const fs::path& dir) {
         return absl::InvalidArgumentError(StrCat((dir / "appearance.json").string(), ": /residual/file must be a file name in the bundle"));
     Stage2Assets a;
     GROOMLIGHT_ASSIGN_OR_RETURN(a.model, ReadResidual(dir / file));
+    a.whole_image = doc["residual"].value("whole_image", false);
     return a;
 }
 

@@ -106,6 +106,7 @@ struct Stage2Result {
     int passes = 0;                     ///< A + A^T over the training frames, all solves
     std::vector<SolveStep> final_history;  ///< the chosen model's solve, per iteration
     double seconds = 0, target_seconds = 0;
+    bool whole_image = false;           ///< fitted as the GaussianHair-like baseline (Stage2Options::whole_image)
 };
 
 /// Mean held-out PSNR (stage 1 alone and with the residual) over the frames whose light is one
@@ -126,6 +127,7 @@ StatusOr<Stage2Result> FitStage2(const capture::Capture& capture, const fit::Sta
 Status WriteStage2Assets(const std::filesystem::path& dir, const Stage2Result& result);
 struct Stage2Assets {
     ResidualModel model;
+    bool whole_image = false;  ///< the GaussianHair-like baseline: the residual is the whole image, no stage 1
 };
 /// Empty optional-like: NOT_FOUND when the bundle has no residual (or the fit dropped it).
 StatusOr<Stage2Assets> ReadStage2Assets(const std::filesystem::path& dir);

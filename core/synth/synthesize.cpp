@@ -143,7 +143,7 @@ StatusOr<SynthReport> Synthesize(const SynthConfig& config, const fs::path& out_
     fs::path final_dir = fs::absolute(out_dir);
     fs::path tmp = final_dir.parent_path() / (final_dir.filename().string() + ".partial");
     fs::remove_all(tmp, ec);
-    for (const char* sub : {"images", "masks", "truth/images", "preview"}) {
+    for (const char* sub : {"images", "masks", "truth/images", "truth/pair_a", "truth/pair_b", "preview"}) {
         fs::create_directories(tmp / sub, ec);
         if (ec) return absl::PermissionDeniedError(StrCat("synth: cannot create '", (tmp / sub).string(), "': ", ec.message()));
     }
@@ -211,8 +211,9 @@ StatusOr<SynthReport> Synthesize(const SynthConfig& config, const fs::path& out_
         std::string mask_name = StrCat("masks/", cam.id, ".png");
         GROOMLIGHT_RETURN_IF_ERROR(capture::WritePng(tmp / mask_name, mask, true));
 
+        auto frame_name = [&](size_t li) { return StrCat(cam.id, "_", rig.lights[li].id, ".exr"); };
         auto add_frame = [&](size_t li, const capture::Image& observed, const capture::Image& clean) -> Status {
-            std::string name = StrCat(cam.id, "_", rig.lights[li].id, ".exr");
+            std::string name = frame_name(li);
             capture::Frame f;
             f.camera = ci;
             f.light = li;
@@ -243,6 +244,10 @@ StatusOr<SynthReport> Synthesize(const SynthConfig& config, const fs::path& out_
                 floor.floor_psnr_db = metrics::AveragedPairFloorDb(pair->psnr_db);
                 report.floors.push_back(floor);
             }
+            // The pair itself, for noise floors of any metric (groomlight eval).
+            std::string name = frame_name(held[k]);
+            GROOMLIGHT_RETURN_IF_ERROR(capture::WriteExr(tmp / "truth/pair_a" / name, a, false));
+            GROOMLIGHT_RETURN_IF_ERROR(capture::WriteExr(tmp / "truth/pair_b" / name, b, false));
             capture::Image avg = a;
             for (size_t i = 0; i < avg.pixels.size(); ++i) avg.pixels[i] = 0.5f * (a.pixels[i] + b.pixels[i]);
             GROOMLIGHT_RETURN_IF_ERROR(add_frame(held[k], avg, avg));

@@ -1,0 +1,47 @@
+// A fitted asset bundle on its capture's groom, ready to render any frame of the capture the way
+// the fit models it: stage 1's path-traced BSDF (volumes looked up by the groom's scalp map,
+// per-strand edits laid over them), its light gains, and the stage-2 residual on top; or the
+// residual alone for a bundle fitted as the GaussianHair-like baseline.
+#pragma once
+
+#include <filesystem>
+#include <optional>
+#include <vector>
+
+#include "core/apply/groom_transfer.h"
+#include "core/base/status.h"
+#include "core/capture/image_io.h"
+#include "core/fit/stage1_params.h"
+#include "core/render/path_tracer.h"
+#include "core/stage2/residual_model.h"
+
+namespace groomlight::evaluation {
+
+struct FittedBundle {
+    fit::Stage1Params stage1;
+    render::HairMaterial material;
+    std::optional<stage2::ResidualModel> residual;
+    bool residual_only = false;  ///< no BSDF: the image is the residual (GaussianHair-like)
+    size_t parameters = 0;       ///< fitted numbers: stage 1's (unless residual_only) plus the residual's
+};
+
+/// The bundle's material on the capture's groom (scalp-map lookup plus strand_absorption.json).
+StatusOr<render::HairMaterial> BundleMaterial(const std::filesystem::path& bundle, const fit::Stage1Params& params,
+                                              const apply::CaptureGroom& groom);
+
+/// Stage 1's fitted numbers: the globals, the absorption volume, the correctives when they have
+/// more than one texel, and (with `gains`) a gain per training light.
+size_t Stage1ParameterCount(const fit::Stage1Params& params, const capture::Capture& capture, bool gains = true);
+
+/// Reads appearance.json, the volumes and residual.bin (unless `with_residual` is false).
+StatusOr<FittedBundle> LoadFittedBundle(const std::filesystem::path& bundle, const apply::CaptureGroom& groom,
+                                        bool with_residual = true);
+
+/// The bundle's images of `frames` (all of one camera; indices into the capture's frames), at
+/// each frame's light scaled by the fitted gain and at its exposure. Linear RGBA.
+StatusOr<std::vector<capture::Image>> RenderBundleFrames(const FittedBundle& bundle, const apply::CaptureGroom& groom,
+                                                         const std::vector<size_t>& frames,
+                                                         const render::RenderSettings& settings,
+                                                         render::RenderStats* stats = nullptr);
+
+}  // namespace groomlight::evaluation

@@ -1,0 +1,181 @@
+#include "core/evaluation/heldout_eval.h"
+
+#include <chrono>
+#include <cmath>
+
+#include <nlohmann/json.hpp>
+
+#include "core/base/rng.h"
+#include "core/base/strings.h"
+#include "core/evaluation/fitted_bundle.h"
+
+namespace groomlight::evaluation {
+namespace {
+
+namespace fs = std::filesystem;
+using nlohmann::json;
+
+json Finite(double v) { return std::isfinite(v) ? json(v) : json(nullptr); }
+
+json ScoresJson(const metrics::DisplayScores& s) {
+    return {{"psnr_db", Finite(s.psnr_db)}, {"ssim", Finite(s.ssim)}, {"flip", Finite(s.flip)}};
+}
+
+json MeansJson(const ScoreMeans& m) {
+    json j = {{"frames", m.frames}, {"score", ScoresJson(m.score)}, {"prediction_floor", ScoresJson(m.prediction_floor)}};
+    if (m.truth_frames > 0) j["truth_floor"] = ScoresJson(m.truth_floor);
+    return j;
+}
+
+capture::Image MeanImage(const capture::Image& a, const capture::Image& b) {
+    capture::Image m = a;
+    for (size_t i = 0; i < m.pixels.size(); ++i) m.pixels[i] = 0.5f * (a.pixels[i] + b.pixels[i]);
+    return m;
+}
+
+}  // namespace
+
+StatusOr<Split> ParseSplit(const std::string& name) {
+    if (name == "test") return Split::kTest;
+    if (name == "train") return Split::kTrain;
+    if (name == "all") return Split::kAll;
+    return absl::InvalidArgumentError(StrCat("--split '", name, "': expected test, train or all"));
+}
+
+ScoreMeans MeanScores(const std::vector<FrameEval>& frames, const std::function<bool(const FrameEval&)>& keep) {
+    ScoreMeans m;
+    int pred_psnr = 0, truth_psnr = 0;
+    for (const FrameEval& f : frames) {
+        if (!keep(f)) continue;
+        ++m.frames;
+        m.score.psnr_db += f.score.psnr_db;
+        m.score.ssim += f.score.ssim;
+        m.score.flip += f.score.flip;
+        if (std::isfinite(f.prediction_floor.psnr_db)) {
+            m.prediction_floor.psnr_db += f.prediction_floor.psnr_db;
+            ++pred_psnr;
+        }
+        m.prediction_floor.ssim += f.prediction_floor.ssim;
+        m.prediction_floor.flip += f.prediction_floor.flip;
+        if (f.truth_floor) {
+            ++m.truth_frames;
+            if (std::isfinite(f.truth_floor->psnr_db)) {
+                m.truth_floor.psnr_db += f.truth_floor->psnr_db;
+                ++truth_psnr;
+            }
+            m.truth_floor.ssim += f.truth_floor->ssim;
+            m.truth_floor.flip += f.truth_floor->flip;
+        }
+    }
+    auto div = [](double& v, int n) { v = n > 0 ? v / n : std::numeric_limits<double>::infinity(); };
+    if (m.frames > 0) {
+        div(m.score.psnr_db, m.frames);
+        div(m.score.ssim, m.frames);
+        div(m.score.flip, m.frames);
+        div(m.prediction_floor.psnr_db, pred_psnr);
+        div(m.prediction_floor.ssim, m.frames);
+        div(m.prediction_floor.flip, m.frames);
+    }
+    if (m.truth_frames > 0) {
+        div(m.truth_floor.psnr_db, truth_psnr);
+        div(m.truth_floor.ssim, m.truth_frames);
+        div(m.truth_floor.flip, m.truth_frames);
+    }
+    return m;
+}
+
+StatusOr<EvalReport> EvaluateBundle(const fs::path& capture_dir, const fs::path& bundle_dir, const EvalOptions& o) {
+    const auto start = std::chrono::steady_clock::now();
+    GROOMLIGHT_ASSIGN_OR_RETURN(apply::CaptureGroom groom, apply::LoadCaptureGroom(capture_dir));
+    GROOMLIGHT_ASSIGN_OR_RETURN(FittedBundle bundle, LoadFittedBundle(bundle_dir, groom, o.with_residual));
+    const capture::Capture& cap = groom.capture;
+    EvalReport report;
+    report.parameters = bundle.parameters;
+    report.residual = bundle.residual.has_value();
+    report.residual_only = bundle.residual_only;
+
+    // The scored frames, grouped by camera (one OLAT pass renders a camera's frames).
+    std::vector<std::vector<size_t>> by_camera(cap.cameras.size());
+    size_t scored = 0;
+    for (size_t i = 0; i < cap.frames.size(); ++i) {
+        const capture::Frame& f = cap.frames[i];
+        bool held_out = cap.IsTestCamera(f.camera) || cap.IsTestLight(f.light);
+        bool in_split = o.split == Split::kAll || (o.split == Split::kTest) == held_out;
+        if (!in_split || (f.back_lit && !o.include_back_lit)) continue;
+        by_camera[f.camera].push_back(i);
+        ++scored;
+    }
+    if (scored == 0) return absl::InvalidArgumentError(StrCat("capture '", capture_dir.string(), "': no frames in the split"));
+
+    int done = 0, total = 0;
+    for (const auto& g : by_camera) total += !g.empty();
+    for (size_t c = 0; c < by_camera.size(); ++c) {
+        const std::vector<size_t>& frames = by_camera[c];
+        if (frames.empty()) continue;
+        render::RenderSettings rs;
+        rs.spp = o.spp;
+        rs.max_bounces = o.bounces;
+        rs.rr_depth = o.rr_depth;
+        rs.seed = HashCombine(o.seed, HashCombine(c, 1));
+        render::RenderStats stats_a, stats_b;
+        GROOMLIGHT_ASSIGN_OR_RETURN(auto first, RenderBundleFrames(bundle, groom, frames, rs, &stats_a));
+        rs.seed = HashCombine(o.seed, HashCombine(c, 2));
+        GROOMLIGHT_ASSIGN_OR_RETURN(auto second, RenderBundleFrames(bundle, groom, frames, rs, &stats_b));
+        report.non_finite += stats_a.nonfinite_samples + stats_b.nonfinite_samples;
+        for (size_t k = 0; k < frames.size(); ++k) {
+            const capture::Frame& f = cap.frames[frames[k]];
+            FrameEval e;
+            e.frame = frames[k];
+            e.camera = cap.cameras[f.camera].id;
+            e.light = cap.lights[f.light].id;
+            e.novel_view = cap.IsTestCamera(f.camera);
+            e.novel_light = cap.IsTestLight(f.light);
+            e.back_lit = f.back_lit;
+            GROOMLIGHT_ASSIGN_OR_RETURN(capture::Image observed, capture::ReadImage(cap.Resolve(f.image)));
+            GROOMLIGHT_ASSIGN_OR_RETURN(capture::Image mask, capture::ReadMask(cap.Resolve(f.mask)));
+            auto annotate = [&](const Status& s) { return Annotate(s, StrCat("frame ", frames[k], " (", f.image, ")")); };
+            auto score = metrics::CompareDisplay(observed, MeanImage(first[k], second[k]), mask, &report.non_finite);
+            if (!score.ok()) return annotate(score.status());
+            e.score = *score;
+            auto pred = metrics::CompareDisplay(first[k], second[k], mask, &report.non_finite);
+            if (!pred.ok()) return annotate(pred.status());
+            e.prediction_floor = *pred;
+            const std::string name = fs::path(f.image).filename().string();
+            const fs::path pa = cap.Resolve("truth/pair_a/" + name), pb = cap.Resolve("truth/pair_b/" + name);
+            if (fs::exists(pa) && fs::exists(pb)) {
+                GROOMLIGHT_ASSIGN_OR_RETURN(capture::Image ta, capture::ReadImage(pa));
+                GROOMLIGHT_ASSIGN_OR_RETURN(capture::Image tb, capture::ReadImage(pb));
+                auto truth = metrics::CompareDisplay(ta, tb, mask, &report.non_finite);
+                if (!truth.ok()) return annotate(truth.status());
+                e.truth_floor = *truth;
+            }
+            report.frames.push_back(e);
+        }
+        if (o.progress) o.progress(++done, total);
+    }
+    report.all = MeanScores(report.frames, [](const FrameEval&) { return true; });
+    report.novel_lights = MeanScores(report.frames, [](const FrameEval& f) { return f.novel_light; });
+    report.novel_views_known_lights = MeanScores(report.frames, [](const FrameEval& f) { return f.novel_view && !f.novel_light; });
+    report.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+    return report;
+}
+
+std::string EvalReportJson(const EvalReport& r) {
+    json frames = json::array();
+    for (const FrameEval& f : r.frames) {
+        json j = {{"frame", f.frame}, {"camera", f.camera}, {"light", f.light}, {"novel_view", f.novel_view},
+                  {"novel_light", f.novel_light}, {"back_lit", f.back_lit}, {"score", ScoresJson(f.score)},
+                  {"prediction_floor", ScoresJson(f.prediction_floor)}};
+        if (f.truth_floor) j["truth_floor"] = ScoresJson(*f.truth_floor);
+        frames.push_back(j);
+    }
+    json doc = {{"format", "groomlight.eval/1"},
+                {"metrics", "PSNR (peak 1), SSIM (Wang 2004), FLIP (LDR) on exposed, [0,1]-clamped, sRGB-encoded images in the hair mask"},
+                {"parameters", r.parameters}, {"residual", r.residual}, {"residual_only", r.residual_only},
+                {"non_finite", r.non_finite}, {"seconds", r.seconds},
+                {"mean", MeansJson(r.all)}, {"novel_lights", MeansJson(r.novel_lights)},
+                {"novel_views_known_lights", MeansJson(r.novel_views_known_lights)}, {"frames", frames}};
+    return doc.dump(2);
+}
+
+}  // namespace groomlight::evaluation
