@@ -233,10 +233,10 @@ TEST(Cli, FitLocalThenRenderWithTheAssets) {
     Result s = RunCli("synth --preset tiny --quiet --overwrite --set render/train_spp=4 --set render/truth_spp=8 --out " + cap.string());
     ASSERT_EQ(s.code, 0) << s.out;
     std::filesystem::remove_all(assets);
-    Result f = RunCli("fit --local " + cap.string() + " -o " + assets.string() + " --iterations 30 --variant nocorr");
-    ASSERT_EQ(f.code, 0) << f.out;
-    EXPECT_NE(f.out.find("stage 1 ["), std::string::npos) << "progress bar: " << f.out;
-    EXPECT_NE(f.out.find("held-out PSNR"), std::string::npos) << f.out;
+    Result fitted = RunCli("fit --local " + cap.string() + " -o " + assets.string() + " --iterations 30 --variant nocorr");
+    ASSERT_EQ(fitted.code, 0) << fitted.out;
+    EXPECT_NE(fitted.out.find("stage 1 ["), std::string::npos) << "progress bar: " << fitted.out;
+    EXPECT_NE(fitted.out.find("held-out PSNR"), std::string::npos) << fitted.out;
     for (const char* file : {"appearance.json", "sigma_a.exr", "rotation.exr", "stage1.ckpt"})
         EXPECT_TRUE(std::filesystem::exists(assets / file)) << file;
     Result r = RunCli("render --capture " + cap.string() + " --camera cam00 --assets " + assets.string() +
@@ -258,10 +258,10 @@ TEST(Cli, FitLocalThenRenderWithTheAssets) {
     Result seq = RunCli("render --capture " + cap.string() + " --camera cam00 --assets " + assets.string() + " --strands '" +
                         (root / "frames").string() + "/%04d.data' --spp 4 --quiet -o " + (root / "seq.exr").string());
     ASSERT_EQ(seq.code, 0) << seq.out;
-    for (const char* f : {"seq_0000.exr", "seq_0001.exr"}) {
-        auto frame = groomlight::capture::ReadImage(root / f);
-        ASSERT_TRUE(frame.ok()) << f;
-        EXPECT_EQ(frame->pixels, own->pixels) << f;
+    for (const char* file : {"seq_0000.exr", "seq_0001.exr"}) {
+        auto frame = groomlight::capture::ReadImage(root / file);
+        ASSERT_TRUE(frame.ok()) << file;
+        EXPECT_EQ(frame->pixels, own->pixels) << file;
     }
     EXPECT_FALSE(std::filesystem::exists(root / "seq_0002.exr"));
     // An identity edit round-trips the bundle: volumes and residual exact, globals to 1e-12
