@@ -13,3 +13,18 @@ add_executable(bench_stage2 stage2_bench.cpp)
 target_link_libraries(bench_stage2 PRIVATE groomlight::stage2 groomlight::fit groomlight::synth groomlight_warnings)
 target_compile_definitions(bench_stage2 PRIVATE GROOMLIGHT_SHARED_DATA="${GROOMLIGHT_SHARED_DATA}"
   GROOMLIGHT_BENCH_DATA="${CMAKE_BINARY_DIR}/bench-data")
+
+# The evaluation benchmarks drive the groomlight tool (synth, fit --local, eval) as child
+# processes and draw their figures with bench/plots.py (python3-matplotlib).
+add_library(groomlight_bench_tools STATIC bench_tools.cpp)
+target_link_libraries(groomlight_bench_tools PUBLIC nlohmann_json::nlohmann_json PRIVATE groomlight_warnings)
+target_include_directories(groomlight_bench_tools PUBLIC ${PROJECT_SOURCE_DIR})
+target_compile_definitions(groomlight_bench_tools PRIVATE GROOMLIGHT_BIN_DIR="${CMAKE_BINARY_DIR}/bin"
+  GROOMLIGHT_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+foreach(bench table1 pareto stability)
+  add_executable(bench_${bench} ${bench}_bench.cpp)
+  target_link_libraries(bench_${bench} PRIVATE groomlight_bench_tools groomlight::evaluation groomlight::synth groomlight_warnings)
+  target_compile_definitions(bench_${bench} PRIVATE GROOMLIGHT_SHARED_DATA="${GROOMLIGHT_SHARED_DATA}"
+    GROOMLIGHT_BENCH_DATA="${CMAKE_BINARY_DIR}/bench-data")
+  add_dependencies(bench_${bench} groomlight)
+endforeach()

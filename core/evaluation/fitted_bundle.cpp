@@ -1,5 +1,7 @@
 #include "core/evaluation/fitted_bundle.h"
 
+#include <nlohmann/json.hpp>
+
 #include "core/apply/strand_edits.h"
 #include "core/base/strings.h"
 #include "core/fit/appearance_assets.h"
@@ -42,7 +44,10 @@ StatusOr<FittedBundle> LoadFittedBundle(const std::filesystem::path& bundle, con
             return r.status();
         }
     }
-    b.parameters = (b.residual_only ? 0 : Stage1ParameterCount(b.stage1, groom.capture)) + (b.residual ? b.residual->coeffs().size() : 0);
+    // Gains frozen at 1 (lr_gains 0: the HairInverse-like baseline) are not fitted numbers.
+    nlohmann::json doc = nlohmann::json::parse(assets.json, nullptr, false);
+    const bool gains = !doc.is_object() || !doc.contains("provenance") || doc["provenance"].value("gains_fitted", true);
+    b.parameters = (b.residual_only ? 0 : Stage1ParameterCount(b.stage1, groom.capture, gains)) + (b.residual ? b.residual->coeffs().size() : 0);
     return b;
 }
 

@@ -318,8 +318,9 @@ StatusOr<Stage1Result> RunFit(const capture::Capture& capture, const FitInputs& 
     std::vector<size_t> train, held;
     for (size_t i = 0; i < capture.frames.size(); ++i) {
         const capture::Frame& f = capture.frames[i];
-        if (f.back_lit || held_back_light[f.light]) continue;
+        if (held_back_light[f.light]) continue;
         bool test = capture.IsTestCamera(f.camera) || capture.IsTestLight(f.light);
+        if (f.back_lit && (test || !o.use_back_lit)) continue;
         (test ? held : train).push_back(i);
     }
     if (train.empty()) return absl::InvalidArgumentError("no training frames (all held out or back-lit)");
@@ -389,6 +390,7 @@ StatusOr<Stage1Result> RunFit(const capture::Capture& capture, const FitInputs& 
     };
 
     double spread = 0, loss = 0;
+    std::vector<double> run_losses;  // this run's batch losses (for the divergence check)
     // The state at the start of iteration `iteration`: parameters, moments, RNG.
     auto write_checkpoint = [&](int iteration) -> Status {
         FitState snap = state;
@@ -454,6 +456,7 @@ StatusOr<Stage1Result> RunFit(const capture::Capture& capture, const FitInputs& 
                                                   GroupName(params.GroupOf(i)), " group (last checkpoint kept: ",
                                                   o.checkpoint.string(), ")"));
         loss = r.loss;
+        run_losses.push_back(loss);
         spread = r.log_weight_spread;
         log->debug("stage 1: iteration {} loss {:.6g} beta_m {:.4f} beta_n {:.4f} eta {:.4f} spread {:.3f}", it, r.loss,
                    params.beta_m(), params.beta_n(), params.eta(), spread);
@@ -499,6 +502,12 @@ StatusOr<Stage1Result> RunFit(const capture::Capture& capture, const FitInputs& 
     result.point_uvw = ctx.point_uvw;
     result.iterations_run = state.iteration;
     result.final_loss = loss;
+    // Divergence shows as a batch loss that ends higher than it began (means of 10, for the noise).
+    const size_t n = std::min<size_t>(10, run_losses.size());
+    for (size_t i = 0; i < n; ++i) {
+        result.initial_loss_mean += run_losses[i] / double(n);
+        result.final_loss_mean += run_losses[run_losses.size() - n + i] / double(n);
+    }
     result.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
     return result;
 }

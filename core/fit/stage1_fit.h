@@ -55,6 +55,10 @@ struct Stage1Options {
     double final_lr_fraction = 0.1;  ///< exponential decay to this fraction at the last iteration
     double average_from = 0.5;       ///< the result averages the iterates from this fraction of the run on
     LossKind loss = LossKind::kL1;
+    /// Back-lit frames (the manifest's back_lit) are skipped unless this is set: behind the hair
+    /// the light reaches the camera through the fibres' edges and the head's silhouette, which the
+    /// strand reconstruction places least well. The stability suite measures what they cost.
+    bool use_back_lit = false;
     double smooth_sigma = 0.5, smooth_rotation = 10;  ///< weights of the squared w-differences
     int cache_spp = 4, refresh_every = 50;
     double refresh_spread = 0.7;     ///< refresh when RMS log re-weighting passes this
@@ -95,6 +99,7 @@ struct Stage1Result {
     int iterations_run = 0, cache_refreshes = 0;
     int resumed_from = 0;  ///< the checkpoint's iteration when the run resumed, else 0
     double final_loss = 0, heldout_psnr_db = 0, seconds = 0;
+    double initial_loss_mean = 0, final_loss_mean = 0;  ///< batch loss over this run's first and last 10 iterations
     size_t cache_bytes = 0;
     CorrectiveChoice correctives;
 };

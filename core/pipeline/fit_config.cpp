@@ -108,6 +108,7 @@ Status ApplyFitConfigJson(const std::string& path, const json& j, fit::Stage1Opt
             else if (k == "bounces") o.bounces = v;
             else if (k == "rr_depth") o.rr_depth = v;
             else if (k == "select_correctives") o.select_correctives = v;
+            else if (k == "use_back_lit") o.use_back_lit = v;
             else if (k == "selection_light_every") o.selection_light_every = v;
             else if (k == "selection_spp") o.selection_spp = v;
             else if (k == "corrective_tolerance_db") o.corrective_tolerance_db = v;

@@ -22,9 +22,12 @@ StatusOr<fit::Stage1Result> RunStage1Job(const capture::Capture& capture, const 
     nlohmann::json extra = {{"provenance", {{"variant", variants[int(config.stage1.variant)]},
                                             {"iterations", result.iterations_run},
                                             {"seed", config.stage1.seed},
+                                            {"gains_fitted", config.stage1.lr_gains > 0},
                                             {"generator", generator}}},
                             {"metrics", {{"stage1_heldout_psnr_db", result.heldout_psnr_db},
                                          {"stage1_final_loss", result.final_loss},
+                                         {"stage1_initial_loss_mean", result.initial_loss_mean},
+                                         {"stage1_final_loss_mean", result.final_loss_mean},
                                          {"stage1_seconds", result.seconds},
                                          {"stage1_cache_refreshes", result.cache_refreshes}}}};
     const fit::CorrectiveChoice& c = result.correctives;

@@ -80,8 +80,9 @@ capture::Image ContactSheet(const std::vector<std::vector<const capture::Image*>
 Status EnsurePresetCapture(const std::string& preset, const fs::path& dir, const fs::path& data_dir) {
     GROOMLIGHT_ASSIGN_OR_RETURN(SynthConfig config, Preset(preset));
     // Kept only when it was made from this very preset: a capture from an older truth (a preset
-    // that has changed since) is made again rather than measured as if it were current.
-    if (fs::exists(dir / "capture.json")) {
+    // that has changed since) is made again rather than measured as if it were current; so is one
+    // made before synth kept the truth's render pair (the evaluation's truth floor).
+    if (fs::exists(dir / "capture.json") && fs::exists(dir / "truth/pair_a")) {
         auto bytes = ReadFileBytes(dir / "truth/truth.json");
         if (bytes.ok()) {
             json doc = json::parse(bytes->begin(), bytes->end(), nullptr, false);
