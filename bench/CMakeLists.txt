@@ -17,7 +17,7 @@ target_compile_definitions(bench_stage2 PRIVATE GROOMLIGHT_SHARED_DATA="${GROOML
 # The evaluation benchmarks drive the groomlight tool (synth, fit --local, eval) as child
 # processes and draw their figures with bench/plots.py (python3-matplotlib).
 add_library(groomlight_bench_tools STATIC bench_tools.cpp)
-target_link_libraries(groomlight_bench_tools PUBLIC nlohmann_json::nlohmann_json PRIVATE groomlight_warnings)
+target_link_libraries(groomlight_bench_tools PUBLIC nlohmann_json::nlohmann_json groomlight::base PRIVATE groomlight_warnings)
 target_include_directories(groomlight_bench_tools PUBLIC ${PROJECT_SOURCE_DIR})
 target_compile_definitions(groomlight_bench_tools PRIVATE GROOMLIGHT_BIN_DIR="${CMAKE_BINARY_DIR}/bin"
   GROOMLIGHT_SOURCE_DIR="${PROJECT_SOURCE_DIR}")

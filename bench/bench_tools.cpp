@@ -13,6 +13,8 @@
 #include <fstream>
 #include <sstream>
 
+#include "core/base/strings.h"
+
 extern char** environ;
 
 namespace groomlight::bench {
@@ -145,10 +147,10 @@ bool Plot(const std::vector<std::string>& args, const fs::path& log) {
     return Spawn(argv, log).ok();
 }
 
-double Median(std::vector<double> v) {
-    if (v.empty()) return 0;
-    std::sort(v.begin(), v.end());
-    return v.size() % 2 ? v[v.size() / 2] : 0.5 * (v[v.size() / 2 - 1] + v[v.size() / 2]);
+std::vector<std::string> SplitList(const std::string& list) {
+    std::vector<std::string> out;
+    for (std::string_view item : SplitAny(list, ",")) out.emplace_back(item);
+    return out;
 }
 
 }  // namespace groomlight::bench

@@ -51,6 +51,7 @@ nlohmann::json EvalOnce(const fs::path& capture, const fs::path& bundle, int spp
 /// Runs bench/plots.py (Debian's python3-matplotlib) with `args`; false when it fails.
 bool Plot(const std::vector<std::string>& args, const fs::path& log);
 
-double Median(std::vector<double> v);
+/// "a,b,c" as its items (empty items dropped).
+std::vector<std::string> SplitList(const std::string& list);
 
 }  // namespace groomlight::bench

@@ -14,7 +14,6 @@
 #include <cstdio>
 #include <cstring>
 #include <map>
-#include <sstream>
 #include <string>
 #include <vector>
 
@@ -63,14 +62,6 @@ std::vector<Sweep> Sweeps() {
     s.push_back({"few_views", {{"8 cameras x 24 lights", {}}, {"4 cameras", {"rig/cameras=4", "rig/test_cameras=1"}},
                                {"8 lights", {"rig/lights=8", "rig/test_lights=2"}}}});
     return s;
-}
-
-std::vector<std::string> SplitList(const std::string& s) {
-    std::vector<std::string> out;
-    std::stringstream in(s);
-    for (std::string item; std::getline(in, item, ',');)
-        if (!item.empty()) out.push_back(item);
-    return out;
 }
 
 double Mean(const std::vector<double>& v) {

@@ -19,7 +19,6 @@
 #include <cmath>
 #include <cstdio>
 #include <cstring>
-#include <sstream>
 #include <string>
 #include <vector>
 
@@ -57,14 +56,6 @@ std::vector<Method> Methods(bool paper) {
     return m;
 }
 
-std::vector<std::string> Split(const std::string& s) {
-    std::vector<std::string> out;
-    std::stringstream in(s);
-    for (std::string item; std::getline(in, item, ',');)
-        if (!item.empty()) out.push_back(item);
-    return out;
-}
-
 double Num(const json& j, const char* a, const char* b, const char* c) {
     if (!j.is_object() || !j.contains(a) || !j[a].contains(b) || !j[a][b].contains(c) || !j[a][b][c].is_number()) return NAN;
     return j[a][b][c].get<double>();
@@ -97,7 +88,13 @@ bool RenderFigure(const fs::path& capture_dir, const fs::path& bundle, size_t fr
     rs.max_bounces = 4;
     rs.rr_depth = 3;
     auto images = evaluation::RenderBundleFrames(*b, *groom, {frame}, rs);
-    return images.ok() && capture::WritePng(png, (*images)[0]).ok();
+    if (!images.ok()) return false;
+    const capture::Image& rgba = (*images)[0];
+    capture::Image rgb(rgba.width, rgba.height, 3);  // the picture, without the coverage in alpha
+    for (int y = 0; y < rgb.height; ++y)
+        for (int x = 0; x < rgb.width; ++x)
+            for (int c = 0; c < 3; ++c) rgb.at(x, y, c) = rgba.at(x, y, c);
+    return capture::WritePng(png, rgb).ok();
 }
 
 }  // namespace
@@ -109,8 +106,8 @@ int main(int argc, char** argv) {
     bool refit = false;
     for (int i = 1; i < argc; ++i) {
         auto next = [&]() -> std::string { return i + 1 < argc ? argv[++i] : ""; };
-        if (!std::strcmp(argv[i], "--captures")) captures = Split(next());
-        else if (!std::strcmp(argv[i], "--paper")) paper = Split(next());
+        if (!std::strcmp(argv[i], "--captures")) captures = SplitList(next());
+        else if (!std::strcmp(argv[i], "--paper")) paper = SplitList(next());
         else if (!std::strcmp(argv[i], "--out")) out = next();
         else if (!std::strcmp(argv[i], "--eval-spp")) eval_spp = std::atoi(next().c_str());
         else if (!std::strcmp(argv[i], "--demo-eval-spp")) demo_eval_spp = std::atoi(next().c_str());

@@ -16,3 +16,7 @@ groomlight_add_gtest(groomlight_service_tests SOURCES service_test.cpp
   LABELS integration)
 add_dependencies(groomlight_service_tests groomlightd)
 target_compile_definitions(groomlight_service_tests PRIVATE GROOMLIGHTD="$<TARGET_FILE:groomlightd>")
+
+# The stability suite's cases, one seed each (bench_stability runs 5).
+groomlight_add_gtest(groomlight_stability_tests SOURCES stability_test.cpp
+  LIBS groomlight::evaluation groomlight::pipeline groomlight::synth LABELS slow)

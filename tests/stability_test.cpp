@@ -1,0 +1,128 @@
+// The stability suite's cases as tests (seed 1 each; bench_stability runs them over 5 seeds):
+// where hair methods fail, stage 1 must degrade gracefully and never diverge. Each case is a
+// synthetic capture (tiny's strands on an 8 x 24 rig), a stage-1 fit (nocorr) and its held-out
+// score by the evaluation (sRGB PSNR). Thresholds come from the 5-seed runs (README, Stability).
+#include <cmath>
+#include <filesystem>
+#include <string>
+#include <vector>
+
+#include <gtest/gtest.h>
+
+#include "core/capture/manifest.h"
+#include "core/evaluation/heldout_eval.h"
+#include "core/pipeline/fit_job.h"
+#include "core/synth/synthesize.h"
+
+namespace groomlight {
+namespace {
+
+namespace fs = std::filesystem;
+
+// From bench_stability's 5 seeds per level (README, Stability), with margin for one seed.
+constexpr double kMinPsnrDb = 18.0;            // any case, sRGB PSNR in the hair mask
+constexpr double kTangentMaxDropDb = 4.0;      // 10 degrees of tangent error against exact strands
+constexpr double kBackLitMaxDropDb = 2.0;      // fitting back-lit frames too against skipping them
+
+struct Outcome {
+    bool ok = false;
+    double psnr_db = 0;
+    double beta_m = 0, beta_n = 0, eta = 0;
+    double initial_loss = 0, final_loss = 0;
+    size_t non_finite = 0;
+};
+
+Outcome RunCase(const std::string& name, const std::vector<std::string>& overrides, const std::string& fit_json = "{}") {
+    Outcome out;
+    auto config = synth::Preset("tiny");
+    for (const char* o : {"rig/cameras=8", "rig/lights=24", "rig/test_cameras=2", "rig/test_lights=4"}) config = synth::ApplyOverride(*config, o);
+    for (const std::string& o : overrides) config = synth::ApplyOverride(*config, o);
+    EXPECT_TRUE(config.ok()) << config.status();
+    if (!config.ok()) return out;
+    const fs::path dir = fs::path(GROOMLIGHT_TEST_OUTPUT) / "stability" / name, bundle = dir.string() + ".fit";
+    synth::SynthControl control;
+    control.overwrite = true;
+    auto made = synth::Synthesize(*config, dir, GROOMLIGHT_SHARED_DATA, control);
+    EXPECT_TRUE(made.ok()) << made.status();
+    auto cap = capture::LoadCapture(dir);
+    pipeline::FitConfig fit;
+    fit.stage1.variant = fit::Variant::kNoCorr;
+    EXPECT_TRUE(pipeline::ApplyFitConfigText(fit_json, name, fit).ok());
+    fs::remove_all(bundle);
+    auto r = pipeline::RunStage1Job(*cap, fit, bundle, "stability test", {});
+    EXPECT_TRUE(r.ok()) << name << ": " << r.status();
+    if (!r.ok()) return out;
+    evaluation::EvalOptions eo;
+    eo.spp = 32;
+    auto e = evaluation::EvaluateBundle(dir, bundle, eo);
+    EXPECT_TRUE(e.ok()) << e.status();
+    if (!e.ok()) return out;
+    out.ok = true;
+    out.psnr_db = e->all.score.psnr_db;
+    out.beta_m = r->params.beta_m();
+    out.beta_n = r->params.beta_n();
+    out.eta = r->params.eta();
+    out.initial_loss = r->initial_loss_mean;
+    out.final_loss = r->final_loss_mean;
+    out.non_finite = e->non_finite;
+    std::cerr << name << ": held-out " << out.psnr_db << " dB, beta_m " << out.beta_m << " beta_n " << out.beta_n << " eta " << out.eta
+              << ", batch loss " << out.initial_loss << " -> " << out.final_loss << "\n";
+    return out;
+}
+
+// No divergence: a finite score, no non-finite render values, a batch loss that fell.
+void ExpectConverged(const Outcome& o) {
+    ASSERT_TRUE(o.ok);
+    EXPECT_TRUE(std::isfinite(o.psnr_db));
+    EXPECT_EQ(o.non_finite, 0u);
+    EXPECT_LT(o.final_loss, o.initial_loss);
+}
+
+TEST(Stability, MisalignedStrandsCostAccuracyGracefully) {
+    Outcome exact = RunCase("tangent_0", {"imperfection/tangent_degrees=0"});
+    Outcome ten = RunCase("tangent_10", {"imperfection/tangent_degrees=10"});
+    ExpectConverged(exact);
+    ExpectConverged(ten);
+    EXPECT_GT(exact.psnr_db, ten.psnr_db);
+    EXPECT_GT(ten.psnr_db, exact.psnr_db - kTangentMaxDropDb);
+}
+
+TEST(Stability, MiscalibratedLightsDoNotBreakTheFit) {
+    Outcome pos = RunCase("light_position_5cm", {"imperfection/light_position_error=0.05"});
+    Outcome gain = RunCase("light_intensity_10", {"imperfection/light_intensity_error=0.1"});
+    ExpectConverged(pos);
+    ExpectConverged(gain);
+    EXPECT_GT(pos.psnr_db, kMinPsnrDb);
+    EXPECT_GT(gain.psnr_db, kMinPsnrDb);
+}
+
+TEST(Stability, BackLitFramesIncludedStillConverge) {
+    Outcome excluded = RunCase("back_lit_excluded", {});
+    Outcome included = RunCase("back_lit_included", {}, R"({"use_back_lit": true})");
+    ExpectConverged(excluded);
+    ASSERT_TRUE(included.ok);
+    EXPECT_EQ(included.non_finite, 0u);
+    EXPECT_GT(included.psnr_db, excluded.psnr_db - kBackLitMaxDropDb);
+}
+
+TEST(Stability, VeryDarkAndVeryLightHair) {
+    Outcome light = RunCase("light_hair", {"appearance/eumelanin=0.25", "appearance/pheomelanin=0.15", "render/bounces=12"});
+    Outcome dark = RunCase("dark_hair", {"appearance/eumelanin=6", "appearance/pheomelanin=0.5"});
+    ExpectConverged(light);
+    ExpectConverged(dark);
+    EXPECT_GT(light.psnr_db, kMinPsnrDb);
+    EXPECT_GT(dark.psnr_db, kMinPsnrDb);
+}
+
+TEST(Stability, SensorNoiseAndFewViews) {
+    Outcome noisy = RunCase("noise_4x", {"imperfection/photons_per_unit=250", "imperfection/read_noise=0.008"});
+    Outcome cams = RunCase("four_cameras", {"rig/cameras=4", "rig/test_cameras=1"});
+    Outcome lights = RunCase("eight_lights", {"rig/lights=8", "rig/test_lights=2"});
+    for (const Outcome* o : {&noisy, &cams, &lights}) {
+        ExpectConverged(*o);
+        EXPECT_GT(o->psnr_db, kMinPsnrDb);
+    }
+}
+
+}  // namespace
+}  // namespace groomlight
