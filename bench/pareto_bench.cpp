@@ -87,7 +87,9 @@ int main(int argc, char** argv) {
     std::map<std::string, std::pair<fs::path, FitRun>> stage1_fits;  // by stage-1 configuration
     std::string csv = "knob,value,ok,fit_seconds,stage1_seconds,stage2_seconds,psnr_db,ssim,flip,novel_lights_psnr_db,parameters,peak_mib\n";
     int n = 0;
-    for (const Point& p : Points()) {
+    for (Point p : Points()) {
+        if (p.stage1.is_null()) p.stage1 = json::object();  // a brace-initialised {} is JSON null
+        if (p.stage2.is_null()) p.stage2 = json::object();
         ++n;
         std::printf("%-14s %-20s", p.knob.c_str(), p.value.c_str());
         std::fflush(stdout);

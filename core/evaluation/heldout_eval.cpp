@@ -22,7 +22,8 @@ json ScoresJson(const metrics::DisplayScores& s) {
 }
 
 json MeansJson(const ScoreMeans& m) {
-    json j = {{"frames", m.frames}, {"score", ScoresJson(m.score)}, {"prediction_floor", ScoresJson(m.prediction_floor)}};
+    json j = {{"frames", m.frames}, {"score", ScoresJson(m.score)}, {"linear_psnr_db", Finite(m.linear_psnr_db)},
+              {"prediction_floor", ScoresJson(m.prediction_floor)}};
     if (m.truth_frames > 0) j["truth_floor"] = ScoresJson(m.truth_floor);
     return j;
 }
@@ -51,6 +52,7 @@ ScoreMeans MeanScores(const std::vector<FrameEval>& frames, const std::function<
         m.score.psnr_db += f.score.psnr_db;
         m.score.ssim += f.score.ssim;
         m.score.flip += f.score.flip;
+        m.linear_psnr_db += f.linear_psnr_db;
         if (std::isfinite(f.prediction_floor.psnr_db)) {
             m.prediction_floor.psnr_db += f.prediction_floor.psnr_db;
             ++pred_psnr;
@@ -72,6 +74,7 @@ ScoreMeans MeanScores(const std::vector<FrameEval>& frames, const std::function<
         div(m.score.psnr_db, m.frames);
         div(m.score.ssim, m.frames);
         div(m.score.flip, m.frames);
+        div(m.linear_psnr_db, m.frames);
         div(m.prediction_floor.psnr_db, pred_psnr);
         div(m.prediction_floor.ssim, m.frames);
         div(m.prediction_floor.flip, m.frames);
@@ -137,6 +140,9 @@ StatusOr<EvalReport> EvaluateBundle(const fs::path& capture_dir, const fs::path&
             auto score = metrics::CompareDisplay(observed, MeanImage(first[k], second[k]), mask, &report.non_finite);
             if (!score.ok()) return annotate(score.status());
             e.score = *score;
+            auto linear = metrics::CompareMasked(observed, MeanImage(first[k], second[k]), mask);
+            if (!linear.ok()) return annotate(linear.status());
+            e.linear_psnr_db = linear->psnr_db;
             auto pred = metrics::CompareDisplay(first[k], second[k], mask, &report.non_finite);
             if (!pred.ok()) return annotate(pred.status());
             e.prediction_floor = *pred;
@@ -165,6 +171,7 @@ std::string EvalReportJson(const EvalReport& r) {
     for (const FrameEval& f : r.frames) {
         json j = {{"frame", f.frame}, {"camera", f.camera}, {"light", f.light}, {"novel_view", f.novel_view},
                   {"novel_light", f.novel_light}, {"back_lit", f.back_lit}, {"score", ScoresJson(f.score)},
+                  {"linear_psnr_db", Finite(f.linear_psnr_db)},
                   {"prediction_floor", ScoresJson(f.prediction_floor)}};
         if (f.truth_floor) j["truth_floor"] = ScoresJson(*f.truth_floor);
         frames.push_back(j);

@@ -35,12 +35,14 @@ struct FrameEval {
     std::string camera, light;
     bool novel_view = false, novel_light = false, back_lit = false;
     metrics::DisplayScores score;             ///< mean of the two renders against the capture's image
+    double linear_psnr_db = 0;                ///< the same in linear radiance (peak 1), as the fits score
     metrics::DisplayScores prediction_floor;  ///< render 1 against render 2
     std::optional<metrics::DisplayScores> truth_floor;
 };
 
 struct ScoreMeans {
     metrics::DisplayScores score, prediction_floor, truth_floor;
+    double linear_psnr_db = 0;
     int frames = 0, truth_frames = 0;
 };
 

@@ -48,6 +48,8 @@ Status ApplyStage2Config(const std::string& path, const json& j, stage2::Stage2O
             else if (k == "seed") o.seed = v;
             else if (k == "shadowed") o.shadowed = v;
             else if (k == "whole_image") o.whole_image = v;
+            else if (k == "bounces") o.bounces = v;
+            else if (k == "rr_depth") o.rr_depth = v;
             else return absl::InvalidArgumentError(StrCat("'", path, "': unknown key /stage2/", k));
         } catch (const json::exception& e) {
             return absl::InvalidArgumentError(StrCat("'", path, "': /stage2/", k, ": ", e.what()));

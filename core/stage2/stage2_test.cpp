@@ -265,6 +265,12 @@ TEST(Stage2Assets, AKeptResidualReadsBackAndADroppedOneLeavesStage1Alone) {
     ASSERT_TRUE(kept.ok()) << kept.status();
     EXPECT_EQ(kept->model.config().view_degree, 1);
     EXPECT_EQ(kept->model.coeffs()[3], double(float(r.model.coeffs()[3])));
+    EXPECT_FALSE(kept->whole_image);
+    // The GaussianHair-like baseline says so, so that readers render its residual alone.
+    r.whole_image = true;
+    ASSERT_TRUE(WriteStage2Assets(dir, r).ok());
+    EXPECT_TRUE(ReadStage2Assets(dir)->whole_image);
+    r.whole_image = false;
 
     // Refitted into the same bundle, the residual is dropped: no file, the search recorded, and
     // readers told why (the renderer then uses stage 1 alone); stage 1's fields are kept.
