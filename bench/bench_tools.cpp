@@ -135,7 +135,7 @@ nlohmann::json EvalOnce(const fs::path& capture, const fs::path& bundle, int spp
                               log);
     if (!r.ok()) return nullptr;
     nlohmann::json j = ReadJson(report);
-    j["spp"] = spp;
+    j["spp"] = spp;  // also in reports of today's tool; kept for reports written before it said so
     j["eval_seconds"] = r.seconds;
     WriteText(report, j.dump(2));
     return j;

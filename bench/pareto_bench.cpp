@@ -44,8 +44,7 @@ std::vector<Point> Points() {
     auto model = [](int lv, int ll, int k, double f) {
         return json{{"select", false}, {"view_degree", lv}, {"light_degree", ll}, {"anchors", k}, {"strand_fraction", f}};
     };
-    p.push_back({"residual size", "none", {}, {{"select", false}, {"view_degree", 0}, {"light_degree", 0}, {"anchors", 1},
-                                               {"strand_fraction", 0.25}, {"min_gain_db", 1e9}}});
+    p.push_back({"residual size", "none (stage 1 alone)", {}, nullptr});  // no stage 2 at all
     p.push_back({"residual size", "l1 k1 25%", {}, model(1, 1, 1, 0.25)});
     p.push_back({"residual size", "l2 k2 50%", {}, model(2, 2, 2, 0.5)});
     p.push_back({"residual size", "l3 k8 100% (paper)", {}, model(3, 3, 8, 1.0)});
@@ -89,6 +88,7 @@ int main(int argc, char** argv) {
     int n = 0;
     for (Point p : Points()) {
         if (p.stage1.is_null()) p.stage1 = json::object();  // a brace-initialised {} is JSON null
+        const bool stage1_only = p.stage2.is_null() && p.knob == "residual size";
         if (p.stage2.is_null()) p.stage2 = json::object();
         ++n;
         std::printf("%-14s %-20s", p.knob.c_str(), p.value.c_str());
@@ -99,8 +99,11 @@ int main(int argc, char** argv) {
             stage1_fits[key] = {dir, FitOnce(cap, dir, {"1", p.variant, p.stage1, {}}, refit, log)};
         }
         const auto& [s1_dir, s1] = stage1_fits[key];
-        FitRun s2 = s1.ok ? FitOnce(cap, out / StrCat("point_", n), {"2", "", {{"stage2", p.stage2}}, s1_dir}, refit, log) : FitRun{};
-        json e = s2.ok ? EvalOnce(cap, out / StrCat("point_", n), eval_spp, p.bounces, refit, log) : json();
+        const fs::path bundle = stage1_only ? s1_dir : out / StrCat("point_", n);
+        FitRun s2 = stage1_only ? FitRun{true, 0, 0}
+                    : s1.ok     ? FitOnce(cap, bundle, {"2", "", {{"stage2", p.stage2}}, s1_dir}, refit, log)
+                                : FitRun{};
+        json e = s2.ok ? EvalOnce(cap, bundle, eval_spp, p.bounces, refit, log) : json();
         const bool ok = s1.ok && s2.ok && e.is_object();
         auto num = [&](const char* a, const char* b, const char* c) { return ok && e[a][b][c].is_number() ? e[a][b][c].get<double>() : 0.0; };
         const double psnr = num("mean", "score", "psnr_db");

@@ -40,22 +40,26 @@ def pareto(points_csv, out_png, paper_psnr=29.71, paper_seconds=32 * 3600):
     p = [float(r["psnr_db"]) for r in rows]
     # The Pareto front: no other point is both faster and better.
     front = sorted((ti, pi) for ti, pi in zip(t, p) if not any(tj <= ti and pj > pi or tj < ti and pj >= pi for tj, pj in zip(t, p)))
-    f, ax = plt.subplots(figsize=(7.5, 4.8))
+    f, (wide, near) = plt.subplots(1, 2, figsize=(13, 5.2), gridspec_kw={"width_ratios": [1, 1.6]})
     knobs = sorted(set(r["knob"] for r in rows))
-    for k in knobs:
-        ax.scatter([float(r["fit_seconds"]) for r in rows if r["knob"] == k], [float(r["psnr_db"]) for r in rows if r["knob"] == k],
-                   label=k, s=22)
+    for ax in (wide, near):
+        for k in knobs:
+            ax.scatter([float(r["fit_seconds"]) for r in rows if r["knob"] == k], [float(r["psnr_db"]) for r in rows if r["knob"] == k],
+                       label=k, s=22)
+        ax.step([x for x, _ in front], [y for _, y in front], where="post", color="k", lw=1, label="Pareto front")
+        ax.grid(True, which="both", alpha=0.3)
+        ax.set_ylabel("held-out PSNR (dB, sRGB, hair mask)")
     for r in rows:
-        ax.annotate(r["value"], (float(r["fit_seconds"]), float(r["psnr_db"])), fontsize=6, xytext=(3, 2), textcoords="offset points")
-    ax.step([x for x, _ in front], [y for _, y in front], where="post", color="k", lw=1, label="Pareto front")
-    ax.scatter([paper_seconds], [paper_psnr], marker="*", s=120, color="crimson", label="paper (real data, 32 GPU-hours)")
-    ax.annotate(f"paper: {paper_psnr} dB, 32 GPU-h\n(its real captures; a reference, not a comparison)", (paper_seconds, paper_psnr),
-                fontsize=7, xytext=(-190, -28), textcoords="offset points")
-    ax.set_xscale("log")
-    ax.set_xlabel("fit time, stage 1 + stage 2 (s, 2 CPU cores; log scale)")
-    ax.set_ylabel("held-out PSNR (dB, sRGB, hair mask)")
-    ax.grid(True, which="both", alpha=0.3)
-    ax.legend(fontsize=7, loc="lower right")
+        near.annotate(f"{r['knob']}: {r['value']}", (float(r["fit_seconds"]), float(r["psnr_db"])), fontsize=6, xytext=(3, 2),
+                      textcoords="offset points")
+    wide.scatter([paper_seconds], [paper_psnr], marker="*", s=140, color="crimson", label="paper (real data, 32 GPU-hours)")
+    wide.annotate(f"paper: {paper_psnr} dB in 32 GPU-hours\n(on its real captures: a reference point,\nnot the same data)",
+                  (paper_seconds, paper_psnr), fontsize=7, xytext=(-175, -40), textcoords="offset points")
+    wide.set_xscale("log")
+    wide.set_xlabel("fit time (s, log scale)")
+    wide.legend(fontsize=7, loc="lower right")
+    near.set_xlabel("fit time, stage 1 + stage 2 (s, 2 CPU cores)")
+    near.set_title("our points (small); one knob changed from the default each", fontsize=9)
     f.tight_layout()
     f.savefig(out_png, dpi=150)
 

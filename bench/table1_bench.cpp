@@ -4,8 +4,8 @@
 // picture of one novel view under a novel light per method beside the truth; and the model
 // economy: the capacity each capture's selection chose against the paper's configuration.
 //
-//   bench_table1 [--captures small,dark,blond,demo] [--out DIR] [--eval-spp N] [--demo-eval-spp N]
-//                [--paper small,dark,blond] [--refit]
+//   bench_table1 [--captures tiny,small,dark,blond,demo] [--out DIR] [--eval-spp N] [--demo-eval-spp N]
+//                [--paper small] [--refit]
 //
 // Methods:
 //   HairInverse-like   the homogeneous Chiang BSDF, its 7 global parameters only (no light gains)
@@ -100,9 +100,9 @@ bool RenderFigure(const fs::path& capture_dir, const fs::path& bundle, size_t fr
 }  // namespace
 
 int main(int argc, char** argv) {
-    std::vector<std::string> captures{"small", "dark", "blond", "demo"}, paper{"small", "dark", "blond"};
+    std::vector<std::string> captures{"tiny", "small", "dark", "blond", "demo"}, paper{"small"};
     fs::path out = fs::path(GROOMLIGHT_BENCH_DATA) / "table1";
-    int eval_spp = 128, demo_eval_spp = 64;
+    int eval_spp = 64, demo_eval_spp = 32;
     bool refit = false;
     for (int i = 1; i < argc; ++i) {
         auto next = [&]() -> std::string { return i + 1 < argc ? argv[++i] : ""; };
@@ -113,8 +113,8 @@ int main(int argc, char** argv) {
         else if (!std::strcmp(argv[i], "--demo-eval-spp")) demo_eval_spp = std::atoi(next().c_str());
         else if (!std::strcmp(argv[i], "--refit")) refit = true;
         else {
-            std::fprintf(stderr, "usage: bench_table1 [--captures small,dark,blond,demo] [--out DIR] [--eval-spp N] "
-                                 "[--demo-eval-spp N] [--paper small,dark,blond] [--refit]\n");
+            std::fprintf(stderr, "usage: bench_table1 [--captures tiny,small,dark,blond,demo] [--out DIR] [--eval-spp N] "
+                                 "[--demo-eval-spp N] [--paper small] [--refit]\n");
             return 2;
         }
     }
@@ -124,9 +124,10 @@ int main(int argc, char** argv) {
                      "excluded), `groomlight eval`: PSNR, SSIM and FLIP on exposed, [0,1]-clamped, sRGB-encoded images in the "
                      "hair mask; each score is of the mean of two renders. Fit time and peak memory are those of "
                      "`groomlight fit --local` on this machine (2 cores). Made by `build/bin/bench_table1`.\n";
-    std::string economy = "\n## Model economy\n\nThe capacity each capture's selection chose (stage 1: absorption volume, "
-                          "correctives; stage 2: l_v, l_l, k, strand fraction), against the paper's configuration (l = 3, "
-                          "k = 8, every strand). Bounces are not selected: 4 in every fit.\n\n"
+    std::string economy = "\n## Model economy\n\nThe capacity each capture's selection chose (stage 1: the correctives; "
+                          "stage 2: l_v, l_l, k, strand fraction, ridge), against the paper's configuration (l = 3, k = 8, "
+                          "every strand). The absorption volume's size and the bounces are fixed, not selected: 4 x 8 x 8 "
+                          "texels and 4 bounces in every fit.\n\n"
                           "| capture | absorption volume | correctives | l_v | l_l | k | strands | ridge | coefficients | paper's | "
                           "held-out PSNR (chosen) | held-out PSNR (paper's) |\n|---|---|---|---|---|---|---|---|---|---|---|---|\n";
     json figures = json::array();

@@ -19,10 +19,13 @@ namespace {
 
 namespace fs = std::filesystem;
 
-// From bench_stability's 5 seeds per level (README, Stability), with margin for one seed.
-constexpr double kMinPsnrDb = 18.0;            // any case, sRGB PSNR in the hair mask
-constexpr double kTangentMaxDropDb = 4.0;      // 10 degrees of tangent error against exact strands
-constexpr double kBackLitMaxDropDb = 2.0;      // fitting back-lit frames too against skipping them
+// From bench_stability's 5 seeds per level at 64 spp (README, Stability); these tests score at
+// 32 spp, which costs a few tenths of a dB. Lowest level mean: 22.11 dB (light hair, spread 0.24).
+constexpr double kMinPsnrDb = 20.0;            // any case, sRGB PSNR in the hair mask
+// 10 degrees of tangent error against exact strands: 23.60 against 25.33 dB (1.7 dB).
+constexpr double kTangentMaxDropDb = 3.0;
+// Fitting back-lit frames too against skipping them: 24.12 against 24.60 dB.
+constexpr double kBackLitMaxDropDb = 1.5;
 
 struct Outcome {
     bool ok = false;
@@ -70,12 +73,15 @@ Outcome RunCase(const std::string& name, const std::vector<std::string>& overrid
     return out;
 }
 
-// No divergence: a finite score, no non-finite render values, a batch loss that fell.
+// No divergence: a finite score, no non-finite render values, a batch loss that did not grow.
+// The batch-loss means (first and last 10 iterations, on different random batches) are noisy:
+// in bench_stability one seed of five ended about 10 % above its start at every level, with its
+// held-out PSNR in line with the others. A diverging fit multiplies its loss.
 void ExpectConverged(const Outcome& o) {
     ASSERT_TRUE(o.ok);
     EXPECT_TRUE(std::isfinite(o.psnr_db));
     EXPECT_EQ(o.non_finite, 0u);
-    EXPECT_LT(o.final_loss, o.initial_loss);
+    EXPECT_LT(o.final_loss, 1.25 * o.initial_loss);
 }
 
 TEST(Stability, MisalignedStrandsCostAccuracyGracefully) {

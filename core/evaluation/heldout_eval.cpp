@@ -96,6 +96,8 @@ StatusOr<EvalReport> EvaluateBundle(const fs::path& capture_dir, const fs::path&
     report.parameters = bundle.parameters;
     report.residual = bundle.residual.has_value();
     report.residual_only = bundle.residual_only;
+    report.spp = o.spp;
+    report.bounces = o.bounces;
 
     // The scored frames, grouped by camera (one OLAT pass renders a camera's frames).
     std::vector<std::vector<size_t>> by_camera(cap.cameras.size());
@@ -179,7 +181,7 @@ std::string EvalReportJson(const EvalReport& r) {
     json doc = {{"format", "groomlight.eval/1"},
                 {"metrics", "PSNR (peak 1), SSIM (Wang 2004), FLIP (LDR) on exposed, [0,1]-clamped, sRGB-encoded images in the hair mask"},
                 {"parameters", r.parameters}, {"residual", r.residual}, {"residual_only", r.residual_only},
-                {"non_finite", r.non_finite}, {"seconds", r.seconds},
+                {"spp", r.spp}, {"bounces", r.bounces}, {"non_finite", r.non_finite}, {"seconds", r.seconds},
                 {"mean", MeansJson(r.all)}, {"novel_lights", MeansJson(r.novel_lights)},
                 {"novel_views_known_lights", MeansJson(r.novel_views_known_lights)}, {"frames", frames}};
     return doc.dump(2);

@@ -51,6 +51,7 @@ struct EvalReport {
     ScoreMeans all, novel_lights, novel_views_known_lights;
     size_t parameters = 0;
     bool residual = false, residual_only = false;
+    int spp = 0, bounces = 0;  ///< of each render
     size_t non_finite = 0;  ///< rendered values that were NaN or Inf (counted as black)
     double seconds = 0;
 };
