@@ -31,6 +31,7 @@ struct Point {
     json stage1 = json::object(), stage2 = json::object();
     std::string variant = "nocorr";
     int bounces = 4;  ///< of the fit, and so of the evaluation's renders
+    bool with_stage2 = true;  ///< false: stage 1's bundle is the point
 };
 
 std::vector<Point> Points() {
@@ -44,7 +45,7 @@ std::vector<Point> Points() {
     auto model = [](int lv, int ll, int k, double f) {
         return json{{"select", false}, {"view_degree", lv}, {"light_degree", ll}, {"anchors", k}, {"strand_fraction", f}};
     };
-    p.push_back({"residual size", "none (stage 1 alone)", {}, nullptr});  // no stage 2 at all
+    p.push_back({"residual size", "none (stage 1 alone)", {}, {}, "nocorr", 4, false});
     p.push_back({"residual size", "l1 k1 25%", {}, model(1, 1, 1, 0.25)});
     p.push_back({"residual size", "l2 k2 50%", {}, model(2, 2, 2, 0.5)});
     p.push_back({"residual size", "l3 k8 100% (paper)", {}, model(3, 3, 8, 1.0)});
@@ -88,7 +89,7 @@ int main(int argc, char** argv) {
     int n = 0;
     for (Point p : Points()) {
         if (p.stage1.is_null()) p.stage1 = json::object();  // a brace-initialised {} is JSON null
-        const bool stage1_only = p.stage2.is_null() && p.knob == "residual size";
+        const bool stage1_only = !p.with_stage2;
         if (p.stage2.is_null()) p.stage2 = json::object();
         ++n;
         std::printf("%-14s %-20s", p.knob.c_str(), p.value.c_str());
