@@ -5,12 +5,12 @@ target_link_libraries(bench_render PRIVATE groomlight::render TBB::tbb groomligh
 target_compile_definitions(bench_render PRIVATE GROOMLIGHT_SHARED_DATA="${GROOMLIGHT_SHARED_DATA}")
 
 add_executable(bench_stage1 stage1_bench.cpp)
-target_link_libraries(bench_stage1 PRIVATE groomlight::fit groomlight::pipeline groomlight::synth groomlight::geometry groomlight_warnings)
+target_link_libraries(bench_stage1 PRIVATE groomlight::stage1 groomlight::pipeline groomlight::synth groomlight::geometry groomlight_warnings)
 target_compile_definitions(bench_stage1 PRIVATE GROOMLIGHT_SHARED_DATA="${GROOMLIGHT_SHARED_DATA}"
   GROOMLIGHT_BENCH_DATA="${CMAKE_BINARY_DIR}/bench-data")
 
 add_executable(bench_stage2 stage2_bench.cpp)
-target_link_libraries(bench_stage2 PRIVATE groomlight::stage2 groomlight::fit groomlight::synth groomlight_warnings)
+target_link_libraries(bench_stage2 PRIVATE groomlight::stage2 groomlight::stage1 groomlight::synth groomlight_warnings)
 target_compile_definitions(bench_stage2 PRIVATE GROOMLIGHT_SHARED_DATA="${GROOMLIGHT_SHARED_DATA}"
   GROOMLIGHT_BENCH_DATA="${CMAKE_BINARY_DIR}/bench-data")
 

@@ -21,7 +21,7 @@
 
 #include "core/base/strings.h"
 #include "core/capture/manifest.h"
-#include "core/fit/stage1_fit.h"
+#include "core/stage1/stage1_fit.h"
 #include "core/geometry/scalp_map.h"
 #include "core/pipeline/fit_config.h"
 #include "core/synth/synthesize.h"
@@ -30,7 +30,7 @@ using namespace groomlight;
 
 namespace {
 
-fit::Stage1Options g_options;  // --config, else the defaults
+stage1::Stage1Options g_options;  // --config, else the defaults
 bool g_table1 = false;
 int g_eval_spp = 256;  // a 32-spp render caps held-out PSNR near 33 dB by its own noise
 
@@ -39,11 +39,11 @@ double PeakRssMiB() { rusage u{}; getrusage(RUSAGE_SELF, &u); return double(u.ru
 struct ModeResult {
     double per_iteration_s = 0, total_s = 0, heldout_db = 0, peak_mib = 0;
     int iterations = 0;
-    fit::CorrectiveChoice correctives;
+    stage1::CorrectiveChoice correctives;
 };
 
-ModeResult RunMode(const capture::Capture& cap, bool retrace, int iterations, fit::Variant variant = fit::Variant::kFull) {
-    fit::Stage1Options o = g_options;
+ModeResult RunMode(const capture::Capture& cap, bool retrace, int iterations, stage1::Variant variant = stage1::Variant::kFull) {
+    stage1::Stage1Options o = g_options;
     o.variant = variant;
     // The engine comparison times one fit; the corrective selection (three fits) is Table 1's.
     if (!g_table1) o.select_correctives = false;
@@ -53,11 +53,11 @@ ModeResult RunMode(const capture::Capture& cap, bool retrace, int iterations, fi
     o.patience = 0;
     std::vector<double> stamps;
     auto start = std::chrono::steady_clock::now();
-    fit::Stage1Control control;
-    control.progress = [&](const fit::Stage1Progress&) {
+    stage1::Stage1Control control;
+    control.progress = [&](const stage1::Stage1Progress&) {
         stamps.push_back(std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count());
     };
-    auto r = fit::FitStage1(cap, o, control);
+    auto r = stage1::FitStage1(cap, o, control);
     ModeResult m;
     if (!r.ok()) { std::fprintf(stderr, "fit failed: %s\n", std::string(r.status().message()).c_str()); return m; }
     std::vector<double> dt;
@@ -68,8 +68,8 @@ ModeResult RunMode(const capture::Capture& cap, bool retrace, int iterations, fi
     m.iterations = r->iterations_run;
     m.correctives = r->correctives;
     if (g_eval_spp > 0) {  // --eval-spp 0 skips the held-out renders (for profiling the fit alone)
-        auto scene = fit::LoadCaptureScene(cap);
-        auto score = fit::RenderHeldOut(cap, *scene, r->params, r->point_uvw, g_eval_spp, o.bounces, o.rr_depth);
+        auto scene = scene::LoadCaptureScene(cap);
+        auto score = stage1::RenderHeldOut(cap, *scene, r->params, r->point_uvw, g_eval_spp, o.bounces, o.rr_depth);
         m.heldout_db = score.ok() ? score->mean_psnr_db : 0;
     }
     m.peak_mib = PeakRssMiB();
@@ -77,7 +77,7 @@ ModeResult RunMode(const capture::Capture& cap, bool retrace, int iterations, fi
 }
 
 // Runs one mode in a child process and reads its figures back through a pipe.
-ModeResult InChild(const capture::Capture& cap, bool retrace, int iterations, fit::Variant variant = fit::Variant::kFull) {
+ModeResult InChild(const capture::Capture& cap, bool retrace, int iterations, stage1::Variant variant = stage1::Variant::kFull) {
     int fd[2];
     if (pipe(fd) != 0) return {};
     pid_t pid = fork();
@@ -138,10 +138,10 @@ int main(int argc, char** argv) {
                     "corrective selection (held-back lights, with / without)");
         for (std::string_view piece : SplitAny(variants, ",")) {
             std::string name(piece);
-            auto v = fit::ParseVariant(name);
+            auto v = stage1::ParseVariant(name);
             if (!v.ok()) { std::fprintf(stderr, "%s\n", std::string(v.status().message()).c_str()); return 2; }
             ModeResult m = InChild(*cap, false, iterations, *v);
-            const fit::CorrectiveChoice& c = m.correctives;
+            const stage1::CorrectiveChoice& c = m.correctives;
             std::string choice = c.tried ? StrCat(c.kept ? "kept" : "dropped", ": ", c.full_db, " / ", c.nocorr_db, " dB over ",
                                                  c.frames, " frames") : "";
             std::printf("%-8s %14.3f %12.1f %10.0f  %s\n", name.c_str(), m.heldout_db, m.total_s, m.peak_mib, choice.c_str());

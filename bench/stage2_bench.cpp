@@ -15,8 +15,8 @@
 #include <string>
 
 #include "core/capture/manifest.h"
-#include "core/fit/appearance_assets.h"
-#include "core/fit/stage1_fit.h"
+#include "core/stage1/appearance_assets.h"
+#include "core/stage1/stage1_fit.h"
 #include "core/stage2/stage2_fit.h"
 #include "core/synth/synthesize.h"
 
@@ -43,7 +43,7 @@ struct RunFigures {
 RunFigures Run(const std::string& cap_dir, const std::string& assets_dir, stage2::Stage2Options o) {
     RunFigures f;
     auto cap = capture::LoadCapture(cap_dir);
-    auto assets = fit::ReadStage1Assets(assets_dir);
+    auto assets = stage1::ReadStage1Assets(assets_dir);
     if (!cap.ok() || !assets.ok()) { std::fprintf(stderr, "cannot read the capture or the stage-1 bundle\n"); return f; }
     auto r = stage2::FitStage2(*cap, assets->params, o);
     if (!r.ok()) { std::fprintf(stderr, "stage 2 failed: %s\n", std::string(r.status().message()).c_str()); return f; }
@@ -125,13 +125,13 @@ int Prepare(const std::string& preset, const std::string& cap_dir, const std::st
                  fs::last_write_time(assets_dir + "/appearance.json", ec) < fs::last_write_time(cap_dir + "/capture.json", ec);
     if (!fs::exists(assets_dir + "/appearance.json") || stale) {
         std::printf("fitting stage 1 (150 iterations) into %s ...\n", assets_dir.c_str());
-        fit::Stage1Options s1o;
+        stage1::Stage1Options s1o;
         s1o.iterations = 150;
-        auto r = fit::FitStage1(*cap, s1o);
+        auto r = stage1::FitStage1(*cap, s1o);
         if (!r.ok()) { std::fprintf(stderr, "%s\n", std::string(r.status().message()).c_str()); return 1; }
         std::vector<std::string> ids;
         for (const auto& l : cap->lights) ids.push_back(l.id);
-        Status w = fit::WriteStage1Assets(assets_dir, r->params, ids, "{}");
+        Status w = stage1::WriteStage1Assets(assets_dir, r->params, ids, "{}");
         if (!w.ok()) { std::fprintf(stderr, "%s\n", std::string(w.message()).c_str()); return 1; }
     }
     return 0;

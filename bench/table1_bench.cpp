@@ -79,7 +79,7 @@ size_t FigureFrame(const json& eval) {
 
 // Renders the figure's frame with a bundle (in-process: the evaluation's own renderer).
 bool RenderFigure(const fs::path& capture_dir, const fs::path& bundle, size_t frame, int spp, const fs::path& png) {
-    auto groom = apply::LoadCaptureGroom(capture_dir);
+    auto groom = scene::LoadCaptureGroom(capture_dir);
     if (!groom.ok()) return false;
     auto b = evaluation::LoadFittedBundle(bundle, *groom);
     if (!b.ok()) return false;

@@ -5,7 +5,7 @@
 
 #include "core/base/strings.h"
 #include "core/capture/manifest.h"
-#include "core/fit/stage1_fit.h"
+#include "core/scene/capture_validation.h"
 
 namespace groomlight::server {
 
@@ -79,13 +79,14 @@ StatusOr<fs::path> CaptureLibrary::Materialise(const v1::CaptureManifest& m, con
 }
 
 Status CaptureLibrary::Validate(const fs::path& dir) {
-    auto cap = capture::LoadCapture(dir);
-    if (!cap.ok()) return absl::InvalidArgumentError(std::string(cap.status().message()));
-    // The fit's own checks before long work: every image and mask decodes at its camera's size,
-    // strands load and project onto the masks, images are not black, lights see hair.
-    Status s = fit::PrecheckCapture(*cap);
-    if (!s.ok()) return absl::InvalidArgumentError(std::string(s.message()));
-    return Status();
+    // The checks `capture check` and the fit run: every image and mask decodes at its camera's
+    // size, strands load and project onto the masks, images are not black, lights see hair.
+    // Reported without the server's path of the capture.
+    capture::ManifestReport report;
+    auto cap = scene::ValidateCapture(dir, scene::CheckLevel::kDeep, &report);
+    if (cap.ok()) return Status();
+    if (report.ok()) return absl::InvalidArgumentError(std::string(cap.status().message()));
+    return report.ToStatus("capture");
 }
 
 }  // namespace groomlight::server

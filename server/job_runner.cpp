@@ -267,10 +267,10 @@ void JobRunner::RunJob(v1::Job job) {
         GROOMLIGHT_ASSIGN_OR_RETURN(capture::Capture cap, capture::LoadCapture(cap_dir));
         std::error_code ec;
         if (job.spec().stage() == v1::STAGE_1) {
-            fit::Stage1Options& o = config.stage1;
+            stage1::Stage1Options& o = config.stage1;
             o.checkpoint = job_dir / "stage1.ckpt";
             if (o.checkpoint_every == 0) o.checkpoint_every = options_.checkpoint_every;
-            fit::Stage1Control control;
+            stage1::Stage1Control control;
             control.cancel = &running->interrupt;
             fs::remove(o.checkpoint, ec);
             if (job.has_latest_checkpoint()) {
@@ -283,7 +283,7 @@ void JobRunner::RunJob(v1::Job job) {
                     alog.Line(StrCat("checkpoint unusable (", copied.message(), "): starting from iteration 0"));
                 }
             }
-            control.progress = [&](const fit::Stage1Progress& p) {
+            control.progress = [&](const stage1::Stage1Progress& p) {
                 publish_progress(MakeProgress("stage 1", p.iteration, p.total, p.loss, p.heldout_psnr_db, p.elapsed_s, p.eta_s),
                                  p.iteration == p.total || p.heldout_psnr_db != 0);
             };
@@ -307,7 +307,7 @@ void JobRunner::RunJob(v1::Job job) {
                 alog.Line(StrCat("checkpoint at iteration ", iteration, " (blob ", d->hash.substr(0, 12), ")"));
             };
             fs::remove_all(out, ec);
-            GROOMLIGHT_ASSIGN_OR_RETURN(fit::Stage1Result r, pipeline::RunStage1Job(cap, config, out, "groomlightd", control));
+            GROOMLIGHT_ASSIGN_OR_RETURN(stage1::Stage1Result r, pipeline::RunStage1Job(cap, config, out, "groomlightd", control));
             alog.Line(StrCat("stage 1 done: ", r.iterations_run, " iterations (resumed from ", r.resumed_from, "), held-out ",
                              r.heldout_psnr_db, " dB, ", r.seconds, " s"));
         } else {

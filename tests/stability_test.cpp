@@ -49,7 +49,7 @@ Outcome RunCase(const std::string& name, const std::vector<std::string>& overrid
     EXPECT_TRUE(made.ok()) << made.status();
     auto cap = capture::LoadCapture(dir);
     pipeline::FitConfig fit;
-    fit.stage1.variant = fit::Variant::kNoCorr;
+    fit.stage1.variant = stage1::Variant::kNoCorr;
     EXPECT_TRUE(pipeline::ApplyFitConfigText(fit_json, name, fit).ok());
     fs::remove_all(bundle);
     auto r = pipeline::RunStage1Job(*cap, fit, bundle, "stability test", {});

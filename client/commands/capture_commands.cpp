@@ -5,6 +5,8 @@
 
 #include "client/commands/commands.h"
 #include "core/capture/manifest.h"
+#include "core/scene/capture_validation.h"
+#include "core/scene/frame_split.h"
 
 namespace groomlight::cli {
 namespace {
@@ -18,17 +20,18 @@ struct CheckArgs {
 int RunCheck(const CheckArgs& args) {
     capture::ManifestReport report;
     std::optional<capture::Capture> cap;
-    auto loaded = capture::LoadCapture(args.dir, {}, &report);
-    if (loaded.ok()) {
-        cap = std::move(*loaded);
-        if (!args.shallow) capture::DeepCheckCapture(*cap, report);
+    const scene::CheckLevel level = args.shallow ? scene::CheckLevel::kManifest : scene::CheckLevel::kDeep;
+    auto checked = scene::ValidateCapture(args.dir, level, &report);
+    if (checked.ok()) {
+        cap = std::move(*checked);
     } else if (report.ok()) {
-        return ReportError(loaded.status());  // no manifest to validate (missing, unreadable)
+        return ReportError(checked.status());  // no manifest to validate (missing, unreadable)
+    } else {
+        // The manifest parsed when only later levels found problems: show its summary too.
+        auto manifest = capture::LoadCapture(args.dir);
+        if (manifest.ok()) cap = std::move(*manifest);
     }
-    size_t test_frames = 0;
-    if (cap) {
-        for (const auto& f : cap->frames) test_frames += cap->IsTestCamera(f.camera) || cap->IsTestLight(f.light);
-    }
+    const size_t test_frames = cap ? scene::FrameSplit(*cap).CountTest() : 0;
     if (args.json) {
         nlohmann::json j;
         j["capture"] = args.dir;
@@ -71,7 +74,7 @@ void AddCaptureCommands(CLI::App& app, Runner& run) {
                  "Exit 0 when valid; otherwise every problem is listed with its JSON pointer");
     cmd->add_option("DIR", check->dir, "Capture directory (holds capture.json)")->required();
     cmd->add_flag("--json", check->json, "Print the result as JSON");
-    cmd->add_flag("--shallow", check->shallow, "Check the manifest and file existence only");
+    cmd->add_flag("--shallow", check->shallow, "Check the manifest and that its files exist, nothing more (default: also decode every image, mask, strand and head file, and run the fit's prechecks)");
     cmd->callback([check, &run] { run = [check] { return RunCheck(*check); }; });
 }
 

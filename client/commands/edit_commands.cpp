@@ -13,8 +13,8 @@
 #include "core/base/strings.h"
 #include "core/bsdf/chiang_hair.h"
 #include "core/capture/manifest.h"
-#include "core/fit/appearance_assets.h"
-#include "core/fit/stage1_fit.h"
+#include "core/stage1/appearance_assets.h"
+#include "core/stage1/stage1_fit.h"
 #include "core/geometry/scalp_map.h"
 #include "core/stage2/stage2_fit.h"
 
@@ -32,7 +32,7 @@ struct EditArgs {
 };
 
 int RunEdit(const EditArgs& a) {
-    auto s1 = fit::ReadStage1Assets(a.assets);
+    auto s1 = stage1::ReadStage1Assets(a.assets);
     if (!s1.ok()) return ReportError(s1.status());
     if (!a.export_png.empty()) {
         Status w = capture::WritePng(a.export_png, apply::ScalpAbsorptionImage(s1->params, a.png_scale));
@@ -62,7 +62,7 @@ int RunEdit(const EditArgs& a) {
         if (!e.ok()) return ReportError(absl::InvalidArgumentError(StrCat("--scale ", e.status().message())));
         params_edit.parameters.push_back(*e);
     }
-    fit::Stage1Params params = s1->params;
+    stage1::Stage1Params params = s1->params;
     auto applied = apply::ApplyMaterialEdit(params_edit, params, nullptr, {});
     if (!applied.ok()) return ReportError(applied.status());
     if (!a.melanin.empty()) {
@@ -97,7 +97,7 @@ int RunEdit(const EditArgs& a) {
         if (!colour_edit.sigma_a) return ReportError(absl::InvalidArgumentError("--strand-ids/--box recolour: give --melanin or --rgb"));
         if (colour_edit.scalp_mask) return ReportError(absl::InvalidArgumentError("give --mask or a strand selection, not both"));
         if (a.capture.empty()) return ReportError(absl::InvalidArgumentError("--strand-ids/--box need --capture (the groom the ids and the box refer to)"));
-        auto groom = apply::LoadCaptureGroom(a.capture);
+        auto groom = scene::LoadCaptureGroom(a.capture);
         if (!groom.ok()) return ReportError(groom.status());
         const geometry::StrandSet& strands = groom->scene.strands;
         std::vector<uint32_t> ids;
@@ -132,7 +132,7 @@ int RunEdit(const EditArgs& a) {
     if (residual && colour_edit.scalp_mask && colour_edit.residual_scale != 1) {
         // The carrying strands' roots on the scalp, from the capture the bundle was fitted on.
         if (a.capture.empty()) return ReportError(absl::InvalidArgumentError("--residual with --mask needs --capture (to place the residual's strands on the scalp)"));
-        auto groom = apply::LoadCaptureGroom(a.capture);
+        auto groom = scene::LoadCaptureGroom(a.capture);
         if (!groom.ok()) return ReportError(groom.status());
         const geometry::StrandSet& strands = groom->scene.strands;
         root_uv = groom->map.MapRoots(apply::StrandRoots(strands, apply::ResidualCarriers(strands, groom->capture.hair.radius, residual->config())));
@@ -149,7 +149,7 @@ int RunEdit(const EditArgs& a) {
                    {"mask", a.mask}, {"texels_recoloured", report->texels_changed}, {"residual_strands_scaled", report->residual_strands_scaled + residual_selected},
                    {"strand_ids", a.strand_ids}, {"box", a.box}};
     if (colour_edit.sigma_a) record["sigma_a"] = {colour_edit.sigma_a->x, colour_edit.sigma_a->y, colour_edit.sigma_a->z};
-    Status w = fit::WriteStage1Assets(a.out, params, s1->light_ids, json{{"edit", record}}.dump());
+    Status w = stage1::WriteStage1Assets(a.out, params, s1->light_ids, json{{"edit", record}}.dump());
     if (!w.ok()) return ReportError(w);
     fs::remove(fs::path(a.out) / apply::kStrandAbsorptionFile, ec);
     if (strand_edits) {

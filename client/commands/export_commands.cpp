@@ -8,8 +8,8 @@
 #include "core/base/strings.h"
 #include "core/capture/manifest.h"
 #include "core/evaluation/fitted_bundle.h"
-#include "core/fit/appearance_assets.h"
-#include "core/fit/stage1_fit.h"
+#include "core/stage1/appearance_assets.h"
+#include "core/stage1/stage1_fit.h"
 #include "core/geometry/scalp_map.h"
 #include "core/pbrt/pbrt_export.h"
 
@@ -25,12 +25,12 @@ struct ExportArgs {
 };
 
 int RunExportPbrt(const ExportArgs& a) {
-    auto groom = apply::LoadCaptureGroom(a.capture);
+    auto groom = scene::LoadCaptureGroom(a.capture);
     if (!groom.ok()) return ReportError(groom.status());
-    auto assets = fit::ReadStage1Assets(a.assets);
+    auto assets = stage1::ReadStage1Assets(a.assets);
     if (!assets.ok()) return ReportError(assets.status());
     const capture::Capture* cap = &groom->capture;
-    const fit::CaptureScene* scene = &groom->scene;
+    const scene::CaptureScene* scene = &groom->scene;
     // The volumes are looked up by the scalp map of the capture's groom, as in the fit.
     auto material_or = evaluation::BundleMaterial(a.assets, assets->params, *groom);
     if (!material_or.ok()) return ReportError(material_or.status());

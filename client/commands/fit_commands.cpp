@@ -22,20 +22,20 @@ struct FitArgs {
 std::string Db(double v) { return StrCat(std::round(v * 100) / 100, " dB"); }
 
 int RunStage1(const FitArgs& a, const capture::Capture& cap, pipeline::FitConfig& config) {
-    fit::Stage1Options& o = config.stage1;
+    stage1::Stage1Options& o = config.stage1;
     if (!a.variant.empty()) {
-        auto variant = fit::ParseVariant(a.variant);
+        auto variant = stage1::ParseVariant(a.variant);
         if (!variant.ok()) return ReportError(variant.status());
         o.variant = *variant;
     }
     if (a.iterations) o.iterations = *a.iterations;
     o.checkpoint = a.checkpoint.empty() ? std::filesystem::path(a.out) / "stage1.ckpt" : std::filesystem::path(a.checkpoint);
     if (o.checkpoint_every == 0) o.checkpoint_every = 25;
-    fit::Stage1Control control;
+    stage1::Stage1Control control;
     control.resume = a.resume;
     if (!a.quiet) {
         bool tty = isatty(STDERR_FILENO) != 0;
-        control.progress = [tty](const fit::Stage1Progress& p) {
+        control.progress = [tty](const stage1::Stage1Progress& p) {
             if (!tty && p.iteration != p.total && (p.iteration * 10) / p.total == ((p.iteration - 1) * 10) / p.total) return;
             std::string detail = StrCat("loss ", p.loss);
             if (p.heldout_psnr_db != 0) detail += StrCat(" held-out ", Db(p.heldout_psnr_db));
@@ -50,7 +50,7 @@ int RunStage1(const FitArgs& a, const capture::Capture& cap, pipeline::FitConfig
               << "  beta_m " << result->params.beta_m() << ", beta_n " << result->params.beta_n() << ", alpha "
               << result->params.alpha_degrees() << " deg, eta " << result->params.eta() << "\n"
               << "  assets   " << a.out << "/appearance.json, sigma_a.exr, rotation.exr\n";
-    if (const fit::CorrectiveChoice& c = result->correctives; c.tried)
+    if (const stage1::CorrectiveChoice& c = result->correctives; c.tried)
         std::cout << "  rotation correctives " << (c.kept ? "kept" : "dropped") << ": " << Db(c.full_db) << " with, "
                   << Db(c.nocorr_db) << " without, on " << c.frames << " held-back frames\n";
     return 0;

@@ -15,7 +15,7 @@
 #include "core/capture/manifest.h"
 #include "core/apply/groom_transfer.h"
 #include "core/apply/strand_edits.h"
-#include "core/fit/appearance_assets.h"
+#include "core/stage1/appearance_assets.h"
 #include "core/geometry/scalp_map.h"
 #include "core/geometry/strand_io.h"
 #include "core/render/path_tracer.h"
@@ -159,12 +159,12 @@ int RunRender(const RenderArgs& a) {
         strands = std::move(*s);
     }
     // Fitted assets: the volumes are looked up by the scalp map of the full groom (as in the fit).
-    std::optional<fit::Stage1Assets> assets;
+    std::optional<stage1::Stage1Assets> assets;
     std::optional<render::HairMaterial> transferred;
     std::optional<stage2::Stage2Assets> residual;
     std::vector<Vec3f> point_uvw;
     if (!a.assets.empty()) {
-        auto read = fit::ReadStage1Assets(a.assets);
+        auto read = stage1::ReadStage1Assets(a.assets);
         if (!read.ok()) return ReportError(read.status());
         assets = std::move(*read);
         if (!a.no_residual) {

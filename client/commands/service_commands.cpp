@@ -15,7 +15,7 @@
 #include "client/service/service_client.h"
 #include "core/base/strings.h"
 #include "core/capture/manifest.h"
-#include "core/fit/stage1_fit.h"
+#include "core/scene/capture_validation.h"
 #include "core/pipeline/fit_config.h"
 
 namespace groomlight::cli {
@@ -57,8 +57,7 @@ std::string Mib(int64_t bytes) { return StrCat(std::round(double(bytes) / 104857
 
 // Local validation before anything travels: the same checks the server runs.
 Status ValidateLocally(const fs::path& dir) {
-    GROOMLIGHT_ASSIGN_OR_RETURN(capture::Capture cap, capture::LoadCapture(dir));
-    return fit::PrecheckCapture(cap);
+    return scene::ValidateCapture(dir, scene::CheckLevel::kDeep).status();
 }
 
 StatusOr<v1::Capture> Upload(client::ServiceClient& c, const ConnectArgs& a, const fs::path& dir) {

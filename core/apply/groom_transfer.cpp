@@ -5,13 +5,6 @@
 
 namespace groomlight::apply {
 
-StatusOr<CaptureGroom> LoadCaptureGroom(const std::filesystem::path& capture_dir) {
-    GROOMLIGHT_ASSIGN_OR_RETURN(capture::Capture cap, capture::LoadCapture(capture_dir));
-    GROOMLIGHT_ASSIGN_OR_RETURN(fit::CaptureScene scene, fit::LoadCaptureScene(cap));
-    GROOMLIGHT_ASSIGN_OR_RETURN(geometry::ScalpMap map, geometry::ScalpMap::Build(scene.strands, scene.head ? &*scene.head : nullptr));
-    return CaptureGroom{std::move(cap), std::move(scene), std::move(map)};
-}
-
 std::vector<uint32_t> ResidualCarriers(const geometry::StrandSet& strands, double radius, const stage2::ResidualConfig& config) {
     return splat::BuildStrandGaussians(strands, radius, config.gaussian_options()).source_strand;
 }
@@ -25,7 +18,7 @@ std::vector<Vec3f> StrandRoots(const geometry::StrandSet& strands, const std::ve
 
 bool SameTopology(const geometry::StrandSet& a, const geometry::StrandSet& b) { return a.offsets == b.offsets; }
 
-StatusOr<GroomAppearance> TransferAppearance(const fit::Stage1Params& stage1, const stage2::ResidualModel* residual,
+StatusOr<GroomAppearance> TransferAppearance(const stage1::Stage1Params& stage1, const stage2::ResidualModel* residual,
                                              const geometry::StrandSet& capture_strands, const geometry::HeadMesh* head,
                                              const geometry::StrandSet& target, double radius) {
     if (target.num_strands() == 0) return absl::InvalidArgumentError("the target groom has no strands");

@@ -12,8 +12,7 @@
 
 #include "core/base/status.h"
 #include "core/capture/manifest.h"
-#include "core/fit/stage1_fit.h"
-#include "core/fit/stage1_params.h"
+#include "core/stage1/stage1_params.h"
 #include "core/geometry/head_mesh.h"
 #include "core/geometry/scalp_map.h"
 #include "core/geometry/strands.h"
@@ -21,15 +20,6 @@
 #include "core/stage2/residual_model.h"
 
 namespace groomlight::apply {
-
-/// A capture's groom as the fit saw it: the capture, its strands and head in metres, and the
-/// scalp map the volumes are indexed by.
-struct CaptureGroom {
-    capture::Capture capture;
-    fit::CaptureScene scene;
-    geometry::ScalpMap map;
-};
-StatusOr<CaptureGroom> LoadCaptureGroom(const std::filesystem::path& capture_dir);
 
 /// The strands of `strands` that carry a residual of `config` (their index in the groom), in
 /// the residual's order.
@@ -48,7 +38,7 @@ struct GroomAppearance {
 };
 
 /// `capture_strands` and `target` in metres; `residual` may be null (stage 1 only).
-StatusOr<GroomAppearance> TransferAppearance(const fit::Stage1Params& stage1, const stage2::ResidualModel* residual,
+StatusOr<GroomAppearance> TransferAppearance(const stage1::Stage1Params& stage1, const stage2::ResidualModel* residual,
                                              const geometry::StrandSet& capture_strands, const geometry::HeadMesh* head,
                                              const geometry::StrandSet& target, double radius);
 

@@ -37,10 +37,10 @@ struct Sintel {
 
 // A volume dark at the roots and light at the tips (x 6 over the length), varying across the
 // scalp in u (x 2).
-fit::Stage1Params GradientParams() {
-    fit::Stage1Params p({4, 8, 8}, {1, 1, 1}, 0, 10);
+stage1::Stage1Params GradientParams() {
+    stage1::Stage1Params p({4, 8, 8}, {1, 1, 1}, 0, 10);
     p.Initialise(0.3, 0.3, 2, 1.55, Vec3d(1, 1, 1));
-    const fit::VolumeSize& s = p.sigma_size();
+    const stage1::VolumeSize& s = p.sigma_size();
     for (int w = 0; w < s.layers; ++w)
         for (int v = 0; v < s.height; ++v)
             for (int u = 0; u < s.width; ++u) {
@@ -53,7 +53,7 @@ fit::Stage1Params GradientParams() {
 
 TEST(GroomTransfer, AnAnimationFrameKeepsEveryPointsAppearance) {
     Sintel s;
-    fit::Stage1Params p = GradientParams();
+    stage1::Stage1Params p = GradientParams();
     geometry::StrandSet frame = s.groom;
     for (Vec3f& q : frame.points) q = q + Vec3f(0.05f, -0.02f, 0.1f) + Vec3f(0, 0.01f * q.x, 0);  // the hair moved
     auto rest = TransferAppearance(p, nullptr, s.groom, &s.head, s.groom, 4e-5);
@@ -71,7 +71,7 @@ TEST(GroomTransfer, AnAnimationFrameKeepsEveryPointsAppearance) {
 TEST(GroomTransfer, AnotherGroomTakesColourByRootPositionAndKeepsTheGradient) {
     Sintel s;
     ASSERT_NE(s.lite.num_strands(), s.groom.num_strands());
-    fit::Stage1Params p = GradientParams();
+    stage1::Stage1Params p = GradientParams();
     // A residual on the capture's groom whose coefficients name their strand.
     stage2::ResidualConfig rc;
     rc.view_degree = 1;

@@ -26,7 +26,7 @@ StatusOr<ParameterEdit> ParseParameterEdit(const std::string& text, bool scale) 
     return e;
 }
 
-std::vector<double> MaskWeights(const capture::Image& mask, const fit::VolumeSize& size) {
+std::vector<double> MaskWeights(const capture::Image& mask, const stage1::VolumeSize& size) {
     std::vector<double> w(size_t(size.width) * size_t(size.height), 0.0);
     for (int v = 0; v < size.height; ++v)
         for (int u = 0; u < size.width; ++u) {
@@ -44,9 +44,9 @@ std::vector<double> MaskWeights(const capture::Image& mask, const fit::VolumeSiz
     return w;
 }
 
-StatusOr<EditReport> ApplyMaterialEdit(const MaterialEdit& edit, fit::Stage1Params& params, stage2::ResidualModel* residual,
+StatusOr<EditReport> ApplyMaterialEdit(const MaterialEdit& edit, stage1::Stage1Params& params, stage2::ResidualModel* residual,
                                        const std::vector<Vec2f>& residual_root_uv) {
-    using P = fit::Stage1Params;
+    using P = stage1::Stage1Params;
     double g[4] = {params.beta_m(), params.beta_n(), params.alpha_degrees(), params.eta()};
     for (const ParameterEdit& e : edit.parameters) {
         int i = e.name == "beta_m" ? 0 : e.name == "beta_n" ? 1 : e.name == "alpha" ? 2 : e.name == "eta" ? 3 : -1;
@@ -68,7 +68,7 @@ StatusOr<EditReport> ApplyMaterialEdit(const MaterialEdit& edit, fit::Stage1Para
 
     EditReport report;
     if (edit.parameters.size()) params.SetGlobals(g[0], g[1], g[2], g[3]);
-    const fit::VolumeSize& s = params.sigma_size();
+    const stage1::VolumeSize& s = params.sigma_size();
     std::vector<double> weight = edit.scalp_mask ? MaskWeights(*edit.scalp_mask, s) : std::vector<double>(size_t(s.width) * s.height, 1.0);
     if (edit.sigma_a) {
         // Blended in log absorption by the region's weight: a soft mask edge is a soft colour edge.
@@ -109,8 +109,8 @@ size_t ScaleResidualStrands(stage2::ResidualModel& residual, const std::vector<d
     return changed;
 }
 
-capture::Image ScalpAbsorptionImage(const fit::Stage1Params& params, int scale) {
-    const fit::VolumeSize& s = params.sigma_size();
+capture::Image ScalpAbsorptionImage(const stage1::Stage1Params& params, int scale) {
+    const stage1::VolumeSize& s = params.sigma_size();
     scale = std::max(1, scale);
     capture::Image im(s.width * scale, s.height * scale, 3);
     for (int v = 0; v < s.height; ++v)

@@ -11,7 +11,7 @@
 #include "core/base/status.h"
 #include "core/base/vec.h"
 #include "core/capture/image_io.h"
-#include "core/fit/stage1_params.h"
+#include "core/stage1/stage1_params.h"
 #include "core/stage2/residual_model.h"
 
 namespace groomlight::apply {
@@ -43,16 +43,16 @@ struct EditReport {
 size_t ScaleResidualStrands(stage2::ResidualModel& residual, const std::vector<double>& weight, double scale);
 
 /// Mask weight of each (u, v) column of the absorption volume: the mean over its footprint.
-std::vector<double> MaskWeights(const capture::Image& mask, const fit::VolumeSize& size);
+std::vector<double> MaskWeights(const capture::Image& mask, const stage1::VolumeSize& size);
 
 /// Applies `edit`. `residual_root_uv`: (u, v) of each carrying strand's root (needed when the
 /// residual is scaled under a mask). Every parameter is checked before anything changes.
-StatusOr<EditReport> ApplyMaterialEdit(const MaterialEdit& edit, fit::Stage1Params& params, stage2::ResidualModel* residual,
+StatusOr<EditReport> ApplyMaterialEdit(const MaterialEdit& edit, stage1::Stage1Params& params, stage2::ResidualModel* residual,
                                        const std::vector<Vec2f>& residual_root_uv);
 
 /// The scalp-space absorption for painting a mask: exp(-sigma_a) (the transmittance across one
 /// fibre radius, darker where the hair is darker) averaged over the layers, `scale` pixels a
 /// texel, row 0 at v = 0.
-capture::Image ScalpAbsorptionImage(const fit::Stage1Params& params, int scale);
+capture::Image ScalpAbsorptionImage(const stage1::Stage1Params& params, int scale);
 
 }  // namespace groomlight::apply

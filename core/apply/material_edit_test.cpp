@@ -18,8 +18,8 @@ namespace {
 const std::filesystem::path kData = GROOMLIGHT_SHARED_DATA;
 
 // A fitted-looking bundle: globals, an absorption varying over the volume, small rotations.
-fit::Stage1Params Fitted() {
-    fit::Stage1Params p({4, 8, 8}, {2, 4, 4}, 3, 10);
+stage1::Stage1Params Fitted() {
+    stage1::Stage1Params p({4, 8, 8}, {2, 4, 4}, 3, 10);
     p.Initialise(0.31, 0.42, 2.2, 1.56, Vec3d(1, 1, 1));
     for (size_t i = p.sigma_offset(); i < p.rotation_offset(); ++i) p.raw()[i] = 0.3 * std::sin(double(i));
     for (size_t i = p.rotation_offset(); i < p.size(); ++i) p.raw()[i] = 0.01 * std::cos(double(i));
@@ -37,7 +37,7 @@ stage2::ResidualModel Residual(size_t strands) {
 }
 
 TEST(MaterialEdit, TheIdentityEditChangesNothing) {
-    fit::Stage1Params p = Fitted(), before = p;
+    stage1::Stage1Params p = Fitted(), before = p;
     stage2::ResidualModel r = Residual(10), r_before = r;
     auto report = ApplyMaterialEdit(MaterialEdit{}, p, &r, {});
     ASSERT_TRUE(report.ok()) << report.status();
@@ -47,7 +47,7 @@ TEST(MaterialEdit, TheIdentityEditChangesNothing) {
 }
 
 TEST(MaterialEdit, AParameterEditChangesThatParameterAlone) {
-    fit::Stage1Params p = Fitted(), before = p;
+    stage1::Stage1Params p = Fitted(), before = p;
     MaterialEdit e;
     e.parameters = {*ParseParameterEdit("beta_m=0.25", false), *ParseParameterEdit("beta_n=1.2", true)};
     ASSERT_TRUE(ApplyMaterialEdit(e, p, nullptr, {}).ok());
@@ -55,9 +55,9 @@ TEST(MaterialEdit, AParameterEditChangesThatParameterAlone) {
     EXPECT_NEAR(p.beta_n(), before.beta_n() * 1.2, 1e-12);
     EXPECT_NEAR(p.alpha_degrees(), before.alpha_degrees(), 1e-12);
     EXPECT_NEAR(p.eta(), before.eta(), 1e-12);
-    EXPECT_TRUE(std::equal(p.raw().begin() + long(fit::Stage1Params::kGlobals), p.raw().end(), before.raw().begin() + long(fit::Stage1Params::kGlobals)));
+    EXPECT_TRUE(std::equal(p.raw().begin() + long(stage1::Stage1Params::kGlobals), p.raw().end(), before.raw().begin() + long(stage1::Stage1Params::kGlobals)));
     // Out of range: refused, nothing changed.
-    fit::Stage1Params q = Fitted();
+    stage1::Stage1Params q = Fitted();
     MaterialEdit bad;
     bad.parameters = {*ParseParameterEdit("eta=1.2", false)};
     EXPECT_FALSE(ApplyMaterialEdit(bad, q, nullptr, {}).ok());
@@ -70,7 +70,7 @@ TEST(MaterialEdit, ARegionRecolourStaysInItsRegion) {
     // The left half of the scalp (u < 0.5), recoloured blond; the residual dropped there.
     capture::Image mask(64, 32, 1);
     for (int y = 0; y < 32; ++y) for (int x = 0; x < 32; ++x) mask.at(x, y, 0) = 1;
-    fit::Stage1Params p = Fitted(), before = p;
+    stage1::Stage1Params p = Fitted(), before = p;
     MaterialEdit e;
     e.sigma_a = Vec3d(0.2, 0.35, 0.7);
     e.scalp_mask = mask;
@@ -79,7 +79,7 @@ TEST(MaterialEdit, ARegionRecolourStaysInItsRegion) {
     std::vector<Vec2f> roots{{0.1f, 0.5f}, {0.4f, 0.2f}, {0.6f, 0.5f}, {0.9f, 0.9f}};
     auto report = ApplyMaterialEdit(e, p, &r, roots);
     ASSERT_TRUE(report.ok()) << report.status();
-    const fit::VolumeSize& s = p.sigma_size();
+    const stage1::VolumeSize& s = p.sigma_size();
     EXPECT_EQ(report->texels_changed, size_t(s.layers * s.height * s.width / 2));
     for (int w = 0; w < s.layers; ++w)
         for (int v = 0; v < s.height; ++v)

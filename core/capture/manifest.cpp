@@ -482,7 +482,7 @@ Status WriteCaptureManifest(const Capture& capture) {
     return WriteFileBytesAtomically(capture.directory / "capture.json", text.data(), text.size());
 }
 
-void DeepCheckCapture(const Capture& capture, ManifestReport& report) {
+void CheckCaptureFiles(const Capture& capture, ManifestReport& report) {
     std::map<std::string, ImageInfo> mask_cache;
     for (size_t i = 0; i < capture.frames.size(); ++i) {
         const Frame& f = capture.frames[i];

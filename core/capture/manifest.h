@@ -103,8 +103,8 @@ std::string CaptureManifestToJson(const Capture& capture);
 /// Writes `capture.directory/capture.json` atomically.
 Status WriteCaptureManifest(const Capture& capture);
 
-/// Deep checks before any long work: every image and mask decodes and matches its camera's
+/// The files level of scene::ValidateCapture: every image and mask decodes and matches its camera's
 /// size, the strands load and the head mesh loads. Adds issues with JSON pointers to `report`.
-void DeepCheckCapture(const Capture& capture, ManifestReport& report);
+void CheckCaptureFiles(const Capture& capture, ManifestReport& report);
 
 }  // namespace groomlight::capture

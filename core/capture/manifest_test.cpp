@@ -83,7 +83,7 @@ TEST_F(ManifestTest, ValidCaptureLoads) {
     EXPECT_TRUE(capture->IsTestLight(1));
     EXPECT_DOUBLE_EQ(capture->lights[1].intensity.x, 2.0);
     ManifestReport deep;
-    DeepCheckCapture(*capture, deep);
+    CheckCaptureFiles(*capture, deep);
     EXPECT_TRUE(deep.ok()) << deep.ToStatus("deep");
 }
 
@@ -189,7 +189,7 @@ TEST_F(ManifestTest, DeepCheckFindsSizeMismatchAndBadImage) {
     auto capture = LoadCapture(dir_);
     ASSERT_TRUE(capture.ok());
     ManifestReport report;
-    DeepCheckCapture(*capture, report);
+    CheckCaptureFiles(*capture, report);
     ExpectIssue(report, "/frames/3/image", "5x5");
     ExpectIssue(report, "/frames/1/image", "cannot decode");
 }

@@ -4,31 +4,31 @@
 
 #include "core/apply/strand_edits.h"
 #include "core/base/strings.h"
-#include "core/fit/appearance_assets.h"
+#include "core/stage1/appearance_assets.h"
 #include "core/stage2/residual_render.h"
 #include "core/stage2/stage2_fit.h"
 
 namespace groomlight::evaluation {
 
-StatusOr<render::HairMaterial> BundleMaterial(const std::filesystem::path& bundle, const fit::Stage1Params& params,
-                                              const apply::CaptureGroom& groom) {
+StatusOr<render::HairMaterial> BundleMaterial(const std::filesystem::path& bundle, const stage1::Stage1Params& params,
+                                              const scene::CaptureGroom& groom) {
     render::HairMaterial material = params.ToMaterial(groom.map.MapPoints(groom.scene.strands));
     GROOMLIGHT_ASSIGN_OR_RETURN(auto edits, apply::ReadStrandAbsorption(bundle));
     if (edits) GROOMLIGHT_RETURN_IF_ERROR(apply::ApplyStrandAbsorption(*edits, groom.scene.strands, material));
     return material;
 }
 
-size_t Stage1ParameterCount(const fit::Stage1Params& p, const capture::Capture& capture, bool gains) {
-    size_t n = fit::Stage1Params::kGlobals + 3 * p.sigma_size().texels();
+size_t Stage1ParameterCount(const stage1::Stage1Params& p, const capture::Capture& capture, bool gains) {
+    size_t n = stage1::Stage1Params::kGlobals + 3 * p.sigma_size().texels();
     if (p.rotation_size().texels() > 1) n += 3 * p.rotation_size().texels();  // a 1-texel volume is the frozen identity
     if (gains)
         for (size_t l = 0; l < capture.lights.size(); ++l) n += capture.IsTestLight(l) ? 0 : 3;
     return n;
 }
 
-StatusOr<FittedBundle> LoadFittedBundle(const std::filesystem::path& bundle, const apply::CaptureGroom& groom,
+StatusOr<FittedBundle> LoadFittedBundle(const std::filesystem::path& bundle, const scene::CaptureGroom& groom,
                                         bool with_residual) {
-    GROOMLIGHT_ASSIGN_OR_RETURN(fit::Stage1Assets assets, fit::ReadStage1Assets(bundle));
+    GROOMLIGHT_ASSIGN_OR_RETURN(stage1::Stage1Assets assets, stage1::ReadStage1Assets(bundle));
     FittedBundle b;
     b.stage1 = std::move(assets.params);
     if (b.stage1.num_lights() != groom.capture.lights.size())
@@ -51,7 +51,7 @@ StatusOr<FittedBundle> LoadFittedBundle(const std::filesystem::path& bundle, con
     return b;
 }
 
-StatusOr<std::vector<capture::Image>> RenderBundleFrames(const FittedBundle& bundle, const apply::CaptureGroom& groom,
+StatusOr<std::vector<capture::Image>> RenderBundleFrames(const FittedBundle& bundle, const scene::CaptureGroom& groom,
                                                          const std::vector<size_t>& frames,
                                                          const render::RenderSettings& settings, render::RenderStats* stats) {
     const capture::Capture& cap = groom.capture;

@@ -9,16 +9,17 @@
 #include <vector>
 
 #include "core/apply/groom_transfer.h"
+#include "core/scene/capture_scene.h"
 #include "core/base/status.h"
 #include "core/capture/image_io.h"
-#include "core/fit/stage1_params.h"
+#include "core/stage1/stage1_params.h"
 #include "core/render/path_tracer.h"
 #include "core/stage2/residual_model.h"
 
 namespace groomlight::evaluation {
 
 struct FittedBundle {
-    fit::Stage1Params stage1;
+    stage1::Stage1Params stage1;
     render::HairMaterial material;
     std::optional<stage2::ResidualModel> residual;
     bool residual_only = false;  ///< no BSDF: the image is the residual (GaussianHair-like)
@@ -26,20 +27,20 @@ struct FittedBundle {
 };
 
 /// The bundle's material on the capture's groom (scalp-map lookup plus strand_absorption.json).
-StatusOr<render::HairMaterial> BundleMaterial(const std::filesystem::path& bundle, const fit::Stage1Params& params,
-                                              const apply::CaptureGroom& groom);
+StatusOr<render::HairMaterial> BundleMaterial(const std::filesystem::path& bundle, const stage1::Stage1Params& params,
+                                              const scene::CaptureGroom& groom);
 
 /// Stage 1's fitted numbers: the globals, the absorption volume, the correctives when they have
 /// more than one texel, and (with `gains`) a gain per training light.
-size_t Stage1ParameterCount(const fit::Stage1Params& params, const capture::Capture& capture, bool gains = true);
+size_t Stage1ParameterCount(const stage1::Stage1Params& params, const capture::Capture& capture, bool gains = true);
 
 /// Reads appearance.json, the volumes and residual.bin (unless `with_residual` is false).
-StatusOr<FittedBundle> LoadFittedBundle(const std::filesystem::path& bundle, const apply::CaptureGroom& groom,
+StatusOr<FittedBundle> LoadFittedBundle(const std::filesystem::path& bundle, const scene::CaptureGroom& groom,
                                         bool with_residual = true);
 
 /// The bundle's images of `frames` (all of one camera; indices into the capture's frames), at
 /// each frame's light scaled by the fitted gain and at its exposure. Linear RGBA.
-StatusOr<std::vector<capture::Image>> RenderBundleFrames(const FittedBundle& bundle, const apply::CaptureGroom& groom,
+StatusOr<std::vector<capture::Image>> RenderBundleFrames(const FittedBundle& bundle, const scene::CaptureGroom& groom,
                                                          const std::vector<size_t>& frames,
                                                          const render::RenderSettings& settings,
                                                          render::RenderStats* stats = nullptr);

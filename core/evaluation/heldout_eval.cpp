@@ -8,6 +8,7 @@
 #include "core/base/rng.h"
 #include "core/base/strings.h"
 #include "core/evaluation/fitted_bundle.h"
+#include "core/scene/frame_split.h"
 
 namespace groomlight::evaluation {
 namespace {
@@ -89,7 +90,7 @@ ScoreMeans MeanScores(const std::vector<FrameEval>& frames, const std::function<
 
 StatusOr<EvalReport> EvaluateBundle(const fs::path& capture_dir, const fs::path& bundle_dir, const EvalOptions& o) {
     const auto start = std::chrono::steady_clock::now();
-    GROOMLIGHT_ASSIGN_OR_RETURN(apply::CaptureGroom groom, apply::LoadCaptureGroom(capture_dir));
+    GROOMLIGHT_ASSIGN_OR_RETURN(scene::CaptureGroom groom, scene::LoadCaptureGroom(capture_dir));
     GROOMLIGHT_ASSIGN_OR_RETURN(FittedBundle bundle, LoadFittedBundle(bundle_dir, groom, o.with_residual));
     const capture::Capture& cap = groom.capture;
     EvalReport report;
@@ -100,13 +101,13 @@ StatusOr<EvalReport> EvaluateBundle(const fs::path& capture_dir, const fs::path&
     report.bounces = o.bounces;
 
     // The scored frames, grouped by camera (one OLAT pass renders a camera's frames).
+    const scene::FrameSplit split(cap);
     std::vector<std::vector<size_t>> by_camera(cap.cameras.size());
     size_t scored = 0;
     for (size_t i = 0; i < cap.frames.size(); ++i) {
         const capture::Frame& f = cap.frames[i];
-        bool held_out = cap.IsTestCamera(f.camera) || cap.IsTestLight(f.light);
-        bool in_split = o.split == Split::kAll || (o.split == Split::kTest) == held_out;
-        if (!in_split || (f.back_lit && !o.include_back_lit)) continue;
+        bool in_split = o.split == Split::kAll || (o.split == Split::kTest) == split.IsTest(i);
+        if (!in_split || (split.IsBackLit(i) && !o.include_back_lit)) continue;
         by_camera[f.camera].push_back(i);
         ++scored;
     }
@@ -133,8 +134,8 @@ StatusOr<EvalReport> EvaluateBundle(const fs::path& capture_dir, const fs::path&
             e.frame = frames[k];
             e.camera = cap.cameras[f.camera].id;
             e.light = cap.lights[f.light].id;
-            e.novel_view = cap.IsTestCamera(f.camera);
-            e.novel_light = cap.IsTestLight(f.light);
+            e.novel_view = split.IsNovelView(frames[k]);
+            e.novel_light = split.IsNovelLight(frames[k]);
             e.back_lit = f.back_lit;
             GROOMLIGHT_ASSIGN_OR_RETURN(capture::Image observed, capture::ReadImage(cap.Resolve(f.image)));
             GROOMLIGHT_ASSIGN_OR_RETURN(capture::Image mask, capture::ReadMask(cap.Resolve(f.mask)));

@@ -7,7 +7,7 @@
 
 #include "core/bsdf/chiang_hair.h"
 #include "core/capture/manifest.h"
-#include "core/fit/appearance_assets.h"
+#include "core/stage1/appearance_assets.h"
 #include "core/synth/synthesize.h"
 
 namespace groomlight::evaluation {
@@ -36,13 +36,13 @@ fs::path CleanTinyCapture() {
 fs::path HomogeneousBundle(const fs::path& capture_dir, const std::string& name, const Vec3d& sigma_a) {
     auto cap = capture::LoadCapture(capture_dir);
     EXPECT_TRUE(cap.ok()) << cap.status();
-    fit::Stage1Params p({1, 1, 1}, {1, 1, 1}, cap->lights.size(), 5);
+    stage1::Stage1Params p({1, 1, 1}, {1, 1, 1}, cap->lights.size(), 5);
     p.Initialise(0.35, 0.45, 2.0, 1.55, sigma_a);
     std::vector<std::string> ids;
     for (const auto& l : cap->lights) ids.push_back(l.id);
     fs::path dir = fs::path(GROOMLIGHT_TEST_OUTPUT) / "evaluation" / name;
     fs::create_directories(dir);
-    EXPECT_TRUE(fit::WriteStage1Assets(dir, p, ids, "{}").ok());
+    EXPECT_TRUE(stage1::WriteStage1Assets(dir, p, ids, "{}").ok());
     return dir;
 }
 

@@ -62,9 +62,9 @@ Status ApplyStage2Config(const std::string& path, const json& j, stage2::Stage2O
 
 // Fit configuration file: every key optional, unknown keys are errors naming them; stage-2
 // settings live under "stage2".
-Status ApplyFitConfigJson(const std::string& path, const json& j, fit::Stage1Options& o, stage2::Stage2Options& o2) {
+Status ApplyFitConfigJson(const std::string& path, const json& j, stage1::Stage1Options& o, stage2::Stage2Options& o2) {
     if (!j.is_object()) return absl::InvalidArgumentError(StrCat("'", path, "': not a JSON object"));
-    auto volume = [](const json& v, fit::VolumeSize& s) {
+    auto volume = [](const json& v, stage1::VolumeSize& s) {
         s.layers = v.at(0);
         s.height = v.at(1);
         s.width = v.at(2);
@@ -78,7 +78,7 @@ Status ApplyFitConfigJson(const std::string& path, const json& j, fit::Stage1Opt
                 continue;
             }
             if (k == "variant") {
-                GROOMLIGHT_ASSIGN_OR_RETURN(o.variant, fit::ParseVariant(v.get<std::string>()));
+                GROOMLIGHT_ASSIGN_OR_RETURN(o.variant, stage1::ParseVariant(v.get<std::string>()));
             }
             else if (k == "iterations") o.iterations = v;
             else if (k == "batch") o.batch = v;
@@ -87,7 +87,7 @@ Status ApplyFitConfigJson(const std::string& path, const json& j, fit::Stage1Opt
             else if (k == "loss") {
                 std::string l = v;
                 if (l != "l1" && l != "l2") return absl::InvalidArgumentError(StrCat("'", path, "': /loss must be \"l1\" or \"l2\""));
-                o.loss = l == "l1" ? fit::LossKind::kL1 : fit::LossKind::kL2;
+                o.loss = l == "l1" ? stage1::LossKind::kL1 : stage1::LossKind::kL2;
             }
             else if (k == "sigma_volume") volume(v, o.sigma_volume);
             else if (k == "rotation_volume") volume(v, o.rotation_volume);

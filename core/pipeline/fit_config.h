@@ -7,13 +7,13 @@
 #include <string>
 
 #include "core/base/status.h"
-#include "core/fit/stage1_fit.h"
+#include "core/stage1/stage1_fit.h"
 #include "core/stage2/stage2_fit.h"
 
 namespace groomlight::pipeline {
 
 struct FitConfig {
-    fit::Stage1Options stage1;
+    stage1::Stage1Options stage1;
     stage2::Stage2Options stage2;
 };
 

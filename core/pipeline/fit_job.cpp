@@ -3,17 +3,17 @@
 #include <nlohmann/json.hpp>
 
 #include "core/base/strings.h"
-#include "core/fit/appearance_assets.h"
+#include "core/stage1/appearance_assets.h"
 
 namespace groomlight::pipeline {
 
-StatusOr<fit::Stage1Result> RunStage1Job(const capture::Capture& capture, const FitConfig& config,
+StatusOr<stage1::Stage1Result> RunStage1Job(const capture::Capture& capture, const FitConfig& config,
                                          const std::filesystem::path& out, const std::string& generator,
-                                         const fit::Stage1Control& control) {
+                                         const stage1::Stage1Control& control) {
     std::error_code ec;
     std::filesystem::create_directories(out, ec);
     if (ec) return absl::PermissionDeniedError(StrCat("'", out.string(), "': ", ec.message()));
-    GROOMLIGHT_ASSIGN_OR_RETURN(fit::Stage1Result result, fit::FitStage1(capture, config.stage1, control));
+    GROOMLIGHT_ASSIGN_OR_RETURN(stage1::Stage1Result result, stage1::FitStage1(capture, config.stage1, control));
     std::vector<std::string> ids;
     for (const auto& l : capture.lights) ids.push_back(l.id);
     const char* variants[] = {"orig", "nocorr", "full"};
@@ -30,7 +30,7 @@ StatusOr<fit::Stage1Result> RunStage1Job(const capture::Capture& capture, const 
                                          {"stage1_final_loss_mean", result.final_loss_mean},
                                          {"stage1_seconds", result.seconds},
                                          {"stage1_cache_refreshes", result.cache_refreshes}}}};
-    const fit::CorrectiveChoice& c = result.correctives;
+    const stage1::CorrectiveChoice& c = result.correctives;
     if (c.tried) {
         // Model economy: whether the correctives paid on this scene, and by how much.
         extra["correctives"] = {{"selected_by", "held-back training lights (every n-th), fresh renders"},
@@ -40,13 +40,13 @@ StatusOr<fit::Stage1Result> RunStage1Job(const capture::Capture& capture, const 
                                 {"tolerance_db", config.stage1.corrective_tolerance_db},
                                 {"frames", c.frames}};
     }
-    GROOMLIGHT_RETURN_IF_ERROR(fit::WriteStage1Assets(out, result.params, ids, extra.dump()));
+    GROOMLIGHT_RETURN_IF_ERROR(stage1::WriteStage1Assets(out, result.params, ids, extra.dump()));
     return result;
 }
 
 StatusOr<stage2::Stage2Result> RunStage2Job(const capture::Capture& capture, const FitConfig& config,
                                             const std::filesystem::path& out, const stage2::Stage2Control& control) {
-    auto assets = fit::ReadStage1Assets(out);
+    auto assets = stage1::ReadStage1Assets(out);
     if (!assets.ok())
         return Status(assets.status().code(), StrCat("stage 2 needs a stage-1 bundle in '", out.string(), "': ", assets.status().message()));
     if (assets->params.num_lights() != capture.lights.size())

@@ -12,9 +12,9 @@
 namespace groomlight::pipeline {
 
 /// Stage 1 on `capture`, bundle written to `out` (created). `generator` goes to provenance.
-StatusOr<fit::Stage1Result> RunStage1Job(const capture::Capture& capture, const FitConfig& config,
+StatusOr<stage1::Stage1Result> RunStage1Job(const capture::Capture& capture, const FitConfig& config,
                                          const std::filesystem::path& out, const std::string& generator,
-                                         const fit::Stage1Control& control);
+                                         const stage1::Stage1Control& control);
 
 /// Stage 2 on the stage-1 bundle already in `out`, which gains its "residual" section (and residual.bin unless the residual is dropped).
 /// Its checkpoint defaults to OUT/stage2.ckpt.

@@ -2,7 +2,8 @@
 // distortion), point lights by next-event estimation with shadow rays, an optional lat-long
 // environment sampled with MIS, BSDF-sampled continuation, a bounce limit and Russian roulette
 // past a configurable depth. Hair uses the Chiang BSDF with optional per-point absorption and
-// frame rotation (what stage 1 fits); the head is a Lambertian occluder.
+// frame rotation (what stage 1 fits); the head is a Lambertian occluder. Paths come from the
+// one walk of path_sampler.h, which the stage-1 path cache records.
 //
 // Determinism: every (pixel, sample) owns a counter-based random stream derived from the seed,
 // so an image is bit-identical for a seed whatever the thread count.
@@ -20,27 +21,9 @@
 #include "core/capture/manifest.h"
 #include "core/render/environment.h"
 #include "core/render/hair_scene.h"
+#include "core/render/hair_material.h"
 
 namespace groomlight::render {
-
-/// Hair material: global Chiang parameters, optionally per-point absorption and rotation
-/// correctives (Rodrigues vectors), both interpolated linearly along each segment.
-struct HairMaterial {
-    Vec3f sigma_a{0.5447f, 0.9061f, 1.7810f};  ///< per unit radius; eumelanin 1.3 by default
-    float beta_m = 0.3f, beta_n = 0.3f, alpha_degrees = 2.f, eta = 1.55f;
-    std::vector<Vec3f> point_sigma_a;   ///< empty, or one per strand point (overrides sigma_a)
-    std::vector<Vec3f> point_rotation;  ///< empty, or one Rodrigues vector per strand point
-
-    // Effects outside the fitted model, used only to render synthetic truth (synth/):
-    std::vector<float> strand_roughness_scale;  ///< empty, or per strand: multiplies beta_m and beta_n
-    std::vector<float> strand_glint;            ///< empty, or per strand: strength of a white sheen lobe
-    float glint_width_degrees = 4.f;            ///< longitudinal width of that lobe
-    /// A broad white scattering lobe on every strand, the sheen's shape made wide (as a medulla
-    /// or a dusty surface scatters, which Chiang's three lobes do not). Smooth in light and view
-    /// direction, so a degree-3 SH residual can learn it; the 4-degree sheen it cannot (a ring
-    /// that narrow keeps little of its energy below SH band 4).
-    float haze_strength = 0.f, haze_width_degrees = 90.f;
-};
 
 struct RenderSettings {
     int spp = 16;

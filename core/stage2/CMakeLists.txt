@@ -1,7 +1,7 @@
 add_library(groomlight_stage2 residual_model.cpp residual_operator.cpp solvers.cpp residual_render.cpp light_visibility.cpp stage2_fit.cpp)
 add_library(groomlight::stage2 ALIAS groomlight_stage2)
 target_link_libraries(groomlight_stage2
-  PUBLIC groomlight::splat groomlight::fit groomlight::capture groomlight::render
+  PUBLIC groomlight::splat groomlight::stage1 groomlight::capture groomlight::render
   PRIVATE groomlight::geometry nlohmann_json::nlohmann_json TBB::tbb groomlight_warnings)
 
 if(GROOMLIGHT_BUILD_TESTS)
@@ -12,5 +12,5 @@ endif()
 if(GROOMLIGHT_BUILD_TESTS)
   # Slow (a few minutes on two cores), but part of CI.
   groomlight_add_gtest(groomlight_stage2_small_tests SOURCES stage2_small_test.cpp
-    LIBS groomlight::stage2 groomlight::synth groomlight::fit LABELS slow FIXTURES small_capture)
+    LIBS groomlight::stage2 groomlight::synth groomlight::stage1 LABELS slow FIXTURES small_capture)
 endif()

@@ -13,7 +13,9 @@
 #include "core/base/log.h"
 #include "core/base/rng.h"
 #include "core/base/strings.h"
-#include "core/fit/stage1_fit.h"
+#include "core/scene/capture_validation.h"
+#include "core/scene/frame_split.h"
+#include "core/stage1/stage1_fit.h"
 #include "core/geometry/scalp_map.h"
 #include "core/render/path_tracer.h"
 #include "core/splat/sh.h"
@@ -133,7 +135,7 @@ StatusOr<std::vector<Candidate>> ReadCheckpoint(const fs::path& path, const Resi
 
 }  // namespace
 
-StatusOr<Stage2Result> FitStage2(const capture::Capture& capture, const fit::Stage1Params& stage1,
+StatusOr<Stage2Result> FitStage2(const capture::Capture& capture, const stage1::Stage1Params& stage1,
                                  const Stage2Options& o, const Stage2Control& control) {
     auto start = std::chrono::steady_clock::now();
     auto elapsed = [&] { return std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count(); };
@@ -160,34 +162,31 @@ StatusOr<Stage2Result> FitStage2(const capture::Capture& capture, const fit::Sta
         return absl::InvalidArgumentError("stage2: model selection needs at least one value of every knob");
 
     // Everything read and checked before long work.
-    GROOMLIGHT_ASSIGN_OR_RETURN(fit::FrameData data, fit::ReadFrames(capture));
-    GROOMLIGHT_ASSIGN_OR_RETURN(fit::CaptureScene scene, fit::LoadCaptureScene(capture));
-    GROOMLIGHT_RETURN_IF_ERROR(fit::CheckFitInputs(capture, scene.strands, data));
-    GROOMLIGHT_ASSIGN_OR_RETURN(geometry::ScalpMap map, geometry::ScalpMap::Build(scene.strands, scene.head ? &*scene.head : nullptr));
+    GROOMLIGHT_ASSIGN_OR_RETURN(scene::FrameData data, scene::ReadFrames(capture));
+    GROOMLIGHT_ASSIGN_OR_RETURN(scene::CaptureScene scene, scene::LoadCaptureScene(capture));
+    GROOMLIGHT_RETURN_IF_ERROR(scene::CheckFitInputs(capture, scene.strands, data));
+    GROOMLIGHT_ASSIGN_OR_RETURN(geometry::ScalpMap map, geometry::ScalpMap::Build(scene.strands, scene.head_or_null()));
     render::HairMaterial material = stage1.ToMaterial(map.MapPoints(scene.strands));
 
     // Roles: training frames solve; every n-th training light and every m-th training camera are
     // held back for stopping and selection; the capture's held-out frames (novel views, novel
     // lights) score the result.
-    std::set<size_t> train_lights, train_cameras;
-    for (const capture::Frame& f : capture.frames) {
-        if (f.back_lit || capture.IsTestCamera(f.camera) || capture.IsTestLight(f.light)) continue;
-        train_lights.insert(f.light);
-        train_cameras.insert(f.camera);
-    }
+    const scene::FrameSplit split(capture);
+    const std::set<size_t>& train_lights = split.train_lights();
+    const std::set<size_t>& train_cameras = split.train_cameras();
     if (train_lights.size() < 2) return absl::InvalidArgumentError("stage2: needs at least two training lights");
-    std::set<size_t> validation_lights = fit::EveryNth(train_lights, o.validation_light_every);
+    std::set<size_t> validation_lights = scene::EveryNth(train_lights, o.validation_light_every);
     if (validation_lights.empty()) validation_lights.insert(*train_lights.rbegin());
     std::set<size_t> validation_cameras;
     if (o.validation_camera_every > 0 && train_cameras.size() >= 3)
-        validation_cameras = fit::EveryNth(train_cameras, o.validation_camera_every);
+        validation_cameras = scene::EveryNth(train_cameras, o.validation_camera_every);
     enum Role { kSolve, kValidate, kTest };
     FrameSet sets[3];
     std::vector<int> role(capture.frames.size(), -1);
     for (size_t i = 0; i < capture.frames.size(); ++i) {
         const capture::Frame& f = capture.frames[i];
         if (f.back_lit) continue;
-        bool test = capture.IsTestCamera(f.camera) || capture.IsTestLight(f.light);
+        bool test = split.IsTest(i);
         bool held_back = validation_lights.count(f.light) || validation_cameras.count(f.camera);
         role[i] = test ? kTest : (held_back ? kValidate : kSolve);
     }
@@ -514,7 +513,7 @@ StatusOr<Stage2Result> FitStage2(const capture::Capture& capture, const fit::Sta
         for (size_t n = 0; n < test.frames.size(); ++n) {
             HeldOutFrame h;
             h.frame = test.capture_frames[n];
-            h.novel_light = capture.IsTestLight(capture.frames[h.frame].light);
+            h.novel_light = split.IsNovelLight(h.frame);
             h.psnr_stage1_db = PsnrOfMse(mse1[n]);
             h.psnr_db = PsnrOfMse(mse2[n]);
             result.heldout.push_back(h);

@@ -14,7 +14,7 @@
 
 #include "core/base/status.h"
 #include "core/capture/manifest.h"
-#include "core/fit/stage1_params.h"
+#include "core/stage1/stage1_params.h"
 #include "core/stage2/residual_model.h"
 #include "core/stage2/solvers.h"
 
@@ -118,7 +118,7 @@ struct HeldOutMeans {
 HeldOutMeans MeanHeldOut(const Stage2Result& result, bool novel_light);
 
 /// `stage1` comes from the stage-1 bundle (for whole_image it is ignored).
-StatusOr<Stage2Result> FitStage2(const capture::Capture& capture, const fit::Stage1Params& stage1,
+StatusOr<Stage2Result> FitStage2(const capture::Capture& capture, const stage1::Stage1Params& stage1,
                                  const Stage2Options& options, const Stage2Control& control = {});
 
 /// Adds residual.bin and the "residual" section (model, sizes, selection, metrics) to a bundle

@@ -10,7 +10,7 @@
 
 #include <gtest/gtest.h>
 
-#include "core/fit/stage1_fit.h"
+#include "core/stage1/stage1_fit.h"
 #include "core/stage2/stage2_fit.h"
 #include "core/synth/synthesize.h"
 
@@ -26,9 +26,9 @@ TEST(Stage2Small, ResidualBeatsStage1AndTheWholeImageBaseline) {
     ASSERT_TRUE(made.ok()) << made;
     auto cap = capture::LoadCapture(dir);
     ASSERT_TRUE(cap.ok());
-    fit::Stage1Options s1o;
+    stage1::Stage1Options s1o;
     s1o.iterations = 150;
-    auto s1 = fit::FitStage1(*cap, s1o);
+    auto s1 = stage1::FitStage1(*cap, s1o);
     ASSERT_TRUE(s1.ok()) << s1.status();
 
     // Checkpointed model selection with CGLS on the default grid (the descent over l_v, l_l and

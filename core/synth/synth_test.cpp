@@ -54,7 +54,7 @@ TEST(Synth, TinyPassesTheCaptureCheck) {
     capture::ManifestReport issues;
     auto cap = capture::LoadCapture(dir, {}, &issues);
     ASSERT_TRUE(cap.ok()) << cap.status();
-    capture::DeepCheckCapture(*cap, issues);
+    capture::CheckCaptureFiles(*cap, issues);
     EXPECT_TRUE(issues.ok()) << issues.ToStatus("tiny");
     EXPECT_EQ(cap->cameras.size(), 4u);
     EXPECT_EQ(cap->lights.size(), 8u);
@@ -134,8 +134,8 @@ TEST(Synth, TruthFolderRoundTrips) {
     TruthAppearance rebuilt = BuildTruthAppearance(*source, c.appearance, c.seed);
     EXPECT_EQ(truth->appearance.strand_wisp, rebuilt.strand_wisp);
     EXPECT_EQ(truth->appearance.strand_odd, rebuilt.strand_odd);
-    EXPECT_EQ(truth->appearance.material.strand_glint, rebuilt.material.strand_glint);
-    EXPECT_EQ(truth->appearance.material.strand_roughness_scale, rebuilt.material.strand_roughness_scale);
+    EXPECT_EQ(truth->appearance.effects.strand_glint, rebuilt.effects.strand_glint);
+    EXPECT_EQ(truth->appearance.effects.strand_roughness_scale, rebuilt.effects.strand_roughness_scale);
     ASSERT_EQ(truth->appearance.material.point_sigma_a.size(), rebuilt.material.point_sigma_a.size());
     for (size_t i = 0; i < rebuilt.material.point_sigma_a.size(); ++i)
         ASSERT_EQ(truth->appearance.material.point_sigma_a[i], rebuilt.material.point_sigma_a[i]);
@@ -155,7 +155,7 @@ TEST(Synth, TruthFolderRoundTrips) {
     EXPECT_NEAR(truth->floor_median_db, report.floor_median_db, 1e-9);
     // Truth appearance of a strand: colour gradient root to tip, odd strands, glints present.
     size_t odd = 0, glints = 0;
-    for (size_t s = 0; s < rebuilt.strand_odd.size(); ++s) { odd += rebuilt.strand_odd[s]; glints += rebuilt.material.strand_glint[s] > 0; }
+    for (size_t s = 0; s < rebuilt.strand_odd.size(); ++s) { odd += rebuilt.strand_odd[s]; glints += rebuilt.effects.strand_glint[s] > 0; }
     EXPECT_GT(odd, 0u);
     EXPECT_GT(glints, 0u);
     const auto& sig = rebuilt.material.point_sigma_a;

@@ -17,6 +17,7 @@
 #include "core/synth/hair_mask.h"
 #include "core/synth/imperfection.h"
 #include "core/synth/rig.h"
+#include "core/scene/frame_split.h"
 
 namespace groomlight::synth {
 namespace fs = std::filesystem;
@@ -125,6 +126,7 @@ StatusOr<SynthReport> Synthesize(const SynthConfig& config, const fs::path& out_
 
     // Truth and its imperfect copy.
     TruthAppearance truth = BuildTruthAppearance(truth_strands, config.appearance, config.seed);
+    const render::HairMaterial truth_material = truth.RenderMaterial();
     const ImperfectionConfig& imp = config.imperfection;
     geometry::StrandSet written_strands = PerturbStrandTangents(truth_strands, imp.tangent_degrees,
                                                                 imp.tangent_wavelength, HashCombine(config.seed, 2),
@@ -198,13 +200,13 @@ StatusOr<SynthReport> Synthesize(const SynthConfig& config, const fs::path& out_
         auto cam_start = std::chrono::steady_clock::now();
         std::vector<capture::Image> train_images, held_a, held_b;
         if (!train.empty()) {
-            GROOMLIGHT_ASSIGN_OR_RETURN(train_images, render::RenderOlat(*scene, truth.material, cam, lights_of(train),
+            GROOMLIGHT_ASSIGN_OR_RETURN(train_images, render::RenderOlat(*scene, truth_material, cam, lights_of(train),
                                                                          settings(config.render.train_spp, 0), nullptr, rcontrol));
         }
         if (!held.empty()) {
-            GROOMLIGHT_ASSIGN_OR_RETURN(held_a, render::RenderOlat(*scene, truth.material, cam, lights_of(held),
+            GROOMLIGHT_ASSIGN_OR_RETURN(held_a, render::RenderOlat(*scene, truth_material, cam, lights_of(held),
                                                                    settings(config.render.truth_spp, 1), nullptr, rcontrol));
-            GROOMLIGHT_ASSIGN_OR_RETURN(held_b, render::RenderOlat(*scene, truth.material, cam, lights_of(held),
+            GROOMLIGHT_ASSIGN_OR_RETURN(held_b, render::RenderOlat(*scene, truth_material, cam, lights_of(held),
                                                                    settings(config.render.truth_spp, 2), nullptr, rcontrol));
         }
         const capture::Image& coverage = train.empty() ? held_a[0] : train_images[0];
@@ -267,7 +269,7 @@ StatusOr<SynthReport> Synthesize(const SynthConfig& config, const fs::path& out_
     }
     report.render_seconds = Seconds(render_start);
     report.frames = cap.frames.size();
-    for (const auto& f : cap.frames) report.test_frames += cap.IsTestCamera(f.camera) || cap.IsTestLight(f.light);
+    report.test_frames = scene::FrameSplit(cap).CountTest();
     if (!report.floors.empty()) {
         std::vector<double> v;
         for (const auto& f : report.floors) v.push_back(f.floor_psnr_db);
@@ -346,7 +348,7 @@ StatusOr<SynthTruth> ReadSynthTruth(const fs::path& capture_dir) {
     }
     GROOMLIGHT_ASSIGN_OR_RETURN(t.strands, geometry::ReadStrands(capture_dir / "truth/hair.hair"));
     GROOMLIGHT_ASSIGN_OR_RETURN(t.appearance, ReadTruthAppearance(capture_dir / "truth/appearance.bin"));
-    SetTruthGlobals(t.config.appearance, t.appearance.material);  // appearance.bin holds the arrays only
+    SetTruthGlobals(t.config.appearance, t.appearance);  // appearance.bin holds the arrays only
     return t;
 }
 

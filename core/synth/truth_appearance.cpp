@@ -32,21 +32,29 @@ std::vector<uint32_t> AssignWisps(const geometry::StrandSet& strands, size_t cou
 
 }  // namespace
 
-void SetTruthGlobals(const AppearanceConfig& c, render::HairMaterial& m) {
+render::HairMaterial TruthAppearance::RenderMaterial() const {
+    render::HairMaterial m = material;
+    m.hook = &effects;
+    return m;
+}
+
+void SetTruthGlobals(const AppearanceConfig& c, TruthAppearance& truth) {
+    render::HairMaterial& m = truth.material;
     m.beta_m = float(c.beta_m);
     m.beta_n = float(c.beta_n);
     m.alpha_degrees = float(c.alpha_degrees);
     m.eta = float(c.eta);
-    m.glint_width_degrees = float(c.glint_width_degrees);
-    m.haze_strength = float(c.haze_strength);
-    m.haze_width_degrees = float(c.haze_width_degrees);
+    truth.effects.glint_width_degrees = float(c.glint_width_degrees);
+    truth.effects.haze_strength = float(c.haze_strength);
+    truth.effects.haze_width_degrees = float(c.haze_width_degrees);
     m.sigma_a = Vec3f(bsdf::SigmaAFromConcentration(c.eumelanin, c.pheomelanin));
 }
 
 TruthAppearance BuildTruthAppearance(const geometry::StrandSet& strands, const AppearanceConfig& c, uint64_t seed) {
     TruthAppearance t;
     render::HairMaterial& m = t.material;
-    SetTruthGlobals(c, m);
+    TruthEffects& e = t.effects;
+    SetTruthGlobals(c, t);
 
     size_t ns = strands.num_strands();
     Pcg32 rng(HashCombine(seed, 0x7275746875ULL));  // one stream: the whole truth from the seed
@@ -56,12 +64,12 @@ TruthAppearance BuildTruthAppearance(const geometry::StrandSet& strands, const A
     for (double& f : wisp_factor) f = std::exp(c.wisp_sigma * rng.NextGaussian());
 
     t.strand_odd.assign(ns, 0);
-    m.strand_roughness_scale.assign(ns, 1.f);
-    m.strand_glint.assign(ns, 0.f);
+    e.strand_roughness_scale.assign(ns, 1.f);
+    e.strand_glint.assign(ns, 0.f);
     for (size_t s = 0; s < ns; ++s) {
         t.strand_odd[s] = rng.NextDouble() < c.odd_fraction;
-        m.strand_roughness_scale[s] = float(std::exp(c.roughness_sigma * rng.NextGaussian()));
-        if (rng.NextDouble() < c.glint_fraction) m.strand_glint[s] = float(c.glint_strength * (0.5 + rng.NextDouble()));
+        e.strand_roughness_scale[s] = float(std::exp(c.roughness_sigma * rng.NextGaussian()));
+        if (rng.NextDouble() < c.glint_fraction) e.strand_glint[s] = float(c.glint_strength * (0.5 + rng.NextDouble()));
     }
     std::vector<float> w = geometry::NormalizedArcLength(strands);
     m.point_sigma_a.resize(strands.num_points());
@@ -78,16 +86,17 @@ TruthAppearance BuildTruthAppearance(const geometry::StrandSet& strands, const A
 
 Status WriteTruthAppearance(const std::filesystem::path& path, const TruthAppearance& truth) {
     const render::HairMaterial& m = truth.material;
+    const TruthEffects& e = truth.effects;
     size_t ns = truth.strand_wisp.size(), np = m.point_sigma_a.size();
-    if (m.strand_glint.size() != ns || m.strand_roughness_scale.size() != ns || truth.strand_odd.size() != ns)
+    if (e.strand_glint.size() != ns || e.strand_roughness_scale.size() != ns || truth.strand_odd.size() != ns)
         return absl::InvalidArgumentError("truth appearance: per-strand arrays differ in length");
     std::vector<uint8_t> bytes(kMagic, kMagic + 8);
     auto put_all = [&](const auto& values) { for (const auto& v : values) AppendBytes(bytes, v); };
     AppendBytes(bytes, uint64_t(np));
     AppendBytes(bytes, uint64_t(ns));
     put_all(m.point_sigma_a);
-    put_all(m.strand_roughness_scale);
-    put_all(m.strand_glint);
+    put_all(e.strand_roughness_scale);
+    put_all(e.strand_glint);
     put_all(truth.strand_wisp);
     put_all(truth.strand_odd);
     return WriteFileBytesAtomically(path, bytes.data(), bytes.size());
@@ -101,8 +110,8 @@ StatusOr<TruthAppearance> ReadTruthAppearance(const std::filesystem::path& path)
     GROOMLIGHT_ASSIGN_OR_RETURN(uint64_t ns, r.Read<uint64_t>("strand count"));
     TruthAppearance t;
     GROOMLIGHT_RETURN_IF_ERROR(r.ReadArray(np, "point sigma_a", t.material.point_sigma_a));
-    GROOMLIGHT_RETURN_IF_ERROR(r.ReadArray(ns, "strand roughness", t.material.strand_roughness_scale));
-    GROOMLIGHT_RETURN_IF_ERROR(r.ReadArray(ns, "strand glint", t.material.strand_glint));
+    GROOMLIGHT_RETURN_IF_ERROR(r.ReadArray(ns, "strand roughness", t.effects.strand_roughness_scale));
+    GROOMLIGHT_RETURN_IF_ERROR(r.ReadArray(ns, "strand glint", t.effects.strand_glint));
     GROOMLIGHT_RETURN_IF_ERROR(r.ReadArray(ns, "strand wisp", t.strand_wisp));
     GROOMLIGHT_RETURN_IF_ERROR(r.ReadArray(ns, "strand odd flag", t.strand_odd));
     GROOMLIGHT_RETURN_IF_ERROR(r.ExpectEnd());

@@ -13,18 +13,23 @@
 #include "core/geometry/strands.h"
 #include "core/render/path_tracer.h"
 #include "core/synth/synth_config.h"
+#include "core/synth/truth_effects.h"
 
 namespace groomlight::synth {
 
 struct TruthAppearance {
-    render::HairMaterial material;      ///< global parameters + per-point sigma_a + per-strand extras
+    render::HairMaterial material;      ///< global parameters + per-point sigma_a
+    TruthEffects effects;               ///< per-strand roughness and the two extra lobes
     std::vector<uint32_t> strand_wisp;  ///< wisp index of each strand
     std::vector<uint8_t> strand_odd;    ///< 1 for a differently coloured strand
+
+    /// The material with the effects attached, for rendering the truth (valid while this lives).
+    render::HairMaterial RenderMaterial() const;
 };
 
 /// The material's global fields from the config (Chiang parameters, the mean sigma_a, the
 /// sheen's width, the broad lobe); the per-strand and per-point arrays are not touched.
-void SetTruthGlobals(const AppearanceConfig& config, render::HairMaterial& material);
+void SetTruthGlobals(const AppearanceConfig& config, TruthAppearance& truth);
 
 /// Deterministic in `seed`. Strands in metres.
 TruthAppearance BuildTruthAppearance(const geometry::StrandSet& strands, const AppearanceConfig& config,

@@ -5,10 +5,10 @@
 
 #include <gtest/gtest.h>
 
-#include "core/fit/stage1_fit.h"
+#include "core/stage1/stage1_fit.h"
 #include "core/synth/synthesize.h"
 
-namespace groomlight::fit {
+namespace groomlight::stage1 {
 namespace {
 
 namespace fs = std::filesystem;
@@ -55,4 +55,4 @@ TEST(Stage1Table1, VolumeBeatsHomogeneousAndCorrectivesDoNotHurt) {
 }
 
 }  // namespace
-}  // namespace groomlight::fit
+}  // namespace groomlight::stage1

@@ -1,9 +1,9 @@
-#include "core/fit/stage1_params.h"
+#include "core/stage1/stage1_params.h"
 
 #include <algorithm>
 #include <cmath>
 
-namespace groomlight::fit {
+namespace groomlight::stage1 {
 
 const char* GroupName(Group g) {
     switch (g) {
@@ -109,4 +109,4 @@ render::HairMaterial Stage1Params::ToMaterial(const std::vector<Vec3f>& point_uv
     return m;
 }
 
-}  // namespace groomlight::fit
+}  // namespace groomlight::stage1

@@ -13,7 +13,7 @@
 #include "core/base/vec.h"
 #include "core/render/path_tracer.h"
 
-namespace groomlight::fit {
+namespace groomlight::stage1 {
 
 struct VolumeSize {
     int layers = 4, height = 8, width = 8;  ///< along w (root to tip), v, u
@@ -95,4 +95,4 @@ private:
     std::vector<double> raw_;
 };
 
-}  // namespace groomlight::fit
+}  // namespace groomlight::stage1

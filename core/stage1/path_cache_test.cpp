@@ -1,4 +1,4 @@
-#include "core/fit/path_cache.h"
+#include "core/stage1/path_cache.h"
 
 #include <cmath>
 
@@ -13,7 +13,7 @@
 #include "core/render/path_tracer.h"
 #include "core/synth/synthesize.h"
 
-namespace groomlight::fit {
+namespace groomlight::stage1 {
 namespace {
 
 namespace fs = std::filesystem;
@@ -225,4 +225,4 @@ TEST(Stage1Engine, GradientMatchesFiniteDifferencesOfFreshRenders) {
 }
 
 }  // namespace
-}  // namespace groomlight::fit
+}  // namespace groomlight::stage1

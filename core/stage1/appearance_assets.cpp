@@ -1,4 +1,4 @@
-#include "core/fit/appearance_assets.h"
+#include "core/stage1/appearance_assets.h"
 
 #include <cmath>
 
@@ -8,7 +8,7 @@
 #include "core/base/strings.h"
 #include "core/capture/image_io.h"
 
-namespace groomlight::fit {
+namespace groomlight::stage1 {
 namespace {
 
 using nlohmann::json;
@@ -121,4 +121,4 @@ StatusOr<Stage1Assets> ReadStage1Assets(const fs::path& dir) {
     return a;
 }
 
-}  // namespace groomlight::fit
+}  // namespace groomlight::stage1

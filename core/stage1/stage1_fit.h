@@ -15,13 +15,14 @@
 
 #include "core/base/status.h"
 #include "core/capture/manifest.h"
-#include "core/fit/path_cache.h"
-#include "core/fit/stage1_params.h"
+#include "core/stage1/path_cache.h"
+#include "core/stage1/stage1_params.h"
 #include "core/geometry/head_mesh.h"
 #include "core/geometry/strands.h"
 #include "core/render/hair_scene.h"
+#include "core/scene/capture_scene.h"
 
-namespace groomlight::fit {
+namespace groomlight::stage1 {
 
 enum class Variant { kOrig, kNoCorr, kFull };
 StatusOr<Variant> ParseVariant(const std::string& name);
@@ -104,14 +105,6 @@ struct Stage1Result {
     CorrectiveChoice correctives;
 };
 
-/// The capture's reference strands (metres), head and their Embree scene.
-struct CaptureScene {
-    geometry::StrandSet strands;
-    std::optional<geometry::HeadMesh> head;
-    std::unique_ptr<render::HairScene> scene;
-};
-StatusOr<CaptureScene> LoadCaptureScene(const capture::Capture& capture);
-
 /// Held-out score by fresh renders (not re-weighted estimates): every held-out, non-back-lit
 /// frame rendered with the fitted material and gains at `spp`, PSNR in its mask against the
 /// capture's image, averaged over frames.
@@ -119,35 +112,17 @@ struct HeldOutScore {
     double mean_psnr_db = 0;
     size_t frames = 0;
 };
-StatusOr<HeldOutScore> RenderHeldOut(const capture::Capture& capture, const CaptureScene& scene,
+StatusOr<HeldOutScore> RenderHeldOut(const capture::Capture& capture, const scene::CaptureScene& scene,
                                      const Stage1Params& params, const std::vector<Vec3f>& point_uvw, int spp,
                                      int bounces, int rr_depth, uint64_t seed = 7);
 
-/// Every frame's image and mask, read once for the checks and the fits (stage 1 and 2).
-struct FrameData {
-    std::vector<capture::Image> images, masks;
-};
-/// Errors name the frame (/frames/N/mask) when a mask is missing or a file does not decode.
-StatusOr<FrameData> ReadFrames(const capture::Capture& capture);
-
 /// RenderHeldOut's score over the frames marked in `scored` (images from `data` when given,
 /// else read from the capture).
-StatusOr<HeldOutScore> RenderFrames(const capture::Capture& capture, const CaptureScene& scene, const Stage1Params& params,
+StatusOr<HeldOutScore> RenderFrames(const capture::Capture& capture, const scene::CaptureScene& scene, const Stage1Params& params,
                                     const std::vector<Vec3f>& point_uvw, const std::vector<bool>& scored, int spp,
-                                    int bounces, int rr_depth, uint64_t seed, const FrameData* data = nullptr);
-
-/// Every n-th member of `all` (n below 2 counts as 2, so never all of them), counted from the
-/// middle of the first n: how both stages pick the training lights and cameras they hold back.
-std::set<size_t> EveryNth(const std::set<size_t>& all, int every);
-
-/// PrecheckCapture on data already read (strands in metres).
-Status CheckFitInputs(const capture::Capture& capture, const geometry::StrandSet& strands, const FrameData& frames);
-
-/// Checks before any long work: strands project onto the masks, images are not all black,
-/// every training light sees hair. Errors say which frame or light.
-Status PrecheckCapture(const capture::Capture& capture);
+                                    int bounces, int rr_depth, uint64_t seed, const scene::FrameData* data = nullptr);
 
 StatusOr<Stage1Result> FitStage1(const capture::Capture& capture, const Stage1Options& options,
                                  const Stage1Control& control = {});
 
-}  // namespace groomlight::fit
+}  // namespace groomlight::stage1

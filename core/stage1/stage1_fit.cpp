@@ -1,4 +1,4 @@
-#include "core/fit/stage1_fit.h"
+#include "core/stage1/stage1_fit.h"
 
 #include <chrono>
 #include <cmath>
@@ -14,8 +14,14 @@
 #include "core/geometry/head_mesh.h"
 #include "core/geometry/scalp_map.h"
 #include "core/geometry/strand_io.h"
+#include "core/scene/capture_validation.h"
+#include "core/scene/frame_split.h"
 
-namespace groomlight::fit {
+namespace groomlight::stage1 {
+using scene::CaptureScene;
+using scene::FrameData;
+using scene::FrameSplit;
+
 namespace {
 
 constexpr char kCheckpointMagic[8] = {'G', 'L', 'S', '1', 'C', 'K', 'P', '2'};
@@ -117,21 +123,6 @@ double Smoothness(const Stage1Params& p, size_t offset, const VolumeSize& size, 
 
 }  // namespace
 
-StatusOr<CaptureScene> LoadCaptureScene(const capture::Capture& capture) {
-    CaptureScene cs;
-    GROOMLIGHT_ASSIGN_OR_RETURN(cs.strands, geometry::ReadStrands(capture.Resolve(capture.hair.strands)));
-    cs.strands.scale_to_meters = capture.hair.scale_to_meters;
-    geometry::ConvertToMeters(cs.strands);
-    if (capture.head) {
-        GROOMLIGHT_ASSIGN_OR_RETURN(cs.head, geometry::ReadHeadMesh(capture.Resolve(capture.head->mesh)));
-        cs.head->Scale(float(capture.head->scale_to_meters));
-    }
-    render::SceneOptions so;
-    so.default_radius = float(capture.hair.radius);
-    GROOMLIGHT_ASSIGN_OR_RETURN(cs.scene, render::HairScene::Create(cs.strands, cs.head ? &*cs.head : nullptr, so));
-    return cs;
-}
-
 StatusOr<HeldOutScore> RenderFrames(const capture::Capture& capture, const CaptureScene& cs, const Stage1Params& params,
                                     const std::vector<Vec3f>& point_uvw, const std::vector<bool>& scored, int spp,
                                     int bounces, int rr_depth, uint64_t seed, const FrameData* data) {
@@ -179,23 +170,15 @@ StatusOr<HeldOutScore> RenderFrames(const capture::Capture& capture, const Captu
 StatusOr<HeldOutScore> RenderHeldOut(const capture::Capture& capture, const CaptureScene& cs, const Stage1Params& params,
                                      const std::vector<Vec3f>& point_uvw, int spp, int bounces, int rr_depth,
                                      uint64_t seed) {
+    const FrameSplit split(capture);
     std::vector<bool> held(capture.frames.size(), false);
     bool any = false;
     for (size_t i = 0; i < capture.frames.size(); ++i) {
-        const capture::Frame& f = capture.frames[i];
-        held[i] = !f.back_lit && (capture.IsTestCamera(f.camera) || capture.IsTestLight(f.light));
+        held[i] = split.IsScoredTest(i);
         any |= held[i];
     }
     if (!any) return absl::InvalidArgumentError("the capture has no held-out frames (splits are empty)");
     return RenderFrames(capture, cs, params, point_uvw, held, spp, bounces, rr_depth, seed);
-}
-
-std::set<size_t> EveryNth(const std::set<size_t>& all, int every) {
-    every = std::max(2, every);
-    std::set<size_t> out;
-    size_t i = 0;
-    for (size_t x : all) if (int(i++ % size_t(every)) == every / 2) out.insert(x);
-    return out;
 }
 
 StatusOr<Variant> ParseVariant(const std::string& name) {
@@ -205,70 +188,6 @@ StatusOr<Variant> ParseVariant(const std::string& name) {
     return absl::InvalidArgumentError(StrCat("variant '", name, "': expected orig, nocorr or full"));
 }
 
-
-// The checks behind PrecheckCapture, on data already read (strands in metres).
-Status CheckFitInputs(const capture::Capture& capture, const geometry::StrandSet& strands, const FrameData& frames) {
-    // Strands must project onto the masks: a quarter of a camera's projected points at least
-    // land inside its mask (checked once per mask file).
-    std::set<std::string> checked;
-    std::vector<double> light_energy(capture.lights.size(), 0.0);
-    for (size_t i = 0; i < capture.frames.size(); ++i) {
-        const capture::Frame& f = capture.frames[i];
-        const capture::Image& m = frames.masks[i];
-        if (checked.insert(f.mask).second) {
-            const capture::Camera& cam = capture.cameras[f.camera];
-            size_t inside = 0, projected = 0;
-            for (size_t p = 0; p < strands.points.size(); p += 3) {
-                auto px = cam.Project(Vec3d(strands.points[p]));
-                if (!px) continue;
-                int x = int(std::lround(px->x)), y = int(std::lround(px->y));
-                if (x < 0 || y < 0 || x >= m.width || y >= m.height) continue;
-                ++projected;
-                inside += m.at(x, y, 0) > 0.5f;
-            }
-            if (projected == 0 || inside < projected / 4)
-                return absl::InvalidArgumentError(StrCat("/frames/", i, "/mask: the strands do not project onto the mask of camera '",
-                                                         cam.id, "' (", inside, " of ", projected,
-                                                         " projected points inside); check the calibration and strand units"));
-        }
-        const capture::Image& im = frames.images[i];
-        double sum = 0;
-        for (int y = 0; y < im.height; ++y)
-            for (int x = 0; x < im.width; ++x)
-                if (m.at(x, y, 0) > 0.5f) sum += im.at(x, y, 0) + im.at(x, y, 1) + im.at(x, y, 2);
-        light_energy[f.light] += sum;
-    }
-    bool all_black = true;
-    for (double e : light_energy) all_black &= !(e > 0);
-    if (all_black) return absl::InvalidArgumentError("every image is black inside the hair masks");
-    for (size_t l = 0; l < light_energy.size(); ++l)
-        if (!(light_energy[l] > 0) && !capture.IsTestLight(l))
-            return absl::InvalidArgumentError(StrCat("/lights/", l, ": light '", capture.lights[l].id,
-                                                     "' lights no hair in any image (all black in the masks)"));
-    return Status();
-}
-
-
-StatusOr<FrameData> ReadFrames(const capture::Capture& capture) {
-    FrameData d;
-    for (size_t i = 0; i < capture.frames.size(); ++i) {
-        const capture::Frame& f = capture.frames[i];
-        if (f.mask.empty()) return absl::InvalidArgumentError(StrCat("/frames/", i, "/mask: stage 1 needs a hair mask"));
-        GROOMLIGHT_ASSIGN_OR_RETURN(capture::Image im, capture::ReadImage(capture.Resolve(f.image)));
-        GROOMLIGHT_ASSIGN_OR_RETURN(capture::Image m, capture::ReadMask(capture.Resolve(f.mask)));
-        d.images.push_back(std::move(im));
-        d.masks.push_back(std::move(m));
-    }
-    return d;
-}
-
-Status PrecheckCapture(const capture::Capture& capture) {
-    GROOMLIGHT_ASSIGN_OR_RETURN(geometry::StrandSet strands, geometry::ReadStrands(capture.Resolve(capture.hair.strands)));
-    strands.scale_to_meters = capture.hair.scale_to_meters;
-    geometry::ConvertToMeters(strands);
-    GROOMLIGHT_ASSIGN_OR_RETURN(FrameData frames, ReadFrames(capture));
-    return CheckFitInputs(capture, strands, frames);
-}
 
 namespace {
 
@@ -315,13 +234,12 @@ StatusOr<Stage1Result> RunFit(const capture::Capture& capture, const FitInputs& 
     };
 
     // Frames: training (not held out, not back-lit) and held-out validation.
+    const FrameSplit split(capture);
     std::vector<size_t> train, held;
     for (size_t i = 0; i < capture.frames.size(); ++i) {
-        const capture::Frame& f = capture.frames[i];
-        if (held_back_light[f.light]) continue;
-        bool test = capture.IsTestCamera(f.camera) || capture.IsTestLight(f.light);
-        if (f.back_lit && (test || !o.use_back_lit)) continue;
-        (test ? held : train).push_back(i);
+        if (held_back_light[capture.frames[i].light]) continue;
+        if (split.IsScoredTest(i)) held.push_back(i);
+        else if (split.IsTrain(i, o.use_back_lit)) train.push_back(i);
     }
     if (train.empty()) return absl::InvalidArgumentError("no training frames (all held out or back-lit)");
     std::map<size_t, std::vector<size_t>> by_camera;
@@ -519,9 +437,9 @@ StatusOr<Stage1Result> FitStage1(const capture::Capture& capture, const Stage1Op
     auto elapsed = [&] { return std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count(); };
     auto log = GetLogger("core.fit");
     // Read everything once and check it before any long work.
-    GROOMLIGHT_ASSIGN_OR_RETURN(FrameData frame_data, ReadFrames(capture));
-    GROOMLIGHT_ASSIGN_OR_RETURN(CaptureScene loaded, LoadCaptureScene(capture));
-    GROOMLIGHT_RETURN_IF_ERROR(CheckFitInputs(capture, loaded.strands, frame_data));
+    GROOMLIGHT_ASSIGN_OR_RETURN(FrameData frame_data, scene::ReadFrames(capture));
+    GROOMLIGHT_ASSIGN_OR_RETURN(CaptureScene loaded, scene::LoadCaptureScene(capture));
+    GROOMLIGHT_RETURN_IF_ERROR(scene::CheckFitInputs(capture, loaded.strands, frame_data));
     GROOMLIGHT_ASSIGN_OR_RETURN(geometry::ScalpMap map,
                                 geometry::ScalpMap::Build(loaded.strands, loaded.head ? &*loaded.head : nullptr));
     std::vector<Vec3f> point_uvw = map.MapPoints(loaded.strands);
@@ -534,13 +452,12 @@ StatusOr<Stage1Result> FitStage1(const capture::Capture& capture, const Stage1Op
     std::vector<bool> scored(capture.frames.size(), false);
     int scored_frames = 0;
     if (o.variant == Variant::kFull && o.select_correctives && !o.retrace_every_iteration) {
-        std::set<size_t> train_lights;
-        for (const capture::Frame& f : capture.frames)
-            if (!f.back_lit && !capture.IsTestCamera(f.camera) && !capture.IsTestLight(f.light)) train_lights.insert(f.light);
-        for (size_t l : EveryNth(train_lights, o.selection_light_every)) held_back[l] = true;
+        const FrameSplit split(capture);
+        const std::set<size_t>& train_lights = split.train_lights();
+        for (size_t l : scene::EveryNth(train_lights, o.selection_light_every)) held_back[l] = true;
         for (size_t i = 0; i < capture.frames.size(); ++i) {
-            const capture::Frame& f = capture.frames[i];
-            scored[i] = !f.back_lit && !capture.IsTestCamera(f.camera) && held_back[f.light];
+            // Held-back lights are training lights, so these frames are training frames.
+            scored[i] = split.IsTrain(i) && held_back[capture.frames[i].light];
             scored_frames += scored[i];
         }
         if (train_lights.size() < 3 || scored_frames == 0) held_back = none;
@@ -609,4 +526,4 @@ StatusOr<Stage1Result> FitStage1(const capture::Capture& capture, const Stage1Op
     return result;
 }
 
-}  // namespace groomlight::fit
+}  // namespace groomlight::stage1

@@ -1,4 +1,4 @@
-#include "core/fit/stage1_fit.h"
+#include "core/stage1/stage1_fit.h"
 
 #include <cmath>
 
@@ -6,11 +6,12 @@
 
 #include "core/bsdf/chiang_hair.h"
 #include "core/capture/image_io.h"
-#include "core/fit/appearance_assets.h"
+#include "core/scene/capture_validation.h"
+#include "core/stage1/appearance_assets.h"
 
 #include "core/synth/synthesize.h"
 
-namespace groomlight::fit {
+namespace groomlight::stage1 {
 namespace {
 
 namespace fs = std::filesystem;
@@ -166,7 +167,7 @@ TEST(Stage1Fit, BadCapturesFailBeforeAnyLongWork) {
     auto r = FitStage1(moved, Stage1Options{});
     ASSERT_FALSE(r.ok());
     EXPECT_NE(r.status().message().find("do not project onto the mask"), std::string::npos) << r.status();
-    EXPECT_TRUE(PrecheckCapture(cap).ok());
+    EXPECT_TRUE(scene::ValidateCapture(cap.directory, scene::CheckLevel::kDeep).ok());
 }
 
 TEST(Stage1Fit, AssetsRoundTripKeepingUnknownFields) {
@@ -216,4 +217,4 @@ TEST(Stage1Fit, NonFiniteInputStopsTheRunNamingTheIteration) {
 }
 
 }  // namespace
-}  // namespace groomlight::fit
+}  // namespace groomlight::stage1

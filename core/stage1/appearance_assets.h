@@ -11,9 +11,9 @@
 #include <vector>
 
 #include "core/base/status.h"
-#include "core/fit/stage1_params.h"
+#include "core/stage1/stage1_params.h"
 
-namespace groomlight::fit {
+namespace groomlight::stage1 {
 
 inline constexpr const char* kAppearanceFormat = "groomlight.appearance/1";
 
@@ -28,4 +28,4 @@ Status WriteStage1Assets(const std::filesystem::path& dir, const Stage1Params& p
                          const std::vector<std::string>& light_ids, const std::string& extra_json);
 StatusOr<Stage1Assets> ReadStage1Assets(const std::filesystem::path& dir);
 
-}  // namespace groomlight::fit
+}  // namespace groomlight::stage1

@@ -13,10 +13,11 @@
 #include "core/capture/camera.h"
 #include "core/capture/image_io.h"
 #include "core/capture/manifest.h"
-#include "core/fit/stage1_params.h"
+#include "core/stage1/stage1_params.h"
 #include "core/render/hair_scene.h"
+#include "core/render/walk_settings.h"
 
-namespace groomlight::fit {
+namespace groomlight::stage1 {
 
 /// What every cache of a fit shares: the scene, lights, per-point (u, v, w) and the head albedo.
 struct EngineContext {
@@ -28,19 +29,25 @@ struct EngineContext {
     /// Per-point volume stencils (fixed for a fit: (u, v, w) never change); PrepareStencils
     /// fills them, and they are computed on the fly when absent.
     std::vector<Stencil> sigma_stencils, rotation_stencils;
+
+    render::WalkSettings walk() const { return {max_bounces, rr_depth, 1e-5f, head_albedo}; }
 };
 
 void PrepareStencils(EngineContext& ctx, const Stage1Params& params);
 
+/// What the walk visited at one vertex, under theta_0.
 struct CacheVertex {
     bool hair = true;
     uint32_t point = 0;  ///< first point of the hit segment
     float u = 0, h = 0;
     Vec3f position, tangent, normal, wo, wi;  ///< wi: sampled continuation (when has_next)
+    Vec3f weight0;       ///< the walk's continuation weight F / pdf under theta_0
     float pdf0 = 0;      ///< pdf of wi under theta_0
-    float rr = 1;        ///< Russian-roulette factor applied after this vertex
-    float lum0 = 0;      ///< luminance of the continuation weight under theta_0 (spread check)
+    float rr_probability = 1;  ///< Russian roulette's survival probability after this vertex
     bool has_next = false;
+
+    float rr() const { return 1 / rr_probability; }  ///< the factor roulette applied
+    render::SurfaceHit AsHit() const;
 };
 
 struct CachedPath {
@@ -56,6 +63,8 @@ public:
                              size_t camera_index, int spp, uint64_t seed, const std::vector<bool>* lights = nullptr);
 
     size_t camera_index() const { return camera_index_; }
+    /// The parameters the paths were sampled under (theta_0).
+    const Stage1Params& sampling_params() const { return sampling_params_; }
     int width() const { return width_; }
     int height() const { return height_; }
     int spp() const { return spp_; }
@@ -71,6 +80,7 @@ public:
 
 private:
     size_t camera_index_ = 0;
+    Stage1Params sampling_params_;
     int width_ = 0, height_ = 0, spp_ = 1;
     size_t words_ = 1;
     std::vector<CacheVertex> vertices_;
@@ -105,8 +115,10 @@ struct EngineResult {
 EngineResult EvaluateLoss(const EngineContext& ctx, const Stage1Params& params, const std::vector<LossImage>& batch,
                           LossKind kind, bool want_grad, bool decorrelate = true);
 
-/// The re-weighted estimate of one image (RGB), for validation and tests.
+/// The re-weighted estimate of one image (RGB), for validation and tests: the renderer's
+/// accumulation over the recorded paths, each continuation weight scaled by f(theta) / f(theta_0),
+/// so that at theta_0 it is the renderer's image with the cache's seed, bit for bit.
 capture::Image EstimateImage(const EngineContext& ctx, const Stage1Params& params, const CameraCache& cache,
                              size_t light);
 
-}  // namespace groomlight::fit
+}  // namespace groomlight::stage1

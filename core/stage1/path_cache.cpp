@@ -1,4 +1,4 @@
-#include "core/fit/path_cache.h"
+#include "core/stage1/path_cache.h"
 
 #include <algorithm>
 #include <cmath>
@@ -9,8 +9,10 @@
 #include "core/base/rng.h"
 #include "core/bsdf/chiang_hair.h"
 #include "core/bsdf/hair_frame.h"
+#include "core/render/hair_shading.h"
+#include "core/render/path_sampler.h"
 
-namespace groomlight::fit {
+namespace groomlight::stage1 {
 namespace {
 
 constexpr double kPi = 3.14159265358979323846;
@@ -154,112 +156,113 @@ size_t CameraCache::bytes() const {
            pixel_begin_.size() * 4;
 }
 
+render::SurfaceHit CacheVertex::AsHit() const {
+    render::SurfaceHit hit;
+    hit.kind = hair ? render::SurfaceHit::Kind::kHair : render::SurfaceHit::Kind::kHead;
+    hit.position = position;
+    hit.point = point;
+    hit.u = u;
+    hit.h = h;
+    hit.tangent = tangent;
+    hit.normal = normal;
+    return hit;
+}
+
+namespace {
+
+// The cache's visitor of the shared walk: every vertex with one visibility bit per light
+// (`lights`, when given, limits the shadow rays to the lights marked true), and the
+// continuation the walk sampled from it.
+class PathRecorder {
+public:
+    struct Out {
+        std::vector<CacheVertex> vertices;
+        std::vector<uint64_t> visibility;
+    };
+    PathRecorder(const EngineContext& ctx, size_t words, const std::vector<bool>* lights, Out& out)
+        : ctx_(ctx), words_(words), lights_(lights), out_(out) {}
+
+    void Ray(int) {}
+    void Miss(const Vec3f&, const Vec3f&, float) {}
+
+    void Vertex(const render::PathVertex& pv, Pcg32&) {
+        const render::SurfaceHit& hit = *pv.hit;
+        CacheVertex v;
+        v.hair = pv.shading->hair;
+        v.point = hit.point;
+        v.u = hit.u;
+        v.h = hit.h;
+        v.tangent = hit.tangent;
+        v.normal = hit.normal;
+        v.wo = pv.wo;
+        v.position = pv.origin;
+        const size_t vis0 = out_.visibility.size();
+        out_.visibility.resize(vis0 + words_, 0);
+        for (size_t k = 0; k < ctx_.lights.size(); ++k) {
+            if (lights_ && !(*lights_)[k]) continue;
+            render::LightPath lp = render::ToLight(v.position, ctx_.lights[k].position);
+            if (!lp.ok || (!v.hair && Dot(lp.wi, hit.normal) <= 0)) continue;
+            if (!ctx_.scene->Occluded(v.position, lp.wi, 0.f, lp.d * (1 - 1e-4f), pv.self))
+                out_.visibility[vis0 + k / 64] |= uint64_t(1) << (k % 64);
+        }
+        out_.vertices.push_back(v);
+    }
+
+    void Step(const render::PathStep& step) {
+        CacheVertex& v = out_.vertices.back();
+        if (step.continuation.ok) {
+            v.wi = step.continuation.wi;
+            v.pdf0 = step.continuation.pdf;
+            v.weight0 = step.continuation.weight;
+            v.rr_probability = step.rr_probability;
+        }
+        v.has_next = step.alive;
+    }
+
+private:
+    const EngineContext& ctx_;
+    const size_t words_;
+    const std::vector<bool>* lights_;
+    Out& out_;
+};
+
+}  // namespace
+
 CameraCache CameraCache::Build(const EngineContext& ctx, const Stage1Params& params, const capture::Camera& camera,
                                size_t camera_index, int spp, uint64_t seed, const std::vector<bool>* lights) {
     CameraCache cache;
     cache.camera_index_ = camera_index;
+    cache.sampling_params_ = params;
     cache.width_ = camera.width;
     cache.height_ = camera.height;
     cache.spp_ = spp;
     cache.words_ = (ctx.lights.size() + 63) / 64;
-    PointValues pv = ComputePointValues(ctx, params);
+    const render::HairMaterial material = params.ToMaterial(ctx.point_uvw);
+    const render::WalkSettings walk = ctx.walk();
     size_t npix = size_t(camera.width) * size_t(camera.height);
     size_t blocks = (npix + kBlockPixels - 1) / kBlockPixels;
     struct Block {
-        std::vector<CacheVertex> vertices;
-        std::vector<uint64_t> visibility;
+        PathRecorder::Out recorded;
         std::vector<CachedPath> paths;
         std::vector<uint32_t> pixel_paths;
     };
     std::vector<Block> out(blocks);
     Vec3f eye(camera.Position());
-    const LobeConstants<double> lobes = LobesOf<double>(params);
     tbb::parallel_for(tbb::blocked_range<size_t>(0, blocks, 1), [&](const tbb::blocked_range<size_t>& br) {
         for (size_t b = br.begin(); b < br.end(); ++b) {
             Block& blk = out[b];
+            PathRecorder recorder(ctx, cache.words_, lights, blk.recorded);
             for (size_t pixel = b * kBlockPixels; pixel < std::min(npix, (b + 1) * kBlockPixels); ++pixel) {
                 int x = int(pixel % size_t(camera.width)), y = int(pixel / size_t(camera.width));
                 uint32_t before = uint32_t(blk.paths.size());
                 for (int s = 0; s < spp; ++s) {
+                    // The renderer's pixel sample (x jitter, then y), then the shared walk.
                     Pcg32 rng(HashCombine(seed, pixel), uint64_t(s));
-                    Vec3f org = eye;
-                    // The renderer's order of random numbers (x jitter, then y), so that a cache and
-                    // a render with one seed trace the same paths.
                     double jx = rng.NextDouble(), jy = rng.NextDouble();
                     Vec3f dir(camera.PixelDirection(x + jx - 0.5, y + jy - 0.5));
-                    uint32_t skip = render::kNoStrand;
-                    CachedPath path{uint32_t(pixel), uint32_t(blk.vertices.size()), 0, uint32_t(s)};
-                    Vec3f beta(1, 1, 1);
-                    for (int depth = 0; depth < ctx.max_bounces; ++depth) {
-                        render::SurfaceHit hit = ctx.scene->Intersect(org, dir, 0.f, INFINITY, skip);
-                        if (hit.kind == render::SurfaceHit::Kind::kNone) break;
-                        CacheVertex v;
-                        v.hair = hit.kind == render::SurfaceHit::Kind::kHair;
-                        v.point = hit.point;
-                        v.u = hit.u;
-                        v.h = hit.h;
-                        v.tangent = hit.tangent;
-                        v.normal = hit.normal;
-                        v.wo = -Normalize(dir);
-                        uint32_t self = v.hair ? hit.strand : render::kNoStrand;
-                        v.position = v.hair ? hit.position : hit.position + hit.normal * 1e-5f;
-                        // One visibility bit per light.
-                        size_t vis0 = blk.visibility.size();
-                        blk.visibility.resize(vis0 + cache.words_, 0);
-                        for (size_t k = 0; k < ctx.lights.size(); ++k) {
-                            if (lights && !(*lights)[k]) continue;
-                            Vec3f wi;
-                            double g;
-                            if (!LightAt(ctx, k, v.position, wi, g)) continue;
-                            float d = Length(Vec3f(ctx.lights[k].position) - v.position);
-                            if (!v.hair && Dot(wi, hit.normal) <= 0) continue;
-                            if (!ctx.scene->Occluded(v.position, wi, 0.f, d * (1 - 1e-4f), self))
-                                blk.visibility[vis0 + k / 64] |= uint64_t(1) << (k % 64);
-                        }
-                        // Continuation sampled under theta_0.
-                        bool last = depth + 1 >= ctx.max_bounces;
-                        Vec3f weight;
-                        if (!last) {
-                            if (v.hair) {
-                                VertexShading<double> sh = Shade<double>(v, params, pv, lobes);
-                                auto smp = sh.bsdf->Sample(sh.outgoing, rng.NextDouble(), rng.NextDouble(),
-                                                           rng.NextDouble(), rng.NextDouble());
-                                if (smp.pdf > 0) {
-                                    v.wi = Vec3f(sh.frame.FromLocal(smp.wi));
-                                    v.pdf0 = float(smp.pdf);
-                                    double c = std::abs(smp.wi.z);
-                                    weight = Vec3f(Vec3d(smp.f.x, smp.f.y, smp.f.z) * (c / smp.pdf));
-                                    v.has_next = true;
-                                }
-                            } else {
-                                float u0 = rng.NextFloat(), u1 = rng.NextFloat();
-                                float r = std::sqrt(u0), phi = float(2 * kPi) * u1;
-                                Vec3f n = hit.normal;
-                                Vec3f a = std::abs(n.x) < 0.9f ? Vec3f(1, 0, 0) : Vec3f(0, 1, 0);
-                                Vec3f b1 = Normalize(Cross(a, n)), b2 = Cross(n, b1);
-                                v.wi = b1 * (r * std::cos(phi)) + b2 * (r * std::sin(phi)) + n * std::sqrt(std::max(0.f, 1 - u0));
-                                v.pdf0 = std::max(1e-8f, Dot(v.wi, n)) / float(kPi);
-                                weight = ctx.head_albedo;
-                                v.has_next = true;
-                            }
-                            if (v.has_next) {
-                                beta = Mul(beta, weight);
-                                v.lum0 = float(bsdf::Luminance(Vec3d(weight)));
-                                if (depth + 1 >= ctx.rr_depth) {
-                                    float q = std::min(0.95f, std::max({beta.x, beta.y, beta.z}));
-                                    if (rng.NextFloat() >= q) v.has_next = false;
-                                    else { v.rr = 1 / q; beta = beta / q; }
-                                }
-                                if (!(beta.x > 0 || beta.y > 0 || beta.z > 0)) v.has_next = false;
-                            }
-                        }
-                        blk.vertices.push_back(v);
-                        ++path.count;
-                        if (!v.has_next) break;
-                        org = v.position;
-                        dir = v.wi;
-                        skip = self;
-                    }
+                    CachedPath path{uint32_t(pixel), uint32_t(blk.recorded.vertices.size()), 0, uint32_t(s)};
+                    render::WalkCameraPath(*ctx.scene, material, walk, eye, dir, rng, recorder);
+                    path.count = uint32_t(blk.recorded.vertices.size()) - path.first;
                     if (path.count) blk.paths.push_back(path);
                 }
                 blk.pixel_paths.push_back(uint32_t(blk.paths.size()) - before);
@@ -271,8 +274,9 @@ CameraCache CameraCache::Build(const EngineContext& ctx, const Stage1Params& par
     for (Block& blk : out) {
         uint32_t base = uint32_t(cache.vertices_.size());
         for (CachedPath p : blk.paths) { p.first += base; cache.paths_.push_back(p); }
-        cache.vertices_.insert(cache.vertices_.end(), blk.vertices.begin(), blk.vertices.end());
-        cache.visibility_.insert(cache.visibility_.end(), blk.visibility.begin(), blk.visibility.end());
+        const PathRecorder::Out& rec = blk.recorded;
+        cache.vertices_.insert(cache.vertices_.end(), rec.vertices.begin(), rec.vertices.end());
+        cache.visibility_.insert(cache.visibility_.end(), rec.visibility.begin(), rec.visibility.end());
         for (uint32_t n : blk.pixel_paths) cache.pixel_begin_.push_back(cache.pixel_begin_.back() + n);
     }
     return cache;
@@ -386,13 +390,15 @@ void EvaluateGroup(const EngineContext& ctx, const Stage1Params& params, const P
                         }
                         if (v.has_next) {
                             Vec3<D> w;
-                            if (v.hair) w = EvalF(*sh, v.wi) * (double(v.rr) / double(v.pdf0));
-                            else w = Vec3<D>(D(ctx.head_albedo.x * v.rr), D(ctx.head_albedo.y * v.rr), D(ctx.head_albedo.z * v.rr));
+                            const float rr = v.rr();  // float, as the walk applied it
+                            if (v.hair) w = EvalF(*sh, v.wi) * (double(rr) / double(v.pdf0));
+                            else w = Vec3<D>(D(ctx.head_albedo.x * rr), D(ctx.head_albedo.y * rr), D(ctx.head_albedo.z * rr));
                             for (int c = 0; c < 3; ++c) st.w[c] = w[size_t(c)];
                             beta = Mul(beta, Vec3d(w.x.v, w.y.v, w.z.v));
-                            if (v.hair && v.lum0 > 0) {
-                                double lum = bsdf::Luminance(Vec3d(w.x.v, w.y.v, w.z.v)) / v.rr;
-                                if (lum > 0) { double l = std::log(lum / v.lum0); bo.spread += l * l; ++bo.spread_n; }
+                            const float lum0 = float(bsdf::Luminance(Vec3d(v.weight0)));
+                            if (v.hair && lum0 > 0) {
+                                double lum = bsdf::Luminance(Vec3d(w.x.v, w.y.v, w.z.v)) / rr;
+                                if (lum > 0) { double l = std::log(lum / lum0); bo.spread += l * l; ++bo.spread_n; }
                             }
                         }
                         states.push_back(st);
@@ -554,42 +560,64 @@ EngineResult EvaluateLoss(const EngineContext& ctx, const Stage1Params& params, 
     return result;
 }
 
+namespace {
+
+// A recorded continuation's weight under theta: the walk's weight scaled by f(theta) / f(theta_0)
+// per channel (exactly the walk's weight at theta_0); the head's does not depend on theta.
+Vec3f ReweightedContinuation(const CacheVertex& v, const render::VertexShading& at_theta,
+                             const render::VertexShading& at_theta0) {
+    if (!v.hair) return v.weight0;
+    Vec3d f = render::EvalHairProjected(at_theta, v.wi), f0 = render::EvalHairProjected(at_theta0, v.wi);
+    auto scaled = [](float w0, double num, double den) { return den > 0 ? float(double(w0) * (num / den)) : 0.f; };
+    return Vec3f(scaled(v.weight0.x, f.x, f0.x), scaled(v.weight0.y, f.y, f0.y), scaled(v.weight0.z, f.z, f0.z));
+}
+
+// One recorded path's radiance from `light`, accumulated as the renderer accumulates it.
+Vec3f PathRadiance(const CameraCache& cache, const CachedPath& path, size_t light, const capture::PointLight& lit,
+                   const render::HairMaterial& material, const render::HairMaterial& material0,
+                   const render::WalkSettings& walk) {
+    Vec3f L(0, 0, 0), beta(1, 1, 1);
+    for (uint32_t vi = path.first; vi < path.first + path.count; ++vi) {
+        const CacheVertex& v = cache.vertices()[vi];
+        const render::SurfaceHit hit = v.AsHit();
+        const render::VertexShading sh = render::ShadeVertex(hit, v.wo, material, walk.head_albedo);
+        render::LightPath lp = render::ToLight(v.position, lit.position);
+        if (cache.Visible(vi, light) && lp.ok) {
+            float extra = 0;
+            Vec3f F = render::EvalScattering(sh, lp.wi, nullptr, extra);
+            if (F.x > 0 || F.y > 0 || F.z > 0) L += Mul(Mul(beta, F), Vec3f(lit.intensity)) / lp.d2;
+        }
+        if (!v.has_next) break;
+        const render::VertexShading sh0 = render::ShadeVertex(hit, v.wo, material0, walk.head_albedo);
+        beta = Mul(beta, ReweightedContinuation(v, sh, sh0)) / v.rr_probability;
+    }
+    return L;
+}
+
+}  // namespace
+
 capture::Image EstimateImage(const EngineContext& ctx, const Stage1Params& params, const CameraCache& cache,
                              size_t light) {
-    PointValues pv = ComputePointValues(ctx, params);
+    const render::HairMaterial material = params.ToMaterial(ctx.point_uvw);
+    const render::HairMaterial material0 = cache.sampling_params().ToMaterial(ctx.point_uvw);
+    const render::WalkSettings walk = ctx.walk();
+    capture::PointLight lit = ctx.lights[light];
+    for (int c = 0; c < 3; ++c) lit.intensity[size_t(c)] *= params.Gain(light, c);
     capture::Image image(cache.width(), cache.height(), 3);
-    Vec3d gain(params.Gain(light, 0), params.Gain(light, 1), params.Gain(light, 2));
-    Vec3d scale = Mul(gain, ctx.lights[light].intensity) / double(cache.spp());
-    size_t npix = size_t(cache.width()) * size_t(cache.height());
-    const LobeConstants<double> lobes = LobesOf<double>(params);
+    const size_t npix = size_t(cache.width()) * size_t(cache.height());
+    const double inv_spp = 1.0 / cache.spp();
     tbb::parallel_for(tbb::blocked_range<size_t>(0, npix, kBlockPixels), [&](const tbb::blocked_range<size_t>& r) {
         for (size_t pixel = r.begin(); pixel < r.end(); ++pixel) {
-            Vec3d I;
+            Vec3d sum;
             for (uint32_t pi = cache.pixel_begin()[pixel]; pi < cache.pixel_begin()[pixel + 1]; ++pi) {
-                const CachedPath& path = cache.paths()[pi];
-                Vec3d beta(1, 1, 1);
-                for (uint32_t vi = path.first; vi < path.first + path.count; ++vi) {
-                    const CacheVertex& v = cache.vertices()[vi];
-                    std::optional<VertexShading<double>> sh;
-                    if (v.hair) sh = Shade<double>(v, params, pv, lobes);
-                    Vec3f wi;
-                    double g = 0;
-                    if (cache.Visible(vi, light) && LightAt(ctx, light, v.position, wi, g)) {
-                        Vec3d F = v.hair ? EvalF(*sh, wi)
-                                         : Vec3d(ctx.head_albedo) * (std::max(0.0, double(Dot(wi, v.normal))) / kPi);
-                        I += Mul(beta, F) * g;
-                    }
-                    if (!v.has_next) break;
-                    Vec3d w = v.hair ? EvalF(*sh, v.wi) * (double(v.rr) / double(v.pdf0)) : Vec3d(ctx.head_albedo) * double(v.rr);
-                    beta = Mul(beta, w);
-                }
+                Vec3f L = PathRadiance(cache, cache.paths()[pi], light, lit, material, material0, walk);
+                if (IsFinite(L)) sum += Vec3d(L);  // the renderer zeroes what is not finite
             }
-            I = Mul(I, scale);
-            size_t x = pixel % size_t(cache.width()), y = pixel / size_t(cache.width());
-            for (int c = 0; c < 3; ++c) image.at(int(x), int(y), c) = IsFinite(I) ? float(I[size_t(c)]) : 0.f;
+            const int x = int(pixel % size_t(cache.width())), y = int(pixel / size_t(cache.width()));
+            for (int c = 0; c < 3; ++c) image.at(x, y, c) = float(sum[size_t(c)] * inv_spp);
         }
     });
     return image;
 }
 
-}  // namespace groomlight::fit
+}  // namespace groomlight::stage1

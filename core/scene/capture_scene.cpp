@@ -1,0 +1,52 @@
+#include "core/scene/capture_scene.h"
+
+#include "core/base/strings.h"
+#include "core/geometry/strand_io.h"
+
+namespace groomlight::scene {
+
+StatusOr<geometry::StrandSet> LoadStrandsInMeters(const capture::Capture& capture) {
+    GROOMLIGHT_ASSIGN_OR_RETURN(geometry::StrandSet strands, geometry::ReadStrands(capture.Resolve(capture.hair.strands)));
+    strands.scale_to_meters = capture.hair.scale_to_meters;
+    geometry::ConvertToMeters(strands);
+    return strands;
+}
+
+StatusOr<CaptureScene> LoadCaptureScene(const capture::Capture& capture) {
+    CaptureScene cs;
+    GROOMLIGHT_ASSIGN_OR_RETURN(cs.strands, LoadStrandsInMeters(capture));
+    if (capture.head) {
+        GROOMLIGHT_ASSIGN_OR_RETURN(cs.head, geometry::ReadHeadMesh(capture.Resolve(capture.head->mesh)));
+        cs.head->Scale(float(capture.head->scale_to_meters));
+    }
+    render::SceneOptions so;
+    so.default_radius = float(capture.hair.radius);
+    GROOMLIGHT_ASSIGN_OR_RETURN(cs.scene, render::HairScene::Create(cs.strands, cs.head_or_null(), so));
+    return cs;
+}
+
+StatusOr<CaptureGroom> LoadCaptureGroom(capture::Capture capture) {
+    GROOMLIGHT_ASSIGN_OR_RETURN(CaptureScene scene, LoadCaptureScene(capture));
+    GROOMLIGHT_ASSIGN_OR_RETURN(geometry::ScalpMap map, geometry::ScalpMap::Build(scene.strands, scene.head_or_null()));
+    return CaptureGroom{std::move(capture), std::move(scene), std::move(map)};
+}
+
+StatusOr<CaptureGroom> LoadCaptureGroom(const std::filesystem::path& capture_dir) {
+    GROOMLIGHT_ASSIGN_OR_RETURN(capture::Capture cap, capture::LoadCapture(capture_dir));
+    return LoadCaptureGroom(std::move(cap));
+}
+
+StatusOr<FrameData> ReadFrames(const capture::Capture& capture) {
+    FrameData d;
+    for (size_t i = 0; i < capture.frames.size(); ++i) {
+        const capture::Frame& f = capture.frames[i];
+        if (f.mask.empty()) return absl::InvalidArgumentError(StrCat("/frames/", i, "/mask: stage 1 needs a hair mask"));
+        GROOMLIGHT_ASSIGN_OR_RETURN(capture::Image im, capture::ReadImage(capture.Resolve(f.image)));
+        GROOMLIGHT_ASSIGN_OR_RETURN(capture::Image m, capture::ReadMask(capture.Resolve(f.mask)));
+        d.images.push_back(std::move(im));
+        d.masks.push_back(std::move(m));
+    }
+    return d;
+}
+
+}  // namespace groomlight::scene
