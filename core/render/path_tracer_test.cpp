@@ -26,6 +26,17 @@ capture::Camera FrontCamera(int size) {
     return capture::Camera::LookAt("front", size, size, {0.0, 1.55, 0.55}, {0.0, 1.55, 0.0}, {0, 1, 0}, 30);
 }
 
+// An extension of the shading for the tests: rougher odd strands and a white lobe that follows
+// the light's cosine to the fibre.
+class TestHook : public HairShadingHook {
+public:
+    double RoughnessScale(uint32_t strand) const override { return strand % 2 ? 1.5 : 1.0; }
+    float ExtraProjected(uint32_t, const Vec3d&, const Vec3d& wi_local) const override {
+        return 0.2f * float(std::abs(wi_local.z));
+    }
+    Status CheckStrandCount(size_t) const override { return Status(); }
+};
+
 TEST(HairScene, HitsGiveUnitFrameAndBoundedH) {
     auto strands = SintelSubset(300);
     auto scene = HairScene::Create(strands, nullptr, {CurveBasis::kLinear, 2e-4f});
@@ -206,8 +217,9 @@ TEST(PathTracer, OlatImagesEqualSingleLightRenders) {
     auto strands = SintelSubset(300);
     auto scene = HairScene::Create(strands, nullptr, {CurveBasis::kLinear, 2e-4f});
     ASSERT_TRUE(scene.ok());
+    TestHook hook;
     HairMaterial m;
-    m.strand_glint.assign(strands.num_strands(), 0.5f);  // the truth-only sheen is light-independent too
+    m.hook = &hook;  // the extension point's lobe is light-independent too
     std::vector<capture::PointLight> lights = {{"A", {0.4, 1.9, 0.6}, {1, 1, 1}},
                                                {"B", {-0.5, 1.2, 0.3}, {2, 1, 0.5}},
                                                {"C", {0.0, 1.6, -0.8}, {1, 1, 1}}};
@@ -225,46 +237,6 @@ TEST(PathTracer, OlatImagesEqualSingleLightRenders) {
         ASSERT_TRUE(single.ok());
         EXPECT_EQ(single->pixels, (*olat)[k].pixels) << "light " << k;
     }
-}
-
-// The truth-only sheen adds light, never removes it, and only on strands that carry it; its
-// width changes the image (a regression: an unsequenced read once left it out of every render).
-TEST(PathTracer, SheenAddsLightOnItsStrands) {
-    auto strands = SintelSubset(300);
-    auto scene = HairScene::Create(strands, nullptr, {CurveBasis::kLinear, 2e-4f});
-    ASSERT_TRUE(scene.ok());
-    std::vector<capture::PointLight> lights = {{"A", {0.4, 1.9, 0.6}, {1, 1, 1}}, {"B", {0.0, 1.6, 1.2}, {1, 1, 1}}};
-    RenderSettings settings;
-    settings.spp = 4;
-    settings.max_bounces = 1;  // direct light only: the sheen's whole effect
-    HairMaterial plain, sheen, wide;
-    sheen.strand_glint.assign(strands.num_strands(), 1.5f);
-    wide = sheen;
-    wide.glint_width_degrees = 4 * sheen.glint_width_degrees;
-    auto a = RenderOlat(**scene, plain, FrontCamera(20), lights, settings);
-    auto b = RenderOlat(**scene, sheen, FrontCamera(20), lights, settings);
-    auto c = RenderOlat(**scene, wide, FrontCamera(20), lights, settings);
-    ASSERT_TRUE(a.ok() && b.ok() && c.ok());
-    for (size_t k = 0; k < lights.size(); ++k) {
-        double sum_a = 0, sum_b = 0, sum_c = 0;
-        for (size_t i = 0; i < (*a)[k].pixels.size(); ++i) {
-            if (i % 4 == 3) continue;  // coverage channel
-            EXPECT_GE((*b)[k].pixels[i], (*a)[k].pixels[i] - 1e-6f) << "light " << k << " value " << i;
-            sum_a += (*a)[k].pixels[i];
-            sum_b += (*b)[k].pixels[i];
-            sum_c += (*c)[k].pixels[i];
-        }
-        EXPECT_GT(sum_b, sum_a * 1.001) << "light " << k;
-        EXPECT_GT(sum_c, sum_b * 1.001) << "light " << k;  // a wider lobe reaches more pixels
-    }
-    // The broad scattering lobe is the same lobe on every strand: haze of strength s and width w
-    // renders exactly as a sheen of s and w on all strands.
-    HairMaterial haze;
-    haze.haze_strength = 1.5f;
-    haze.haze_width_degrees = wide.glint_width_degrees;
-    auto d = RenderOlat(**scene, haze, FrontCamera(20), lights, settings);
-    ASSERT_TRUE(d.ok());
-    for (size_t k = 0; k < lights.size(); ++k) EXPECT_EQ((*d)[k].pixels, (*c)[k].pixels) << "light " << k;
 }
 
 TEST(HairScene, HeadOnlySceneHasNoHair) {
@@ -287,6 +259,37 @@ TEST(PathTracer, CancellationStopsTheRender) {
     lighting.point_lights = {{"L", {0, 2, 1}, {1, 1, 1}}};
     auto image = RenderImage(**scene, HairMaterial{}, FrontCamera(16), lighting, RenderSettings{}, nullptr, control);
     EXPECT_EQ(image.status().code(), absl::StatusCode::kCancelled);
+}
+
+// The hook's lobe is seen by direct light only and adds light everywhere the hair is lit; its
+// roughness changes the image; a hook that refuses the scene's strands stops the render.
+TEST(PathTracer, ShadingHookReachesTheRender) {
+    auto strands = SintelSubset(300);
+    auto scene = HairScene::Create(strands, nullptr, {CurveBasis::kLinear, 2e-4f});
+    ASSERT_TRUE(scene.ok());
+    Lighting lighting;
+    lighting.point_lights = {{"A", {0.4, 1.9, 0.6}, {1, 1, 1}}};
+    RenderSettings settings;
+    settings.spp = 4;
+    settings.max_bounces = 1;
+    TestHook hook;
+    HairMaterial plain, hooked;
+    hooked.hook = &hook;
+    auto a = RenderImage(**scene, plain, FrontCamera(24), lighting, settings);
+    auto b = RenderImage(**scene, hooked, FrontCamera(24), lighting, settings);
+    ASSERT_TRUE(a.ok() && b.ok());
+    double sum_a = 0, sum_b = 0;
+    for (size_t i = 0; i < a->pixels.size(); ++i) {
+        if (i % 4 == 3) continue;
+        sum_a += a->pixels[i];
+        sum_b += b->pixels[i];
+    }
+    EXPECT_GT(sum_b, sum_a * 1.01);
+    class Refusing : public TestHook {
+        Status CheckStrandCount(size_t n) const override { return absl::InvalidArgumentError(std::to_string(n)); }
+    } refusing;
+    hooked.hook = &refusing;
+    EXPECT_FALSE(RenderImage(**scene, hooked, FrontCamera(8), lighting, settings).ok());
 }
 
 TEST(Environment, ImportanceSamplingPdfIntegratesToOneAndMatches) {

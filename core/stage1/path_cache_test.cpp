@@ -118,28 +118,39 @@ render::RenderSettings SettingsOf(const EngineContext& ctx, int spp, uint64_t se
     return s;
 }
 
-// With one seed, a cache and a render trace the same camera paths: direct lighting re-weighted
-// at theta_0 equals the renderer's image up to float rounding.
-TEST(Stage1Engine, CacheAtSamplingParametersReproducesTheRenderer) {
+// One walk: with one seed, a cache and a render trace the same camera paths, head bounces and
+// Russian roulette included, and the re-weighted estimate at theta_0 is the renderer's image
+// bit for bit.
+TEST(Stage1Engine, CacheAtSamplingParametersIsTheRendererBitForBit) {
     Fixture fx("same");
-    fx.ctx.max_bounces = 1;
+    fx.ctx.max_bounces = 4;
+    fx.ctx.rr_depth = 2;
     Stage1Params p = fx.Start();
+    for (size_t l = 0; l < fx.cap.lights.size(); ++l)  // gains away from 1 too
+        for (int c = 0; c < 3; ++c) p.raw()[p.gain_offset() + 3 * l + size_t(c)] = 0.05 * (c + 1);
     const capture::Camera& cam = fx.cap.cameras[0];
     CameraCache cache = CameraCache::Build(fx.ctx, p, cam, 0, 4, 11);
     render::HairMaterial m = p.ToMaterial(fx.ctx.point_uvw);
+    size_t head_vertices = 0, bounced = 0;
+    for (const CacheVertex& v : cache.vertices()) {
+        head_vertices += !v.hair;
+        bounced += v.has_next;
+    }
+    EXPECT_GT(head_vertices, 100u) << "paths reach the head";
+    EXPECT_GT(bounced, 1000u);
     for (size_t light : {size_t(0), size_t(3)}) {
         capture::Image cached = EstimateImage(fx.ctx, p, cache, light);
         capture::Image rendered = *render::RenderImage(*fx.scene, m, cam, GainedLight(fx, p, light), SettingsOf(fx.ctx, 4, 11));
-        double max_rel = 0, sum = 0;
+        double sum = 0;
+        size_t differing = 0;
         for (int y = 0; y < cam.height; ++y)
             for (int x = 0; x < cam.width; ++x)
                 for (int c = 0; c < 3; ++c) {
-                    double a = cached.at(x, y, c), b = rendered.at(x, y, c);
-                    max_rel = std::max(max_rel, std::abs(a - b) / (1e-3 + std::abs(b)));
-                    sum += b;
+                    sum += rendered.at(x, y, c);
+                    differing += cached.at(x, y, c) != rendered.at(x, y, c);
                 }
         EXPECT_GT(sum, 1.0) << "light " << light << " lights the hair";
-        EXPECT_LT(max_rel, 1e-3) << "light " << light;
+        EXPECT_EQ(differing, 0u) << "light " << light;
     }
 }
 

@@ -20,8 +20,8 @@ TEST(Stage1Table1, VolumeBeatsHomogeneousAndCorrectivesDoNotHurt) {
     ASSERT_TRUE(made.ok()) << made;
     auto cap = capture::LoadCapture(dir);
     ASSERT_TRUE(cap.ok());
-    auto scene = LoadCaptureScene(*cap);
-    ASSERT_TRUE(scene.ok());
+    auto loaded = scene::LoadCaptureScene(*cap);
+    ASSERT_TRUE(loaded.ok());
     std::map<Variant, double> psnr;
     Stage1Result full_result;
     for (Variant v : {Variant::kOrig, Variant::kNoCorr, Variant::kFull}) {
@@ -32,13 +32,13 @@ TEST(Stage1Table1, VolumeBeatsHomogeneousAndCorrectivesDoNotHurt) {
         auto r = FitStage1(*cap, o);
         ASSERT_TRUE(r.ok()) << r.status();
         // 256 spp: a 32-spp render caps the held-out PSNR near 33 dB by its own noise.
-        auto score = RenderHeldOut(*cap, *scene, r->params, r->point_uvw, 256, o.bounces, o.rr_depth);
+        auto score = RenderHeldOut(*cap, *loaded, r->params, r->point_uvw, 256, o.bounces, o.rr_depth);
         ASSERT_TRUE(score.ok()) << score.status();
         psnr[v] = score->mean_psnr_db;
         if (v == Variant::kFull) full_result = *r;
     }
     // The evaluation's own noise: the same parameters, another render seed.
-    auto again = RenderHeldOut(*cap, *scene, full_result.params, full_result.point_uvw, 256, 4, 3, 8);
+    auto again = RenderHeldOut(*cap, *loaded, full_result.params, full_result.point_uvw, 256, 4, 3, 8);
     ASSERT_TRUE(again.ok());
     std::cerr << "held-out PSNR: orig " << psnr[Variant::kOrig] << " nocorr " << psnr[Variant::kNoCorr] << " full "
               << psnr[Variant::kFull] << " (re-render of full: " << again->mean_psnr_db << ", noise "

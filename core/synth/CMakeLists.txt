@@ -6,6 +6,6 @@ target_link_libraries(groomlight_synth
   PRIVATE groomlight::scene groomlight::metrics nlohmann_json::nlohmann_json TBB::tbb groomlight_warnings)
 
 if(GROOMLIGHT_BUILD_TESTS)
-  groomlight_add_gtest(groomlight_synth_tests SOURCES synth_test.cpp
+  groomlight_add_gtest(groomlight_synth_tests SOURCES synth_test.cpp truth_effects_test.cpp
     LIBS groomlight::synth TBB::tbb LABELS unit)
 endif()
