@@ -10,7 +10,7 @@ target_compile_definitions(bench_stage1 PRIVATE GROOMLIGHT_SHARED_DATA="${GROOML
   GROOMLIGHT_BENCH_DATA="${CMAKE_BINARY_DIR}/bench-data")
 
 add_executable(bench_stage2 stage2_bench.cpp)
-target_link_libraries(bench_stage2 PRIVATE groomlight::stage2 groomlight::stage1 groomlight::synth groomlight_warnings)
+target_link_libraries(bench_stage2 PRIVATE groomlight::bundle groomlight::stage2 groomlight::stage1 groomlight::synth groomlight_warnings)
 target_compile_definitions(bench_stage2 PRIVATE GROOMLIGHT_SHARED_DATA="${GROOMLIGHT_SHARED_DATA}"
   GROOMLIGHT_BENCH_DATA="${CMAKE_BINARY_DIR}/bench-data")
 

@@ -15,7 +15,7 @@
 #include <string>
 
 #include "core/capture/manifest.h"
-#include "core/stage1/appearance_assets.h"
+#include "core/bundle/asset_bundle.h"
 #include "core/stage1/stage1_fit.h"
 #include "core/stage2/stage2_fit.h"
 #include "core/synth/synthesize.h"
@@ -43,9 +43,9 @@ struct RunFigures {
 RunFigures Run(const std::string& cap_dir, const std::string& assets_dir, stage2::Stage2Options o) {
     RunFigures f;
     auto cap = capture::LoadCapture(cap_dir);
-    auto assets = stage1::ReadStage1Assets(assets_dir);
+    auto assets = bundle::ReadBundle(assets_dir);
     if (!cap.ok() || !assets.ok()) { std::fprintf(stderr, "cannot read the capture or the stage-1 bundle\n"); return f; }
-    auto r = stage2::FitStage2(*cap, assets->params, o);
+    auto r = stage2::FitStage2(*cap, assets->stage1, o);
     if (!r.ok()) { std::fprintf(stderr, "stage 2 failed: %s\n", std::string(r.status().message()).c_str()); return f; }
     f.ok = true;
     f.seconds = r->seconds;
@@ -129,9 +129,7 @@ int Prepare(const std::string& preset, const std::string& cap_dir, const std::st
         s1o.iterations = 150;
         auto r = stage1::FitStage1(*cap, s1o);
         if (!r.ok()) { std::fprintf(stderr, "%s\n", std::string(r.status().message()).c_str()); return 1; }
-        std::vector<std::string> ids;
-        for (const auto& l : cap->lights) ids.push_back(l.id);
-        Status w = stage1::WriteStage1Assets(assets_dir, r->params, ids, "{}");
+        Status w = bundle::WriteBundle(assets_dir, bundle::Stage1Bundle(r->params, *cap));
         if (!w.ok()) { std::fprintf(stderr, "%s\n", std::string(w.message()).c_str()); return 1; }
     }
     return 0;

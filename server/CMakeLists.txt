@@ -3,7 +3,7 @@ add_library(groomlight_server state_store.cpp blob_store.cpp capture_library.cpp
 add_library(groomlight::server ALIAS groomlight_server)
 target_link_libraries(groomlight_server
   PUBLIC groomlight::proto groomlight::base
-  PRIVATE groomlight::pipeline groomlight::scene groomlight::capture SQLite::SQLite3 TBB::tbb groomlight_warnings)
+  PRIVATE groomlight::pipeline groomlight::bundle groomlight::scene groomlight::capture SQLite::SQLite3 TBB::tbb groomlight_warnings)
 
 add_executable(groomlightd main.cpp)
 target_link_libraries(groomlightd PRIVATE groomlight::server gRPC::grpc++_reflection CLI11::CLI11 groomlight_warnings)

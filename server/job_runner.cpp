@@ -10,6 +10,7 @@
 #include "core/base/log.h"
 #include "core/base/strings.h"
 #include "core/capture/manifest.h"
+#include "core/bundle/asset_bundle.h"
 #include "core/pipeline/fit_job.h"
 
 namespace groomlight::server {
@@ -185,8 +186,9 @@ void JobRunner::Stop() {
 void JobRunner::WorkerLoop(v1::Stage stage) {
     while (!stopping_) {
         v1::Job job;
-        if (ClaimNext(stage, job)) {
-            RunJob(std::move(job));
+        int64_t id = 0;
+        if (ClaimNext(stage, job, id)) {
+            RunJob(std::move(job), id);
             continue;
         }
         std::unique_lock lock(mu_);
@@ -194,7 +196,7 @@ void JobRunner::WorkerLoop(v1::Stage stage) {
     }
 }
 
-bool JobRunner::ClaimNext(v1::Stage stage, v1::Job& out) {
+bool JobRunner::ClaimNext(v1::Stage stage, v1::Job& out, int64_t& out_id) {
     std::lock_guard claim(claim_mu_);  // one claim at a time
     if (stopping_) return false;
     auto queued = store_.JobsInStates({v1::QUEUED});
@@ -223,29 +225,63 @@ bool JobRunner::ClaimNext(v1::Stage stage, v1::Job& out) {
             continue;
         }
         out = *r;
+        out_id = *id;
         Announce();
         return true;
     }
     return false;
 }
 
-void JobRunner::RunJob(v1::Job job) {
-    const int64_t id = *ParseJobName(job.name(), "job");
-    const int attempt = job.attempt();
-    std::shared_ptr<Running> running = RunningOf(id);  // registered by ClaimNext
-    auto log = GetLogger("server.jobs");
-    AttemptLog alog(LogPath(id, attempt));
-    const fs::path job_dir = options_.state_dir / "jobs" / std::to_string(id);
-    const fs::path out = job_dir / "assets";
-    alog.Line(StrCat(job.name(), " attempt ", attempt, " started (stage ", int(job.spec().stage()), ")"));
-    log->info("{} attempt {} started", job.name(), attempt);
+// One attempt of one job, as the adapters see it.
+struct JobRunner::Attempt {
+    int64_t id = 0;
+    int number = 0;
+    fs::path job_dir, out;  ///< the job's folder and the bundle it writes
+    std::shared_ptr<Running> running;
+    std::function<void(const std::string&)> log;
+    std::function<void(const v1::Progress&, bool force)> progress;
+};
 
-    // Progress: throttled events, each also stored as the job's latest progress.
-    auto last_progress = std::chrono::steady_clock::now() - std::chrono::hours(1);
-    auto publish_progress = [&](const v1::Progress& p, bool force) {
+void JobRunner::RunJob(v1::Job job, int64_t id) {
+    AttemptLog alog(LogPath(id, job.attempt()));
+    Attempt at;
+    at.id = id;
+    at.number = job.attempt();
+    at.job_dir = options_.state_dir / "jobs" / std::to_string(id);
+    at.out = at.job_dir / "assets";
+    at.running = RunningOf(id);  // registered by ClaimNext
+    at.log = [&alog](const std::string& line) { alog.Line(line); };
+    at.progress = ThrottledProgress(at);
+    at.log(StrCat(job.name(), " attempt ", at.number, " started (stage ", int(job.spec().stage()), ")"));
+    GetLogger("server.jobs")->info("{} attempt {} started", job.name(), at.number);
+
+    Status status;
+    auto run = [&] { status = RunAttempt(job, at); };
+    if (options_.threads_per_job > 0) {
+        tbb::task_arena arena(options_.threads_per_job);
+        arena.execute(run);
+    } else {
+        run();
+    }
+    if (status.ok()) status = PublishBundle(job, at);
+    if (!status.ok()) FailOrInterrupt(job, at, status);
+    {
+        std::lock_guard lock(mu_);
+        running_.erase(id);
+    }
+    ReconcileDependencies();
+    Notify();
+}
+
+// Progress: throttled events, each also stored as the job's latest progress.
+std::function<void(const v1::Progress&, bool)> JobRunner::ThrottledProgress(const Attempt& at) {
+    auto last = std::make_shared<std::chrono::steady_clock::time_point>(std::chrono::steady_clock::now() - std::chrono::hours(1));
+    const int64_t id = at.id;
+    const int attempt = at.number;
+    return [this, last, id, attempt](const v1::Progress& p, bool force) {
         auto now = std::chrono::steady_clock::now();
-        if (!force && std::chrono::duration<double>(now - last_progress).count() < options_.progress_interval_s) return;
-        last_progress = now;
+        if (!force && std::chrono::duration<double>(now - *last).count() < options_.progress_interval_s) return;
+        *last = now;
         (void)Mutate(store_, id, [&](v1::Job& j, std::vector<v1::JobEvent>& ev) -> Status {
             if (j.attempt() != attempt) return absl::AbortedError("superseded attempt");
             *j.mutable_progress() = p;
@@ -256,138 +292,130 @@ void JobRunner::RunJob(v1::Job job) {
         });
         Announce();
     };
+}
 
-    auto run = [&]() -> Status {
-        pipeline::FitConfig config;
-        if (!job.spec().config_json().empty())
-            GROOMLIGHT_RETURN_IF_ERROR(pipeline::ApplyFitConfigText(job.spec().config_json(), "spec.config_json", config));
-        GROOMLIGHT_ASSIGN_OR_RETURN(v1::Capture cap_row, store_.GetCapture(job.owner(), job.spec().capture()));
-        ContentDigest cd{cap_row.manifest_digest().hash(), cap_row.manifest_digest().size_bytes()};
-        GROOMLIGHT_ASSIGN_OR_RETURN(fs::path cap_dir, captures_.Materialise(cap_row.manifest(), cd));
-        GROOMLIGHT_ASSIGN_OR_RETURN(capture::Capture cap, capture::LoadCapture(cap_dir));
-        std::error_code ec;
-        if (job.spec().stage() == v1::STAGE_1) {
-            stage1::Stage1Options& o = config.stage1;
-            o.checkpoint = job_dir / "stage1.ckpt";
-            if (o.checkpoint_every == 0) o.checkpoint_every = options_.checkpoint_every;
-            stage1::Stage1Control control;
-            control.cancel = &running->interrupt;
-            fs::remove(o.checkpoint, ec);
-            if (job.has_latest_checkpoint()) {
-                ContentDigest d{job.latest_checkpoint().digest().hash(), job.latest_checkpoint().digest().size_bytes()};
-                Status copied = blobs_.CopyTo(d, o.checkpoint);
-                if (copied.ok()) {
-                    control.resume = true;
-                    alog.Line(StrCat("resuming from the checkpoint of iteration ", job.latest_checkpoint().iteration()));
-                } else {
-                    alog.Line(StrCat("checkpoint unusable (", copied.message(), "): starting from iteration 0"));
-                }
-            }
-            control.progress = [&](const stage1::Stage1Progress& p) {
-                publish_progress(MakeProgress("stage 1", p.iteration, p.total, p.loss, p.heldout_psnr_db, p.elapsed_s, p.eta_s),
-                                 p.iteration == p.total || p.heldout_psnr_db != 0);
-            };
-            control.checkpointed = [&](int iteration) {
-                auto d = blobs_.PutFile(o.checkpoint);
-                if (!d.ok()) { alog.Line(StrCat("checkpoint not stored: ", d.status().message())); return; }
-                (void)Mutate(store_, id, [&](v1::Job& j, std::vector<v1::JobEvent>& ev) -> Status {
-                    if (j.attempt() != attempt) return absl::AbortedError("superseded attempt");
-                    v1::Checkpoint c;
-                    c.set_iteration(iteration);
-                    c.mutable_digest()->set_hash(d->hash);
-                    c.mutable_digest()->set_size_bytes(d->size);
-                    c.set_time_unix_ms(NowUnixMs());
-                    *j.mutable_latest_checkpoint() = c;
-                    v1::JobEvent e;
-                    *e.mutable_checkpoint() = c;
-                    ev.push_back(std::move(e));
-                    return Status();
-                });
-                Announce();
-                alog.Line(StrCat("checkpoint at iteration ", iteration, " (blob ", d->hash.substr(0, 12), ")"));
-            };
-            fs::remove_all(out, ec);
-            GROOMLIGHT_ASSIGN_OR_RETURN(stage1::Stage1Result r, pipeline::RunStage1Job(cap, config, out, "groomlightd", control));
-            alog.Line(StrCat("stage 1 done: ", r.iterations_run, " iterations (resumed from ", r.resumed_from, "), held-out ",
-                             r.heldout_psnr_db, " dB, ", r.seconds, " s"));
-        } else {
-            if (job.spec().depends_on_size() != 1) return absl::FailedPreconditionError("spec.depends_on: a stage-2 job needs its stage-1 job");
-            GROOMLIGHT_ASSIGN_OR_RETURN(int64_t dep_id, ParseJobName(job.spec().depends_on(0), "spec.depends_on[0]"));
-            GROOMLIGHT_ASSIGN_OR_RETURN(v1::Job dep, store_.GetJob(dep_id));
-            if (dep.state() != v1::SUCCEEDED) return absl::FailedPreconditionError(StrCat(dep.name(), " has not succeeded"));
-            fs::remove_all(out, ec);
-            for (const v1::Artifact& a : dep.artifacts())
-                GROOMLIGHT_RETURN_IF_ERROR(blobs_.CopyTo({a.digest().hash(), a.digest().size_bytes()}, out / a.path()));
-            config.stage2.checkpoint = job_dir / "stage2.ckpt";
-            stage2::Stage2Control control;
-            control.cancel = &running->interrupt;
-            control.resume = true;  // the candidates of an interrupted attempt are not solved again
-            control.progress = [&](const stage2::Stage2Progress& p) {
-                publish_progress(MakeProgress("stage 2: " + p.phase, p.step, p.total, p.loss, p.heldout_psnr_db, p.elapsed_s, p.eta_s),
-                                 p.step == p.total);
-            };
-            GROOMLIGHT_ASSIGN_OR_RETURN(stage2::Stage2Result r, pipeline::RunStage2Job(cap, config, out, control));
-            alog.Line(StrCat("stage 2 done: ", r.model.config().ToString(), ", held-out ", r.heldout_psnr_stage1_db, " -> ",
-                             r.heldout_psnr_db, " dB, ", r.seconds, " s"));
-        }
-        return Status();
+// The job's configuration and capture, then the adapter of its kind.
+Status JobRunner::RunAttempt(const v1::Job& job, Attempt& at) {
+    pipeline::FitConfig config;
+    if (!job.spec().config_json().empty())
+        GROOMLIGHT_RETURN_IF_ERROR(pipeline::ApplyFitConfigText(job.spec().config_json(), "spec.config_json", config));
+    GROOMLIGHT_ASSIGN_OR_RETURN(v1::Capture cap_row, store_.GetCapture(job.owner(), job.spec().capture()));
+    ContentDigest cd{cap_row.manifest_digest().hash(), cap_row.manifest_digest().size_bytes()};
+    GROOMLIGHT_ASSIGN_OR_RETURN(fs::path cap_dir, captures_.Materialise(cap_row.manifest(), cd));
+    GROOMLIGHT_ASSIGN_OR_RETURN(capture::Capture cap, capture::LoadCapture(cap_dir));
+    std::error_code ec;
+    fs::remove_all(at.out, ec);
+    return job.spec().stage() == v1::STAGE_1 ? RunStage1(job, cap, config, at) : RunStage2(job, cap, config, at);
+}
+
+// Stage 1: resumes from the job's latest checkpoint, and stores each new one as a blob.
+Status JobRunner::RunStage1(const v1::Job& job, const capture::Capture& cap, pipeline::FitConfig& config, Attempt& at) {
+    stage1::Stage1Options& o = config.stage1;
+    o.checkpoint = at.job_dir / "stage1.ckpt";
+    if (o.checkpoint_every == 0) o.checkpoint_every = options_.checkpoint_every;
+    stage1::Stage1Control control;
+    control.cancel = &at.running->interrupt;
+    std::error_code ec;
+    fs::remove(o.checkpoint, ec);
+    if (job.has_latest_checkpoint()) {
+        ContentDigest d{job.latest_checkpoint().digest().hash(), job.latest_checkpoint().digest().size_bytes()};
+        Status copied = blobs_.CopyTo(d, o.checkpoint);
+        control.resume = copied.ok();
+        at.log(copied.ok() ? StrCat("resuming from the checkpoint of iteration ", job.latest_checkpoint().iteration())
+                           : StrCat("checkpoint unusable (", copied.message(), "): starting from iteration 0"));
+    }
+    control.progress = [&](const stage1::Stage1Progress& p) {
+        at.progress(MakeProgress("stage 1", p.iteration, p.total, p.loss, p.heldout_psnr_db, p.elapsed_s, p.eta_s),
+                    p.iteration == p.total || p.heldout_psnr_db != 0);
     };
+    control.checkpointed = [&](int iteration) { StoreCheckpoint(at, o.checkpoint, iteration); };
+    GROOMLIGHT_ASSIGN_OR_RETURN(stage1::Stage1Result r, pipeline::RunStage1Job(cap, config, at.out, "groomlightd", control));
+    at.log(StrCat("stage 1 done: ", r.iterations_run, " iterations (resumed from ", r.resumed_from, "), held-out ",
+                  r.heldout_psnr_db, " dB, ", r.seconds, " s"));
+    return Status();
+}
 
-    Status status;
-    if (options_.threads_per_job > 0) {
-        tbb::task_arena arena(options_.threads_per_job);
-        arena.execute([&] { status = run(); });
-    } else {
-        status = run();
-    }
+void JobRunner::StoreCheckpoint(const Attempt& at, const fs::path& file, int iteration) {
+    auto d = blobs_.PutFile(file);
+    if (!d.ok()) { at.log(StrCat("checkpoint not stored: ", d.status().message())); return; }
+    (void)Mutate(store_, at.id, [&](v1::Job& j, std::vector<v1::JobEvent>& ev) -> Status {
+        if (j.attempt() != at.number) return absl::AbortedError("superseded attempt");
+        v1::Checkpoint c;
+        c.set_iteration(iteration);
+        c.mutable_digest()->set_hash(d->hash);
+        c.mutable_digest()->set_size_bytes(d->size);
+        c.set_time_unix_ms(NowUnixMs());
+        *j.mutable_latest_checkpoint() = c;
+        v1::JobEvent e;
+        *e.mutable_checkpoint() = c;
+        ev.push_back(std::move(e));
+        return Status();
+    });
+    Announce();
+    at.log(StrCat("checkpoint at iteration ", iteration, " (blob ", d->hash.substr(0, 12), ")"));
+}
 
-    if (status.ok()) {
-        // The bundle becomes the job's artifacts (checkpoints excluded).
-        std::vector<v1::Artifact> artifacts;
-        std::error_code ec;
-        for (const auto& e : fs::recursive_directory_iterator(out, ec)) {
-            if (!e.is_regular_file() || e.path().extension() == ".ckpt") continue;
-            auto d = blobs_.PutFile(e.path());
-            if (!d.ok()) { status = d.status(); break; }
-            v1::Artifact a;
-            a.set_path(fs::relative(e.path(), out).generic_string());
-            a.mutable_digest()->set_hash(d->hash);
-            a.mutable_digest()->set_size_bytes(d->size);
-            artifacts.push_back(a);
-        }
-        std::sort(artifacts.begin(), artifacts.end(), [](const auto& a, const auto& b) { return a.path() < b.path(); });
-        if (status.ok()) {
-            job.clear_artifacts();
-            for (auto& a : artifacts) *job.add_artifacts() = a;
-            job.clear_error();
-            (void)Transition(job, v1::SUCCEEDED, "fit finished");
-            alog.Line(StrCat("succeeded: ", artifacts.size(), " artifacts"));
-        }
+// Stage 2: on the bundle of the stage-1 job it depends on.
+Status JobRunner::RunStage2(const v1::Job& job, const capture::Capture& cap, pipeline::FitConfig& config, Attempt& at) {
+    if (job.spec().depends_on_size() != 1) return absl::FailedPreconditionError("spec.depends_on: a stage-2 job needs its stage-1 job");
+    GROOMLIGHT_ASSIGN_OR_RETURN(int64_t dep_id, ParseJobName(job.spec().depends_on(0), "spec.depends_on[0]"));
+    GROOMLIGHT_ASSIGN_OR_RETURN(v1::Job dep, store_.GetJob(dep_id));
+    if (dep.state() != v1::SUCCEEDED) return absl::FailedPreconditionError(StrCat(dep.name(), " has not succeeded"));
+    for (const v1::Artifact& a : dep.artifacts())
+        GROOMLIGHT_RETURN_IF_ERROR(blobs_.CopyTo({a.digest().hash(), a.digest().size_bytes()}, at.out / a.path()));
+    config.stage2.checkpoint = at.job_dir / "stage2.ckpt";
+    stage2::Stage2Control control;
+    control.cancel = &at.running->interrupt;
+    control.resume = true;  // the candidates of an interrupted attempt are not solved again
+    control.progress = [&](const stage2::Stage2Progress& p) {
+        at.progress(MakeProgress("stage 2: " + p.phase, p.step, p.total, p.loss, p.heldout_psnr_db, p.elapsed_s, p.eta_s),
+                    p.step == p.total);
+    };
+    GROOMLIGHT_ASSIGN_OR_RETURN(stage2::Stage2Result r, pipeline::RunStage2Job(cap, config, at.out, control));
+    at.log(StrCat("stage 2 done: ", r.model.config().ToString(), ", held-out ", r.heldout_psnr_stage1_db, " -> ",
+                  r.heldout_psnr_db, " dB, ", r.seconds, " s"));
+    return Status();
+}
+
+// The bundle, read back whole, becomes the job's artifacts; then the job has succeeded.
+Status JobRunner::PublishBundle(v1::Job& job, const Attempt& at) {
+    GROOMLIGHT_RETURN_IF_ERROR(bundle::ReadBundle(at.out).status());
+    std::vector<v1::Artifact> artifacts;
+    for (const std::string& name : bundle::BundleFiles(at.out)) {
+        GROOMLIGHT_ASSIGN_OR_RETURN(ContentDigest d, blobs_.PutFile(at.out / name));
+        v1::Artifact a;
+        a.set_path(name);
+        a.mutable_digest()->set_hash(d.hash);
+        a.mutable_digest()->set_size_bytes(d.size);
+        artifacts.push_back(a);
     }
-    if (!status.ok()) {
-        int why = running->why.load();
-        if (absl::IsCancelled(status) && why != 0) {
-            v1::State to = v1::State(why);
-            std::string reason = to == v1::CANCELLED ? "cancelled" : to == v1::PAUSED ? "paused at its last checkpoint"
-                                                                                     : "server shutting down; resumes from its last checkpoint";
-            (void)Transition(job, to, reason);
-            alog.Line(reason);
-        } else {
-            bool retry = !Permanent(status) && attempt < job.spec().max_attempts();
-            job.mutable_error()->set_code(int(status.code()));
-            job.mutable_error()->set_message(std::string(status.message()));
-            (void)Transition(job, retry ? v1::QUEUED : v1::FAILED,
-                             retry ? StrCat("attempt ", attempt, " failed; retrying from the last checkpoint") : "failed");
-            alog.Line(StrCat("failed: ", status.ToString()));
-            log->warn("{} attempt {} failed: {}", job.name(), attempt, status.ToString());
-        }
+    std::sort(artifacts.begin(), artifacts.end(), [](const auto& a, const auto& b) { return a.path() < b.path(); });
+    job.clear_artifacts();
+    for (auto& a : artifacts) *job.add_artifacts() = a;
+    job.clear_error();
+    (void)Transition(job, v1::SUCCEEDED, "fit finished");
+    at.log(StrCat("succeeded: ", artifacts.size(), " artifacts"));
+    return Status();
+}
+
+// An attempt that stopped: interrupted (cancel, pause, shutdown), retried, or failed.
+void JobRunner::FailOrInterrupt(v1::Job& job, const Attempt& at, const Status& status) {
+    const int why = at.running->why.load();
+    if (absl::IsCancelled(status) && why != 0) {
+        v1::State to = v1::State(why);
+        std::string reason = to == v1::CANCELLED ? "cancelled" : to == v1::PAUSED ? "paused at its last checkpoint"
+                                                                                 : "server shutting down; resumes from its last checkpoint";
+        (void)Transition(job, to, reason);
+        at.log(reason);
+        return;
     }
-    {
-        std::lock_guard lock(mu_);
-        running_.erase(id);
-    }
-    ReconcileDependencies();
-    Notify();
+    const bool retry = !Permanent(status) && at.number < job.spec().max_attempts();
+    job.mutable_error()->set_code(int(status.code()));
+    job.mutable_error()->set_message(std::string(status.message()));
+    (void)Transition(job, retry ? v1::QUEUED : v1::FAILED,
+                     retry ? StrCat("attempt ", at.number, " failed; retrying from the last checkpoint") : "failed");
+    at.log(StrCat("failed: ", status.ToString()));
+    GetLogger("server.jobs")->warn("{} attempt {} failed: {}", job.name(), at.number, status.ToString());
 }
 
 void JobRunner::ReconcileDependencies() {

@@ -7,6 +7,7 @@
 #include <atomic>
 #include <condition_variable>
 #include <filesystem>
+#include <functional>
 #include <map>
 #include <memory>
 #include <mutex>
@@ -19,6 +20,13 @@
 #include "server/blob_store.h"
 #include "server/capture_library.h"
 #include "server/state_store.h"
+
+namespace groomlight::capture {
+struct Capture;
+}
+namespace groomlight::pipeline {
+struct FitConfig;
+}
 
 namespace groomlight::server {
 
@@ -63,8 +71,17 @@ private:
     };
     std::shared_ptr<Running> RunningOf(int64_t id);  ///< null when the job is not on a worker
     void WorkerLoop(v1::Stage stage);
-    bool ClaimNext(v1::Stage stage, v1::Job& job);
-    void RunJob(v1::Job job);
+    bool ClaimNext(v1::Stage stage, v1::Job& job, int64_t& id);
+    struct Attempt;
+    void RunJob(v1::Job job, int64_t id);
+    std::function<void(const v1::Progress&, bool)> ThrottledProgress(const Attempt& attempt);
+    Status RunAttempt(const v1::Job& job, Attempt& attempt);
+    // One adapter per job kind.
+    Status RunStage1(const v1::Job& job, const capture::Capture& cap, pipeline::FitConfig& config, Attempt& attempt);
+    Status RunStage2(const v1::Job& job, const capture::Capture& cap, pipeline::FitConfig& config, Attempt& attempt);
+    void StoreCheckpoint(const Attempt& attempt, const std::filesystem::path& file, int iteration);
+    Status PublishBundle(v1::Job& job, const Attempt& attempt);
+    void FailOrInterrupt(v1::Job& job, const Attempt& attempt, const Status& status);
     /// Moves WAITING_DEPENDENCY jobs whose dependency finished to QUEUED, or FAILED.
     void ReconcileDependencies();
     Status Transition(v1::Job& job, v1::State to, const std::string& reason, std::vector<v1::JobEvent> extra = {});

@@ -241,6 +241,36 @@ private:
     ServiceContext& ctx_;
 };
 
+// The one admission check of a job: its spec, its configuration (parsed as the worker will),
+// its capture and dependency, and the principal's queue limit. Returns the state it starts in.
+StatusOr<v1::State> AdmitJob(ServiceContext& ctx, const std::string& principal, const v1::JobSpec& spec) {
+    if (spec.stage() != v1::STAGE_1 && spec.stage() != v1::STAGE_2) return absl::InvalidArgumentError("spec.stage: STAGE_1 or STAGE_2");
+    if (spec.max_attempts() < 0 || spec.max_attempts() > 100) return absl::InvalidArgumentError("spec.max_attempts: 0 (default) to 100");
+    if (spec.config_json().size() > 65536) return absl::ResourceExhaustedError("spec.config_json: at most 64 KiB");
+    if (!ctx.store->GetCapture(principal, spec.capture()).ok())
+        return absl::InvalidArgumentError(StrCat("spec.capture: '", spec.capture(), "' not found (create it with CreateCapture)"));
+    pipeline::FitConfig config;
+    if (!spec.config_json().empty()) GROOMLIGHT_RETURN_IF_ERROR(pipeline::ApplyFitConfigText(spec.config_json(), "spec.config_json", config));
+    v1::State initial = v1::QUEUED;
+    if (spec.stage() == v1::STAGE_2) {
+        if (spec.depends_on_size() != 1) return absl::InvalidArgumentError("spec.depends_on: a stage-2 job depends on exactly one stage-1 job");
+        auto dep = OwnedJob(*ctx.store, principal, spec.depends_on(0), "spec.depends_on[0]");
+        if (!dep.ok()) return absl::InvalidArgumentError(StrCat("spec.depends_on[0]: ", dep.status().message()));
+        if (dep->spec().stage() != v1::STAGE_1) return absl::InvalidArgumentError("spec.depends_on[0]: not a stage-1 job");
+        if (dep->spec().capture() != spec.capture()) return absl::InvalidArgumentError("spec.depends_on[0]: fitted another capture");
+        if (dep->state() == v1::FAILED || dep->state() == v1::CANCELLED)
+            return absl::FailedPreconditionError(StrCat("spec.depends_on[0]: ", dep->name(), " is ", v1::State_Name(dep->state())));
+        if (dep->state() != v1::SUCCEEDED) initial = v1::WAITING_DEPENDENCY;
+    } else if (spec.depends_on_size() != 0) {
+        return absl::InvalidArgumentError("spec.depends_on: stage-1 jobs depend on nothing");
+    }
+    GROOMLIGHT_ASSIGN_OR_RETURN(int64_t queued, ctx.store->CountQueued(principal));
+    if (queued >= ctx.limits.max_queued_jobs_per_principal)
+        return absl::ResourceExhaustedError(StrCat("principal:", principal, " has ", queued, " queued jobs; the limit is ",
+                                                   ctx.limits.max_queued_jobs_per_principal));
+    return initial;
+}
+
 class JobsService final : public v1::Jobs::Service {
 public:
     explicit JobsService(ServiceContext& ctx) : ctx_(ctx) {}
@@ -249,36 +279,12 @@ public:
         GL_AUTH(principal);
         if (ctx_.draining && ctx_.draining->load()) return ToGrpc(absl::UnavailableError("server is shutting down; retry later"));
         const v1::JobSpec& spec = req->spec();
-        if (spec.stage() != v1::STAGE_1 && spec.stage() != v1::STAGE_2)
-            return ToGrpc(absl::InvalidArgumentError("spec.stage: STAGE_1 or STAGE_2"));
-        if (spec.max_attempts() < 0 || spec.max_attempts() > 100) return ToGrpc(absl::InvalidArgumentError("spec.max_attempts: 0 (default) to 100"));
-        if (spec.config_json().size() > 65536) return ToGrpc(absl::ResourceExhaustedError("spec.config_json: at most 64 KiB"));
-        if (!ctx_.store->GetCapture(principal, spec.capture()).ok())
-            return ToGrpc(absl::InvalidArgumentError(StrCat("spec.capture: '", spec.capture(), "' not found (create it with CreateCapture)")));
-        pipeline::FitConfig config;
-        if (!spec.config_json().empty()) GL_TRY(pipeline::ApplyFitConfigText(spec.config_json(), "spec.config_json", config));
-        v1::State initial = v1::QUEUED;
-        if (spec.stage() == v1::STAGE_2) {
-            if (spec.depends_on_size() != 1) return ToGrpc(absl::InvalidArgumentError("spec.depends_on: a stage-2 job depends on exactly one stage-1 job"));
-            auto dep = OwnedJob(*ctx_.store, principal, spec.depends_on(0), "spec.depends_on[0]");
-            if (!dep.ok()) return ToGrpc(absl::InvalidArgumentError(StrCat("spec.depends_on[0]: ", dep.status().message())));
-            if (dep->spec().stage() != v1::STAGE_1) return ToGrpc(absl::InvalidArgumentError("spec.depends_on[0]: not a stage-1 job"));
-            if (dep->spec().capture() != spec.capture()) return ToGrpc(absl::InvalidArgumentError("spec.depends_on[0]: fitted another capture"));
-            if (dep->state() == v1::FAILED || dep->state() == v1::CANCELLED)
-                return ToGrpc(absl::FailedPreconditionError(StrCat("spec.depends_on[0]: ", dep->name(), " is ", v1::State_Name(dep->state()))));
-            if (dep->state() != v1::SUCCEEDED) initial = v1::WAITING_DEPENDENCY;
-        } else if (spec.depends_on_size() != 0) {
-            return ToGrpc(absl::InvalidArgumentError("spec.depends_on: stage-1 jobs depend on nothing"));
-        }
-        auto queued = ctx_.store->CountQueued(principal);
-        if (!queued.ok()) return ToGrpc(queued.status());
-        if (*queued >= ctx_.limits.max_queued_jobs_per_principal)
-            return ToGrpc(absl::ResourceExhaustedError(StrCat("principal:", principal, " has ", *queued, " queued jobs; the limit is ",
-                                                              ctx_.limits.max_queued_jobs_per_principal)));
+        auto initial = AdmitJob(ctx_, principal, spec);
+        if (!initial.ok()) return ToGrpc(initial.status());
         v1::Job job;
         *job.mutable_spec() = spec;
         if (spec.max_attempts() == 0) job.mutable_spec()->set_max_attempts(3);  // the effective value is reported back
-        job.set_state(initial);
+        job.set_state(*initial);
         job.set_owner(principal);
         job.set_create_time_unix_ms(NowUnixMs());
         if (req->validate_only()) {

@@ -13,7 +13,7 @@
 #include "core/base/strings.h"
 #include "core/bsdf/chiang_hair.h"
 #include "core/capture/manifest.h"
-#include "core/stage1/appearance_assets.h"
+#include "core/bundle/asset_bundle.h"
 #include "core/stage1/stage1_fit.h"
 #include "core/geometry/scalp_map.h"
 #include "core/stage2/stage2_fit.h"
@@ -31,144 +31,151 @@ struct EditArgs {
     int png_scale = 32;
 };
 
-int RunEdit(const EditArgs& a) {
-    auto s1 = stage1::ReadStage1Assets(a.assets);
-    if (!s1.ok()) return ReportError(s1.status());
-    if (!a.export_png.empty()) {
-        Status w = capture::WritePng(a.export_png, apply::ScalpAbsorptionImage(s1->params, a.png_scale));
-        if (!w.ok()) return ReportError(w);
-        std::cout << "wrote " << a.export_png << ": exp(-sigma_a) over the scalp (x = u, y = v), " << s1->params.sigma_size().width << " x "
-                  << s1->params.sigma_size().height << " texels of " << a.png_scale << " pixels; paint white where an edit applies and "
-                  << "give it to --mask\n";
-        return 0;
+int ExportScalpPng(const EditArgs& a, const stage1::Stage1Params& params) {
+    Status w = capture::WritePng(a.export_png, apply::ScalpAbsorptionImage(params, a.png_scale));
+    if (!w.ok()) return ReportError(w);
+    std::cout << "wrote " << a.export_png << ": exp(-sigma_a) over the scalp (x = u, y = v), " << params.sigma_size().width << " x "
+              << params.sigma_size().height << " texels of " << a.png_scale << " pixels; paint white where an edit applies and "
+              << "give it to --mask\n";
+    return 0;
+}
+
+// --set and --scale.
+StatusOr<apply::MaterialEdit> ParseParameterEdits(const EditArgs& a) {
+    apply::MaterialEdit edit;
+    for (const auto& [texts, scale] : {std::pair{&a.sets, false}, std::pair{&a.scales, true}}) {
+        for (const std::string& t : *texts) {
+            auto e = apply::ParseParameterEdit(t, scale);
+            if (!e.ok()) return absl::InvalidArgumentError(StrCat(scale ? "--scale " : "--set ", e.status().message()));
+            edit.parameters.push_back(*e);
+        }
     }
+    return edit;
+}
+
+// --melanin or --rgb, --mask and --residual.
+StatusOr<apply::MaterialEdit> ParseColourEdit(const EditArgs& a, const stage1::Stage1Params& params) {
+    apply::MaterialEdit edit;
+    if (!a.melanin.empty()) {
+        auto sa = bsdf::SigmaAFromConcentration(std::max(0.0, a.melanin[0]), std::max(0.0, a.melanin[1]));
+        edit.sigma_a = Vec3d(sa.x, sa.y, sa.z);
+    }
+    if (!a.rgb.empty()) {
+        for (double c : a.rgb) if (!(c > 0 && c <= 1)) return absl::InvalidArgumentError("--rgb: each value must be in (0, 1]");
+        auto sa = bsdf::SigmaAFromReflectance(bsdf::Rgb<double>(a.rgb[0], a.rgb[1], a.rgb[2]), params.beta_n());
+        edit.sigma_a = Vec3d(sa.x, sa.y, sa.z);
+    }
+    if (!a.mask.empty()) {
+        GROOMLIGHT_ASSIGN_OR_RETURN(edit.scalp_mask, capture::ReadMask(a.mask));
+    }
+    if (a.residual == "keep") edit.residual_scale = 1;
+    else if (a.residual == "drop") edit.residual_scale = 0;
+    else {
+        try { edit.residual_scale = std::stod(a.residual); } catch (const std::exception&) {
+            return absl::InvalidArgumentError(StrCat("--residual: '", a.residual, "' is not keep, drop or a scale factor"));
+        }
+    }
+    return edit;
+}
+
+// --strand-ids and --box on the capture's groom, sorted and without repeats.
+StatusOr<std::vector<uint32_t>> SelectStrands(const EditArgs& a, const geometry::StrandSet& strands) {
+    std::vector<uint32_t> ids;
+    if (!a.strand_ids.empty()) {
+        auto parsed = apply::ParseStrandIds(a.strand_ids, strands.num_strands());
+        if (!parsed.ok()) return absl::InvalidArgumentError(StrCat("--strand-ids: ", parsed.status().message()));
+        ids = *parsed;
+    }
+    if (!a.box.empty()) {
+        std::vector<uint32_t> in_box = apply::StrandsRootedIn(strands, Vec3d(a.box[0], a.box[1], a.box[2]), Vec3d(a.box[3], a.box[4], a.box[5]));
+        ids.insert(ids.end(), in_box.begin(), in_box.end());
+        std::sort(ids.begin(), ids.end());
+        ids.erase(std::unique(ids.begin(), ids.end()), ids.end());
+    }
+    if (ids.empty()) return absl::InvalidArgumentError("the strand selection is empty (no ids, or no root in --box)");
+    return ids;
+}
+
+// A strand selection: its new absorption is kept per strand (the volume is left as it is), and
+// the residual is scaled on the selected carrying strands. The colour edit is used up. Returns
+// the number of carrying strands scaled.
+StatusOr<size_t> ApplyStrandSelection(const EditArgs& a, apply::MaterialEdit& colour, bundle::AssetBundle& b) {
+    if (!colour.sigma_a) return absl::InvalidArgumentError("--strand-ids/--box recolour: give --melanin or --rgb");
+    if (colour.scalp_mask) return absl::InvalidArgumentError("give --mask or a strand selection, not both");
+    if (a.capture.empty()) return absl::InvalidArgumentError("--strand-ids/--box need --capture (the groom the ids and the box refer to)");
+    GROOMLIGHT_ASSIGN_OR_RETURN(scene::CaptureGroom groom, scene::LoadCaptureGroom(a.capture));
+    const geometry::StrandSet& strands = groom.scene.strands;
+    GROOMLIGHT_ASSIGN_OR_RETURN(std::vector<uint32_t> ids, SelectStrands(a, strands));
+    if (!b.strand_absorption) b.strand_absorption = bundle::StrandAbsorption{strands.num_strands(), {}};
+    if (b.strand_absorption->strands != strands.num_strands())
+        return absl::InvalidArgumentError(StrCat("the bundle's strand edits are for ", b.strand_absorption->strands,
+                                                 " strands; the capture has ", strands.num_strands()));
+    for (uint32_t id : ids) b.strand_absorption->sigma_a[id] = *colour.sigma_a;
+    size_t scaled = 0;
+    stage2::ResidualModel* residual = b.residual && b.residual->model ? &*b.residual->model : nullptr;
+    if (residual && colour.residual_scale != 1) {
+        std::vector<uint32_t> carriers = apply::ResidualCarriers(strands, groom.capture.hair.radius, residual->config());
+        std::vector<double> selected(carriers.size(), 0.0);
+        for (size_t j = 0; j < carriers.size(); ++j) selected[j] = std::binary_search(ids.begin(), ids.end(), carriers[j]) ? 1.0 : 0.0;
+        scaled = apply::ScaleResidualStrands(*residual, selected, colour.residual_scale);
+    }
+    colour.sigma_a.reset();
+    colour.residual_scale = 1;  // done here, for the selection alone
+    std::cout << ids.size() << " strands selected (" << scaled << " of them carry the residual)\n";
+    return scaled;
+}
+
+// The carrying strands' roots on the scalp, from the capture the bundle was fitted on.
+StatusOr<std::vector<Vec2f>> ResidualRootsOnScalp(const EditArgs& a, const stage2::ResidualModel& residual) {
+    if (a.capture.empty()) return absl::InvalidArgumentError("--residual with --mask needs --capture (to place the residual's strands on the scalp)");
+    GROOMLIGHT_ASSIGN_OR_RETURN(scene::CaptureGroom groom, scene::LoadCaptureGroom(a.capture));
+    const geometry::StrandSet& strands = groom.scene.strands;
+    return groom.map.MapRoots(apply::StrandRoots(strands, apply::ResidualCarriers(strands, groom.capture.hair.radius, residual.config())));
+}
+
+int RunEdit(const EditArgs& a) {
+    auto read = bundle::ReadBundle(a.assets);
+    if (!read.ok()) return ReportError(read.status());
+    bundle::AssetBundle b = std::move(*read);
+    if (!a.export_png.empty()) return ExportScalpPng(a, b.stage1);
     if (a.out.empty()) return ReportError(absl::InvalidArgumentError("edit: give -o OUT (a new bundle) or --export-scalp-png FILE"));
     std::error_code ec;
     if (fs::exists(a.out) && fs::equivalent(a.out, a.assets, ec))
         return ReportError(absl::InvalidArgumentError("edit: -o must be a new bundle: the original is never modified"));
-    std::optional<stage2::ResidualModel> residual;
-    if (auto r = stage2::ReadStage2Assets(a.assets); r.ok()) residual = std::move(r->model);
-    else if (!absl::IsNotFound(r.status())) return ReportError(r.status());
 
     // Everything parsed and checked before anything is written.
-    apply::MaterialEdit params_edit, colour_edit;
-    for (const std::string& t : a.sets) {
-        auto e = apply::ParseParameterEdit(t, false);
-        if (!e.ok()) return ReportError(absl::InvalidArgumentError(StrCat("--set ", e.status().message())));
-        params_edit.parameters.push_back(*e);
-    }
-    for (const std::string& t : a.scales) {
-        auto e = apply::ParseParameterEdit(t, true);
-        if (!e.ok()) return ReportError(absl::InvalidArgumentError(StrCat("--scale ", e.status().message())));
-        params_edit.parameters.push_back(*e);
-    }
-    stage1::Stage1Params params = s1->params;
-    auto applied = apply::ApplyMaterialEdit(params_edit, params, nullptr, {});
-    if (!applied.ok()) return ReportError(applied.status());
-    if (!a.melanin.empty()) {
-        auto sa = bsdf::SigmaAFromConcentration(std::max(0.0, a.melanin[0]), std::max(0.0, a.melanin[1]));
-        colour_edit.sigma_a = Vec3d(sa.x, sa.y, sa.z);
-    }
-    if (!a.rgb.empty()) {
-        for (double c : a.rgb) if (!(c > 0 && c <= 1)) return ReportError(absl::InvalidArgumentError("--rgb: each value must be in (0, 1]"));
-        auto sa = bsdf::SigmaAFromReflectance(bsdf::Rgb<double>(a.rgb[0], a.rgb[1], a.rgb[2]), params.beta_n());
-        colour_edit.sigma_a = Vec3d(sa.x, sa.y, sa.z);
-    }
-    if (!a.mask.empty()) {
-        auto m = capture::ReadMask(a.mask);
-        if (!m.ok()) return ReportError(m.status());
-        colour_edit.scalp_mask = std::move(*m);
-    }
-    if (a.residual == "keep") colour_edit.residual_scale = 1;
-    else if (a.residual == "drop") colour_edit.residual_scale = 0;
-    else {
-        try { colour_edit.residual_scale = std::stod(a.residual); } catch (const std::exception&) {
-            return ReportError(absl::InvalidArgumentError(StrCat("--residual: '", a.residual, "' is not keep, drop or a scale factor")));
-        }
-    }
-    // A strand selection: its new absorption is kept per strand (the volume is left as it is),
-    // and the residual is scaled on the selected carrying strands.
-    const bool by_strands = !a.strand_ids.empty() || !a.box.empty();
-    std::optional<apply::StrandAbsorption> strand_edits;
-    if (auto existing = apply::ReadStrandAbsorption(a.assets); !existing.ok()) return ReportError(existing.status());
-    else strand_edits = std::move(*existing);
+    auto params_edit = ParseParameterEdits(a);
+    if (!params_edit.ok()) return ReportError(params_edit.status());
+    if (auto applied = apply::ApplyMaterialEdit(*params_edit, b.stage1, nullptr, {}); !applied.ok()) return ReportError(applied.status());
+    auto colour_edit = ParseColourEdit(a, b.stage1);
+    if (!colour_edit.ok()) return ReportError(colour_edit.status());
     size_t residual_selected = 0;
-    if (by_strands) {
-        if (!colour_edit.sigma_a) return ReportError(absl::InvalidArgumentError("--strand-ids/--box recolour: give --melanin or --rgb"));
-        if (colour_edit.scalp_mask) return ReportError(absl::InvalidArgumentError("give --mask or a strand selection, not both"));
-        if (a.capture.empty()) return ReportError(absl::InvalidArgumentError("--strand-ids/--box need --capture (the groom the ids and the box refer to)"));
-        auto groom = scene::LoadCaptureGroom(a.capture);
-        if (!groom.ok()) return ReportError(groom.status());
-        const geometry::StrandSet& strands = groom->scene.strands;
-        std::vector<uint32_t> ids;
-        if (!a.strand_ids.empty()) {
-            auto parsed = apply::ParseStrandIds(a.strand_ids, strands.num_strands());
-            if (!parsed.ok()) return ReportError(absl::InvalidArgumentError(StrCat("--strand-ids: ", parsed.status().message())));
-            ids = *parsed;
-        }
-        if (!a.box.empty()) {
-            std::vector<uint32_t> in_box = apply::StrandsRootedIn(strands, Vec3d(a.box[0], a.box[1], a.box[2]), Vec3d(a.box[3], a.box[4], a.box[5]));
-            ids.insert(ids.end(), in_box.begin(), in_box.end());
-            std::sort(ids.begin(), ids.end());
-            ids.erase(std::unique(ids.begin(), ids.end()), ids.end());
-        }
-        if (ids.empty()) return ReportError(absl::InvalidArgumentError("the strand selection is empty (no ids, or no root in --box)"));
-        if (!strand_edits) strand_edits = apply::StrandAbsorption{strands.num_strands(), {}};
-        if (strand_edits->strands != strands.num_strands())
-            return ReportError(absl::InvalidArgumentError(StrCat("the bundle's strand edits are for ", strand_edits->strands, " strands; the capture has ", strands.num_strands())));
-        for (uint32_t id : ids) strand_edits->sigma_a[id] = *colour_edit.sigma_a;
-        if (residual && colour_edit.residual_scale != 1) {
-            std::vector<uint32_t> carriers = apply::ResidualCarriers(strands, groom->capture.hair.radius, residual->config());
-            std::vector<double> selected(carriers.size(), 0.0);
-            for (size_t j = 0; j < carriers.size(); ++j) selected[j] = std::binary_search(ids.begin(), ids.end(), carriers[j]) ? 1.0 : 0.0;
-            residual_selected = apply::ScaleResidualStrands(*residual, selected, colour_edit.residual_scale);
-        }
-        colour_edit.sigma_a.reset();
-        colour_edit.residual_scale = 1;  // done above, for the selection alone
-        std::cout << ids.size() << " strands selected (" << residual_selected << " of them carry the residual)\n";
+    if (!a.strand_ids.empty() || !a.box.empty()) {
+        auto scaled = ApplyStrandSelection(a, *colour_edit, b);
+        if (!scaled.ok()) return ReportError(scaled.status());
+        residual_selected = *scaled;
     }
-    bool whole_residual_dropped = residual && colour_edit.residual_scale == 0 && !colour_edit.scalp_mask;
+    stage2::ResidualModel* residual = b.residual && b.residual->model ? &*b.residual->model : nullptr;
+    const bool whole_residual_dropped = residual && colour_edit->residual_scale == 0 && !colour_edit->scalp_mask;
     std::vector<Vec2f> root_uv;
-    if (residual && colour_edit.scalp_mask && colour_edit.residual_scale != 1) {
-        // The carrying strands' roots on the scalp, from the capture the bundle was fitted on.
-        if (a.capture.empty()) return ReportError(absl::InvalidArgumentError("--residual with --mask needs --capture (to place the residual's strands on the scalp)"));
-        auto groom = scene::LoadCaptureGroom(a.capture);
-        if (!groom.ok()) return ReportError(groom.status());
-        const geometry::StrandSet& strands = groom->scene.strands;
-        root_uv = groom->map.MapRoots(apply::StrandRoots(strands, apply::ResidualCarriers(strands, groom->capture.hair.radius, residual->config())));
+    if (residual && colour_edit->scalp_mask && colour_edit->residual_scale != 1) {
+        auto roots = ResidualRootsOnScalp(a, *residual);
+        if (!roots.ok()) return ReportError(roots.status());
+        root_uv = std::move(*roots);
     }
-    auto report = apply::ApplyMaterialEdit(colour_edit, params, whole_residual_dropped ? nullptr : (residual ? &*residual : nullptr), root_uv);
+    auto report = apply::ApplyMaterialEdit(*colour_edit, b.stage1, whole_residual_dropped ? nullptr : residual, root_uv);
     if (!report.ok()) return ReportError(report.status());
 
     // The new bundle: the original's record, the edited stage 1, the residual as the flag says.
-    fs::create_directories(a.out, ec);
-    if (ec) return ReportError(absl::PermissionDeniedError(StrCat("cannot create '", a.out, "': ", ec.message())));
-    fs::copy_file(fs::path(a.assets) / "appearance.json", fs::path(a.out) / "appearance.json", fs::copy_options::overwrite_existing, ec);
-    if (ec) return ReportError(absl::PermissionDeniedError(StrCat("cannot write '", a.out, "/appearance.json': ", ec.message())));
     json record = {{"from", fs::absolute(a.assets).string()}, {"set", a.sets}, {"scale", a.scales}, {"residual", a.residual},
                    {"mask", a.mask}, {"texels_recoloured", report->texels_changed}, {"residual_strands_scaled", report->residual_strands_scaled + residual_selected},
                    {"strand_ids", a.strand_ids}, {"box", a.box}};
-    if (colour_edit.sigma_a) record["sigma_a"] = {colour_edit.sigma_a->x, colour_edit.sigma_a->y, colour_edit.sigma_a->z};
-    Status w = stage1::WriteStage1Assets(a.out, params, s1->light_ids, json{{"edit", record}}.dump());
+    if (colour_edit->sigma_a) record["sigma_a"] = {colour_edit->sigma_a->x, colour_edit->sigma_a->y, colour_edit->sigma_a->z};
+    if (whole_residual_dropped) b.residual = bundle::Residual{std::nullopt, false, R"({"reason": "dropped by groomlight edit --residual drop"})"};
+    Status w = b.Merge(json{{"edit", record}}.dump());
+    if (w.ok()) w = bundle::WriteBundle(a.out, b);
     if (!w.ok()) return ReportError(w);
-    fs::remove(fs::path(a.out) / apply::kStrandAbsorptionFile, ec);
-    if (strand_edits) {
-        w = apply::WriteStrandAbsorption(a.out, *strand_edits);
-        if (!w.ok()) return ReportError(w);
-    }
-    fs::remove(fs::path(a.out) / "residual.bin", ec);
-    if (residual && !whole_residual_dropped) {
-        w = stage2::WriteResidual(fs::path(a.out) / "residual.bin", *residual);
-        if (!w.ok()) return ReportError(w);
-    } else if (whole_residual_dropped) {
-        auto bytes = ReadFileBytes(fs::path(a.out) / "appearance.json");
-        if (!bytes.ok()) return ReportError(bytes.status());
-        json doc = json::parse(bytes->begin(), bytes->end(), nullptr, false);
-        doc["residual"] = {{"dropped", true}, {"reason", "dropped by groomlight edit --residual drop"}};
-        std::string text = doc.dump(2);
-        w = WriteFileBytesAtomically(fs::path(a.out) / "appearance.json", text.data(), text.size());
-        if (!w.ok()) return ReportError(w);
-    }
+    const stage1::Stage1Params& params = b.stage1;
     std::cout << "wrote " << a.out << ": beta_m " << params.beta_m() << ", beta_n " << params.beta_n() << ", alpha " << params.alpha_degrees()
               << ", eta " << params.eta() << "; " << report->texels_changed << " absorption texels recoloured; residual "
               << (!residual ? "none" : whole_residual_dropped ? "dropped" : StrCat(report->residual_strands_scaled + residual_selected, " carrying strands scaled"))

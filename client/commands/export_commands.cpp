@@ -8,7 +8,7 @@
 #include "core/base/strings.h"
 #include "core/capture/manifest.h"
 #include "core/evaluation/fitted_bundle.h"
-#include "core/stage1/appearance_assets.h"
+#include "core/bundle/asset_bundle.h"
 #include "core/stage1/stage1_fit.h"
 #include "core/geometry/scalp_map.h"
 #include "core/pbrt/pbrt_export.h"
@@ -27,12 +27,12 @@ struct ExportArgs {
 int RunExportPbrt(const ExportArgs& a) {
     auto groom = scene::LoadCaptureGroom(a.capture);
     if (!groom.ok()) return ReportError(groom.status());
-    auto assets = stage1::ReadStage1Assets(a.assets);
+    auto assets = bundle::ReadBundle(a.assets);
     if (!assets.ok()) return ReportError(assets.status());
     const capture::Capture* cap = &groom->capture;
     const scene::CaptureScene* scene = &groom->scene;
     // The volumes are looked up by the scalp map of the capture's groom, as in the fit.
-    auto material_or = evaluation::BundleMaterial(a.assets, assets->params, *groom);
+    auto material_or = evaluation::BundleMaterial(*assets, *groom);
     if (!material_or.ok()) return ReportError(material_or.status());
     const render::HairMaterial& material = *material_or;
 
@@ -65,7 +65,7 @@ int RunExportPbrt(const ExportArgs& a) {
               << "material's is " << report->max_sigma_a_error << "\n";
     if (a.volumes) {
         fs::path dir = fs::path(a.out).parent_path();
-        for (const char* name : {"sigma_a.exr", "rotation.exr"}) {
+        for (const char* name : {bundle::kSigmaFile, bundle::kRotationFile}) {
             fs::path from = fs::path(a.assets) / name, to = dir / (fs::path(a.out).stem().string() + "_" + name);
             std::error_code ec;
             fs::copy_file(from, to, fs::copy_options::overwrite_existing, ec);

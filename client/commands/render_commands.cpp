@@ -15,7 +15,7 @@
 #include "core/capture/manifest.h"
 #include "core/apply/groom_transfer.h"
 #include "core/apply/strand_edits.h"
-#include "core/stage1/appearance_assets.h"
+#include "core/bundle/asset_bundle.h"
 #include "core/geometry/scalp_map.h"
 #include "core/geometry/strand_io.h"
 #include "core/render/path_tracer.h"
@@ -159,25 +159,25 @@ int RunRender(const RenderArgs& a) {
         strands = std::move(*s);
     }
     // Fitted assets: the volumes are looked up by the scalp map of the full groom (as in the fit).
-    std::optional<stage1::Stage1Assets> assets;
+    std::optional<bundle::AssetBundle> assets;
     std::optional<render::HairMaterial> transferred;
-    std::optional<stage2::Stage2Assets> residual;
+    std::optional<stage2::ResidualModel> residual;
+    bool residual_only = false;  // a GaussianHair-like bundle has no BSDF: its image is the residual alone
     std::vector<Vec3f> point_uvw;
     if (!a.assets.empty()) {
-        auto read = stage1::ReadStage1Assets(a.assets);
+        auto read = bundle::ReadBundle(a.assets);
         if (!read.ok()) return ReportError(read.status());
         assets = std::move(*read);
-        if (!a.no_residual) {
-            auto r = stage2::ReadStage2Assets(a.assets);
-            if (r.ok()) residual = std::move(*r);
-            else if (!absl::IsNotFound(r.status())) return ReportError(r.status());
+        if (!a.no_residual && assets->residual && assets->residual->model) {
+            residual = std::move(assets->residual->model);
+            residual_only = assets->residual->whole_image;
         }
         if (capture_strands) {
-            auto t = apply::TransferAppearance(assets->params, residual ? &residual->model : nullptr, *capture_strands,
+            auto t = apply::TransferAppearance(assets->stage1, residual ? &*residual : nullptr, *capture_strands,
                                                head ? &*head : nullptr, strands, radius);
             if (!t.ok()) return ReportError(t.status());
             transferred = std::move(t->material);
-            if (residual) residual->model = std::move(*t->residual);
+            if (residual) residual = std::move(*t->residual);
             if (!a.quiet)
                 std::cerr << (t->same_topology ? "the capture's groom in another pose: its appearance point for point\n"
                                                : StrCat("another groom: appearance by root position on the capture's scalp map",
@@ -255,14 +255,13 @@ int RunRender(const RenderArgs& a) {
     material.alpha_degrees = float(a.alpha);
     material.eta = float(a.eta);
     if (assets) {
-        material = transferred ? *transferred : assets->params.ToMaterial(point_uvw);
+        material = transferred ? *transferred : assets->stage1.ToMaterial(point_uvw);
         // Strand-selection edits (groomlight edit --strand-ids/--box) belong to the capture's groom.
-        auto edits = apply::ReadStrandAbsorption(a.assets);
-        if (!edits.ok()) return ReportError(edits.status());
-        if (*edits && (!capture_strands || apply::SameTopology(*capture_strands, strands))) {
-            Status st = apply::ApplyStrandAbsorption(**edits, strands, material);
+        const auto& edits = assets->strand_absorption;
+        if (edits && (!capture_strands || apply::SameTopology(*capture_strands, strands))) {
+            Status st = apply::ApplyStrandAbsorption(*edits, strands, material);
             if (!st.ok()) return ReportError(st);
-        } else if (*edits) {
+        } else if (edits) {
             std::cerr << "warning: the bundle's per-strand edits belong to the capture's groom; another groom gets the volume's colour\n";
         }
     }
@@ -315,8 +314,6 @@ int RunRender(const RenderArgs& a) {
         std::string exr = FramePath(a.out_exr, k, a.turntable), png = png_path.empty() ? "" : FramePath(png_path, k, a.turntable);
         if (a.turntable && !a.quiet) std::cerr << "frame " << k + 1 << "/" << frames << "\n";
         render::RenderStats stats;
-        // A GaussianHair-like bundle has no BSDF: its image is the residual alone.
-        const bool residual_only = residual && residual->whole_image;
         auto image = residual_only ? StatusOr<capture::Image>(capture::Image(frame_camera.width, frame_camera.height, 4))
                                    : render::RenderImage(**scene, material, frame_camera, frame_lighting, settings, &stats, control);
         if (!a.quiet && !residual_only) std::cerr << "\n";
@@ -326,7 +323,7 @@ int RunRender(const RenderArgs& a) {
             stage2::ResidualLighting rl;
             rl.point_lights = frame_lighting.point_lights;
             rl.environment = frame_lighting.environment;
-            auto res = stage2::RenderResidual(residual->model, strands, radius, frame_camera, rl, scene->get());
+            auto res = stage2::RenderResidual(*residual, strands, radius, frame_camera, rl, scene->get());
             if (!res.ok()) return ReportError(res.status());
             stage2::AddResidual(*image, *res);
         }

@@ -1,7 +1,7 @@
 add_library(groomlight_apply groom_transfer.cpp material_edit.cpp strand_edits.cpp)
 add_library(groomlight::apply ALIAS groomlight_apply)
 target_link_libraries(groomlight_apply
-  PUBLIC groomlight::scene groomlight::stage1 groomlight::stage2 groomlight::geometry groomlight::render
+  PUBLIC groomlight::bundle groomlight::scene groomlight::stage1 groomlight::stage2 groomlight::geometry groomlight::render
   PRIVATE groomlight::splat nlohmann_json::nlohmann_json groomlight_warnings)
 
 if(GROOMLIGHT_BUILD_TESTS)

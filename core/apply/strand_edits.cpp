@@ -3,49 +3,9 @@
 #include <algorithm>
 #include <cmath>
 
-#include <nlohmann/json.hpp>
-
-#include "core/base/binary_reader.h"
 #include "core/base/strings.h"
 
 namespace groomlight::apply {
-
-namespace {
-using nlohmann::json;
-constexpr char kFormat[] = "groomlight.strand-absorption/1";
-}  // namespace
-
-StatusOr<std::optional<StrandAbsorption>> ReadStrandAbsorption(const std::filesystem::path& bundle) {
-    std::filesystem::path file = bundle / kStrandAbsorptionFile;
-    if (!std::filesystem::exists(file)) return std::optional<StrandAbsorption>();
-    GROOMLIGHT_ASSIGN_OR_RETURN(std::vector<uint8_t> bytes, ReadFileBytes(file));
-    json j = json::parse(bytes.begin(), bytes.end(), nullptr, false);
-    if (!j.is_object() || j.value("format", "") != kFormat)
-        return absl::InvalidArgumentError(StrCat(file.string(), ": not a ", kFormat, " file"));
-    StrandAbsorption e;
-    try {
-        e.strands = j.at("strands");
-        for (const json& row : j.at("sigma_a")) {
-            uint32_t id = row.at(0);
-            Vec3d s(row.at(1), row.at(2), row.at(3));
-            if (id >= e.strands) return absl::InvalidArgumentError(StrCat(file.string(), ": strand ", id, " of ", e.strands));
-            if (!(s.x > 0 && s.y > 0 && s.z > 0) || !std::isfinite(s.x + s.y + s.z))
-                return absl::InvalidArgumentError(StrCat(file.string(), ": strand ", id, ": sigma_a must be positive and finite"));
-            e.sigma_a[id] = s;
-        }
-    } catch (const json::exception& ex) {
-        return absl::InvalidArgumentError(StrCat(file.string(), ": ", ex.what()));
-    }
-    return std::optional<StrandAbsorption>(std::move(e));
-}
-
-Status WriteStrandAbsorption(const std::filesystem::path& bundle, const StrandAbsorption& e) {
-    json rows = json::array();
-    for (const auto& [id, s] : e.sigma_a) rows.push_back({id, s.x, s.y, s.z});
-    json j = {{"format", kFormat}, {"strands", e.strands}, {"units", "per unit fibre radius"}, {"sigma_a", rows}};
-    std::string text = j.dump(1);
-    return WriteFileBytesAtomically(bundle / kStrandAbsorptionFile, text.data(), text.size());
-}
 
 Status ApplyStrandAbsorption(const StrandAbsorption& e, const geometry::StrandSet& strands, render::HairMaterial& m) {
     if (e.sigma_a.empty()) return Status();

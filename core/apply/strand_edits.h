@@ -12,21 +12,13 @@
 
 #include "core/base/status.h"
 #include "core/base/vec.h"
+#include "core/bundle/asset_bundle.h"
 #include "core/geometry/strands.h"
 #include "core/render/path_tracer.h"
 
 namespace groomlight::apply {
 
-struct StrandAbsorption {
-    size_t strands = 0;                 ///< strand count of the groom the ids belong to
-    std::map<uint32_t, Vec3d> sigma_a;  ///< per edited strand
-};
-
-inline constexpr char kStrandAbsorptionFile[] = "strand_absorption.json";
-
-/// The bundle's per-strand absorption, or nothing when it has none.
-StatusOr<std::optional<StrandAbsorption>> ReadStrandAbsorption(const std::filesystem::path& bundle);
-Status WriteStrandAbsorption(const std::filesystem::path& bundle, const StrandAbsorption& edits);
+using bundle::StrandAbsorption;
 
 /// Sets the points of every edited strand. INVALID_ARGUMENT when `strands` is not the groom the
 /// ids belong to (another strand count).

@@ -36,19 +36,13 @@ TEST(StrandEdits, ARecolourOfSelectedStrandsChangesOnlyThem) {
     ASSERT_TRUE(full.ok() && head.ok());
     geometry::StrandSet strands = geometry::SubsampleStrands(*full, 2000, 5);
     geometry::ConvertToMeters(strands);
-    // Every fifth strand turns red; written and read back as a bundle would be.
+    // Every fifth strand turns red (the bundle's round trip of the edits is its own test).
     StrandAbsorption edits{strands.num_strands(), {}};
     for (uint32_t id = 0; id < strands.num_strands(); id += 5) edits.sigma_a[id] = Vec3d(0.1, 1.5, 2.5);
-    std::filesystem::path dir = std::filesystem::path(GROOMLIGHT_TEST_OUTPUT) / "strand_edits";
-    std::filesystem::create_directories(dir);
-    ASSERT_TRUE(WriteStrandAbsorption(dir, edits).ok());
-    auto read = ReadStrandAbsorption(dir);
-    ASSERT_TRUE(read.ok() && read->has_value()) << read.status();
-    EXPECT_EQ((*read)->sigma_a.size(), edits.sigma_a.size());
 
     render::HairMaterial base;  // uniform brown
     render::HairMaterial edited = base, reach = base;
-    ASSERT_TRUE(ApplyStrandAbsorption(**read, strands, edited).ok());
+    ASSERT_TRUE(ApplyStrandAbsorption(edits, strands, edited).ok());
     StrandAbsorption black{strands.num_strands(), {}};
     for (const auto& [id, sa] : edits.sigma_a) black.sigma_a[id] = Vec3d(60, 60, 60);
     ASSERT_TRUE(ApplyStrandAbsorption(black, strands, reach).ok());

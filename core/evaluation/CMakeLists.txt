@@ -1,7 +1,7 @@
 add_library(groomlight_evaluation fitted_bundle.cpp heldout_eval.cpp)
 add_library(groomlight::evaluation ALIAS groomlight_evaluation)
 target_link_libraries(groomlight_evaluation
-  PUBLIC groomlight::apply groomlight::scene groomlight::metrics groomlight::stage1 groomlight::stage2 groomlight::render
+  PUBLIC groomlight::apply groomlight::bundle groomlight::scene groomlight::metrics groomlight::stage1 groomlight::stage2 groomlight::render
   PRIVATE nlohmann_json::nlohmann_json groomlight_warnings)
 
 if(GROOMLIGHT_BUILD_TESTS)

@@ -4,17 +4,14 @@
 
 #include "core/apply/strand_edits.h"
 #include "core/base/strings.h"
-#include "core/stage1/appearance_assets.h"
 #include "core/stage2/residual_render.h"
-#include "core/stage2/stage2_fit.h"
 
 namespace groomlight::evaluation {
 
-StatusOr<render::HairMaterial> BundleMaterial(const std::filesystem::path& bundle, const stage1::Stage1Params& params,
-                                              const scene::CaptureGroom& groom) {
-    render::HairMaterial material = params.ToMaterial(groom.map.MapPoints(groom.scene.strands));
-    GROOMLIGHT_ASSIGN_OR_RETURN(auto edits, apply::ReadStrandAbsorption(bundle));
-    if (edits) GROOMLIGHT_RETURN_IF_ERROR(apply::ApplyStrandAbsorption(*edits, groom.scene.strands, material));
+StatusOr<render::HairMaterial> BundleMaterial(const bundle::AssetBundle& bundle, const scene::CaptureGroom& groom) {
+    render::HairMaterial material = bundle.stage1.ToMaterial(groom.map.MapPoints(groom.scene.strands));
+    if (bundle.strand_absorption)
+        GROOMLIGHT_RETURN_IF_ERROR(apply::ApplyStrandAbsorption(*bundle.strand_absorption, groom.scene.strands, material));
     return material;
 }
 
@@ -26,27 +23,22 @@ size_t Stage1ParameterCount(const stage1::Stage1Params& p, const capture::Captur
     return n;
 }
 
-StatusOr<FittedBundle> LoadFittedBundle(const std::filesystem::path& bundle, const scene::CaptureGroom& groom,
+StatusOr<FittedBundle> LoadFittedBundle(const std::filesystem::path& dir, const scene::CaptureGroom& groom,
                                         bool with_residual) {
-    GROOMLIGHT_ASSIGN_OR_RETURN(stage1::Stage1Assets assets, stage1::ReadStage1Assets(bundle));
+    GROOMLIGHT_ASSIGN_OR_RETURN(bundle::AssetBundle assets, bundle::ReadBundle(dir));
     FittedBundle b;
-    b.stage1 = std::move(assets.params);
+    b.stage1 = assets.stage1;
     if (b.stage1.num_lights() != groom.capture.lights.size())
-        return absl::InvalidArgumentError(StrCat("bundle '", bundle.string(), "': fitted for ", b.stage1.num_lights(),
+        return absl::InvalidArgumentError(StrCat("bundle '", dir.string(), "': fitted for ", b.stage1.num_lights(),
                                                  " lights, the capture has ", groom.capture.lights.size()));
-    GROOMLIGHT_ASSIGN_OR_RETURN(b.material, BundleMaterial(bundle, b.stage1, groom));
-    if (with_residual) {
-        auto r = stage2::ReadStage2Assets(bundle);
-        if (r.ok()) {
-            b.residual = std::move(r->model);
-            b.residual_only = r->whole_image;
-        } else if (!absl::IsNotFound(r.status())) {
-            return r.status();
-        }
+    GROOMLIGHT_ASSIGN_OR_RETURN(b.material, BundleMaterial(assets, groom));
+    if (with_residual && assets.residual && assets.residual->model) {
+        b.residual = std::move(assets.residual->model);
+        b.residual_only = assets.residual->whole_image;
     }
     // Gains frozen at 1 (lr_gains 0: the HairInverse-like baseline) are not fitted numbers.
-    nlohmann::json doc = nlohmann::json::parse(assets.json, nullptr, false);
-    const bool gains = !doc.is_object() || !doc.contains("provenance") || doc["provenance"].value("gains_fitted", true);
+    nlohmann::json provenance = nlohmann::json::parse(assets.Field("provenance"), nullptr, false);
+    const bool gains = !provenance.is_object() || provenance.value("gains_fitted", true);
     b.parameters = (b.residual_only ? 0 : Stage1ParameterCount(b.stage1, groom.capture, gains)) + (b.residual ? b.residual->coeffs().size() : 0);
     return b;
 }

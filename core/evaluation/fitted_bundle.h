@@ -11,6 +11,7 @@
 #include "core/apply/groom_transfer.h"
 #include "core/scene/capture_scene.h"
 #include "core/base/status.h"
+#include "core/bundle/asset_bundle.h"
 #include "core/capture/image_io.h"
 #include "core/stage1/stage1_params.h"
 #include "core/render/path_tracer.h"
@@ -26,15 +27,14 @@ struct FittedBundle {
     size_t parameters = 0;       ///< fitted numbers: stage 1's (unless residual_only) plus the residual's
 };
 
-/// The bundle's material on the capture's groom (scalp-map lookup plus strand_absorption.json).
-StatusOr<render::HairMaterial> BundleMaterial(const std::filesystem::path& bundle, const stage1::Stage1Params& params,
-                                              const scene::CaptureGroom& groom);
+/// The bundle's material on the capture's groom (scalp-map lookup plus its strand edits).
+StatusOr<render::HairMaterial> BundleMaterial(const bundle::AssetBundle& bundle, const scene::CaptureGroom& groom);
 
 /// Stage 1's fitted numbers: the globals, the absorption volume, the correctives when they have
 /// more than one texel, and (with `gains`) a gain per training light.
 size_t Stage1ParameterCount(const stage1::Stage1Params& params, const capture::Capture& capture, bool gains = true);
 
-/// Reads appearance.json, the volumes and residual.bin (unless `with_residual` is false).
+/// The bundle in `dir` on the capture's groom; the residual is left out when `with_residual` is false.
 StatusOr<FittedBundle> LoadFittedBundle(const std::filesystem::path& bundle, const scene::CaptureGroom& groom,
                                         bool with_residual = true);
 

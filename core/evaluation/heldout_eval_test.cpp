@@ -7,7 +7,7 @@
 
 #include "core/bsdf/chiang_hair.h"
 #include "core/capture/manifest.h"
-#include "core/stage1/appearance_assets.h"
+#include "core/bundle/asset_bundle.h"
 #include "core/synth/synthesize.h"
 
 namespace groomlight::evaluation {
@@ -38,11 +38,8 @@ fs::path HomogeneousBundle(const fs::path& capture_dir, const std::string& name,
     EXPECT_TRUE(cap.ok()) << cap.status();
     stage1::Stage1Params p({1, 1, 1}, {1, 1, 1}, cap->lights.size(), 5);
     p.Initialise(0.35, 0.45, 2.0, 1.55, sigma_a);
-    std::vector<std::string> ids;
-    for (const auto& l : cap->lights) ids.push_back(l.id);
     fs::path dir = fs::path(GROOMLIGHT_TEST_OUTPUT) / "evaluation" / name;
-    fs::create_directories(dir);
-    EXPECT_TRUE(stage1::WriteStage1Assets(dir, p, ids, "{}").ok());
+    EXPECT_TRUE(bundle::WriteBundle(dir, bundle::Stage1Bundle(p, *cap)).ok());
     return dir;
 }
 

@@ -1,6 +1,8 @@
 #include "core/pipeline/fit_config.h"
 
+#include <algorithm>
 #include <fstream>
+#include <functional>
 #include <sstream>
 
 #include <nlohmann/json.hpp>
@@ -11,118 +13,134 @@ namespace groomlight::pipeline {
 namespace {
 
 using nlohmann::json;
+using S1 = stage1::Stage1Options;
+using S2 = stage2::Stage2Options;
 
-// The "stage2" object of a fit configuration.
-Status ApplyStage2Config(const std::string& path, const json& j, stage2::Stage2Options& o) {
-    if (!j.is_object()) return absl::InvalidArgumentError(StrCat("'", path, "': /stage2 must be an object"));
+// One key of FIT.json: how it is read into the options and written back from them, so that
+// the file's keys are listed once (reading, and the full configuration a bundle records).
+template <typename Options>
+struct Field {
+    const char* key;
+    std::function<Status(const json&, Options&)> read;  ///< may throw json::exception on a wrong type
+    std::function<json(const Options&)> write;
+};
+
+// A field stored as is; `get` returns the member (for const and mutable options alike).
+template <typename Options, typename Get>
+Field<Options> Plain(const char* key, Get get) {
+    using T = std::decay_t<decltype(get(std::declval<Options&>()))>;
+    return {key, [get](const json& v, Options& o) { get(o) = v.get<T>(); return Status(); },
+            [get](const Options& o) { return json(get(o)); }};
+}
+#define GROOMLIGHT_FIELD(Options, name) Plain<Options>(#name, [](auto& o) -> auto& { return o.name; })
+
+// A field written as one of a few names.
+template <typename Options, typename E>
+Field<Options> Choice(const char* key, E Options::*member, std::vector<std::pair<std::string, E>> names) {
+    auto read = [=](const json& v, Options& o) -> Status {
+        const std::string name = v.get<std::string>();
+        for (const auto& [n, e] : names)
+            if (n == name) { o.*member = e; return Status(); }
+        std::string all;
+        for (const auto& [n, e] : names) all += (all.empty() ? "\"" : ", \"") + n + "\"";
+        return absl::InvalidArgumentError(StrCat("must be one of ", all));
+    };
+    auto write = [=](const Options& o) {
+        for (const auto& [n, e] : names)
+            if (o.*member == e) return json(n);
+        return json(nullptr);
+    };
+    return {key, read, write};
+}
+
+// A volume size as [layers, height, width].
+Field<S1> Volume(const char* key, stage1::VolumeSize S1::*member) {
+    return {key, [member](const json& v, S1& o) {
+                (o.*member).layers = v.at(0);
+                (o.*member).height = v.at(1);
+                (o.*member).width = v.at(2);
+                return Status();
+            },
+            [member](const S1& o) { return json{(o.*member).layers, (o.*member).height, (o.*member).width}; }};
+}
+
+const std::vector<Field<S1>>& Stage1Fields() {
+    static const std::vector<Field<S1>> fields = {
+        Choice<S1, stage1::Variant>("variant", &S1::variant,
+                                    {{"orig", stage1::Variant::kOrig}, {"nocorr", stage1::Variant::kNoCorr}, {"full", stage1::Variant::kFull}}),
+        GROOMLIGHT_FIELD(S1, iterations), GROOMLIGHT_FIELD(S1, batch), GROOMLIGHT_FIELD(S1, batch_cameras),
+        GROOMLIGHT_FIELD(S1, average_from),
+        Choice<S1, stage1::LossKind>("loss", &S1::loss, {{"l1", stage1::LossKind::kL1}, {"l2", stage1::LossKind::kL2}}),
+        Volume("sigma_volume", &S1::sigma_volume), Volume("rotation_volume", &S1::rotation_volume),
+        GROOMLIGHT_FIELD(S1, max_rotation_degrees), GROOMLIGHT_FIELD(S1, lr_globals), GROOMLIGHT_FIELD(S1, lr_sigma),
+        GROOMLIGHT_FIELD(S1, lr_rotation), GROOMLIGHT_FIELD(S1, lr_gains), GROOMLIGHT_FIELD(S1, final_lr_fraction),
+        GROOMLIGHT_FIELD(S1, smooth_sigma), GROOMLIGHT_FIELD(S1, smooth_rotation), GROOMLIGHT_FIELD(S1, cache_spp),
+        GROOMLIGHT_FIELD(S1, refresh_every), GROOMLIGHT_FIELD(S1, refresh_spread), GROOMLIGHT_FIELD(S1, retrace_every_iteration),
+        GROOMLIGHT_FIELD(S1, validate_every), GROOMLIGHT_FIELD(S1, patience), GROOMLIGHT_FIELD(S1, checkpoint_every),
+        GROOMLIGHT_FIELD(S1, seed), GROOMLIGHT_FIELD(S1, bounces), GROOMLIGHT_FIELD(S1, rr_depth),
+        GROOMLIGHT_FIELD(S1, select_correctives), GROOMLIGHT_FIELD(S1, use_back_lit), GROOMLIGHT_FIELD(S1, selection_light_every),
+        GROOMLIGHT_FIELD(S1, selection_spp), GROOMLIGHT_FIELD(S1, corrective_tolerance_db),
+    };
+    return fields;
+}
+
+const std::vector<Field<S2>>& Stage2Fields() {
+    static const std::vector<Field<S2>> fields = {
+        GROOMLIGHT_FIELD(S2, select), GROOMLIGHT_FIELD(S2, view_degrees), GROOMLIGHT_FIELD(S2, light_degrees),
+        GROOMLIGHT_FIELD(S2, anchor_counts), GROOMLIGHT_FIELD(S2, strand_fractions),
+        Plain<S2>("view_degree", [](auto& o) -> auto& { return o.model.view_degree; }),
+        Plain<S2>("light_degree", [](auto& o) -> auto& { return o.model.light_degree; }),
+        Plain<S2>("anchors", [](auto& o) -> auto& { return o.model.anchors; }),
+        Plain<S2>("strand_fraction", [](auto& o) -> auto& { return o.model.strand_fraction; }),
+        Plain<S2>("segments", [](auto& o) -> auto& { return o.model.segments; }),
+        GROOMLIGHT_FIELD(S2, tolerance_db), GROOMLIGHT_FIELD(S2, min_gain_db), GROOMLIGHT_FIELD(S2, ridge),
+        GROOMLIGHT_FIELD(S2, ridges),
+        Choice<S2, stage2::Solver>("solver", &S2::solver, {{"cgls", stage2::Solver::kCgls}, {"adam", stage2::Solver::kAdam}}),
+        GROOMLIGHT_FIELD(S2, block_preconditioner_limit), GROOMLIGHT_FIELD(S2, max_iterations), GROOMLIGHT_FIELD(S2, patience),
+        GROOMLIGHT_FIELD(S2, validation_light_every), GROOMLIGHT_FIELD(S2, validation_camera_every),
+        GROOMLIGHT_FIELD(S2, target_spp), GROOMLIGHT_FIELD(S2, eval_spp), GROOMLIGHT_FIELD(S2, seed),
+        GROOMLIGHT_FIELD(S2, shadowed), GROOMLIGHT_FIELD(S2, whole_image), GROOMLIGHT_FIELD(S2, bounces),
+        GROOMLIGHT_FIELD(S2, rr_depth),
+    };
+    return fields;
+}
+#undef GROOMLIGHT_FIELD
+
+// Every key of `j` through `fields`; `prefix` is the JSON pointer of `j` ("" or "/stage2").
+template <typename Options>
+Status ApplyFields(const std::string& path, const std::string& prefix, const json& j,
+                   const std::vector<Field<Options>>& fields, Options& o) {
+    if (!j.is_object())
+        return absl::InvalidArgumentError(StrCat("'", path, "': ", prefix.empty() ? "not a JSON object" : prefix + " must be an object"));
     for (auto it = j.begin(); it != j.end(); ++it) {
         const std::string& k = it.key();
-        const json& v = *it;
+        if (prefix.empty() && k == "stage2") continue;
+        auto f = std::find_if(fields.begin(), fields.end(), [&](const Field<Options>& f) { return k == f.key; });
+        if (f == fields.end()) return absl::InvalidArgumentError(StrCat("'", path, "': unknown key ", prefix, "/", k));
         try {
-            if (k == "select") o.select = v;
-            else if (k == "view_degrees") o.view_degrees = v.get<std::vector<int>>();
-            else if (k == "light_degrees") o.light_degrees = v.get<std::vector<int>>();
-            else if (k == "anchor_counts") o.anchor_counts = v.get<std::vector<int>>();
-            else if (k == "strand_fractions") o.strand_fractions = v.get<std::vector<double>>();
-            else if (k == "view_degree") o.model.view_degree = v;
-            else if (k == "light_degree") o.model.light_degree = v;
-            else if (k == "anchors") o.model.anchors = v;
-            else if (k == "strand_fraction") o.model.strand_fraction = v;
-            else if (k == "segments") o.model.segments = v;
-            else if (k == "tolerance_db") o.tolerance_db = v;
-            else if (k == "min_gain_db") o.min_gain_db = v;
-            else if (k == "ridge") o.ridge = v;
-            else if (k == "ridges") o.ridges = v.get<std::vector<double>>();
-            else if (k == "solver") {
-                std::string name = v;
-                if (name != "cgls" && name != "adam") return absl::InvalidArgumentError(StrCat("'", path, "': /stage2/solver must be \"cgls\" or \"adam\""));
-                o.solver = name == "cgls" ? stage2::Solver::kCgls : stage2::Solver::kAdam;
-            }
-            else if (k == "block_preconditioner_limit") o.block_preconditioner_limit = v;
-            else if (k == "max_iterations") o.max_iterations = v;
-            else if (k == "patience") o.patience = v;
-            else if (k == "validation_light_every") o.validation_light_every = v;
-            else if (k == "validation_camera_every") o.validation_camera_every = v;
-            else if (k == "target_spp") o.target_spp = v;
-            else if (k == "eval_spp") o.eval_spp = v;
-            else if (k == "seed") o.seed = v;
-            else if (k == "shadowed") o.shadowed = v;
-            else if (k == "whole_image") o.whole_image = v;
-            else if (k == "bounces") o.bounces = v;
-            else if (k == "rr_depth") o.rr_depth = v;
-            else return absl::InvalidArgumentError(StrCat("'", path, "': unknown key /stage2/", k));
+            Status s = f->read(*it, o);
+            if (!s.ok()) return absl::InvalidArgumentError(StrCat("'", path, "': ", prefix, "/", k, " ", s.message()));
         } catch (const json::exception& e) {
-            return absl::InvalidArgumentError(StrCat("'", path, "': /stage2/", k, ": ", e.what()));
+            return absl::InvalidArgumentError(StrCat("'", path, "': ", prefix, "/", k, ": ", e.what()));
         }
     }
-    if (o.max_iterations < 1 || o.target_spp < 1 || o.eval_spp < 1 || o.model.segments < 1)
-        return absl::InvalidArgumentError(StrCat("'", path, "': /stage2: max_iterations, target_spp, eval_spp and segments must be >= 1"));
     return Status();
 }
 
-// Fit configuration file: every key optional, unknown keys are errors naming them; stage-2
-// settings live under "stage2".
-Status ApplyFitConfigJson(const std::string& path, const json& j, stage1::Stage1Options& o, stage2::Stage2Options& o2) {
-    if (!j.is_object()) return absl::InvalidArgumentError(StrCat("'", path, "': not a JSON object"));
-    auto volume = [](const json& v, stage1::VolumeSize& s) {
-        s.layers = v.at(0);
-        s.height = v.at(1);
-        s.width = v.at(2);
-    };
-    for (auto it = j.begin(); it != j.end(); ++it) {
-        const std::string& k = it.key();
-        const json& v = *it;
-        try {
-            if (k == "stage2") {
-                GROOMLIGHT_RETURN_IF_ERROR(ApplyStage2Config(path, v, o2));
-                continue;
-            }
-            if (k == "variant") {
-                GROOMLIGHT_ASSIGN_OR_RETURN(o.variant, stage1::ParseVariant(v.get<std::string>()));
-            }
-            else if (k == "iterations") o.iterations = v;
-            else if (k == "batch") o.batch = v;
-            else if (k == "batch_cameras") o.batch_cameras = v;
-            else if (k == "average_from") o.average_from = v;
-            else if (k == "loss") {
-                std::string l = v;
-                if (l != "l1" && l != "l2") return absl::InvalidArgumentError(StrCat("'", path, "': /loss must be \"l1\" or \"l2\""));
-                o.loss = l == "l1" ? stage1::LossKind::kL1 : stage1::LossKind::kL2;
-            }
-            else if (k == "sigma_volume") volume(v, o.sigma_volume);
-            else if (k == "rotation_volume") volume(v, o.rotation_volume);
-            else if (k == "max_rotation_degrees") o.max_rotation_degrees = v;
-            else if (k == "lr_globals") o.lr_globals = v;
-            else if (k == "lr_sigma") o.lr_sigma = v;
-            else if (k == "lr_rotation") o.lr_rotation = v;
-            else if (k == "lr_gains") o.lr_gains = v;
-            else if (k == "final_lr_fraction") o.final_lr_fraction = v;
-            else if (k == "smooth_sigma") o.smooth_sigma = v;
-            else if (k == "smooth_rotation") o.smooth_rotation = v;
-            else if (k == "cache_spp") o.cache_spp = v;
-            else if (k == "refresh_every") o.refresh_every = v;
-            else if (k == "refresh_spread") o.refresh_spread = v;
-            else if (k == "retrace_every_iteration") o.retrace_every_iteration = v;
-            else if (k == "validate_every") o.validate_every = v;
-            else if (k == "patience") o.patience = v;
-            else if (k == "checkpoint_every") o.checkpoint_every = v;
-            else if (k == "seed") o.seed = v;
-            else if (k == "bounces") o.bounces = v;
-            else if (k == "rr_depth") o.rr_depth = v;
-            else if (k == "select_correctives") o.select_correctives = v;
-            else if (k == "use_back_lit") o.use_back_lit = v;
-            else if (k == "selection_light_every") o.selection_light_every = v;
-            else if (k == "selection_spp") o.selection_spp = v;
-            else if (k == "corrective_tolerance_db") o.corrective_tolerance_db = v;
-            else return absl::InvalidArgumentError(StrCat("'", path, "': unknown key /", k));
-        } catch (const json::exception& e) {
-            return absl::InvalidArgumentError(StrCat("'", path, "': /", k, ": ", e.what()));
-        }
-    }
+template <typename Options>
+json WriteFields(const std::vector<Field<Options>>& fields, const Options& o) {
+    json j = json::object();
+    for (const Field<Options>& f : fields) j[f.key] = f.write(o);
+    return j;
+}
+
+Status CheckRanges(const std::string& path, const S1& o, const S2& o2) {
     if (o.iterations < 1 || o.batch < 1 || o.cache_spp < 1 || o.bounces < 1 || o.selection_spp < 1)
         return absl::InvalidArgumentError(StrCat("'", path, "': iterations, batch, cache_spp, bounces and selection_spp must be >= 1"));
     if (o.selection_light_every < 2)
         return absl::InvalidArgumentError(StrCat("'", path, "': /selection_light_every must be >= 2 (1 would hold back every light)"));
+    if (o2.max_iterations < 1 || o2.target_spp < 1 || o2.eval_spp < 1 || o2.model.segments < 1)
+        return absl::InvalidArgumentError(StrCat("'", path, "': /stage2: max_iterations, target_spp, eval_spp and segments must be >= 1"));
     return Status();
 }
 
@@ -131,7 +149,16 @@ Status ApplyFitConfigJson(const std::string& path, const json& j, stage1::Stage1
 Status ApplyFitConfigText(const std::string& text, const std::string& source, FitConfig& config) {
     json j = json::parse(text, nullptr, false);
     if (j.is_discarded()) return absl::InvalidArgumentError(StrCat("'", source, "': not valid JSON"));
-    return ApplyFitConfigJson(source, j, config.stage1, config.stage2);
+    GROOMLIGHT_RETURN_IF_ERROR(ApplyFields(source, "", j, Stage1Fields(), config.stage1));
+    if (j.is_object() && j.contains("stage2"))
+        GROOMLIGHT_RETURN_IF_ERROR(ApplyFields(source, "/stage2", j["stage2"], Stage2Fields(), config.stage2));
+    return CheckRanges(source, config.stage1, config.stage2);
+}
+
+std::string FitConfigToJson(const FitConfig& config) {
+    json j = WriteFields(Stage1Fields(), config.stage1);
+    j["stage2"] = WriteFields(Stage2Fields(), config.stage2);
+    return j.dump();
 }
 
 Status ApplyFitConfigFile(const std::filesystem::path& path, FitConfig& config) {

@@ -21,4 +21,8 @@ struct FitConfig {
 Status ApplyFitConfigText(const std::string& text, const std::string& source, FitConfig& config);
 Status ApplyFitConfigFile(const std::filesystem::path& path, FitConfig& config);
 
+/// Every key of the configuration with its value (a JSON object that ApplyFitConfigText reads
+/// back to the same configuration): what a bundle records to reproduce its fit.
+std::string FitConfigToJson(const FitConfig& config);
+
 }  // namespace groomlight::pipeline

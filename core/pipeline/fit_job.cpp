@@ -3,7 +3,8 @@
 #include <nlohmann/json.hpp>
 
 #include "core/base/strings.h"
-#include "core/stage1/appearance_assets.h"
+#include "core/bundle/asset_bundle.h"
+#include "core/bundle/provenance.h"
 
 namespace groomlight::pipeline {
 
@@ -14,16 +15,18 @@ StatusOr<stage1::Stage1Result> RunStage1Job(const capture::Capture& capture, con
     std::filesystem::create_directories(out, ec);
     if (ec) return absl::PermissionDeniedError(StrCat("'", out.string(), "': ", ec.message()));
     GROOMLIGHT_ASSIGN_OR_RETURN(stage1::Stage1Result result, stage1::FitStage1(capture, config.stage1, control));
-    std::vector<std::string> ids;
-    for (const auto& l : capture.lights) ids.push_back(l.id);
     const char* variants[] = {"orig", "nocorr", "full"};
+    GROOMLIGHT_ASSIGN_OR_RETURN(std::string capture_digest, bundle::CaptureDigest(capture));
     // Nothing machine-specific (paths, hosts) goes in: a served fit and a local one of the same
     // capture and seed write the same bundle, up to the timing metrics.
     nlohmann::json extra = {{"provenance", {{"variant", variants[int(config.stage1.variant)]},
                                             {"iterations", result.iterations_run},
                                             {"seed", config.stage1.seed},
                                             {"gains_fitted", config.stage1.lr_gains > 0},
-                                            {"generator", generator}}},
+                                            {"generator", generator},
+                                            {"capture_digest", capture_digest},
+                                            {"software", bundle::SoftwareVersion()},
+                                            {"fit_config", nlohmann::json::parse(FitConfigToJson(config))}}},
                             {"metrics", {{"stage1_heldout_psnr_db", result.heldout_psnr_db},
                                          {"stage1_final_loss", result.final_loss},
                                          {"stage1_initial_loss_mean", result.initial_loss_mean},
@@ -40,24 +43,31 @@ StatusOr<stage1::Stage1Result> RunStage1Job(const capture::Capture& capture, con
                                 {"tolerance_db", config.stage1.corrective_tolerance_db},
                                 {"frames", c.frames}};
     }
-    GROOMLIGHT_RETURN_IF_ERROR(stage1::WriteStage1Assets(out, result.params, ids, extra.dump()));
+    bundle::AssetBundle b = bundle::Stage1Bundle(result.params, capture);
+    GROOMLIGHT_RETURN_IF_ERROR(b.Merge(extra.dump()));
+    GROOMLIGHT_RETURN_IF_ERROR(bundle::WriteBundle(out, b));
     return result;
 }
 
 StatusOr<stage2::Stage2Result> RunStage2Job(const capture::Capture& capture, const FitConfig& config,
                                             const std::filesystem::path& out, const stage2::Stage2Control& control) {
-    auto assets = stage1::ReadStage1Assets(out);
+    auto assets = bundle::ReadBundle(out);
     if (!assets.ok())
         return Status(assets.status().code(), StrCat("stage 2 needs a stage-1 bundle in '", out.string(), "': ", assets.status().message()));
-    if (assets->params.num_lights() != capture.lights.size())
-        return absl::InvalidArgumentError(StrCat("the stage-1 bundle in '", out.string(), "' has gains for ", assets->params.num_lights(),
+    if (assets->stage1.num_lights() != capture.lights.size())
+        return absl::InvalidArgumentError(StrCat("the stage-1 bundle in '", out.string(), "' has gains for ", assets->stage1.num_lights(),
                                                  " lights but the capture has ", capture.lights.size(), ": fitted on another capture?"));
     stage2::Stage2Options o = config.stage2;
     o.bounces = config.stage1.bounces;
     o.rr_depth = config.stage1.rr_depth;
     if (o.checkpoint.empty()) o.checkpoint = out / "stage2.ckpt";
-    GROOMLIGHT_ASSIGN_OR_RETURN(stage2::Stage2Result result, stage2::FitStage2(capture, assets->params, o, control));
-    GROOMLIGHT_RETURN_IF_ERROR(stage2::WriteStage2Assets(out, result));
+    GROOMLIGHT_ASSIGN_OR_RETURN(stage2::Stage2Result result, stage2::FitStage2(capture, assets->stage1, o, control));
+    bundle::Residual residual;
+    if (!result.dropped) residual.model = result.model;
+    residual.whole_image = result.whole_image;
+    residual.section_json = stage2::ResidualSectionJson(result);
+    assets->residual = std::move(residual);
+    GROOMLIGHT_RETURN_IF_ERROR(bundle::WriteBundle(out, *assets));
     return result;
 }
 

@@ -16,7 +16,11 @@ namespace groomlight::stage1 {
 namespace {
 
 constexpr double kPi = 3.14159265358979323846;
-constexpr int kLocal = 10;  // sigma_a RGB, rotation xyz, beta_m, beta_n, alpha, eta
+constexpr int kLocal = kVertexSlots;
+// The registry's derivative slots of a vertex.
+const int kSlotSigma = InfoOf(ParamId::kSigmaA).slot, kSlotRotation = InfoOf(ParamId::kRotation).slot;
+const int kSlotBetaM = InfoOf(ParamId::kBetaM).slot, kSlotBetaN = InfoOf(ParamId::kBetaN).slot;
+const int kSlotAlpha = InfoOf(ParamId::kAlpha).slot, kSlotEta = InfoOf(ParamId::kEta).slot;
 using D = bsdf::Dual<kLocal>;
 
 // Per-point sigma_a and rotation under the current parameters (what the renderer's material
@@ -95,7 +99,8 @@ using LobeConstants = typename bsdf::ChiangHair<T>::LobeConstants;
 // The global roughness and tilt's share of the BSDF, once per evaluation rather than per vertex.
 template <typename T>
 LobeConstants<T> LobesOf(const Stage1Params& params) {
-    return LobeConstants<T>(Var<T>(params.beta_m(), 6), Var<T>(params.beta_n(), 7), Var<T>(params.alpha_degrees(), 8));
+    return LobeConstants<T>(Var<T>(params.beta_m(), kSlotBetaM), Var<T>(params.beta_n(), kSlotBetaN),
+                            Var<T>(params.alpha_degrees(), kSlotAlpha));
 }
 
 template <typename T>
@@ -103,22 +108,23 @@ VertexShading<T> Shade(const CacheVertex& v, const Stage1Params& params, const P
                        const LobeConstants<T>& lobes) {
     auto lerp = [&](const std::vector<Vec3d>& a) { return a[v.point] * (1.0 - v.u) + a[v.point + 1] * double(v.u); };
     Vec3d sig = lerp(pv.sigma), rot = lerp(pv.rotation);
-    Vec3<T> s(Var<T>(sig.x, 0), Var<T>(sig.y, 1), Var<T>(sig.z, 2));
+    Vec3<T> s(Var<T>(sig.x, kSlotSigma), Var<T>(sig.y, kSlotSigma + 1), Var<T>(sig.z, kSlotSigma + 2));
     VertexShading<T> out;
     auto base = bsdf::HairFrame<double>::FromTangentNormal(Vec3d(v.tangent), Vec3d(v.normal));
     if constexpr (std::is_same_v<T, double>) {
         out.frame = base.Rotated(rot);
     } else {
-        // The frame depends on the rotation's 3 slots only: rotate on Dual<3>, widen into 3..5.
+        // The frame depends on the rotation's 3 slots only: rotate on Dual<3>, widen into its slots.
         using R = bsdf::Dual<3>;
         Vec3<R> r3(R::Variable(rot.x, 0), R::Variable(rot.y, 1), R::Variable(rot.z, 2));
         bsdf::HairFrame<R> f3 = bsdf::HairFrame<R>{Vec3<R>(base.x), Vec3<R>(base.y), Vec3<R>(base.z)}.Rotated(r3);
         auto widen = [](const Vec3<R>& a) {
-            return Vec3<T>(bsdf::Widen<kLocal>(a.x, 3), bsdf::Widen<kLocal>(a.y, 3), bsdf::Widen<kLocal>(a.z, 3));
+            return Vec3<T>(bsdf::Widen<kLocal>(a.x, kSlotRotation), bsdf::Widen<kLocal>(a.y, kSlotRotation),
+                           bsdf::Widen<kLocal>(a.z, kSlotRotation));
         };
         out.frame = {widen(f3.x), widen(f3.y), widen(f3.z)};
     }
-    out.bsdf.emplace(T(double(v.h)), Var<T>(params.eta(), 9), s, lobes);
+    out.bsdf.emplace(T(double(v.h)), Var<T>(params.eta(), kSlotEta), s, lobes);
     out.outgoing = out.bsdf->Prepare(out.frame.ToLocal(Vec3<T>(Vec3d(v.wo))));
     return out;
 }
@@ -468,9 +474,12 @@ void EvaluateGroup(const EngineContext& ctx, const Stage1Params& params, const P
                         bool finite = true;
                         for (double g : local) finite &= std::isfinite(g);
                         if (!finite) { ++bo.nonfinite; continue; }
-                        for (int j = 0; j < 4; ++j) bo.globals[size_t(j)] += local[size_t(6 + j)];
-                        std::array<double, 6> sr;
-                        for (int j = 0; j < 6; ++j) sr[size_t(j)] = local[size_t(j)];
+                        for (int j = 0; j < Stage1Params::kGlobals; ++j) bo.globals[size_t(j)] += local[size_t(InfoOf(ParamId(j)).slot)];
+                        std::array<double, 6> sr;  // sigma_a RGB, then rotation xyz
+                        for (int j = 0; j < 3; ++j) {
+                            sr[size_t(j)] = local[size_t(kSlotSigma + j)];
+                            sr[size_t(3 + j)] = local[size_t(kSlotRotation + j)];
+                        }
                         bo.vertex_grads.push_back({st.vertex, sr});
                     }
                 }

@@ -16,6 +16,7 @@
 #include "core/geometry/strand_io.h"
 #include "core/scene/capture_validation.h"
 #include "core/scene/frame_split.h"
+#include "core/stage1/stage1_checkpoint.h"
 
 namespace groomlight::stage1 {
 using scene::CaptureScene;
@@ -23,87 +24,6 @@ using scene::FrameData;
 using scene::FrameSplit;
 
 namespace {
-
-constexpr char kCheckpointMagic[8] = {'G', 'L', 'S', '1', 'C', 'K', 'P', '2'};
-
-// Where a fit with a corrective selection stands: the phase whose optimiser state the checkpoint
-// holds (0: nocorr without the held-back lights, 1: full without them, 2: the final fit) and
-// the scores of the phases done. A fit without a selection is all phase 2.
-struct SelectionState {
-    int phase = 2;
-    CorrectiveChoice choice;  ///< the scores so far, and once phase 2 is reached the decision
-};
-
-struct FitState {
-    int iteration = 0, refreshes = 0, stale = 0;
-    double best_psnr = -1e300;
-    std::vector<double> raw, m, v, cache_raw, average;  ///< average: of the iterates in the tail
-    int averaged = 0;
-    uint64_t rng_state = 0, rng_inc = 0;
-};
-
-Status WriteCheckpoint(const std::filesystem::path& path, const SelectionState& sel, const FitState& s) {
-    std::vector<uint8_t> bytes(kCheckpointMagic, kCheckpointMagic + 8);
-    AppendBytes(bytes, int64_t(sel.phase));
-    AppendBytes(bytes, sel.choice.nocorr_db);
-    AppendBytes(bytes, sel.choice.full_db);
-    AppendBytes(bytes, uint8_t(sel.choice.kept));
-    AppendBytes(bytes, int64_t(s.iteration));
-    AppendBytes(bytes, int64_t(s.refreshes));
-    AppendBytes(bytes, int64_t(s.stale));
-    AppendBytes(bytes, int64_t(s.averaged));
-    AppendBytes(bytes, s.best_psnr);
-    AppendBytes(bytes, s.rng_state);
-    AppendBytes(bytes, s.rng_inc);
-    AppendBytes(bytes, uint64_t(s.raw.size()));
-    for (const auto* vec : {&s.raw, &s.m, &s.v, &s.cache_raw, &s.average})
-        for (double x : *vec) AppendBytes(bytes, x);
-    return WriteFileBytesAtomically(path, bytes.data(), bytes.size());
-}
-
-// The selection part alone, to know which phase to resume.
-StatusOr<SelectionState> ReadCheckpointSelection(BinaryReader& r, const std::filesystem::path& path) {
-    GROOMLIGHT_RETURN_IF_ERROR(r.ExpectMagic(std::string_view(kCheckpointMagic, 8), "a stage-1 checkpoint (version 2)"));
-    SelectionState sel;
-    GROOMLIGHT_ASSIGN_OR_RETURN(int64_t phase, r.Read<int64_t>("selection phase"));
-    if (phase < 0 || phase > 2) return absl::InvalidArgumentError(StrCat(path.string(), ": selection phase ", phase, " is not 0, 1 or 2"));
-    sel.phase = int(phase);
-    GROOMLIGHT_ASSIGN_OR_RETURN(sel.choice.nocorr_db, r.Read<double>("nocorr score"));
-    GROOMLIGHT_ASSIGN_OR_RETURN(sel.choice.full_db, r.Read<double>("full score"));
-    GROOMLIGHT_ASSIGN_OR_RETURN(uint8_t kept, r.Read<uint8_t>("correctives kept"));
-    sel.choice.kept = kept != 0;
-    return sel;
-}
-
-StatusOr<SelectionState> PeekCheckpointSelection(const std::filesystem::path& path) {
-    GROOMLIGHT_ASSIGN_OR_RETURN(std::vector<uint8_t> bytes, ReadFileBytes(path));
-    BinaryReader r(bytes, path.string());
-    return ReadCheckpointSelection(r, path);
-}
-
-StatusOr<FitState> ReadCheckpoint(const std::filesystem::path& path, size_t expected) {
-    GROOMLIGHT_ASSIGN_OR_RETURN(std::vector<uint8_t> bytes, ReadFileBytes(path));
-    BinaryReader r(bytes, path.string());
-    GROOMLIGHT_RETURN_IF_ERROR(ReadCheckpointSelection(r, path).status());
-    FitState s;
-    GROOMLIGHT_ASSIGN_OR_RETURN(int64_t it, r.Read<int64_t>("iteration"));
-    GROOMLIGHT_ASSIGN_OR_RETURN(int64_t refreshes, r.Read<int64_t>("refreshes"));
-    GROOMLIGHT_ASSIGN_OR_RETURN(int64_t stale, r.Read<int64_t>("stale"));
-    GROOMLIGHT_ASSIGN_OR_RETURN(int64_t averaged, r.Read<int64_t>("averaged"));
-    GROOMLIGHT_ASSIGN_OR_RETURN(s.best_psnr, r.Read<double>("best psnr"));
-    GROOMLIGHT_ASSIGN_OR_RETURN(s.rng_state, r.Read<uint64_t>("rng state"));
-    GROOMLIGHT_ASSIGN_OR_RETURN(s.rng_inc, r.Read<uint64_t>("rng increment"));
-    GROOMLIGHT_ASSIGN_OR_RETURN(uint64_t n, r.Read<uint64_t>("parameter count"));
-    if (n != expected)
-        return absl::InvalidArgumentError(StrCat(path.string(), ": ", n, " parameters, this fit has ", expected));
-    s.iteration = int(it);
-    s.refreshes = int(refreshes);
-    s.stale = int(stale);
-    s.averaged = int(averaged);
-    for (auto* vec : {&s.raw, &s.m, &s.v, &s.cache_raw, &s.average}) GROOMLIGHT_RETURN_IF_ERROR(r.ReadArray(n, "parameters", *vec));
-    GROOMLIGHT_RETURN_IF_ERROR(r.ExpectEnd());
-    return s;
-}
 
 // Squared differences between neighbouring layers along w, on the raw values.
 double Smoothness(const Stage1Params& p, size_t offset, const VolumeSize& size, double weight, std::vector<double>* grad) {
@@ -198,236 +118,301 @@ struct FitInputs {
     const std::vector<Vec3f>& point_uvw;
 };
 
-// One optimisation of one variant. Frames lit by a light marked in `held_back_light` are neither
-// trained on nor validated on (the corrective selection scores them afterwards).
-StatusOr<Stage1Result> RunFit(const capture::Capture& capture, const FitInputs& in, const Stage1Options& o,
-                              const Stage1Control& control, const std::vector<bool>& held_back_light,
-                              const SelectionState& selection = {}) {
-    auto start = std::chrono::steady_clock::now();
-    auto log = GetLogger("core.fit");
-    const std::vector<capture::Image>& images = in.frame_data.images;
-    const std::vector<capture::Image>& masks = in.frame_data.masks;
-    const auto& scene = in.loaded.scene;
-    EngineContext ctx;
-    ctx.scene = scene.get();
-    ctx.lights = capture.lights;
-    ctx.point_uvw = in.point_uvw;
-    ctx.max_bounces = o.bounces;
-    ctx.rr_depth = o.rr_depth;
-
-    // Parameters of the variant; frozen groups keep their start.
-    VolumeSize one{1, 1, 1};
-    VolumeSize sigma_size = o.variant == Variant::kOrig ? one : o.sigma_volume;
-    VolumeSize rot_size = o.variant == Variant::kFull ? o.rotation_volume : one;
-    Stage1Params params(sigma_size, rot_size, capture.lights.size(), o.max_rotation_degrees);
-    params.Initialise(o.start_beta_m, o.start_beta_n, o.start_alpha, o.start_eta, o.start_sigma_a);
-    PrepareStencils(ctx, params);
-    auto frozen = [&](Group g) { return g == Group::kRotation && o.variant != Variant::kFull; };
-    auto lr_of = [&](Group g) {
-        switch (g) {
-            case Group::kGlobal: return o.lr_globals;
-            case Group::kSigma: return o.lr_sigma;
-            case Group::kRotation: return o.lr_rotation;
-            case Group::kGain: return o.lr_gains;
-        }
-        return 0.0;
-    };
-
-    // Frames: training (not held out, not back-lit) and held-out validation.
-    const FrameSplit split(capture);
-    std::vector<size_t> train, held;
-    for (size_t i = 0; i < capture.frames.size(); ++i) {
-        if (held_back_light[capture.frames[i].light]) continue;
-        if (split.IsScoredTest(i)) held.push_back(i);
-        else if (split.IsTrain(i, o.use_back_lit)) train.push_back(i);
-    }
-    if (train.empty()) return absl::InvalidArgumentError("no training frames (all held out or back-lit)");
-    std::map<size_t, std::vector<size_t>> by_camera;
-    for (size_t i : train) by_camera[capture.frames[i].camera].push_back(i);
-    std::vector<size_t> train_cameras;
-    std::vector<std::vector<size_t>> train_of_camera(capture.cameras.size());
-    for (auto& [c, frames] : by_camera) { train_cameras.push_back(c); train_of_camera[c] = frames; }
-
-    FitState state;
-    state.raw = params.raw();
-    state.m.assign(params.size(), 0.0);
-    state.v.assign(params.size(), 0.0);
-    state.cache_raw = state.raw;
-    state.average.assign(params.size(), 0.0);
-    Pcg32 rng(HashCombine(o.seed, 0x737461676531ULL));
-    int resumed_from = 0;
-    if (control.resume && !o.checkpoint.empty() && std::filesystem::exists(o.checkpoint)) {
-        GROOMLIGHT_ASSIGN_OR_RETURN(state, ReadCheckpoint(o.checkpoint, params.size()));
-        rng.Restore(state.rng_state, state.rng_inc);
-        params.raw() = state.raw;
-        log->info("stage 1: resuming from {} at iteration {}", o.checkpoint.string(), state.iteration);
-        resumed_from = state.iteration;
+// One optimisation of one variant, step by step: parameters and frames, the cache schedule,
+// batches, the loss and its gradient, Adam with tail averaging, validation and checkpoints.
+// Frames lit by a light marked in `held_back_light` are neither trained on nor validated on
+// (the corrective selection scores them afterwards).
+class Stage1Run {
+public:
+    Stage1Run(const capture::Capture& capture, const FitInputs& in, const Stage1Options& o, const Stage1Control& control,
+              const std::vector<bool>& held_back_light, const SelectionState& selection)
+        : capture_(capture), in_(in), o_(o), control_(control), selection_(selection),
+          start_(std::chrono::steady_clock::now()), log_(GetLogger("core.fit")),
+          rng_(HashCombine(o.seed, 0x737461676531ULL)) {
+        ctx_.scene = in.loaded.scene.get();
+        ctx_.lights = capture.lights;
+        ctx_.point_uvw = in.point_uvw;
+        ctx_.max_bounces = o.bounces;
+        ctx_.rr_depth = o.rr_depth;
+        // Parameters of the variant; frozen groups keep their start.
+        const VolumeSize one{1, 1, 1};
+        sigma_size_ = o.variant == Variant::kOrig ? one : o.sigma_volume;
+        rot_size_ = o.variant == Variant::kFull ? o.rotation_volume : one;
+        params_ = Stage1Params(sigma_size_, rot_size_, capture.lights.size(), o.max_rotation_degrees);
+        params_.Initialise(o.start_beta_m, o.start_beta_n, o.start_alpha, o.start_eta, o.start_sigma_a);
+        PrepareStencils(ctx_, params_);
+        AssignFrames(held_back_light);
     }
 
-    std::vector<std::unique_ptr<CameraCache>> caches(capture.cameras.size());
-    std::vector<bool> camera_used(capture.cameras.size(), false);
-    for (size_t i : train) camera_used[capture.frames[i].camera] = true;
-    for (size_t i : held) camera_used[capture.frames[i].camera] = true;
-    Stage1Result result;
-    result.resumed_from = resumed_from;
-    // (Re)traces the cameras marked in `which` (all used ones by default) under cache_raw.
-    auto rebuild = [&](int refresh_index, const std::vector<bool>* which = nullptr,
-                       const std::vector<bool>* lights = nullptr) {
-        Stage1Params at = params;
-        at.raw() = state.cache_raw;
-        for (size_t c = 0; c < caches.size(); ++c)
-            if (which ? (*which)[c] : camera_used[c])
-                caches[c] = std::make_unique<CameraCache>(CameraCache::Build(
-                    ctx, at, capture.cameras[c], c, o.cache_spp, HashCombine(o.seed, 1000 + uint64_t(refresh_index)), lights));
-        size_t bytes = 0;
-        for (const auto& c : caches) if (c) bytes += c->bytes();
-        result.cache_bytes = std::max(result.cache_bytes, bytes);
-    };
-    // Re-trace mode: only the frames' cameras, shadow rays only to the frames' lights.
-    auto retrace_for = [&](const std::vector<size_t>& frames, int refresh_index) {
-        std::vector<bool> cams(capture.cameras.size(), false), lights(capture.lights.size(), false);
-        for (size_t i : frames) { cams[capture.frames[i].camera] = true; lights[capture.frames[i].light] = true; }
-        state.cache_raw = params.raw();
-        rebuild(refresh_index, &cams, &lights);
-    };
-    bool have_cache = false;
-    if (state.iteration > 0 && !o.retrace_every_iteration) { rebuild(state.refreshes - 1); have_cache = true; }
-    auto validate = [&]() {
-        if (held.empty()) return 0.0;
-        if (o.retrace_every_iteration) retrace_for(held, state.refreshes++);
-        double sum = 0;
-        int n = 0;
-        for (size_t i : held) {
-            const capture::Frame& f = capture.frames[i];
-            capture::Image est = EstimateImage(ctx, params, *caches[f.camera], f.light);
-            for (float& x : est.pixels) x *= float(f.exposure);
-            auto e = metrics::CompareMasked(est, images[i], masks[i]);
-            if (e.ok()) { sum += e->psnr_db; ++n; }
+    StatusOr<Stage1Result> Run() {
+        if (train_.empty()) return absl::InvalidArgumentError("no training frames (all held out or back-lit)");
+        GROOMLIGHT_RETURN_IF_ERROR(Resume());
+        if (state_.iteration > 0 && !o_.retrace_every_iteration) { Rebuild(state_.refreshes - 1); have_cache_ = true; }
+        for (; state_.iteration < o_.iterations; ++state_.iteration) {
+            bool stop = false;
+            GROOMLIGHT_RETURN_IF_ERROR(Iterate(state_.iteration, stop));
+            if (stop) { ++state_.iteration; break; }
         }
-        return n ? sum / n : 0.0;
-    };
+        return Finish();
+    }
 
-    double spread = 0, loss = 0;
-    std::vector<double> run_losses;  // this run's batch losses (for the divergence check)
-    // The state at the start of iteration `iteration`: parameters, moments, RNG.
-    auto write_checkpoint = [&](int iteration) -> Status {
-        FitState snap = state;
-        snap.iteration = iteration;
-        snap.raw = params.raw();
-        snap.rng_state = rng.state();
-        snap.rng_inc = rng.increment();
-        GROOMLIGHT_RETURN_IF_ERROR(WriteCheckpoint(o.checkpoint, selection, snap));
-        if (control.checkpointed) control.checkpointed(iteration);
+private:
+    // Training frames (not held out, not back-lit) by camera, and the held-out validation frames.
+    void AssignFrames(const std::vector<bool>& held_back_light) {
+        const FrameSplit split(capture_);
+        for (size_t i = 0; i < capture_.frames.size(); ++i) {
+            if (held_back_light[capture_.frames[i].light]) continue;
+            if (split.IsScoredTest(i)) held_.push_back(i);
+            else if (split.IsTrain(i, o_.use_back_lit)) train_.push_back(i);
+        }
+        std::map<size_t, std::vector<size_t>> by_camera;
+        for (size_t i : train_) by_camera[capture_.frames[i].camera].push_back(i);
+        train_of_camera_.resize(capture_.cameras.size());
+        for (auto& [c, frames] : by_camera) { train_cameras_.push_back(c); train_of_camera_[c] = frames; }
+        camera_used_.assign(capture_.cameras.size(), false);
+        for (size_t i : train_) camera_used_[capture_.frames[i].camera] = true;
+        for (size_t i : held_) camera_used_[capture_.frames[i].camera] = true;
+        caches_.resize(capture_.cameras.size());
+    }
+
+    Status Resume() {
+        state_.raw = params_.raw();
+        state_.m.assign(params_.size(), 0.0);
+        state_.v.assign(params_.size(), 0.0);
+        state_.cache_raw = state_.raw;
+        state_.average.assign(params_.size(), 0.0);
+        if (!control_.resume || o_.checkpoint.empty() || !std::filesystem::exists(o_.checkpoint)) return Status();
+        GROOMLIGHT_ASSIGN_OR_RETURN(state_, ReadCheckpoint(o_.checkpoint, params_.size()));
+        rng_.Restore(state_.rng_state, state_.rng_inc);
+        params_.raw() = state_.raw;
+        log_->info("stage 1: resuming from {} at iteration {}", o_.checkpoint.string(), state_.iteration);
+        result_.resumed_from = state_.iteration;
         return Status();
-    };
-    for (; state.iteration < o.iterations; ++state.iteration) {
-        if (control.cancel && control.cancel->load()) {
-            // A checkpoint of exactly here, so that a pause or a shutdown loses no iteration.
-            if (o.checkpoint_every > 0 && !o.checkpoint.empty() && state.iteration > 0) {
-                GROOMLIGHT_RETURN_IF_ERROR(write_checkpoint(state.iteration));
-            }
-            return absl::CancelledError(StrCat("stage 1 cancelled at iteration ", state.iteration));
-        }
-        int it = state.iteration;
-        if (!o.retrace_every_iteration && (!have_cache || (o.refresh_every > 0 && it % o.refresh_every == 0) ||
-                                           spread > o.refresh_spread)) {
-            state.cache_raw = params.raw();
-            rebuild(state.refreshes++);
-            have_cache = true;
-            ++result.cache_refreshes;
-        }
-        // Batch: `batch_cameras` random training cameras, the images spread over them, distinct
-        // frames per camera (partial Fisher-Yates).
+    }
+
+    // ---- the cache schedule ----
+
+    // (Re)traces the cameras marked in `which` (all used ones by default) under cache_raw.
+    void Rebuild(int refresh_index, const std::vector<bool>* which = nullptr, const std::vector<bool>* lights = nullptr) {
+        Stage1Params at = params_;
+        at.raw() = state_.cache_raw;
+        for (size_t c = 0; c < caches_.size(); ++c)
+            if (which ? (*which)[c] : camera_used_[c])
+                caches_[c] = std::make_unique<CameraCache>(CameraCache::Build(
+                    ctx_, at, capture_.cameras[c], c, o_.cache_spp, HashCombine(o_.seed, 1000 + uint64_t(refresh_index)), lights));
+        size_t bytes = 0;
+        for (const auto& c : caches_) if (c) bytes += c->bytes();
+        result_.cache_bytes = std::max(result_.cache_bytes, bytes);
+    }
+
+    // Re-trace mode: only the frames' cameras, shadow rays only to the frames' lights.
+    void RetraceFor(const std::vector<size_t>& frames, int refresh_index) {
+        std::vector<bool> cams(capture_.cameras.size(), false), lights(capture_.lights.size(), false);
+        for (size_t i : frames) { cams[capture_.frames[i].camera] = true; lights[capture_.frames[i].light] = true; }
+        state_.cache_raw = params_.raw();
+        Rebuild(refresh_index, &cams, &lights);
+    }
+
+    // A refresh before iteration `it`: the first, every refresh_every, or when re-weighting spreads.
+    void RefreshCacheIfDue(int it) {
+        if (o_.retrace_every_iteration) return;
+        if (have_cache_ && !(o_.refresh_every > 0 && it % o_.refresh_every == 0) && !(spread_ > o_.refresh_spread)) return;
+        state_.cache_raw = params_.raw();
+        Rebuild(state_.refreshes++);
+        have_cache_ = true;
+        ++result_.cache_refreshes;
+    }
+
+    // ---- the batch sampler ----
+
+    // `batch_cameras` random training cameras, the images spread over them, distinct frames per
+    // camera (partial Fisher-Yates).
+    std::vector<size_t> SampleBatch() {
         std::vector<size_t> chosen;
-        {
-            std::vector<size_t> cams = train_cameras;
-            size_t nc = std::min(cams.size(), size_t(std::max(1, o.batch_cameras)));
-            for (size_t i = 0; i < nc; ++i) std::swap(cams[i], cams[i + rng.NextBounded(uint32_t(cams.size() - i))]);
-            for (size_t i = 0; i < nc; ++i) {
-                std::vector<size_t> frames = train_of_camera[cams[i]];  // a copy: nothing carries over (resume)
-                size_t want = std::min(frames.size(), size_t(o.batch) / nc + (i < size_t(o.batch) % nc ? 1 : 0));
-                for (size_t j = 0; j < want; ++j) {
-                    std::swap(frames[j], frames[j + rng.NextBounded(uint32_t(frames.size() - j))]);
-                    chosen.push_back(frames[j]);
-                }
+        std::vector<size_t> cams = train_cameras_;
+        size_t nc = std::min(cams.size(), size_t(std::max(1, o_.batch_cameras)));
+        for (size_t i = 0; i < nc; ++i) std::swap(cams[i], cams[i + rng_.NextBounded(uint32_t(cams.size() - i))]);
+        for (size_t i = 0; i < nc; ++i) {
+            std::vector<size_t> frames = train_of_camera_[cams[i]];  // a copy: nothing carries over (resume)
+            size_t want = std::min(frames.size(), size_t(o_.batch) / nc + (i < size_t(o_.batch) % nc ? 1 : 0));
+            for (size_t j = 0; j < want; ++j) {
+                std::swap(frames[j], frames[j + rng_.NextBounded(uint32_t(frames.size() - j))]);
+                chosen.push_back(frames[j]);
             }
         }
-        if (o.retrace_every_iteration) {
-            retrace_for(chosen, state.refreshes++);
-            ++result.cache_refreshes;
-        }
+        return chosen;
+    }
+
+    // ---- the loss ----
+
+    // The batch's loss and gradient with the smoothness terms; non-finite values stop the run.
+    StatusOr<EngineResult> BatchLoss(const std::vector<size_t>& chosen, int it) {
+        const FrameData& data = in_.frame_data;
         std::vector<LossImage> batch;
         for (size_t i : chosen) {
-            const capture::Frame& f = capture.frames[i];
-            batch.push_back({caches[f.camera].get(), f.light, &images[i], &masks[i], f.exposure});
+            const capture::Frame& f = capture_.frames[i];
+            batch.push_back({caches_[f.camera].get(), f.light, &data.images[i], &data.masks[i], f.exposure});
         }
-        EngineResult r = EvaluateLoss(ctx, params, batch, o.loss, true);
-        r.loss += Smoothness(params, params.sigma_offset(), sigma_size, o.smooth_sigma, &r.grad);
-        if (o.variant == Variant::kFull)
-            r.loss += Smoothness(params, params.rotation_offset(), rot_size, o.smooth_rotation, &r.grad);
+        EngineResult r = EvaluateLoss(ctx_, params_, batch, o_.loss, true);
+        r.loss += Smoothness(params_, params_.sigma_offset(), sigma_size_, o_.smooth_sigma, &r.grad);
+        if (o_.variant == Variant::kFull)
+            r.loss += Smoothness(params_, params_.rotation_offset(), rot_size_, o_.smooth_rotation, &r.grad);
         if (!std::isfinite(r.loss))
             return absl::InternalError(StrCat("stage 1: the loss is not finite at iteration ", it,
-                                              " (last checkpoint kept: ", o.checkpoint.string(), ")"));
+                                              " (last checkpoint kept: ", o_.checkpoint.string(), ")"));
         for (size_t i = 0; i < r.grad.size(); ++i)
             if (!std::isfinite(r.grad[i]))
                 return absl::InternalError(StrCat("stage 1: non-finite gradient at iteration ", it, " in the ",
-                                                  GroupName(params.GroupOf(i)), " group (last checkpoint kept: ",
-                                                  o.checkpoint.string(), ")"));
-        loss = r.loss;
-        run_losses.push_back(loss);
-        spread = r.log_weight_spread;
-        log->debug("stage 1: iteration {} loss {:.6g} beta_m {:.4f} beta_n {:.4f} eta {:.4f} spread {:.3f}", it, r.loss,
-                   params.beta_m(), params.beta_n(), params.eta(), spread);
-        // Adam with an exponential learning-rate decay.
-        double decay = std::pow(o.final_lr_fraction, double(it) / std::max(1, o.iterations - 1));
+                                                  GroupName(params_.GroupOf(i)), " group (last checkpoint kept: ",
+                                                  o_.checkpoint.string(), ")"));
+        return r;
+    }
+
+    // ---- the optimiser ----
+
+    double LearningRate(Group g) const {
+        switch (g) {
+            case Group::kGlobal: return o_.lr_globals;
+            case Group::kSigma: return o_.lr_sigma;
+            case Group::kRotation: return o_.lr_rotation;
+            case Group::kGain: return o_.lr_gains;
+        }
+        return 0.0;
+    }
+
+    // Adam with an exponential learning-rate decay; the correctives stay frozen outside `full`.
+    void AdamStep(const std::vector<double>& grad, int it) {
+        double decay = std::pow(o_.final_lr_fraction, double(it) / std::max(1, o_.iterations - 1));
         const double b1 = 0.9, b2 = 0.999, eps = 1e-8;
         double c1 = 1 - std::pow(b1, it + 1), c2 = 1 - std::pow(b2, it + 1);
-        for (size_t i = 0; i < params.size(); ++i) {
-            Group g = params.GroupOf(i);
-            if (frozen(g)) continue;
-            state.m[i] = b1 * state.m[i] + (1 - b1) * r.grad[i];
-            state.v[i] = b2 * state.v[i] + (1 - b2) * r.grad[i] * r.grad[i];
-            params.raw()[i] -= lr_of(g) * decay * (state.m[i] / c1) / (std::sqrt(state.v[i] / c2) + eps);
+        for (size_t i = 0; i < params_.size(); ++i) {
+            Group g = params_.GroupOf(i);
+            if (g == Group::kRotation && o_.variant != Variant::kFull) continue;
+            state_.m[i] = b1 * state_.m[i] + (1 - b1) * grad[i];
+            state_.v[i] = b2 * state_.v[i] + (1 - b2) * grad[i] * grad[i];
+            params_.raw()[i] -= LearningRate(g) * decay * (state_.m[i] / c1) / (std::sqrt(state_.v[i] / c2) + eps);
         }
         // Tail averaging (Polyak-Ruppert): the mean of the iterates over the last part of the run
         // cancels most of the gradient noise that the iterates still carry.
-        if (it >= int(o.average_from * o.iterations)) {
-            ++state.averaged;
-            for (size_t i = 0; i < params.size(); ++i) state.average[i] += (params.raw()[i] - state.average[i]) / state.averaged;
-        }
-        Stage1Progress prog{it + 1, o.iterations, loss, 0, 0, 0};
-        bool last = it + 1 == o.iterations;
-        if (o.validate_every > 0 && ((it + 1) % o.validate_every == 0 || last)) {
-            prog.heldout_psnr_db = result.heldout_psnr_db = validate();
-            if (prog.heldout_psnr_db > state.best_psnr + 0.01) { state.best_psnr = prog.heldout_psnr_db; state.stale = 0; }
-            else ++state.stale;
-        }
-        prog.elapsed_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
-        prog.eta_s = prog.elapsed_s / (it + 1) * (o.iterations - it - 1);
-        if (control.progress) control.progress(prog);
-        if (o.checkpoint_every > 0 && !o.checkpoint.empty() && (it + 1) % o.checkpoint_every == 0) {
-            GROOMLIGHT_RETURN_IF_ERROR(write_checkpoint(it + 1));
-        }
-        if (o.patience > 0 && state.stale >= o.patience) {
-            log->info("stage 1: held-out PSNR plateaued at iteration {}", it + 1);
-            ++state.iteration;
-            break;
+        if (it >= int(o_.average_from * o_.iterations)) {
+            ++state_.averaged;
+            for (size_t i = 0; i < params_.size(); ++i) state_.average[i] += (params_.raw()[i] - state_.average[i]) / state_.averaged;
         }
     }
-    if (state.averaged > 0) params.raw() = state.average;
-    if (o.validate_every > 0 && state.averaged > 0) result.heldout_psnr_db = validate();
-    result.params = params;
-    result.point_uvw = ctx.point_uvw;
-    result.iterations_run = state.iteration;
-    result.final_loss = loss;
-    // Divergence shows as a batch loss that ends higher than it began (means of 10, for the noise).
-    const size_t n = std::min<size_t>(10, run_losses.size());
-    for (size_t i = 0; i < n; ++i) {
-        result.initial_loss_mean += run_losses[i] / double(n);
-        result.final_loss_mean += run_losses[run_losses.size() - n + i] / double(n);
+
+    // ---- validation and checkpoints ----
+
+    double Validate() {
+        if (held_.empty()) return 0.0;
+        if (o_.retrace_every_iteration) RetraceFor(held_, state_.refreshes++);
+        double sum = 0;
+        int n = 0;
+        for (size_t i : held_) {
+            const capture::Frame& f = capture_.frames[i];
+            capture::Image est = EstimateImage(ctx_, params_, *caches_[f.camera], f.light);
+            for (float& x : est.pixels) x *= float(f.exposure);
+            auto e = metrics::CompareMasked(est, in_.frame_data.images[i], in_.frame_data.masks[i]);
+            if (e.ok()) { sum += e->psnr_db; ++n; }
+        }
+        return n ? sum / n : 0.0;
     }
-    result.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
-    return result;
+
+    // The state at the start of iteration `iteration`: parameters, moments, RNG.
+    Status Checkpoint(int iteration) {
+        FitState snap = state_;
+        snap.iteration = iteration;
+        snap.raw = params_.raw();
+        snap.rng_state = rng_.state();
+        snap.rng_inc = rng_.increment();
+        GROOMLIGHT_RETURN_IF_ERROR(WriteCheckpoint(o_.checkpoint, selection_, snap));
+        if (control_.checkpointed) control_.checkpointed(iteration);
+        return Status();
+    }
+    bool Checkpointing() const { return o_.checkpoint_every > 0 && !o_.checkpoint.empty(); }
+
+    // ---- one iteration ----
+
+    Status Iterate(int it, bool& stop) {
+        if (control_.cancel && control_.cancel->load()) {
+            // A checkpoint of exactly here, so that a pause or a shutdown loses no iteration.
+            if (Checkpointing() && it > 0) GROOMLIGHT_RETURN_IF_ERROR(Checkpoint(it));
+            return absl::CancelledError(StrCat("stage 1 cancelled at iteration ", it));
+        }
+        RefreshCacheIfDue(it);
+        std::vector<size_t> chosen = SampleBatch();
+        if (o_.retrace_every_iteration) {
+            RetraceFor(chosen, state_.refreshes++);
+            ++result_.cache_refreshes;
+        }
+        GROOMLIGHT_ASSIGN_OR_RETURN(EngineResult r, BatchLoss(chosen, it));
+        loss_ = r.loss;
+        run_losses_.push_back(loss_);
+        spread_ = r.log_weight_spread;
+        log_->debug("stage 1: iteration {} loss {:.6g} beta_m {:.4f} beta_n {:.4f} eta {:.4f} spread {:.3f}", it, r.loss,
+                    params_.beta_m(), params_.beta_n(), params_.eta(), spread_);
+        AdamStep(r.grad, it);
+        Stage1Progress prog{it + 1, o_.iterations, loss_, 0, 0, 0};
+        const bool last = it + 1 == o_.iterations;
+        if (o_.validate_every > 0 && ((it + 1) % o_.validate_every == 0 || last)) {
+            prog.heldout_psnr_db = result_.heldout_psnr_db = Validate();
+            if (prog.heldout_psnr_db > state_.best_psnr + 0.01) { state_.best_psnr = prog.heldout_psnr_db; state_.stale = 0; }
+            else ++state_.stale;
+        }
+        prog.elapsed_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - start_).count();
+        prog.eta_s = prog.elapsed_s / (it + 1) * (o_.iterations - it - 1);
+        if (control_.progress) control_.progress(prog);
+        if (Checkpointing() && (it + 1) % o_.checkpoint_every == 0) GROOMLIGHT_RETURN_IF_ERROR(Checkpoint(it + 1));
+        if (o_.patience > 0 && state_.stale >= o_.patience) {
+            log_->info("stage 1: held-out PSNR plateaued at iteration {}", it + 1);
+            stop = true;
+        }
+        return Status();
+    }
+
+    Stage1Result Finish() {
+        if (state_.averaged > 0) params_.raw() = state_.average;
+        if (o_.validate_every > 0 && state_.averaged > 0) result_.heldout_psnr_db = Validate();
+        result_.params = params_;
+        result_.point_uvw = ctx_.point_uvw;
+        result_.iterations_run = state_.iteration;
+        result_.final_loss = loss_;
+        // Divergence shows as a batch loss that ends higher than it began (means of 10, for the noise).
+        const size_t n = std::min<size_t>(10, run_losses_.size());
+        for (size_t i = 0; i < n; ++i) {
+            result_.initial_loss_mean += run_losses_[i] / double(n);
+            result_.final_loss_mean += run_losses_[run_losses_.size() - n + i] / double(n);
+        }
+        result_.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start_).count();
+        return std::move(result_);
+    }
+
+    const capture::Capture& capture_;
+    const FitInputs& in_;
+    const Stage1Options& o_;
+    const Stage1Control& control_;
+    const SelectionState& selection_;
+    const std::chrono::steady_clock::time_point start_;
+    std::shared_ptr<spdlog::logger> log_;
+    EngineContext ctx_;
+    VolumeSize sigma_size_, rot_size_;
+    Stage1Params params_;
+    std::vector<size_t> train_, held_, train_cameras_;
+    std::vector<std::vector<size_t>> train_of_camera_;
+    std::vector<bool> camera_used_;
+    std::vector<std::unique_ptr<CameraCache>> caches_;
+    bool have_cache_ = false;
+    FitState state_;
+    Pcg32 rng_;
+    double spread_ = 0, loss_ = 0;
+    std::vector<double> run_losses_;  // this run's batch losses (for the divergence check)
+    Stage1Result result_;
+};
+
+StatusOr<Stage1Result> RunFit(const capture::Capture& capture, const FitInputs& in, const Stage1Options& o,
+                              const Stage1Control& control, const std::vector<bool>& held_back_light,
+                              const SelectionState& selection = {}) {
+    Stage1Run run(capture, in, o, control, held_back_light, selection);
+    return run.Run();
 }
 
 }  // namespace

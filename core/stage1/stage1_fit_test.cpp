@@ -7,7 +7,6 @@
 #include "core/bsdf/chiang_hair.h"
 #include "core/capture/image_io.h"
 #include "core/scene/capture_validation.h"
-#include "core/stage1/appearance_assets.h"
 
 #include "core/synth/synthesize.h"
 
@@ -168,41 +167,6 @@ TEST(Stage1Fit, BadCapturesFailBeforeAnyLongWork) {
     ASSERT_FALSE(r.ok());
     EXPECT_NE(r.status().message().find("do not project onto the mask"), std::string::npos) << r.status();
     EXPECT_TRUE(scene::ValidateCapture(cap.directory, scene::CheckLevel::kDeep).ok());
-}
-
-TEST(Stage1Fit, AssetsRoundTripKeepingUnknownFields) {
-    capture::Capture cap = CleanTiny("assets", {"render/train_spp=2", "render/truth_spp=2"});
-    auto r = FitStage1(cap, Quick(6, 2));
-    ASSERT_TRUE(r.ok()) << r.status();
-    fs::path dir = fs::path(GROOMLIGHT_TEST_OUTPUT) / "stage1" / "assets_bundle";
-    std::vector<std::string> ids;
-    for (const auto& l : cap.lights) ids.push_back(l.id);
-    ASSERT_TRUE(WriteStage1Assets(dir, r->params, ids, R"({"metrics": {"x": 1}, "future_field": [1, 2]})").ok());
-    auto back = ReadStage1Assets(dir);
-    ASSERT_TRUE(back.ok()) << back.status();
-    const Stage1Params& a = r->params;
-    const Stage1Params& b = back->params;
-    EXPECT_NEAR(b.beta_m(), a.beta_m(), 1e-12);
-    EXPECT_NEAR(b.eta(), a.eta(), 1e-12);
-    EXPECT_NEAR(b.alpha_degrees(), a.alpha_degrees(), 1e-9);
-    ASSERT_EQ(b.size(), a.size());
-    for (size_t t = 0; t < a.sigma_size().texels(); ++t)
-        for (int c = 0; c < 3; ++c) EXPECT_NEAR(b.SigmaTexel(t, c), a.SigmaTexel(t, c), 1e-6 * a.SigmaTexel(t, c));  // float EXR
-    for (size_t t = 0; t < a.rotation_size().texels(); ++t)
-        for (int c = 0; c < 3; ++c) EXPECT_NEAR(b.RotationTexel(t, c), a.RotationTexel(t, c), 1e-7);
-    for (size_t l = 0; l < a.num_lights(); ++l) EXPECT_NEAR(b.Gain(l, 1), a.Gain(l, 1), 1e-12);
-    EXPECT_EQ(back->light_ids, ids);
-    // Unknown fields survive a rewrite (forward compatible).
-    ASSERT_TRUE(WriteStage1Assets(dir, b, ids, "").ok());
-    auto again = ReadStage1Assets(dir);
-    ASSERT_TRUE(again.ok());
-    EXPECT_NE(again->json.find("future_field"), std::string::npos);
-    // A corrupt volume is named.
-    capture::Image wrong(3, 3, 3);
-    ASSERT_TRUE(capture::WriteExr(dir / "sigma_a.exr", wrong, false).ok());
-    auto bad = ReadStage1Assets(dir);
-    ASSERT_FALSE(bad.ok());
-    EXPECT_NE(bad.status().message().find("sigma_a.exr"), std::string::npos) << bad.status();
 }
 
 TEST(Stage1Fit, NonFiniteInputStopsTheRunNamingTheIteration) {

@@ -15,6 +15,52 @@ const char* GroupName(Group g) {
     return "?";
 }
 
+const ParamInfo& InfoOf(ParamId id) {
+    using P = Stage1Params;
+    static const ParamInfo kRegistry[] = {
+        {"beta_m", Group::kGlobal, Reparam::kSigmoid, P::kBetaMin, P::kBetaMax, 6, 1},
+        {"beta_n", Group::kGlobal, Reparam::kSigmoid, P::kBetaMin, P::kBetaMax, 7, 1},
+        {"alpha_degrees", Group::kGlobal, Reparam::kTanh, -P::kAlphaMax, P::kAlphaMax, 8, 1},
+        {"eta", Group::kGlobal, Reparam::kSigmoid, P::kEtaMin, P::kEtaMax, 9, 1},
+        {"sigma_a", Group::kSigma, Reparam::kExp, 0, 0, 0, 3},
+        {"rotation", Group::kRotation, Reparam::kTanh, 0, 0, 3, 3},  // bound: the fit's max_rotation_degrees
+        {"gain", Group::kGain, Reparam::kExp, 0, 0, -1, 3},
+    };
+    return kRegistry[int(id)];
+}
+
+namespace {
+double Sigmoid(double x) { return 1 / (1 + std::exp(-x)); }
+double BoundOf(const ParamInfo& info, double hi) { return hi > 0 ? hi : info.hi; }
+}  // namespace
+
+double ToPhysical(const ParamInfo& info, double raw, double hi) {
+    switch (info.reparam) {
+        case Reparam::kSigmoid: return info.lo + (info.hi - info.lo) * Sigmoid(raw);
+        case Reparam::kTanh: { double b = BoundOf(info, hi); return b * std::tanh(raw / b); }
+        case Reparam::kExp: return std::exp(raw);
+    }
+    return 0;
+}
+
+double ToRaw(const ParamInfo& info, double physical, double hi) {
+    switch (info.reparam) {
+        case Reparam::kSigmoid: { double p = (physical - info.lo) / (info.hi - info.lo); return std::log(p / (1 - p)); }
+        case Reparam::kTanh: { double b = BoundOf(info, hi); return b * std::atanh(physical / b); }
+        case Reparam::kExp: return std::log(physical);
+    }
+    return 0;
+}
+
+double Jacobian(const ParamInfo& info, double raw, double hi) {
+    switch (info.reparam) {
+        case Reparam::kSigmoid: { double s = Sigmoid(raw); return (info.hi - info.lo) * s * (1 - s); }
+        case Reparam::kTanh: { double t = std::tanh(raw / BoundOf(info, hi)); return 1 - t * t; }
+        case Reparam::kExp: return std::exp(raw);
+    }
+    return 0;
+}
+
 Stencil VolumeStencil(const VolumeSize& size, const Vec3f& uvw) {
     // Texel centres at (i + 0.5) / n; outside the outer centres the value is held constant.
     auto axis = [](float t, int n, int& i0, float& f) {
@@ -48,11 +94,8 @@ Stage1Params::Stage1Params(VolumeSize sigma, VolumeSize rotation, size_t lights,
 }
 
 void Stage1Params::SetGlobals(double beta_m, double beta_n, double alpha_degrees, double eta) {
-    auto logit = [](double p) { return std::log(p / (1 - p)); };
-    raw_[0] = logit((beta_m - kBetaMin) / (kBetaMax - kBetaMin));
-    raw_[1] = logit((beta_n - kBetaMin) / (kBetaMax - kBetaMin));
-    raw_[2] = kAlphaMax * std::atanh(alpha_degrees / kAlphaMax);
-    raw_[3] = logit((eta - kEtaMin) / (kEtaMax - kEtaMin));
+    const double values[kGlobals] = {beta_m, beta_n, alpha_degrees, eta};
+    for (int i = 0; i < kGlobals; ++i) raw_[size_t(i)] = ToRaw(InfoOf(ParamId(i)), values[i], 0);
 }
 
 void Stage1Params::Initialise(double beta_m, double beta_n, double alpha_degrees, double eta, const Vec3d& sigma_a) {
@@ -67,15 +110,6 @@ Group Stage1Params::GroupOf(size_t i) const {
     if (i < rotation_offset()) return Group::kSigma;
     if (i < gain_offset()) return Group::kRotation;
     return Group::kGain;
-}
-
-double Stage1Params::GlobalJacobian(int i) const {
-    double s = Sigmoid(raw_[size_t(i)]);
-    switch (i) {
-        case 0: case 1: return (kBetaMax - kBetaMin) * s * (1 - s);
-        case 2: { double t = std::tanh(raw_[2] / kAlphaMax); return 1 - t * t; }
-        default: return (kEtaMax - kEtaMin) * s * (1 - s);
-    }
 }
 
 Vec3d Stage1Params::SigmaAt(const Stencil& s) const {

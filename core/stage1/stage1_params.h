@@ -29,6 +29,35 @@ struct ParamGroups {
 enum class Group { kGlobal, kSigma, kRotation, kGain };
 const char* GroupName(Group g);
 
+/// How an unconstrained raw value maps into its physical range.
+enum class Reparam {
+    kSigmoid,  ///< lo + (hi - lo) / (1 + exp(-x))
+    kTanh,     ///< hi tanh(x / hi), |value| < hi
+    kExp,      ///< exp(x), positive
+};
+
+/// The stage-1 parameters, in the order of the raw vector.
+enum class ParamId { kBetaM, kBetaN, kAlpha, kEta, kSigmaA, kRotation, kGain };
+
+/// One entry of the parameter registry: what the optimiser, the gradient engine and the
+/// checkpoints need to know of a parameter.
+struct ParamInfo {
+    const char* name;
+    Group group;
+    Reparam reparam;
+    double lo, hi;  ///< the physical range (kTanh: -hi..hi, hi from the fit for rotations; kExp: unused)
+    int slot;       ///< first derivative slot at a path vertex (bsdf::Dual), -1: not a BSDF input
+    int width;      ///< values per entry: 1, or 3 (RGB, xyz)
+};
+const ParamInfo& InfoOf(ParamId id);
+/// The derivative slots of a vertex: sigma_a RGB, rotation xyz, beta_m, beta_n, alpha, eta.
+inline constexpr int kVertexSlots = 10;
+
+/// The maps of the registry, for a bound `hi` (kTanh) or the entry's own range.
+double ToPhysical(const ParamInfo& info, double raw, double hi);
+double ToRaw(const ParamInfo& info, double physical, double hi);
+double Jacobian(const ParamInfo& info, double raw, double hi);  ///< d physical / d raw
+
 /// Trilinear stencil into a volume: bilinear in (u, v), linear in w, clamped at the borders.
 struct Stencil {
     std::array<uint32_t, 8> texel{};
@@ -38,7 +67,7 @@ Stencil VolumeStencil(const VolumeSize& size, const Vec3f& uvw);
 
 class Stage1Params {
 public:
-    static constexpr int kGlobals = 4;  // beta_m, beta_n, alpha, eta
+    static constexpr int kGlobals = 4;  // beta_m, beta_n, alpha, eta: ParamId 0..3, raw 0..3
     Stage1Params() = default;
     Stage1Params(VolumeSize sigma, VolumeSize rotation, size_t lights, double max_rotation_degrees);
 
@@ -60,19 +89,20 @@ public:
     size_t gain_offset() const { return rotation_offset() + 3 * rotation_size_.texels(); }
 
     // Physical values and their derivative with respect to the raw value.
-    double beta_m() const { return BetaOf(raw_[0]); }
-    double beta_n() const { return BetaOf(raw_[1]); }
-    double alpha_degrees() const { return kAlphaMax * std::tanh(raw_[2] / kAlphaMax); }
-    double eta() const { return kEtaMin + (kEtaMax - kEtaMin) * Sigmoid(raw_[3]); }
+    /// Global i (ParamId 0..3) as its physical value.
+    double Global(int i) const { return ToPhysical(InfoOf(ParamId(i)), raw_[size_t(i)], 0); }
+    double beta_m() const { return Global(0); }
+    double beta_n() const { return Global(1); }
+    double alpha_degrees() const { return Global(2); }
+    double eta() const { return Global(3); }
     /// d(physical)/d(raw) of global i.
-    double GlobalJacobian(int i) const;
+    double GlobalJacobian(int i) const { return Jacobian(InfoOf(ParamId(i)), raw_[size_t(i)], 0); }
     double SigmaTexel(size_t texel, int c) const { return std::exp(raw_[sigma_offset() + 3 * texel + size_t(c)]); }
     double RotationTexel(size_t texel, int c) const {
-        return max_rotation_ * std::tanh(raw_[rotation_offset() + 3 * texel + size_t(c)] / max_rotation_);
+        return ToPhysical(InfoOf(ParamId::kRotation), raw_[rotation_offset() + 3 * texel + size_t(c)], max_rotation_);
     }
     double RotationJacobian(size_t texel, int c) const {
-        double t = std::tanh(raw_[rotation_offset() + 3 * texel + size_t(c)] / max_rotation_);
-        return 1 - t * t;
+        return Jacobian(InfoOf(ParamId::kRotation), raw_[rotation_offset() + 3 * texel + size_t(c)], max_rotation_);
     }
     double Gain(size_t light, int c) const { return std::exp(raw_[gain_offset() + 3 * light + size_t(c)]); }
 
@@ -87,8 +117,6 @@ public:
     double max_rotation_radians() const { return max_rotation_; }
 
 private:
-    static double Sigmoid(double x) { return 1 / (1 + std::exp(-x)); }
-    static double BetaOf(double x) { return kBetaMin + (kBetaMax - kBetaMin) * Sigmoid(x); }
     VolumeSize sigma_size_, rotation_size_;
     size_t lights_ = 0;
     double max_rotation_ = 0.1;

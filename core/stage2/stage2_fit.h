@@ -121,15 +121,8 @@ HeldOutMeans MeanHeldOut(const Stage2Result& result, bool novel_light);
 StatusOr<Stage2Result> FitStage2(const capture::Capture& capture, const stage1::Stage1Params& stage1,
                                  const Stage2Options& options, const Stage2Control& control = {});
 
-/// Adds residual.bin and the "residual" section (model, sizes, selection, metrics) to a bundle
-/// that already holds stage 1; other fields of appearance.json are kept. A dropped residual
-/// writes the section with its selection record and no file.
-Status WriteStage2Assets(const std::filesystem::path& dir, const Stage2Result& result);
-struct Stage2Assets {
-    ResidualModel model;
-    bool whole_image = false;  ///< the GaussianHair-like baseline: the residual is the whole image, no stage 1
-};
-/// Empty optional-like: NOT_FOUND when the bundle has no residual (or the fit dropped it).
-StatusOr<Stage2Assets> ReadStage2Assets(const std::filesystem::path& dir);
+/// The bundle's "residual" section for a result (a JSON object): the model's configuration and
+/// sizes, the selection record and the metrics, or why the residual was dropped.
+std::string ResidualSectionJson(const Stage2Result& result);
 
 }  // namespace groomlight::stage2

@@ -245,49 +245,6 @@ TEST(ResidualModel, FileRoundTrip) {
     EXPECT_NE(std::string(bad.status().message()).find("coefficients"), std::string::npos) << bad.status();
 }
 
-TEST(Stage2Assets, AKeptResidualReadsBackAndADroppedOneLeavesStage1Alone) {
-    fs::path dir = fs::path(GROOMLIGHT_TEST_OUTPUT) / "stage2_bundle";
-    fs::remove_all(dir);
-    fs::create_directories(dir);
-    const std::string stage1 = R"({"format": "groomlight.appearance/1", "stage1": {"eta": 1.55}})";
-    ASSERT_TRUE(WriteFileBytesAtomically(dir / "appearance.json", stage1.data(), stage1.size()).ok());
-    Stage2Result r;
-    ResidualConfig c;
-    c.view_degree = 1;
-    r.model = ResidualModel(c, 5);
-    r.model.coeffs() = Random(r.model.coeffs().size(), 9);
-    Candidate cand;
-    cand.config = c;
-    cand.validation_gain_db = 0.4;
-    r.candidates = {cand};
-    ASSERT_TRUE(WriteStage2Assets(dir, r).ok());
-    auto kept = ReadStage2Assets(dir);
-    ASSERT_TRUE(kept.ok()) << kept.status();
-    EXPECT_EQ(kept->model.config().view_degree, 1);
-    EXPECT_EQ(kept->model.coeffs()[3], double(float(r.model.coeffs()[3])));
-    EXPECT_FALSE(kept->whole_image);
-    // The GaussianHair-like baseline says so, so that readers render its residual alone.
-    r.whole_image = true;
-    ASSERT_TRUE(WriteStage2Assets(dir, r).ok());
-    EXPECT_TRUE(ReadStage2Assets(dir)->whole_image);
-    r.whole_image = false;
-
-    // Refitted into the same bundle, the residual is dropped: no file, the search recorded, and
-    // readers told why (the renderer then uses stage 1 alone); stage 1's fields are kept.
-    r.dropped = true;
-    r.candidates[0].validation_gain_db = 0.01;
-    ASSERT_TRUE(WriteStage2Assets(dir, r).ok());
-    EXPECT_FALSE(fs::exists(dir / "residual.bin"));
-    auto dropped = ReadStage2Assets(dir);
-    ASSERT_FALSE(dropped.ok());
-    EXPECT_TRUE(absl::IsNotFound(dropped.status())) << dropped.status();
-    EXPECT_NE(std::string(dropped.status().message()).find("dropped"), std::string::npos) << dropped.status();
-    auto text = ReadFileBytes(dir / "appearance.json");
-    ASSERT_TRUE(text.ok());
-    std::string doc(text->begin(), text->end());
-    EXPECT_NE(doc.find("\"validation_gain_db\": 0.01"), std::string::npos);
-    EXPECT_NE(doc.find("\"eta\": 1.55"), std::string::npos);
-}
 
 // Dense least squares with a ridge: (A^T A + R) x = A^T b by Gaussian elimination.
 Vector NormalEquations(const std::vector<Vector>& A, const Vector& b, const Vector& ridge) {

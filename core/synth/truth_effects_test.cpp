@@ -26,7 +26,7 @@ capture::Camera FrontCamera(int size) {
 
 // The truth's sheen adds light, never removes it, and only on strands that carry it; its
 // width changes the image (a regression: an unsequenced read once left it out of every render).
-TEST(PathTracer, SheenAddsLightOnItsStrands) {
+TEST(TruthEffects, SheenAddsLightOnItsStrands) {
     auto strands = SintelSubset(300);
     auto scene = HairScene::Create(strands, nullptr, {CurveBasis::kLinear, 2e-4f});
     ASSERT_TRUE(scene.ok());

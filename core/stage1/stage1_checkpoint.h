@@ -1,0 +1,38 @@
+// The stage-1 checkpoint: the optimiser's whole state at the start of an iteration (parameters,
+// Adam moments, the cache's sampling parameters, the tail average, the batch RNG) and where a
+// corrective selection stands, so that a fit resumed from it ends where an uninterrupted fit
+// ends.
+#pragma once
+
+#include <cstdint>
+#include <filesystem>
+#include <vector>
+
+#include "core/base/status.h"
+#include "core/stage1/stage1_fit.h"
+
+namespace groomlight::stage1 {
+
+// Where a fit with a corrective selection stands: the phase whose optimiser state the checkpoint
+// holds (0: nocorr without the held-back lights, 1: full without them, 2: the final fit) and
+// the scores of the phases done. A fit without a selection is all phase 2.
+struct SelectionState {
+    int phase = 2;
+    CorrectiveChoice choice;  ///< the scores so far, and once phase 2 is reached the decision
+};
+
+struct FitState {
+    int iteration = 0, refreshes = 0, stale = 0;
+    double best_psnr = -1e300;
+    std::vector<double> raw, m, v, cache_raw, average;  ///< average: of the iterates in the tail
+    int averaged = 0;
+    uint64_t rng_state = 0, rng_inc = 0;
+};
+
+Status WriteCheckpoint(const std::filesystem::path& path, const SelectionState& selection, const FitState& state);
+/// The selection part alone, to know which phase to resume.
+StatusOr<SelectionState> PeekCheckpointSelection(const std::filesystem::path& path);
+/// `expected`: the fit's parameter count (a checkpoint of another configuration is refused).
+StatusOr<FitState> ReadCheckpoint(const std::filesystem::path& path, size_t expected);
+
+}  // namespace groomlight::stage1
