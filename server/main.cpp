@@ -41,6 +41,117 @@ std::string ReadText(const std::string& path) {
     return ss.str();
 }
 
+// Every flag of the daemon (also read from --config).
+struct DaemonFlags {
+    std::string listen = "127.0.0.1:50151", state_dir, port_file, tokens, tls_cert, tls_key;
+    RunnerOptions runner;
+    Limits limits;
+    int64_t max_blob_mib = 4096;
+    double drain_timeout_s = 30;
+    std::string log_level = "info";
+};
+
+void AddFlags(CLI::App& app, DaemonFlags& f) {
+    app.set_config("--config", "", "TOML or INI file with any of these flags (key = value)");
+    app.add_option("--listen", f.listen, "Address to serve on (host:port; port 0 picks a free one)")->capture_default_str();
+    app.add_option("--state-dir", f.state_dir, "State directory: jobs.sqlite, cas/, captures/, jobs/ (created)")->required();
+    app.add_option("--port-file", f.port_file, "Write the bound port here once serving (for --listen HOST:0)");
+    app.add_option("--stage1-workers", f.runner.stage1_workers, "Concurrent stage-1 fits")->capture_default_str();
+    app.add_option("--stage2-workers", f.runner.stage2_workers, "Concurrent stage-2 fits")->capture_default_str();
+    app.add_option("--threads-per-job", f.runner.threads_per_job, "Threads per fit (0 = all cores; results do not depend on it)")->capture_default_str();
+    app.add_option("--checkpoint-every", f.runner.checkpoint_every, "Stage-1 iterations between checkpoints (unless the job's config sets it)")->capture_default_str();
+    app.add_option("--max-blob-mib", f.max_blob_mib, "Largest blob accepted")->capture_default_str();
+    app.add_option("--max-queued-jobs", f.limits.max_queued_jobs_per_principal, "Queued jobs per principal")->capture_default_str();
+    app.add_option("--heartbeat-s", f.limits.heartbeat_s, "Seconds between heartbeats on quiet Watch streams")->capture_default_str();
+    app.add_option("--drain-timeout-s", f.drain_timeout_s, "On SIGTERM, how long running fits get to stop before exit")->capture_default_str();
+    app.add_option("--tokens", f.tokens, "Tokens file: 'TOKEN PRINCIPAL' per line. Required unless listening on loopback");
+    app.add_option("--tls-cert", f.tls_cert, "PEM certificate chain (enables TLS, with --tls-key)");
+    app.add_option("--tls-key", f.tls_key, "PEM private key");
+    app.add_option("--log-level", f.log_level, "trace, debug, info, warn, error or off")->capture_default_str();
+}
+
+// One daemon per state directory: the lock's descriptor, or -1 (said why).
+int LockStateDir(const fs::path& root) {
+    int lock_fd = ::open((root / "state.lock").c_str(), O_RDWR | O_CREAT | O_CLOEXEC, 0644);
+    if (lock_fd >= 0 && ::flock(lock_fd, LOCK_EX | LOCK_NB) == 0) return lock_fd;
+    std::cerr << "groomlightd: error: state directory '" << root.string()
+              << "' is in use by another groomlightd (state.lock is held); stop it or use another --state-dir\n";
+    return -1;
+}
+
+// Tokens, or loopback without authentication; anything else is refused.
+StatusOr<Auth> MakeAuth(const DaemonFlags& f) {
+    if (f.tls_cert.empty() != f.tls_key.empty()) return absl::InvalidArgumentError("--tls-cert and --tls-key go together");
+    if (!f.tokens.empty()) return Auth::FromTokensFile(f.tokens);
+    if (!IsLoopback(f.listen))
+        return absl::InvalidArgumentError(StrCat("--listen ", f.listen, " is not loopback; give --tokens (and preferably --tls-cert/--tls-key)"));
+    Auth auth;
+    auth.allow_local = true;
+    GetLogger("server")->warn("no --tokens: serving on loopback ({}) without authentication, every caller is principal 'local'", f.listen);
+    return auth;
+}
+
+// The gRPC server with the three services, health and reflection; `port` gets the bound port.
+std::unique_ptr<grpc::Server> BuildServer(const DaemonFlags& f, const std::vector<grpc::Service*>& services, int& port,
+                                          grpc::ResourceQuota& quota) {
+    grpc::EnableDefaultHealthCheckService(true);
+    grpc::reflection::InitProtoReflectionServerBuilderPlugin();
+    grpc::ServerBuilder builder;
+    std::shared_ptr<grpc::ServerCredentials> creds;
+    if (!f.tls_cert.empty()) {
+        grpc::SslServerCredentialsOptions ssl;
+        ssl.pem_key_cert_pairs.push_back({ReadText(f.tls_key), ReadText(f.tls_cert)});
+        creds = grpc::SslServerCredentials(ssl);
+    } else {
+        creds = grpc::InsecureServerCredentials();
+    }
+    builder.AddListeningPort(f.listen, creds, &port);
+    builder.SetMaxReceiveMessageSize(int(f.limits.max_message_bytes));
+    builder.SetMaxSendMessageSize(int(f.limits.max_message_bytes));
+    // Sync streams pin a thread each: a bounded pool answers RESOURCE_EXHAUSTED past it.
+    quota.SetMaxThreads(256);
+    builder.SetResourceQuota(quota);
+    builder.AddChannelArgument(GRPC_ARG_HTTP2_MIN_RECV_PING_INTERVAL_WITHOUT_DATA_MS, 10000);
+    builder.AddChannelArgument(GRPC_ARG_KEEPALIVE_PERMIT_WITHOUT_CALLS, 1);
+    for (grpc::Service* s : services) builder.RegisterService(s);
+    return builder.BuildAndStart();
+}
+
+// SIGTERM or SIGINT drains: health NOT_SERVING, new jobs refused, running fits stop at their
+// next iteration (bounded by --drain-timeout-s), streams end.
+int Drain(sigset_t& sigs, std::atomic<bool>& draining, grpc::Server& server, JobRunner& runner, double drain_timeout_s) {
+    auto log = GetLogger("server");
+    int sig = 0;
+    sigwait(&sigs, &sig);
+    log->info("signal {}: draining (health NOT_SERVING, new jobs refused, running fits stop at their next iteration)", sig);
+    auto t0 = std::chrono::steady_clock::now();
+    draining = true;
+    server.GetHealthCheckService()->Shutdown();
+    // A second signal while draining exits at once; the store stays consistent (every
+    // transition is one transaction) and the next start recovers.
+    std::thread second([&sigs, log] {
+        int s2 = 0;
+        sigwait(&sigs, &s2);
+        log->warn("second signal {}: exiting now", s2);
+        std::_Exit(1);
+    });
+    second.detach();
+    std::atomic<bool> stopped{false};
+    std::thread stopper([&] { runner.Stop(); stopped = true; });
+    server.Shutdown(std::chrono::system_clock::now() + std::chrono::seconds(2));
+    // Fits stop at their next iteration; one that does not within the bound is abandoned (its
+    // job is still RUNNING in the store, and the next start queues it again from its checkpoint).
+    while (!stopped && std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count() < drain_timeout_s)
+        std::this_thread::sleep_for(std::chrono::milliseconds(20));
+    if (!stopped) {
+        log->error("drain: fits did not stop within {} s; exiting, they resume on the next start", drain_timeout_s);
+        std::_Exit(1);
+    }
+    stopper.join();
+    log->info("drained in {:.2f} s", std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count());
+    return 0;
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -48,66 +159,29 @@ int main(int argc, char** argv) {
                  "(light-aware residual) of uploaded light-stage captures in durable job queues and serves them over gRPC "
                  "(groomlight.v1: Blobs, Captures, Jobs; health and reflection). Use the `groomlight` client to upload, submit, "
                  "watch and download."};
-    std::string listen = "127.0.0.1:50151", state_dir, port_file, tokens, tls_cert, tls_key, config_file;
-    RunnerOptions ro;
-    Limits limits;
-    int64_t max_blob_mib = 4096;
-    double drain_timeout_s = 30;
-    std::string log_level = "info";
-    app.set_config("--config", "", "TOML or INI file with any of these flags (key = value)");
-    app.add_option("--listen", listen, "Address to serve on (host:port; port 0 picks a free one)")->capture_default_str();
-    app.add_option("--state-dir", state_dir, "State directory: jobs.sqlite, cas/, captures/, jobs/ (created)")->required();
-    app.add_option("--port-file", port_file, "Write the bound port here once serving (for --listen HOST:0)");
-    app.add_option("--stage1-workers", ro.stage1_workers, "Concurrent stage-1 fits")->capture_default_str();
-    app.add_option("--stage2-workers", ro.stage2_workers, "Concurrent stage-2 fits")->capture_default_str();
-    app.add_option("--threads-per-job", ro.threads_per_job, "Threads per fit (0 = all cores; results do not depend on it)")->capture_default_str();
-    app.add_option("--checkpoint-every", ro.checkpoint_every, "Stage-1 iterations between checkpoints (unless the job's config sets it)")->capture_default_str();
-    app.add_option("--max-blob-mib", max_blob_mib, "Largest blob accepted")->capture_default_str();
-    app.add_option("--max-queued-jobs", limits.max_queued_jobs_per_principal, "Queued jobs per principal")->capture_default_str();
-    app.add_option("--heartbeat-s", limits.heartbeat_s, "Seconds between heartbeats on quiet Watch streams")->capture_default_str();
-    app.add_option("--drain-timeout-s", drain_timeout_s, "On SIGTERM, how long running fits get to stop before exit")->capture_default_str();
-    app.add_option("--tokens", tokens, "Tokens file: 'TOKEN PRINCIPAL' per line. Required unless listening on loopback");
-    app.add_option("--tls-cert", tls_cert, "PEM certificate chain (enables TLS, with --tls-key)");
-    app.add_option("--tls-key", tls_key, "PEM private key");
-    app.add_option("--log-level", log_level, "trace, debug, info, warn, error or off")->capture_default_str();
+    DaemonFlags f;
+    AddFlags(app, f);
     CLI11_PARSE(app, argc, argv);
-    if (!InitLogging(log_level)) { std::cerr << "groomlightd: error: --log-level: unknown level '" << log_level << "'\n"; return 2; }
+    if (!InitLogging(f.log_level)) { std::cerr << "groomlightd: error: --log-level: unknown level '" << f.log_level << "'\n"; return 2; }
     auto log = GetLogger("server");
 
-    fs::path root = fs::absolute(state_dir);
+    fs::path root = fs::absolute(f.state_dir);
     std::error_code ec;
     fs::create_directories(root, ec);
-    if (ec) { std::cerr << "groomlightd: error: --state-dir '" << state_dir << "': " << ec.message() << "\n"; return 2; }
-    // One daemon per state directory.
-    int lock_fd = ::open((root / "state.lock").c_str(), O_RDWR | O_CREAT | O_CLOEXEC, 0644);
-    if (lock_fd < 0 || ::flock(lock_fd, LOCK_EX | LOCK_NB) != 0) {
-        std::cerr << "groomlightd: error: state directory '" << root.string()
-                  << "' is in use by another groomlightd (state.lock is held); stop it or use another --state-dir\n";
-        return 1;
-    }
-
-    Auth auth;
-    if (!tokens.empty()) {
-        auto a = Auth::FromTokensFile(tokens);
-        if (!a.ok()) { std::cerr << "groomlightd: error: " << a.status().message() << "\n"; return 2; }
-        auth = *a;
-    } else if (IsLoopback(listen)) {
-        auth.allow_local = true;
-        log->warn("no --tokens: serving on loopback ({}) without authentication, every caller is principal 'local'", listen);
-    } else {
-        std::cerr << "groomlightd: error: --listen " << listen << " is not loopback; give --tokens (and preferably --tls-cert/--tls-key)\n";
-        return 2;
-    }
-    if (tls_cert.empty() != tls_key.empty()) { std::cerr << "groomlightd: error: --tls-cert and --tls-key go together\n"; return 2; }
+    if (ec) { std::cerr << "groomlightd: error: --state-dir '" << f.state_dir << "': " << ec.message() << "\n"; return 2; }
+    const int lock_fd = LockStateDir(root);
+    if (lock_fd < 0) return 1;
+    auto auth = MakeAuth(f);
+    if (!auth.ok()) { std::cerr << "groomlightd: error: " << auth.status().message() << "\n"; return 2; }
 
     auto store = StateStore::Open(root / "jobs.sqlite");
     if (!store.ok()) { std::cerr << "groomlightd: error: " << store.status().message() << "\n"; return 1; }
-    BlobStore blobs(root, max_blob_mib << 20);
+    BlobStore blobs(root, f.max_blob_mib << 20);
     if (Status s = blobs.Init(); !s.ok()) { std::cerr << "groomlightd: error: " << s.message() << "\n"; return 1; }
     fs::create_directories(root / "captures", ec);
     CaptureLibrary captures(root / "captures", blobs);
-    ro.state_dir = root;
-    JobRunner runner(**store, blobs, captures, ro);
+    f.runner.state_dir = root;
+    JobRunner runner(**store, blobs, captures, f.runner);
     // Transitional states are fixed before anything is served.
     auto requeued = runner.Recover();
     if (!requeued.ok()) { std::cerr << "groomlightd: error: recovery: " << requeued.status().message() << "\n"; return 1; }
@@ -126,78 +200,27 @@ int main(int argc, char** argv) {
     ctx.blobs = &blobs;
     ctx.captures = &captures;
     ctx.runner = &runner;
-    ctx.auth = auth;
-    ctx.limits = limits;
+    ctx.auth = *auth;
+    ctx.limits = f.limits;
     ctx.draining = &draining;
     auto blobs_svc = MakeBlobsService(ctx);
     auto captures_svc = MakeCapturesService(ctx);
     auto jobs_svc = MakeJobsService(ctx);
-
-    grpc::EnableDefaultHealthCheckService(true);
-    grpc::reflection::InitProtoReflectionServerBuilderPlugin();
-    grpc::ServerBuilder builder;
-    std::shared_ptr<grpc::ServerCredentials> creds;
-    if (!tls_cert.empty()) {
-        grpc::SslServerCredentialsOptions ssl;
-        ssl.pem_key_cert_pairs.push_back({ReadText(tls_key), ReadText(tls_cert)});
-        creds = grpc::SslServerCredentials(ssl);
-    } else {
-        creds = grpc::InsecureServerCredentials();
-    }
     int port = 0;
-    builder.AddListeningPort(listen, creds, &port);
-    builder.SetMaxReceiveMessageSize(int(limits.max_message_bytes));
-    builder.SetMaxSendMessageSize(int(limits.max_message_bytes));
-    // Sync streams pin a thread each: a bounded pool answers RESOURCE_EXHAUSTED past it.
     grpc::ResourceQuota quota("groomlightd");
-    quota.SetMaxThreads(256);
-    builder.SetResourceQuota(quota);
-    builder.AddChannelArgument(GRPC_ARG_HTTP2_MIN_RECV_PING_INTERVAL_WITHOUT_DATA_MS, 10000);
-    builder.AddChannelArgument(GRPC_ARG_KEEPALIVE_PERMIT_WITHOUT_CALLS, 1);
-    builder.RegisterService(blobs_svc.get());
-    builder.RegisterService(captures_svc.get());
-    builder.RegisterService(jobs_svc.get());
-    std::unique_ptr<grpc::Server> server = builder.BuildAndStart();
-    if (!server || port == 0) { std::cerr << "groomlightd: error: cannot listen on " << listen << "\n"; return 1; }
-    auto* health = server->GetHealthCheckService();
-    for (const char* name : {"", "groomlight.v1.Blobs", "groomlight.v1.Captures", "groomlight.v1.Jobs"}) health->SetServingStatus(name, true);
+    std::unique_ptr<grpc::Server> server = BuildServer(f, {blobs_svc.get(), captures_svc.get(), jobs_svc.get()}, port, quota);
+    if (!server || port == 0) { std::cerr << "groomlightd: error: cannot listen on " << f.listen << "\n"; return 1; }
+    for (const char* name : {"", "groomlight.v1.Blobs", "groomlight.v1.Captures", "groomlight.v1.Jobs"})
+        server->GetHealthCheckService()->SetServingStatus(name, true);
     runner.Start();
-    if (!port_file.empty()) {
-        std::string tmp = port_file + ".tmp";
+    if (!f.port_file.empty()) {
+        std::string tmp = f.port_file + ".tmp";
         { std::ofstream(tmp) << port << "\n"; }
-        fs::rename(tmp, port_file, ec);
+        fs::rename(tmp, f.port_file, ec);
     }
-    log->info("groomlightd serving on port {} (state {}, {} stage-1 and {} stage-2 workers{})", port, root.string(), ro.stage1_workers,
-              ro.stage2_workers, tls_cert.empty() ? "" : ", TLS");
-
-    int sig = 0;
-    sigwait(&sigs, &sig);
-    log->info("signal {}: draining (health NOT_SERVING, new jobs refused, running fits stop at their next iteration)", sig);
-    auto t0 = std::chrono::steady_clock::now();
-    draining = true;
-    health->Shutdown();
-    // A second signal while draining exits at once; the store stays consistent (every
-    // transition is one transaction) and the next start recovers.
-    std::thread second([&] {
-        int s2 = 0;
-        sigwait(&sigs, &s2);
-        log->warn("second signal {}: exiting now", s2);
-        std::_Exit(1);
-    });
-    second.detach();
-    std::atomic<bool> stopped{false};
-    std::thread stopper([&] { runner.Stop(); stopped = true; });
-    server->Shutdown(std::chrono::system_clock::now() + std::chrono::seconds(2));
-    // Fits stop at their next iteration; one that does not within the bound is abandoned (its
-    // job is still RUNNING in the store, and the next start queues it again from its checkpoint).
-    while (!stopped && std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count() < drain_timeout_s)
-        std::this_thread::sleep_for(std::chrono::milliseconds(20));
-    if (!stopped) {
-        log->error("drain: fits did not stop within {} s; exiting, they resume on the next start", drain_timeout_s);
-        std::_Exit(1);
-    }
-    stopper.join();
-    log->info("drained in {:.2f} s", std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count());
+    log->info("groomlightd serving on port {} (state {}, {} stage-1 and {} stage-2 workers{})", port, root.string(),
+              f.runner.stage1_workers, f.runner.stage2_workers, f.tls_cert.empty() ? "" : ", TLS");
+    const int code = Drain(sigs, draining, *server, runner, f.drain_timeout_s);
     ::close(lock_fd);
-    return 0;
+    return code;
 }

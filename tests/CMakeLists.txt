@@ -20,3 +20,17 @@ target_compile_definitions(groomlight_service_tests PRIVATE GROOMLIGHTD="$<TARGE
 # The stability suite's cases, one seed each (bench_stability runs 5).
 groomlight_add_gtest(groomlight_stability_tests SOURCES stability_test.cpp
   LIBS groomlight::evaluation groomlight::pipeline groomlight::synth LABELS slow)
+
+# The stages on synthetic captures (core/stage1 and core/stage2 know nothing of core/synth).
+groomlight_add_gtest(groomlight_stage1_tests SOURCES stage1_path_cache_test.cpp stage1_fit_test.cpp
+  LIBS groomlight::stage1 groomlight::synth groomlight::metrics LABELS unit)
+# Slow (about two minutes on two cores), but part of CI.
+groomlight_add_gtest(groomlight_stage1_table1_tests SOURCES stage1_table1_test.cpp
+  LIBS groomlight::stage1 groomlight::synth LABELS slow FIXTURES small_capture)
+# Slow (a few minutes on two cores), but part of CI.
+groomlight_add_gtest(groomlight_stage2_small_tests SOURCES stage2_small_test.cpp
+  LIBS groomlight::stage2 groomlight::synth groomlight::stage1 LABELS slow FIXTURES small_capture)
+
+# Every include between core modules is one docs/architecture.md allows.
+add_test(NAME groomlight_architecture COMMAND python3 ${CMAKE_SOURCE_DIR}/tests/check_architecture.py ${CMAKE_SOURCE_DIR})
+set_tests_properties(groomlight_architecture PROPERTIES LABELS unit)

@@ -19,6 +19,7 @@
 #include "core/geometry/scalp_map.h"
 #include "core/geometry/strand_io.h"
 #include "core/render/path_tracer.h"
+#include "core/scene/capture_scene.h"
 #include "core/stage2/residual_render.h"
 #include "core/stage2/stage2_fit.h"
 
@@ -94,257 +95,287 @@ int WriteMp4(const std::string& mp4, const std::string& pattern, int frames, con
     return 0;
 }
 
-int RunRender(const RenderArgs& a) {
-    if (!a.mp4.empty() && a.turntable <= 0) return ReportError(absl::InvalidArgumentError("--mp4 needs --turntable N"));
-    // A strand sequence (frames/%04d.data): one image per existing frame, numbered alike.
-    if (a.strands.find('%') != std::string::npos) {
-        int rendered = 0;
-        for (int k = 0;; ++k) {
-            RenderArgs frame = a;
-            frame.strands = FramePath(a.strands, k, 1);
-            if (!std::filesystem::exists(frame.strands)) break;
-            frame.out_exr = FramePath(a.out_exr, k, 1);
-            if (!a.out_png.empty()) frame.out_png = FramePath(a.out_png, k, 1);
-            if (int code = RunRender(frame); code != 0) return code;
-            ++rendered;
-        }
-        if (rendered == 0) return ReportError(absl::NotFoundError(StrCat("--strands: no file '", FramePath(a.strands, 0, 1), "' (frame 0 of the sequence)")));
-        return 0;
+int RunRender(const RenderArgs& a);
+
+// A strand sequence (frames/%04d.data): one image per existing frame, numbered alike.
+int RenderSequence(const RenderArgs& a) {
+    int rendered = 0;
+    for (int k = 0;; ++k) {
+        RenderArgs frame = a;
+        frame.strands = FramePath(a.strands, k, 1);
+        if (!std::filesystem::exists(frame.strands)) break;
+        frame.out_exr = FramePath(a.out_exr, k, 1);
+        if (!a.out_png.empty()) frame.out_png = FramePath(a.out_png, k, 1);
+        if (int code = RunRender(frame); code != 0) return code;
+        ++rendered;
     }
-    // Geometry: a capture's strands and head, or files given directly.
+    if (rendered == 0)
+        return ReportError(absl::NotFoundError(StrCat("--strands: no file '", FramePath(a.strands, 0, 1), "' (frame 0 of the sequence)")));
+    return 0;
+}
+
+// Everything a render is made of, gathered step by step. Not moved once the lighting points at
+// its environment.
+struct RenderInputs {
     geometry::StrandSet strands;
     std::optional<geometry::HeadMesh> head;
     std::optional<capture::Capture> cap;
-    double radius = a.radius;
-    if (!a.capture.empty()) {
-        auto loaded = capture::LoadCapture(a.capture);
-        if (!loaded.ok()) return ReportError(loaded.status());
-        cap = std::move(*loaded);
-        auto s = geometry::ReadStrands(cap->Resolve(cap->hair.strands));
-        if (!s.ok()) return ReportError(s.status());
-        strands = std::move(*s);
-        strands.scale_to_meters = cap->hair.scale_to_meters;
-        radius = cap->hair.radius;
-        if (cap->head) {
-            auto h = geometry::ReadHeadMesh(cap->Resolve(cap->head->mesh));
-            if (!h.ok()) return ReportError(h.status());
-            head = std::move(*h);
-            head->Scale(float(cap->head->scale_to_meters));
-        }
-    } else {
-        if (a.strands.empty()) return ReportError(absl::InvalidArgumentError("give --strands FILE or --capture DIR"));
-        auto s = geometry::ReadStrands(a.strands);
-        if (!s.ok()) return ReportError(s.status());
-        strands = std::move(*s);
-        strands.scale_to_meters = a.scale;
-        if (!a.head.empty()) {
-            auto h = geometry::ReadHeadMesh(a.head);
-            if (!h.ok()) return ReportError(h.status());
-            head = std::move(*h);
-            head->Scale(float(a.scale));
-        }
-    }
-    geometry::ConvertToMeters(strands);
-    // Other strands on the capture's head (an animation frame, another groom): rendered with
-    // the capture's appearance carried over by the capture's scalp map.
-    std::optional<geometry::StrandSet> capture_strands;
-    if (cap && !a.strands.empty()) {
-        auto s = geometry::ReadStrands(a.strands);
-        if (!s.ok()) return ReportError(s.status());
-        s->scale_to_meters = a.scale;
-        geometry::ConvertToMeters(*s);
-        if (!a.strands_offset.empty())
-            for (Vec3f& q : s->points) q = q + Vec3f(ToVec(a.strands_offset));
-        capture_strands = std::move(strands);
-        strands = std::move(*s);
-    }
-    // Fitted assets: the volumes are looked up by the scalp map of the full groom (as in the fit).
+    double radius = 0;
+    std::optional<geometry::StrandSet> capture_strands;  ///< the capture's groom when other strands render
     std::optional<bundle::AssetBundle> assets;
     std::optional<render::HairMaterial> transferred;
     std::optional<stage2::ResidualModel> residual;
-    bool residual_only = false;  // a GaussianHair-like bundle has no BSDF: its image is the residual alone
+    bool residual_only = false;  ///< a GaussianHair-like bundle has no BSDF: its image is the residual alone
     std::vector<Vec3f> point_uvw;
-    if (!a.assets.empty()) {
-        auto read = bundle::ReadBundle(a.assets);
-        if (!read.ok()) return ReportError(read.status());
-        assets = std::move(*read);
-        if (!a.no_residual && assets->residual && assets->residual->model) {
-            residual = std::move(assets->residual->model);
-            residual_only = assets->residual->whole_image;
-        }
-        if (capture_strands) {
-            auto t = apply::TransferAppearance(assets->stage1, residual ? &*residual : nullptr, *capture_strands,
-                                               head ? &*head : nullptr, strands, radius);
-            if (!t.ok()) return ReportError(t.status());
-            transferred = std::move(t->material);
-            if (residual) residual = std::move(*t->residual);
-            if (!a.quiet)
-                std::cerr << (t->same_topology ? "the capture's groom in another pose: its appearance point for point\n"
-                                               : StrCat("another groom: appearance by root position on the capture's scalp map",
-                                                        residual ? StrCat(" (residual roots matched within ", t->max_root_distance_uv, " in u, v)") : "",
-                                                        "\n"));
-        } else {
-            auto map = geometry::ScalpMap::Build(strands, head ? &*head : nullptr);
-            if (!map.ok()) return ReportError(map.status());
-            point_uvw = map->MapPoints(strands);
-        }
-    }
-    if (a.subsample && transferred) return ReportError(absl::InvalidArgumentError("--subsample cannot be combined with --capture --strands --assets"));
-    if (a.subsample) {
-        std::vector<uint32_t> chosen;
-        geometry::StrandSet full = strands;
-        strands = geometry::SubsampleStrands(full, a.subsample, a.seed, &chosen);
-        if (!point_uvw.empty()) {
-            std::vector<Vec3f> kept;
-            for (uint32_t s : chosen)
-                for (uint32_t p = full.offsets[s]; p < full.offsets[s + 1]; ++p) kept.push_back(point_uvw[p]);
-            point_uvw = std::move(kept);
-        }
-    }
-
-    render::SceneOptions scene_options;
-    scene_options.default_radius = float(radius);
-    scene_options.basis = a.basis == "bspline" ? render::CurveBasis::kBSpline : render::CurveBasis::kLinear;
-    auto scene = render::HairScene::Create(strands, head ? &*head : nullptr, scene_options);
-    if (!scene.ok()) return ReportError(scene.status());
-
-    // Camera: from the capture by id, or look-at flags (default: framing the hair's bounds).
+    std::unique_ptr<render::HairScene> scene;
     capture::Camera camera;
-    if (cap && !a.camera_id.empty()) {
-        auto it = std::find_if(cap->cameras.begin(), cap->cameras.end(), [&](const auto& c) { return c.id == a.camera_id; });
-        if (it == cap->cameras.end()) return ReportError(absl::NotFoundError(StrCat("--camera: no camera '", a.camera_id, "' in the capture")));
-        camera = *it;
-    } else {
-        Vec3d lo((*scene)->bounds_min()), hi((*scene)->bounds_max());
-        Vec3d centre = (lo + hi) * 0.5;
-        double extent = Length(hi - lo);
-        Vec3d target = a.target.empty() ? centre : ToVec(a.target);
-        Vec3d eye = a.eye.empty() ? centre + Vec3d(0, 0, 1.2 * extent / std::tan(a.fov * M_PI / 360.0)) * 0.5 : ToVec(a.eye);
-        camera = capture::Camera::LookAt("cli", a.width, a.height, eye, target, ToVec(a.up), a.fov);
-    }
-
-    // Lights.
     render::Lighting lighting;
     std::optional<render::Environment> env;
+    render::HairMaterial material;
+
+    const geometry::HeadMesh* head_or_null() const { return head ? &*head : nullptr; }
+};
+
+StatusOr<geometry::StrandSet> ReadStrandsScaled(const std::string& path, double scale) {
+    GROOMLIGHT_ASSIGN_OR_RETURN(geometry::StrandSet s, geometry::ReadStrands(path));
+    s.scale_to_meters = scale;
+    geometry::ConvertToMeters(s);
+    return s;
+}
+
+// A capture's strands and head, or files given directly; other strands on the capture's head
+// (an animation frame, another groom) take the capture's appearance by its scalp map.
+Status LoadGeometry(const RenderArgs& a, RenderInputs& in) {
+    in.radius = a.radius;
+    if (!a.capture.empty()) {
+        GROOMLIGHT_ASSIGN_OR_RETURN(in.cap, capture::LoadCapture(a.capture));
+        GROOMLIGHT_ASSIGN_OR_RETURN(in.strands, scene::LoadStrandsInMeters(*in.cap));
+        in.radius = in.cap->hair.radius;
+        if (in.cap->head) {
+            GROOMLIGHT_ASSIGN_OR_RETURN(in.head, geometry::ReadHeadMesh(in.cap->Resolve(in.cap->head->mesh)));
+            in.head->Scale(float(in.cap->head->scale_to_meters));
+        }
+    } else {
+        if (a.strands.empty()) return absl::InvalidArgumentError("give --strands FILE or --capture DIR");
+        GROOMLIGHT_ASSIGN_OR_RETURN(in.strands, ReadStrandsScaled(a.strands, a.scale));
+        if (!a.head.empty()) {
+            GROOMLIGHT_ASSIGN_OR_RETURN(in.head, geometry::ReadHeadMesh(a.head));
+            in.head->Scale(float(a.scale));
+        }
+    }
+    if (in.cap && !a.strands.empty()) {
+        GROOMLIGHT_ASSIGN_OR_RETURN(geometry::StrandSet other, ReadStrandsScaled(a.strands, a.scale));
+        if (!a.strands_offset.empty())
+            for (Vec3f& q : other.points) q = q + Vec3f(ToVec(a.strands_offset));
+        in.capture_strands = std::move(in.strands);
+        in.strands = std::move(other);
+    }
+    return Status();
+}
+
+// Fitted assets: the volumes are looked up by the scalp map of the full groom (as in the fit).
+Status LoadAssets(const RenderArgs& a, RenderInputs& in) {
+    if (a.assets.empty()) return Status();
+    GROOMLIGHT_ASSIGN_OR_RETURN(in.assets, bundle::ReadBundle(a.assets));
+    if (!a.no_residual && in.assets->residual && in.assets->residual->model) {
+        in.residual = std::move(in.assets->residual->model);
+        in.residual_only = in.assets->residual->whole_image;
+    }
+    if (!in.capture_strands) {
+        GROOMLIGHT_ASSIGN_OR_RETURN(geometry::ScalpMap map, geometry::ScalpMap::Build(in.strands, in.head_or_null()));
+        in.point_uvw = map.MapPoints(in.strands);
+        return Status();
+    }
+    GROOMLIGHT_ASSIGN_OR_RETURN(apply::GroomAppearance t,
+                                apply::TransferAppearance(in.assets->stage1, in.residual ? &*in.residual : nullptr,
+                                                          *in.capture_strands, in.head_or_null(), in.strands, in.radius));
+    in.transferred = std::move(t.material);
+    if (in.residual) in.residual = std::move(*t.residual);
+    if (!a.quiet)
+        std::cerr << (t.same_topology ? "the capture's groom in another pose: its appearance point for point\n"
+                                      : StrCat("another groom: appearance by root position on the capture's scalp map",
+                                               in.residual ? StrCat(" (residual roots matched within ", t.max_root_distance_uv, " in u, v)") : "",
+                                               "\n"));
+    return Status();
+}
+
+Status Subsample(const RenderArgs& a, RenderInputs& in) {
+    if (!a.subsample) return Status();
+    if (in.transferred) return absl::InvalidArgumentError("--subsample cannot be combined with --capture --strands --assets");
+    std::vector<uint32_t> chosen;
+    geometry::StrandSet full = in.strands;
+    in.strands = geometry::SubsampleStrands(full, a.subsample, a.seed, &chosen);
+    if (in.point_uvw.empty()) return Status();
+    std::vector<Vec3f> kept;
+    for (uint32_t s : chosen)
+        for (uint32_t p = full.offsets[s]; p < full.offsets[s + 1]; ++p) kept.push_back(in.point_uvw[p]);
+    in.point_uvw = std::move(kept);
+    return Status();
+}
+
+// From the capture by id, or look-at flags (default: framing the hair's bounds).
+StatusOr<capture::Camera> ChooseCamera(const RenderArgs& a, const RenderInputs& in) {
+    if (in.cap && !a.camera_id.empty()) {
+        auto it = std::find_if(in.cap->cameras.begin(), in.cap->cameras.end(), [&](const auto& c) { return c.id == a.camera_id; });
+        if (it == in.cap->cameras.end()) return absl::NotFoundError(StrCat("--camera: no camera '", a.camera_id, "' in the capture"));
+        return *it;
+    }
+    Vec3d lo(in.scene->bounds_min()), hi(in.scene->bounds_max());
+    Vec3d centre = (lo + hi) * 0.5;
+    double extent = Length(hi - lo);
+    Vec3d target = a.target.empty() ? centre : ToVec(a.target);
+    Vec3d eye = a.eye.empty() ? centre + Vec3d(0, 0, 1.2 * extent / std::tan(a.fov * M_PI / 360.0)) * 0.5 : ToVec(a.eye);
+    return capture::Camera::LookAt("cli", a.width, a.height, eye, target, ToVec(a.up), a.fov);
+}
+
+// The environment, the point lights (coloured, one intensity for all or one each), or a default
+// key light near the camera.
+Status SetUpLighting(const RenderArgs& a, RenderInputs& in) {
     if (!a.env.empty()) {
-        auto e = render::Environment::Load(a.env, float(a.env_rotation), float(a.env_scale));
-        if (!e.ok()) return ReportError(e.status());
-        env = std::move(*e);
-        lighting.environment = &*env;
+        GROOMLIGHT_ASSIGN_OR_RETURN(in.env, render::Environment::Load(a.env, float(a.env_rotation), float(a.env_scale)));
+        in.lighting.environment = &*in.env;
     }
     if (a.light_intensities.size() > 1 && a.light_intensities.size() != a.lights.size())
-        return ReportError(absl::InvalidArgumentError(StrCat("--light-intensity: give one (for every light) or one per --light; got ",
-                                                             a.light_intensities.size(), " for ", a.lights.size(), " lights")));
+        return absl::InvalidArgumentError(StrCat("--light-intensity: give one (for every light) or one per --light; got ",
+                                                 a.light_intensities.size(), " for ", a.lights.size(), " lights"));
     auto intensity = [&](size_t i) {
         return a.light_intensities.empty() ? Vec3d(1, 1, 1) : ToVec(a.light_intensities[a.light_intensities.size() == 1 ? 0 : i]);
     };
-    for (size_t i = 0; i < a.lights.size(); ++i) lighting.point_lights.push_back({StrCat("light", i), ToVec(a.lights[i]), intensity(i)});
-    if (a.lights.empty() && !env) {
-        Vec3d at = camera.Position() + Vec3d(0, 0.3, 0);  // a default key light near the camera
-        lighting.point_lights.push_back({"default", at, intensity(0)});
-    }
+    for (size_t i = 0; i < a.lights.size(); ++i) in.lighting.point_lights.push_back({StrCat("light", i), ToVec(a.lights[i]), intensity(i)});
+    if (a.lights.empty() && !in.env) in.lighting.point_lights.push_back({"default", in.camera.Position() + Vec3d(0, 0.3, 0), intensity(0)});
+    return Status();
+}
 
-    // Material.
-    render::HairMaterial material;
+// The material flags, or the bundle's material with its strand-selection edits.
+Status BuildMaterial(const RenderArgs& a, RenderInputs& in) {
+    render::HairMaterial& m = in.material;
     bsdf::Rgb<double> sa = bsdf::SigmaAFromConcentration(a.eumelanin, a.pheomelanin);
     if (!a.color.empty()) sa = bsdf::SigmaAFromReflectance(bsdf::Rgb<double>(a.color[0], a.color[1], a.color[2]), a.beta_n);
     if (!a.sigma_a.empty()) sa = {a.sigma_a[0], a.sigma_a[1], a.sigma_a[2]};
-    material.sigma_a = Vec3f(sa);
-    material.beta_m = float(a.beta_m);
-    material.beta_n = float(a.beta_n);
-    material.alpha_degrees = float(a.alpha);
-    material.eta = float(a.eta);
-    if (assets) {
-        material = transferred ? *transferred : assets->stage1.ToMaterial(point_uvw);
-        // Strand-selection edits (groomlight edit --strand-ids/--box) belong to the capture's groom.
-        const auto& edits = assets->strand_absorption;
-        if (edits && (!capture_strands || apply::SameTopology(*capture_strands, strands))) {
-            Status st = apply::ApplyStrandAbsorption(*edits, strands, material);
-            if (!st.ok()) return ReportError(st);
-        } else if (edits) {
-            std::cerr << "warning: the bundle's per-strand edits belong to the capture's groom; another groom gets the volume's colour\n";
-        }
-    }
+    m.sigma_a = Vec3f(sa);
+    m.beta_m = float(a.beta_m);
+    m.beta_n = float(a.beta_n);
+    m.alpha_degrees = float(a.alpha);
+    m.eta = float(a.eta);
+    if (!in.assets) return Status();
+    m = in.transferred ? *in.transferred : in.assets->stage1.ToMaterial(in.point_uvw);
+    // Strand-selection edits (groomlight edit --strand-ids/--box) belong to the capture's groom.
+    const auto& edits = in.assets->strand_absorption;
+    if (edits && (!in.capture_strands || apply::SameTopology(*in.capture_strands, in.strands)))
+        return apply::ApplyStrandAbsorption(*edits, in.strands, m);
+    if (edits) std::cerr << "warning: the bundle's per-strand edits belong to the capture's groom; another groom gets the volume's colour\n";
+    return Status();
+}
 
+// A progress bar on stderr: a line update per percent on a terminal, tenths in a log file.
+render::RenderControl ProgressBar(bool quiet) {
+    render::RenderControl control;
+    if (quiet) return control;
+    auto print = std::make_shared<std::mutex>();
+    auto last_percent = std::make_shared<int>(-1);
+    const auto start = std::chrono::steady_clock::now();
+    const bool tty = isatty(STDERR_FILENO) != 0;
+    control.progress = [=](int done, int total) {
+        std::lock_guard<std::mutex> lock(*print);
+        int percent = 100 * done / total;
+        if (percent == *last_percent) return;
+        if (!tty && percent % 10 != 0 && done != total) return;
+        *last_percent = percent;
+        double el = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+        double eta_s = done > 0 ? el * (total - done) / done : 0;
+        int bar = 30 * done / total;
+        std::cerr << (tty ? "\r" : "") << "render [" << std::string(size_t(bar), '#') << std::string(size_t(30 - bar), ' ')
+                  << "] " << done << "/" << total << " rows, " << int(el) << " s, ETA " << int(eta_s) << " s   "
+                  << (tty ? "" : "\n") << std::flush;
+    };
+    return control;
+}
+
+// Frame k of a turntable (or the one image): the camera, the lights or the environment turned
+// about the vertical axis through the hair's centre, 360 / N degrees a frame; the residual on
+// top; EXR (and PNG) written. Returns the PNG written, if any.
+StatusOr<std::string> RenderFrame(const RenderArgs& a, const RenderInputs& in, const render::RenderSettings& settings,
+                                  const render::RenderControl& control, int k, const std::string& png_path) {
+    const int frames = std::max(1, a.turntable);
+    const double angle = a.turntable ? 2 * M_PI * k / frames : 0.0;
+    const Vec3d centre = (Vec3d(in.scene->bounds_min()) + Vec3d(in.scene->bounds_max())) * 0.5;
+    capture::Camera frame_camera = in.camera;
+    render::Lighting frame_lighting = in.lighting;
+    std::optional<render::Environment> frame_env;
+    if (a.turntable_of == "camera") frame_camera = TurnCamera(in.camera, centre, angle);
+    if (a.turntable_of == "light")
+        for (auto& l : frame_lighting.point_lights) l.position = TurnPoint(l.position, centre, angle);
+    if (a.turntable_of == "env" && in.env) {
+        frame_env = in.env->WithRotation(float(a.env_rotation + angle * 180 / M_PI));
+        frame_lighting.environment = &*frame_env;
+    }
+    std::string exr = FramePath(a.out_exr, k, a.turntable), png = png_path.empty() ? "" : FramePath(png_path, k, a.turntable);
+    if (a.turntable && !a.quiet) std::cerr << "frame " << k + 1 << "/" << frames << "\n";
+    render::RenderStats stats;
+    capture::Image image(frame_camera.width, frame_camera.height, 4);
+    if (!in.residual_only) {
+        GROOMLIGHT_ASSIGN_OR_RETURN(image, render::RenderImage(*in.scene, in.material, frame_camera, frame_lighting, settings, &stats, control));
+        if (!a.quiet) std::cerr << "\n";
+    }
+    if (in.residual) {
+        // Stage 2: the residual raster (shadowed like the fit) on top of the path-traced image.
+        stage2::ResidualLighting rl;
+        rl.point_lights = frame_lighting.point_lights;
+        rl.environment = frame_lighting.environment;
+        GROOMLIGHT_ASSIGN_OR_RETURN(capture::Image res, stage2::RenderResidual(*in.residual, in.strands, in.radius, frame_camera, rl, in.scene.get()));
+        stage2::AddResidual(image, res);
+    }
+    GROOMLIGHT_RETURN_IF_ERROR(capture::WriteExr(exr, image, /*half=*/false));
+    if (!png.empty()) {
+        // The PNG is for looking at: RGB only (alpha, hair coverage, stays in the EXR).
+        capture::Image rgb(image.width, image.height, 3);
+        for (size_t i = 0, n = size_t(image.width) * image.height; i < n; ++i)
+            for (size_t c = 0; c < 3; ++c) rgb.pixels[3 * i + c] = image.pixels[4 * i + c];
+        GROOMLIGHT_RETURN_IF_ERROR(capture::WritePng(png, rgb));
+    }
+    std::cout << "rendered " << frame_camera.width << "x" << frame_camera.height << " at " << a.spp << " spp, " << a.bounces
+              << " bounces, " << in.strands.num_strands() << " strands, " << frame_lighting.point_lights.size() << " point light(s)"
+              << (frame_lighting.environment ? " and an environment" : "") << " in " << stats.seconds << " s ("
+              << stats.total_rays() / std::max(1e-9, stats.seconds) / 1e6 << " Mrays/s); wrote " << exr
+              << (png.empty() ? "" : " and " + png)
+              << (in.residual ? " (stage 1 + residual)" : in.assets ? " (stage 1 only)" : "") << "\n";
+    if (stats.nonfinite_samples) std::cout << "warning: " << stats.nonfinite_samples << " non-finite samples zeroed\n";
+    return png;
+}
+
+Status PrepareRender(const RenderArgs& a, RenderInputs& in) {
+    GROOMLIGHT_RETURN_IF_ERROR(LoadGeometry(a, in));
+    GROOMLIGHT_RETURN_IF_ERROR(LoadAssets(a, in));
+    GROOMLIGHT_RETURN_IF_ERROR(Subsample(a, in));
+    render::SceneOptions scene_options;
+    scene_options.default_radius = float(in.radius);
+    scene_options.basis = a.basis == "bspline" ? render::CurveBasis::kBSpline : render::CurveBasis::kLinear;
+    GROOMLIGHT_ASSIGN_OR_RETURN(in.scene, render::HairScene::Create(in.strands, in.head_or_null(), scene_options));
+    GROOMLIGHT_ASSIGN_OR_RETURN(in.camera, ChooseCamera(a, in));
+    GROOMLIGHT_RETURN_IF_ERROR(SetUpLighting(a, in));
+    return BuildMaterial(a, in);
+}
+
+int RunRender(const RenderArgs& a) {
+    if (!a.mp4.empty() && a.turntable <= 0) return ReportError(absl::InvalidArgumentError("--mp4 needs --turntable N"));
+    if (a.strands.find('%') != std::string::npos) return RenderSequence(a);
+    RenderInputs in;
+    if (Status s = PrepareRender(a, in); !s.ok()) return ReportError(s);
     render::RenderSettings settings;
     settings.spp = a.spp;
     settings.max_bounces = a.bounces;
     settings.rr_depth = a.rr_depth;
     settings.seed = a.seed;
-    render::RenderControl control;
-    std::mutex print;
-    auto start = std::chrono::steady_clock::now();
-    if (!a.quiet) {
-        bool tty = isatty(STDERR_FILENO) != 0;
-        control.progress = [&, tty](int done, int total) {
-            std::lock_guard<std::mutex> lock(print);
-            static int last_percent = -1;
-            int percent = 100 * done / total;
-            if (percent == last_percent) return;  // one line update per percent
-            if (!tty && percent % 10 != 0 && done != total) return;  // a log file gets tenths
-            last_percent = percent;
-            double el = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
-            double eta_s = done > 0 ? el * (total - done) / done : 0;
-            int bar = 30 * done / total;
-            std::cerr << (tty ? "\r" : "") << "render [" << std::string(size_t(bar), '#') << std::string(size_t(30 - bar), ' ')
-                      << "] " << done << "/" << total << " rows, " << int(el) << " s, ETA " << int(eta_s) << " s   "
-                      << (tty ? "" : "\n") << std::flush;
-        };
-    }
-    // One image, or a turntable: the camera, the lights or the environment turned about the
-    // vertical axis through the hair's centre, 360 / N degrees a frame.
-    const int frames = std::max(1, a.turntable);
+    const render::RenderControl control = ProgressBar(a.quiet);
     // PNG frames: --png's, or beside the EXRs when only the MP4 asks for them.
     const std::string png_path =
         !a.out_png.empty() || a.mp4.empty() ? a.out_png : std::filesystem::path(a.out_exr).replace_extension(".png").string();
-    const Vec3d centre = (Vec3d((*scene)->bounds_min()) + Vec3d((*scene)->bounds_max())) * 0.5;
+    const int frames = std::max(1, a.turntable);
     std::vector<std::string> pngs;
     for (int k = 0; k < frames; ++k) {
-        double angle = a.turntable ? 2 * M_PI * k / frames : 0.0;
-        capture::Camera frame_camera = camera;
-        render::Lighting frame_lighting = lighting;
-        std::optional<render::Environment> frame_env;
-        if (a.turntable_of == "camera") frame_camera = TurnCamera(camera, centre, angle);
-        if (a.turntable_of == "light")
-            for (auto& l : frame_lighting.point_lights) l.position = TurnPoint(l.position, centre, angle);
-        if (a.turntable_of == "env" && env) {
-            frame_env = env->WithRotation(float(a.env_rotation + angle * 180 / M_PI));
-            frame_lighting.environment = &*frame_env;
-        }
-        std::string exr = FramePath(a.out_exr, k, a.turntable), png = png_path.empty() ? "" : FramePath(png_path, k, a.turntable);
-        if (a.turntable && !a.quiet) std::cerr << "frame " << k + 1 << "/" << frames << "\n";
-        render::RenderStats stats;
-        auto image = residual_only ? StatusOr<capture::Image>(capture::Image(frame_camera.width, frame_camera.height, 4))
-                                   : render::RenderImage(**scene, material, frame_camera, frame_lighting, settings, &stats, control);
-        if (!a.quiet && !residual_only) std::cerr << "\n";
-        if (!image.ok()) return ReportError(image.status());
-        if (residual) {
-            // Stage 2: the residual raster (shadowed like the fit) on top of the path-traced image.
-            stage2::ResidualLighting rl;
-            rl.point_lights = frame_lighting.point_lights;
-            rl.environment = frame_lighting.environment;
-            auto res = stage2::RenderResidual(*residual, strands, radius, frame_camera, rl, scene->get());
-            if (!res.ok()) return ReportError(res.status());
-            stage2::AddResidual(*image, *res);
-        }
-        Status s = capture::WriteExr(exr, *image, /*half=*/false);
-        if (!s.ok()) return ReportError(s);
-        if (!png.empty()) {
-            // The PNG is for looking at: RGB only (alpha, hair coverage, stays in the EXR).
-            capture::Image rgb(image->width, image->height, 3);
-            for (size_t i = 0, n = size_t(image->width) * image->height; i < n; ++i)
-                for (size_t c = 0; c < 3; ++c) rgb.pixels[3 * i + c] = image->pixels[4 * i + c];
-            s = capture::WritePng(png, rgb);
-            if (!s.ok()) return ReportError(s);
-            pngs.push_back(png);
-        }
-        std::cout << "rendered " << frame_camera.width << "x" << frame_camera.height << " at " << a.spp << " spp, " << a.bounces
-                  << " bounces, " << strands.num_strands() << " strands, " << frame_lighting.point_lights.size() << " point light(s)"
-                  << (frame_lighting.environment ? " and an environment" : "") << " in " << stats.seconds << " s ("
-                  << stats.total_rays() / std::max(1e-9, stats.seconds) / 1e6 << " Mrays/s); wrote " << exr
-                  << (png.empty() ? "" : " and " + png)
-                  << (residual ? " (stage 1 + residual)" : assets ? " (stage 1 only)" : "") << "\n";
-        if (stats.nonfinite_samples) std::cout << "warning: " << stats.nonfinite_samples << " non-finite samples zeroed\n";
+        auto png = RenderFrame(a, in, settings, control, k, png_path);
+        if (!png.ok()) return ReportError(png.status());
+        if (!png->empty()) pngs.push_back(*png);
     }
     if (!a.mp4.empty()) return WriteMp4(a.mp4, FramePattern(png_path), frames, pngs);
     return 0;

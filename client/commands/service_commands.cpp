@@ -5,6 +5,7 @@
 #include <cmath>
 #include <cstdlib>
 #include <fstream>
+#include <functional>
 #include <iostream>
 #include <sstream>
 
@@ -171,83 +172,90 @@ std::string NewRequestId() {
     return id;
 }
 
-}  // namespace
+// The service commands share one set of connection flags and one client factory.
+using ClientFactory = std::function<std::shared_ptr<client::ServiceClient>()>;
 
-void AddServiceCommands(CLI::App& app, Runner& run) {
-    auto conn = std::make_shared<ConnectArgs>();
-    auto client_of = [conn] { return std::make_shared<client::ServiceClient>(conn->Options()); };
+// groomlight upload DIR
+void AddUploadCommand(CLI::App& app, Runner& run, const std::shared_ptr<ConnectArgs>& conn, const ClientFactory& client_of) {
+    auto dir = std::make_shared<std::string>();
+    CLI::App* cmd = app.add_subcommand("upload", "Validate a capture folder locally, upload the files the server lacks (resuming "
+                                                 "an interrupted upload) and create the capture; prints its name.");
+    cmd->add_option("DIR", *dir, "Capture folder (capture.json and the files it names; truth/ and preview/ stay here)")->required();
+    AddConnectOptions(cmd, *conn);
+    cmd->callback([=, &run] {
+        run = [=] {
+            auto c = client_of();
+            auto cap = Upload(*c, *conn, *dir);
+            if (!cap.ok()) return ReportError(cap.status());
+            if (conn->json) std::cout << Json(*cap) << "\n";
+            else std::cout << cap->name() << "  " << cap->file_count() << " files, " << Mib(cap->total_bytes()) << "\n";
+            return 0;
+        };
+    });
+}
 
-    {
-        auto dir = std::make_shared<std::string>();
-        CLI::App* cmd = app.add_subcommand("upload", "Validate a capture folder locally, upload the files the server lacks (resuming "
-                                                     "an interrupted upload) and create the capture; prints its name.");
-        cmd->add_option("DIR", *dir, "Capture folder (capture.json and the files it names; truth/ and preview/ stay here)")->required();
-        AddConnectOptions(cmd, *conn);
-        cmd->callback([=, &run] {
-            run = [=] {
-                auto c = client_of();
-                auto cap = Upload(*c, *conn, *dir);
-                if (!cap.ok()) return ReportError(cap.status());
-                if (conn->json) std::cout << Json(*cap) << "\n";
-                else std::cout << cap->name() << "  " << cap->file_count() << " files, " << Mib(cap->total_bytes()) << "\n";
-                return 0;
-            };
-        });
-    }
-    {
-        auto s = std::make_shared<SubmitArgs>();
-        CLI::App* cmd = app.add_subcommand("submit", "Queue fits of an uploaded capture: stage 1, stage 2 (on a stage-1 job) or both.");
-        cmd->add_option("CAPTURE", s->capture, "Capture name (captures/...) from `groomlight upload`")->required();
-        cmd->add_option("--stage", s->stage, "1, 2 or both")->capture_default_str();
-        cmd->add_option("--config", s->config, "FIT.json, as for `groomlight fit --config`");
-        cmd->add_option("--depends", s->depends, "The stage-1 job of a --stage 2 job");
-        cmd->add_option("--priority", s->priority, "Higher runs first")->capture_default_str();
-        cmd->add_option("--max-attempts", s->max_attempts, "Attempts before the job fails (0 = the server's default)");
-        cmd->add_option("--request-id", s->request_id, "Idempotency key: repeating the submit returns the same jobs");
-        cmd->add_flag("--validate-only", s->validate_only, "Check the request without queueing anything");
-        AddConnectOptions(cmd, *conn);
-        cmd->callback([=, &run] {
-            run = [=] {
-                auto c = client_of();
-                auto jobs = Submit(*c, *s);
-                if (!jobs.ok()) return ReportError(jobs.status());
-                for (const auto& j : *jobs) PrintJob(j, conn->json);
-                return 0;
-            };
-        });
-    }
-    {
-        auto name = std::make_shared<std::string>();
-        CLI::App* cmd = app.add_subcommand("watch", "Follow a job live (stage, iteration, loss, held-out PSNR, ETA) until it ends; "
-                                                    "reconnects on a dropped stream without missing events.");
-        cmd->add_option("JOB", *name, "Job name (jobs/N)")->required();
-        AddConnectOptions(cmd, *conn);
-        cmd->callback([=, &run] { run = [=] { auto c = client_of(); return WatchToEnd(*c, *conn, *name); }; });
-    }
-    {
-        CLI::App* jobs = app.add_subcommand("jobs", "List jobs");
-        jobs->require_subcommand(1);
-        auto state = std::make_shared<std::string>();
-        CLI::App* cmd = jobs->add_subcommand("list", "Your jobs, oldest first");
-        cmd->add_option("--state", *state, "Only jobs in this state (QUEUED, RUNNING, SUCCEEDED, ...)");
-        AddConnectOptions(cmd, *conn);
-        cmd->callback([=, &run] {
-            run = [=] {
-                v1::State st = v1::STATE_UNSPECIFIED;
-                if (!state->empty() && !v1::State_Parse(*state, &st))
-                    return ReportError(absl::InvalidArgumentError(StrCat("--state '", *state, "': not a job state")));
-                auto c = client_of();
-                std::string token;
-                do {
-                    auto page = c->ListJobs(100, token, st);
-                    if (!page.ok()) return ReportError(page.status());
-                    for (const auto& j : page->jobs()) PrintJob(j, conn->json);
-                    token = page->next_page_token();
-                } while (!token.empty());
-                return 0;
-            };
-        });
-    }
+// groomlight submit CAPTURE
+void AddSubmitCommand(CLI::App& app, Runner& run, const std::shared_ptr<ConnectArgs>& conn, const ClientFactory& client_of) {
+    auto s = std::make_shared<SubmitArgs>();
+    CLI::App* cmd = app.add_subcommand("submit", "Queue fits of an uploaded capture: stage 1, stage 2 (on a stage-1 job) or both.");
+    cmd->add_option("CAPTURE", s->capture, "Capture name (captures/...) from `groomlight upload`")->required();
+    cmd->add_option("--stage", s->stage, "1, 2 or both")->capture_default_str();
+    cmd->add_option("--config", s->config, "FIT.json, as for `groomlight fit --config`");
+    cmd->add_option("--depends", s->depends, "The stage-1 job of a --stage 2 job");
+    cmd->add_option("--priority", s->priority, "Higher runs first")->capture_default_str();
+    cmd->add_option("--max-attempts", s->max_attempts, "Attempts before the job fails (0 = the server's default)");
+    cmd->add_option("--request-id", s->request_id, "Idempotency key: repeating the submit returns the same jobs");
+    cmd->add_flag("--validate-only", s->validate_only, "Check the request without queueing anything");
+    AddConnectOptions(cmd, *conn);
+    cmd->callback([=, &run] {
+        run = [=] {
+            auto c = client_of();
+            auto jobs = Submit(*c, *s);
+            if (!jobs.ok()) return ReportError(jobs.status());
+            for (const auto& j : *jobs) PrintJob(j, conn->json);
+            return 0;
+        };
+    });
+}
+
+// groomlight watch JOB
+void AddWatchCommand(CLI::App& app, Runner& run, const std::shared_ptr<ConnectArgs>& conn, const ClientFactory& client_of) {
+    auto name = std::make_shared<std::string>();
+    CLI::App* cmd = app.add_subcommand("watch", "Follow a job live (stage, iteration, loss, held-out PSNR, ETA) until it ends; "
+                                                "reconnects on a dropped stream without missing events.");
+    cmd->add_option("JOB", *name, "Job name (jobs/N)")->required();
+    AddConnectOptions(cmd, *conn);
+    cmd->callback([=, &run] { run = [=] { auto c = client_of(); return WatchToEnd(*c, *conn, *name); }; });
+}
+
+// groomlight jobs list
+void AddJobsCommand(CLI::App& app, Runner& run, const std::shared_ptr<ConnectArgs>& conn, const ClientFactory& client_of) {
+    CLI::App* jobs = app.add_subcommand("jobs", "List jobs");
+    jobs->require_subcommand(1);
+    auto state = std::make_shared<std::string>();
+    CLI::App* cmd = jobs->add_subcommand("list", "Your jobs, oldest first");
+    cmd->add_option("--state", *state, "Only jobs in this state (QUEUED, RUNNING, SUCCEEDED, ...)");
+    AddConnectOptions(cmd, *conn);
+    cmd->callback([=, &run] {
+        run = [=] {
+            v1::State st = v1::STATE_UNSPECIFIED;
+            if (!state->empty() && !v1::State_Parse(*state, &st))
+                return ReportError(absl::InvalidArgumentError(StrCat("--state '", *state, "': not a job state")));
+            auto c = client_of();
+            std::string token;
+            do {
+                auto page = c->ListJobs(100, token, st);
+                if (!page.ok()) return ReportError(page.status());
+                for (const auto& j : page->jobs()) PrintJob(j, conn->json);
+                token = page->next_page_token();
+            } while (!token.empty());
+            return 0;
+        };
+    });
+}
+
+// groomlight cancel, pause, resume and retry JOB
+void AddControlCommand(CLI::App& app, Runner& run, const std::shared_ptr<ConnectArgs>& conn, const ClientFactory& client_of) {
     for (const char* op : {"cancel", "pause", "resume", "retry"}) {
         auto name = std::make_shared<std::string>();
         std::string help = std::string(op) == "cancel" ? "Cancel a job (any unfinished state; idempotent)"
@@ -268,79 +276,100 @@ void AddServiceCommands(CLI::App& app, Runner& run) {
             };
         });
     }
-    {
-        auto name = std::make_shared<std::string>();
-        auto attempt = std::make_shared<int>(0);
-        auto follow = std::make_shared<bool>(false);
-        CLI::App* cmd = app.add_subcommand("logs", "Print a job attempt's log");
-        cmd->add_option("JOB", *name, "Job name (jobs/N)")->required();
-        cmd->add_option("--attempt", *attempt, "Attempt (default: the current one)");
-        cmd->add_flag("--follow,-f", *follow, "Keep printing until the attempt ends");
-        AddConnectOptions(cmd, *conn);
-        cmd->callback([=, &run] {
-            run = [=] {
-                auto c = client_of();
-                Status s = c->Logs(*name, *attempt, *follow, [](const std::string& d) { std::cout << d << std::flush; });
-                return s.ok() ? 0 : ReportError(s);
-            };
-        });
-    }
-    {
-        auto name = std::make_shared<std::string>();
-        auto out = std::make_shared<std::string>();
-        CLI::App* cmd = app.add_subcommand("download", "Download a finished job's asset bundle, verifying every digest");
-        cmd->add_option("JOB", *name, "Job name (jobs/N)")->required();
-        cmd->add_option("-o,--out", *out, "Folder to write the bundle into")->required();
-        AddConnectOptions(cmd, *conn);
-        cmd->callback([=, &run] {
-            run = [=] {
-                auto c = client_of();
-                auto j = c->GetJob(*name);
-                if (!j.ok()) return ReportError(j.status());
-                Status s = c->Download(*j, *out);
-                if (!s.ok()) return ReportError(s);
-                std::cout << *out << ": " << j->artifacts_size() << " files from " << j->name() << " (digests verified)\n";
-                return 0;
-            };
-        });
-    }
-    {
-        auto dir = std::make_shared<std::string>();
-        auto out = std::make_shared<std::string>();
-        auto s = std::make_shared<SubmitArgs>();
-        CLI::App* cmd = app.add_subcommand("run", "Upload a capture, fit it on the server (stage 1, then stage 2), watch both live "
-                                                  "and download the asset bundle: all in one go.");
-        cmd->add_option("DIR", *dir, "Capture folder")->required();
-        cmd->add_option("-o,--out", *out, "Folder for the asset bundle")->required();
-        cmd->add_option("--stage", s->stage, "1, 2 or both")->capture_default_str();
-        cmd->add_option("--config", s->config, "FIT.json, as for `groomlight fit --config`");
-        cmd->add_option("--priority", s->priority, "Higher runs first")->capture_default_str();
-        AddConnectOptions(cmd, *conn);
-        cmd->callback([=, &run] {
-            run = [=] {
-                if (s->stage == "2") return ReportError(absl::InvalidArgumentError("run: --stage 1 or both (stage 2 needs a stage-1 job: use submit)"));
-                auto c = client_of();
-                auto cap = Upload(*c, *conn, *dir);
-                if (!cap.ok()) return ReportError(cap.status());
-                if (!conn->json) std::cout << "uploaded " << cap->name() << " (" << cap->file_count() << " files, " << Mib(cap->total_bytes()) << ")\n";
-                SubmitArgs sub = *s;
-                sub.capture = cap->name();
-                sub.request_id = NewRequestId();
-                auto jobs = Submit(*c, sub);
-                if (!jobs.ok()) return ReportError(jobs.status());
-                for (const auto& j : *jobs) {
-                    int rc = WatchToEnd(*c, *conn, j.name());
-                    if (rc != 0) return rc;
-                }
-                auto last = c->GetJob(jobs->back().name());
-                if (!last.ok()) return ReportError(last.status());
-                Status d = c->Download(*last, *out);
-                if (!d.ok()) return ReportError(d);
-                std::cout << "assets   " << *out << " (" << last->artifacts_size() << " files from " << last->name() << ", digests verified)\n";
-                return 0;
-            };
-        });
-    }
+}
+
+// groomlight logs JOB
+void AddLogsCommand(CLI::App& app, Runner& run, const std::shared_ptr<ConnectArgs>& conn, const ClientFactory& client_of) {
+    auto name = std::make_shared<std::string>();
+    auto attempt = std::make_shared<int>(0);
+    auto follow = std::make_shared<bool>(false);
+    CLI::App* cmd = app.add_subcommand("logs", "Print a job attempt's log");
+    cmd->add_option("JOB", *name, "Job name (jobs/N)")->required();
+    cmd->add_option("--attempt", *attempt, "Attempt (default: the current one)");
+    cmd->add_flag("--follow,-f", *follow, "Keep printing until the attempt ends");
+    AddConnectOptions(cmd, *conn);
+    cmd->callback([=, &run] {
+        run = [=] {
+            auto c = client_of();
+            Status s = c->Logs(*name, *attempt, *follow, [](const std::string& d) { std::cout << d << std::flush; });
+            return s.ok() ? 0 : ReportError(s);
+        };
+    });
+}
+
+// groomlight download JOB -o DIR
+void AddDownloadCommand(CLI::App& app, Runner& run, const std::shared_ptr<ConnectArgs>& conn, const ClientFactory& client_of) {
+    auto name = std::make_shared<std::string>();
+    auto out = std::make_shared<std::string>();
+    CLI::App* cmd = app.add_subcommand("download", "Download a finished job's asset bundle, verifying every digest");
+    cmd->add_option("JOB", *name, "Job name (jobs/N)")->required();
+    cmd->add_option("-o,--out", *out, "Folder to write the bundle into")->required();
+    AddConnectOptions(cmd, *conn);
+    cmd->callback([=, &run] {
+        run = [=] {
+            auto c = client_of();
+            auto j = c->GetJob(*name);
+            if (!j.ok()) return ReportError(j.status());
+            Status s = c->Download(*j, *out);
+            if (!s.ok()) return ReportError(s);
+            std::cout << *out << ": " << j->artifacts_size() << " files from " << j->name() << " (digests verified)\n";
+            return 0;
+        };
+    });
+}
+
+// groomlight run DIR -o OUT: upload, submit, watch, download
+void AddRunCommand(CLI::App& app, Runner& run, const std::shared_ptr<ConnectArgs>& conn, const ClientFactory& client_of) {
+    auto dir = std::make_shared<std::string>();
+    auto out = std::make_shared<std::string>();
+    auto s = std::make_shared<SubmitArgs>();
+    CLI::App* cmd = app.add_subcommand("run", "Upload a capture, fit it on the server (stage 1, then stage 2), watch both live "
+                                              "and download the asset bundle: all in one go.");
+    cmd->add_option("DIR", *dir, "Capture folder")->required();
+    cmd->add_option("-o,--out", *out, "Folder for the asset bundle")->required();
+    cmd->add_option("--stage", s->stage, "1, 2 or both")->capture_default_str();
+    cmd->add_option("--config", s->config, "FIT.json, as for `groomlight fit --config`");
+    cmd->add_option("--priority", s->priority, "Higher runs first")->capture_default_str();
+    AddConnectOptions(cmd, *conn);
+    cmd->callback([=, &run] {
+        run = [=] {
+            if (s->stage == "2") return ReportError(absl::InvalidArgumentError("run: --stage 1 or both (stage 2 needs a stage-1 job: use submit)"));
+            auto c = client_of();
+            auto cap = Upload(*c, *conn, *dir);
+            if (!cap.ok()) return ReportError(cap.status());
+            if (!conn->json) std::cout << "uploaded " << cap->name() << " (" << cap->file_count() << " files, " << Mib(cap->total_bytes()) << ")\n";
+            SubmitArgs sub = *s;
+            sub.capture = cap->name();
+            sub.request_id = NewRequestId();
+            auto jobs = Submit(*c, sub);
+            if (!jobs.ok()) return ReportError(jobs.status());
+            for (const auto& j : *jobs) {
+                int rc = WatchToEnd(*c, *conn, j.name());
+                if (rc != 0) return rc;
+            }
+            auto last = c->GetJob(jobs->back().name());
+            if (!last.ok()) return ReportError(last.status());
+            Status d = c->Download(*last, *out);
+            if (!d.ok()) return ReportError(d);
+            std::cout << "assets   " << *out << " (" << last->artifacts_size() << " files from " << last->name() << ", digests verified)\n";
+            return 0;
+        };
+    });
+}
+
+}  // namespace
+
+void AddServiceCommands(CLI::App& app, Runner& run) {
+    auto conn = std::make_shared<ConnectArgs>();
+    ClientFactory client_of = [conn] { return std::make_shared<client::ServiceClient>(conn->Options()); };
+    AddUploadCommand(app, run, conn, client_of);
+    AddSubmitCommand(app, run, conn, client_of);
+    AddWatchCommand(app, run, conn, client_of);
+    AddJobsCommand(app, run, conn, client_of);
+    AddControlCommand(app, run, conn, client_of);
+    AddLogsCommand(app, run, conn, client_of);
+    AddDownloadCommand(app, run, conn, client_of);
+    AddRunCommand(app, run, conn, client_of);
 }
 
 }  // namespace groomlight::cli

@@ -209,8 +209,192 @@ Status ManifestReport::ToStatus(const std::string& context) const {
     return absl::InvalidArgumentError(message);
 }
 
-std::optional<Capture> ParseCaptureManifest(const std::string& text,
-                                            const std::filesystem::path& directory,
+namespace {
+
+using IdMap = std::map<std::string, size_t>;
+
+// The 3x3 part of world_to_camera must be a rotation: orthonormal rows and determinant +1.
+void CheckRotation(const Camera& c, const std::string& pointer, ManifestReport& report) {
+    double worst = 0;
+    for (int a = 0; a < 3; ++a)
+        for (int b = 0; b < 3; ++b) {
+            double d = c.R[a][0] * c.R[b][0] + c.R[a][1] * c.R[b][1] + c.R[a][2] * c.R[b][2];
+            worst = std::max(worst, std::abs(d - (a == b ? 1.0 : 0.0)));
+        }
+    double det = c.R[0][0] * (c.R[1][1] * c.R[2][2] - c.R[1][2] * c.R[2][1]) -
+                 c.R[0][1] * (c.R[1][0] * c.R[2][2] - c.R[1][2] * c.R[2][0]) +
+                 c.R[0][2] * (c.R[1][0] * c.R[2][1] - c.R[1][1] * c.R[2][0]);
+    if (worst > 1e-4 || det < 0)
+        report.Add(Child(pointer, "world_to_camera"),
+                   StrCat("the 3x3 part is not a rotation (orthonormality error ", worst, ", det ", det, ")"));
+}
+
+Camera ParseCamera(ObjectChecker& cam, size_t index, IdMap& ids, ManifestReport& report) {
+    Camera c;
+    auto id = cam.String("id", true);
+    auto width = cam.Number("width", true), height = cam.Number("height", true);
+    auto K = cam.Matrix("K", 3, 3, true);
+    auto Rt = cam.Matrix("world_to_camera", 3, 4, true);
+    if (id) {
+        if (ids.count(*id)) report.Add(Child(cam.pointer(), "id"), StrCat("duplicate camera id '", *id, "'"));
+        ids.emplace(*id, index);
+        c.id = *id;
+    }
+    for (auto [value, key] : {std::pair{width, "width"}, std::pair{height, "height"}}) {
+        if (value && (*value < 1 || *value > 65536 || *value != std::floor(*value)))
+            report.Add(Child(cam.pointer(), key), "expected an integer in 1..65536");
+    }
+    if (width) c.width = int(*width);
+    if (height) c.height = int(*height);
+    if (K) {
+        const auto& k = *K;
+        if (k[3] != 0 || k[6] != 0 || k[7] != 0 || k[8] != 1)
+            report.Add(Child(cam.pointer(), "K"), "last row must be [0, 0, 1] and K[1][0] must be 0");
+        if (!(k[0] > 0) || !(k[4] > 0))
+            report.Add(Child(cam.pointer(), "K"), "focal lengths K[0][0] and K[1][1] must be positive");
+        c.fx = k[0]; c.skew = k[1]; c.cx = k[2]; c.fy = k[4]; c.cy = k[5];
+    }
+    if (Rt) {
+        const auto& m = *Rt;
+        for (int r = 0; r < 3; ++r)
+            for (int col = 0; col < 3; ++col) c.R[r][col] = m[r * 4 + col];
+        c.t = Vec3d(m[3], m[7], m[11]);
+        CheckRotation(c, cam.pointer(), report);
+    }
+    if (const json* dist = cam.Get("distortion", false)) {
+        std::string ptr = Child(cam.pointer(), "distortion");
+        if (!dist->is_array() || (dist->size() != 4 && dist->size() != 5)) {
+            report.Add(ptr, "wrong shape: expected [k1, k2, p1, p2] or [k1, k2, p1, p2, k3]");
+        } else {
+            for (size_t d = 0; d < dist->size(); ++d)
+                if (auto v = cam.NumberAt((*dist)[d], Child(ptr, d))) c.distortion[d] = *v;
+        }
+    }
+    cam.RejectUnknownKeys();
+    return c;
+}
+
+PointLight ParseLight(ObjectChecker& l, size_t index, IdMap& ids, ManifestReport& report) {
+    PointLight light;
+    if (auto id = l.String("id", true)) {
+        if (ids.count(*id)) report.Add(Child(l.pointer(), "id"), StrCat("duplicate light id '", *id, "'"));
+        ids.emplace(*id, index);
+        light.id = *id;
+    }
+    if (auto type = l.String("type", false); type && *type != "point")
+        report.Add(Child(l.pointer(), "type"), StrCat("unsupported light type '", *type, "' (only \"point\")"));
+    if (auto p = l.Matrix("position", 0, 3, true)) light.position = Vec3d((*p)[0], (*p)[1], (*p)[2]);
+    if (auto e = l.Matrix("intensity", 0, 3, true)) {
+        light.intensity = Vec3d((*e)[0], (*e)[1], (*e)[2]);
+        if ((*e)[0] < 0 || (*e)[1] < 0 || (*e)[2] < 0) report.Add(Child(l.pointer(), "intensity"), "must be non-negative");
+    }
+    l.RejectUnknownKeys();
+    return light;
+}
+
+// Resolves an id field against `ids`; false (reported) when missing or unknown.
+bool ResolveId(ObjectChecker& f, const char* key, const IdMap& ids, size_t& out, ManifestReport& report) {
+    auto id = f.String(key, true);
+    if (!id) return false;
+    auto it = ids.find(*id);
+    if (it == ids.end()) {
+        report.Add(Child(f.pointer(), key), StrCat("unknown ", key, " id '", *id, "'"));
+        return false;
+    }
+    out = it->second;
+    return true;
+}
+
+// A frame; `pairs` catches a second frame of one camera and light.
+Frame ParseFrame(ObjectChecker& f, const json& fj, const IdMap& camera_ids, const IdMap& light_ids,
+                 std::set<std::pair<size_t, size_t>>& pairs, Capture& capture, const ManifestOptions& options,
+                 ManifestReport& report) {
+    Frame frame;
+    bool refs_ok = ResolveId(f, "camera", camera_ids, frame.camera, report);
+    refs_ok = ResolveId(f, "light", light_ids, frame.light, report) && refs_ok;
+    if (refs_ok && !pairs.insert({frame.camera, frame.light}).second)
+        report.Add(f.pointer(), "duplicate frame: this camera and light already have a frame");
+    if (auto image = f.String("image", true)) {
+        frame.image = *image;
+        CheckFile(capture, *image, Child(f.pointer(), "image"), options, report);
+    }
+    if (auto mask = f.String("mask", false)) {
+        frame.mask = *mask;
+        CheckFile(capture, *mask, Child(f.pointer(), "mask"), options, report);
+    }
+    if (auto exposure = f.Number("exposure", false)) {
+        if (!(*exposure > 0)) report.Add(Child(f.pointer(), "exposure"), "must be positive");
+        frame.exposure = *exposure;
+    }
+    f.RejectUnknownKeys();
+    if (auto e = fj.find("extra"); e != fj.end() && e->is_object()) {
+        if (auto b = e->find("back_lit"); b != e->end()) {
+            if (b->is_boolean()) frame.back_lit = b->get<bool>();
+            else report.Add(Child(Child(f.pointer(), "extra"), "back_lit"), "expected true or false");
+        }
+    }
+    return frame;
+}
+
+// Each element of the array at `key` through `parse`, which gets its checker and index.
+template <typename Parse>
+void ForEachObject(ObjectChecker& root, const char* key, ManifestReport& report, Parse parse) {
+    const json* array = root.Get(key, true);
+    if (!array) return;
+    const std::string pointer = Child("", key);
+    if (!array->is_array() || array->empty()) {
+        report.Add(pointer, "expected a non-empty array");
+        return;
+    }
+    for (size_t i = 0; i < array->size(); ++i) {
+        ObjectChecker item((*array)[i], Child(pointer, i), report);
+        if (item.ok()) parse(item, (*array)[i], i);
+    }
+}
+
+void ParseHair(ObjectChecker& root, Capture& capture, const ManifestOptions& options, ManifestReport& report) {
+    const json* hair = root.Get("hair", true);
+    if (!hair) return;
+    ObjectChecker h(*hair, "/hair", report);
+    if (!h.ok()) return;
+    if (auto strands = h.String("strands", true)) {
+        capture.hair.strands = *strands;
+        CheckFile(capture, *strands, "/hair/strands", options, report);
+        if (!geometry::StrandFormatFromPath(*strands).ok())
+            report.Add("/hair/strands", "unsupported strand format (expected .hair, .data, .tfx or .ply)");
+    }
+    if (auto s = h.Number("scale_to_meters", false)) {
+        if (!(*s > 0)) report.Add("/hair/scale_to_meters", "must be positive");
+        capture.hair.scale_to_meters = *s;
+    }
+    if (auto r = h.Number("radius", false)) {
+        if (!(*r > 0) || *r > 0.01) report.Add("/hair/radius", "must be in (0, 0.01] metres");
+        capture.hair.radius = *r;
+    }
+    h.RejectUnknownKeys();
+}
+
+void ParseHead(ObjectChecker& root, Capture& capture, const ManifestOptions& options, ManifestReport& report) {
+    const json* head = root.Get("head", false);
+    if (!head) return;
+    ObjectChecker h(*head, "/head", report);
+    if (!h.ok()) return;
+    HeadReference ref;
+    if (auto mesh = h.String("mesh", true)) {
+        ref.mesh = *mesh;
+        CheckFile(capture, *mesh, "/head/mesh", options, report);
+    }
+    if (auto s = h.Number("scale_to_meters", false)) {
+        if (!(*s > 0)) report.Add("/head/scale_to_meters", "must be positive");
+        ref.scale_to_meters = *s;
+    }
+    h.RejectUnknownKeys();
+    capture.head = ref;
+}
+
+}  // namespace
+
+std::optional<Capture> ParseCaptureManifest(const std::string& text, const std::filesystem::path& directory,
                                             const ManifestOptions& options, ManifestReport& report) {
     json doc;
     try {
@@ -223,189 +407,23 @@ std::optional<Capture> ParseCaptureManifest(const std::string& text,
     capture.directory = directory;
     ObjectChecker root(doc, "", report);
     if (!root.ok()) return std::nullopt;
-
-    if (auto format = root.String("format", true); format && *format != kCaptureFormat) {
+    if (auto format = root.String("format", true); format && *format != kCaptureFormat)
         report.Add("/format", StrCat("expected \"", kCaptureFormat, "\", found \"", *format, "\""));
-    }
-    if (auto units = root.String("units", false)) {
-        if (*units != "meters") report.Add("/units", "only \"meters\" is supported");
-    }
+    if (auto units = root.String("units", false); units && *units != "meters") report.Add("/units", "only \"meters\" is supported");
 
-    // Cameras.
-    std::map<std::string, size_t> camera_ids, light_ids;
-    if (const json* cams = root.Get("cameras", true)) {
-        if (!cams->is_array() || cams->empty()) report.Add("/cameras", "expected a non-empty array");
-        else for (size_t i = 0; i < cams->size(); ++i) {
-            ObjectChecker cam((*cams)[i], Child("/cameras", i), report);
-            if (!cam.ok()) continue;
-            Camera c;
-            auto id = cam.String("id", true);
-            auto width = cam.Number("width", true), height = cam.Number("height", true);
-            auto K = cam.Matrix("K", 3, 3, true);
-            auto Rt = cam.Matrix("world_to_camera", 3, 4, true);
-            if (id) {
-                if (camera_ids.count(*id)) report.Add(Child(cam.pointer(), "id"), StrCat("duplicate camera id '", *id, "'"));
-                camera_ids.emplace(*id, i);
-                c.id = *id;
-            }
-            for (auto [value, key] : {std::pair{width, "width"}, std::pair{height, "height"}}) {
-                if (value && (*value < 1 || *value > 65536 || *value != std::floor(*value))) {
-                    report.Add(Child(cam.pointer(), key), "expected an integer in 1..65536");
-                }
-            }
-            if (width) c.width = int(*width);
-            if (height) c.height = int(*height);
-            if (K) {
-                const auto& k = *K;
-                if (k[3] != 0 || k[6] != 0 || k[7] != 0 || k[8] != 1)
-                    report.Add(Child(cam.pointer(), "K"), "last row must be [0, 0, 1] and K[1][0] must be 0");
-                if (!(k[0] > 0) || !(k[4] > 0))
-                    report.Add(Child(cam.pointer(), "K"), "focal lengths K[0][0] and K[1][1] must be positive");
-                c.fx = k[0]; c.skew = k[1]; c.cx = k[2]; c.fy = k[4]; c.cy = k[5];
-            }
-            if (Rt) {
-                const auto& m = *Rt;
-                for (int r = 0; r < 3; ++r) {
-                    for (int col = 0; col < 3; ++col) c.R[r][col] = m[r * 4 + col];
-                }
-                c.t = Vec3d(m[3], m[7], m[11]);
-                // R must be a rotation: orthonormal rows and determinant +1.
-                double worst = 0;
-                for (int a = 0; a < 3; ++a) for (int b = 0; b < 3; ++b) {
-                    double d = c.R[a][0] * c.R[b][0] + c.R[a][1] * c.R[b][1] + c.R[a][2] * c.R[b][2];
-                    worst = std::max(worst, std::abs(d - (a == b ? 1.0 : 0.0)));
-                }
-                double det = c.R[0][0] * (c.R[1][1] * c.R[2][2] - c.R[1][2] * c.R[2][1]) -
-                             c.R[0][1] * (c.R[1][0] * c.R[2][2] - c.R[1][2] * c.R[2][0]) +
-                             c.R[0][2] * (c.R[1][0] * c.R[2][1] - c.R[1][1] * c.R[2][0]);
-                if (worst > 1e-4 || det < 0)
-                    report.Add(Child(cam.pointer(), "world_to_camera"),
-                               StrCat("the 3x3 part is not a rotation (orthonormality error ", worst, ", det ", det, ")"));
-            }
-            if (const json* dist = cam.Get("distortion", false)) {
-                std::string ptr = Child(cam.pointer(), "distortion");
-                if (!dist->is_array() || (dist->size() != 4 && dist->size() != 5)) {
-                    report.Add(ptr, "wrong shape: expected [k1, k2, p1, p2] or [k1, k2, p1, p2, k3]");
-                } else {
-                    for (size_t d = 0; d < dist->size(); ++d) {
-                        if (auto v = cam.NumberAt((*dist)[d], Child(ptr, d))) c.distortion[d] = *v;
-                    }
-                }
-            }
-            cam.RejectUnknownKeys();
-            capture.cameras.push_back(c);
-        }
-    }
-
-    // Lights.
-    if (const json* lights = root.Get("lights", true)) {
-        if (!lights->is_array() || lights->empty()) report.Add("/lights", "expected a non-empty array");
-        else for (size_t i = 0; i < lights->size(); ++i) {
-            ObjectChecker l((*lights)[i], Child("/lights", i), report);
-            if (!l.ok()) continue;
-            PointLight light;
-            if (auto id = l.String("id", true)) {
-                if (light_ids.count(*id)) report.Add(Child(l.pointer(), "id"), StrCat("duplicate light id '", *id, "'"));
-                light_ids.emplace(*id, i);
-                light.id = *id;
-            }
-            if (auto type = l.String("type", false); type && *type != "point")
-                report.Add(Child(l.pointer(), "type"), StrCat("unsupported light type '", *type, "' (only \"point\")"));
-            if (auto p = l.Matrix("position", 0, 3, true)) light.position = Vec3d((*p)[0], (*p)[1], (*p)[2]);
-            if (auto e = l.Matrix("intensity", 0, 3, true)) {
-                light.intensity = Vec3d((*e)[0], (*e)[1], (*e)[2]);
-                if ((*e)[0] < 0 || (*e)[1] < 0 || (*e)[2] < 0)
-                    report.Add(Child(l.pointer(), "intensity"), "must be non-negative");
-            }
-            l.RejectUnknownKeys();
-            capture.lights.push_back(light);
-        }
-    }
-
-    // Frames.
-    if (const json* frames = root.Get("frames", true)) {
-        if (!frames->is_array() || frames->empty()) report.Add("/frames", "expected a non-empty array");
-        else {
-            std::set<std::pair<size_t, size_t>> pairs;
-            for (size_t i = 0; i < frames->size(); ++i) {
-                ObjectChecker f((*frames)[i], Child("/frames", i), report);
-                if (!f.ok()) continue;
-                Frame frame;
-                bool refs_ok = true;
-                if (auto cam = f.String("camera", true)) {
-                    auto it = camera_ids.find(*cam);
-                    if (it == camera_ids.end()) { report.Add(Child(f.pointer(), "camera"), StrCat("unknown camera id '", *cam, "'")); refs_ok = false; }
-                    else frame.camera = it->second;
-                } else refs_ok = false;
-                if (auto light = f.String("light", true)) {
-                    auto it = light_ids.find(*light);
-                    if (it == light_ids.end()) { report.Add(Child(f.pointer(), "light"), StrCat("unknown light id '", *light, "'")); refs_ok = false; }
-                    else frame.light = it->second;
-                } else refs_ok = false;
-                if (refs_ok && !pairs.insert({frame.camera, frame.light}).second)
-                    report.Add(f.pointer(), "duplicate frame: this camera and light already have a frame");
-                if (auto image = f.String("image", true)) {
-                    frame.image = *image;
-                    CheckFile(capture, *image, Child(f.pointer(), "image"), options, report);
-                }
-                if (auto mask = f.String("mask", false)) {
-                    frame.mask = *mask;
-                    CheckFile(capture, *mask, Child(f.pointer(), "mask"), options, report);
-                }
-                if (auto exposure = f.Number("exposure", false)) {
-                    if (!(*exposure > 0)) report.Add(Child(f.pointer(), "exposure"), "must be positive");
-                    frame.exposure = *exposure;
-                }
-                f.RejectUnknownKeys();
-                const json& fj = (*frames)[i];
-                if (auto e = fj.find("extra"); e != fj.end() && e->is_object()) {
-                    if (auto b = e->find("back_lit"); b != e->end()) {
-                        if (b->is_boolean()) frame.back_lit = b->get<bool>();
-                        else report.Add(Child(Child(f.pointer(), "extra"), "back_lit"), "expected true or false");
-                    }
-                }
-                capture.frames.push_back(frame);
-            }
-        }
-    }
-
-    // Hair and head.
-    if (const json* hair = root.Get("hair", true)) {
-        ObjectChecker h(*hair, "/hair", report);
-        if (h.ok()) {
-            if (auto strands = h.String("strands", true)) {
-                capture.hair.strands = *strands;
-                CheckFile(capture, *strands, "/hair/strands", options, report);
-                if (!geometry::StrandFormatFromPath(*strands).ok())
-                    report.Add("/hair/strands", "unsupported strand format (expected .hair, .data, .tfx or .ply)");
-            }
-            if (auto s = h.Number("scale_to_meters", false)) {
-                if (!(*s > 0)) report.Add("/hair/scale_to_meters", "must be positive");
-                capture.hair.scale_to_meters = *s;
-            }
-            if (auto r = h.Number("radius", false)) {
-                if (!(*r > 0) || *r > 0.01) report.Add("/hair/radius", "must be in (0, 0.01] metres");
-                capture.hair.radius = *r;
-            }
-            h.RejectUnknownKeys();
-        }
-    }
-    if (const json* head = root.Get("head", false)) {
-        ObjectChecker h(*head, "/head", report);
-        if (h.ok()) {
-            HeadReference ref;
-            if (auto mesh = h.String("mesh", true)) {
-                ref.mesh = *mesh;
-                CheckFile(capture, *mesh, "/head/mesh", options, report);
-            }
-            if (auto s = h.Number("scale_to_meters", false)) {
-                if (!(*s > 0)) report.Add("/head/scale_to_meters", "must be positive");
-                ref.scale_to_meters = *s;
-            }
-            h.RejectUnknownKeys();
-            capture.head = ref;
-        }
-    }
+    IdMap camera_ids, light_ids;
+    ForEachObject(root, "cameras", report, [&](ObjectChecker& c, const json&, size_t i) {
+        capture.cameras.push_back(ParseCamera(c, i, camera_ids, report));
+    });
+    ForEachObject(root, "lights", report, [&](ObjectChecker& l, const json&, size_t i) {
+        capture.lights.push_back(ParseLight(l, i, light_ids, report));
+    });
+    std::set<std::pair<size_t, size_t>> pairs;
+    ForEachObject(root, "frames", report, [&](ObjectChecker& f, const json& fj, size_t) {
+        capture.frames.push_back(ParseFrame(f, fj, camera_ids, light_ids, pairs, capture, options, report));
+    });
+    ParseHair(root, capture, options, report);
+    ParseHead(root, capture, options, report);
     if (const json* splits = root.Get("splits", false)) {
         ObjectChecker s(*splits, "/splits", report);
         if (s.ok()) {

@@ -169,33 +169,50 @@ StatusOr<std::vector<std::vector<uint32_t>>> PolylinesFromEdges(
     return lines;
 }
 
-}  // namespace
-
-StatusOr<StrandSet> ParsePlyStrands(const std::vector<uint8_t>& bytes, const std::string& label,
-                                    const StrandReadOptions& options) {
-    BinaryReader header_reader(bytes, label);
-    if (bytes.size() < 4 || std::memcmp(bytes.data(), "ply", 3) != 0 ||
-        (bytes[3] != '\n' && bytes[3] != '\r')) {
-        return header_reader.ErrorAt(0, "magic", "expected the line \"ply\"");
-    }
-    // The header is text up to and including the line "end_header".
+// Where the header ends: just after the line "end_header" (searched in the first MiB).
+StatusOr<size_t> FindHeaderEnd(const std::vector<uint8_t>& bytes, const BinaryReader& reader) {
+    if (bytes.size() < 4 || std::memcmp(bytes.data(), "ply", 3) != 0 || (bytes[3] != '\n' && bytes[3] != '\r'))
+        return reader.ErrorAt(0, "magic", "expected the line \"ply\"");
     static constexpr std::string_view kEnd = "end_header";
-    size_t header_end = std::string::npos;
     for (size_t pos = 0; pos + kEnd.size() <= bytes.size() && pos < (1u << 20);) {
         size_t eol = pos;
         while (eol < bytes.size() && bytes[eol] != '\n') ++eol;
         std::string_view line(reinterpret_cast<const char*>(bytes.data() + pos), eol - pos);
         if (!line.empty() && line.back() == '\r') line.remove_suffix(1);
-        if (line == kEnd) { header_end = std::min(eol + 1, bytes.size()); break; }
+        if (line == kEnd) return std::min(eol + 1, bytes.size());
         pos = eol + 1;
     }
-    if (header_end == std::string::npos) {
-        return header_reader.ErrorAt(0, "header", "expected a line \"end_header\"");
-    }
-    std::string header(reinterpret_cast<const char*>(bytes.data()), header_end);
+    return reader.ErrorAt(0, "header", "expected a line \"end_header\"");
+}
+
+struct PlyHeader {
     PlyEncoding encoding = PlyEncoding::kAscii;
-    bool have_format = false;
     std::vector<PlyElement> elements;
+};
+
+// One "property" line into the last element.
+Status ParsePropertyLine(const std::vector<std::string_view>& tok, std::string_view raw, size_t offset,
+                         const BinaryReader& reader, PlyHeader& h) {
+    if (h.elements.empty()) return reader.ErrorAt(offset, "property", "appears before any element");
+    PlyProperty prop;
+    bool ok;
+    if (tok.size() == 5 && tok[1] == "list") {
+        prop.is_list = true;
+        ok = ParseType(tok[2], prop.count_type) && ParseType(tok[3], prop.type);
+        prop.name = std::string(tok[4]);
+    } else {
+        ok = tok.size() == 3 && ParseType(tok[1], prop.type);
+        prop.name = tok.size() == 3 ? std::string(tok[2]) : "";
+    }
+    if (!ok) return reader.ErrorAt(offset, "property", StrCat("cannot parse '", raw, "'"));
+    h.elements.back().properties.push_back(prop);
+    return Status();
+}
+
+// The header's format, elements and properties; errors give the line's byte offset.
+StatusOr<PlyHeader> ParseHeader(const std::string& header, const BinaryReader& reader) {
+    PlyHeader h;
+    bool have_format = false;
     size_t line_offset = 0;
     std::string_view header_view(header);
     for (size_t line_start = 0; line_start < header_view.size();) {
@@ -203,142 +220,140 @@ StatusOr<StrandSet> ParsePlyStrands(const std::vector<uint8_t>& bytes, const std
         if (line_end == std::string_view::npos) line_end = header_view.size();
         std::string_view raw = header_view.substr(line_start, line_end - line_start);
         line_start = line_end + 1;
-        size_t this_offset = line_offset;
+        const size_t offset = line_offset;
         line_offset += raw.size() + 1;
         std::vector<std::string_view> tok = SplitAny(raw, " \t\r");
-        if (tok.empty() || tok[0] == "ply" || tok[0] == "comment" || tok[0] == "obj_info" ||
-            tok[0] == "end_header")
-            continue;
+        if (tok.empty() || tok[0] == "ply" || tok[0] == "comment" || tok[0] == "obj_info" || tok[0] == "end_header") continue;
         if (tok[0] == "format") {
-            if (tok.size() < 2) return header_reader.ErrorAt(this_offset, "format", "expected an encoding");
-            if (tok[1] == "ascii") encoding = PlyEncoding::kAscii;
-            else if (tok[1] == "binary_little_endian") encoding = PlyEncoding::kBinaryLittle;
-            else if (tok[1] == "binary_big_endian") encoding = PlyEncoding::kBinaryBig;
-            else return header_reader.ErrorAt(this_offset, "format", StrCat("unknown encoding '", tok[1], "'"));
+            if (tok.size() < 2) return reader.ErrorAt(offset, "format", "expected an encoding");
+            if (tok[1] == "ascii") h.encoding = PlyEncoding::kAscii;
+            else if (tok[1] == "binary_little_endian") h.encoding = PlyEncoding::kBinaryLittle;
+            else if (tok[1] == "binary_big_endian") h.encoding = PlyEncoding::kBinaryBig;
+            else return reader.ErrorAt(offset, "format", StrCat("unknown encoding '", tok[1], "'"));
             have_format = true;
         } else if (tok[0] == "element") {
             uint64_t count = 0;
-            if (tok.size() != 3 ||
-                std::from_chars(tok[2].data(), tok[2].data() + tok[2].size(), count).ec != std::errc()) {
-                return header_reader.ErrorAt(this_offset, "element", "expected 'element NAME COUNT'");
-            }
-            elements.push_back({std::string(tok[1]), count, {}, {}});
+            if (tok.size() != 3 || std::from_chars(tok[2].data(), tok[2].data() + tok[2].size(), count).ec != std::errc())
+                return reader.ErrorAt(offset, "element", "expected 'element NAME COUNT'");
+            h.elements.push_back({std::string(tok[1]), count, {}, {}});
         } else if (tok[0] == "property") {
-            if (elements.empty()) return header_reader.ErrorAt(this_offset, "property", "appears before any element");
-            PlyProperty prop;
-            bool ok;
-            if (tok.size() == 5 && tok[1] == "list") {
-                prop.is_list = true;
-                ok = ParseType(tok[2], prop.count_type) && ParseType(tok[3], prop.type);
-                prop.name = std::string(tok[4]);
-            } else {
-                ok = tok.size() == 3 && ParseType(tok[1], prop.type);
-                prop.name = tok.size() == 3 ? std::string(tok[2]) : "";
-            }
-            if (!ok) return header_reader.ErrorAt(this_offset, "property", StrCat("cannot parse '", raw, "'"));
-            elements.back().properties.push_back(prop);
+            GROOMLIGHT_RETURN_IF_ERROR(ParsePropertyLine(tok, raw, offset, reader, h));
         } else {
-            return header_reader.ErrorAt(this_offset, "header", StrCat("unknown keyword '", tok[0], "'"));
+            return reader.ErrorAt(offset, "header", StrCat("unknown keyword '", tok[0], "'"));
         }
     }
-    if (!have_format) return header_reader.ErrorAt(0, "format", "expected a 'format' line");
+    if (!have_format) return reader.ErrorAt(0, "format", "expected a 'format' line");
+    return h;
+}
 
-    PlyBodyReader body(bytes, header_end, encoding, label);
-    for (PlyElement& e : elements) {
-        // Bound counts by the bytes left (>= 1 byte per row in binary, >= 2 in ASCII) before
-        // allocating anything.
-        size_t min_row = 0;
-        for (const auto& p : e.properties) min_row += p.is_list ? TypeSize(p.count_type) : TypeSize(p.type);
-        if (encoding == PlyEncoding::kAscii) min_row = 2 * std::max<size_t>(e.properties.size(), 1);
-        if (min_row > 0 && e.count > body.remaining() / min_row) {
-            return body.reader().ErrorAt(body.offset(), StrCat("element '", e.name, "'"),
-                                         StrCat("header says ", e.count, " rows of at least ",
-                                                      min_row, " bytes, but only ", body.remaining(),
-                                                      " bytes remain"));
-        }
-        e.columns.assign(e.properties.size(), {});
-        for (size_t p = 0; p < e.properties.size(); ++p)
-            if (!e.properties[p].is_list) e.columns[p].reserve(e.count);
-        for (uint64_t row = 0; row < e.count; ++row) {
-            for (size_t p = 0; p < e.properties.size(); ++p) {
-                const PlyProperty& prop = e.properties[p];
-                if (prop.is_list) {
-                    GROOMLIGHT_ASSIGN_OR_RETURN(double n, body.Next(prop.count_type, "list count"));
-                    if (n < 0 || n > double(body.remaining())) {
-                        return body.reader().ErrorAt(body.offset(), prop.name, "list count out of range");
-                    }
-                    for (int64_t k = 0; k < static_cast<int64_t>(n); ++k) {
-                        GROOMLIGHT_ASSIGN_OR_RETURN(double ignored, body.Next(prop.type, prop.name));
-                        (void)ignored;
-                    }
-                } else {
-                    size_t at = body.offset();
-                    GROOMLIGHT_ASSIGN_OR_RETURN(double v, body.Next(prop.type, StrCat(e.name, ".", prop.name)));
-                    if (!std::isfinite(v)) {
-                        return body.reader().ErrorAt(at, StrCat(e.name, ".", prop.name),
-                                                     "expected a finite number, found NaN or Inf");
-                    }
-                    e.columns[p].push_back(v);
+// One element's rows into its scalar columns (lists are skipped).
+Status ReadElement(PlyElement& e, PlyEncoding encoding, PlyBodyReader& body) {
+    // Bound counts by the bytes left (>= 1 byte per row in binary, >= 2 in ASCII) before
+    // allocating anything.
+    size_t min_row = 0;
+    for (const auto& p : e.properties) min_row += p.is_list ? TypeSize(p.count_type) : TypeSize(p.type);
+    if (encoding == PlyEncoding::kAscii) min_row = 2 * std::max<size_t>(e.properties.size(), 1);
+    if (min_row > 0 && e.count > body.remaining() / min_row)
+        return body.reader().ErrorAt(body.offset(), StrCat("element '", e.name, "'"),
+                                     StrCat("header says ", e.count, " rows of at least ", min_row, " bytes, but only ",
+                                            body.remaining(), " bytes remain"));
+    e.columns.assign(e.properties.size(), {});
+    for (size_t p = 0; p < e.properties.size(); ++p)
+        if (!e.properties[p].is_list) e.columns[p].reserve(e.count);
+    for (uint64_t row = 0; row < e.count; ++row) {
+        for (size_t p = 0; p < e.properties.size(); ++p) {
+            const PlyProperty& prop = e.properties[p];
+            if (prop.is_list) {
+                GROOMLIGHT_ASSIGN_OR_RETURN(double n, body.Next(prop.count_type, "list count"));
+                if (n < 0 || n > double(body.remaining())) return body.reader().ErrorAt(body.offset(), prop.name, "list count out of range");
+                for (int64_t k = 0; k < static_cast<int64_t>(n); ++k) {
+                    GROOMLIGHT_ASSIGN_OR_RETURN(double ignored, body.Next(prop.type, prop.name));
+                    (void)ignored;
                 }
+                continue;
             }
+            size_t at = body.offset();
+            GROOMLIGHT_ASSIGN_OR_RETURN(double v, body.Next(prop.type, StrCat(e.name, ".", prop.name)));
+            if (!std::isfinite(v))
+                return body.reader().ErrorAt(at, StrCat(e.name, ".", prop.name), "expected a finite number, found NaN or Inf");
+            e.columns[p].push_back(v);
         }
     }
-    GROOMLIGHT_RETURN_IF_ERROR(body.ExpectEnd());
+    return Status();
+}
 
-    const PlyElement* vertex = nullptr;
-    const PlyElement* strand = nullptr;
-    const PlyElement* edge = nullptr;
+// Consecutive runs of nsegs + 1 points, one per strand.
+StatusOr<std::vector<std::vector<uint32_t>>> PolylinesFromSegmentCounts(const std::vector<double>& nsegs, size_t nv,
+                                                                        const std::string& label) {
+    std::vector<std::vector<uint32_t>> lines;
+    uint64_t next = 0;
+    for (size_t s = 0; s < nsegs.size(); ++s) {
+        uint64_t n = static_cast<uint64_t>(nsegs[s]) + 1;
+        if (next + n > nv)
+            return absl::InvalidArgumentError(StrCat(label, ": strand ", s, " needs points up to ", next + n, " but there are ", nv));
+        std::vector<uint32_t> line(n);
+        for (uint64_t k = 0; k < n; ++k) line[k] = static_cast<uint32_t>(next + k);
+        next += n;
+        lines.push_back(std::move(line));
+    }
+    if (next != nv) return absl::InvalidArgumentError(StrCat(label, ": strands use ", next, " points but the file has ", nv));
+    return lines;
+}
+
+// The strands' point indices: a 'strand' element (nsegs), an 'edge' element, or a point cloud
+// with a fixed number of points per strand.
+StatusOr<std::vector<std::vector<uint32_t>>> Polylines(const std::vector<PlyElement>& elements, size_t nv,
+                                                       const BinaryReader& reader, const std::string& label,
+                                                       const StrandReadOptions& options) {
+    const PlyElement *strand = nullptr, *edge = nullptr;
     for (const auto& e : elements) {
-        if (e.name == "vertex") vertex = &e;
         if (e.name == "strand" || e.name == "strands") strand = &e;
         if (e.name == "edge") edge = &e;
     }
+    if (strand) {
+        const auto* nsegs = Column(*strand, "nsegs");
+        if (!nsegs) return reader.ErrorAt(0, "strand", "expected a property 'nsegs'");
+        return PolylinesFromSegmentCounts(*nsegs, nv, label);
+    }
+    if (edge) {
+        const auto *v1 = Column(*edge, "vertex1"), *v2 = Column(*edge, "vertex2");
+        if (!v1 || !v2) return reader.ErrorAt(0, "edge", "expected properties vertex1 and vertex2");
+        return PolylinesFromEdges(nv, *v1, *v2, label);
+    }
+    if (options.ply_points_per_strand < 2)
+        return absl::InvalidArgumentError(StrCat(label, ": no 'strand' or 'edge' element; give the points per strand for a point cloud"));
+    const uint32_t L = options.ply_points_per_strand;
+    if (nv % L != 0) return absl::InvalidArgumentError(StrCat(label, ": ", nv, " points are not a multiple of ", L, " points per strand"));
+    std::vector<std::vector<uint32_t>> lines;
+    for (size_t s = 0; s < nv / L; ++s) {
+        std::vector<uint32_t> line(L);
+        for (uint32_t k = 0; k < L; ++k) line[k] = static_cast<uint32_t>(s * L + k);
+        lines.push_back(std::move(line));
+    }
+    return lines;
+}
+
+}  // namespace
+
+StatusOr<StrandSet> ParsePlyStrands(const std::vector<uint8_t>& bytes, const std::string& label,
+                                    const StrandReadOptions& options) {
+    BinaryReader header_reader(bytes, label);
+    GROOMLIGHT_ASSIGN_OR_RETURN(size_t header_end, FindHeaderEnd(bytes, header_reader));
+    const std::string header(reinterpret_cast<const char*>(bytes.data()), header_end);
+    GROOMLIGHT_ASSIGN_OR_RETURN(PlyHeader h, ParseHeader(header, header_reader));
+    PlyBodyReader body(bytes, header_end, h.encoding, label);
+    for (PlyElement& e : h.elements) GROOMLIGHT_RETURN_IF_ERROR(ReadElement(e, h.encoding, body));
+    GROOMLIGHT_RETURN_IF_ERROR(body.ExpectEnd());
+
+    const PlyElement* vertex = nullptr;
+    for (const auto& e : h.elements)
+        if (e.name == "vertex") vertex = &e;
     if (!vertex) return header_reader.ErrorAt(0, "header", "expected an 'element vertex'");
     const auto *x = Column(*vertex, "x"), *y = Column(*vertex, "y"), *z = Column(*vertex, "z");
     if (!x || !y || !z) return header_reader.ErrorAt(0, "vertex", "expected properties x, y and z");
     const auto* thickness = Column(*vertex, "thickness");
     const auto *red = Column(*vertex, "red"), *green = Column(*vertex, "green"), *blue = Column(*vertex, "blue");
-
-    std::vector<std::vector<uint32_t>> lines;
-    size_t nv = vertex->count;
-    if (strand) {
-        const auto* nsegs = Column(*strand, "nsegs");
-        if (!nsegs) return header_reader.ErrorAt(0, "strand", "expected a property 'nsegs'");
-        uint64_t next = 0;
-        for (size_t s = 0; s < nsegs->size(); ++s) {
-            uint64_t n = static_cast<uint64_t>((*nsegs)[s]) + 1;
-            if (next + n > nv) {
-                return absl::InvalidArgumentError(StrCat(
-                    label, ": strand ", s, " needs points up to ", next + n, " but there are ", nv));
-            }
-            std::vector<uint32_t> line(n);
-            for (uint64_t k = 0; k < n; ++k) line[k] = static_cast<uint32_t>(next + k);
-            next += n;
-            lines.push_back(std::move(line));
-        }
-        if (next != nv) {
-            return absl::InvalidArgumentError(StrCat(label, ": strands use ", next,
-                                                           " points but the file has ", nv));
-        }
-    } else if (edge) {
-        const auto *v1 = Column(*edge, "vertex1"), *v2 = Column(*edge, "vertex2");
-        if (!v1 || !v2) return header_reader.ErrorAt(0, "edge", "expected properties vertex1 and vertex2");
-        GROOMLIGHT_ASSIGN_OR_RETURN(lines, PolylinesFromEdges(nv, *v1, *v2, label));
-    } else if (options.ply_points_per_strand >= 2) {
-        uint32_t L = options.ply_points_per_strand;
-        if (nv % L != 0) {
-            return absl::InvalidArgumentError(StrCat(label, ": ", nv,
-                                                           " points are not a multiple of ", L, " points per strand"));
-        }
-        for (size_t s = 0; s < nv / L; ++s) {
-            std::vector<uint32_t> line(L);
-            for (uint32_t k = 0; k < L; ++k) line[k] = static_cast<uint32_t>(s * L + k);
-            lines.push_back(std::move(line));
-        }
-    } else {
-        return absl::InvalidArgumentError(StrCat(
-            label, ": no 'strand' or 'edge' element; give the points per strand for a point cloud"));
-    }
+    GROOMLIGHT_ASSIGN_OR_RETURN(auto lines, Polylines(h.elements, vertex->count, header_reader, label, options));
 
     StrandSet set;
     for (const auto& line : lines) {

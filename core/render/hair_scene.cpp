@@ -80,6 +80,80 @@ struct HairScene::Impl {
 
 HairScene::~HairScene() = default;
 
+Status HairScene::AttachHair() {
+    const geometry::StrandSet& strands = strands_;
+    Impl& impl = *impl_;
+    const bool bspline = options_.basis == CurveBasis::kBSpline;
+    const size_t num_segments = strands.num_points() - strands.num_strands();
+    const size_t num_vertices = bspline ? strands.num_points() + 2 * strands.num_strands() : strands.num_points();
+    RTCGeometry geom = rtcNewGeometry(impl.device, bspline ? RTC_GEOMETRY_TYPE_ROUND_BSPLINE_CURVE
+                                                           : RTC_GEOMETRY_TYPE_ROUND_LINEAR_CURVE);
+    auto* vertices = static_cast<float*>(rtcSetNewGeometryBuffer(
+        geom, RTC_BUFFER_TYPE_VERTEX, 0, RTC_FORMAT_FLOAT4, 4 * sizeof(float), num_vertices));
+    auto* indices = static_cast<unsigned*>(rtcSetNewGeometryBuffer(
+        geom, RTC_BUFFER_TYPE_INDEX, 0, RTC_FORMAT_UINT, sizeof(unsigned), num_segments));
+    uint8_t* flags = nullptr;
+    if (!bspline) {
+        flags = static_cast<uint8_t*>(rtcSetNewGeometryBuffer(
+            geom, RTC_BUFFER_TYPE_FLAGS, 0, RTC_FORMAT_UCHAR, sizeof(uint8_t), num_segments));
+    }
+    if (!vertices || !indices) return absl::ResourceExhaustedError(StrCat("Embree: ", impl.errors.last));
+    segment_strand_.resize(num_segments);
+    segment_point_.resize(num_segments);
+    auto radius_of = [&](size_t point) { return strands.radius.empty() ? options_.default_radius : strands.radius[point]; };
+    auto put = [&](size_t v, const Vec3f& p, float r) {
+        vertices[4 * v] = p.x; vertices[4 * v + 1] = p.y; vertices[4 * v + 2] = p.z; vertices[4 * v + 3] = r;
+    };
+    size_t seg = 0, vtx = 0;
+    for (size_t st = 0; st < strands.num_strands(); ++st) {
+        uint32_t b = strands.offsets[st], n = strands.strand_size(st);
+        size_t first_vertex = vtx;
+        // Phantom end points 2 p0 - p1 and 2 pn - pn-1 make the uniform cubic B-spline start and
+        // end exactly at the strand's end points.
+        if (bspline) put(vtx++, strands.points[b] * 2.f - strands.points[b + 1], radius_of(b));
+        for (uint32_t k = 0; k < n; ++k) {
+            put(vtx++, strands.points[b + k], radius_of(b + k));
+            bounds_min_ = Min(bounds_min_, strands.points[b + k]);
+            bounds_max_ = Max(bounds_max_, strands.points[b + k]);
+        }
+        if (bspline) put(vtx++, strands.points[b + n - 1] * 2.f - strands.points[b + n - 2], radius_of(b + n - 1));
+        for (uint32_t k = 0; k + 1 < n; ++k, ++seg) {
+            indices[seg] = static_cast<unsigned>(first_vertex + k);
+            if (flags)
+                flags[seg] = uint8_t((k > 0 ? RTC_CURVE_FLAG_NEIGHBOR_LEFT : 0) | (k + 2 < n ? RTC_CURVE_FLAG_NEIGHBOR_RIGHT : 0));
+            segment_strand_[seg] = static_cast<uint32_t>(st);
+            segment_point_[seg] = b + k;
+        }
+    }
+    rtcSetGeometryIntersectFilterFunction(geom, SkipOwnStrand);
+    rtcSetGeometryOccludedFilterFunction(geom, SkipOwnStrand);
+    rtcCommitGeometry(geom);
+    hair_geometry_ = rtcAttachGeometry(impl.scene, geom);
+    rtcReleaseGeometry(geom);
+    return Status();
+}
+
+Status HairScene::AttachHead(const geometry::HeadMesh& head) {
+    Impl& impl = *impl_;
+    RTCGeometry tri = rtcNewGeometry(impl.device, RTC_GEOMETRY_TYPE_TRIANGLE);
+    auto* tv = static_cast<float*>(rtcSetNewGeometryBuffer(tri, RTC_BUFFER_TYPE_VERTEX, 0, RTC_FORMAT_FLOAT3,
+                                                           3 * sizeof(float), head.positions.size()));
+    auto* ti = static_cast<unsigned*>(rtcSetNewGeometryBuffer(tri, RTC_BUFFER_TYPE_INDEX, 0, RTC_FORMAT_UINT3,
+                                                              3 * sizeof(unsigned), head.triangles.size()));
+    if (!tv || !ti) return absl::ResourceExhaustedError(StrCat("Embree: ", impl.errors.last));
+    for (size_t i = 0; i < head.positions.size(); ++i) {
+        tv[3 * i] = head.positions[i].x; tv[3 * i + 1] = head.positions[i].y; tv[3 * i + 2] = head.positions[i].z;
+        bounds_min_ = Min(bounds_min_, head.positions[i]);
+        bounds_max_ = Max(bounds_max_, head.positions[i]);
+    }
+    for (size_t i = 0; i < head.triangles.size(); ++i)
+        for (int k = 0; k < 3; ++k) ti[3 * i + size_t(k)] = head.triangles[i][size_t(k)];
+    rtcCommitGeometry(tri);
+    head_geometry_ = rtcAttachGeometry(impl.scene, tri);
+    rtcReleaseGeometry(tri);
+    return Status();
+}
+
 StatusOr<std::unique_ptr<HairScene>> HairScene::Create(const geometry::StrandSet& strands,
                                                        const geometry::HeadMesh* head,
                                                        const SceneOptions& options) {
@@ -88,95 +162,21 @@ StatusOr<std::unique_ptr<HairScene>> HairScene::Create(const geometry::StrandSet
     s->impl_ = std::make_unique<Impl>();
     s->strands_ = strands;
     s->options_ = options;
+    s->bounds_min_ = Vec3f(INFINITY, INFINITY, INFINITY);
+    s->bounds_max_ = Vec3f(-INFINITY, -INFINITY, -INFINITY);
     Impl& impl = *s->impl_;
     impl.device = rtcNewDevice("verbose=0");
     if (!impl.device) return absl::InternalError("Embree: cannot create a device");
     rtcSetDeviceErrorFunction(impl.device, OnDeviceError, &impl.errors);
     impl.scene = rtcNewScene(impl.device);
     rtcSetSceneBuildQuality(impl.scene, RTC_BUILD_QUALITY_HIGH);
-
-    bool bspline = options.basis == CurveBasis::kBSpline;
-    size_t num_segments = strands.num_points() - strands.num_strands();
-    size_t num_vertices = bspline ? strands.num_points() + 2 * strands.num_strands() : strands.num_points();
-    Vec3f lo(INFINITY, INFINITY, INFINITY), hi(-INFINITY, -INFINITY, -INFINITY);
     // A head-only scene (no strands) is allowed: synthetic masks test head occlusion with it.
-    if (num_segments > 0) {
-        RTCGeometry geom = rtcNewGeometry(impl.device, bspline ? RTC_GEOMETRY_TYPE_ROUND_BSPLINE_CURVE
-                                                               : RTC_GEOMETRY_TYPE_ROUND_LINEAR_CURVE);
-        auto* vertices = static_cast<float*>(rtcSetNewGeometryBuffer(
-            geom, RTC_BUFFER_TYPE_VERTEX, 0, RTC_FORMAT_FLOAT4, 4 * sizeof(float), num_vertices));
-        auto* indices = static_cast<unsigned*>(rtcSetNewGeometryBuffer(
-            geom, RTC_BUFFER_TYPE_INDEX, 0, RTC_FORMAT_UINT, sizeof(unsigned), num_segments));
-        uint8_t* flags = nullptr;
-        if (!bspline) {
-            flags = static_cast<uint8_t*>(rtcSetNewGeometryBuffer(
-                geom, RTC_BUFFER_TYPE_FLAGS, 0, RTC_FORMAT_UCHAR, sizeof(uint8_t), num_segments));
-        }
-        if (!vertices || !indices) return absl::ResourceExhaustedError(StrCat("Embree: ", impl.errors.last));
-        s->segment_strand_.resize(num_segments);
-        s->segment_point_.resize(num_segments);
-        auto radius_of = [&](size_t point) {
-            return strands.radius.empty() ? options.default_radius : strands.radius[point];
-        };
-        auto put = [&](size_t v, const Vec3f& p, float r) {
-            vertices[4 * v] = p.x; vertices[4 * v + 1] = p.y; vertices[4 * v + 2] = p.z; vertices[4 * v + 3] = r;
-        };
-        size_t seg = 0, vtx = 0;
-        for (size_t st = 0; st < strands.num_strands(); ++st) {
-            uint32_t b = strands.offsets[st], n = strands.strand_size(st);
-            size_t first_vertex = vtx;
-            if (bspline) {
-                // Phantom end points 2 p0 - p1 and 2 pn - pn-1 make the uniform cubic B-spline start
-                // and end exactly at the strand's end points.
-                put(vtx++, strands.points[b] * 2.f - strands.points[b + 1], radius_of(b));
-            }
-            for (uint32_t k = 0; k < n; ++k) {
-                put(vtx++, strands.points[b + k], radius_of(b + k));
-                lo = Min(lo, strands.points[b + k]);
-                hi = Max(hi, strands.points[b + k]);
-            }
-            if (bspline) put(vtx++, strands.points[b + n - 1] * 2.f - strands.points[b + n - 2], radius_of(b + n - 1));
-            for (uint32_t k = 0; k + 1 < n; ++k, ++seg) {
-                indices[seg] = static_cast<unsigned>(first_vertex + k);
-                if (flags) {
-                    flags[seg] = uint8_t((k > 0 ? RTC_CURVE_FLAG_NEIGHBOR_LEFT : 0) |
-                                         (k + 2 < n ? RTC_CURVE_FLAG_NEIGHBOR_RIGHT : 0));
-                }
-                s->segment_strand_[seg] = static_cast<uint32_t>(st);
-                s->segment_point_[seg] = b + k;
-            }
-        }
-        rtcSetGeometryIntersectFilterFunction(geom, SkipOwnStrand);
-        rtcSetGeometryOccludedFilterFunction(geom, SkipOwnStrand);
-        rtcCommitGeometry(geom);
-        s->hair_geometry_ = rtcAttachGeometry(impl.scene, geom);
-        rtcReleaseGeometry(geom);
-    }
-
-    if (head && !head->triangles.empty()) {
-        RTCGeometry tri = rtcNewGeometry(impl.device, RTC_GEOMETRY_TYPE_TRIANGLE);
-        auto* tv = static_cast<float*>(rtcSetNewGeometryBuffer(tri, RTC_BUFFER_TYPE_VERTEX, 0, RTC_FORMAT_FLOAT3,
-                                                               3 * sizeof(float), head->positions.size()));
-        auto* ti = static_cast<unsigned*>(rtcSetNewGeometryBuffer(tri, RTC_BUFFER_TYPE_INDEX, 0, RTC_FORMAT_UINT3,
-                                                                  3 * sizeof(unsigned), head->triangles.size()));
-        if (!tv || !ti) return absl::ResourceExhaustedError(StrCat("Embree: ", impl.errors.last));
-        for (size_t i = 0; i < head->positions.size(); ++i) {
-            tv[3 * i] = head->positions[i].x; tv[3 * i + 1] = head->positions[i].y; tv[3 * i + 2] = head->positions[i].z;
-            lo = Min(lo, head->positions[i]);
-            hi = Max(hi, head->positions[i]);
-        }
-        for (size_t i = 0; i < head->triangles.size(); ++i)
-            for (int k = 0; k < 3; ++k) ti[3 * i + size_t(k)] = head->triangles[i][size_t(k)];
-        rtcCommitGeometry(tri);
-        s->head_geometry_ = rtcAttachGeometry(impl.scene, tri);
-        rtcReleaseGeometry(tri);
-    }
+    const size_t num_segments = strands.num_points() - strands.num_strands();
+    if (num_segments > 0) GROOMLIGHT_RETURN_IF_ERROR(s->AttachHair());
+    if (head && !head->triangles.empty()) GROOMLIGHT_RETURN_IF_ERROR(s->AttachHead(*head));
     rtcCommitScene(impl.scene);
-    if (rtcGetDeviceError(impl.device) != RTC_ERROR_NONE || !impl.errors.last.empty()) {
+    if (rtcGetDeviceError(impl.device) != RTC_ERROR_NONE || !impl.errors.last.empty())
         return absl::InternalError(StrCat("Embree scene build failed: ", impl.errors.last));
-    }
-    s->bounds_min_ = lo;
-    s->bounds_max_ = hi;
     GetLogger("core.render")->info("scene: {} strands, {} {} segments, head {}", strands.num_strands(),
                                    num_segments, CurveBasisName(options.basis), head ? "yes" : "no");
     return s;

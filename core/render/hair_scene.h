@@ -71,6 +71,10 @@ private:
     // The one closest-hit query behind Intersect and IntersectDistance.
     RTCRayHit ClosestHit(const Vec3f& org, const Vec3f& dir, float tnear, float tfar,
                          uint32_t skip_strand) const;
+    // The strands as round curves (with the map from segment to strand and point), the head as
+    // triangles; both grow the bounds.
+    Status AttachHair();
+    Status AttachHead(const geometry::HeadMesh& head);
     static constexpr unsigned kInvalid = 0xffffffffu;
 
     struct Impl;

@@ -1,7 +1,7 @@
 // The one shading function of a path vertex, shared by the renderer and the stage-1 path cache:
 // hair scatters by the Chiang BSDF in its (possibly rotated) fibre frame, the head is a
 // Lambertian. Effects outside the fitted model reach the hair shading through one narrow
-// extension point, HairShadingHook (the synthetic truth's live in core/synth).
+// extension point, HairShadingHook (the synthetic truth implements it for its extra lobes).
 #pragma once
 
 #include <cstdint>

@@ -5,12 +5,6 @@ target_link_libraries(groomlight_stage1
   PRIVATE groomlight::metrics nlohmann_json::nlohmann_json TBB::tbb groomlight_warnings)
 
 if(GROOMLIGHT_BUILD_TESTS)
-  groomlight_add_gtest(groomlight_stage1_tests SOURCES path_cache_test.cpp stage1_fit_test.cpp
-    LIBS groomlight::stage1 groomlight::synth groomlight::metrics LABELS unit)
-endif()
-
-if(GROOMLIGHT_BUILD_TESTS)
-  # Slow (about two minutes on two cores), but part of CI.
-  groomlight_add_gtest(groomlight_stage1_table1_tests SOURCES stage1_table1_test.cpp
-    LIBS groomlight::stage1 groomlight::synth LABELS slow FIXTURES small_capture)
+  groomlight_add_gtest(groomlight_stage1_params_tests SOURCES stage1_params_test.cpp
+    LIBS groomlight::stage1 LABELS unit)
 endif()

@@ -324,169 +324,216 @@ struct BlockOut {
     std::vector<std::pair<uint32_t, std::array<double, 6>>> vertex_grads;
 };
 
+// What one pixel's evaluation keeps between its forward and backward passes (per thread).
+struct PixelScratch {
+    std::vector<VertexState> states;
+    std::vector<LightTerm> terms;  // states.size() x lights
+    std::vector<std::pair<size_t, size_t>> ranges;  // each path's states
+    std::vector<Vec3d> I, path_sum, path_adj;  // per light; path_sum per path and light
+    std::vector<char> active;                  // per light: the pixel is in its mask
+};
+
 // All lights of one camera in a single pass over its cached paths: shading and continuation
 // weights are evaluated once per vertex, only F is per light (the OLAT sharing of DESIGN 4.3).
-void EvaluateGroup(const EngineContext& ctx, const Stage1Params& params, const PointValues& pv,
-                   const CameraCache& cache, const std::vector<GroupLight>& lights, LossKind kind, bool want_grad,
-                   bool decorrelate, std::vector<BlockOut>& out) {
-    size_t npix = size_t(cache.width()) * size_t(cache.height());
-    size_t blocks = (npix + kBlockPixels - 1) / kBlockPixels;
-    size_t nl = lights.size();
-    out.assign(blocks, BlockOut{});
-    const bool split = decorrelate && cache.spp() >= 2;
-    const double inv_spp = 1.0 / cache.spp();
-    const LobeConstants<D> lobes = LobesOf<D>(params);
-    tbb::parallel_for(tbb::blocked_range<size_t>(0, blocks, 1), [&](const tbb::blocked_range<size_t>& br) {
-        std::vector<VertexState> states;
-        std::vector<LightTerm> terms;  // states.size() x nl
-        std::vector<std::pair<size_t, size_t>> ranges;
-        std::vector<Vec3d> I(nl), path_sum, path_adj(nl);
-        std::vector<char> active(nl);
-        for (size_t b = br.begin(); b < br.end(); ++b) {
-            BlockOut& bo = out[b];
-            bo.loss.assign(nl, 0.0);
-            bo.pixels.assign(nl, 0);
-            bo.gain_grad.assign(nl, Vec3d());
-            for (size_t pixel = b * kBlockPixels; pixel < std::min(npix, (b + 1) * kBlockPixels); ++pixel) {
-                int x = int(pixel % size_t(cache.width())), y = int(pixel / size_t(cache.width()));
-                bool any = false;
-                for (size_t k = 0; k < nl; ++k) any |= (active[k] = lights[k].image->mask->at(x, y, 0) > 0.5f) != 0;
-                if (!any) continue;
-                // Forward over every path of the pixel.
-                states.clear();
-                terms.clear();
-                ranges.clear();
-                std::fill(I.begin(), I.end(), Vec3d());
-                path_sum.clear();
-                for (uint32_t pi = cache.pixel_begin()[pixel]; pi < cache.pixel_begin()[pixel + 1]; ++pi) {
-                    const CachedPath& path = cache.paths()[pi];
-                    size_t first = states.size();
-                    size_t sum0 = path_sum.size();
-                    path_sum.resize(sum0 + nl, Vec3d());
-                    Vec3d beta(1, 1, 1);
-                    for (uint32_t vi = path.first; vi < path.first + path.count; ++vi) {
-                        const CacheVertex& v = cache.vertices()[vi];
-                        VertexState st;
-                        st.beta = beta;
-                        st.hair = v.hair;
-                        st.next = v.has_next;
-                        st.vertex = vi;
-                        st.sample = path.sample;
-                        std::optional<VertexShading<D>> sh;
-                        if (v.hair) sh = Shade<D>(v, params, pv, lobes);
-                        for (size_t k = 0; k < nl; ++k) {
-                            LightTerm t;
-                            Vec3f wi;
-                            double g = 0;
-                            size_t light = lights[k].image->light;
-                            if (active[k] && cache.Visible(vi, light) && LightAt(ctx, light, v.position, wi, g)) {
-                                t.light = lights[k].scale * g;
-                                Vec3<D> F;
-                                if (v.hair) F = EvalF(*sh, wi);
-                                else {
-                                    double c = std::max(0.0, double(Dot(wi, v.normal))) / kPi;
-                                    F = Vec3<D>(D(ctx.head_albedo.x * c), D(ctx.head_albedo.y * c), D(ctx.head_albedo.z * c));
-                                }
-                                for (int c = 0; c < 3; ++c) t.F[c] = F[size_t(c)];
-                                t.C = Mul(Mul(beta, Vec3d(F.x.v, F.y.v, F.z.v)), t.light);
-                                I[k] += t.C;
-                                path_sum[sum0 + k] += t.C;
-                            }
-                            terms.push_back(t);
-                        }
-                        if (v.has_next) {
-                            Vec3<D> w;
-                            const float rr = v.rr();  // float, as the walk applied it
-                            if (v.hair) w = EvalF(*sh, v.wi) * (double(rr) / double(v.pdf0));
-                            else w = Vec3<D>(D(ctx.head_albedo.x * rr), D(ctx.head_albedo.y * rr), D(ctx.head_albedo.z * rr));
-                            for (int c = 0; c < 3; ++c) st.w[c] = w[size_t(c)];
-                            beta = Mul(beta, Vec3d(w.x.v, w.y.v, w.z.v));
-                            const float lum0 = float(bsdf::Luminance(Vec3d(v.weight0)));
-                            if (v.hair && lum0 > 0) {
-                                double lum = bsdf::Luminance(Vec3d(w.x.v, w.y.v, w.z.v)) / rr;
-                                if (lum > 0) { double l = std::log(lum / lum0); bo.spread += l * l; ++bo.spread_n; }
-                            }
-                        }
-                        states.push_back(st);
-                    }
-                    ranges.push_back({first, states.size()});
+class GroupEvaluator {
+public:
+    GroupEvaluator(const EngineContext& ctx, const Stage1Params& params, const PointValues& pv, const CameraCache& cache,
+                   const std::vector<GroupLight>& lights, LossKind kind, bool want_grad, bool decorrelate)
+        : ctx_(ctx), params_(params), pv_(pv), cache_(cache), lights_(lights), kind_(kind), want_grad_(want_grad),
+          split_(decorrelate && cache.spp() >= 2), inv_spp_(1.0 / cache.spp()), lobes_(LobesOf<D>(params)) {}
+
+    void Run(std::vector<BlockOut>& out) const {
+        const size_t npix = size_t(cache_.width()) * size_t(cache_.height());
+        const size_t blocks = (npix + kBlockPixels - 1) / kBlockPixels, nl = lights_.size();
+        out.assign(blocks, BlockOut{});
+        tbb::parallel_for(tbb::blocked_range<size_t>(0, blocks, 1), [&](const tbb::blocked_range<size_t>& br) {
+            PixelScratch sc;
+            sc.I.resize(nl);
+            sc.path_adj.resize(nl);
+            sc.active.resize(nl);
+            for (size_t b = br.begin(); b < br.end(); ++b) {
+                BlockOut& bo = out[b];
+                bo.loss.assign(nl, 0.0);
+                bo.pixels.assign(nl, 0);
+                bo.gain_grad.assign(nl, Vec3d());
+                for (size_t pixel = b * kBlockPixels; pixel < std::min(npix, (b + 1) * kBlockPixels); ++pixel) Pixel(pixel, sc, bo);
+            }
+        });
+    }
+
+private:
+    void Pixel(size_t pixel, PixelScratch& sc, BlockOut& bo) const {
+        const int x = int(pixel % size_t(cache_.width())), y = int(pixel / size_t(cache_.width()));
+        bool any = false;
+        for (size_t k = 0; k < lights_.size(); ++k) any |= (sc.active[k] = lights_[k].image->mask->at(x, y, 0) > 0.5f) != 0;
+        if (!any) return;
+        Forward(pixel, sc, bo);
+        const bool any_adjoint = Loss(x, y, sc, bo);
+        if (want_grad_ && any_adjoint) Backward(x, y, sc, bo);
+    }
+
+    // Forward over every path of the pixel: per vertex the throughput, the continuation weight
+    // and, per light, F and the contribution.
+    void Forward(size_t pixel, PixelScratch& sc, BlockOut& bo) const {
+        const size_t nl = lights_.size();
+        sc.states.clear();
+        sc.terms.clear();
+        sc.ranges.clear();
+        std::fill(sc.I.begin(), sc.I.end(), Vec3d());
+        sc.path_sum.clear();
+        for (uint32_t pi = cache_.pixel_begin()[pixel]; pi < cache_.pixel_begin()[pixel + 1]; ++pi) {
+            const CachedPath& path = cache_.paths()[pi];
+            const size_t first = sc.states.size(), sum0 = sc.path_sum.size();
+            sc.path_sum.resize(sum0 + nl, Vec3d());
+            Vec3d beta(1, 1, 1);
+            for (uint32_t vi = path.first; vi < path.first + path.count; ++vi)
+                beta = ForwardVertex(vi, path.sample, beta, sum0, sc, bo);
+            sc.ranges.push_back({first, sc.states.size()});
+        }
+    }
+
+    // One vertex of the forward pass; returns the throughput after it.
+    Vec3d ForwardVertex(uint32_t vi, uint32_t sample, Vec3d beta, size_t sum0, PixelScratch& sc, BlockOut& bo) const {
+        const CacheVertex& v = cache_.vertices()[vi];
+        VertexState st;
+        st.beta = beta;
+        st.hair = v.hair;
+        st.next = v.has_next;
+        st.vertex = vi;
+        st.sample = sample;
+        std::optional<VertexShading<D>> sh;
+        if (v.hair) sh = Shade<D>(v, params_, pv_, lobes_);
+        for (size_t k = 0; k < lights_.size(); ++k) {
+            LightTerm t;
+            Vec3f wi;
+            double g = 0;
+            const size_t light = lights_[k].image->light;
+            if (sc.active[k] && cache_.Visible(vi, light) && LightAt(ctx_, light, v.position, wi, g)) {
+                t.light = lights_[k].scale * g;
+                Vec3<D> F;
+                if (v.hair) F = EvalF(*sh, wi);
+                else {
+                    double c = std::max(0.0, double(Dot(wi, v.normal))) / kPi;
+                    F = Vec3<D>(D(ctx_.head_albedo.x * c), D(ctx_.head_albedo.y * c), D(ctx_.head_albedo.z * c));
                 }
-                // Loss per light; the adjoint is per path below (leave-one-out).
-                bool any_adjoint = false;
-                for (size_t k = 0; k < nl; ++k) {
-                    if (!active[k]) continue;
-                    Vec3d Ik = I[k] * inv_spp;
-                    if (!IsFinite(Ik)) { ++bo.nonfinite; active[k] = 0; continue; }
-                    const LossImage& img = *lights[k].image;
-                    for (int c = 0; c < 3; ++c) {
-                        double r = img.exposure * Ik[size_t(c)] - img.observed->at(x, y, c);
-                        bo.loss[k] += kind == LossKind::kL1 ? std::abs(r) : r * r;
-                    }
-                    ++bo.pixels[k];
-                    any_adjoint = true;
-                }
-                // d loss / d I at the estimate of the pixel without sample s: independent of
-                // sample s's own derivative, so the product is unbiased for a loss linear in
-                // its adjoint (L2), and every sample serves both roles.
-                auto adjoint_for = [&](size_t path_index) {
-                    for (size_t k = 0; k < nl; ++k) {
-                        path_adj[k] = Vec3d();
-                        if (!active[k]) continue;
-                        const LossImage& img = *lights[k].image;
-                        Vec3d Ia = split ? (I[k] - path_sum[path_index * nl + k]) / double(cache.spp() - 1) : I[k] * inv_spp;
-                        for (int c = 0; c < 3; ++c) {
-                            double ra = img.exposure * Ia[size_t(c)] - img.observed->at(x, y, c);
-                            double a = kind == LossKind::kL1 ? double((ra > 0) - (ra < 0)) : 2 * ra;
-                            path_adj[k][size_t(c)] = a * img.exposure * inv_spp * lights[k].norm;
-                        }
-                    }
-                };
-                if (!want_grad || !any_adjoint) continue;
-                // Backward along each path: per light, the suffix of contributions after a vertex.
-                for (size_t ri = 0; ri < ranges.size(); ++ri) {
-                    auto [s0, s1] = ranges[ri];
-                    if (s0 == s1) continue;
-                    adjoint_for(ri);
-                    for (size_t k = 0; k < nl; ++k)  // d I / d raw gain = I (gain = exp(raw))
-                        for (int c = 0; c < 3; ++c) bo.gain_grad[k][size_t(c)] += path_adj[k][size_t(c)] * path_sum[ri * nl + k][size_t(c)];
-                    std::vector<Vec3d> suffix(nl);
-                    for (size_t si = s1; si-- > s0;) {
-                        const VertexState& st = states[si];
-                        std::array<double, kLocal> local{};
-                        for (size_t k = 0; k < nl; ++k) {
-                            if (!active[k]) continue;
-                            const LightTerm& t = terms[si * nl + k];
-                            for (int c = 0; c < 3; ++c) {
-                                double a = path_adj[k][size_t(c)];
-                                if (a == 0) continue;
-                                if (t.light[size_t(c)] != 0) {
-                                    double sc = a * st.beta[size_t(c)] * t.light[size_t(c)];
-                                    for (int j = 0; j < kLocal; ++j) local[size_t(j)] += sc * t.F[c].d[size_t(j)];
-                                }
-                                if (st.next && st.w[c].v != 0 && suffix[k][size_t(c)] != 0) {
-                                    double sc = a * suffix[k][size_t(c)] / st.w[c].v;
-                                    for (int j = 0; j < kLocal; ++j) local[size_t(j)] += sc * st.w[c].d[size_t(j)];
-                                }
-                            }
-                            suffix[k] += t.C;
-                        }
-                        if (!st.hair) continue;
-                        bool finite = true;
-                        for (double g : local) finite &= std::isfinite(g);
-                        if (!finite) { ++bo.nonfinite; continue; }
-                        for (int j = 0; j < Stage1Params::kGlobals; ++j) bo.globals[size_t(j)] += local[size_t(InfoOf(ParamId(j)).slot)];
-                        std::array<double, 6> sr;  // sigma_a RGB, then rotation xyz
-                        for (int j = 0; j < 3; ++j) {
-                            sr[size_t(j)] = local[size_t(kSlotSigma + j)];
-                            sr[size_t(3 + j)] = local[size_t(kSlotRotation + j)];
-                        }
-                        bo.vertex_grads.push_back({st.vertex, sr});
-                    }
-                }
+                for (int c = 0; c < 3; ++c) t.F[c] = F[size_t(c)];
+                t.C = Mul(Mul(beta, Vec3d(F.x.v, F.y.v, F.z.v)), t.light);
+                sc.I[k] += t.C;
+                sc.path_sum[sum0 + k] += t.C;
+            }
+            sc.terms.push_back(t);
+        }
+        if (v.has_next) {
+            Vec3<D> w;
+            const float rr = v.rr();  // float, as the walk applied it
+            if (v.hair) w = EvalF(*sh, v.wi) * (double(rr) / double(v.pdf0));
+            else w = Vec3<D>(D(ctx_.head_albedo.x * rr), D(ctx_.head_albedo.y * rr), D(ctx_.head_albedo.z * rr));
+            for (int c = 0; c < 3; ++c) st.w[c] = w[size_t(c)];
+            beta = Mul(beta, Vec3d(w.x.v, w.y.v, w.z.v));
+            const float lum0 = float(bsdf::Luminance(Vec3d(v.weight0)));
+            if (v.hair && lum0 > 0) {
+                double lum = bsdf::Luminance(Vec3d(w.x.v, w.y.v, w.z.v)) / rr;
+                if (lum > 0) { double l = std::log(lum / lum0); bo.spread += l * l; ++bo.spread_n; }
             }
         }
-    });
-}
+        sc.states.push_back(st);
+        return beta;
+    }
+
+    // The loss per light at the pixel; true when some light's estimate is finite. The adjoint
+    // is per path (Backward, leave-one-out).
+    bool Loss(int x, int y, PixelScratch& sc, BlockOut& bo) const {
+        bool any_adjoint = false;
+        for (size_t k = 0; k < lights_.size(); ++k) {
+            if (!sc.active[k]) continue;
+            Vec3d Ik = sc.I[k] * inv_spp_;
+            if (!IsFinite(Ik)) { ++bo.nonfinite; sc.active[k] = 0; continue; }
+            const LossImage& img = *lights_[k].image;
+            for (int c = 0; c < 3; ++c) {
+                double r = img.exposure * Ik[size_t(c)] - img.observed->at(x, y, c);
+                bo.loss[k] += kind_ == LossKind::kL1 ? std::abs(r) : r * r;
+            }
+            ++bo.pixels[k];
+            any_adjoint = true;
+        }
+        return any_adjoint;
+    }
+
+    // d loss / d I at the estimate of the pixel without path `path_index`: independent of that
+    // sample's own derivative, so the product is unbiased for a loss linear in its adjoint (L2),
+    // and every sample serves both roles.
+    void AdjointFor(int x, int y, size_t path_index, PixelScratch& sc) const {
+        for (size_t k = 0; k < lights_.size(); ++k) {
+            sc.path_adj[k] = Vec3d();
+            if (!sc.active[k]) continue;
+            const LossImage& img = *lights_[k].image;
+            Vec3d Ia = split_ ? (sc.I[k] - sc.path_sum[path_index * lights_.size() + k]) / double(cache_.spp() - 1)
+                              : sc.I[k] * inv_spp_;
+            for (int c = 0; c < 3; ++c) {
+                double ra = img.exposure * Ia[size_t(c)] - img.observed->at(x, y, c);
+                double a = kind_ == LossKind::kL1 ? double((ra > 0) - (ra < 0)) : 2 * ra;
+                sc.path_adj[k][size_t(c)] = a * img.exposure * inv_spp_ * lights_[k].norm;
+            }
+        }
+    }
+
+    // Backward along each path: per light, the suffix of contributions after a vertex.
+    void Backward(int x, int y, PixelScratch& sc, BlockOut& bo) const {
+        const size_t nl = lights_.size();
+        for (size_t ri = 0; ri < sc.ranges.size(); ++ri) {
+            auto [s0, s1] = sc.ranges[ri];
+            if (s0 == s1) continue;
+            AdjointFor(x, y, ri, sc);
+            for (size_t k = 0; k < nl; ++k)  // d I / d raw gain = I (gain = exp(raw))
+                for (int c = 0; c < 3; ++c) bo.gain_grad[k][size_t(c)] += sc.path_adj[k][size_t(c)] * sc.path_sum[ri * nl + k][size_t(c)];
+            std::vector<Vec3d> suffix(nl);
+            for (size_t si = s1; si-- > s0;) BackwardVertex(si, sc, suffix, bo);
+        }
+    }
+
+    void BackwardVertex(size_t si, const PixelScratch& sc, std::vector<Vec3d>& suffix, BlockOut& bo) const {
+        const VertexState& st = sc.states[si];
+        std::array<double, kLocal> local{};
+        for (size_t k = 0; k < lights_.size(); ++k) {
+            if (!sc.active[k]) continue;
+            const LightTerm& t = sc.terms[si * lights_.size() + k];
+            for (int c = 0; c < 3; ++c) {
+                double a = sc.path_adj[k][size_t(c)];
+                if (a == 0) continue;
+                if (t.light[size_t(c)] != 0) {
+                    double s = a * st.beta[size_t(c)] * t.light[size_t(c)];
+                    for (int j = 0; j < kLocal; ++j) local[size_t(j)] += s * t.F[c].d[size_t(j)];
+                }
+                if (st.next && st.w[c].v != 0 && suffix[k][size_t(c)] != 0) {
+                    double s = a * suffix[k][size_t(c)] / st.w[c].v;
+                    for (int j = 0; j < kLocal; ++j) local[size_t(j)] += s * st.w[c].d[size_t(j)];
+                }
+            }
+            suffix[k] += t.C;
+        }
+        if (!st.hair) return;
+        bool finite = true;
+        for (double g : local) finite &= std::isfinite(g);
+        if (!finite) { ++bo.nonfinite; return; }
+        for (int j = 0; j < Stage1Params::kGlobals; ++j) bo.globals[size_t(j)] += local[size_t(InfoOf(ParamId(j)).slot)];
+        std::array<double, 6> sr;  // sigma_a RGB, then rotation xyz
+        for (int j = 0; j < 3; ++j) {
+            sr[size_t(j)] = local[size_t(kSlotSigma + j)];
+            sr[size_t(3 + j)] = local[size_t(kSlotRotation + j)];
+        }
+        bo.vertex_grads.push_back({st.vertex, sr});
+    }
+
+    const EngineContext& ctx_;
+    const Stage1Params& params_;
+    const PointValues& pv_;
+    const CameraCache& cache_;
+    const std::vector<GroupLight>& lights_;
+    const LossKind kind_;
+    const bool want_grad_, split_;
+    const double inv_spp_;
+    const LobeConstants<D> lobes_;
+};
 
 size_t MaskedPixels(const capture::Image& mask) {
     size_t n = 0;
@@ -525,7 +572,7 @@ EngineResult EvaluateLoss(const EngineContext& ctx, const Stage1Params& params, 
             gl.norm = masked ? 1.0 / (3.0 * double(masked) * double(batch.size())) : 0.0;
             group.push_back(gl);
         }
-        EvaluateGroup(ctx, params, pv, *cache, group, kind, want_grad, decorrelate, out);
+        GroupEvaluator(ctx, params, pv, *cache, group, kind, want_grad, decorrelate).Run(out);
         for (const BlockOut& bo : out) {
             for (size_t k = 0; k < group.size(); ++k) result.loss += bo.loss[k] * group[k].norm;
             result.nonfinite += bo.nonfinite;

@@ -417,61 +417,73 @@ StatusOr<Stage1Result> RunFit(const capture::Capture& capture, const FitInputs& 
 
 }  // namespace
 
+namespace {
+
+// Held-back lights for the corrective selection: every n-th training light (counted from the
+// middle of the first n), never the capture's held-out lights, which score the result; and the
+// frames they light, which the selection scores. Empty when the fit does not select.
+struct HeldBack {
+    std::vector<bool> lights, scored;
+    int frames = 0;
+    bool any() const { return frames > 0; }
+};
+
+HeldBack HeldBackForSelection(const capture::Capture& capture, const Stage1Options& o) {
+    HeldBack h;
+    h.lights.assign(capture.lights.size(), false);
+    h.scored.assign(capture.frames.size(), false);
+    if (o.variant != Variant::kFull || !o.select_correctives || o.retrace_every_iteration) return h;
+    const FrameSplit split(capture);
+    const std::set<size_t>& train_lights = split.train_lights();
+    for (size_t l : scene::EveryNth(train_lights, o.selection_light_every)) h.lights[l] = true;
+    for (size_t i = 0; i < capture.frames.size(); ++i) {
+        // Held-back lights are training lights, so these frames are training frames.
+        h.scored[i] = split.IsTrain(i) && h.lights[capture.frames[i].light];
+        h.frames += h.scored[i];
+    }
+    if (train_lights.size() < 3 || h.frames == 0) return HeldBack{std::vector<bool>(capture.lights.size(), false), {}, 0};
+    return h;
+}
+
+// A phase's control: progress and checkpoints counted over the three phases of a selection.
+Stage1Control PhaseControl(const Stage1Control& control, int phase, bool resume, int iterations, double before) {
+    Stage1Control c = control;
+    c.resume = resume;
+    const int offset = phase * iterations, total = 3 * iterations;
+    if (control.progress)
+        c.progress = [&control, offset, total, before](const Stage1Progress& p) {
+            Stage1Progress q = p;
+            q.iteration = p.iteration + offset;
+            q.total = total;
+            q.elapsed_s = before + p.elapsed_s;
+            q.eta_s = q.iteration > 0 ? q.elapsed_s / q.iteration * (total - q.iteration) : 0;
+            control.progress(q);
+        };
+    if (control.checkpointed) c.checkpointed = [&control, offset](int iteration) { control.checkpointed(iteration + offset); };
+    return c;
+}
+
+}  // namespace
+
 StatusOr<Stage1Result> FitStage1(const capture::Capture& capture, const Stage1Options& o, const Stage1Control& control) {
     auto start = std::chrono::steady_clock::now();
     auto elapsed = [&] { return std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count(); };
-    auto log = GetLogger("core.fit");
     // Read everything once and check it before any long work.
     GROOMLIGHT_ASSIGN_OR_RETURN(FrameData frame_data, scene::ReadFrames(capture));
     GROOMLIGHT_ASSIGN_OR_RETURN(CaptureScene loaded, scene::LoadCaptureScene(capture));
     GROOMLIGHT_RETURN_IF_ERROR(scene::CheckFitInputs(capture, loaded.strands, frame_data));
-    GROOMLIGHT_ASSIGN_OR_RETURN(geometry::ScalpMap map,
-                                geometry::ScalpMap::Build(loaded.strands, loaded.head ? &*loaded.head : nullptr));
+    GROOMLIGHT_ASSIGN_OR_RETURN(geometry::ScalpMap map, geometry::ScalpMap::Build(loaded.strands, loaded.head_or_null()));
     std::vector<Vec3f> point_uvw = map.MapPoints(loaded.strands);
     FitInputs in{frame_data, loaded, point_uvw};
     const std::vector<bool> none(capture.lights.size(), false);
-
-    // Held-back lights for the selection: every n-th training light (counted from the middle of
-    // the first n), never the capture's held-out lights, which score the result.
-    std::vector<bool> held_back(capture.lights.size(), false);
-    std::vector<bool> scored(capture.frames.size(), false);
-    int scored_frames = 0;
-    if (o.variant == Variant::kFull && o.select_correctives && !o.retrace_every_iteration) {
-        const FrameSplit split(capture);
-        const std::set<size_t>& train_lights = split.train_lights();
-        for (size_t l : scene::EveryNth(train_lights, o.selection_light_every)) held_back[l] = true;
-        for (size_t i = 0; i < capture.frames.size(); ++i) {
-            // Held-back lights are training lights, so these frames are training frames.
-            scored[i] = split.IsTrain(i) && held_back[capture.frames[i].light];
-            scored_frames += scored[i];
-        }
-        if (train_lights.size() < 3 || scored_frames == 0) held_back = none;
-    }
-    if (held_back == none) return RunFit(capture, in, o, control, none);
+    const HeldBack held_back = HeldBackForSelection(capture, o);
+    if (!held_back.any()) return RunFit(capture, in, o, control, none);
 
     // Whether the correctives pay (DESIGN 4.5): nocorr and full fitted without the held-back
     // lights and scored on their frames by fresh renders with common random numbers, so that
     // the render noise cancels in the comparison; then the chosen variant on every frame. The
     // three phases share the checkpoint, which says which phase it holds and what the phases
     // before it scored, so a resumed fit continues in the phase it was stopped in.
-    const int total = 3 * o.iterations;
-    auto phase_control = [&](int phase, bool resume) {
-        Stage1Control c = control;
-        c.resume = resume;
-        const int offset = phase * o.iterations;
-        double before = elapsed();
-        if (control.progress)
-            c.progress = [&control, offset, total, before](const Stage1Progress& p) {
-                Stage1Progress q = p;
-                q.iteration = p.iteration + offset;
-                q.total = total;
-                q.elapsed_s = before + p.elapsed_s;
-                q.eta_s = q.iteration > 0 ? q.elapsed_s / q.iteration * (total - q.iteration) : 0;
-                control.progress(q);
-            };
-        if (control.checkpointed) c.checkpointed = [&control, offset](int iteration) { control.checkpointed(iteration + offset); };
-        return c;
-    };
     SelectionState sel;
     sel.phase = 0;
     if (control.resume && !o.checkpoint.empty() && std::filesystem::exists(o.checkpoint)) {
@@ -485,9 +497,10 @@ StatusOr<Stage1Result> FitStage1(const capture::Capture& capture, const Stage1Op
         so.validate_every = 0;
         so.patience = 0;
         sel.phase = phase;
-        GROOMLIGHT_ASSIGN_OR_RETURN(Stage1Result r, RunFit(capture, in, so, phase_control(phase, phase == resume_phase), held_back, sel));
+        GROOMLIGHT_ASSIGN_OR_RETURN(Stage1Result r, RunFit(capture, in, so, PhaseControl(control, phase, phase == resume_phase, o.iterations, elapsed()),
+                                                           held_back.lights, sel));
         if (phase == resume_phase && r.resumed_from > 0) resumed_from = phase * o.iterations + r.resumed_from;
-        GROOMLIGHT_ASSIGN_OR_RETURN(HeldOutScore s, RenderFrames(capture, loaded, r.params, point_uvw, scored, o.selection_spp,
+        GROOMLIGHT_ASSIGN_OR_RETURN(HeldOutScore s, RenderFrames(capture, loaded, r.params, point_uvw, held_back.scored, o.selection_spp,
                                                                  o.bounces, o.rr_depth, HashCombine(o.seed, 0x73656c), &frame_data));
         (phase == 0 ? sel.choice.nocorr_db : sel.choice.full_db) = s.mean_psnr_db;
     }
@@ -497,13 +510,13 @@ StatusOr<Stage1Result> FitStage1(const capture::Capture& capture, const Stage1Op
         sel.phase = 2;
     }
     choice.tried = true;
-    choice.frames = scored_frames;
-    log->info("stage 1: correctives {} (held-back frames {:.3f} dB with, {:.3f} dB without, {} frames)",
-              choice.kept ? "kept" : "dropped", choice.full_db, choice.nocorr_db, choice.frames);
+    choice.frames = held_back.frames;
+    GetLogger("core.fit")->info("stage 1: correctives {} (held-back frames {:.3f} dB with, {:.3f} dB without, {} frames)",
+                                choice.kept ? "kept" : "dropped", choice.full_db, choice.nocorr_db, choice.frames);
     Stage1Options fo = o;
     fo.variant = choice.kept ? Variant::kFull : Variant::kNoCorr;
     GROOMLIGHT_ASSIGN_OR_RETURN(Stage1Result result,
-                                RunFit(capture, in, fo, phase_control(2, resume_phase == 2), none, sel));
+                                RunFit(capture, in, fo, PhaseControl(control, 2, resume_phase == 2, o.iterations, elapsed()), none, sel));
     if (resume_phase == 2 && result.resumed_from > 0) resumed_from = 2 * o.iterations + result.resumed_from;
     result.resumed_from = resumed_from;
     result.correctives = choice;

@@ -6,11 +6,5 @@ target_link_libraries(groomlight_stage2
 
 if(GROOMLIGHT_BUILD_TESTS)
   groomlight_add_gtest(groomlight_stage2_tests SOURCES stage2_test.cpp
-    LIBS groomlight::stage2 groomlight::synth groomlight::render LABELS unit)
-endif()
-
-if(GROOMLIGHT_BUILD_TESTS)
-  # Slow (a few minutes on two cores), but part of CI.
-  groomlight_add_gtest(groomlight_stage2_small_tests SOURCES stage2_small_test.cpp
-    LIBS groomlight::stage2 groomlight::synth groomlight::stage1 LABELS slow FIXTURES small_capture)
+    LIBS groomlight::stage2 groomlight::render LABELS unit)
 endif()

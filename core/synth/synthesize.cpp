@@ -96,233 +96,305 @@ Status EnsurePresetCapture(const std::string& preset, const fs::path& dir, const
     return Synthesize(config, dir, data_dir, control).status();
 }
 
-StatusOr<SynthReport> Synthesize(const SynthConfig& config, const fs::path& out_dir, const fs::path& data_dir,
-                                 const SynthControl& control) {
-    GROOMLIGHT_RETURN_IF_ERROR(ValidateSynthConfig(config));
-    auto t0 = std::chrono::steady_clock::now();
-    auto say = [&](const std::string& m) { if (control.progress) control.progress(m); };
-    auto cancelled = [&] { return control.cancel && control.cancel->load(); };
-    std::error_code ec;
-    if (fs::exists(out_dir, ec) && !fs::is_empty(out_dir, ec) && !control.overwrite)
-        return absl::AlreadyExistsError(StrCat("synth: output directory '", out_dir.string(),
-                                               "' is not empty (pass --overwrite to replace it)"));
+namespace {
 
-    // Geometry, in metres.
-    GROOMLIGHT_ASSIGN_OR_RETURN(geometry::StrandSet loaded, geometry::ReadStrands(ResolveData(config.strands, data_dir)));
-    loaded.scale_to_meters = config.scale_to_meters;
-    geometry::ConvertToMeters(loaded);
-    geometry::StrandSet truth_strands =
-        config.max_strands > 0 ? geometry::SubsampleStrands(loaded, size_t(config.max_strands), HashCombine(config.seed, 1))
-                               : loaded;
-    std::optional<geometry::HeadMesh> head;
-    if (!config.head.empty()) {
-        GROOMLIGHT_ASSIGN_OR_RETURN(head, geometry::ReadHeadMesh(ResolveData(config.head, data_dir)));
-        head->Scale(float(config.scale_to_meters));
-    }
-    geometry::StrandStats stats = geometry::ComputeStats(truth_strands);
-    Vec3d center = (Vec3d(stats.bbox_min) + Vec3d(stats.bbox_max)) * 0.5;
-    double radius = 0.5 * Length(Vec3d(stats.bbox_max) - Vec3d(stats.bbox_min));
-    GROOMLIGHT_ASSIGN_OR_RETURN(Rig rig, BuildRig(config.rig, center, radius, data_dir));
+// One synthetic capture, step by step: geometry and rig, the truth and its imperfect copy, the
+// capture assembled in a temporary sibling (one camera at a time), the reference data, the
+// truth folder and the previews, then the rename into place.
+class Synthesizer {
+public:
+    Synthesizer(const SynthConfig& config, const fs::path& out_dir, const fs::path& data_dir, const SynthControl& control)
+        : config_(config), out_dir_(out_dir), data_dir_(data_dir), control_(control), t0_(std::chrono::steady_clock::now()) {}
 
-    // Truth and its imperfect copy.
-    TruthAppearance truth = BuildTruthAppearance(truth_strands, config.appearance, config.seed);
-    const render::HairMaterial truth_material = truth.RenderMaterial();
-    const ImperfectionConfig& imp = config.imperfection;
-    geometry::StrandSet written_strands = PerturbStrandTangents(truth_strands, imp.tangent_degrees,
-                                                                imp.tangent_wavelength, HashCombine(config.seed, 2),
-                                                                imp.tangent_coherence);
-    std::vector<capture::PointLight> written_lights = PerturbLights(
-        rig.lights, imp.light_position_error, imp.light_intensity_error, HashCombine(config.seed, 3));
-
-    render::SceneOptions scene_options;
-    scene_options.default_radius = float(config.radius);
-    GROOMLIGHT_ASSIGN_OR_RETURN(auto scene, render::HairScene::Create(truth_strands, head ? &*head : nullptr, scene_options));
-    std::unique_ptr<render::HairScene> head_scene;
-    if (head) {
-        GROOMLIGHT_ASSIGN_OR_RETURN(head_scene, render::HairScene::Create(geometry::StrandSet{}, &*head));
+    StatusOr<SynthReport> Run() {
+        GROOMLIGHT_RETURN_IF_ERROR(ValidateSynthConfig(config_));
+        std::error_code ec;
+        if (fs::exists(out_dir_, ec) && !fs::is_empty(out_dir_, ec) && !control_.overwrite)
+            return absl::AlreadyExistsError(StrCat("synth: output directory '", out_dir_.string(),
+                                                   "' is not empty (pass --overwrite to replace it)"));
+        GROOMLIGHT_RETURN_IF_ERROR(LoadGeometry());
+        GROOMLIGHT_RETURN_IF_ERROR(MakeTruth());
+        GROOMLIGHT_RETURN_IF_ERROR(PrepareFolder());
+        auto render_start = std::chrono::steady_clock::now();
+        for (size_t ci = 0; ci < rig_.cameras.size(); ++ci) {
+            if (control_.cancel && control_.cancel->load()) return absl::CancelledError("synth cancelled");
+            GROOMLIGHT_RETURN_IF_ERROR(RenderCamera(ci));
+        }
+        report_.render_seconds = Seconds(render_start);
+        Summarise();
+        GROOMLIGHT_RETURN_IF_ERROR(WriteReferenceAndPreview());
+        GROOMLIGHT_RETURN_IF_ERROR(WriteTruthDocument());
+        return Publish();
     }
 
-    // Assemble in a temporary sibling, rename at the end.
-    fs::path final_dir = fs::absolute(out_dir);
-    fs::path tmp = final_dir.parent_path() / (final_dir.filename().string() + ".partial");
-    fs::remove_all(tmp, ec);
-    for (const char* sub : {"images", "masks", "truth/images", "truth/pair_a", "truth/pair_b", "preview"}) {
-        fs::create_directories(tmp / sub, ec);
-        if (ec) return absl::PermissionDeniedError(StrCat("synth: cannot create '", (tmp / sub).string(), "': ", ec.message()));
+private:
+    // Geometry in metres, and the rig around the hair.
+    Status LoadGeometry() {
+        GROOMLIGHT_ASSIGN_OR_RETURN(geometry::StrandSet loaded, geometry::ReadStrands(ResolveData(config_.strands, data_dir_)));
+        loaded.scale_to_meters = config_.scale_to_meters;
+        geometry::ConvertToMeters(loaded);
+        truth_strands_ = config_.max_strands > 0
+                             ? geometry::SubsampleStrands(loaded, size_t(config_.max_strands), HashCombine(config_.seed, 1))
+                             : loaded;
+        if (!config_.head.empty()) {
+            GROOMLIGHT_ASSIGN_OR_RETURN(head_, geometry::ReadHeadMesh(ResolveData(config_.head, data_dir_)));
+            head_->Scale(float(config_.scale_to_meters));
+        }
+        geometry::StrandStats stats = geometry::ComputeStats(truth_strands_);
+        center_ = (Vec3d(stats.bbox_min) + Vec3d(stats.bbox_max)) * 0.5;
+        radius_ = 0.5 * Length(Vec3d(stats.bbox_max) - Vec3d(stats.bbox_min));
+        GROOMLIGHT_ASSIGN_OR_RETURN(rig_, BuildRig(config_.rig, center_, radius_, data_dir_));
+        return Status();
     }
-    struct Cleanup {
-        fs::path dir;
-        bool keep = false;
-        ~Cleanup() { if (!keep) { std::error_code e; fs::remove_all(dir, e); } }
-    } cleanup{tmp};
 
-    capture::Capture cap;
-    cap.directory = tmp;
-    cap.cameras = rig.cameras;
-    cap.lights = written_lights;
-    cap.hair = {"hair.hair", 1.0, config.radius};
-    if (head) cap.head = capture::HeadReference{"head.obj", 1.0};
-    for (size_t c : rig.test_cameras) cap.splits.test_cameras.push_back(rig.cameras[c].id);
-    for (size_t l : rig.test_lights) cap.splits.test_lights.push_back(rig.lights[l].id);
+    // The truth, its imperfect copy (strands and lights as written) and the truth's scenes.
+    Status MakeTruth() {
+        truth_ = BuildTruthAppearance(truth_strands_, config_.appearance, config_.seed);
+        const ImperfectionConfig& imp = config_.imperfection;
+        written_strands_ = PerturbStrandTangents(truth_strands_, imp.tangent_degrees, imp.tangent_wavelength,
+                                                 HashCombine(config_.seed, 2), imp.tangent_coherence);
+        written_lights_ = PerturbLights(rig_.lights, imp.light_position_error, imp.light_intensity_error, HashCombine(config_.seed, 3));
+        render::SceneOptions scene_options;
+        scene_options.default_radius = float(config_.radius);
+        GROOMLIGHT_ASSIGN_OR_RETURN(scene_, render::HairScene::Create(truth_strands_, head_ ? &*head_ : nullptr, scene_options));
+        if (head_) {
+            GROOMLIGHT_ASSIGN_OR_RETURN(head_scene_, render::HairScene::Create(geometry::StrandSet{}, &*head_));
+        }
+        return Status();
+    }
 
-    SynthReport report;
-    report.strands = truth_strands.num_strands();
-    report.points = truth_strands.num_points();
-    report.cameras = rig.cameras.size();
-    report.lights = rig.lights.size();
-    report.tangent_degrees_measured = MeanSegmentAngleDegrees(truth_strands, written_strands);
+    // The temporary folder and the capture's manifest fields known before rendering.
+    Status PrepareFolder() {
+        std::error_code ec;
+        final_dir_ = fs::absolute(out_dir_);
+        tmp_ = final_dir_.parent_path() / (final_dir_.filename().string() + ".partial");
+        fs::remove_all(tmp_, ec);
+        for (const char* sub : {"images", "masks", "truth/images", "truth/pair_a", "truth/pair_b", "preview"}) {
+            fs::create_directories(tmp_ / sub, ec);
+            if (ec) return absl::PermissionDeniedError(StrCat("synth: cannot create '", (tmp_ / sub).string(), "': ", ec.message()));
+        }
+        cleanup_.dir = tmp_;
+        cap_.directory = tmp_;
+        cap_.cameras = rig_.cameras;
+        cap_.lights = written_lights_;
+        cap_.hair = {"hair.hair", 1.0, config_.radius};
+        if (head_) cap_.head = capture::HeadReference{"head.obj", 1.0};
+        for (size_t c : rig_.test_cameras) cap_.splits.test_cameras.push_back(rig_.cameras[c].id);
+        for (size_t l : rig_.test_lights) cap_.splits.test_lights.push_back(rig_.lights[l].id);
+        report_.strands = truth_strands_.num_strands();
+        report_.points = truth_strands_.num_points();
+        report_.cameras = rig_.cameras.size();
+        report_.lights = rig_.lights.size();
+        report_.tangent_degrees_measured = MeanSegmentAngleDegrees(truth_strands_, written_strands_);
+        return Status();
+    }
 
-    SensorNoise noise{imp.photons_per_unit, imp.read_noise};
-    std::vector<std::vector<capture::Image>> sheet_images;  // a few training cameras' first lights
-    auto render_start = std::chrono::steady_clock::now();
-    render::RenderControl rcontrol;
-    rcontrol.cancel = control.cancel;
-    for (size_t ci = 0; ci < rig.cameras.size(); ++ci) {
-        if (cancelled()) return absl::CancelledError("synth cancelled");
-        const capture::Camera& cam = rig.cameras[ci];
-        bool test_camera = cap.IsTestCamera(ci);
+    std::vector<capture::PointLight> LightsOf(const std::vector<size_t>& ids) const {
+        std::vector<capture::PointLight> out;
+        for (size_t i : ids) out.push_back(rig_.lights[i]);
+        return out;
+    }
+
+    render::RenderSettings Settings(size_t ci, int spp, uint64_t stream) const {
+        render::RenderSettings s;
+        s.spp = spp;
+        s.max_bounces = config_.render.bounces;
+        s.rr_depth = config_.render.rr_depth;
+        s.seed = HashCombine(config_.seed, 100 + 3 * ci + stream);
+        return s;
+    }
+
+    // A frame of the capture: the observed image and the noise-free one of the truth folder.
+    Status AddFrame(size_t ci, size_t li, const std::string& mask_name, const capture::Image& observed, const capture::Image& clean) {
+        const capture::Camera& cam = rig_.cameras[ci];
+        const std::string name = StrCat(cam.id, "_", rig_.lights[li].id, ".exr");
+        capture::Frame f;
+        f.camera = ci;
+        f.light = li;
+        f.image = "images/" + name;
+        f.mask = mask_name;
+        f.exposure = config_.imperfection.exposure;
+        f.back_lit = IsBackLit(cam.Position(), rig_.lights[li].position, center_, config_.rig.back_lit_degrees);
+        report_.back_lit_frames += f.back_lit;
+        cap_.frames.push_back(f);
+        GROOMLIGHT_RETURN_IF_ERROR(capture::WriteExr(tmp_ / f.image, observed));
+        return capture::WriteExr(tmp_ / "truth/images" / name, clean);
+    }
+
+    // A held-out frame: two independent renders, their mean as the image, the pair kept for
+    // noise floors of any metric (groomlight eval).
+    Status AddHeldOutFrame(size_t ci, size_t li, const std::string& mask_name, const capture::Image& mask,
+                           const capture::Image& render_a, const capture::Image& render_b) {
+        const float exposure = float(config_.imperfection.exposure);
+        capture::Image a = Rgb(render_a), b = Rgb(render_b);
+        ScaleImage(a, exposure);
+        ScaleImage(b, exposure);
+        FrameFloor floor{rig_.cameras[ci].id, rig_.lights[li].id};
+        auto pair = metrics::CompareMasked(a, b, mask);
+        if (pair.ok()) {
+            floor.pair_psnr_db = pair->psnr_db;
+            floor.floor_psnr_db = metrics::AveragedPairFloorDb(pair->psnr_db);
+            report_.floors.push_back(floor);
+        }
+        const std::string name = StrCat(rig_.cameras[ci].id, "_", rig_.lights[li].id, ".exr");
+        GROOMLIGHT_RETURN_IF_ERROR(capture::WriteExr(tmp_ / "truth/pair_a" / name, a, false));
+        GROOMLIGHT_RETURN_IF_ERROR(capture::WriteExr(tmp_ / "truth/pair_b" / name, b, false));
+        capture::Image avg = a;
+        for (size_t i = 0; i < avg.pixels.size(); ++i) avg.pixels[i] = 0.5f * (a.pixels[i] + b.pixels[i]);
+        return AddFrame(ci, li, mask_name, avg, avg);
+    }
+
+    // One camera: its training frames (with sensor noise) and held-out frames, and its mask.
+    Status RenderCamera(size_t ci) {
+        const capture::Camera& cam = rig_.cameras[ci];
+        const ImperfectionConfig& imp = config_.imperfection;
+        const bool test_camera = cap_.IsTestCamera(ci);
         std::vector<size_t> train, held;
-        for (size_t li = 0; li < rig.lights.size(); ++li)
-            (test_camera || cap.IsTestLight(li) ? held : train).push_back(li);
-        auto lights_of = [&](const std::vector<size_t>& ids) {
-            std::vector<capture::PointLight> out;
-            for (size_t i : ids) out.push_back(rig.lights[i]);
-            return out;
-        };
-        auto settings = [&](int spp, uint64_t stream) {
-            render::RenderSettings s;
-            s.spp = spp;
-            s.max_bounces = config.render.bounces;
-            s.rr_depth = config.render.rr_depth;
-            s.seed = HashCombine(config.seed, 100 + 3 * ci + stream);
-            return s;
-        };
+        for (size_t li = 0; li < rig_.lights.size(); ++li) (test_camera || cap_.IsTestLight(li) ? held : train).push_back(li);
+        const render::HairMaterial material = truth_.RenderMaterial();
+        render::RenderControl rcontrol;
+        rcontrol.cancel = control_.cancel;
         auto cam_start = std::chrono::steady_clock::now();
         std::vector<capture::Image> train_images, held_a, held_b;
         if (!train.empty()) {
-            GROOMLIGHT_ASSIGN_OR_RETURN(train_images, render::RenderOlat(*scene, truth_material, cam, lights_of(train),
-                                                                         settings(config.render.train_spp, 0), nullptr, rcontrol));
+            GROOMLIGHT_ASSIGN_OR_RETURN(train_images, render::RenderOlat(*scene_, material, cam, LightsOf(train),
+                                                                         Settings(ci, config_.render.train_spp, 0), nullptr, rcontrol));
         }
         if (!held.empty()) {
-            GROOMLIGHT_ASSIGN_OR_RETURN(held_a, render::RenderOlat(*scene, truth_material, cam, lights_of(held),
-                                                                   settings(config.render.truth_spp, 1), nullptr, rcontrol));
-            GROOMLIGHT_ASSIGN_OR_RETURN(held_b, render::RenderOlat(*scene, truth_material, cam, lights_of(held),
-                                                                   settings(config.render.truth_spp, 2), nullptr, rcontrol));
+            GROOMLIGHT_ASSIGN_OR_RETURN(held_a, render::RenderOlat(*scene_, material, cam, LightsOf(held),
+                                                                   Settings(ci, config_.render.truth_spp, 1), nullptr, rcontrol));
+            GROOMLIGHT_ASSIGN_OR_RETURN(held_b, render::RenderOlat(*scene_, material, cam, LightsOf(held),
+                                                                   Settings(ci, config_.render.truth_spp, 2), nullptr, rcontrol));
         }
         const capture::Image& coverage = train.empty() ? held_a[0] : train_images[0];
-        capture::Image mask = RasterizeHairMask(truth_strands, head_scene.get(), cam, &coverage);
-        std::string mask_name = StrCat("masks/", cam.id, ".png");
-        GROOMLIGHT_RETURN_IF_ERROR(capture::WritePng(tmp / mask_name, mask, true));
-
-        auto frame_name = [&](size_t li) { return StrCat(cam.id, "_", rig.lights[li].id, ".exr"); };
-        auto add_frame = [&](size_t li, const capture::Image& observed, const capture::Image& clean) -> Status {
-            std::string name = frame_name(li);
-            capture::Frame f;
-            f.camera = ci;
-            f.light = li;
-            f.image = "images/" + name;
-            f.mask = mask_name;
-            f.exposure = imp.exposure;
-            f.back_lit = IsBackLit(cam.Position(), rig.lights[li].position, center, config.rig.back_lit_degrees);
-            report.back_lit_frames += f.back_lit;
-            cap.frames.push_back(f);
-            GROOMLIGHT_RETURN_IF_ERROR(capture::WriteExr(tmp / f.image, observed));
-            return capture::WriteExr(tmp / "truth/images" / name, clean);
-        };
+        capture::Image mask = RasterizeHairMask(truth_strands_, head_scene_.get(), cam, &coverage);
+        const std::string mask_name = StrCat("masks/", cam.id, ".png");
+        GROOMLIGHT_RETURN_IF_ERROR(capture::WritePng(tmp_ / mask_name, mask, true));
+        const SensorNoise noise{imp.photons_per_unit, imp.read_noise};
         for (size_t k = 0; k < train.size(); ++k) {
             capture::Image clean = Rgb(train_images[k]);
             ScaleImage(clean, float(imp.exposure));
             capture::Image observed = clean;
-            AddSensorNoise(observed, noise, HashCombine(config.seed, 1000000 + ci * 1000 + train[k]));
-            GROOMLIGHT_RETURN_IF_ERROR(add_frame(train[k], observed, clean));
+            AddSensorNoise(observed, noise, HashCombine(config_.seed, 1000000 + ci * 1000 + train[k]));
+            GROOMLIGHT_RETURN_IF_ERROR(AddFrame(ci, train[k], mask_name, observed, clean));
         }
-        for (size_t k = 0; k < held.size(); ++k) {
-            capture::Image a = Rgb(held_a[k]), b = Rgb(held_b[k]);
-            ScaleImage(a, float(imp.exposure));
-            ScaleImage(b, float(imp.exposure));
-            FrameFloor floor{cam.id, rig.lights[held[k]].id};
-            auto pair = metrics::CompareMasked(a, b, mask);
-            if (pair.ok()) {
-                floor.pair_psnr_db = pair->psnr_db;
-                floor.floor_psnr_db = metrics::AveragedPairFloorDb(pair->psnr_db);
-                report.floors.push_back(floor);
-            }
-            // The pair itself, for noise floors of any metric (groomlight eval).
-            std::string name = frame_name(held[k]);
-            GROOMLIGHT_RETURN_IF_ERROR(capture::WriteExr(tmp / "truth/pair_a" / name, a, false));
-            GROOMLIGHT_RETURN_IF_ERROR(capture::WriteExr(tmp / "truth/pair_b" / name, b, false));
-            capture::Image avg = a;
-            for (size_t i = 0; i < avg.pixels.size(); ++i) avg.pixels[i] = 0.5f * (a.pixels[i] + b.pixels[i]);
-            GROOMLIGHT_RETURN_IF_ERROR(add_frame(held[k], avg, avg));
-        }
-        if (!test_camera && sheet_images.size() < 4) {
+        for (size_t k = 0; k < held.size(); ++k)
+            GROOMLIGHT_RETURN_IF_ERROR(AddHeldOutFrame(ci, held[k], mask_name, mask, held_a[k], held_b[k]));
+        if (!test_camera && sheet_images_.size() < 4) {  // a few training cameras' first lights
             std::vector<capture::Image> row;
             for (size_t k = 0; k < std::min<size_t>(6, train_images.size()); ++k) {
                 row.push_back(Rgb(train_images[k]));
                 ScaleImage(row.back(), float(imp.exposure));
             }
-            sheet_images.push_back(std::move(row));
+            sheet_images_.push_back(std::move(row));
         }
-        say(StrCat("camera ", ci + 1, "/", rig.cameras.size(), " (", cam.id, test_camera ? ", held out" : "", "): ",
-                   train.size(), " training + ", held.size(), " held-out frames in ",
-                   std::round(Seconds(cam_start) * 10) / 10, " s"));
-    }
-    report.render_seconds = Seconds(render_start);
-    report.frames = cap.frames.size();
-    report.test_frames = scene::FrameSplit(cap).CountTest();
-    if (!report.floors.empty()) {
-        std::vector<double> v;
-        for (const auto& f : report.floors) v.push_back(f.floor_psnr_db);
-        std::sort(v.begin(), v.end());
-        report.floor_median_db = v[v.size() / 2];
-        report.floor_min_db = v.front();
+        if (control_.progress)
+            control_.progress(StrCat("camera ", ci + 1, "/", rig_.cameras.size(), " (", cam.id, test_camera ? ", held out" : "",
+                                     "): ", train.size(), " training + ", held.size(), " held-out frames in ",
+                                     std::round(Seconds(cam_start) * 10) / 10, " s"));
+        return Status();
     }
 
-    // Reference data, truth and previews.
-    GROOMLIGHT_RETURN_IF_ERROR(geometry::WriteStrands(written_strands, tmp / "hair.hair"));
-    GROOMLIGHT_RETURN_IF_ERROR(geometry::WriteStrands(truth_strands, tmp / "truth/hair.hair"));
-    if (head) GROOMLIGHT_RETURN_IF_ERROR(geometry::WriteHeadMeshObj(*head, tmp / "head.obj"));
-    GROOMLIGHT_RETURN_IF_ERROR(WriteTruthAppearance(tmp / "truth/appearance.bin", truth));
-    json synthetic = {{"generator", "groomlight synth"}, {"preset", config.preset}, {"seed", config.seed},
-                      {"truth", "truth/ holds the truth; fitting must not read it"}};
-    cap.extra_json = json{{"synthetic", synthetic}}.dump();
-    GROOMLIGHT_RETURN_IF_ERROR(capture::WriteCaptureManifest(cap));
-    if (!sheet_images.empty()) {
+    void Summarise() {
+        report_.frames = cap_.frames.size();
+        report_.test_frames = scene::FrameSplit(cap_).CountTest();
+        if (report_.floors.empty()) return;
+        std::vector<double> v;
+        for (const auto& f : report_.floors) v.push_back(f.floor_psnr_db);
+        std::sort(v.begin(), v.end());
+        report_.floor_median_db = v[v.size() / 2];
+        report_.floor_min_db = v.front();
+    }
+
+    // Reference data (the imperfect strands, the head, the manifest) and the contact sheet.
+    Status WriteReferenceAndPreview() {
+        GROOMLIGHT_RETURN_IF_ERROR(geometry::WriteStrands(written_strands_, tmp_ / "hair.hair"));
+        GROOMLIGHT_RETURN_IF_ERROR(geometry::WriteStrands(truth_strands_, tmp_ / "truth/hair.hair"));
+        if (head_) GROOMLIGHT_RETURN_IF_ERROR(geometry::WriteHeadMeshObj(*head_, tmp_ / "head.obj"));
+        GROOMLIGHT_RETURN_IF_ERROR(WriteTruthAppearance(tmp_ / "truth/appearance.bin", truth_));
+        json synthetic = {{"generator", "groomlight synth"}, {"preset", config_.preset}, {"seed", config_.seed},
+                          {"truth", "truth/ holds the truth; fitting must not read it"}};
+        cap_.extra_json = json{{"synthetic", synthetic}}.dump();
+        GROOMLIGHT_RETURN_IF_ERROR(capture::WriteCaptureManifest(cap_));
+        if (sheet_images_.empty()) return Status();
         std::vector<std::vector<const capture::Image*>> rows;
-        for (const auto& r : sheet_images) {
+        for (const auto& r : sheet_images_) {
             rows.emplace_back();
             for (const auto& im : r) rows.back().push_back(&im);
         }
-        GROOMLIGHT_RETURN_IF_ERROR(capture::WritePng(tmp / "preview/contact_sheet.png", ContactSheet(rows)));
+        return capture::WritePng(tmp_ / "preview/contact_sheet.png", ContactSheet(rows));
     }
-    json floors = json::array();
-    for (const auto& f : report.floors)
-        floors.push_back({{"camera", f.camera}, {"light", f.light}, {"pair_psnr_db", f.pair_psnr_db},
-                          {"floor_psnr_db", f.floor_psnr_db}});
-    report.seconds = Seconds(t0);
-    json truth_doc = {
-        {"format", kTruthFormat},
-        {"config", json::parse(SynthConfigToJson(config))},
-        {"lights", LightsJson(rig.lights)},
-        {"hair_center", {center.x, center.y, center.z}},
-        {"hair_radius", radius},
-        {"global", {{"sigma_a_mean", {truth.material.sigma_a.x, truth.material.sigma_a.y, truth.material.sigma_a.z}},
-                    {"beta_m", config.appearance.beta_m}, {"beta_n", config.appearance.beta_n},
-                    {"alpha_degrees", config.appearance.alpha_degrees}, {"eta", config.appearance.eta}}},
-        {"tangent_degrees_measured", report.tangent_degrees_measured},
-        {"noise_floor", {{"metric", "PSNR (peak 1) in the hair mask of (A+B)/2 vs the noise-free image, from "
-                                    "two independent renders A and B at render.truth_spp"},
-                         {"median_db", report.floor_median_db}, {"min_db", report.floor_min_db}, {"frames", floors}}},
-        {"timing", {{"seconds", report.seconds}, {"render_seconds", report.render_seconds}}}};
-    std::string truth_text = truth_doc.dump(1);
-    GROOMLIGHT_RETURN_IF_ERROR(WriteFileBytesAtomically(tmp / "truth/truth.json", truth_text.data(), truth_text.size()));
-    report.bytes = DirectoryBytes(tmp);
 
-    if (fs::exists(final_dir, ec)) fs::remove_all(final_dir, ec);
-    fs::rename(tmp, final_dir, ec);
-    if (ec) return absl::InternalError(StrCat("synth: cannot move '", tmp.string(), "' to '", final_dir.string(), "': ", ec.message()));
-    cleanup.keep = true;
-    return report;
+    Status WriteTruthDocument() {
+        json floors = json::array();
+        for (const auto& f : report_.floors)
+            floors.push_back({{"camera", f.camera}, {"light", f.light}, {"pair_psnr_db", f.pair_psnr_db},
+                              {"floor_psnr_db", f.floor_psnr_db}});
+        report_.seconds = Seconds(t0_);
+        const render::HairMaterial& m = truth_.material;
+        json truth_doc = {
+            {"format", kTruthFormat},
+            {"config", json::parse(SynthConfigToJson(config_))},
+            {"lights", LightsJson(rig_.lights)},
+            {"hair_center", {center_.x, center_.y, center_.z}},
+            {"hair_radius", radius_},
+            {"global", {{"sigma_a_mean", {m.sigma_a.x, m.sigma_a.y, m.sigma_a.z}},
+                        {"beta_m", config_.appearance.beta_m}, {"beta_n", config_.appearance.beta_n},
+                        {"alpha_degrees", config_.appearance.alpha_degrees}, {"eta", config_.appearance.eta}}},
+            {"tangent_degrees_measured", report_.tangent_degrees_measured},
+            {"noise_floor", {{"metric", "PSNR (peak 1) in the hair mask of (A+B)/2 vs the noise-free image, from "
+                                        "two independent renders A and B at render.truth_spp"},
+                             {"median_db", report_.floor_median_db}, {"min_db", report_.floor_min_db}, {"frames", floors}}},
+            {"timing", {{"seconds", report_.seconds}, {"render_seconds", report_.render_seconds}}}};
+        std::string truth_text = truth_doc.dump(1);
+        return WriteFileBytesAtomically(tmp_ / "truth/truth.json", truth_text.data(), truth_text.size());
+    }
+
+    StatusOr<SynthReport> Publish() {
+        report_.bytes = DirectoryBytes(tmp_);
+        std::error_code ec;
+        if (fs::exists(final_dir_, ec)) fs::remove_all(final_dir_, ec);
+        fs::rename(tmp_, final_dir_, ec);
+        if (ec) return absl::InternalError(StrCat("synth: cannot move '", tmp_.string(), "' to '", final_dir_.string(), "': ", ec.message()));
+        cleanup_.keep = true;
+        return report_;
+    }
+
+    // The temporary folder goes unless the capture was published.
+    struct Cleanup {
+        fs::path dir;
+        bool keep = false;
+        ~Cleanup() {
+            std::error_code e;
+            if (!keep && !dir.empty()) fs::remove_all(dir, e);
+        }
+    };
+
+    const SynthConfig& config_;
+    const fs::path out_dir_, data_dir_;
+    const SynthControl& control_;
+    const std::chrono::steady_clock::time_point t0_;
+    geometry::StrandSet truth_strands_, written_strands_;
+    std::optional<geometry::HeadMesh> head_;
+    Vec3d center_;
+    double radius_ = 0;
+    Rig rig_;
+    TruthAppearance truth_;
+    std::vector<capture::PointLight> written_lights_;
+    std::unique_ptr<render::HairScene> scene_, head_scene_;
+    fs::path final_dir_, tmp_;
+    Cleanup cleanup_;
+    capture::Capture cap_;
+    SynthReport report_;
+    std::vector<std::vector<capture::Image>> sheet_images_;
+};
+
+}  // namespace
+
+StatusOr<SynthReport> Synthesize(const SynthConfig& config, const fs::path& out_dir, const fs::path& data_dir,
+                                 const SynthControl& control) {
+    Synthesizer synth(config, out_dir, data_dir, control);
+    return synth.Run();
 }
 
 StatusOr<SynthTruth> ReadSynthTruth(const fs::path& capture_dir) {
