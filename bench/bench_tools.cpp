@@ -77,7 +77,8 @@ void WriteText(const fs::path& path, const std::string& text) {
 
 bool EnsureCapture(const fs::path& dir, const std::string& preset, const std::vector<std::string>& overrides, int seed,
                    const fs::path& log) {
-    std::vector<std::string> args{"synth", "--preset", preset, "--seed", std::to_string(seed), "--quiet", "--overwrite"};
+    std::vector<std::string> args{"synth",   "--preset",   preset, "--seed", std::to_string(seed),
+                                  "--quiet", "--overwrite"};
     for (const std::string& o : overrides) {
         args.push_back("--set");
         args.push_back(o);
@@ -112,8 +113,10 @@ FitRun FitOnce(const fs::path& capture, const fs::path& out, const FitSpec& spec
         for (const char* file : {"appearance.json", "sigma_a.exr", "rotation.exr"})
             fs::copy_file(spec.stage1_from / file, out / file, fs::copy_options::overwrite_existing);
     WriteText(out / "fit_config.json", spec.config.dump(2));
-    std::vector<std::string> args{"fit", "--local", capture.string(), "-o", out.string(), "--stage", spec.stage,
-                                  "--config", (out / "fit_config.json").string(), "--quiet"};
+    std::vector<std::string> args{"fit",      "--local",    capture.string(),
+                                  "-o",       out.string(), "--stage",
+                                  spec.stage, "--config",   (out / "fit_config.json").string(),
+                                  "--quiet"};
     if (!spec.variant.empty()) {
         args.push_back("--variant");
         args.push_back(spec.variant);
@@ -122,17 +125,20 @@ FitRun FitOnce(const fs::path& capture, const fs::path& out, const FitSpec& spec
     f.ok = r.ok();
     f.seconds = r.seconds;
     f.peak_mib = r.peak_mib;
-    WriteText(out / "fit_run.json", nlohmann::json{{"ok", f.ok}, {"seconds", f.seconds}, {"peak_mib", f.peak_mib}}.dump(2));
+    WriteText(out / "fit_run.json",
+              nlohmann::json{{"ok", f.ok}, {"seconds", f.seconds}, {"peak_mib", f.peak_mib}}.dump(2));
     return f;
 }
 
-nlohmann::json EvalOnce(const fs::path& capture, const fs::path& bundle, int spp, int bounces, bool again, const fs::path& log) {
+nlohmann::json EvalOnce(const fs::path& capture, const fs::path& bundle, int spp, int bounces, bool again,
+                        const fs::path& log) {
     const fs::path report = bundle / "eval.json";
     nlohmann::json kept = ReadJson(report);
     if (!again && kept.is_object() && kept.value("spp", 0) == spp) return kept;
-    ToolRun r = RunGroomlight({"eval", "--capture", capture.string(), "--assets", bundle.string(), "--spp", std::to_string(spp),
-                               "--bounces", std::to_string(bounces), "--quiet", "--out", report.string()},
-                              log);
+    ToolRun r =
+        RunGroomlight({"eval", "--capture", capture.string(), "--assets", bundle.string(), "--spp", std::to_string(spp),
+                       "--bounces", std::to_string(bounces), "--quiet", "--out", report.string()},
+                      log);
     if (!r.ok()) return nullptr;
     nlohmann::json j = ReadJson(report);
     j["spp"] = spp;  // also in reports of today's tool; kept for reports written before it said so

@@ -34,10 +34,10 @@ void WriteText(const fs::path& path, const std::string& text);
 /// from a copy of `stage1_from`'s stage-1 files. Kept in `out` (with its time in fit_run.json)
 /// and reused when present unless `refit`.
 struct FitSpec {
-    std::string stage = "1";        ///< "1", "2" or "both"
-    std::string variant;            ///< "" = the config's
+    std::string stage = "1";  ///< "1", "2" or "both"
+    std::string variant;  ///< "" = the config's
     nlohmann::json config = nlohmann::json::object();
-    fs::path stage1_from;           ///< for stage "2"
+    fs::path stage1_from;  ///< for stage "2"
 };
 struct FitRun {
     bool ok = false;
@@ -46,7 +46,8 @@ struct FitRun {
 FitRun FitOnce(const fs::path& capture, const fs::path& out, const FitSpec& spec, bool refit, const fs::path& log);
 
 /// `groomlight eval --json` of a bundle (kept in OUT/eval.json, reused unless `again`).
-nlohmann::json EvalOnce(const fs::path& capture, const fs::path& bundle, int spp, int bounces, bool again, const fs::path& log);
+nlohmann::json EvalOnce(const fs::path& capture, const fs::path& bundle, int spp, int bounces, bool again,
+                        const fs::path& log);
 
 /// Runs bench/plots.py (Debian's python3-matplotlib) with `args`; false when it fails.
 bool Plot(const std::vector<std::string>& args, const fs::path& log);

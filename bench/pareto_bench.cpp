@@ -39,11 +39,13 @@ std::vector<Point> Points() {
     p.push_back({"default", "nocorr", {}, {}});
     p.push_back({"variant", "full (selection)", {}, {}, "full"});
     for (int s : {1, 2, 8}) p.push_back({"cache spp", std::to_string(s), {{"cache_spp", s}}, {}});
-    for (int b : {1, 2, 8}) p.push_back({"bounces", std::to_string(b), {{"bounces", b}}, {{"bounces", b}}, "nocorr", b});
+    for (int b : {1, 2, 8})
+        p.push_back({"bounces", std::to_string(b), {{"bounces", b}}, {{"bounces", b}}, "nocorr", b});
     for (int n : {50, 100, 400}) p.push_back({"iterations", std::to_string(n), {{"iterations", n}}, {}});
     for (int r : {10, 200}) p.push_back({"cache refresh", StrCat("every ", r), {{"refresh_every", r}}, {}});
     auto model = [](int lv, int ll, int k, double f) {
-        return json{{"select", false}, {"view_degree", lv}, {"light_degree", ll}, {"anchors", k}, {"strand_fraction", f}};
+        return json{
+            {"select", false}, {"view_degree", lv}, {"light_degree", ll}, {"anchors", k}, {"strand_fraction", f}};
     };
     p.push_back({"residual size", "none (stage 1 alone)", {}, {}, "nocorr", 4, false});
     p.push_back({"residual size", "l1 k1 25%", {}, model(1, 1, 1, 0.25)});
@@ -85,7 +87,9 @@ int main(int argc, char** argv) {
         return 1;
     }
     std::map<std::string, std::pair<fs::path, FitRun>> stage1_fits;  // by stage-1 configuration
-    std::string csv = "knob,value,ok,fit_seconds,stage1_seconds,stage2_seconds,psnr_db,ssim,flip,novel_lights_psnr_db,parameters,peak_mib\n";
+    std::string csv =
+        "knob,value,ok,fit_seconds,stage1_seconds,stage2_seconds,psnr_db,ssim,flip,novel_lights_psnr_db,parameters,"
+        "peak_mib\n";
     int n = 0;
     for (Point p : Points()) {
         if (p.stage1.is_null()) p.stage1 = json::object();  // a brace-initialised {} is JSON null
@@ -102,19 +106,23 @@ int main(int argc, char** argv) {
         const auto& [s1_dir, s1] = stage1_fits[key];
         const fs::path bundle = stage1_only ? s1_dir : out / StrCat("point_", n);
         FitRun s2 = stage1_only ? FitRun{true, 0, 0}
-                    : s1.ok     ? FitOnce(cap, bundle, {"2", "", {{"stage2", p.stage2}}, s1_dir}, refit, log)
+            : s1.ok             ? FitOnce(cap, bundle, {"2", "", {{"stage2", p.stage2}}, s1_dir}, refit, log)
                                 : FitRun{};
         json e = s2.ok ? EvalOnce(cap, bundle, eval_spp, p.bounces, refit, log) : json();
         const bool ok = s1.ok && s2.ok && e.is_object();
-        auto num = [&](const char* a, const char* b, const char* c) { return ok && e[a][b][c].is_number() ? e[a][b][c].get<double>() : 0.0; };
+        auto num = [&](const char* a, const char* b, const char* c) {
+            return ok && e[a][b][c].is_number() ? e[a][b][c].get<double>() : 0.0;
+        };
         const double psnr = num("mean", "score", "psnr_db");
-        std::printf(" %s  fit %6.1f s (%5.1f + %5.1f)  %6.2f dB  SSIM %.4f  FLIP %.4f  %8zu parameters  %6.0f MiB\n", ok ? "ok" : "FAILED",
-                    s1.seconds + s2.seconds, s1.seconds, s2.seconds, psnr, num("mean", "score", "ssim"), num("mean", "score", "flip"),
+        std::printf(" %s  fit %6.1f s (%5.1f + %5.1f)  %6.2f dB  SSIM %.4f  FLIP %.4f  %8zu parameters  %6.0f MiB\n",
+                    ok ? "ok" : "FAILED", s1.seconds + s2.seconds, s1.seconds, s2.seconds, psnr,
+                    num("mean", "score", "ssim"), num("mean", "score", "flip"),
                     ok ? e.value("parameters", size_t(0)) : 0, std::max(s1.peak_mib, s2.peak_mib));
         std::fflush(stdout);
-        csv += StrCat(p.knob, ",", p.value, ",", ok ? 1 : 0, ",", s1.seconds + s2.seconds, ",", s1.seconds, ",", s2.seconds, ",", psnr, ",",
-                      num("mean", "score", "ssim"), ",", num("mean", "score", "flip"), ",", num("novel_lights", "score", "psnr_db"), ",",
-                      ok ? e.value("parameters", size_t(0)) : 0, ",", std::max(s1.peak_mib, s2.peak_mib), "\n");
+        csv += StrCat(p.knob, ",", p.value, ",", ok ? 1 : 0, ",", s1.seconds + s2.seconds, ",", s1.seconds, ",",
+                      s2.seconds, ",", psnr, ",", num("mean", "score", "ssim"), ",", num("mean", "score", "flip"), ",",
+                      num("novel_lights", "score", "psnr_db"), ",", ok ? e.value("parameters", size_t(0)) : 0, ",",
+                      std::max(s1.peak_mib, s2.peak_mib), "\n");
     }
     WriteText(out / "pareto.csv", csv);
     if (!Plot({"pareto", (out / "pareto.csv").string(), (out / "pareto.png").string()}, log))

@@ -23,12 +23,18 @@ using namespace groomlight;
 namespace {
 
 double Now() { return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count(); }
-double Median(std::vector<double> v) { std::sort(v.begin(), v.end()); return v[v.size() / 2]; }
-double PeakRssMiB() { rusage u{}; getrusage(RUSAGE_SELF, &u); return u.ru_maxrss / 1024.0; }
+double Median(std::vector<double> v) {
+    std::sort(v.begin(), v.end());
+    return v[v.size() / 2];
+}
+double PeakRssMiB() {
+    rusage u{};
+    getrusage(RUSAGE_SELF, &u);
+    return u.ru_maxrss / 1024.0;
+}
 
 // Rays per second of bare closest-hit queries, in parallel like the renderer.
-double IntersectionRate(const render::HairScene& scene, const std::vector<Vec3f>& org,
-                        const std::vector<Vec3f>& dir) {
+double IntersectionRate(const render::HairScene& scene, const std::vector<Vec3f>& org, const std::vector<Vec3f>& dir) {
     double t0 = Now();
     tbb::parallel_for(tbb::blocked_range<size_t>(0, org.size(), 4096), [&](const auto& r) {
         volatile float sink = 0;
@@ -57,7 +63,10 @@ int main(int argc, char** argv) {
     bool quick = argc > 1 && std::strcmp(argv[1], "--quick") == 0;
     auto strands = geometry::ReadStrands(std::string(GROOMLIGHT_SHARED_DATA) + "/sintel/sintel_hair_16pt.tfx");
     auto head = geometry::ReadHeadMesh(std::string(GROOMLIGHT_SHARED_DATA) + "/sintel/head.obj");
-    if (!strands.ok() || !head.ok()) { std::fprintf(stderr, "cannot read Sintel data\n"); return 1; }
+    if (!strands.ok() || !head.ok()) {
+        std::fprintf(stderr, "cannot read Sintel data\n");
+        return 1;
+    }
     const int size = quick ? 128 : 256, repeats = quick ? 3 : 5;
     capture::Camera cam = capture::Camera::LookAt("bench", size, size, {0.25, 1.62, 0.45}, {0, 1.55, 0}, {0, 1, 0}, 30);
     render::Lighting lighting;
@@ -65,11 +74,14 @@ int main(int argc, char** argv) {
     render::HairMaterial material;
     std::printf("Sintel hair: %zu strands, %zu points; %dx%d, 16 spp, 8 bounces; median of %d runs\n",
                 strands->num_strands(), strands->num_points(), size, size, repeats);
-    std::printf("%-8s %12s %12s %12s %10s %12s %10s\n", "basis", "PT Mrays/s", "prim Mray/s", "incoh Mray/s",
-                "PT/prim", "PT/incoh", "frame s");
+    std::printf("%-8s %12s %12s %12s %10s %12s %10s\n", "basis", "PT Mrays/s", "prim Mray/s", "incoh Mray/s", "PT/prim",
+                "PT/incoh", "frame s");
     for (render::CurveBasis basis : {render::CurveBasis::kLinear, render::CurveBasis::kBSpline}) {
         auto scene = render::HairScene::Create(*strands, &*head, {basis, 4e-5f});
-        if (!scene.ok()) { std::fprintf(stderr, "%s\n", std::string(scene.status().message()).c_str()); return 1; }
+        if (!scene.ok()) {
+            std::fprintf(stderr, "%s\n", std::string(scene.status().message()).c_str());
+            return 1;
+        }
         // Primary rays through every pixel centre (x16 jittered) and incoherent rays: random
         // origins inside the hair's bounds, uniform directions.
         std::vector<Vec3f> po, pd, io, id;
@@ -85,7 +97,8 @@ int main(int argc, char** argv) {
         for (size_t i = 0; i < po.size(); ++i) {
             io.push_back({lo.x + (hi.x - lo.x) * rng.NextFloat(), lo.y + (hi.y - lo.y) * rng.NextFloat(),
                           lo.z + (hi.z - lo.z) * rng.NextFloat()});
-            float z = 1 - 2 * rng.NextFloat(), phi = 6.2831853f * rng.NextFloat(), r = std::sqrt(std::max(0.f, 1 - z * z));
+            float z = 1 - 2 * rng.NextFloat(), phi = 6.2831853f * rng.NextFloat(),
+                  r = std::sqrt(std::max(0.f, 1 - z * z));
             id.push_back({r * std::cos(phi), r * std::sin(phi), z});
         }
         std::vector<double> pt, prim, incoh, frame;
@@ -102,9 +115,9 @@ int main(int argc, char** argv) {
             prim.push_back(IntersectionRate(**scene, po, pd));
             incoh.push_back(IntersectionRate(**scene, io, id));
         }
-        std::printf("%-8s %12.3f %12.3f %12.3f %10.3f %12.3f %10.3f\n", render::CurveBasisName(basis),
-                    Median(pt) / 1e6, Median(prim) / 1e6, Median(incoh) / 1e6, Median(pt) / Median(prim),
-                    Median(pt) / Median(incoh), Median(frame));
+        std::printf("%-8s %12.3f %12.3f %12.3f %10.3f %12.3f %10.3f\n", render::CurveBasisName(basis), Median(pt) / 1e6,
+                    Median(prim) / 1e6, Median(incoh) / 1e6, Median(pt) / Median(prim), Median(pt) / Median(incoh),
+                    Median(frame));
     }
 
     // Fig. 3 trade-off: bounces vs time and error (PSNR over the image against a 32x-spp render
@@ -112,7 +125,8 @@ int main(int argc, char** argv) {
     auto scene = render::HairScene::Create(*strands, &*head, {render::CurveBasis::kLinear, 4e-5f});
     const int small = quick ? 64 : 128, ref_factor = quick ? 16 : 32;
     capture::Camera cam2 = capture::Camera::LookAt("b", small, small, {0.25, 1.62, 0.45}, {0, 1.55, 0}, {0, 1, 0}, 30);
-    std::printf("\nbounces vs time (%dx%d, 16 spp; reference %d spp of the same bounce count)\n", small, small, 16 * ref_factor);
+    std::printf("\nbounces vs time (%dx%d, 16 spp; reference %d spp of the same bounce count)\n", small, small,
+                16 * ref_factor);
     std::printf("%-8s %10s %14s %12s\n", "bounces", "frame s", "vs 1 bounce", "PSNR dB");
     double base = 0;
     for (int bounces : {1, 4, 8}) {

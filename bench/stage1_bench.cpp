@@ -34,7 +34,11 @@ stage1::Stage1Options g_options;  // --config, else the defaults
 bool g_table1 = false;
 int g_eval_spp = 256;  // a 32-spp render caps held-out PSNR near 33 dB by its own noise
 
-double PeakRssMiB() { rusage u{}; getrusage(RUSAGE_SELF, &u); return double(u.ru_maxrss) / 1024.0; }
+double PeakRssMiB() {
+    rusage u{};
+    getrusage(RUSAGE_SELF, &u);
+    return double(u.ru_maxrss) / 1024.0;
+}
 
 struct ModeResult {
     double per_iteration_s = 0, total_s = 0, heldout_db = 0, peak_mib = 0;
@@ -42,7 +46,8 @@ struct ModeResult {
     stage1::CorrectiveChoice correctives;
 };
 
-ModeResult RunMode(const capture::Capture& cap, bool retrace, int iterations, stage1::Variant variant = stage1::Variant::kFull) {
+ModeResult RunMode(const capture::Capture& cap, bool retrace, int iterations,
+                   stage1::Variant variant = stage1::Variant::kFull) {
     stage1::Stage1Options o = g_options;
     o.variant = variant;
     // The engine comparison times one fit; the corrective selection (three fits) is Table 1's.
@@ -59,7 +64,10 @@ ModeResult RunMode(const capture::Capture& cap, bool retrace, int iterations, st
     };
     auto r = stage1::FitStage1(cap, o, control);
     ModeResult m;
-    if (!r.ok()) { std::fprintf(stderr, "fit failed: %s\n", std::string(r.status().message()).c_str()); return m; }
+    if (!r.ok()) {
+        std::fprintf(stderr, "fit failed: %s\n", std::string(r.status().message()).c_str());
+        return m;
+    }
     std::vector<double> dt;
     for (size_t i = 1; i < stamps.size(); ++i) dt.push_back(stamps[i] - stamps[i - 1]);
     std::sort(dt.begin(), dt.end());
@@ -77,7 +85,8 @@ ModeResult RunMode(const capture::Capture& cap, bool retrace, int iterations, st
 }
 
 // Runs one mode in a child process and reads its figures back through a pipe.
-ModeResult InChild(const capture::Capture& cap, bool retrace, int iterations, stage1::Variant variant = stage1::Variant::kFull) {
+ModeResult InChild(const capture::Capture& cap, bool retrace, int iterations,
+                   stage1::Variant variant = stage1::Variant::kFull) {
     int fd[2];
     if (pipe(fd) != 0) return {};
     pid_t pid = fork();
@@ -115,20 +124,33 @@ int main(int argc, char** argv) {
         else if (a == "--config") {
             pipeline::FitConfig config;
             Status read = pipeline::ApplyFitConfigFile(next(), config);
-            if (!read.ok()) { std::fprintf(stderr, "%s\n", std::string(read.message()).c_str()); return ExitCodeFor(read); }
+            if (!read.ok()) {
+                std::fprintf(stderr, "%s\n", std::string(read.message()).c_str());
+                return ExitCodeFor(read);
+            }
             g_options = config.stage1;
+        } else if (a == "--eval-spp") g_eval_spp = std::stoi(next());
+        else {
+            std::fprintf(
+                stderr, "usage: bench_stage1 [--preset P] [--capture DIR] [--iterations N] [--retrace-iterations M]\n");
+            return 2;
         }
-        else if (a == "--eval-spp") g_eval_spp = std::stoi(next());
-        else { std::fprintf(stderr, "usage: bench_stage1 [--preset P] [--capture DIR] [--iterations N] [--retrace-iterations M]\n"); return 2; }
     }
     if (dir.empty()) {
         dir = std::string(GROOMLIGHT_BENCH_DATA) + "/" + preset;
-        if (!std::filesystem::exists(dir + "/capture.json")) std::printf("generating the %s capture in %s ...\n", preset.c_str(), dir.c_str());
+        if (!std::filesystem::exists(dir + "/capture.json"))
+            std::printf("generating the %s capture in %s ...\n", preset.c_str(), dir.c_str());
         Status made = synth::EnsurePresetCapture(preset, dir, GROOMLIGHT_SHARED_DATA);
-        if (!made.ok()) { std::fprintf(stderr, "%s\n", std::string(made.message()).c_str()); return ExitCodeFor(made); }
+        if (!made.ok()) {
+            std::fprintf(stderr, "%s\n", std::string(made.message()).c_str());
+            return ExitCodeFor(made);
+        }
     }
     auto cap = capture::LoadCapture(dir);
-    if (!cap.ok()) { std::fprintf(stderr, "%s\n", std::string(cap.status().message()).c_str()); return 1; }
+    if (!cap.ok()) {
+        std::fprintf(stderr, "%s\n", std::string(cap.status().message()).c_str());
+        return 1;
+    }
     std::printf("capture %s: %zu cameras x %zu lights, %dx%d\n", dir.c_str(), cap->cameras.size(), cap->lights.size(),
                 cap->cameras[0].width, cap->cameras[0].height);
     std::printf("stage 1, variant full, batch 8, cache 4 spp; held-out PSNR from fresh %d-spp renders\n", g_eval_spp);
@@ -139,24 +161,31 @@ int main(int argc, char** argv) {
         for (std::string_view piece : SplitAny(variants, ",")) {
             std::string name(piece);
             auto v = stage1::ParseVariant(name);
-            if (!v.ok()) { std::fprintf(stderr, "%s\n", std::string(v.status().message()).c_str()); return 2; }
+            if (!v.ok()) {
+                std::fprintf(stderr, "%s\n", std::string(v.status().message()).c_str());
+                return 2;
+            }
             ModeResult m = InChild(*cap, false, iterations, *v);
             const stage1::CorrectiveChoice& c = m.correctives;
-            std::string choice = c.tried ? StrCat(c.kept ? "kept" : "dropped", ": ", c.full_db, " / ", c.nocorr_db, " dB over ",
-                                                 c.frames, " frames") : "";
-            std::printf("%-8s %14.3f %12.1f %10.0f  %s\n", name.c_str(), m.heldout_db, m.total_s, m.peak_mib, choice.c_str());
+            std::string choice = c.tried ? StrCat(c.kept ? "kept" : "dropped", ": ", c.full_db, " / ", c.nocorr_db,
+                                                  " dB over ", c.frames, " frames")
+                                         : "";
+            std::printf("%-8s %14.3f %12.1f %10.0f  %s\n", name.c_str(), m.heldout_db, m.total_s, m.peak_mib,
+                        choice.c_str());
         }
         return 0;
     }
     ModeResult cached = InChild(*cap, false, iterations);
     ModeResult retrace = InChild(*cap, true, retrace_iterations);
-    std::printf("%-24s %14s %12s %12s %14s %10s\n", "mode", "s/iteration", "iterations", "total s", "held-out dB", "peak MiB");
-    std::printf("%-24s %14.4f %12d %12.1f %14.2f %10.0f\n", "cached + re-weighted", cached.per_iteration_s, cached.iterations,
-                cached.total_s, cached.heldout_db, cached.peak_mib);
+    std::printf("%-24s %14s %12s %12s %14s %10s\n", "mode", "s/iteration", "iterations", "total s", "held-out dB",
+                "peak MiB");
+    std::printf("%-24s %14.4f %12d %12.1f %14.2f %10.0f\n", "cached + re-weighted", cached.per_iteration_s,
+                cached.iterations, cached.total_s, cached.heldout_db, cached.peak_mib);
     std::printf("%-24s %14.4f %12d %12.1f %14.2f %10.0f\n", "re-trace every iteration", retrace.per_iteration_s,
                 retrace.iterations, retrace.total_s, retrace.heldout_db, retrace.peak_mib);
     std::printf("per-iteration ratio (re-trace / cached): %.2fx (same batch, same spp per image)\n",
                 cached.per_iteration_s > 0 ? retrace.per_iteration_s / cached.per_iteration_s : 0.0);
-    std::printf("re-trace to the cached run's iteration count would take %.0f s\n", retrace.per_iteration_s * cached.iterations);
+    std::printf("re-trace to the cached run's iteration count would take %.0f s\n",
+                retrace.per_iteration_s * cached.iterations);
     return 0;
 }

@@ -25,7 +25,11 @@ namespace fs = std::filesystem;
 
 namespace {
 
-double PeakRssMiB() { rusage u{}; getrusage(RUSAGE_SELF, &u); return double(u.ru_maxrss) / 1024.0; }
+double PeakRssMiB() {
+    rusage u{};
+    getrusage(RUSAGE_SELF, &u);
+    return double(u.ru_maxrss) / 1024.0;
+}
 
 constexpr int kMaxHistory = 800;
 struct RunFigures {
@@ -44,9 +48,15 @@ RunFigures Run(const std::string& cap_dir, const std::string& assets_dir, stage2
     RunFigures f;
     auto cap = capture::LoadCapture(cap_dir);
     auto assets = bundle::ReadBundle(assets_dir);
-    if (!cap.ok() || !assets.ok()) { std::fprintf(stderr, "cannot read the capture or the stage-1 bundle\n"); return f; }
+    if (!cap.ok() || !assets.ok()) {
+        std::fprintf(stderr, "cannot read the capture or the stage-1 bundle\n");
+        return f;
+    }
     auto r = stage2::FitStage2(*cap, assets->stage1, o);
-    if (!r.ok()) { std::fprintf(stderr, "stage 2 failed: %s\n", std::string(r.status().message()).c_str()); return f; }
+    if (!r.ok()) {
+        std::fprintf(stderr, "stage 2 failed: %s\n", std::string(r.status().message()).c_str());
+        return f;
+    }
     f.ok = true;
     f.seconds = r->seconds;
     f.solve_seconds = r->seconds - r->target_seconds;
@@ -95,7 +105,10 @@ RunFigures InChild(const std::string& cap_dir, const std::string& assets_dir, co
     close(fd[0]);
     int status = 0;
     waitpid(pid, &status, 0);
-    if (got != sizeof(f)) { std::fprintf(stderr, "child failed\n"); return RunFigures{}; }
+    if (got != sizeof(f)) {
+        std::fprintf(stderr, "child failed\n");
+        return RunFigures{};
+    }
     return f;
 }
 
@@ -107,30 +120,44 @@ int PassesTo(const RunFigures& f, double target) {
 }
 
 void PrintRun(const char* name, const RunFigures& f) {
-    std::printf("%-22s l_v %d l_l %d k %d f %.2f %12.0f coeffs %8.1f s %6d passes  held-out %.2f -> %.2f dB  peak %6.0f MiB\n", name,
-                f.view_degree, f.light_degree, f.anchors, f.fraction, f.coefficients, f.seconds, f.passes,
-                f.heldout_stage1_db, f.heldout_db, f.peak_mib);
+    std::printf(
+        "%-22s l_v %d l_l %d k %d f %.2f %12.0f coeffs %8.1f s %6d passes  held-out %.2f -> %.2f dB  peak %6.0f MiB\n",
+        name, f.view_degree, f.light_degree, f.anchors, f.fraction, f.coefficients, f.seconds, f.passes,
+        f.heldout_stage1_db, f.heldout_db, f.peak_mib);
 }
 
 // Makes the preset's capture (if absent) and a 150-iteration stage-1 fit of it (if absent).
 int Prepare(const std::string& preset, const std::string& cap_dir, const std::string& assets_dir) {
-    if (!fs::exists(cap_dir + "/capture.json")) std::printf("generating the %s capture in %s ...\n", preset.c_str(), cap_dir.c_str());
+    if (!fs::exists(cap_dir + "/capture.json"))
+        std::printf("generating the %s capture in %s ...\n", preset.c_str(), cap_dir.c_str());
     Status made = synth::EnsurePresetCapture(preset, cap_dir, GROOMLIGHT_SHARED_DATA);
-    if (!made.ok()) { std::fprintf(stderr, "%s\n", std::string(made.message()).c_str()); return ExitCodeFor(made); }
+    if (!made.ok()) {
+        std::fprintf(stderr, "%s\n", std::string(made.message()).c_str());
+        return ExitCodeFor(made);
+    }
     auto cap = capture::LoadCapture(cap_dir);
-    if (!cap.ok()) { std::fprintf(stderr, "%s\n", std::string(cap.status().message()).c_str()); return 1; }
+    if (!cap.ok()) {
+        std::fprintf(stderr, "%s\n", std::string(cap.status().message()).c_str());
+        return 1;
+    }
     // A stage-1 bundle older than the capture was fitted to an earlier one (a preset remade).
     std::error_code ec;
     bool stale = fs::exists(assets_dir + "/appearance.json") &&
-                 fs::last_write_time(assets_dir + "/appearance.json", ec) < fs::last_write_time(cap_dir + "/capture.json", ec);
+        fs::last_write_time(assets_dir + "/appearance.json", ec) < fs::last_write_time(cap_dir + "/capture.json", ec);
     if (!fs::exists(assets_dir + "/appearance.json") || stale) {
         std::printf("fitting stage 1 (150 iterations) into %s ...\n", assets_dir.c_str());
         stage1::Stage1Options s1o;
         s1o.iterations = 150;
         auto r = stage1::FitStage1(*cap, s1o);
-        if (!r.ok()) { std::fprintf(stderr, "%s\n", std::string(r.status().message()).c_str()); return 1; }
+        if (!r.ok()) {
+            std::fprintf(stderr, "%s\n", std::string(r.status().message()).c_str());
+            return 1;
+        }
         Status w = bundle::WriteBundle(assets_dir, bundle::Stage1Bundle(r->params, *cap));
-        if (!w.ok()) { std::fprintf(stderr, "%s\n", std::string(w.message()).c_str()); return 1; }
+        if (!w.ok()) {
+            std::fprintf(stderr, "%s\n", std::string(w.message()).c_str());
+            return 1;
+        }
     }
     return 0;
 }
@@ -154,16 +181,19 @@ Race CompareSolvers(const std::string& cap_dir, const std::string& assets_dir, c
     for (int i = 1; i < rc.history; ++i) best_cg = std::min(best_cg, rc.heldout_loss[i]);
     for (int i = 1; i < ra.history; ++i) best_adam = std::min(best_adam, ra.heldout_loss[i]);
     if (rc.history < 2 || !(best_cg < rc.heldout_loss[0])) {
-        std::printf("CGLS never gets below the held-back loss at x = 0 (%.4g): no loss to race to\n", rc.heldout_loss[0]);
+        std::printf("CGLS never gets below the held-back loss at x = 0 (%.4g): no loss to race to\n",
+                    rc.heldout_loss[0]);
         return Race::kNothingToReach;
     }
     // The loss both reach: the worse of the two bests.
     double target = std::max(best_cg, best_adam);
     int pc = PassesTo(rc, target), pa = PassesTo(ra, target);
-    double sec_per_pass_cg = rc.solve_seconds / std::max(1, rc.passes), sec_per_pass_adam = ra.solve_seconds / std::max(1, ra.passes);
-    std::printf("held-back loss both reach %.4g (CGLS best %.4g, Adam best %.4g over %d passes)\n", target, best_cg, best_adam, ra.history - 1);
-    std::printf("passes to it: CGLS %d (%.2f s), Adam %d (%.2f s); ratio Adam / CGLS = %.1fx passes\n", pc, pc * sec_per_pass_cg, pa,
-                pa * sec_per_pass_adam, pc > 0 && pa >= 0 ? double(pa) / double(pc) : 0.0);
+    double sec_per_pass_cg = rc.solve_seconds / std::max(1, rc.passes),
+           sec_per_pass_adam = ra.solve_seconds / std::max(1, ra.passes);
+    std::printf("held-back loss both reach %.4g (CGLS best %.4g, Adam best %.4g over %d passes)\n", target, best_cg,
+                best_adam, ra.history - 1);
+    std::printf("passes to it: CGLS %d (%.2f s), Adam %d (%.2f s); ratio Adam / CGLS = %.1fx passes\n", pc,
+                pc * sec_per_pass_cg, pa, pa * sec_per_pass_adam, pc > 0 && pa >= 0 ? double(pa) / double(pc) : 0.0);
     return Race::kRun;
 }
 
@@ -183,7 +213,9 @@ int main(int argc, char** argv) {
         else if (a == "--adam-iterations") adam_iterations = std::stoi(next());
         else if (a == "--no-paper") paper = false;
         else {
-            std::fprintf(stderr, "usage: bench_stage2 [--preset small|demo] [--capture DIR --assets DIR] [--adam-iterations N] [--no-paper]\n");
+            std::fprintf(stderr,
+                         "usage: bench_stage2 [--preset small|demo] [--capture DIR --assets DIR] [--adam-iterations N] "
+                         "[--no-paper]\n");
             return 2;
         }
     }
@@ -191,7 +223,10 @@ int main(int argc, char** argv) {
         cap_dir = std::string(GROOMLIGHT_BENCH_DATA) + "/" + preset;
         assets_dir = cap_dir + "-stage1";
     }
-    if (assets_dir.empty()) { std::fprintf(stderr, "--capture needs --assets (a stage-1 bundle)\n"); return 2; }
+    if (assets_dir.empty()) {
+        std::fprintf(stderr, "--capture needs --assets (a stage-1 bundle)\n");
+        return 2;
+    }
     // The capture and its stage-1 fit are made (or checked current) in a child process: the
     // parent never starts TBB's threads, so that the measuring children it forks start clean.
     {
@@ -202,8 +237,14 @@ int main(int argc, char** argv) {
         if (!WIFEXITED(status) || WEXITSTATUS(status) != 0) return 1;
     }
     auto cap = capture::LoadCapture(cap_dir);
-    if (!cap.ok()) { std::fprintf(stderr, "%s\n", std::string(cap.status().message()).c_str()); return 1; }
-    if (assets_dir.empty()) { std::fprintf(stderr, "--capture needs --assets (a stage-1 bundle)\n"); return 2; }
+    if (!cap.ok()) {
+        std::fprintf(stderr, "%s\n", std::string(cap.status().message()).c_str());
+        return 1;
+    }
+    if (assets_dir.empty()) {
+        std::fprintf(stderr, "--capture needs --assets (a stage-1 bundle)\n");
+        return 2;
+    }
     std::printf("capture %s: %zu cameras x %zu lights; stage 1 from %s\n", cap_dir.c_str(), cap->cameras.size(),
                 cap->lights.size(), assets_dir.c_str());
 
@@ -239,8 +280,11 @@ int main(int argc, char** argv) {
         RunFigures rp = InChild(cap_dir, assets_dir, p);
         if (!rp.ok) return 1;
         PrintRun("paper's configuration", rp);
-        std::printf("selected model: %.0f coefficients = %.4f of the paper's %.0f; held-out %.2f dB vs the paper's configuration %.2f dB\n",
-                    selected.coefficients, selected.coefficients / rp.coefficients, rp.coefficients, selected.heldout_db, rp.heldout_db);
+        std::printf(
+            "selected model: %.0f coefficients = %.4f of the paper's %.0f; held-out %.2f dB vs the paper's "
+            "configuration %.2f dB\n",
+            selected.coefficients, selected.coefficients / rp.coefficients, rp.coefficients, selected.heldout_db,
+            rp.heldout_db);
     }
     return 0;
 }

@@ -15,14 +15,15 @@ int ReportError(const absl::Status& status) {
 
 int main(int argc, char** argv) {
     using namespace groomlight;
-    CLI::App app{"GroomLight: relightable hair appearance from light-stage captures.\n"
-                 "Inspect and convert strand files, validate and synthesise captures, evaluate and render "
-                 "the hair BSDF, fit captures here (fit --local), score fits (eval) or on a groomlightd server (upload, submit, watch, "
-                 "download, or run for all of it)."};
+    CLI::App app{
+        "GroomLight: relightable hair appearance from light-stage captures.\n"
+        "Inspect and convert strand files, validate and synthesise captures, evaluate and render "
+        "the hair BSDF, fit captures here (fit --local), score fits (eval) or on a groomlightd server (upload, submit, "
+        "watch, "
+        "download, or run for all of it)."};
     app.require_subcommand(1);
     std::string log_level = "warn";
-    app.add_option("--log-level", log_level, "trace, debug, info, warn, error or off")
-        ->capture_default_str();
+    app.add_option("--log-level", log_level, "trace, debug, info, warn, error or off")->capture_default_str();
     cli::Runner run;
     cli::AddStrandsCommands(app, run);
     cli::AddCaptureCommands(app, run);
@@ -36,9 +37,7 @@ int main(int argc, char** argv) {
     cli::AddServiceCommands(app, run);
     try {
         app.parse(argc, argv);
-    } catch (const CLI::CallForHelp& e) {
-        return app.exit(e);
-    } catch (const CLI::CallForAllHelp& e) {
+    } catch (const CLI::CallForHelp& e) { return app.exit(e); } catch (const CLI::CallForAllHelp& e) {
         return app.exit(e);
     } catch (const CLI::ParseError& e) {
         app.exit(e);  // prints the message and a pointer to --help

@@ -12,6 +12,7 @@ PACKAGES=(
   libassimp-dev
   libgtest-dev libgmock-dev libbenchmark-dev
   python3 python3-matplotlib
+  clang-format
 )
 
 SUDO=""

@@ -53,14 +53,16 @@ Status ParseBlobResource(const std::string& name, ContentDigest& d, std::string*
     size_t base = 0;
     if (key) {
         if (parts.size() != 5 || parts[0] != "uploads" || !ValidUploadId(parts[1]))
-            return absl::InvalidArgumentError(StrCat("resource_name '", name, "': expected uploads/{uuid}/blobs/{hash}/{size}"));
+            return absl::InvalidArgumentError(
+                StrCat("resource_name '", name, "': expected uploads/{uuid}/blobs/{hash}/{size}"));
         base = 2;
     } else if (parts.size() != 3) {
         return absl::InvalidArgumentError(StrCat("resource_name '", name, "': expected blobs/{hash}/{size}"));
     }
-    if (parts[base] != "blobs" || !IsSha256Hex(parts[base + 1]) || parts[base + 2].empty() || parts[base + 2].size() > 15 ||
-        parts[base + 2].find_first_not_of("0123456789") != std::string::npos)
-        return absl::InvalidArgumentError(StrCat("resource_name '", name, "': bad digest (64 lowercase hex digits and a decimal size)"));
+    if (parts[base] != "blobs" || !IsSha256Hex(parts[base + 1]) || parts[base + 2].empty() ||
+        parts[base + 2].size() > 15 || parts[base + 2].find_first_not_of("0123456789") != std::string::npos)
+        return absl::InvalidArgumentError(
+            StrCat("resource_name '", name, "': bad digest (64 lowercase hex digits and a decimal size)"));
     d.hash = parts[base + 1];
     d.size = std::stoll(parts[base + 2]);
     if (key) *key = parts[1] + "_" + d.hash;
@@ -97,13 +99,16 @@ int64_t BlobStore::Committed(const std::string& key) const {
     return ec ? 0 : int64_t(size);
 }
 
-StatusOr<int64_t> BlobStore::Append(const std::string& key, const ContentDigest& d, int64_t offset, const std::string& data) {
+StatusOr<int64_t> BlobStore::Append(const std::string& key, const ContentDigest& d, int64_t offset,
+                                    const std::string& data) {
     std::lock_guard lock(mu_);
     if (d.size > max_blob_bytes_)
-        return absl::ResourceExhaustedError(StrCat("blob of ", d.size, " bytes exceeds the server's limit of ", max_blob_bytes_));
+        return absl::ResourceExhaustedError(
+            StrCat("blob of ", d.size, " bytes exceeds the server's limit of ", max_blob_bytes_));
     int64_t committed = Committed(key);
     if (offset != committed)
-        return absl::InvalidArgumentError(StrCat("write_offset ", offset, " does not continue the upload (committed_size ", committed, ")"));
+        return absl::InvalidArgumentError(
+            StrCat("write_offset ", offset, " does not continue the upload (committed_size ", committed, ")"));
     if (committed + int64_t(data.size()) > d.size)
         return absl::InvalidArgumentError(StrCat("upload exceeds the digest's size_bytes ", d.size));
     fs::path p = PartialPath(key);
@@ -125,7 +130,8 @@ Status BlobStore::Publish(const fs::path& tmp, const ContentDigest& d) {
         return absl::DataLossError(StrCat("blob store: fsync '", tmp.string(), "'"));
     }
     ::close(fd);
-    if (::rename(tmp.c_str(), dest.c_str()) != 0) return absl::DataLossError(StrCat("blob store: rename: ", std::strerror(errno)));
+    if (::rename(tmp.c_str(), dest.c_str()) != 0)
+        return absl::DataLossError(StrCat("blob store: rename: ", std::strerror(errno)));
     return FsyncDirectory(dest.parent_path());
 }
 
@@ -141,8 +147,9 @@ Status BlobStore::Finish(const std::string& key, const ContentDigest& d) {
     if (got.size != d.size || got.hash != d.hash) {
         std::error_code ec;
         fs::remove(p, ec);
-        return absl::InvalidArgumentError(StrCat("DIGEST_MISMATCH: the uploaded bytes have sha256 ", got.hash, " and size ", got.size,
-                                                 ", not the named ", d.hash, "/", d.size, "; nothing stored"));
+        return absl::InvalidArgumentError(StrCat("DIGEST_MISMATCH: the uploaded bytes have sha256 ", got.hash,
+                                                 " and size ", got.size, ", not the named ", d.hash, "/", d.size,
+                                                 "; nothing stored"));
     }
     return Publish(p, d);
 }

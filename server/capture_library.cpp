@@ -22,15 +22,18 @@ Status CheckManifest(const v1::CaptureManifest& m) {
         const v1::FileEntry& f = m.files(i);
         const std::string field = StrCat("manifest.files[", i, "]");
         const std::string& p = f.path();
-        if (p.empty() || p.size() > 512 || p[0] == '/' || p.find('\\') != std::string::npos || p.find('\0') != std::string::npos)
+        if (p.empty() || p.size() > 512 || p[0] == '/' || p.find('\\') != std::string::npos ||
+            p.find('\0') != std::string::npos)
             return absl::InvalidArgumentError(StrCat(field, ".path: '", p, "' must be a relative '/'-separated path"));
         for (const auto& part : fs::path(p))
             if (part == ".." || part == "." || part.empty())
                 return absl::InvalidArgumentError(StrCat(field, ".path: '", p, "' must not contain '.' or '..'"));
         if (i > 0 && !(m.files(i - 1).path() < p))
-            return absl::InvalidArgumentError(StrCat(field, ".path: '", p, "' is out of order or repeated (files sorted by path)"));
+            return absl::InvalidArgumentError(
+                StrCat(field, ".path: '", p, "' is out of order or repeated (files sorted by path)"));
         if (!IsSha256Hex(f.digest().hash()) || f.digest().size_bytes() < 0)
-            return absl::InvalidArgumentError(StrCat(field, ".digest: expected 64 lowercase hex digits and a size >= 0"));
+            return absl::InvalidArgumentError(
+                StrCat(field, ".digest: expected 64 lowercase hex digits and a size >= 0"));
         has_capture_json |= p == "capture.json";
     }
     if (!has_capture_json) return absl::InvalidArgumentError("manifest.files: no capture.json at the top level");
@@ -69,7 +72,8 @@ StatusOr<fs::path> CaptureLibrary::Materialise(const v1::CaptureManifest& m, con
             ec.clear();
             fs::copy_file(blobs_.PathOf(d), dest, ec);
         }
-        if (ec) return absl::InternalError(StrCat("materialise manifest.files[", i, "] '", f.path(), "': ", ec.message()));
+        if (ec)
+            return absl::InternalError(StrCat("materialise manifest.files[", i, "] '", f.path(), "': ", ec.message()));
     }
     { std::ofstream(tmp / ".complete") << digest.hash << "\n"; }
     fs::remove_all(dir, ec);

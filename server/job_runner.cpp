@@ -33,7 +33,8 @@ void SetState(v1::Job& job, v1::State to, const std::string& reason, std::vector
     if (IsTerminal(to)) job.set_end_time_unix_ms(NowUnixMs());
 }
 
-v1::Progress MakeProgress(const std::string& stage, int step, int total, double loss, double psnr, double elapsed, double eta) {
+v1::Progress MakeProgress(const std::string& stage, int step, int total, double loss, double psnr, double elapsed,
+                          double eta) {
     v1::Progress p;
     p.set_stage(stage);
     p.set_iteration(step);
@@ -72,7 +73,8 @@ private:
 std::mutex g_job_mu;  // serialises every read-modify-write of job rows
 
 // Read-modify-write of one job row under g_job_mu, with its events, in one transaction.
-StatusOr<v1::Job> Mutate(StateStore& store, int64_t id, const std::function<Status(v1::Job&, std::vector<v1::JobEvent>&)>& change) {
+StatusOr<v1::Job> Mutate(StateStore& store, int64_t id,
+                         const std::function<Status(v1::Job&, std::vector<v1::JobEvent>&)>& change) {
     std::lock_guard lock(g_job_mu);
     GROOMLIGHT_ASSIGN_OR_RETURN(v1::Job job, store.GetJob(id));
     std::vector<v1::JobEvent> events;
@@ -111,7 +113,8 @@ std::shared_ptr<JobRunner::Running> JobRunner::RunningOf(int64_t id) {
 void JobRunner::WaitForEvent(double timeout_s) {
     std::unique_lock lock(mu_);
     uint64_t epoch = event_epoch_;
-    event_cv_.wait_for(lock, std::chrono::duration<double>(timeout_s), [&] { return event_epoch_ != epoch || stopping_.load(); });
+    event_cv_.wait_for(lock, std::chrono::duration<double>(timeout_s),
+                       [&] { return event_epoch_ != epoch || stopping_.load(); });
 }
 
 Status JobRunner::Transition(v1::Job& job, v1::State to, const std::string& reason, std::vector<v1::JobEvent> extra) {
@@ -142,11 +145,14 @@ StatusOr<int> JobRunner::Recover() {
     for (const v1::Job& stale : jobs) {
         GROOMLIGHT_ASSIGN_OR_RETURN(int64_t id, ParseJobName(stale.name(), "job"));
         auto r = Mutate(store_, id, [&](v1::Job& j, std::vector<v1::JobEvent>& ev) -> Status {
-            if (j.state() == v1::CANCELLING) SetState(j, v1::CANCELLED, "cancelled (the server restarted while cancelling)", ev);
-            else if (j.state() == v1::PAUSING) SetState(j, v1::PAUSED, "paused (the server restarted while pausing)", ev);
+            if (j.state() == v1::CANCELLING)
+                SetState(j, v1::CANCELLED, "cancelled (the server restarted while cancelling)", ev);
+            else if (j.state() == v1::PAUSING)
+                SetState(j, v1::PAUSED, "paused (the server restarted while pausing)", ev);
             else if (j.attempt() >= j.spec().max_attempts()) {
                 j.mutable_error()->set_code(int(absl::StatusCode::kAborted));
-                j.mutable_error()->set_message(StrCat("interrupted ", j.attempt(), " times (max_attempts ", j.spec().max_attempts(), ")"));
+                j.mutable_error()->set_message(
+                    StrCat("interrupted ", j.attempt(), " times (max_attempts ", j.spec().max_attempts(), ")"));
                 SetState(j, v1::FAILED, "crash-loop guard: attempts exhausted", ev);
             } else {
                 SetState(j, v1::QUEUED, "interrupted: the server restarted; resumes from its last checkpoint", ev);
@@ -275,7 +281,8 @@ void JobRunner::RunJob(v1::Job job, int64_t id) {
 
 // Progress: throttled events, each also stored as the job's latest progress.
 std::function<void(const v1::Progress&, bool)> JobRunner::ThrottledProgress(const Attempt& at) {
-    auto last = std::make_shared<std::chrono::steady_clock::time_point>(std::chrono::steady_clock::now() - std::chrono::hours(1));
+    auto last = std::make_shared<std::chrono::steady_clock::time_point>(std::chrono::steady_clock::now() -
+                                                                        std::chrono::hours(1));
     const int64_t id = at.id;
     const int attempt = at.number;
     return [this, last, id, attempt](const v1::Progress& p, bool force) {
@@ -329,7 +336,8 @@ Status JobRunner::RunStage1(const v1::Job& job, const capture::Capture& cap, pip
                     p.iteration == p.total || p.heldout_psnr_db != 0);
     };
     control.checkpointed = [&](int iteration) { StoreCheckpoint(at, o.checkpoint, iteration); };
-    GROOMLIGHT_ASSIGN_OR_RETURN(stage1::Stage1Result r, pipeline::RunStage1Job(cap, config, at.out, "groomlightd", control));
+    GROOMLIGHT_ASSIGN_OR_RETURN(stage1::Stage1Result r,
+                                pipeline::RunStage1Job(cap, config, at.out, "groomlightd", control));
     at.log(StrCat("stage 1 done: ", r.iterations_run, " iterations (resumed from ", r.resumed_from, "), held-out ",
                   r.heldout_psnr_db, " dB, ", r.seconds, " s"));
     return Status();
@@ -337,7 +345,10 @@ Status JobRunner::RunStage1(const v1::Job& job, const capture::Capture& cap, pip
 
 void JobRunner::StoreCheckpoint(const Attempt& at, const fs::path& file, int iteration) {
     auto d = blobs_.PutFile(file);
-    if (!d.ok()) { at.log(StrCat("checkpoint not stored: ", d.status().message())); return; }
+    if (!d.ok()) {
+        at.log(StrCat("checkpoint not stored: ", d.status().message()));
+        return;
+    }
     (void)Mutate(store_, at.id, [&](v1::Job& j, std::vector<v1::JobEvent>& ev) -> Status {
         if (j.attempt() != at.number) return absl::AbortedError("superseded attempt");
         v1::Checkpoint c;
@@ -357,7 +368,8 @@ void JobRunner::StoreCheckpoint(const Attempt& at, const fs::path& file, int ite
 
 // Stage 2: on the bundle of the stage-1 job it depends on.
 Status JobRunner::RunStage2(const v1::Job& job, const capture::Capture& cap, pipeline::FitConfig& config, Attempt& at) {
-    if (job.spec().depends_on_size() != 1) return absl::FailedPreconditionError("spec.depends_on: a stage-2 job needs its stage-1 job");
+    if (job.spec().depends_on_size() != 1)
+        return absl::FailedPreconditionError("spec.depends_on: a stage-2 job needs its stage-1 job");
     GROOMLIGHT_ASSIGN_OR_RETURN(int64_t dep_id, ParseJobName(job.spec().depends_on(0), "spec.depends_on[0]"));
     GROOMLIGHT_ASSIGN_OR_RETURN(v1::Job dep, store_.GetJob(dep_id));
     if (dep.state() != v1::SUCCEEDED) return absl::FailedPreconditionError(StrCat(dep.name(), " has not succeeded"));
@@ -368,8 +380,9 @@ Status JobRunner::RunStage2(const v1::Job& job, const capture::Capture& cap, pip
     control.cancel = &at.running->interrupt;
     control.resume = true;  // the candidates of an interrupted attempt are not solved again
     control.progress = [&](const stage2::Stage2Progress& p) {
-        at.progress(MakeProgress("stage 2: " + p.phase, p.step, p.total, p.loss, p.heldout_psnr_db, p.elapsed_s, p.eta_s),
-                    p.step == p.total);
+        at.progress(
+            MakeProgress("stage 2: " + p.phase, p.step, p.total, p.loss, p.heldout_psnr_db, p.elapsed_s, p.eta_s),
+            p.step == p.total);
     };
     GROOMLIGHT_ASSIGN_OR_RETURN(stage2::Stage2Result r, pipeline::RunStage2Job(cap, config, at.out, control));
     at.log(StrCat("stage 2 done: ", r.model.config().ToString(), ", held-out ", r.heldout_psnr_stage1_db, " -> ",
@@ -403,8 +416,9 @@ void JobRunner::FailOrInterrupt(v1::Job& job, const Attempt& at, const Status& s
     const int why = at.running->why.load();
     if (absl::IsCancelled(status) && why != 0) {
         v1::State to = v1::State(why);
-        std::string reason = to == v1::CANCELLED ? "cancelled" : to == v1::PAUSED ? "paused at its last checkpoint"
-                                                                                 : "server shutting down; resumes from its last checkpoint";
+        std::string reason = to == v1::CANCELLED ? "cancelled"
+            : to == v1::PAUSED                   ? "paused at its last checkpoint"
+                                                 : "server shutting down; resumes from its last checkpoint";
         (void)Transition(job, to, reason);
         at.log(reason);
         return;
@@ -451,18 +465,20 @@ StatusOr<v1::Job> JobRunner::Cancel(int64_t id) {
     std::shared_ptr<Running> running;
     auto r = Mutate(store_, id, [&](v1::Job& j, std::vector<v1::JobEvent>& ev) -> Status {
         switch (j.state()) {
-            case v1::QUEUED: case v1::WAITING_DEPENDENCY: case v1::PAUSED:
-                SetState(j, v1::CANCELLED, "cancelled", ev);
-                return Status();
-            case v1::RUNNING: case v1::PAUSING: {
+            case v1::QUEUED:
+            case v1::WAITING_DEPENDENCY:
+            case v1::PAUSED: SetState(j, v1::CANCELLED, "cancelled", ev); return Status();
+            case v1::RUNNING:
+            case v1::PAUSING: {
                 SetState(j, v1::CANCELLING, "cancel requested", ev);
                 running = RunningOf(id);
                 return Status();
             }
-            case v1::CANCELLING: case v1::CANCELLED:
-                return Status();  // idempotent
+            case v1::CANCELLING:
+            case v1::CANCELLED: return Status();  // idempotent
             default:
-                return absl::FailedPreconditionError(StrCat(j.name(), " is ", v1::State_Name(j.state()), "; only unfinished jobs can be cancelled"));
+                return absl::FailedPreconditionError(
+                    StrCat(j.name(), " is ", v1::State_Name(j.state()), "; only unfinished jobs can be cancelled"));
         }
     });
     if (running) {
@@ -478,18 +494,18 @@ StatusOr<v1::Job> JobRunner::Pause(int64_t id) {
     std::shared_ptr<Running> running;
     auto r = Mutate(store_, id, [&](v1::Job& j, std::vector<v1::JobEvent>& ev) -> Status {
         switch (j.state()) {
-            case v1::QUEUED: case v1::WAITING_DEPENDENCY:
-                SetState(j, v1::PAUSED, "paused", ev);
-                return Status();
+            case v1::QUEUED:
+            case v1::WAITING_DEPENDENCY: SetState(j, v1::PAUSED, "paused", ev); return Status();
             case v1::RUNNING: {
                 SetState(j, v1::PAUSING, "pause requested", ev);
                 running = RunningOf(id);
                 return Status();
             }
-            case v1::PAUSING: case v1::PAUSED:
-                return Status();
+            case v1::PAUSING:
+            case v1::PAUSED: return Status();
             default:
-                return absl::FailedPreconditionError(StrCat(j.name(), " is ", v1::State_Name(j.state()), "; it cannot be paused"));
+                return absl::FailedPreconditionError(
+                    StrCat(j.name(), " is ", v1::State_Name(j.state()), "; it cannot be paused"));
         }
     });
     if (running) {
@@ -516,7 +532,8 @@ StatusOr<v1::Job> JobRunner::Resume(int64_t id) {
 StatusOr<v1::Job> JobRunner::Retry(int64_t id) {
     auto r = Mutate(store_, id, [&](v1::Job& j, std::vector<v1::JobEvent>& ev) -> Status {
         if (j.state() != v1::FAILED && j.state() != v1::CANCELLED)
-            return absl::FailedPreconditionError(StrCat(j.name(), " is ", v1::State_Name(j.state()), "; only FAILED or CANCELLED jobs are retried"));
+            return absl::FailedPreconditionError(
+                StrCat(j.name(), " is ", v1::State_Name(j.state()), "; only FAILED or CANCELLED jobs are retried"));
         j.clear_error();
         j.mutable_spec()->set_max_attempts(j.attempt() + options_.default_max_attempts);
         SetState(j, j.spec().depends_on_size() > 0 ? v1::WAITING_DEPENDENCY : v1::QUEUED, "retry requested", ev);

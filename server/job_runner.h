@@ -33,9 +33,9 @@ namespace groomlight::server {
 struct RunnerOptions {
     std::filesystem::path state_dir;
     int stage1_workers = 1, stage2_workers = 1;
-    int threads_per_job = 0;       ///< 0 = every core
+    int threads_per_job = 0;  ///< 0 = every core
     int default_max_attempts = 3;
-    int checkpoint_every = 10;     ///< stage-1 iterations between checkpoints (unless the config says)
+    int checkpoint_every = 10;  ///< stage-1 iterations between checkpoints (unless the config says)
     double progress_interval_s = 0.25;  ///< progress events are at most this frequent
 };
 
@@ -93,8 +93,8 @@ private:
     RunnerOptions options_;
     std::vector<std::thread> workers_;
     std::atomic<bool> stopping_{false};
-    std::mutex claim_mu_;         // one claim at a time
-    std::mutex mu_;               // the running map and the condition variables (never held while taking a job row)
+    std::mutex claim_mu_;  // one claim at a time
+    std::mutex mu_;  // the running map and the condition variables (never held while taking a job row)
     std::condition_variable work_cv_, event_cv_;
     uint64_t event_epoch_ = 0;
     std::map<int64_t, std::shared_ptr<Running>> running_;

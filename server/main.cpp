@@ -31,7 +31,7 @@ namespace {
 
 bool IsLoopback(const std::string& address) {
     return address.rfind("127.", 0) == 0 || address.rfind("localhost:", 0) == 0 || address.rfind("[::1]:", 0) == 0 ||
-           address.rfind("unix:", 0) == 0;
+        address.rfind("unix:", 0) == 0;
 }
 
 std::string ReadText(const std::string& path) {
@@ -53,18 +53,28 @@ struct DaemonFlags {
 
 void AddFlags(CLI::App& app, DaemonFlags& f) {
     app.set_config("--config", "", "TOML or INI file with any of these flags (key = value)");
-    app.add_option("--listen", f.listen, "Address to serve on (host:port; port 0 picks a free one)")->capture_default_str();
-    app.add_option("--state-dir", f.state_dir, "State directory: jobs.sqlite, cas/, captures/, jobs/ (created)")->required();
+    app.add_option("--listen", f.listen, "Address to serve on (host:port; port 0 picks a free one)")
+        ->capture_default_str();
+    app.add_option("--state-dir", f.state_dir, "State directory: jobs.sqlite, cas/, captures/, jobs/ (created)")
+        ->required();
     app.add_option("--port-file", f.port_file, "Write the bound port here once serving (for --listen HOST:0)");
     app.add_option("--stage1-workers", f.runner.stage1_workers, "Concurrent stage-1 fits")->capture_default_str();
     app.add_option("--stage2-workers", f.runner.stage2_workers, "Concurrent stage-2 fits")->capture_default_str();
-    app.add_option("--threads-per-job", f.runner.threads_per_job, "Threads per fit (0 = all cores; results do not depend on it)")->capture_default_str();
-    app.add_option("--checkpoint-every", f.runner.checkpoint_every, "Stage-1 iterations between checkpoints (unless the job's config sets it)")->capture_default_str();
+    app.add_option("--threads-per-job", f.runner.threads_per_job,
+                   "Threads per fit (0 = all cores; results do not depend on it)")
+        ->capture_default_str();
+    app.add_option("--checkpoint-every", f.runner.checkpoint_every,
+                   "Stage-1 iterations between checkpoints (unless the job's config sets it)")
+        ->capture_default_str();
     app.add_option("--max-blob-mib", f.max_blob_mib, "Largest blob accepted")->capture_default_str();
-    app.add_option("--max-queued-jobs", f.limits.max_queued_jobs_per_principal, "Queued jobs per principal")->capture_default_str();
-    app.add_option("--heartbeat-s", f.limits.heartbeat_s, "Seconds between heartbeats on quiet Watch streams")->capture_default_str();
-    app.add_option("--drain-timeout-s", f.drain_timeout_s, "On SIGTERM, how long running fits get to stop before exit")->capture_default_str();
-    app.add_option("--tokens", f.tokens, "Tokens file: 'TOKEN PRINCIPAL' per line. Required unless listening on loopback");
+    app.add_option("--max-queued-jobs", f.limits.max_queued_jobs_per_principal, "Queued jobs per principal")
+        ->capture_default_str();
+    app.add_option("--heartbeat-s", f.limits.heartbeat_s, "Seconds between heartbeats on quiet Watch streams")
+        ->capture_default_str();
+    app.add_option("--drain-timeout-s", f.drain_timeout_s, "On SIGTERM, how long running fits get to stop before exit")
+        ->capture_default_str();
+    app.add_option("--tokens", f.tokens,
+                   "Tokens file: 'TOKEN PRINCIPAL' per line. Required unless listening on loopback");
     app.add_option("--tls-cert", f.tls_cert, "PEM certificate chain (enables TLS, with --tls-key)");
     app.add_option("--tls-key", f.tls_key, "PEM private key");
     app.add_option("--log-level", f.log_level, "trace, debug, info, warn, error or off")->capture_default_str();
@@ -81,13 +91,16 @@ int LockStateDir(const fs::path& root) {
 
 // Tokens, or loopback without authentication; anything else is refused.
 StatusOr<Auth> MakeAuth(const DaemonFlags& f) {
-    if (f.tls_cert.empty() != f.tls_key.empty()) return absl::InvalidArgumentError("--tls-cert and --tls-key go together");
+    if (f.tls_cert.empty() != f.tls_key.empty())
+        return absl::InvalidArgumentError("--tls-cert and --tls-key go together");
     if (!f.tokens.empty()) return Auth::FromTokensFile(f.tokens);
     if (!IsLoopback(f.listen))
-        return absl::InvalidArgumentError(StrCat("--listen ", f.listen, " is not loopback; give --tokens (and preferably --tls-cert/--tls-key)"));
+        return absl::InvalidArgumentError(
+            StrCat("--listen ", f.listen, " is not loopback; give --tokens (and preferably --tls-cert/--tls-key)"));
     Auth auth;
     auth.allow_local = true;
-    GetLogger("server")->warn("no --tokens: serving on loopback ({}) without authentication, every caller is principal 'local'", f.listen);
+    GetLogger("server")->warn(
+        "no --tokens: serving on loopback ({}) without authentication, every caller is principal 'local'", f.listen);
     return auth;
 }
 
@@ -119,11 +132,13 @@ std::unique_ptr<grpc::Server> BuildServer(const DaemonFlags& f, const std::vecto
 
 // SIGTERM or SIGINT drains: health NOT_SERVING, new jobs refused, running fits stop at their
 // next iteration (bounded by --drain-timeout-s), streams end.
-int Drain(sigset_t& sigs, std::atomic<bool>& draining, grpc::Server& server, JobRunner& runner, double drain_timeout_s) {
+int Drain(sigset_t& sigs, std::atomic<bool>& draining, grpc::Server& server, JobRunner& runner,
+          double drain_timeout_s) {
     auto log = GetLogger("server");
     int sig = 0;
     sigwait(&sigs, &sig);
-    log->info("signal {}: draining (health NOT_SERVING, new jobs refused, running fits stop at their next iteration)", sig);
+    log->info("signal {}: draining (health NOT_SERVING, new jobs refused, running fits stop at their next iteration)",
+              sig);
     auto t0 = std::chrono::steady_clock::now();
     draining = true;
     server.GetHealthCheckService()->Shutdown();
@@ -137,7 +152,10 @@ int Drain(sigset_t& sigs, std::atomic<bool>& draining, grpc::Server& server, Job
     });
     second.detach();
     std::atomic<bool> stopped{false};
-    std::thread stopper([&] { runner.Stop(); stopped = true; });
+    std::thread stopper([&] {
+        runner.Stop();
+        stopped = true;
+    });
     server.Shutdown(std::chrono::system_clock::now() + std::chrono::seconds(2));
     // Fits stop at their next iteration; one that does not within the bound is abandoned (its
     // job is still RUNNING in the store, and the next start queues it again from its checkpoint).
@@ -155,37 +173,57 @@ int Drain(sigset_t& sigs, std::atomic<bool>& draining, grpc::Server& server, Job
 }  // namespace
 
 int main(int argc, char** argv) {
-    CLI::App app{"groomlightd: the GroomLight reconstruction service. Fits stage 1 (physically based hair BSDF) and stage 2 "
-                 "(light-aware residual) of uploaded light-stage captures in durable job queues and serves them over gRPC "
-                 "(groomlight.v1: Blobs, Captures, Jobs; health and reflection). Use the `groomlight` client to upload, submit, "
-                 "watch and download."};
+    CLI::App app{
+        "groomlightd: the GroomLight reconstruction service. Fits stage 1 (physically based hair BSDF) and stage 2 "
+        "(light-aware residual) of uploaded light-stage captures in durable job queues and serves them over gRPC "
+        "(groomlight.v1: Blobs, Captures, Jobs; health and reflection). Use the `groomlight` client to upload, submit, "
+        "watch and download."};
     DaemonFlags f;
     AddFlags(app, f);
     CLI11_PARSE(app, argc, argv);
-    if (!InitLogging(f.log_level)) { std::cerr << "groomlightd: error: --log-level: unknown level '" << f.log_level << "'\n"; return 2; }
+    if (!InitLogging(f.log_level)) {
+        std::cerr << "groomlightd: error: --log-level: unknown level '" << f.log_level << "'\n";
+        return 2;
+    }
     auto log = GetLogger("server");
 
     fs::path root = fs::absolute(f.state_dir);
     std::error_code ec;
     fs::create_directories(root, ec);
-    if (ec) { std::cerr << "groomlightd: error: --state-dir '" << f.state_dir << "': " << ec.message() << "\n"; return 2; }
+    if (ec) {
+        std::cerr << "groomlightd: error: --state-dir '" << f.state_dir << "': " << ec.message() << "\n";
+        return 2;
+    }
     const int lock_fd = LockStateDir(root);
     if (lock_fd < 0) return 1;
     auto auth = MakeAuth(f);
-    if (!auth.ok()) { std::cerr << "groomlightd: error: " << auth.status().message() << "\n"; return 2; }
+    if (!auth.ok()) {
+        std::cerr << "groomlightd: error: " << auth.status().message() << "\n";
+        return 2;
+    }
 
     auto store = StateStore::Open(root / "jobs.sqlite");
-    if (!store.ok()) { std::cerr << "groomlightd: error: " << store.status().message() << "\n"; return 1; }
+    if (!store.ok()) {
+        std::cerr << "groomlightd: error: " << store.status().message() << "\n";
+        return 1;
+    }
     BlobStore blobs(root, f.max_blob_mib << 20);
-    if (Status s = blobs.Init(); !s.ok()) { std::cerr << "groomlightd: error: " << s.message() << "\n"; return 1; }
+    if (Status s = blobs.Init(); !s.ok()) {
+        std::cerr << "groomlightd: error: " << s.message() << "\n";
+        return 1;
+    }
     fs::create_directories(root / "captures", ec);
     CaptureLibrary captures(root / "captures", blobs);
     f.runner.state_dir = root;
     JobRunner runner(**store, blobs, captures, f.runner);
     // Transitional states are fixed before anything is served.
     auto requeued = runner.Recover();
-    if (!requeued.ok()) { std::cerr << "groomlightd: error: recovery: " << requeued.status().message() << "\n"; return 1; }
-    if (*requeued > 0) log->info("recovery: {} interrupted jobs queued again; they resume from their checkpoints", *requeued);
+    if (!requeued.ok()) {
+        std::cerr << "groomlightd: error: recovery: " << requeued.status().message() << "\n";
+        return 1;
+    }
+    if (*requeued > 0)
+        log->info("recovery: {} interrupted jobs queued again; they resume from their checkpoints", *requeued);
 
     // Signals are taken by a dedicated thread (sigwait), never by an async handler.
     sigset_t sigs;
@@ -208,8 +246,12 @@ int main(int argc, char** argv) {
     auto jobs_svc = MakeJobsService(ctx);
     int port = 0;
     grpc::ResourceQuota quota("groomlightd");
-    std::unique_ptr<grpc::Server> server = BuildServer(f, {blobs_svc.get(), captures_svc.get(), jobs_svc.get()}, port, quota);
-    if (!server || port == 0) { std::cerr << "groomlightd: error: cannot listen on " << f.listen << "\n"; return 1; }
+    std::unique_ptr<grpc::Server> server =
+        BuildServer(f, {blobs_svc.get(), captures_svc.get(), jobs_svc.get()}, port, quota);
+    if (!server || port == 0) {
+        std::cerr << "groomlightd: error: cannot listen on " << f.listen << "\n";
+        return 1;
+    }
     for (const char* name : {"", "groomlight.v1.Blobs", "groomlight.v1.Captures", "groomlight.v1.Jobs"})
         server->GetHealthCheckService()->SetServingStatus(name, true);
     runner.Start();

@@ -28,31 +28,36 @@ StatusOr<std::string> PrincipalOf(const ServiceContext& ctx, grpc::ServerContext
     if (it == md.end()) return absl::UnauthenticatedError("missing bearer token (--token or GROOMLIGHT_TOKEN)");
     std::string value(it->second.data(), it->second.size());
     const std::string prefix = "Bearer ";
-    if (value.rfind(prefix, 0) != 0) return absl::UnauthenticatedError("authorization metadata must be 'Bearer <token>'");
+    if (value.rfind(prefix, 0) != 0)
+        return absl::UnauthenticatedError("authorization metadata must be 'Bearer <token>'");
     auto p = ctx.auth.principals.find(value.substr(prefix.size()));
     if (p == ctx.auth.principals.end()) return absl::UnauthenticatedError("unknown bearer token");
     return p->second;
 }
 
-#define GL_AUTH(principal)                                      \
-    auto principal##_or = PrincipalOf(ctx_, sc);                \
+#define GL_AUTH(principal)                                            \
+    auto principal##_or = PrincipalOf(ctx_, sc);                      \
     if (!principal##_or.ok()) return ToGrpc(principal##_or.status()); \
     const std::string& principal = *principal##_or
 
-#define GL_TRY(expr)                          \
-    do {                                      \
-        Status _s = (expr);                   \
-        if (!_s.ok()) return ToGrpc(_s);      \
+#define GL_TRY(expr)                     \
+    do {                                 \
+        Status _s = (expr);              \
+        if (!_s.ok()) return ToGrpc(_s); \
     } while (0)
 
 int PageSize(int requested, int max, Status& error) {
-    if (requested < 0) { error = absl::InvalidArgumentError("page_size: must be >= 0"); return 0; }
+    if (requested < 0) {
+        error = absl::InvalidArgumentError("page_size: must be >= 0");
+        return 0;
+    }
     if (requested == 0) return std::min(50, max);
     return std::min(requested, max);
 }
 
 // Jobs of other principals do not exist for the caller.
-StatusOr<v1::Job> OwnedJob(StateStore& store, const std::string& principal, const std::string& name, const std::string& field) {
+StatusOr<v1::Job> OwnedJob(StateStore& store, const std::string& principal, const std::string& name,
+                           const std::string& field) {
     GROOMLIGHT_ASSIGN_OR_RETURN(int64_t id, ParseJobName(name, field));
     auto job = store.GetJob(id);
     if (!job.ok() || job->owner() != principal) return absl::NotFoundError(StrCat("job '", name, "' not found"));
@@ -63,7 +68,8 @@ class BlobsService final : public v1::Blobs::Service {
 public:
     explicit BlobsService(ServiceContext& ctx) : ctx_(ctx) {}
 
-    grpc::Status GetCapabilities(grpc::ServerContext* sc, const v1::GetCapabilitiesRequest*, v1::Capabilities* out) override {
+    grpc::Status GetCapabilities(grpc::ServerContext* sc, const v1::GetCapabilitiesRequest*,
+                                 v1::Capabilities* out) override {
         GL_AUTH(principal);
         (void)principal;
         out->set_digest_function("sha256");
@@ -74,20 +80,23 @@ public:
         return grpc::Status::OK;
     }
 
-    grpc::Status FindMissingBlobs(grpc::ServerContext* sc, const v1::FindMissingBlobsRequest* req, v1::FindMissingBlobsResponse* out) override {
+    grpc::Status FindMissingBlobs(grpc::ServerContext* sc, const v1::FindMissingBlobsRequest* req,
+                                  v1::FindMissingBlobsResponse* out) override {
         GL_AUTH(principal);
         (void)principal;
         if (req->digests_size() > 10000) return ToGrpc(absl::ResourceExhaustedError("digests: at most 10000 per call"));
         for (int i = 0; i < req->digests_size(); ++i) {
             const v1::Digest& d = req->digests(i);
             if (!IsSha256Hex(d.hash()) || d.size_bytes() < 0)
-                return ToGrpc(absl::InvalidArgumentError(StrCat("digests[", i, "]: expected 64 lowercase hex digits and a size >= 0")));
+                return ToGrpc(absl::InvalidArgumentError(
+                    StrCat("digests[", i, "]: expected 64 lowercase hex digits and a size >= 0")));
             if (!ctx_.blobs->Has({d.hash(), d.size_bytes()})) *out->add_missing() = d;
         }
         return grpc::Status::OK;
     }
 
-    grpc::Status Write(grpc::ServerContext* sc, grpc::ServerReader<v1::WriteRequest>* reader, v1::WriteResponse* out) override {
+    grpc::Status Write(grpc::ServerContext* sc, grpc::ServerReader<v1::WriteRequest>* reader,
+                       v1::WriteResponse* out) override {
         GL_AUTH(principal);
         (void)principal;
         v1::WriteRequest req;
@@ -96,7 +105,8 @@ public:
         std::string key;
         GL_TRY(ParseBlobResource(req.resource_name(), d, &key));
         if (d.size > ctx_.blobs->max_blob_bytes())
-            return ToGrpc(absl::ResourceExhaustedError(StrCat("blob of ", d.size, " bytes exceeds the limit of ", ctx_.blobs->max_blob_bytes())));
+            return ToGrpc(absl::ResourceExhaustedError(
+                StrCat("blob of ", d.size, " bytes exceeds the limit of ", ctx_.blobs->max_blob_bytes())));
         if (ctx_.blobs->Has(d)) {  // already stored: done at once
             out->set_committed_size(d.size);
             return grpc::Status::OK;
@@ -118,7 +128,8 @@ public:
         return grpc::Status::OK;
     }
 
-    grpc::Status QueryWriteStatus(grpc::ServerContext* sc, const v1::QueryWriteStatusRequest* req, v1::QueryWriteStatusResponse* out) override {
+    grpc::Status QueryWriteStatus(grpc::ServerContext* sc, const v1::QueryWriteStatusRequest* req,
+                                  v1::QueryWriteStatusResponse* out) override {
         GL_AUTH(principal);
         (void)principal;
         ContentDigest d;
@@ -130,14 +141,17 @@ public:
         return grpc::Status::OK;
     }
 
-    grpc::Status Read(grpc::ServerContext* sc, const v1::ReadRequest* req, grpc::ServerWriter<v1::ReadResponse>* writer) override {
+    grpc::Status Read(grpc::ServerContext* sc, const v1::ReadRequest* req,
+                      grpc::ServerWriter<v1::ReadResponse>* writer) override {
         GL_AUTH(principal);
         (void)principal;
         ContentDigest d;
         GL_TRY(ParseBlobResource(req->resource_name(), d, nullptr));
-        if (!ctx_.blobs->Has(d)) return ToGrpc(absl::NotFoundError(StrCat("blob ", req->resource_name(), " not found")));
+        if (!ctx_.blobs->Has(d))
+            return ToGrpc(absl::NotFoundError(StrCat("blob ", req->resource_name(), " not found")));
         if (req->read_offset() < 0 || req->read_offset() > d.size)
-            return ToGrpc(absl::OutOfRangeError(StrCat("read_offset ", req->read_offset(), " outside the blob's ", d.size, " bytes")));
+            return ToGrpc(absl::OutOfRangeError(
+                StrCat("read_offset ", req->read_offset(), " outside the blob's ", d.size, " bytes")));
         std::ifstream in(ctx_.blobs->PathOf(d), std::ios::binary);
         in.seekg(req->read_offset());
         int64_t left = d.size - req->read_offset();
@@ -164,20 +178,25 @@ class CapturesService final : public v1::Captures::Service {
 public:
     explicit CapturesService(ServiceContext& ctx) : ctx_(ctx) {}
 
-    grpc::Status CreateCapture(grpc::ServerContext* sc, const v1::CreateCaptureRequest* req, v1::Capture* out) override {
+    grpc::Status CreateCapture(grpc::ServerContext* sc, const v1::CreateCaptureRequest* req,
+                               v1::Capture* out) override {
         GL_AUTH(principal);
         const v1::CaptureManifest& m = req->manifest();
         if (m.files_size() > ctx_.limits.max_files_per_capture)
-            return ToGrpc(absl::ResourceExhaustedError(StrCat("manifest.files: ", m.files_size(), " files; the limit is ", ctx_.limits.max_files_per_capture)));
+            return ToGrpc(absl::ResourceExhaustedError(StrCat(
+                "manifest.files: ", m.files_size(), " files; the limit is ", ctx_.limits.max_files_per_capture)));
         GL_TRY(CheckManifest(m));
         std::string missing;
         int n_missing = 0;
         for (const v1::FileEntry& f : m.files())
             if (!ctx_.blobs->Has({f.digest().hash(), f.digest().size_bytes()})) {
-                if (n_missing++ < 3) missing += StrCat(missing.empty() ? "" : ", ", f.path(), " (blobs/", f.digest().hash(), "/", f.digest().size_bytes(), ")");
+                if (n_missing++ < 3)
+                    missing += StrCat(missing.empty() ? "" : ", ", f.path(), " (blobs/", f.digest().hash(), "/",
+                                      f.digest().size_bytes(), ")");
             }
         if (n_missing > 0)
-            return ToGrpc(absl::FailedPreconditionError(StrCat("MISSING_BLOB: ", n_missing, " files not uploaded: ", missing, n_missing > 3 ? ", ..." : "")));
+            return ToGrpc(absl::FailedPreconditionError(
+                StrCat("MISSING_BLOB: ", n_missing, " files not uploaded: ", missing, n_missing > 3 ? ", ..." : "")));
         ContentDigest digest = CanonicalManifestDigest(m);
         const std::string name = "captures/" + digest.hash;
         // Content-addressed: a capture this principal already has was validated when it was made.
@@ -210,7 +229,8 @@ public:
         return grpc::Status::OK;
     }
 
-    grpc::Status ListCaptures(grpc::ServerContext* sc, const v1::ListCapturesRequest* req, v1::ListCapturesResponse* out) override {
+    grpc::Status ListCaptures(grpc::ServerContext* sc, const v1::ListCapturesRequest* req,
+                              v1::ListCapturesResponse* out) override {
         GL_AUTH(principal);
         Status err;
         int n = PageSize(req->page_size(), ctx_.limits.max_page_size, err);
@@ -226,13 +246,16 @@ public:
         return grpc::Status::OK;
     }
 
-    grpc::Status DeleteCapture(grpc::ServerContext* sc, const v1::DeleteCaptureRequest* req, v1::DeleteCaptureResponse*) override {
+    grpc::Status DeleteCapture(grpc::ServerContext* sc, const v1::DeleteCaptureRequest* req,
+                               v1::DeleteCaptureResponse*) override {
         GL_AUTH(principal);
         auto c = ctx_.store->GetCapture(principal, req->name());
         if (!c.ok()) return ToGrpc(c.status());
         auto active = ctx_.store->ActiveJobsOnCapture(principal, req->name());
         if (!active.ok()) return ToGrpc(active.status());
-        if (*active > 0) return ToGrpc(absl::FailedPreconditionError(StrCat(req->name(), " is used by ", *active, " unfinished jobs")));
+        if (*active > 0)
+            return ToGrpc(
+                absl::FailedPreconditionError(StrCat(req->name(), " is used by ", *active, " unfinished jobs")));
         GL_TRY(ctx_.store->DeleteCapture(principal, req->name()));
         return grpc::Status::OK;
     }
@@ -244,29 +267,38 @@ private:
 // The one admission check of a job: its spec, its configuration (parsed as the worker will),
 // its capture and dependency, and the principal's queue limit. Returns the state it starts in.
 StatusOr<v1::State> AdmitJob(ServiceContext& ctx, const std::string& principal, const v1::JobSpec& spec) {
-    if (spec.stage() != v1::STAGE_1 && spec.stage() != v1::STAGE_2) return absl::InvalidArgumentError("spec.stage: STAGE_1 or STAGE_2");
-    if (spec.max_attempts() < 0 || spec.max_attempts() > 100) return absl::InvalidArgumentError("spec.max_attempts: 0 (default) to 100");
+    if (spec.stage() != v1::STAGE_1 && spec.stage() != v1::STAGE_2)
+        return absl::InvalidArgumentError("spec.stage: STAGE_1 or STAGE_2");
+    if (spec.max_attempts() < 0 || spec.max_attempts() > 100)
+        return absl::InvalidArgumentError("spec.max_attempts: 0 (default) to 100");
     if (spec.config_json().size() > 65536) return absl::ResourceExhaustedError("spec.config_json: at most 64 KiB");
     if (!ctx.store->GetCapture(principal, spec.capture()).ok())
-        return absl::InvalidArgumentError(StrCat("spec.capture: '", spec.capture(), "' not found (create it with CreateCapture)"));
+        return absl::InvalidArgumentError(
+            StrCat("spec.capture: '", spec.capture(), "' not found (create it with CreateCapture)"));
     pipeline::FitConfig config;
-    if (!spec.config_json().empty()) GROOMLIGHT_RETURN_IF_ERROR(pipeline::ApplyFitConfigText(spec.config_json(), "spec.config_json", config));
+    if (!spec.config_json().empty())
+        GROOMLIGHT_RETURN_IF_ERROR(pipeline::ApplyFitConfigText(spec.config_json(), "spec.config_json", config));
     v1::State initial = v1::QUEUED;
     if (spec.stage() == v1::STAGE_2) {
-        if (spec.depends_on_size() != 1) return absl::InvalidArgumentError("spec.depends_on: a stage-2 job depends on exactly one stage-1 job");
+        if (spec.depends_on_size() != 1)
+            return absl::InvalidArgumentError("spec.depends_on: a stage-2 job depends on exactly one stage-1 job");
         auto dep = OwnedJob(*ctx.store, principal, spec.depends_on(0), "spec.depends_on[0]");
         if (!dep.ok()) return absl::InvalidArgumentError(StrCat("spec.depends_on[0]: ", dep.status().message()));
-        if (dep->spec().stage() != v1::STAGE_1) return absl::InvalidArgumentError("spec.depends_on[0]: not a stage-1 job");
-        if (dep->spec().capture() != spec.capture()) return absl::InvalidArgumentError("spec.depends_on[0]: fitted another capture");
+        if (dep->spec().stage() != v1::STAGE_1)
+            return absl::InvalidArgumentError("spec.depends_on[0]: not a stage-1 job");
+        if (dep->spec().capture() != spec.capture())
+            return absl::InvalidArgumentError("spec.depends_on[0]: fitted another capture");
         if (dep->state() == v1::FAILED || dep->state() == v1::CANCELLED)
-            return absl::FailedPreconditionError(StrCat("spec.depends_on[0]: ", dep->name(), " is ", v1::State_Name(dep->state())));
+            return absl::FailedPreconditionError(
+                StrCat("spec.depends_on[0]: ", dep->name(), " is ", v1::State_Name(dep->state())));
         if (dep->state() != v1::SUCCEEDED) initial = v1::WAITING_DEPENDENCY;
     } else if (spec.depends_on_size() != 0) {
         return absl::InvalidArgumentError("spec.depends_on: stage-1 jobs depend on nothing");
     }
     GROOMLIGHT_ASSIGN_OR_RETURN(int64_t queued, ctx.store->CountQueued(principal));
     if (queued >= ctx.limits.max_queued_jobs_per_principal)
-        return absl::ResourceExhaustedError(StrCat("principal:", principal, " has ", queued, " queued jobs; the limit is ",
+        return absl::ResourceExhaustedError(StrCat("principal:", principal, " has ", queued,
+                                                   " queued jobs; the limit is ",
                                                    ctx.limits.max_queued_jobs_per_principal));
     return initial;
 }
@@ -277,7 +309,8 @@ public:
 
     grpc::Status CreateJob(grpc::ServerContext* sc, const v1::CreateJobRequest* req, v1::Job* out) override {
         GL_AUTH(principal);
-        if (ctx_.draining && ctx_.draining->load()) return ToGrpc(absl::UnavailableError("server is shutting down; retry later"));
+        if (ctx_.draining && ctx_.draining->load())
+            return ToGrpc(absl::UnavailableError("server is shutting down; retry later"));
         const v1::JobSpec& spec = req->spec();
         auto initial = AdmitJob(ctx_, principal, spec);
         if (!initial.ok()) return ToGrpc(initial.status());
@@ -295,7 +328,8 @@ public:
         auto created = ctx_.store->CreateJob(job, req->request_id(), &existed);
         if (!created.ok()) return ToGrpc(created.status());
         if (!existed) {
-            GetLogger("server")->info("{} created by {} (stage {}, {})", created->name(), principal, int(spec.stage()), spec.capture());
+            GetLogger("server")->info("{} created by {} (stage {}, {})", created->name(), principal, int(spec.stage()),
+                                      spec.capture());
             ctx_.runner->Notify();
         }
         *out = *created;
@@ -343,12 +377,14 @@ public:
 
     grpc::Status WaitJob(grpc::ServerContext* sc, const v1::WaitJobRequest* req, v1::Job* out) override {
         GL_AUTH(principal);
-        auto deadline = std::chrono::steady_clock::now() + std::chrono::duration<double>(std::clamp(req->timeout_s(), 0.0, 60.0));
+        auto deadline =
+            std::chrono::steady_clock::now() + std::chrono::duration<double>(std::clamp(req->timeout_s(), 0.0, 60.0));
         while (true) {
             auto job = OwnedJob(*ctx_.store, principal, req->name(), "name");
             if (!job.ok()) return ToGrpc(job.status());
             *out = *job;
-            if (IsTerminal(job->state()) || std::chrono::steady_clock::now() >= deadline || sc->IsCancelled() || ctx_.runner->stopping())
+            if (IsTerminal(job->state()) || std::chrono::steady_clock::now() >= deadline || sc->IsCancelled() ||
+                ctx_.runner->stopping())
                 return grpc::Status::OK;
             ctx_.runner->WaitForEvent(0.1);
         }
@@ -356,7 +392,8 @@ public:
 
     // Sync streaming handlers wait in 100 ms slices and check both the client and the server's
     // stop flag, so that neither a dropped client nor a shutdown can leave them hanging.
-    grpc::Status WatchJob(grpc::ServerContext* sc, const v1::WatchJobRequest* req, grpc::ServerWriter<v1::JobEvent>* writer) override {
+    grpc::Status WatchJob(grpc::ServerContext* sc, const v1::WatchJobRequest* req,
+                          grpc::ServerWriter<v1::JobEvent>* writer) override {
         GL_AUTH(principal);
         auto job = OwnedJob(*ctx_.store, principal, req->name(), "name");
         if (!job.ok()) return ToGrpc(job.status());
@@ -386,8 +423,10 @@ public:
                 continue;
             }
             if ((ctx_.draining && ctx_.draining->load()) || ctx_.runner->stopping())
-                return grpc::Status(grpc::StatusCode::UNAVAILABLE, "server shutting down; reconnect with after_sequence");
-            if (std::chrono::duration<double>(std::chrono::steady_clock::now() - last_write).count() >= ctx_.limits.heartbeat_s) {
+                return grpc::Status(grpc::StatusCode::UNAVAILABLE,
+                                    "server shutting down; reconnect with after_sequence");
+            if (std::chrono::duration<double>(std::chrono::steady_clock::now() - last_write).count() >=
+                ctx_.limits.heartbeat_s) {
                 v1::JobEvent hb;
                 hb.set_time_unix_ms(NowUnixMs());
                 hb.mutable_heartbeat();
@@ -398,13 +437,15 @@ public:
         }
     }
 
-    grpc::Status StreamJobLog(grpc::ServerContext* sc, const v1::StreamJobLogRequest* req, grpc::ServerWriter<v1::LogChunk>* writer) override {
+    grpc::Status StreamJobLog(grpc::ServerContext* sc, const v1::StreamJobLogRequest* req,
+                              grpc::ServerWriter<v1::LogChunk>* writer) override {
         GL_AUTH(principal);
         auto job = OwnedJob(*ctx_.store, principal, req->name(), "name");
         if (!job.ok()) return ToGrpc(job.status());
         const int64_t id = *ParseJobName(req->name(), "name");
         int attempt = req->attempt() > 0 ? req->attempt() : job->attempt();
-        if (attempt > job->attempt()) return ToGrpc(absl::OutOfRangeError(StrCat("attempt ", attempt, ": the job has had ", job->attempt())));
+        if (attempt > job->attempt())
+            return ToGrpc(absl::OutOfRangeError(StrCat("attempt ", attempt, ": the job has had ", job->attempt())));
         fs::path path = ctx_.runner->LogPath(id, attempt);
         int64_t offset = std::max<int64_t>(0, req->offset());
         while (true) {
@@ -427,7 +468,7 @@ public:
             }
             auto now_job = ctx_.store->GetJob(id);
             bool attempt_over = !now_job.ok() || now_job->attempt() != attempt || IsTerminal(now_job->state()) ||
-                                now_job->state() == v1::PAUSED || now_job->state() == v1::QUEUED;
+                now_job->state() == v1::PAUSED || now_job->state() == v1::QUEUED;
             if (!req->follow() || attempt_over) return grpc::Status::OK;
             if ((ctx_.draining && ctx_.draining->load()) || ctx_.runner->stopping())
                 return grpc::Status(grpc::StatusCode::UNAVAILABLE, "server shutting down; reconnect at the offset");
@@ -465,16 +506,23 @@ StatusOr<Auth> Auth::FromTokensFile(const fs::path& path) {
         std::string token, principal, extra;
         ss >> token >> principal;
         if (token.empty() || principal.empty() || (ss >> extra))
-            return absl::InvalidArgumentError(StrCat("--tokens '", path.string(), "' line ", n, ": expected 'TOKEN PRINCIPAL'"));
-        if (token.size() < 16) return absl::InvalidArgumentError(StrCat("--tokens '", path.string(), "' line ", n, ": tokens must have at least 16 characters"));
+            return absl::InvalidArgumentError(
+                StrCat("--tokens '", path.string(), "' line ", n, ": expected 'TOKEN PRINCIPAL'"));
+        if (token.size() < 16)
+            return absl::InvalidArgumentError(
+                StrCat("--tokens '", path.string(), "' line ", n, ": tokens must have at least 16 characters"));
         a.principals[token] = principal;
     }
     if (a.principals.empty()) return absl::InvalidArgumentError(StrCat("--tokens '", path.string(), "': no tokens"));
     return a;
 }
 
-std::unique_ptr<v1::Blobs::Service> MakeBlobsService(ServiceContext& ctx) { return std::make_unique<BlobsService>(ctx); }
-std::unique_ptr<v1::Captures::Service> MakeCapturesService(ServiceContext& ctx) { return std::make_unique<CapturesService>(ctx); }
+std::unique_ptr<v1::Blobs::Service> MakeBlobsService(ServiceContext& ctx) {
+    return std::make_unique<BlobsService>(ctx);
+}
+std::unique_ptr<v1::Captures::Service> MakeCapturesService(ServiceContext& ctx) {
+    return std::make_unique<CapturesService>(ctx);
+}
 std::unique_ptr<v1::Jobs::Service> MakeJobsService(ServiceContext& ctx) { return std::make_unique<JobsService>(ctx); }
 
 }  // namespace groomlight::server

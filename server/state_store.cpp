@@ -19,9 +19,18 @@ public:
     Status ok() const {
         return rc_ == SQLITE_OK ? Status() : absl::InternalError(StrCat("sqlite prepare: ", sqlite3_errmsg(db_)));
     }
-    Stmt& Bind(int i, int64_t v) { sqlite3_bind_int64(st_, i, v); return *this; }
-    Stmt& Bind(int i, const std::string& v) { sqlite3_bind_text(st_, i, v.data(), int(v.size()), SQLITE_TRANSIENT); return *this; }
-    Stmt& BindBlob(int i, const std::string& v) { sqlite3_bind_blob(st_, i, v.data(), int(v.size()), SQLITE_TRANSIENT); return *this; }
+    Stmt& Bind(int i, int64_t v) {
+        sqlite3_bind_int64(st_, i, v);
+        return *this;
+    }
+    Stmt& Bind(int i, const std::string& v) {
+        sqlite3_bind_text(st_, i, v.data(), int(v.size()), SQLITE_TRANSIENT);
+        return *this;
+    }
+    Stmt& BindBlob(int i, const std::string& v) {
+        sqlite3_bind_blob(st_, i, v.data(), int(v.size()), SQLITE_TRANSIENT);
+        return *this;
+    }
     /// SQLITE_ROW -> true, SQLITE_DONE -> false, else an error (busy past the timeout: UNAVAILABLE).
     StatusOr<bool> Step() {
         int rc = sqlite3_step(st_);
@@ -47,9 +56,15 @@ private:
 // BEGIN IMMEDIATE ... COMMIT, rolled back unless Commit() ran.
 class Transaction {
 public:
-    explicit Transaction(sqlite3* db) : db_(db) { rc_ = sqlite3_exec(db, "BEGIN IMMEDIATE", nullptr, nullptr, nullptr); }
-    ~Transaction() { if (rc_ == SQLITE_OK && !done_) sqlite3_exec(db_, "ROLLBACK", nullptr, nullptr, nullptr); }
-    Status begun() const { return rc_ == SQLITE_OK ? Status() : absl::UnavailableError(StrCat("job store: ", sqlite3_errmsg(db_))); }
+    explicit Transaction(sqlite3* db) : db_(db) {
+        rc_ = sqlite3_exec(db, "BEGIN IMMEDIATE", nullptr, nullptr, nullptr);
+    }
+    ~Transaction() {
+        if (rc_ == SQLITE_OK && !done_) sqlite3_exec(db_, "ROLLBACK", nullptr, nullptr, nullptr);
+    }
+    Status begun() const {
+        return rc_ == SQLITE_OK ? Status() : absl::UnavailableError(StrCat("job store: ", sqlite3_errmsg(db_)));
+    }
     Status Commit() {
         done_ = true;
         if (sqlite3_exec(db_, "COMMIT", nullptr, nullptr, nullptr) != SQLITE_OK)
@@ -87,7 +102,8 @@ constexpr int kSchemaVersion = 1;
 }  // namespace
 
 int64_t NowUnixMs() {
-    return std::chrono::duration_cast<std::chrono::milliseconds>(std::chrono::system_clock::now().time_since_epoch()).count();
+    return std::chrono::duration_cast<std::chrono::milliseconds>(std::chrono::system_clock::now().time_since_epoch())
+        .count();
 }
 
 bool IsTerminal(v1::State s) { return s == v1::SUCCEEDED || s == v1::FAILED || s == v1::CANCELLED; }
@@ -98,7 +114,8 @@ StatusOr<int64_t> ParseJobName(const std::string& name, const std::string& field
         return absl::InvalidArgumentError(StrCat(field, ": '", name, "' is not a job name (jobs/{id})"));
     int64_t id = 0;
     for (size_t i = prefix.size(); i < name.size(); ++i) {
-        if (name[i] < '0' || name[i] > '9') return absl::InvalidArgumentError(StrCat(field, ": '", name, "' is not a job name (jobs/{id})"));
+        if (name[i] < '0' || name[i] > '9')
+            return absl::InvalidArgumentError(StrCat(field, ": '", name, "' is not a job name (jobs/{id})"));
         id = id * 10 + (name[i] - '0');
     }
     return id;
@@ -106,7 +123,8 @@ StatusOr<int64_t> ParseJobName(const std::string& name, const std::string& field
 
 StatusOr<std::unique_ptr<StateStore>> StateStore::Open(const std::filesystem::path& file) {
     sqlite3* db = nullptr;
-    if (sqlite3_open_v2(file.c_str(), &db, SQLITE_OPEN_READWRITE | SQLITE_OPEN_CREATE | SQLITE_OPEN_FULLMUTEX, nullptr) != SQLITE_OK) {
+    if (sqlite3_open_v2(file.c_str(), &db, SQLITE_OPEN_READWRITE | SQLITE_OPEN_CREATE | SQLITE_OPEN_FULLMUTEX,
+                        nullptr) != SQLITE_OK) {
         std::string msg = db ? sqlite3_errmsg(db) : "out of memory";
         sqlite3_close(db);
         return absl::UnavailableError(StrCat("job store '", file.string(), "': ", msg));
@@ -121,7 +139,9 @@ StatusOr<std::unique_ptr<StateStore>> StateStore::Open(const std::filesystem::pa
         Stmt q(db, "PRAGMA quick_check");
         GROOMLIGHT_RETURN_IF_ERROR(q.ok());
         GROOMLIGHT_ASSIGN_OR_RETURN(bool row, q.Step());
-        if (!row || q.Blob(0) != "ok") return absl::DataLossError(StrCat("job store '", file.string(), "' fails its integrity check: ", row ? q.Blob(0) : ""));
+        if (!row || q.Blob(0) != "ok")
+            return absl::DataLossError(
+                StrCat("job store '", file.string(), "' fails its integrity check: ", row ? q.Blob(0) : ""));
     }
     Stmt v(db, "PRAGMA user_version");
     GROOMLIGHT_RETURN_IF_ERROR(v.ok());
@@ -129,7 +149,8 @@ StatusOr<std::unique_ptr<StateStore>> StateStore::Open(const std::filesystem::pa
     int64_t version = has ? v.Int(0) : 0;
     if (version > kSchemaVersion)
         return absl::FailedPreconditionError(StrCat("job store '", file.string(), "' has schema version ", version,
-                                                    ", newer than this groomlightd (", kSchemaVersion, "): upgrade groomlightd"));
+                                                    ", newer than this groomlightd (", kSchemaVersion,
+                                                    "): upgrade groomlightd"));
     GROOMLIGHT_RETURN_IF_ERROR(s->Exec(
         "CREATE TABLE IF NOT EXISTS captures(owner TEXT NOT NULL, name TEXT NOT NULL, capture BLOB NOT NULL,"
         " PRIMARY KEY(owner, name));"
@@ -173,7 +194,8 @@ StatusOr<v1::Capture> StateStore::GetCapture(const std::string& owner, const std
     return Parse<v1::Capture>(st.Blob(0), "capture");
 }
 
-StatusOr<std::vector<v1::Capture>> StateStore::ListCaptures(const std::string& owner, const std::string& after, int limit) {
+StatusOr<std::vector<v1::Capture>> StateStore::ListCaptures(const std::string& owner, const std::string& after,
+                                                            int limit) {
     std::lock_guard lock(mu_);
     Stmt st(db_, "SELECT capture FROM captures WHERE owner = ? AND name > ? ORDER BY name LIMIT ?");
     GROOMLIGHT_RETURN_IF_ERROR(st.ok());
@@ -193,7 +215,11 @@ StatusOr<int> StateStore::ActiveJobsOnCapture(const std::string& owner, const st
     std::lock_guard lock(mu_);
     Stmt st(db_, "SELECT COUNT(*) FROM jobs WHERE owner = ? AND capture = ? AND state NOT IN (?, ?, ?)");
     GROOMLIGHT_RETURN_IF_ERROR(st.ok());
-    st.Bind(1, owner).Bind(2, name).Bind(3, int64_t(v1::SUCCEEDED)).Bind(4, int64_t(v1::FAILED)).Bind(5, int64_t(v1::CANCELLED));
+    st.Bind(1, owner)
+        .Bind(2, name)
+        .Bind(3, int64_t(v1::SUCCEEDED))
+        .Bind(4, int64_t(v1::FAILED))
+        .Bind(5, int64_t(v1::CANCELLED));
     GROOMLIGHT_ASSIGN_OR_RETURN(bool row, st.Step());
     return row ? int(st.Int(0)) : 0;
 }
@@ -239,7 +265,10 @@ StatusOr<v1::Job> StateStore::CreateJob(v1::Job job, const std::string& request_
     GROOMLIGHT_RETURN_IF_ERROR(ins.ok());
     ins.Bind(1, job.owner());
     if (!request_id.empty()) ins.Bind(2, request_id);
-    ins.Bind(3, job.spec().capture()).Bind(4, int64_t(job.state())).Bind(5, int64_t(job.spec().priority())).BindBlob(6, std::string());
+    ins.Bind(3, job.spec().capture())
+        .Bind(4, int64_t(job.state()))
+        .Bind(5, int64_t(job.spec().priority()))
+        .BindBlob(6, std::string());
     GROOMLIGHT_RETURN_IF_ERROR(ins.Step().status());
     int64_t id = sqlite3_last_insert_rowid(db_);
     job.set_name(StrCat("jobs/", id));
@@ -272,13 +301,17 @@ Status StateStore::UpdateJob(const v1::Job& job, std::vector<v1::JobEvent> event
     GROOMLIGHT_RETURN_IF_ERROR(tx.begun());
     Stmt up(db_, "UPDATE jobs SET state = ?, priority = ?, job = ? WHERE id = ?");
     GROOMLIGHT_RETURN_IF_ERROR(up.ok());
-    up.Bind(1, int64_t(job.state())).Bind(2, int64_t(job.spec().priority())).BindBlob(3, job.SerializeAsString()).Bind(4, id);
+    up.Bind(1, int64_t(job.state()))
+        .Bind(2, int64_t(job.spec().priority()))
+        .BindBlob(3, job.SerializeAsString())
+        .Bind(4, id);
     GROOMLIGHT_RETURN_IF_ERROR(up.Step().status());
     GROOMLIGHT_RETURN_IF_ERROR(AppendEvents(id, events));
     return tx.Commit();
 }
 
-StatusOr<std::vector<v1::Job>> StateStore::ListJobs(const std::string& owner, int64_t after_id, int limit, v1::State state) {
+StatusOr<std::vector<v1::Job>> StateStore::ListJobs(const std::string& owner, int64_t after_id, int limit,
+                                                    v1::State state) {
     std::lock_guard lock(mu_);
     Stmt st(db_, "SELECT job FROM jobs WHERE owner = ? AND id > ? AND (? = 0 OR state = ?) ORDER BY id LIMIT ?");
     GROOMLIGHT_RETURN_IF_ERROR(st.ok());

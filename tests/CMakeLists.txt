@@ -34,3 +34,7 @@ groomlight_add_gtest(groomlight_stage2_small_tests SOURCES stage2_small_test.cpp
 # Every include between core modules is one docs/architecture.md allows.
 add_test(NAME groomlight_architecture COMMAND python3 ${CMAKE_SOURCE_DIR}/tests/check_architecture.py ${CMAKE_SOURCE_DIR})
 set_tests_properties(groomlight_architecture PROPERTIES LABELS unit)
+
+# No function longer than a screen or two (100 lines).
+add_test(NAME groomlight_function_lengths COMMAND python3 ${CMAKE_SOURCE_DIR}/tests/function_lengths.py ${CMAKE_SOURCE_DIR})
+set_tests_properties(groomlight_function_lengths PROPERTIES LABELS unit)

@@ -128,7 +128,8 @@ TEST(Cli, RenderWritesExrWithAlphaAndPng) {
     std::filesystem::create_directories(dir);
     Result r = RunCli("render --quiet --strands " + kData + "/sintel/sintel_hair_16pt.tfx --head " + kData +
                       "/sintel/head.obj --width 48 --height 40 --spp 2 --bounces 2 --eye 0.25 1.62 0.45 "
-                      "--target 0 1.55 0 -o " + (dir / "r.exr").string() + " --png " + (dir / "r.png").string());
+                      "--target 0 1.55 0 -o " +
+                      (dir / "r.exr").string() + " --png " + (dir / "r.png").string());
     ASSERT_EQ(r.code, 0) << r.out;
     EXPECT_TRUE(std::filesystem::exists(dir / "r.png"));
     Result bad = RunCli("render --strands " + kData + "/sintel/sintel_hair_16pt.tfx --bounces 0 -o x.exr");
@@ -143,12 +144,14 @@ TEST(Cli, RenderSumsItsLightsAndTurnsATurntable) {
     auto dir = std::filesystem::path(GROOMLIGHT_TEST_OUTPUT) / "cli" / "lights";
     std::filesystem::remove_all(dir);
     std::filesystem::create_directories(dir);
-    const std::string base = "render --quiet --strands " + kData + "/sintel/sintel_hair_16pt.tfx --width 40 --height 32 --spp 2 "
-                             "--bounces 3 --eye 0.25 1.62 0.45 --target 0 1.55 0 ";
+    const std::string base = "render --quiet --strands " + kData +
+        "/sintel/sintel_hair_16pt.tfx --width 40 --height 32 --spp 2 "
+        "--bounces 3 --eye 0.25 1.62 0.45 --target 0 1.55 0 ";
     const std::string a = "--light 0.5 2 1", b = "--light -0.5 1.8 0.8";
     ASSERT_EQ(RunCli(base + a + " -o " + (dir / "a.exr").string()).code, 0);
     ASSERT_EQ(RunCli(base + b + " --light-intensity 0.5 0.2 1 -o " + (dir / "b.exr").string()).code, 0);
-    Result both = RunCli(base + a + " " + b + " --light-intensity 1 1 1 --light-intensity 0.5 0.2 1 -o " + (dir / "ab.exr").string());
+    Result both = RunCli(base + a + " " + b + " --light-intensity 1 1 1 --light-intensity 0.5 0.2 1 -o " +
+                         (dir / "ab.exr").string());
     ASSERT_EQ(both.code, 0) << both.out;
     EXPECT_NE(both.out.find("2 point light(s)"), std::string::npos) << both.out;
     auto ia = groomlight::capture::ReadImage(dir / "a.exr"), ib = groomlight::capture::ReadImage(dir / "b.exr"),
@@ -163,15 +166,18 @@ TEST(Cli, RenderSumsItsLightsAndTurnsATurntable) {
     }
     EXPECT_GT(peak, 0);
     EXPECT_LE(worst, 1e-5 * peak);
-    Result mismatch = RunCli(base + a + " " + b + " --light-intensity 1 1 1 --light-intensity 1 1 1 --light-intensity 1 1 1 -o x.exr");
+    Result mismatch = RunCli(base + a + " " + b +
+                             " --light-intensity 1 1 1 --light-intensity 1 1 1 --light-intensity 1 1 1 -o x.exr");
     EXPECT_EQ(mismatch.code, 2) << mismatch.out;
     EXPECT_NE(mismatch.out.find("--light-intensity"), std::string::npos) << mismatch.out;
 
-    Result turn = RunCli(base + a + " --turntable 3 -o " + (dir / "t.exr").string() + " --png " + (dir / "t_%02d.png").string());
+    Result turn =
+        RunCli(base + a + " --turntable 3 -o " + (dir / "t.exr").string() + " --png " + (dir / "t_%02d.png").string());
     ASSERT_EQ(turn.code, 0) << turn.out;
     for (const char* f : {"t_0000.exr", "t_0001.exr", "t_0002.exr", "t_00.png", "t_01.png", "t_02.png"})
         EXPECT_TRUE(std::filesystem::exists(dir / f)) << f;
-    auto t0 = groomlight::capture::ReadImage(dir / "t_0000.exr"), t1 = groomlight::capture::ReadImage(dir / "t_0001.exr");
+    auto t0 = groomlight::capture::ReadImage(dir / "t_0000.exr"),
+         t1 = groomlight::capture::ReadImage(dir / "t_0001.exr");
     ASSERT_TRUE(t0.ok() && t1.ok());
     EXPECT_EQ(t0->pixels, ia->pixels);
     EXPECT_NE(t1->pixels, t0->pixels);
@@ -183,8 +189,10 @@ TEST(Cli, TurntableMp4WhenFfmpegIsInstalled) {
     auto dir = std::filesystem::path(GROOMLIGHT_TEST_OUTPUT) / "cli" / "mp4";
     std::filesystem::remove_all(dir);
     std::filesystem::create_directories(dir);
-    Result r = RunCli("render --quiet --strands " + kData + "/sintel/sintel_hair_16pt.tfx --width 32 --height 32 --spp 1 --bounces 1 "
-                      "--eye 0.25 1.62 0.45 --target 0 1.55 0 --turntable 4 -o " + (dir / "t.exr").string() + " --mp4 " + (dir / "t.mp4").string());
+    Result r = RunCli("render --quiet --strands " + kData +
+                      "/sintel/sintel_hair_16pt.tfx --width 32 --height 32 --spp 1 --bounces 1 "
+                      "--eye 0.25 1.62 0.45 --target 0 1.55 0 --turntable 4 -o " +
+                      (dir / "t.exr").string() + " --mp4 " + (dir / "t.mp4").string());
     ASSERT_EQ(r.code, 0) << r.out;
     for (const char* f : {"t_0000.png", "t_0003.png"}) EXPECT_TRUE(std::filesystem::exists(dir / f)) << f;
     if (std::system("command -v ffmpeg > /dev/null 2>&1") != 0) {
@@ -230,10 +238,13 @@ namespace {
 TEST(Cli, FitLocalThenRenderWithTheAssets) {
     auto root = std::filesystem::path(GROOMLIGHT_TEST_OUTPUT) / "cli";
     auto cap = root / "fit_tiny", assets = root / "fit_tiny_assets";
-    Result s = RunCli("synth --preset tiny --quiet --overwrite --set render/train_spp=4 --set render/truth_spp=8 --out " + cap.string());
+    Result s =
+        RunCli("synth --preset tiny --quiet --overwrite --set render/train_spp=4 --set render/truth_spp=8 --out " +
+               cap.string());
     ASSERT_EQ(s.code, 0) << s.out;
     std::filesystem::remove_all(assets);
-    Result fitted = RunCli("fit --local " + cap.string() + " -o " + assets.string() + " --iterations 30 --variant nocorr");
+    Result fitted =
+        RunCli("fit --local " + cap.string() + " -o " + assets.string() + " --iterations 30 --variant nocorr");
     ASSERT_EQ(fitted.code, 0) << fitted.out;
     EXPECT_NE(fitted.out.find("stage 1 ["), std::string::npos) << "progress bar: " << fitted.out;
     EXPECT_NE(fitted.out.find("held-out PSNR"), std::string::npos) << fitted.out;
@@ -245,18 +256,23 @@ TEST(Cli, FitLocalThenRenderWithTheAssets) {
     EXPECT_TRUE(std::filesystem::exists(root / "fit_tiny.exr"));
     // The capture's strands given as another groom (the same topology) render exactly as the
     // capture's own.
-    Result same = RunCli("render --capture " + cap.string() + " --camera cam00 --assets " + assets.string() + " --strands " +
-                         (cap / "hair.hair").string() + " --spp 4 --quiet -o " + (root / "fit_tiny_same.exr").string());
+    Result same =
+        RunCli("render --capture " + cap.string() + " --camera cam00 --assets " + assets.string() + " --strands " +
+               (cap / "hair.hair").string() + " --spp 4 --quiet -o " + (root / "fit_tiny_same.exr").string());
     ASSERT_EQ(same.code, 0) << same.out;
-    auto own = groomlight::capture::ReadImage(root / "fit_tiny.exr"), given = groomlight::capture::ReadImage(root / "fit_tiny_same.exr");
+    auto own = groomlight::capture::ReadImage(root / "fit_tiny.exr"),
+         given = groomlight::capture::ReadImage(root / "fit_tiny_same.exr");
     ASSERT_TRUE(own.ok() && given.ok());
     EXPECT_EQ(own->pixels, given->pixels);
     // A strand sequence: every frame rendered, numbered like its file.
     std::filesystem::create_directories(root / "frames");
     for (const char* name : {"0000.data", "0001.data"})
-        ASSERT_EQ(RunCli("strands convert " + (cap / "hair.hair").string() + " " + (root / "frames" / name).string()).code, 0);
-    Result seq = RunCli("render --capture " + cap.string() + " --camera cam00 --assets " + assets.string() + " --strands '" +
-                        (root / "frames").string() + "/%04d.data' --spp 4 --quiet -o " + (root / "seq.exr").string());
+        ASSERT_EQ(
+            RunCli("strands convert " + (cap / "hair.hair").string() + " " + (root / "frames" / name).string()).code,
+            0);
+    Result seq =
+        RunCli("render --capture " + cap.string() + " --camera cam00 --assets " + assets.string() + " --strands '" +
+               (root / "frames").string() + "/%04d.data' --spp 4 --quiet -o " + (root / "seq.exr").string());
     ASSERT_EQ(seq.code, 0) << seq.out;
     for (const char* file : {"seq_0000.exr", "seq_0001.exr"}) {
         auto frame = groomlight::capture::ReadImage(root / file);
@@ -274,14 +290,19 @@ TEST(Cli, FitLocalThenRenderWithTheAssets) {
         ASSERT_TRUE(x.ok() && y.ok()) << f;
         EXPECT_EQ(x->pixels, y->pixels) << f;
     }
-    auto read_json = [](const std::filesystem::path& p) { std::ifstream in(p); return nlohmann::json::parse(in); };
-    nlohmann::json orig = read_json(assets / "appearance.json"), round = read_json(root / "edit_same" / "appearance.json");
+    auto read_json = [](const std::filesystem::path& p) {
+        std::ifstream in(p);
+        return nlohmann::json::parse(in);
+    };
+    nlohmann::json orig = read_json(assets / "appearance.json"),
+                   round = read_json(root / "edit_same" / "appearance.json");
     for (const char* k : {"beta_m", "beta_n", "alpha_degrees", "eta"})
         EXPECT_NEAR(double(round["stage1"][k]), double(orig["stage1"][k]), 1e-12) << k;
     EXPECT_EQ(RunCli("edit --assets " + assets.string() + " -o " + assets.string()).code, 2);
     // A parameter edit: that parameter, and a different render.
     std::filesystem::remove_all(root / "edit_bm");
-    Result bm = RunCli("edit --assets " + assets.string() + " -o " + (root / "edit_bm").string() + " --set beta_m=0.2 --residual drop");
+    Result bm = RunCli("edit --assets " + assets.string() + " -o " + (root / "edit_bm").string() +
+                       " --set beta_m=0.2 --residual drop");
     ASSERT_EQ(bm.code, 0) << bm.out;
     nlohmann::json edited = read_json(root / "edit_bm" / "appearance.json");
     EXPECT_NEAR(double(edited["stage1"]["beta_m"]), 0.2, 1e-12);
@@ -295,25 +316,30 @@ TEST(Cli, FitLocalThenRenderWithTheAssets) {
     // A strand-selection recolour: kept per strand in the bundle, rendered, carried by later edits.
     std::filesystem::remove_all(root / "edit_ids");
     std::filesystem::remove_all(root / "edit_ids_again");
-    Result ids = RunCli("edit --assets " + assets.string() + " -o " + (root / "edit_ids").string() + " --strand-ids 0-40 --rgb 0.9 0.2 0.1 --capture " +
-                        cap.string());
+    Result ids = RunCli("edit --assets " + assets.string() + " -o " + (root / "edit_ids").string() +
+                        " --strand-ids 0-40 --rgb 0.9 0.2 0.1 --capture " + cap.string());
     ASSERT_EQ(ids.code, 0) << ids.out;
     EXPECT_NE(ids.out.find("41 strands selected"), std::string::npos) << ids.out;
     EXPECT_TRUE(std::filesystem::exists(root / "edit_ids" / "strand_absorption.json"));
-    Result rids = RunCli("render --capture " + cap.string() + " --camera cam00 --assets " + (root / "edit_ids").string() +
-                         " --spp 4 --quiet -o " + (root / "fit_tiny_ids.exr").string());
+    Result rids = RunCli("render --capture " + cap.string() + " --camera cam00 --assets " +
+                         (root / "edit_ids").string() + " --spp 4 --quiet -o " + (root / "fit_tiny_ids.exr").string());
     ASSERT_EQ(rids.code, 0) << rids.out;
     auto iids = groomlight::capture::ReadImage(root / "fit_tiny_ids.exr");
     ASSERT_TRUE(iids.ok());
     EXPECT_NE(iids->pixels, own->pixels);
-    ASSERT_EQ(RunCli("edit --assets " + (root / "edit_ids").string() + " -o " + (root / "edit_ids_again").string()).code, 0);
+    ASSERT_EQ(
+        RunCli("edit --assets " + (root / "edit_ids").string() + " -o " + (root / "edit_ids_again").string()).code, 0);
     EXPECT_TRUE(std::filesystem::exists(root / "edit_ids_again" / "strand_absorption.json"));
-    EXPECT_EQ(RunCli("edit --assets " + assets.string() + " -o " + (root / "edit_bad").string() + " --strand-ids 0-5 --capture " + cap.string()).code, 2);
+    EXPECT_EQ(RunCli("edit --assets " + assets.string() + " -o " + (root / "edit_bad").string() +
+                     " --strand-ids 0-5 --capture " + cap.string())
+                  .code,
+              2);
     // pbrt-v4 export of the fit (its grammar is tested in core/pbrt): one curve per strand.
     Result e = RunCli("export pbrt --assets " + assets.string() + " --capture " + cap.string() + " --materials 3 -o " +
                       (root / "pbrt" / "tiny.pbrt").string());
     ASSERT_EQ(e.code, 0) << e.out;
-    for (const char* file : {"tiny.pbrt", "tiny_sigma_a.exr", "tiny_rotation.exr"}) EXPECT_TRUE(std::filesystem::exists(root / "pbrt" / file)) << file;
+    for (const char* file : {"tiny.pbrt", "tiny_sigma_a.exr", "tiny_rotation.exr"})
+        EXPECT_TRUE(std::filesystem::exists(root / "pbrt" / file)) << file;
     std::ifstream scene(root / "pbrt" / "tiny.pbrt");
     size_t curves = 0, materials = 0;
     for (std::string line; std::getline(scene, line);) {
@@ -332,7 +358,8 @@ TEST(Cli, FitLocalThenRenderWithTheAssets) {
     EXPECT_GT(report["frames"].size(), 0u);
     EXPECT_TRUE(report["frames"][0].contains("truth_floor"));
     EXPECT_GT(double(report["mean"]["score"]["psnr_db"]), 10.0);
-    Result table = RunCli("eval --capture " + cap.string() + " --assets " + (root / "edit_bm").string() + " --spp 4 --quiet");
+    Result table =
+        RunCli("eval --capture " + cap.string() + " --assets " + (root / "edit_bm").string() + " --spp 4 --quiet");
     ASSERT_EQ(table.code, 0) << table.out;
     EXPECT_NE(table.out.find("floor: truth"), std::string::npos) << table.out;
     EXPECT_EQ(RunCli("eval --capture " + cap.string() + " --assets " + assets.string() + " --split held").code, 2);

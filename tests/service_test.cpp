@@ -67,8 +67,9 @@ public:
     bool Start() {
         fs::path port_file = state_.string() + ".port";
         fs::remove(port_file);
-        std::vector<std::string> args = {GROOMLIGHTD, "--state-dir", state_.string(), "--listen", listen_, "--port-file",
-                                         port_file.string(), "--log-level", "warn", "--checkpoint-every", "10"};
+        std::vector<std::string> args = {
+            GROOMLIGHTD,        "--state-dir", state_.string(), "--listen",           listen_, "--port-file",
+            port_file.string(), "--log-level", "warn",          "--checkpoint-every", "10"};
         for (auto& e : extra_) args.push_back(e);
         std::vector<char*> argv;
         for (auto& a : args) argv.push_back(a.data());
@@ -86,7 +87,11 @@ public:
                 return true;
             }
             int status = 0;
-            if (waitpid(pid_, &status, WNOHANG) == pid_) { exit_code_ = WIFEXITED(status) ? WEXITSTATUS(status) : 128; pid_ = 0; return false; }
+            if (waitpid(pid_, &status, WNOHANG) == pid_) {
+                exit_code_ = WIFEXITED(status) ? WEXITSTATUS(status) : 128;
+                pid_ = 0;
+                return false;
+            }
             std::this_thread::sleep_for(std::chrono::milliseconds(20));
         }
         return false;
@@ -142,7 +147,8 @@ fs::path FreshState(const std::string& name) {
     return p;
 }
 
-v1::JobSpec Spec(const std::string& capture, v1::Stage stage, const std::string& config, const std::string& depends = "") {
+v1::JobSpec Spec(const std::string& capture, v1::Stage stage, const std::string& config,
+                 const std::string& depends = "") {
     v1::JobSpec s;
     s.set_capture(capture);
     s.set_stage(stage);
@@ -156,12 +162,14 @@ const char* kQuickConfig =
 const char* kLongConfig = R"({"iterations": 400, "validate_every": 0, "patience": 0})";
 
 // Waits until `pred(job)` or the timeout.
-StatusOr<v1::Job> WaitFor(client::ServiceClient& c, const std::string& name, const std::function<bool(const v1::Job&)>& pred, double timeout_s = 60) {
+StatusOr<v1::Job> WaitFor(client::ServiceClient& c, const std::string& name,
+                          const std::function<bool(const v1::Job&)>& pred, double timeout_s = 60) {
     auto t0 = Clock::now();
     while (true) {
         auto j = c.GetJob(name);
         if (!j.ok() || pred(*j)) return j;
-        if (std::chrono::duration<double>(Clock::now() - t0).count() > timeout_s) return absl::DeadlineExceededError("timed out: " + j->DebugString());
+        if (std::chrono::duration<double>(Clock::now() - t0).count() > timeout_s)
+            return absl::DeadlineExceededError("timed out: " + j->DebugString());
         std::this_thread::sleep_for(std::chrono::milliseconds(50));
     }
 }
@@ -238,7 +246,8 @@ TEST(Service, UploadFitWatchDownloadMatchesALocalFit) {
         ASSERT_TRUE(done.ok()) << done.status();
         ASSERT_EQ(done->state(), v1::SUCCEEDED) << done->DebugString();
         EXPECT_GT(progress, 0);
-        for (size_t i = 0; i < seqs.size(); ++i) ASSERT_EQ(seqs[i], int64_t(i + 1)) << "events numbered 1, 2, ... without gaps";
+        for (size_t i = 0; i < seqs.size(); ++i)
+            ASSERT_EQ(seqs[i], int64_t(i + 1)) << "events numbered 1, 2, ... without gaps";
     }
     auto final_job = c.GetJob(j2->name());
     ASSERT_TRUE(final_job.ok());
@@ -274,7 +283,7 @@ TEST(Service, InterruptedUploadResumesAndBadDigestsAreRejected) {
     { std::ofstream(file, std::ios::binary) << bytes; }
     ContentDigest dg = DigestOfBytes(bytes);
     std::string resource = "uploads/abc-1/blobs/" + dg.hash + "/" + std::to_string(dg.size);
-    {   // 1.5 MiB, then the stream ends without finish_write (as a dropped connection would).
+    {  // 1.5 MiB, then the stream ends without finish_write (as a dropped connection would).
         auto ctx = c.Context();
         v1::WriteResponse resp;
         auto w = c.blobs().Write(ctx.get(), &resp);
@@ -297,7 +306,7 @@ TEST(Service, InterruptedUploadResumesAndBadDigestsAreRejected) {
     ASSERT_TRUE(c.blobs().QueryWriteStatus(qc.get(), q, &qs).ok());
     EXPECT_EQ(qs.committed_size(), (1 << 20) + (1 << 19));
     EXPECT_FALSE(qs.complete());
-    {   // A wrong write_offset is refused.
+    {  // A wrong write_offset is refused.
         auto ctx = c.Context();
         v1::WriteResponse resp;
         auto w = c.blobs().Write(ctx.get(), &resp);
@@ -309,7 +318,7 @@ TEST(Service, InterruptedUploadResumesAndBadDigestsAreRejected) {
         w->WritesDone();
         EXPECT_EQ(w->Finish().error_code(), grpc::StatusCode::INVALID_ARGUMENT);
     }
-    {   // Continue from the committed size and finish: the stored blob's digest matches.
+    {  // Continue from the committed size and finish: the stored blob's digest matches.
         auto ctx = c.Context();
         v1::WriteResponse resp;
         auto w = c.blobs().Write(ctx.get(), &resp);
@@ -414,7 +423,9 @@ TEST(Service, CancelInEveryState) {
     // One stage-1 worker: `running` holds it, so `queued` waits.
     auto running = c.CreateJob(Spec(cap->name(), v1::STAGE_1, kLongConfig), "");
     ASSERT_TRUE(running.ok());
-    ASSERT_TRUE(WaitFor(c, running->name(), [](const v1::Job& j) { return j.state() == v1::RUNNING && j.progress().iteration() > 0; }).ok());
+    ASSERT_TRUE(WaitFor(c, running->name(), [](const v1::Job& j) {
+                    return j.state() == v1::RUNNING && j.progress().iteration() > 0;
+                }).ok());
     auto queued = c.CreateJob(Spec(cap->name(), v1::STAGE_1, kLongConfig), "");
     auto waiting = c.CreateJob(Spec(cap->name(), v1::STAGE_2, "", running->name()), "");
     auto paused = c.CreateJob(Spec(cap->name(), v1::STAGE_1, kLongConfig), "");
@@ -431,7 +442,8 @@ TEST(Service, CancelInEveryState) {
     auto t0 = Clock::now();
     auto r = c.Control("cancel", running->name());
     ASSERT_TRUE(r.ok());
-    auto ended = WaitFor(c, running->name(), [](const v1::Job& j) { return j.state() == v1::CANCELLED; }, 10);
+    auto ended = WaitFor(
+        c, running->name(), [](const v1::Job& j) { return j.state() == v1::CANCELLED; }, 10);
     ASSERT_TRUE(ended.ok()) << ended.status();
     EXPECT_LT(std::chrono::duration<double>(Clock::now() - t0).count(), 2.0) << "cooperative cancel within 2 s";
     // A finished job cannot be cancelled.
@@ -495,7 +507,8 @@ TEST(Service, TokensAndOwnership) {
     EXPECT_EQ(bob.Control("cancel", job->name()).status().code(), absl::StatusCode::kNotFound);
     EXPECT_EQ(bob.ListJobs(10, "", v1::STATE_UNSPECIFIED)->jobs_size(), 0);
     // Bob cannot fit Alice's capture by naming it either.
-    EXPECT_EQ(bob.CreateJob(Spec(cap->name(), v1::STAGE_1, kQuickConfig), "").status().code(), absl::StatusCode::kInvalidArgument);
+    EXPECT_EQ(bob.CreateJob(Spec(cap->name(), v1::STAGE_1, kQuickConfig), "").status().code(),
+              absl::StatusCode::kInvalidArgument);
     EXPECT_TRUE(alice.GetJob(job->name()).ok());
     // Not on loopback without tokens: refuses to start.
     Daemon open(FreshState("auth-open"), {}, "0.0.0.0:0");
@@ -506,8 +519,10 @@ TEST(Service, TokensAndOwnership) {
 
 // A self-signed certificate for 127.0.0.1 (openssl is one of deploy/install_deps.sh's packages).
 void MakeCertificate(const fs::path& dir, const std::string& name) {
-    std::string cmd = "openssl req -x509 -newkey rsa:2048 -nodes -days 1 -subj /CN=127.0.0.1 -addext subjectAltName=IP:127.0.0.1 -keyout " +
-                      (dir / (name + ".key")).string() + " -out " + (dir / (name + ".crt")).string() + " 2>/dev/null";
+    std::string cmd =
+        "openssl req -x509 -newkey rsa:2048 -nodes -days 1 -subj /CN=127.0.0.1 -addext subjectAltName=IP:127.0.0.1 "
+        "-keyout " +
+        (dir / (name + ".key")).string() + " -out " + (dir / (name + ".crt")).string() + " 2>/dev/null";
     ASSERT_EQ(std::system(cmd.c_str()), 0) << cmd;
 }
 
@@ -518,8 +533,9 @@ TEST(Service, TlsWithTokens) {
     MakeCertificate(kOut / "tls-certs", "other");
     fs::path tokens = kOut / "tls-tokens.txt";
     { std::ofstream(tokens) << "carol-token-0123456789 carol\n"; }
-    Daemon d(state, {"--tokens", tokens.string(), "--tls-cert", (kOut / "tls-certs/server.crt").string(), "--tls-key",
-                     (kOut / "tls-certs/server.key").string()});
+    Daemon d(state,
+             {"--tokens", tokens.string(), "--tls-cert", (kOut / "tls-certs/server.crt").string(), "--tls-key",
+              (kOut / "tls-certs/server.key").string()});
     ASSERT_TRUE(d.Start()) << d.log();
     auto connect = [&](const std::string& ca, const std::string& token) {
         client::ConnectOptions o;
@@ -551,7 +567,8 @@ TEST(Service, Kill9DuringStage1ResumesFromItsCheckpoint) {
     ASSERT_TRUE(cap.ok()) << cap.status();
     auto job = c.CreateJob(Spec(cap->name(), v1::STAGE_1, kLongConfig), "kill9");
     ASSERT_TRUE(job.ok());
-    auto mid = WaitFor(c, job->name(), [](const v1::Job& j) { return j.latest_checkpoint().iteration() >= 30; }, 120);
+    auto mid = WaitFor(
+        c, job->name(), [](const v1::Job& j) { return j.latest_checkpoint().iteration() >= 30; }, 120);
     ASSERT_TRUE(mid.ok()) << mid.status();
     d->Kill(SIGKILL);
     int checkpoint = mid->latest_checkpoint().iteration();
@@ -562,12 +579,14 @@ TEST(Service, Kill9DuringStage1ResumesFromItsCheckpoint) {
     EXPECT_FALSE(second.Start());
     EXPECT_NE(second.exit_code(), 0);
     auto c2 = d->Client();
-    auto done = WaitFor(c2, job->name(), [](const v1::Job& j) { return j.state() == v1::SUCCEEDED || j.state() == v1::FAILED; }, 180);
+    auto done = WaitFor(
+        c2, job->name(), [](const v1::Job& j) { return j.state() == v1::SUCCEEDED || j.state() == v1::FAILED; }, 180);
     ASSERT_TRUE(done.ok()) << done.status();
     ASSERT_EQ(done->state(), v1::SUCCEEDED) << done->DebugString();
     EXPECT_EQ(done->attempt(), 2);
     EXPECT_GE(done->resumed_from_iteration(), checkpoint) << "resumed from its checkpoint, not from zero";
-    std::cerr << "kill -9 at checkpoint " << checkpoint << "; attempt 2 resumed from iteration " << done->resumed_from_iteration() << "\n";
+    std::cerr << "kill -9 at checkpoint " << checkpoint << "; attempt 2 resumed from iteration "
+              << done->resumed_from_iteration() << "\n";
     auto list = c2.ListJobs(100, "", v1::STATE_UNSPECIFIED);
     EXPECT_EQ(list->jobs_size(), 1);
     // The resumed fit ends where an uninterrupted one does.
@@ -588,7 +607,10 @@ TEST(Service, WatchReconnectsWithoutMissingEventsAndStreamsLeaveNothingBehind) {
     auto count = [&](const char* what) {
         if (std::string(what) == "fd") {
             int n = 0;
-            for (auto& e : fs::directory_iterator("/proc/" + std::to_string(d.pid()) + "/fd")) { (void)e; ++n; }
+            for (auto& e : fs::directory_iterator("/proc/" + std::to_string(d.pid()) + "/fd")) {
+                (void)e;
+                ++n;
+            }
             return n;
         }
         std::ifstream in("/proc/" + std::to_string(d.pid()) + "/status");
@@ -612,7 +634,10 @@ TEST(Service, WatchReconnectsWithoutMissingEventsAndStreamsLeaveNothingBehind) {
         int taken = 0;
         bool terminal = false;
         while (taken < 5 && reader->Read(&e)) {
-            if (e.has_heartbeat()) { ++heartbeats; continue; }
+            if (e.has_heartbeat()) {
+                ++heartbeats;
+                continue;
+            }
             if (e.sequence() == 0) continue;  // the snapshot
             seen.push_back(e.sequence());
             ++taken;
@@ -623,9 +648,12 @@ TEST(Service, WatchReconnectsWithoutMissingEventsAndStreamsLeaveNothingBehind) {
         if (terminal) break;
         if (seen.size() > 5000) FAIL() << "runaway watch";
     }
-    for (size_t i = 0; i < seen.size(); ++i) ASSERT_EQ(seen[i], int64_t(i + 1)) << "pieces join without gaps or repeats";
+    for (size_t i = 0; i < seen.size(); ++i)
+        ASSERT_EQ(seen[i], int64_t(i + 1)) << "pieces join without gaps or repeats";
     std::vector<int64_t> all;
-    ASSERT_TRUE(c.Watch(job->name(), [&](const v1::JobEvent& e) { if (e.sequence() > 0) all.push_back(e.sequence()); }).ok());
+    ASSERT_TRUE(c.Watch(job->name(), [&](const v1::JobEvent& e) {
+                     if (e.sequence() > 0) all.push_back(e.sequence());
+                 }).ok());
     EXPECT_EQ(all, seen);
 
     // A quiet stream gets heartbeats: watch a paused job for a second.
@@ -672,7 +700,9 @@ TEST(Service, SigtermDrainsWithinItsBoundAndTheJobResumes) {
     ASSERT_TRUE(cap.ok());
     auto job = c.CreateJob(Spec(cap->name(), v1::STAGE_1, kLongConfig), "");
     ASSERT_TRUE(job.ok());
-    ASSERT_TRUE(WaitFor(c, job->name(), [](const v1::Job& j) { return j.progress().iteration() >= 15; }, 60).ok());
+    ASSERT_TRUE(WaitFor(
+                    c, job->name(), [](const v1::Job& j) { return j.progress().iteration() >= 15; }, 60)
+                    .ok());
     // A watcher is open during the drain; it must end, not hang.
     std::thread watcher([&] {
         auto w = d->Client();
@@ -692,7 +722,8 @@ TEST(Service, SigtermDrainsWithinItsBoundAndTheJobResumes) {
     d = std::make_unique<Daemon>(state);
     ASSERT_TRUE(d->Start()) << d->log();
     auto c2 = d->Client();
-    auto done = WaitFor(c2, job->name(), [](const v1::Job& j) { return IsTerminalState(j.state()); }, 180);
+    auto done = WaitFor(
+        c2, job->name(), [](const v1::Job& j) { return IsTerminalState(j.state()); }, 180);
     ASSERT_TRUE(done.ok()) << done.status();
     EXPECT_EQ(done->state(), v1::SUCCEEDED) << done->DebugString();
     EXPECT_GE(done->resumed_from_iteration(), 15);

@@ -21,7 +21,7 @@ namespace fs = std::filesystem;
 
 // From bench_stability's 5 seeds per level at 64 spp (README, Stability); these tests score at
 // 32 spp, which costs a few tenths of a dB. Lowest level mean: 22.11 dB (light hair, spread 0.24).
-constexpr double kMinPsnrDb = 20.0;            // any case, sRGB PSNR in the hair mask
+constexpr double kMinPsnrDb = 20.0;  // any case, sRGB PSNR in the hair mask
 // 10 degrees of tangent error against exact strands: 23.60 against 25.33 dB (1.7 dB).
 constexpr double kTangentMaxDropDb = 3.0;
 // Fitting back-lit frames too against skipping them: 24.12 against 24.60 dB.
@@ -35,10 +35,12 @@ struct Outcome {
     size_t non_finite = 0;
 };
 
-Outcome RunCase(const std::string& name, const std::vector<std::string>& overrides, const std::string& fit_json = "{}") {
+Outcome RunCase(const std::string& name, const std::vector<std::string>& overrides,
+                const std::string& fit_json = "{}") {
     Outcome out;
     auto config = synth::Preset("tiny");
-    for (const char* o : {"rig/cameras=8", "rig/lights=24", "rig/test_cameras=2", "rig/test_lights=4"}) config = synth::ApplyOverride(*config, o);
+    for (const char* o : {"rig/cameras=8", "rig/lights=24", "rig/test_cameras=2", "rig/test_lights=4"})
+        config = synth::ApplyOverride(*config, o);
     for (const std::string& o : overrides) config = synth::ApplyOverride(*config, o);
     EXPECT_TRUE(config.ok()) << config.status();
     if (!config.ok()) return out;
@@ -68,8 +70,8 @@ Outcome RunCase(const std::string& name, const std::vector<std::string>& overrid
     out.initial_loss = r->initial_loss_mean;
     out.final_loss = r->final_loss_mean;
     out.non_finite = e->non_finite;
-    std::cerr << name << ": held-out " << out.psnr_db << " dB, beta_m " << out.beta_m << " beta_n " << out.beta_n << " eta " << out.eta
-              << ", batch loss " << out.initial_loss << " -> " << out.final_loss << "\n";
+    std::cerr << name << ": held-out " << out.psnr_db << " dB, beta_m " << out.beta_m << " beta_n " << out.beta_n
+              << " eta " << out.eta << ", batch loss " << out.initial_loss << " -> " << out.final_loss << "\n";
     return out;
 }
 
@@ -112,7 +114,8 @@ TEST(Stability, BackLitFramesIncludedStillConverge) {
 }
 
 TEST(Stability, VeryDarkAndVeryLightHair) {
-    Outcome light = RunCase("light_hair", {"appearance/eumelanin=0.25", "appearance/pheomelanin=0.15", "render/bounces=12"});
+    Outcome light =
+        RunCase("light_hair", {"appearance/eumelanin=0.25", "appearance/pheomelanin=0.15", "render/bounces=12"});
     Outcome dark = RunCase("dark_hair", {"appearance/eumelanin=6", "appearance/pheomelanin=0.5"});
     ExpectConverged(light);
     ExpectConverged(dark);

@@ -18,12 +18,23 @@ namespace fs = std::filesystem;
 // A clean tiny capture: homogeneous truth, no perturbation, no noise, no calibration error.
 capture::Capture CleanTiny(const std::string& name, std::initializer_list<const char*> extra = {}) {
     auto config = synth::Preset("tiny");
-    std::vector<const char*> overrides = {
-        "render/train_spp=16", "render/truth_spp=16", "appearance/glint_fraction=0", "appearance/haze_strength=0", "appearance/wisp_sigma=0",
-        "appearance/odd_fraction=0", "appearance/roughness_sigma=0", "appearance/tip_lightening=0",
-        "appearance/beta_m=0.35", "appearance/beta_n=0.45", "appearance/eta=1.55", "appearance/eumelanin=1.6",
-        "imperfection/tangent_degrees=0", "imperfection/light_position_error=0",
-        "imperfection/light_intensity_error=0", "imperfection/photons_per_unit=0", "imperfection/read_noise=0"};
+    std::vector<const char*> overrides = {"render/train_spp=16",
+                                          "render/truth_spp=16",
+                                          "appearance/glint_fraction=0",
+                                          "appearance/haze_strength=0",
+                                          "appearance/wisp_sigma=0",
+                                          "appearance/odd_fraction=0",
+                                          "appearance/roughness_sigma=0",
+                                          "appearance/tip_lightening=0",
+                                          "appearance/beta_m=0.35",
+                                          "appearance/beta_n=0.45",
+                                          "appearance/eta=1.55",
+                                          "appearance/eumelanin=1.6",
+                                          "imperfection/tangent_degrees=0",
+                                          "imperfection/light_position_error=0",
+                                          "imperfection/light_intensity_error=0",
+                                          "imperfection/photons_per_unit=0",
+                                          "imperfection/read_noise=0"};
     for (const char* e : extra) overrides.push_back(e);
     for (const char* o : overrides) config = synth::ApplyOverride(*config, o);
     fs::path dir = fs::path(GROOMLIGHT_TEST_OUTPUT) / "stage1" / name;
@@ -49,19 +60,19 @@ TEST(Stage1Fit, RecoversHomogeneousTruthOnACleanCapture) {
     // transmission lobe is what pins beta_n down), and targets rendered at 512 spp: "no noise"
     // includes Monte Carlo noise. With 64-spp targets or 8 x 24 frames the fit ends further along
     // the valley in which beta_n, eta and blue sigma_a trade off (see the README).
-    capture::Capture cap = CleanTiny("recover", {"rig/cameras=10", "rig/lights=32", "rig/test_lights=4",
-                                                 "rig/back_lit_degrees=170", "render/train_spp=512",
-                                                 "render/truth_spp=32"});
+    capture::Capture cap = CleanTiny("recover",
+                                     {"rig/cameras=10", "rig/lights=32", "rig/test_lights=4",
+                                      "rig/back_lit_degrees=170", "render/train_spp=512", "render/truth_spp=32"});
     Stage1Options o;
     o.variant = Variant::kOrig;
     o.iterations = 300;
     o.loss = LossKind::kL2;
     o.cache_spp = 8;
-    o.batch = 400;        // every training frame, all cameras: OLAT sharing makes it affordable
+    o.batch = 400;  // every training frame, all cameras: OLAT sharing makes it affordable
     o.batch_cameras = 10;
     o.refresh_every = 5;  // frequent fresh paths: cache noise averages out instead of biasing a stretch
     o.patience = 0;
-    o.lr_gains = 0;       // exact lights: gains stay 1
+    o.lr_gains = 0;  // exact lights: gains stay 1
     auto r = FitStage1(cap, o);
     ASSERT_TRUE(r.ok()) << r.status();
     Vec3d truth = bsdf::SigmaAFromConcentration(1.6, 0.2);

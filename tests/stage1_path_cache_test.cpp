@@ -30,8 +30,9 @@ struct Fixture {
 
     explicit Fixture(const std::string& name) {
         auto config = synth::Preset("tiny");
-        for (const char* o : {"render/train_spp=8", "render/truth_spp=8", "appearance/glint_fraction=0", "appearance/haze_strength=0",
-                              "imperfection/photons_per_unit=0", "imperfection/read_noise=0"})
+        for (const char* o :
+             {"render/train_spp=8", "render/truth_spp=8", "appearance/glint_fraction=0", "appearance/haze_strength=0",
+              "imperfection/photons_per_unit=0", "imperfection/read_noise=0"})
             config = synth::ApplyOverride(*config, o);
         fs::path dir = fs::path(GROOMLIGHT_TEST_OUTPUT) / "fit" / name;
         synth::SynthControl control;
@@ -88,12 +89,14 @@ TEST(Stage1Engine, GradientMatchesFiniteDifferencesOfTheReweightedLoss) {
             Stage1Params a = p, b = p;
             a.raw()[i] += h;
             b.raw()[i] -= h;
-            double fd = (EvaluateLoss(fx.ctx, a, batch, kind, false).loss - EvaluateLoss(fx.ctx, b, batch, kind, false).loss) / (2 * h);
+            double fd =
+                (EvaluateLoss(fx.ctx, a, batch, kind, false).loss - EvaluateLoss(fx.ctx, b, batch, kind, false).loss) /
+                (2 * h);
             double tol = (kind == LossKind::kL2 ? 2e-3 : 2e-2) * std::abs(fd) + 1e-7;
             if (std::abs(r.grad[i]) < 1e-9 && std::abs(fd) < 1e-9) continue;
             ++compared;
-            EXPECT_NEAR(r.grad[i], fd, tol) << GroupName(p.GroupOf(i)) << " parameter " << i
-                                            << (kind == LossKind::kL1 ? " L1" : " L2");
+            EXPECT_NEAR(r.grad[i], fd, tol)
+                << GroupName(p.GroupOf(i)) << " parameter " << i << (kind == LossKind::kL1 ? " L1" : " L2");
         }
         EXPECT_GE(compared, 10);
     }
@@ -140,7 +143,8 @@ TEST(Stage1Engine, CacheAtSamplingParametersIsTheRendererBitForBit) {
     EXPECT_GT(bounced, 1000u);
     for (size_t light : {size_t(0), size_t(3)}) {
         capture::Image cached = EstimateImage(fx.ctx, p, cache, light);
-        capture::Image rendered = *render::RenderImage(*fx.scene, m, cam, GainedLight(fx, p, light), SettingsOf(fx.ctx, 4, 11));
+        capture::Image rendered =
+            *render::RenderImage(*fx.scene, m, cam, GainedLight(fx, p, light), SettingsOf(fx.ctx, 4, 11));
         double sum = 0;
         size_t differing = 0;
         for (int y = 0; y < cam.height; ++y)
@@ -181,7 +185,10 @@ TEST(Stage1Engine, ReweightedEstimatesAgreeWithFreshRenders) {
         for (int y = 0; y < cam.height; ++y)
             for (int x = 0; x < cam.width; ++x)
                 if (mask.at(x, y, 0) > 0.5f)
-                    for (int c = 0; c < 3; ++c) { sr += reweighted.at(x, y, c); sf += 0.5 * (fresh_a.at(x, y, c) + fresh_b.at(x, y, c)); }
+                    for (int c = 0; c < 3; ++c) {
+                        sr += reweighted.at(x, y, c);
+                        sf += 0.5 * (fresh_a.at(x, y, c) + fresh_b.at(x, y, c));
+                    }
         EXPECT_NEAR(sr / sf, 1.0, 0.01) << "light " << light;
     }
 }
@@ -201,19 +208,23 @@ TEST(Stage1Engine, GradientMatchesFiniteDifferencesOfFreshRenders) {
     std::vector<LossImage> batch = {{&cache, light, &black, &mask, 1.0}};
     EngineResult r = EvaluateLoss(fx.ctx, p, batch, LossKind::kL1, true, false);
     auto mean_radiance = [&](const Stage1Params& q, uint64_t seed) {
-        capture::Image im = *render::RenderImage(*fx.scene, q.ToMaterial(fx.ctx.point_uvw), cam, GainedLight(fx, q, light),
-                                                 SettingsOf(fx.ctx, spp, seed));
+        capture::Image im = *render::RenderImage(*fx.scene, q.ToMaterial(fx.ctx.point_uvw), cam,
+                                                 GainedLight(fx, q, light), SettingsOf(fx.ctx, spp, seed));
         double sum = 0;
         size_t n = 0;
         for (int y = 0; y < cam.height; ++y)
             for (int x = 0; x < cam.width; ++x)
-                if (mask.at(x, y, 0) > 0.5f) { for (int c = 0; c < 3; ++c) sum += im.at(x, y, c); ++n; }
+                if (mask.at(x, y, 0) > 0.5f) {
+                    for (int c = 0; c < 3; ++c) sum += im.at(x, y, c);
+                    ++n;
+                }
         return sum / (3.0 * double(n));
     };
     // The strongest texel of each volume (others see few hits), globals and the light's gain.
     auto strongest = [&](size_t begin, size_t end) {
         size_t best = begin;
-        for (size_t i = begin; i < end; ++i) if (std::abs(r.grad[i]) > std::abs(r.grad[best])) best = i;
+        for (size_t i = begin; i < end; ++i)
+            if (std::abs(r.grad[i]) > std::abs(r.grad[best])) best = i;
         return best;
     };
     std::vector<size_t> check = {0, 3, strongest(p.sigma_offset(), p.rotation_offset()),
@@ -229,7 +240,8 @@ TEST(Stage1Engine, GradientMatchesFiniteDifferencesOfFreshRenders) {
         double fd5 = (mean_radiance(a, 5) - mean_radiance(b, 5)) / (2 * h);
         double fd6 = (mean_radiance(a, 6) - mean_radiance(b, 6)) / (2 * h);
         double fd = 0.5 * (fd5 + fd6), noise = std::abs(fd5 - fd6) / 2;  // sd of the mean of two
-        std::cerr << GroupName(p.GroupOf(i)) << " " << i << ": engine " << r.grad[i] << " fresh-render fd " << fd << " +- " << noise << "\n";
+        std::cerr << GroupName(p.GroupOf(i)) << " " << i << ": engine " << r.grad[i] << " fresh-render fd " << fd
+                  << " +- " << noise << "\n";
         EXPECT_NEAR(r.grad[i], fd, 0.1 * std::abs(fd) + 3 * noise + 1e-7)
             << GroupName(p.GroupOf(i)) << " parameter " << i << " (fd noise " << noise << ")";
     }

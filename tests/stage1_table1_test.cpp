@@ -7,6 +7,7 @@
 
 #include "core/stage1/stage1_fit.h"
 #include "core/synth/synthesize.h"
+#include "tests/small_capture.h"
 
 namespace groomlight::stage1 {
 namespace {
@@ -14,12 +15,8 @@ namespace {
 namespace fs = std::filesystem;
 
 TEST(Stage1Table1, VolumeBeatsHomogeneousAndCorrectivesDoNotHurt) {
-    // The ctest fixture small_capture makes it once per run (`groomlight synth --preset small`).
-    fs::path dir = fs::path(GROOMLIGHT_TEST_OUTPUT) / "small";
-    Status made = synth::EnsurePresetCapture("small", dir, GROOMLIGHT_SHARED_DATA);
-    ASSERT_TRUE(made.ok()) << made;
-    auto cap = capture::LoadCapture(dir);
-    ASSERT_TRUE(cap.ok());
+    auto cap = tests::SmallCapture();
+    ASSERT_TRUE(cap.ok()) << cap.status();
     auto loaded = scene::LoadCaptureScene(*cap);
     ASSERT_TRUE(loaded.ok());
     std::map<Variant, double> psnr;
@@ -49,7 +46,8 @@ TEST(Stage1Table1, VolumeBeatsHomogeneousAndCorrectivesDoNotHurt) {
     // the selection full was 0.065 dB below nocorr, re-render noise 0.026), so full is nocorr's
     // own fit. Were they kept, full must still not lose more than a fraction of the noise.
     std::cerr << "corrective selection: " << (full_result.correctives.kept ? "kept" : "dropped") << ", held-back "
-              << full_result.correctives.full_db << " dB with, " << full_result.correctives.nocorr_db << " dB without\n";
+              << full_result.correctives.full_db << " dB with, " << full_result.correctives.nocorr_db
+              << " dB without\n";
     EXPECT_TRUE(full_result.correctives.tried);
     EXPECT_GE(psnr[Variant::kFull], psnr[Variant::kNoCorr] - 0.01);
 }

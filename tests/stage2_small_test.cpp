@@ -13,6 +13,7 @@
 #include "core/stage1/stage1_fit.h"
 #include "core/stage2/stage2_fit.h"
 #include "core/synth/synthesize.h"
+#include "tests/small_capture.h"
 
 namespace groomlight::stage2 {
 namespace {
@@ -20,12 +21,8 @@ namespace {
 namespace fs = std::filesystem;
 
 TEST(Stage2Small, ResidualBeatsStage1AndTheWholeImageBaseline) {
-    // The ctest fixture small_capture makes it once per run (`groomlight synth --preset small`).
-    fs::path dir = fs::path(GROOMLIGHT_TEST_OUTPUT) / "small";
-    Status made = synth::EnsurePresetCapture("small", dir, GROOMLIGHT_SHARED_DATA);
-    ASSERT_TRUE(made.ok()) << made;
-    auto cap = capture::LoadCapture(dir);
-    ASSERT_TRUE(cap.ok());
+    auto cap = tests::SmallCapture();
+    ASSERT_TRUE(cap.ok()) << cap.status();
     stage1::Stage1Options s1o;
     s1o.iterations = 150;
     auto s1 = stage1::FitStage1(*cap, s1o);
@@ -45,7 +42,10 @@ TEST(Stage2Small, ResidualBeatsStage1AndTheWholeImageBaseline) {
     int solved = 0;
     interrupted.cancel = &cancel;
     interrupted.progress = [&](const Stage2Progress& p) {
-        if (p.phase == "select" && p.step >= 3) { solved = p.step; cancel = true; }
+        if (p.phase == "select" && p.step >= 3) {
+            solved = p.step;
+            cancel = true;
+        }
     };
     auto cut = FitStage2(*cap, s1->params, o, interrupted);
     ASSERT_FALSE(cut.ok());
@@ -59,17 +59,19 @@ TEST(Stage2Small, ResidualBeatsStage1AndTheWholeImageBaseline) {
     EXPECT_EQ(resumed->candidates.size(), whole->candidates.size());
     EXPECT_LT(resumed->passes, whole->passes);  // the candidates done before the cut were not solved again
     ASSERT_EQ(resumed->model.coeffs().size(), whole->model.coeffs().size());
-    for (size_t i = 0; i < whole->model.coeffs().size(); ++i) ASSERT_EQ(resumed->model.coeffs()[i], whole->model.coeffs()[i]) << i;
+    for (size_t i = 0; i < whole->model.coeffs().size(); ++i)
+        ASSERT_EQ(resumed->model.coeffs()[i], whole->model.coeffs()[i]) << i;
 
     HeldOutMeans ours = MeanHeldOut(*whole, true);
     ASSERT_GT(ours.frames, 0);
-    std::cerr << "held-out (all " << whole->heldout_frames << " frames): stage 1 " << whole->heldout_psnr_stage1_db << " dB, stage 1 + residual "
-              << whole->heldout_psnr_db << " dB; novel lights (" << ours.frames << "): " << ours.psnr_stage1_db << " -> " << ours.psnr_db << " dB; chose "
+    std::cerr << "held-out (all " << whole->heldout_frames << " frames): stage 1 " << whole->heldout_psnr_stage1_db
+              << " dB, stage 1 + residual " << whole->heldout_psnr_db << " dB; novel lights (" << ours.frames
+              << "): " << ours.psnr_stage1_db << " -> " << ours.psnr_db << " dB; chose "
               << whole->model.config().ToString() << "\n";
     // The bar: +0.7 dB on the held-out (novel) lights over stage 1 alone, and no loss
     // over all held-out frames.
-    std::cerr << "residual " << (whole->dropped ? "dropped" : "kept") << ", ridge " << whole->ridge << ", held-back gain "
-              << whole->candidates[whole->chosen].validation_gain_db << " dB\n";
+    std::cerr << "residual " << (whole->dropped ? "dropped" : "kept") << ", ridge " << whole->ridge
+              << ", held-back gain " << whole->candidates[whole->chosen].validation_gain_db << " dB\n";
     EXPECT_FALSE(whole->dropped);
     EXPECT_GE(ours.psnr_db, ours.psnr_stage1_db + 0.7);
     EXPECT_GE(whole->heldout_psnr_db, whole->heldout_psnr_stage1_db);
@@ -84,7 +86,8 @@ TEST(Stage2Small, ResidualBeatsStage1AndTheWholeImageBaseline) {
     auto baseline = FitStage2(*cap, s1->params, b);
     ASSERT_TRUE(baseline.ok()) << baseline.status();
     HeldOutMeans base = MeanHeldOut(*baseline, true);
-    std::cerr << "GaussianHair-like baseline: novel lights " << base.psnr_db << " dB, all held-out " << baseline->heldout_psnr_db << " dB\n";
+    std::cerr << "GaussianHair-like baseline: novel lights " << base.psnr_db << " dB, all held-out "
+              << baseline->heldout_psnr_db << " dB\n";
     EXPECT_LT(base.psnr_db, ours.psnr_db - 1.0);
     EXPECT_LT(baseline->heldout_psnr_db, whole->heldout_psnr_db - 1.0);
 }

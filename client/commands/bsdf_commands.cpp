@@ -33,8 +33,8 @@ int RunEval(const EvalArgs& args) {
     std::map<std::string, size_t> column;
     size_t index = 0;
     for (std::string_view name : SplitAny(line, ",\r")) column[std::string(name)] = index++;
-    const char* needed[] = {"h", "eta", "sa_r", "sa_g", "sa_b", "beta_m", "beta_n", "alpha_deg",
-                            "wo_x", "wo_y", "wo_z", "wi_x", "wi_y", "wi_z"};
+    const char* needed[] = {"h",         "eta",  "sa_r", "sa_g", "sa_b", "beta_m", "beta_n",
+                            "alpha_deg", "wo_x", "wo_y", "wo_z", "wi_x", "wi_y",   "wi_z"};
     std::vector<size_t> at;
     for (const char* name : needed) {
         auto it = column.find(name);
@@ -53,12 +53,14 @@ int RunEval(const EvalArgs& args) {
         std::vector<float> v;
         for (size_t c : at) {
             if (c >= cells.size())
-                return ReportError(absl::InvalidArgumentError(StrCat("csv '", args.csv, "': line ", row, ": too few columns")));
+                return ReportError(
+                    absl::InvalidArgumentError(StrCat("csv '", args.csv, "': line ", row, ": too few columns")));
             std::string cell(cells[c]);
             char* end = nullptr;
             float x = std::strtof(cell.c_str(), &end);  // float32, as the reference was written
             if (end == cell.c_str() || !std::isfinite(x))
-                return ReportError(absl::InvalidArgumentError(StrCat("csv '", args.csv, "': line ", row, ": '", cell, "' is not a finite number")));
+                return ReportError(absl::InvalidArgumentError(
+                    StrCat("csv '", args.csv, "': line ", row, ": '", cell, "' is not a finite number")));
             v.push_back(x);
         }
         bsdf::ChiangHair<double> hair(v[0], v[1], {v[2], v[3], v[4]}, v[5], v[6], v[7]);
@@ -97,7 +99,8 @@ int RunPlot(const PlotArgs& args) {
             Vec3d wi(std::sin(ti), std::cos(ti) * std::cos(pi), std::cos(ti) * std::sin(pi));
             bsdf::Rgb<double> sum;
             for (int k = 0; k < kH; ++k) {
-                bsdf::ChiangHair<double> hair(-1 + 2 * (k + 0.5) / kH, args.eta, sigma_a, args.beta_m, args.beta_n, args.alpha);
+                bsdf::ChiangHair<double> hair(-1 + 2 * (k + 0.5) / kH, args.eta, sigma_a, args.beta_m, args.beta_n,
+                                              args.alpha);
                 sum += hair.EvalProjected(wo, wi);
             }
             sum = sum / double(kH);
@@ -122,7 +125,8 @@ void AddBsdfCommands(CLI::App& app, Runner& run) {
     CLI::App* bsdf = app.add_subcommand("bsdf", "Evaluate and plot the Chiang hair BSDF");
     bsdf->require_subcommand(1);
     auto eval = std::make_shared<EvalArgs>();
-    CLI::App* e = bsdf->add_subcommand("eval", "Evaluate f and pdf for rows of a CSV with pbrt-v3 golden "
+    CLI::App* e = bsdf->add_subcommand("eval",
+                                       "Evaluate f and pdf for rows of a CSV with pbrt-v3 golden "
                                        "columns (h, eta, sa_r..., alpha in degrees; extra columns ignored). "
                                        "f includes 1/|cos theta_i| like pbrt's HairBSDF::f");
     e->add_option("--csv", eval->csv, "Input CSV")->required();

@@ -37,7 +37,8 @@ int RunCheck(const CheckArgs& args) {
         j["capture"] = args.dir;
         j["valid"] = report.ok();
         j["errors"] = nlohmann::json::array();
-        for (const auto& issue : report.issues) j["errors"].push_back({{"pointer", issue.pointer}, {"message", issue.message}});
+        for (const auto& issue : report.issues)
+            j["errors"].push_back({{"pointer", issue.pointer}, {"message", issue.message}});
         if (cap) {
             j["cameras"] = cap->cameras.size();
             j["lights"] = cap->lights.size();
@@ -69,12 +70,15 @@ void AddCaptureCommands(CLI::App& app, Runner& run) {
     CLI::App* capture = app.add_subcommand("capture", "Work with capture directories (capture.json)");
     capture->require_subcommand(1);
     auto check = std::make_shared<CheckArgs>();
-    CLI::App* cmd = capture->add_subcommand(
-        "check", "Validate a capture: the manifest, then every image, mask, strand and head file. "
-                 "Exit 0 when valid; otherwise every problem is listed with its JSON pointer");
+    CLI::App* cmd =
+        capture->add_subcommand("check",
+                                "Validate a capture: the manifest, then every image, mask, strand and head file. "
+                                "Exit 0 when valid; otherwise every problem is listed with its JSON pointer");
     cmd->add_option("DIR", check->dir, "Capture directory (holds capture.json)")->required();
     cmd->add_flag("--json", check->json, "Print the result as JSON");
-    cmd->add_flag("--shallow", check->shallow, "Check the manifest and that its files exist, nothing more (default: also decode every image, mask, strand and head file, and run the fit's prechecks)");
+    cmd->add_flag("--shallow", check->shallow,
+                  "Check the manifest and that its files exist, nothing more (default: also decode every image, mask, "
+                  "strand and head file, and run the fit's prechecks)");
     cmd->callback([check, &run] { run = [check] { return RunCheck(*check); }; });
 }
 

@@ -32,8 +32,10 @@ std::string Row(const std::string& what, const metrics::DisplayScores& s) {
 void PrintMeans(const std::string& name, const evaluation::ScoreMeans& m) {
     if (m.frames == 0) return;
     char header[160];
-    std::snprintf(header, sizeof header, "%-38s PSNR dB    SSIM    FLIP", StrCat(name, " (", m.frames, " frames)").c_str());
-    std::cout << "\n" << header << "\n"
+    std::snprintf(header, sizeof header, "%-38s PSNR dB    SSIM    FLIP",
+                  StrCat(name, " (", m.frames, " frames)").c_str());
+    std::cout << "\n"
+              << header << "\n"
               << Row("  score (mean of two renders)", m.score) << "\n"
               << Row("  floor: prediction (render vs render)", m.prediction_floor) << "\n";
     if (m.truth_frames > 0) std::cout << Row("  floor: truth (render vs render)", m.truth_floor) << "\n";
@@ -70,25 +72,34 @@ int RunEval(const EvalArgs& a) {
         std::cout << json << "\n";
         return 0;
     }
-    std::cout << "frame  camera   light    kind          PSNR dB    SSIM    FLIP | prediction floor        | truth floor\n";
+    std::cout
+        << "frame  camera   light    kind          PSNR dB    SSIM    FLIP | prediction floor        | truth floor\n";
     for (const evaluation::FrameEval& f : report->frames) {
         char line[256];
-        std::string kind = f.novel_view && f.novel_light ? "novel both" : f.novel_view ? "novel view" : f.novel_light ? "novel light" : "train";
-        int n = std::snprintf(line, sizeof line, "%5zu  %-8s %-8s %-12s %8.2f %7.4f %7.4f | %6.2f %6.4f %6.4f", f.frame, f.camera.c_str(),
-                              f.light.c_str(), kind.c_str(), f.score.psnr_db, f.score.ssim, f.score.flip, f.prediction_floor.psnr_db,
-                              f.prediction_floor.ssim, f.prediction_floor.flip);
+        std::string kind = f.novel_view && f.novel_light ? "novel both"
+            : f.novel_view                               ? "novel view"
+            : f.novel_light                              ? "novel light"
+                                                         : "train";
+        int n =
+            std::snprintf(line, sizeof line, "%5zu  %-8s %-8s %-12s %8.2f %7.4f %7.4f | %6.2f %6.4f %6.4f", f.frame,
+                          f.camera.c_str(), f.light.c_str(), kind.c_str(), f.score.psnr_db, f.score.ssim, f.score.flip,
+                          f.prediction_floor.psnr_db, f.prediction_floor.ssim, f.prediction_floor.flip);
         if (f.truth_floor && n > 0)
-            std::snprintf(line + n, sizeof line - size_t(n), " | %6.2f %6.4f %6.4f", f.truth_floor->psnr_db, f.truth_floor->ssim,
-                          f.truth_floor->flip);
+            std::snprintf(line + n, sizeof line - size_t(n), " | %6.2f %6.4f %6.4f", f.truth_floor->psnr_db,
+                          f.truth_floor->ssim, f.truth_floor->flip);
         std::cout << line << "\n";
     }
     PrintMeans("all", report->all);
     PrintMeans("novel lights", report->novel_lights);
     PrintMeans("novel views, known lights", report->novel_views_known_lights);
-    std::cout << "\n" << report->parameters << " fitted parameters"
-              << (report->residual_only ? " (residual alone, no BSDF)" : report->residual ? " (stage 1 + residual)" : " (stage 1)") << "; "
-              << a.spp << " spp; " << std::round(report->seconds * 10) / 10 << " s\n";
-    if (report->non_finite > 0) std::cout << "warning: " << report->non_finite << " non-finite values were counted as black\n";
+    std::cout << "\n"
+              << report->parameters << " fitted parameters"
+              << (report->residual_only  ? " (residual alone, no BSDF)"
+                      : report->residual ? " (stage 1 + residual)"
+                                         : " (stage 1)")
+              << "; " << a.spp << " spp; " << std::round(report->seconds * 10) / 10 << " s\n";
+    if (report->non_finite > 0)
+        std::cout << "warning: " << report->non_finite << " non-finite values were counted as black\n";
     return 0;
 }
 
@@ -98,16 +109,19 @@ void AddEvalCommands(CLI::App& app, Runner& run) {
     auto a = std::make_shared<EvalArgs>();
     CLI::App* cmd = app.add_subcommand(
         "eval",
-        "Score a fitted bundle on its capture: render every frame of the split twice (independent seeds) and report PSNR, "
+        "Score a fitted bundle on its capture: render every frame of the split twice (independent seeds) and report "
+        "PSNR, "
         "SSIM and FLIP per frame and their means, on exposed, [0,1]-clamped, sRGB-encoded images in the hair mask. "
         "Each score is of the mean of the two renders against the capture's image, beside two noise floors: the "
         "metric between the two renders (prediction) and, for synthetic captures, between the two renders of the "
         "truth in truth/pair_a and truth/pair_b. A score at its floor cannot be told from noise.");
     cmd->add_option("--capture", a->capture, "Capture directory")->required();
     cmd->add_option("--assets", a->assets, "Asset bundle (groomlight fit / download)")->required();
-    cmd->add_option("--split", a->split, "test (held-out: test cameras or test lights), train, or all")->capture_default_str();
+    cmd->add_option("--split", a->split, "test (held-out: test cameras or test lights), train, or all")
+        ->capture_default_str();
     cmd->add_option("--spp", a->spp, "Samples per pixel of each render")->capture_default_str();
-    cmd->add_option("--bounces", a->bounces, "Scattering events per path (the fit's default is 4)")->capture_default_str();
+    cmd->add_option("--bounces", a->bounces, "Scattering events per path (the fit's default is 4)")
+        ->capture_default_str();
     cmd->add_option("--seed", a->seed, "Seed of the first render; the second uses another")->capture_default_str();
     cmd->add_flag("--back-lit", a->back_lit, "Score back-lit frames too (the fits skip them)");
     cmd->add_flag("--no-residual", a->no_residual, "Score stage 1 alone");

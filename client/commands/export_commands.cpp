@@ -47,12 +47,15 @@ int RunExportPbrt(const ExportArgs& a) {
     const capture::Camera* camera = cap->cameras.empty() ? nullptr : &cap->cameras.front();
     if (!a.camera_id.empty()) {
         camera = nullptr;
-        for (const capture::Camera& c : cap->cameras) if (c.id == a.camera_id) camera = &c;
-        if (!camera) return ReportError(absl::NotFoundError(StrCat("--camera: no camera '", a.camera_id, "' in ", a.capture)));
+        for (const capture::Camera& c : cap->cameras)
+            if (c.id == a.camera_id) camera = &c;
+        if (!camera)
+            return ReportError(absl::NotFoundError(StrCat("--camera: no camera '", a.camera_id, "' in ", a.capture)));
     }
     if (camera) {
         if (camera->has_distortion())
-            std::cerr << "warning: camera '" << camera->id << "' has lens distortion, which pbrt's perspective camera does not model\n";
+            std::cerr << "warning: camera '" << camera->id
+                      << "' has lens distortion, which pbrt's perspective camera does not model\n";
         in.camera = *camera;
         // A key light near the camera: the capture's lights are one at a time.
         in.lights.push_back({"key", camera->Position() + Vec3d(0, 0.3, 0), Vec3d(1, 1, 1)});
@@ -60,8 +63,9 @@ int RunExportPbrt(const ExportArgs& a) {
     if (!fs::path(a.out).parent_path().empty()) fs::create_directories(fs::path(a.out).parent_path());
     auto report = pbrt::WritePbrtScene(a.out, in, a.materials);
     if (!report.ok()) return ReportError(report.status());
-    std::cout << "wrote " << a.out << ": " << report->strands << " strands (" << report->control_points << " control points), "
-              << report->materials << " hair materials; the largest relative difference of a strand's absorption from its "
+    std::cout << "wrote " << a.out << ": " << report->strands << " strands (" << report->control_points
+              << " control points), " << report->materials
+              << " hair materials; the largest relative difference of a strand's absorption from its "
               << "material's is " << report->max_sigma_a_error << "\n";
     if (a.volumes) {
         fs::path dir = fs::path(a.out).parent_path();
@@ -69,7 +73,9 @@ int RunExportPbrt(const ExportArgs& a) {
             fs::path from = fs::path(a.assets) / name, to = dir / (fs::path(a.out).stem().string() + "_" + name);
             std::error_code ec;
             fs::copy_file(from, to, fs::copy_options::overwrite_existing, ec);
-            if (ec) return ReportError(absl::NotFoundError(StrCat("cannot copy '", from.string(), "' to '", to.string(), "': ", ec.message())));
+            if (ec)
+                return ReportError(absl::NotFoundError(
+                    StrCat("cannot copy '", from.string(), "' to '", to.string(), "': ", ec.message())));
             std::cout << "wrote " << to.string() << "\n";
         }
     }
@@ -83,18 +89,23 @@ void AddExportCommands(CLI::App& app, Runner& run) {
     e->require_subcommand(1);
     auto a = std::make_shared<ExportArgs>();
     CLI::App* p = e->add_subcommand(
-        "pbrt", "Write a pbrt-v4 scene: the capture's strands as cubic Bezier cylinder curves with the fitted hair material "
-                "(per-strand absorption grouped into at most --materials materials), the head, one capture camera and a key "
-                "light; the absorption and rotation volumes are copied beside it as EXR (OUT_sigma_a.exr, OUT_rotation.exr; "
-                "the bundle's appearance.json gives their size). Rotation correctives and the stage-2 residual have no pbrt "
-                "counterpart and are not in the scene.");
+        "pbrt",
+        "Write a pbrt-v4 scene: the capture's strands as cubic Bezier cylinder curves with the fitted hair material "
+        "(per-strand absorption grouped into at most --materials materials), the head, one capture camera and a key "
+        "light; the absorption and rotation volumes are copied beside it as EXR (OUT_sigma_a.exr, OUT_rotation.exr; "
+        "the bundle's appearance.json gives their size). Rotation correctives and the stage-2 residual have no pbrt "
+        "counterpart and are not in the scene.");
     p->add_option("--assets", a->assets, "Fitted asset bundle (groomlight fit -o DIR)")->required();
     p->add_option("--capture", a->capture, "The capture it was fitted on (strands, head, cameras)")->required();
     p->add_option("-o,--out", a->out, "Scene file to write (.pbrt)")->required();
-    p->add_option("--materials", a->materials, "At most this many hair materials")->check(CLI::Range(1, 4096))->capture_default_str();
+    p->add_option("--materials", a->materials, "At most this many hair materials")
+        ->check(CLI::Range(1, 4096))
+        ->capture_default_str();
     p->add_option("--camera", a->camera_id, "Camera id in the capture (default: its first)");
     p->add_option("--spp", a->spp, "pbrt's samples per pixel")->check(CLI::Range(1, 1 << 20))->capture_default_str();
-    p->add_option("--max-depth", a->max_depth, "pbrt's maximum path depth")->check(CLI::Range(1, 1024))->capture_default_str();
+    p->add_option("--max-depth", a->max_depth, "pbrt's maximum path depth")
+        ->check(CLI::Range(1, 1024))
+        ->capture_default_str();
     p->add_flag("!--no-volumes", a->volumes, "Do not copy the volume EXRs");
     p->callback([a, &run] { run = [a] { return RunExportPbrt(*a); }; });
 }

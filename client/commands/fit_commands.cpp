@@ -29,14 +29,16 @@ int RunStage1(const FitArgs& a, const capture::Capture& cap, pipeline::FitConfig
         o.variant = *variant;
     }
     if (a.iterations) o.iterations = *a.iterations;
-    o.checkpoint = a.checkpoint.empty() ? std::filesystem::path(a.out) / "stage1.ckpt" : std::filesystem::path(a.checkpoint);
+    o.checkpoint =
+        a.checkpoint.empty() ? std::filesystem::path(a.out) / "stage1.ckpt" : std::filesystem::path(a.checkpoint);
     if (o.checkpoint_every == 0) o.checkpoint_every = 25;
     stage1::Stage1Control control;
     control.resume = a.resume;
     if (!a.quiet) {
         bool tty = isatty(STDERR_FILENO) != 0;
         control.progress = [tty](const stage1::Stage1Progress& p) {
-            if (!tty && p.iteration != p.total && (p.iteration * 10) / p.total == ((p.iteration - 1) * 10) / p.total) return;
+            if (!tty && p.iteration != p.total && (p.iteration * 10) / p.total == ((p.iteration - 1) * 10) / p.total)
+                return;
             std::string detail = StrCat("loss ", p.loss);
             if (p.heldout_psnr_db != 0) detail += StrCat(" held-out ", Db(p.heldout_psnr_db));
             DrawBar(tty, "stage 1", p.iteration, p.total, detail, p.elapsed_s, p.eta_s);
@@ -66,8 +68,12 @@ int RunStage2(const FitArgs& a, const capture::Capture& cap, const pipeline::Fit
             bool changed = p.phase != last;
             last = p.phase;
             if (!tty && !changed && p.phase == "targets" && p.step != p.total) return;
-            std::string label = p.phase == "targets" ? "stage 2 targets" : p.phase == "evaluate" ? "stage 2 held-out" : "stage 2 models";
-            std::string detail = p.phase == "targets" ? "stage-1 renders" : StrCat("train MSE ", p.loss, " held-back ", Db(p.heldout_psnr_db));
+            std::string label = p.phase == "targets" ? "stage 2 targets"
+                : p.phase == "evaluate"              ? "stage 2 held-out"
+                                                     : "stage 2 models";
+            std::string detail = p.phase == "targets"
+                ? "stage-1 renders"
+                : StrCat("train MSE ", p.loss, " held-back ", Db(p.heldout_psnr_db));
             if (!tty && p.phase != "targets" && !changed) return;
             DrawBar(tty, label, p.step, p.total, detail, p.elapsed_s, p.eta_s);
         };
@@ -76,21 +82,24 @@ int RunStage2(const FitArgs& a, const capture::Capture& cap, const pipeline::Fit
     if (!a.quiet) std::cerr << "\n";
     if (!result.ok()) return ReportError(result.status());
     const stage2::Candidate& c = result->candidates[result->chosen];
-    std::cout << "stage 2: " << result->candidates.size() << " models tried in " << std::round(result->seconds * 10) / 10
-              << " s (" << result->passes << " passes); chose " << c.config.ToString() << ", ridge " << c.ridge << ", " << c.coefficients
+    std::cout << "stage 2: " << result->candidates.size() << " models tried in "
+              << std::round(result->seconds * 10) / 10 << " s (" << result->passes << " passes); chose "
+              << c.config.ToString() << ", ridge " << c.ridge << ", " << c.coefficients
               << " coefficients (the paper's configuration would need " << result->paper_coefficients << ")\n"
               << "  held-out PSNR: stage 1 " << Db(result->heldout_psnr_stage1_db) << ", stage 1 + residual "
               << Db(result->heldout_psnr_db) << " over " << result->heldout_frames << " frames\n";
     for (bool novel_light : {false, true}) {
         stage2::HeldOutMeans m = stage2::MeanHeldOut(*result, novel_light);
-        if (m.frames) std::cout << "    " << (novel_light ? "novel lights:             " : "novel views, known lights:") << " stage 1 "
-                                << Db(m.psnr_stage1_db) << ", with residual " << Db(m.psnr_db) << " (" << m.frames << " frames)\n";
+        if (m.frames)
+            std::cout << "    " << (novel_light ? "novel lights:             " : "novel views, known lights:")
+                      << " stage 1 " << Db(m.psnr_stage1_db) << ", with residual " << Db(m.psnr_db) << " (" << m.frames
+                      << " frames)\n";
     }
     if (result->dropped)
-        std::cout << "  residual dropped: it gained " << Db(c.validation_gain_db) << " over none on the held-back frames; the bundle renders stage 1 alone\n"
+        std::cout << "  residual dropped: it gained " << Db(c.validation_gain_db)
+                  << " over none on the held-back frames; the bundle renders stage 1 alone\n"
                   << "  assets   " << a.out << "/appearance.json (residual: the selection record)\n";
-    else
-        std::cout << "  assets   " << a.out << "/residual.bin, appearance.json (residual)\n";
+    else std::cout << "  assets   " << a.out << "/residual.bin, appearance.json (residual)\n";
     return 0;
 }
 
@@ -119,16 +128,24 @@ int RunFit(const FitArgs& a) {
 void AddFitCommands(CLI::App& app, Runner& run) {
     auto args = std::make_shared<FitArgs>();
     CLI::App* cmd = app.add_subcommand(
-        "fit", "Fit the appearance of a capture. --local runs here: stage 1 (Chiang BSDF with absorption volume, "
-               "rotation correctives and light gains, by re-weighted cached path tracing), then stage 2 (a residual of "
-               "dual-level SH on Gaussians along the strands, a linear solve with the model size chosen on held-back lights and a held-back camera, dropped when it gains nothing there); "
-               "writes the asset bundle.");
+        "fit",
+        "Fit the appearance of a capture. --local runs here: stage 1 (Chiang BSDF with absorption volume, "
+        "rotation correctives and light gains, by re-weighted cached path tracing), then stage 2 (a residual of "
+        "dual-level SH on Gaussians along the strands, a linear solve with the model size chosen on held-back lights "
+        "and a held-back camera, dropped when it gains nothing there); "
+        "writes the asset bundle.");
     cmd->add_option("--local", args->capture, "Capture directory to fit on this machine")->required();
     cmd->add_option("-o,--out", args->out, "Asset bundle directory to write")->required();
-    cmd->add_option("--stage", args->stage, "1 (physically based fit), 2 (light-aware residual on the stage-1 bundle in -o) or both")
+    cmd->add_option("--stage", args->stage,
+                    "1 (physically based fit), 2 (light-aware residual on the stage-1 bundle in -o) or both")
         ->capture_default_str();
-    cmd->add_option("--variant", args->variant, "orig (homogeneous sigma_a), nocorr (volume), full (the default: volume, plus the rotation correctives if they gain on held-back training lights; three fits, see select_correctives in FIT.json)");
-    cmd->add_option("--config", args->config, "JSON fit configuration (iterations, batch, loss, volumes, rates, ...; stage-2 keys under \"stage2\")");
+    cmd->add_option(
+        "--variant", args->variant,
+        "orig (homogeneous sigma_a), nocorr (volume), full (the default: volume, plus the rotation correctives if they "
+        "gain on held-back training lights; three fits, see select_correctives in FIT.json)");
+    cmd->add_option(
+        "--config", args->config,
+        "JSON fit configuration (iterations, batch, loss, volumes, rates, ...; stage-2 keys under \"stage2\")");
     cmd->add_option("--iterations", args->iterations, "Iterations (overrides --config)");
     cmd->add_option("--checkpoint", args->checkpoint, "Checkpoint file (default OUT/stage1.ckpt, every 25 iterations)");
     cmd->add_flag("--resume", args->resume, "Continue from the checkpoint when it exists");

@@ -6,12 +6,13 @@
 namespace groomlight::cli {
 
 // A redrawn bar on a terminal; one line per tenth of the work in a log file.
-void DrawBar(bool tty, const std::string& label, int step, int total, const std::string& detail, double elapsed_s, double eta_s) {
+void DrawBar(bool tty, const std::string& label, int step, int total, const std::string& detail, double elapsed_s,
+             double eta_s) {
     if (total <= 0) return;
     int bar = 30 * std::clamp(step, 0, total) / total;
-    std::cerr << (tty ? "\r" : "") << label << " [" << std::string(size_t(bar), '#') << std::string(size_t(30 - bar), ' ') << "] "
-              << step << "/" << total << " " << detail << ", " << int(elapsed_s) << " s, ETA " << int(eta_s) << " s   "
-              << (tty ? "" : "\n") << std::flush;
+    std::cerr << (tty ? "\r" : "") << label << " [" << std::string(size_t(bar), '#')
+              << std::string(size_t(30 - bar), ' ') << "] " << step << "/" << total << " " << detail << ", "
+              << int(elapsed_s) << " s, ETA " << int(eta_s) << " s   " << (tty ? "" : "\n") << std::flush;
 }
 
 }  // namespace groomlight::cli

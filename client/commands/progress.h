@@ -6,6 +6,7 @@
 
 namespace groomlight::cli {
 
-void DrawBar(bool tty, const std::string& label, int step, int total, const std::string& detail, double elapsed_s, double eta_s);
+void DrawBar(bool tty, const std::string& label, int step, int total, const std::string& detail, double elapsed_s,
+             double eta_s);
 
 }  // namespace groomlight::cli

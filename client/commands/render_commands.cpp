@@ -30,7 +30,7 @@ struct RenderArgs {
     std::string strands, head, capture, camera_id, out_exr, out_png, env, basis = "linear", assets;
     std::vector<double> eye, target, up{0, 1, 0}, sigma_a, color, strands_offset;
     std::vector<std::vector<double>> lights, light_intensities;  ///< per --light / --light-intensity
-    int turntable = 0;               ///< frames of a full turn (0: one image)
+    int turntable = 0;  ///< frames of a full turn (0: one image)
     std::string turntable_of = "camera", mp4;
     double fov = 30, scale = 1, radius = 4e-5, env_rotation = 0, env_scale = 1;
     double eumelanin = 1.3, pheomelanin = 0, beta_m = 0.3, beta_n = 0.3, alpha = 2, eta = 1.55;
@@ -85,11 +85,12 @@ std::string FramePath(const std::string& path, int k, int n) {
 // The PNG frames (printf `pattern`) as an H.264 MP4 through Debian's ffmpeg, when it is installed.
 int WriteMp4(const std::string& mp4, const std::string& pattern, int frames, const std::vector<std::string>& pngs) {
     if (std::system("command -v ffmpeg > /dev/null 2>&1") != 0) {
-        std::cout << "ffmpeg is not installed (apt-get install ffmpeg): wrote the " << pngs.size() << " PNG frames, no " << mp4 << "\n";
+        std::cout << "ffmpeg is not installed (apt-get install ffmpeg): wrote the " << pngs.size() << " PNG frames, no "
+                  << mp4 << "\n";
         return 0;
     }
     std::string cmd = "ffmpeg -loglevel error -y -framerate 24 -i '" + pattern +
-                      "' -vf 'pad=ceil(iw/2)*2:ceil(ih/2)*2' -pix_fmt yuv420p -c:v libx264 '" + mp4 + "'";
+        "' -vf 'pad=ceil(iw/2)*2:ceil(ih/2)*2' -pix_fmt yuv420p -c:v libx264 '" + mp4 + "'";
     if (std::system(cmd.c_str()) != 0) return ReportError(absl::InternalError(StrCat("ffmpeg failed: ", cmd)));
     std::cout << "wrote " << mp4 << " (" << frames << " frames at 24 fps)\n";
     return 0;
@@ -110,7 +111,8 @@ int RenderSequence(const RenderArgs& a) {
         ++rendered;
     }
     if (rendered == 0)
-        return ReportError(absl::NotFoundError(StrCat("--strands: no file '", FramePath(a.strands, 0, 1), "' (frame 0 of the sequence)")));
+        return ReportError(absl::NotFoundError(
+            StrCat("--strands: no file '", FramePath(a.strands, 0, 1), "' (frame 0 of the sequence)")));
     return 0;
 }
 
@@ -186,22 +188,26 @@ Status LoadAssets(const RenderArgs& a, RenderInputs& in) {
         in.point_uvw = map.MapPoints(in.strands);
         return Status();
     }
-    GROOMLIGHT_ASSIGN_OR_RETURN(apply::GroomAppearance t,
-                                apply::TransferAppearance(in.assets->stage1, in.residual ? &*in.residual : nullptr,
-                                                          *in.capture_strands, in.head_or_null(), in.strands, in.radius));
+    GROOMLIGHT_ASSIGN_OR_RETURN(
+        apply::GroomAppearance t,
+        apply::TransferAppearance(in.assets->stage1, in.residual ? &*in.residual : nullptr, *in.capture_strands,
+                                  in.head_or_null(), in.strands, in.radius));
     in.transferred = std::move(t.material);
     if (in.residual) in.residual = std::move(*t.residual);
     if (!a.quiet)
         std::cerr << (t.same_topology ? "the capture's groom in another pose: its appearance point for point\n"
                                       : StrCat("another groom: appearance by root position on the capture's scalp map",
-                                               in.residual ? StrCat(" (residual roots matched within ", t.max_root_distance_uv, " in u, v)") : "",
+                                               in.residual ? StrCat(" (residual roots matched within ",
+                                                                    t.max_root_distance_uv, " in u, v)")
+                                                           : "",
                                                "\n"));
     return Status();
 }
 
 Status Subsample(const RenderArgs& a, RenderInputs& in) {
     if (!a.subsample) return Status();
-    if (in.transferred) return absl::InvalidArgumentError("--subsample cannot be combined with --capture --strands --assets");
+    if (in.transferred)
+        return absl::InvalidArgumentError("--subsample cannot be combined with --capture --strands --assets");
     std::vector<uint32_t> chosen;
     geometry::StrandSet full = in.strands;
     in.strands = geometry::SubsampleStrands(full, a.subsample, a.seed, &chosen);
@@ -216,15 +222,18 @@ Status Subsample(const RenderArgs& a, RenderInputs& in) {
 // From the capture by id, or look-at flags (default: framing the hair's bounds).
 StatusOr<capture::Camera> ChooseCamera(const RenderArgs& a, const RenderInputs& in) {
     if (in.cap && !a.camera_id.empty()) {
-        auto it = std::find_if(in.cap->cameras.begin(), in.cap->cameras.end(), [&](const auto& c) { return c.id == a.camera_id; });
-        if (it == in.cap->cameras.end()) return absl::NotFoundError(StrCat("--camera: no camera '", a.camera_id, "' in the capture"));
+        auto it = std::find_if(in.cap->cameras.begin(), in.cap->cameras.end(),
+                               [&](const auto& c) { return c.id == a.camera_id; });
+        if (it == in.cap->cameras.end())
+            return absl::NotFoundError(StrCat("--camera: no camera '", a.camera_id, "' in the capture"));
         return *it;
     }
     Vec3d lo(in.scene->bounds_min()), hi(in.scene->bounds_max());
     Vec3d centre = (lo + hi) * 0.5;
     double extent = Length(hi - lo);
     Vec3d target = a.target.empty() ? centre : ToVec(a.target);
-    Vec3d eye = a.eye.empty() ? centre + Vec3d(0, 0, 1.2 * extent / std::tan(a.fov * M_PI / 360.0)) * 0.5 : ToVec(a.eye);
+    Vec3d eye =
+        a.eye.empty() ? centre + Vec3d(0, 0, 1.2 * extent / std::tan(a.fov * M_PI / 360.0)) * 0.5 : ToVec(a.eye);
     return capture::Camera::LookAt("cli", a.width, a.height, eye, target, ToVec(a.up), a.fov);
 }
 
@@ -232,17 +241,22 @@ StatusOr<capture::Camera> ChooseCamera(const RenderArgs& a, const RenderInputs& 
 // key light near the camera.
 Status SetUpLighting(const RenderArgs& a, RenderInputs& in) {
     if (!a.env.empty()) {
-        GROOMLIGHT_ASSIGN_OR_RETURN(in.env, render::Environment::Load(a.env, float(a.env_rotation), float(a.env_scale)));
+        GROOMLIGHT_ASSIGN_OR_RETURN(in.env,
+                                    render::Environment::Load(a.env, float(a.env_rotation), float(a.env_scale)));
         in.lighting.environment = &*in.env;
     }
     if (a.light_intensities.size() > 1 && a.light_intensities.size() != a.lights.size())
-        return absl::InvalidArgumentError(StrCat("--light-intensity: give one (for every light) or one per --light; got ",
-                                                 a.light_intensities.size(), " for ", a.lights.size(), " lights"));
+        return absl::InvalidArgumentError(
+            StrCat("--light-intensity: give one (for every light) or one per --light; got ", a.light_intensities.size(),
+                   " for ", a.lights.size(), " lights"));
     auto intensity = [&](size_t i) {
-        return a.light_intensities.empty() ? Vec3d(1, 1, 1) : ToVec(a.light_intensities[a.light_intensities.size() == 1 ? 0 : i]);
+        return a.light_intensities.empty() ? Vec3d(1, 1, 1)
+                                           : ToVec(a.light_intensities[a.light_intensities.size() == 1 ? 0 : i]);
     };
-    for (size_t i = 0; i < a.lights.size(); ++i) in.lighting.point_lights.push_back({StrCat("light", i), ToVec(a.lights[i]), intensity(i)});
-    if (a.lights.empty() && !in.env) in.lighting.point_lights.push_back({"default", in.camera.Position() + Vec3d(0, 0.3, 0), intensity(0)});
+    for (size_t i = 0; i < a.lights.size(); ++i)
+        in.lighting.point_lights.push_back({StrCat("light", i), ToVec(a.lights[i]), intensity(i)});
+    if (a.lights.empty() && !in.env)
+        in.lighting.point_lights.push_back({"default", in.camera.Position() + Vec3d(0, 0.3, 0), intensity(0)});
     return Status();
 }
 
@@ -250,7 +264,8 @@ Status SetUpLighting(const RenderArgs& a, RenderInputs& in) {
 Status BuildMaterial(const RenderArgs& a, RenderInputs& in) {
     render::HairMaterial& m = in.material;
     bsdf::Rgb<double> sa = bsdf::SigmaAFromConcentration(a.eumelanin, a.pheomelanin);
-    if (!a.color.empty()) sa = bsdf::SigmaAFromReflectance(bsdf::Rgb<double>(a.color[0], a.color[1], a.color[2]), a.beta_n);
+    if (!a.color.empty())
+        sa = bsdf::SigmaAFromReflectance(bsdf::Rgb<double>(a.color[0], a.color[1], a.color[2]), a.beta_n);
     if (!a.sigma_a.empty()) sa = {a.sigma_a[0], a.sigma_a[1], a.sigma_a[2]};
     m.sigma_a = Vec3f(sa);
     m.beta_m = float(a.beta_m);
@@ -263,7 +278,9 @@ Status BuildMaterial(const RenderArgs& a, RenderInputs& in) {
     const auto& edits = in.assets->strand_absorption;
     if (edits && (!in.capture_strands || apply::SameTopology(*in.capture_strands, in.strands)))
         return apply::ApplyStrandAbsorption(*edits, in.strands, m);
-    if (edits) std::cerr << "warning: the bundle's per-strand edits belong to the capture's groom; another groom gets the volume's colour\n";
+    if (edits)
+        std::cerr << "warning: the bundle's per-strand edits belong to the capture's groom; another groom gets the "
+                     "volume's colour\n";
     return Status();
 }
 
@@ -284,9 +301,9 @@ render::RenderControl ProgressBar(bool quiet) {
         double el = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
         double eta_s = done > 0 ? el * (total - done) / done : 0;
         int bar = 30 * done / total;
-        std::cerr << (tty ? "\r" : "") << "render [" << std::string(size_t(bar), '#') << std::string(size_t(30 - bar), ' ')
-                  << "] " << done << "/" << total << " rows, " << int(el) << " s, ETA " << int(eta_s) << " s   "
-                  << (tty ? "" : "\n") << std::flush;
+        std::cerr << (tty ? "\r" : "") << "render [" << std::string(size_t(bar), '#')
+                  << std::string(size_t(30 - bar), ' ') << "] " << done << "/" << total << " rows, " << int(el)
+                  << " s, ETA " << int(eta_s) << " s   " << (tty ? "" : "\n") << std::flush;
     };
     return control;
 }
@@ -309,12 +326,15 @@ StatusOr<std::string> RenderFrame(const RenderArgs& a, const RenderInputs& in, c
         frame_env = in.env->WithRotation(float(a.env_rotation + angle * 180 / M_PI));
         frame_lighting.environment = &*frame_env;
     }
-    std::string exr = FramePath(a.out_exr, k, a.turntable), png = png_path.empty() ? "" : FramePath(png_path, k, a.turntable);
+    std::string exr = FramePath(a.out_exr, k, a.turntable),
+                png = png_path.empty() ? "" : FramePath(png_path, k, a.turntable);
     if (a.turntable && !a.quiet) std::cerr << "frame " << k + 1 << "/" << frames << "\n";
     render::RenderStats stats;
     capture::Image image(frame_camera.width, frame_camera.height, 4);
     if (!in.residual_only) {
-        GROOMLIGHT_ASSIGN_OR_RETURN(image, render::RenderImage(*in.scene, in.material, frame_camera, frame_lighting, settings, &stats, control));
+        GROOMLIGHT_ASSIGN_OR_RETURN(
+            image,
+            render::RenderImage(*in.scene, in.material, frame_camera, frame_lighting, settings, &stats, control));
         if (!a.quiet) std::cerr << "\n";
     }
     if (in.residual) {
@@ -322,7 +342,9 @@ StatusOr<std::string> RenderFrame(const RenderArgs& a, const RenderInputs& in, c
         stage2::ResidualLighting rl;
         rl.point_lights = frame_lighting.point_lights;
         rl.environment = frame_lighting.environment;
-        GROOMLIGHT_ASSIGN_OR_RETURN(capture::Image res, stage2::RenderResidual(*in.residual, in.strands, in.radius, frame_camera, rl, in.scene.get()));
+        GROOMLIGHT_ASSIGN_OR_RETURN(
+            capture::Image res,
+            stage2::RenderResidual(*in.residual, in.strands, in.radius, frame_camera, rl, in.scene.get()));
         stage2::AddResidual(image, res);
     }
     GROOMLIGHT_RETURN_IF_ERROR(capture::WriteExr(exr, image, /*half=*/false));
@@ -333,12 +355,16 @@ StatusOr<std::string> RenderFrame(const RenderArgs& a, const RenderInputs& in, c
             for (size_t c = 0; c < 3; ++c) rgb.pixels[3 * i + c] = image.pixels[4 * i + c];
         GROOMLIGHT_RETURN_IF_ERROR(capture::WritePng(png, rgb));
     }
-    std::cout << "rendered " << frame_camera.width << "x" << frame_camera.height << " at " << a.spp << " spp, " << a.bounces
-              << " bounces, " << in.strands.num_strands() << " strands, " << frame_lighting.point_lights.size() << " point light(s)"
+    std::cout << "rendered " << frame_camera.width << "x" << frame_camera.height << " at " << a.spp << " spp, "
+              << a.bounces << " bounces, " << in.strands.num_strands() << " strands, "
+              << frame_lighting.point_lights.size() << " point light(s)"
               << (frame_lighting.environment ? " and an environment" : "") << " in " << stats.seconds << " s ("
               << stats.total_rays() / std::max(1e-9, stats.seconds) / 1e6 << " Mrays/s); wrote " << exr
               << (png.empty() ? "" : " and " + png)
-              << (in.residual ? " (stage 1 + residual)" : in.assets ? " (stage 1 only)" : "") << "\n";
+              << (in.residual     ? " (stage 1 + residual)"
+                      : in.assets ? " (stage 1 only)"
+                                  : "")
+              << "\n";
     if (stats.nonfinite_samples) std::cout << "warning: " << stats.nonfinite_samples << " non-finite samples zeroed\n";
     return png;
 }
@@ -368,8 +394,9 @@ int RunRender(const RenderArgs& a) {
     settings.seed = a.seed;
     const render::RenderControl control = ProgressBar(a.quiet);
     // PNG frames: --png's, or beside the EXRs when only the MP4 asks for them.
-    const std::string png_path =
-        !a.out_png.empty() || a.mp4.empty() ? a.out_png : std::filesystem::path(a.out_exr).replace_extension(".png").string();
+    const std::string png_path = !a.out_png.empty() || a.mp4.empty()
+        ? a.out_png
+        : std::filesystem::path(a.out_exr).replace_extension(".png").string();
     const int frames = std::max(1, a.turntable);
     std::vector<std::string> pngs;
     for (int k = 0; k < frames; ++k) {
@@ -385,21 +412,27 @@ int RunRender(const RenderArgs& a) {
 
 void AddRenderCommands(CLI::App& app, Runner& run) {
     auto a = std::make_shared<RenderArgs>();
-    CLI::App* r = app.add_subcommand("render", "Path-trace hair with the Chiang BSDF under a point light or an "
+    CLI::App* r = app.add_subcommand("render",
+                                     "Path-trace hair with the Chiang BSDF under a point light or an "
                                      "environment map; writes a linear EXR with alpha (and optionally an sRGB PNG)");
     auto* geo = r->add_option_group("geometry", "what to render");
     geo->add_option("--strands", a->strands, "Strand file (.hair, .data, .tfx, .ply)");
     geo->add_option("--head", a->head, "Head mesh (.obj, .ply), a diffuse occluder");
     geo->add_option("--scale", a->scale, "Metres per file unit for --strands/--head")->capture_default_str();
-    geo->add_option("--capture", a->capture, "Capture directory: its strands, head and cameras. With --strands and --assets, the "
-                    "strands render on the capture's head with its fitted appearance: an animation frame of the groom (same strand "
-                    "count and points) point for point, any other groom by root position on the capture's scalp map; "
-                    "--strands 'frames/%04d.data' renders every frame of a sequence");
-    geo->add_option("--strands-offset", a->strands_offset, "Metres added to --strands after --scale (to place another groom on the head)")
+    geo->add_option(
+        "--capture", a->capture,
+        "Capture directory: its strands, head and cameras. With --strands and --assets, the "
+        "strands render on the capture's head with its fitted appearance: an animation frame of the groom (same strand "
+        "count and points) point for point, any other groom by root position on the capture's scalp map; "
+        "--strands 'frames/%04d.data' renders every frame of a sequence");
+    geo->add_option("--strands-offset", a->strands_offset,
+                    "Metres added to --strands after --scale (to place another groom on the head)")
         ->expected(3);
     geo->add_option("--subsample", a->subsample, "Render only this many strands (chosen from --seed)");
     geo->add_option("--radius", a->radius, "Fibre radius in metres when the file has none")->capture_default_str();
-    geo->add_option("--basis", a->basis, "Curve basis: linear or bspline")->check(CLI::IsMember({"linear", "bspline"}))->capture_default_str();
+    geo->add_option("--basis", a->basis, "Curve basis: linear or bspline")
+        ->check(CLI::IsMember({"linear", "bspline"}))
+        ->capture_default_str();
     auto* cam = r->add_option_group("camera", "capture camera or look-at");
     cam->add_option("--camera", a->camera_id, "Camera id in --capture");
     cam->add_option("--eye", a->eye, "Camera position x y z (default: in front of the hair, +z)")->expected(3);
@@ -409,16 +442,23 @@ void AddRenderCommands(CLI::App& app, Runner& run) {
     cam->add_option("--width", a->width, "Image width")->check(CLI::Range(1, 16384))->capture_default_str();
     cam->add_option("--height", a->height, "Image height")->check(CLI::Range(1, 16384))->capture_default_str();
     auto* light = r->add_option_group("lighting", "point light and/or environment");
-    light->add_option("--light", a->lights, "Point light position x y z; repeat for more lights (default: one above the camera)")
-        ->expected(3)->allow_extra_args(false);
-    light->add_option("--light-intensity", a->light_intensities,
-                      "Radiant intensity RGB (W/sr) of every light, or repeated: one per --light, in order (default 1 1 1)")
-        ->expected(3)->allow_extra_args(false);
+    light
+        ->add_option("--light", a->lights,
+                     "Point light position x y z; repeat for more lights (default: one above the camera)")
+        ->expected(3)
+        ->allow_extra_args(false);
+    light
+        ->add_option(
+            "--light-intensity", a->light_intensities,
+            "Radiant intensity RGB (W/sr) of every light, or repeated: one per --light, in order (default 1 1 1)")
+        ->expected(3)
+        ->allow_extra_args(false);
     light->add_option("--env", a->env, "Lat-long environment map (.exr, .hdr)");
     light->add_option("--env-rotation", a->env_rotation, "Rotate the environment about +y, degrees");
     light->add_option("--env-scale", a->env_scale, "Multiply the environment")->capture_default_str();
     auto* mat = r->add_option_group("material", "Chiang hair parameters");
-    mat->add_option("--sigma-a", a->sigma_a, "Absorption RGB per unit radius (overrides melanin and colour)")->expected(3);
+    mat->add_option("--sigma-a", a->sigma_a, "Absorption RGB per unit radius (overrides melanin and colour)")
+        ->expected(3);
     mat->add_option("--color", a->color, "Target reflectance RGB in (0,1] (overrides melanin)")->expected(3);
     mat->add_option("--eumelanin", a->eumelanin, "Eumelanin concentration")->capture_default_str();
     mat->add_option("--pheomelanin", a->pheomelanin, "Pheomelanin concentration")->capture_default_str();
@@ -426,23 +466,29 @@ void AddRenderCommands(CLI::App& app, Runner& run) {
     mat->add_option("--beta-n", a->beta_n, "Azimuthal roughness [0.01, 1]")->capture_default_str();
     mat->add_option("--alpha", a->alpha, "Cuticle tilt, degrees")->capture_default_str();
     mat->add_option("--eta", a->eta, "Index of refraction (>= 1)")->capture_default_str();
-    mat->add_option("--assets", a->assets,
-                    "Fitted appearance bundle (groomlight fit -o DIR): global parameters, absorption volume and "
-                    "rotation correctives replace the material flags; the stage-2 residual is added when the bundle has one");
+    mat->add_option(
+        "--assets", a->assets,
+        "Fitted appearance bundle (groomlight fit -o DIR): global parameters, absorption volume and "
+        "rotation correctives replace the material flags; the stage-2 residual is added when the bundle has one");
     mat->add_flag("--no-residual", a->no_residual, "With --assets: render stage 1 only (no stage-2 residual)");
     auto* q = r->add_option_group("quality", "sampling");
     q->add_option("--spp", a->spp, "Samples per pixel")->check(CLI::Range(1, 1 << 20))->capture_default_str();
-    q->add_option("--bounces", a->bounces, "Maximum scattering events (1 = direct only)")->check(CLI::Range(1, 1024))->capture_default_str();
+    q->add_option("--bounces", a->bounces, "Maximum scattering events (1 = direct only)")
+        ->check(CLI::Range(1, 1024))
+        ->capture_default_str();
     q->add_option("--rr-depth", a->rr_depth, "Russian roulette from this bounce on")->capture_default_str();
     q->add_option("--seed", a->seed, "Random seed (same seed, same image)")->capture_default_str();
     r->add_option("-o,--out", a->out_exr, "Output EXR (linear RGBA, float)")->required();
     r->add_option("--png", a->out_png, "Also write an sRGB PNG");
     auto* turn = r->add_option_group("turntable", "an image sequence of a full turn");
-    turn->add_option("--turntable", a->turntable, "Frames of a full turn about the vertical axis through the hair (0: one image); "
-                     "-o and --png get a frame number: a printf pattern (frames/%04d.exr) or _NNNN before the extension")
+    turn->add_option(
+            "--turntable", a->turntable,
+            "Frames of a full turn about the vertical axis through the hair (0: one image); "
+            "-o and --png get a frame number: a printf pattern (frames/%04d.exr) or _NNNN before the extension")
         ->check(CLI::Range(0, 100000));
     turn->add_option("--turntable-of", a->turntable_of, "What turns: camera, light (every point light) or env")
-        ->check(CLI::IsMember({"camera", "light", "env"}))->capture_default_str();
+        ->check(CLI::IsMember({"camera", "light", "env"}))
+        ->capture_default_str();
     turn->add_option("--mp4", a->mp4, "Also encode the frames as an MP4 (needs ffmpeg: apt-get install ffmpeg)");
     r->add_flag("--quiet", a->quiet, "No progress bar");
     r->callback([a, &run] { run = [a] { return RunRender(*a); }; });

@@ -57,9 +57,7 @@ std::string Json(const google::protobuf::Message& m) {
 std::string Mib(int64_t bytes) { return StrCat(std::round(double(bytes) / 1048576.0 * 10) / 10, " MiB"); }
 
 // Local validation before anything travels: the same checks the server runs.
-Status ValidateLocally(const fs::path& dir) {
-    return scene::ValidateCapture(dir, scene::CheckLevel::kDeep).status();
-}
+Status ValidateLocally(const fs::path& dir) { return scene::ValidateCapture(dir, scene::CheckLevel::kDeep).status(); }
 
 StatusOr<v1::Capture> Upload(client::ServiceClient& c, const ConnectArgs& a, const fs::path& dir) {
     GROOMLIGHT_RETURN_IF_ERROR(ValidateLocally(dir));
@@ -73,7 +71,8 @@ StatusOr<v1::Capture> Upload(client::ServiceClient& c, const ConnectArgs& a, con
         double rate = p.elapsed_s > 0 ? double(p.bytes_done - p.bytes_skipped) / p.elapsed_s : 0;
         int kib_total = int(p.bytes_total / 1024);
         DrawBar(tty, "upload", int(p.bytes_done / 1024), std::max(1, kib_total),
-                StrCat("KiB, ", p.files_done, "/", p.files_total, " files, ", Mib(int64_t(rate)), "/s, ", Mib(p.bytes_skipped), " already there"),
+                StrCat("KiB, ", p.files_done, "/", p.files_total, " files, ", Mib(int64_t(rate)), "/s, ",
+                       Mib(p.bytes_skipped), " already there"),
                 p.elapsed_s, rate > 0 ? double(p.bytes_total - p.bytes_done) / rate : 0);
     });
     if (!a.quiet && !a.json) std::cerr << "\n";
@@ -81,10 +80,15 @@ StatusOr<v1::Capture> Upload(client::ServiceClient& c, const ConnectArgs& a, con
 }
 
 void PrintJob(const v1::Job& j, bool json) {
-    if (json) { std::cout << Json(j) << "\n"; return; }
-    std::cout << j.name() << "  stage " << int(j.spec().stage()) << "  " << v1::State_Name(j.state()) << "  attempt " << j.attempt() << "/"
-              << j.spec().max_attempts();
-    if (j.has_progress()) std::cout << "  " << j.progress().stage() << " " << j.progress().iteration() << "/" << j.progress().total_iterations();
+    if (json) {
+        std::cout << Json(j) << "\n";
+        return;
+    }
+    std::cout << j.name() << "  stage " << int(j.spec().stage()) << "  " << v1::State_Name(j.state()) << "  attempt "
+              << j.attempt() << "/" << j.spec().max_attempts();
+    if (j.has_progress())
+        std::cout << "  " << j.progress().stage() << " " << j.progress().iteration() << "/"
+                  << j.progress().total_iterations();
     if (j.has_latest_checkpoint()) std::cout << "  checkpoint @" << j.latest_checkpoint().iteration();
     if (j.has_error()) std::cout << "  error: " << j.error().message();
     std::cout << "\n";
@@ -96,20 +100,28 @@ int WatchToEnd(client::ServiceClient& c, const ConnectArgs& a, const std::string
     std::string last_stage;
     int last_tenth = -1;
     auto job = c.Watch(name, [&](const v1::JobEvent& e) {
-        if (a.json) { std::cout << Json(e) << "\n" << std::flush; return; }
+        if (a.json) {
+            std::cout << Json(e) << "\n" << std::flush;
+            return;
+        }
         if (a.quiet) return;
         if (e.has_state_change()) {
-            std::cerr << (tty && !last_stage.empty() ? "\n" : "") << name << ": " << v1::State_Name(e.state_change().to()) << " ("
-                      << e.state_change().reason() << ")\n";
+            std::cerr << (tty && !last_stage.empty() ? "\n" : "") << name << ": "
+                      << v1::State_Name(e.state_change().to()) << " (" << e.state_change().reason() << ")\n";
             last_stage.clear();
         } else if (e.has_progress()) {
             const v1::Progress& p = e.progress();
             int tenth = p.total_iterations() > 0 ? 10 * p.iteration() / p.total_iterations() : 0;
-            if (p.stage() != last_stage) { if (tty && !last_stage.empty()) std::cerr << "\n"; last_stage = p.stage(); last_tenth = -1; }
+            if (p.stage() != last_stage) {
+                if (tty && !last_stage.empty()) std::cerr << "\n";
+                last_stage = p.stage();
+                last_tenth = -1;
+            }
             if (!tty && tenth == last_tenth) return;
             last_tenth = tenth;
             std::string detail = StrCat("loss ", p.loss());
-            if (p.heldout_psnr_db() != 0) detail += StrCat(", held-out ", std::round(p.heldout_psnr_db() * 100) / 100, " dB");
+            if (p.heldout_psnr_db() != 0)
+                detail += StrCat(", held-out ", std::round(p.heldout_psnr_db() * 100) / 100, " dB");
             DrawBar(tty, p.stage(), p.iteration(), p.total_iterations(), detail, p.elapsed_s(), p.eta_s());
         } else if (e.has_checkpoint() && !tty) {
             std::cerr << name << ": checkpoint at iteration " << e.checkpoint().iteration() << "\n";
@@ -139,7 +151,8 @@ struct SubmitArgs {
 
 // Stage 1, stage 2 or both (stage 2 depending on the stage-1 job); returns the jobs.
 StatusOr<std::vector<v1::Job>> Submit(client::ServiceClient& c, const SubmitArgs& s) {
-    if (s.stage != "1" && s.stage != "2" && s.stage != "both") return absl::InvalidArgumentError(StrCat("--stage '", s.stage, "': 1, 2 or both"));
+    if (s.stage != "1" && s.stage != "2" && s.stage != "both")
+        return absl::InvalidArgumentError(StrCat("--stage '", s.stage, "': 1, 2 or both"));
     GROOMLIGHT_ASSIGN_OR_RETURN(std::string config, ReadConfig(s.config));
     std::vector<v1::Job> out;
     v1::JobSpec spec;
@@ -150,7 +163,8 @@ StatusOr<std::vector<v1::Job>> Submit(client::ServiceClient& c, const SubmitArgs
     std::string depends = s.depends;
     if (s.stage != "2") {
         spec.set_stage(v1::STAGE_1);
-        GROOMLIGHT_ASSIGN_OR_RETURN(v1::Job j, c.CreateJob(spec, s.request_id.empty() ? "" : s.request_id + "-1", s.validate_only));
+        GROOMLIGHT_ASSIGN_OR_RETURN(
+            v1::Job j, c.CreateJob(spec, s.request_id.empty() ? "" : s.request_id + "-1", s.validate_only));
         out.push_back(j);
         depends = j.name();
     }
@@ -159,7 +173,8 @@ StatusOr<std::vector<v1::Job>> Submit(client::ServiceClient& c, const SubmitArgs
         spec.set_stage(v1::STAGE_2);
         spec.add_depends_on(depends);
         if (s.validate_only && s.stage == "both") return out;  // its dependency does not exist yet
-        GROOMLIGHT_ASSIGN_OR_RETURN(v1::Job j, c.CreateJob(spec, s.request_id.empty() ? "" : s.request_id + "-2", s.validate_only));
+        GROOMLIGHT_ASSIGN_OR_RETURN(
+            v1::Job j, c.CreateJob(spec, s.request_id.empty() ? "" : s.request_id + "-2", s.validate_only));
         out.push_back(j);
     }
     return out;
@@ -176,11 +191,14 @@ std::string NewRequestId() {
 using ClientFactory = std::function<std::shared_ptr<client::ServiceClient>()>;
 
 // groomlight upload DIR
-void AddUploadCommand(CLI::App& app, Runner& run, const std::shared_ptr<ConnectArgs>& conn, const ClientFactory& client_of) {
+void AddUploadCommand(CLI::App& app, Runner& run, const std::shared_ptr<ConnectArgs>& conn,
+                      const ClientFactory& client_of) {
     auto dir = std::make_shared<std::string>();
-    CLI::App* cmd = app.add_subcommand("upload", "Validate a capture folder locally, upload the files the server lacks (resuming "
-                                                 "an interrupted upload) and create the capture; prints its name.");
-    cmd->add_option("DIR", *dir, "Capture folder (capture.json and the files it names; truth/ and preview/ stay here)")->required();
+    CLI::App* cmd = app.add_subcommand("upload",
+                                       "Validate a capture folder locally, upload the files the server lacks (resuming "
+                                       "an interrupted upload) and create the capture; prints its name.");
+    cmd->add_option("DIR", *dir, "Capture folder (capture.json and the files it names; truth/ and preview/ stay here)")
+        ->required();
     AddConnectOptions(cmd, *conn);
     cmd->callback([=, &run] {
         run = [=] {
@@ -195,9 +213,11 @@ void AddUploadCommand(CLI::App& app, Runner& run, const std::shared_ptr<ConnectA
 }
 
 // groomlight submit CAPTURE
-void AddSubmitCommand(CLI::App& app, Runner& run, const std::shared_ptr<ConnectArgs>& conn, const ClientFactory& client_of) {
+void AddSubmitCommand(CLI::App& app, Runner& run, const std::shared_ptr<ConnectArgs>& conn,
+                      const ClientFactory& client_of) {
     auto s = std::make_shared<SubmitArgs>();
-    CLI::App* cmd = app.add_subcommand("submit", "Queue fits of an uploaded capture: stage 1, stage 2 (on a stage-1 job) or both.");
+    CLI::App* cmd =
+        app.add_subcommand("submit", "Queue fits of an uploaded capture: stage 1, stage 2 (on a stage-1 job) or both.");
     cmd->add_option("CAPTURE", s->capture, "Capture name (captures/...) from `groomlight upload`")->required();
     cmd->add_option("--stage", s->stage, "1, 2 or both")->capture_default_str();
     cmd->add_option("--config", s->config, "FIT.json, as for `groomlight fit --config`");
@@ -219,17 +239,25 @@ void AddSubmitCommand(CLI::App& app, Runner& run, const std::shared_ptr<ConnectA
 }
 
 // groomlight watch JOB
-void AddWatchCommand(CLI::App& app, Runner& run, const std::shared_ptr<ConnectArgs>& conn, const ClientFactory& client_of) {
+void AddWatchCommand(CLI::App& app, Runner& run, const std::shared_ptr<ConnectArgs>& conn,
+                     const ClientFactory& client_of) {
     auto name = std::make_shared<std::string>();
-    CLI::App* cmd = app.add_subcommand("watch", "Follow a job live (stage, iteration, loss, held-out PSNR, ETA) until it ends; "
-                                                "reconnects on a dropped stream without missing events.");
+    CLI::App* cmd = app.add_subcommand("watch",
+                                       "Follow a job live (stage, iteration, loss, held-out PSNR, ETA) until it ends; "
+                                       "reconnects on a dropped stream without missing events.");
     cmd->add_option("JOB", *name, "Job name (jobs/N)")->required();
     AddConnectOptions(cmd, *conn);
-    cmd->callback([=, &run] { run = [=] { auto c = client_of(); return WatchToEnd(*c, *conn, *name); }; });
+    cmd->callback([=, &run] {
+        run = [=] {
+            auto c = client_of();
+            return WatchToEnd(*c, *conn, *name);
+        };
+    });
 }
 
 // groomlight jobs list
-void AddJobsCommand(CLI::App& app, Runner& run, const std::shared_ptr<ConnectArgs>& conn, const ClientFactory& client_of) {
+void AddJobsCommand(CLI::App& app, Runner& run, const std::shared_ptr<ConnectArgs>& conn,
+                    const ClientFactory& client_of) {
     CLI::App* jobs = app.add_subcommand("jobs", "List jobs");
     jobs->require_subcommand(1);
     auto state = std::make_shared<std::string>();
@@ -255,13 +283,14 @@ void AddJobsCommand(CLI::App& app, Runner& run, const std::shared_ptr<ConnectArg
 }
 
 // groomlight cancel, pause, resume and retry JOB
-void AddControlCommand(CLI::App& app, Runner& run, const std::shared_ptr<ConnectArgs>& conn, const ClientFactory& client_of) {
+void AddControlCommand(CLI::App& app, Runner& run, const std::shared_ptr<ConnectArgs>& conn,
+                       const ClientFactory& client_of) {
     for (const char* op : {"cancel", "pause", "resume", "retry"}) {
         auto name = std::make_shared<std::string>();
         std::string help = std::string(op) == "cancel" ? "Cancel a job (any unfinished state; idempotent)"
-                         : std::string(op) == "pause"  ? "Pause a job: it stops at a checkpoint and releases its worker"
-                         : std::string(op) == "resume" ? "Queue a paused job again; it continues from its checkpoint"
-                                                       : "Queue a failed or cancelled job again, from its last checkpoint";
+            : std::string(op) == "pause"               ? "Pause a job: it stops at a checkpoint and releases its worker"
+            : std::string(op) == "resume"              ? "Queue a paused job again; it continues from its checkpoint"
+                                          : "Queue a failed or cancelled job again, from its last checkpoint";
         CLI::App* cmd = app.add_subcommand(op, help);
         cmd->add_option("JOB", *name, "Job name (jobs/N)")->required();
         AddConnectOptions(cmd, *conn);
@@ -279,7 +308,8 @@ void AddControlCommand(CLI::App& app, Runner& run, const std::shared_ptr<Connect
 }
 
 // groomlight logs JOB
-void AddLogsCommand(CLI::App& app, Runner& run, const std::shared_ptr<ConnectArgs>& conn, const ClientFactory& client_of) {
+void AddLogsCommand(CLI::App& app, Runner& run, const std::shared_ptr<ConnectArgs>& conn,
+                    const ClientFactory& client_of) {
     auto name = std::make_shared<std::string>();
     auto attempt = std::make_shared<int>(0);
     auto follow = std::make_shared<bool>(false);
@@ -298,7 +328,8 @@ void AddLogsCommand(CLI::App& app, Runner& run, const std::shared_ptr<ConnectArg
 }
 
 // groomlight download JOB -o DIR
-void AddDownloadCommand(CLI::App& app, Runner& run, const std::shared_ptr<ConnectArgs>& conn, const ClientFactory& client_of) {
+void AddDownloadCommand(CLI::App& app, Runner& run, const std::shared_ptr<ConnectArgs>& conn,
+                        const ClientFactory& client_of) {
     auto name = std::make_shared<std::string>();
     auto out = std::make_shared<std::string>();
     CLI::App* cmd = app.add_subcommand("download", "Download a finished job's asset bundle, verifying every digest");
@@ -319,12 +350,15 @@ void AddDownloadCommand(CLI::App& app, Runner& run, const std::shared_ptr<Connec
 }
 
 // groomlight run DIR -o OUT: upload, submit, watch, download
-void AddRunCommand(CLI::App& app, Runner& run, const std::shared_ptr<ConnectArgs>& conn, const ClientFactory& client_of) {
+void AddRunCommand(CLI::App& app, Runner& run, const std::shared_ptr<ConnectArgs>& conn,
+                   const ClientFactory& client_of) {
     auto dir = std::make_shared<std::string>();
     auto out = std::make_shared<std::string>();
     auto s = std::make_shared<SubmitArgs>();
-    CLI::App* cmd = app.add_subcommand("run", "Upload a capture, fit it on the server (stage 1, then stage 2), watch both live "
-                                              "and download the asset bundle: all in one go.");
+    CLI::App* cmd =
+        app.add_subcommand("run",
+                           "Upload a capture, fit it on the server (stage 1, then stage 2), watch both live "
+                           "and download the asset bundle: all in one go.");
     cmd->add_option("DIR", *dir, "Capture folder")->required();
     cmd->add_option("-o,--out", *out, "Folder for the asset bundle")->required();
     cmd->add_option("--stage", s->stage, "1, 2 or both")->capture_default_str();
@@ -333,11 +367,15 @@ void AddRunCommand(CLI::App& app, Runner& run, const std::shared_ptr<ConnectArgs
     AddConnectOptions(cmd, *conn);
     cmd->callback([=, &run] {
         run = [=] {
-            if (s->stage == "2") return ReportError(absl::InvalidArgumentError("run: --stage 1 or both (stage 2 needs a stage-1 job: use submit)"));
+            if (s->stage == "2")
+                return ReportError(
+                    absl::InvalidArgumentError("run: --stage 1 or both (stage 2 needs a stage-1 job: use submit)"));
             auto c = client_of();
             auto cap = Upload(*c, *conn, *dir);
             if (!cap.ok()) return ReportError(cap.status());
-            if (!conn->json) std::cout << "uploaded " << cap->name() << " (" << cap->file_count() << " files, " << Mib(cap->total_bytes()) << ")\n";
+            if (!conn->json)
+                std::cout << "uploaded " << cap->name() << " (" << cap->file_count() << " files, "
+                          << Mib(cap->total_bytes()) << ")\n";
             SubmitArgs sub = *s;
             sub.capture = cap->name();
             sub.request_id = NewRequestId();
@@ -351,7 +389,8 @@ void AddRunCommand(CLI::App& app, Runner& run, const std::shared_ptr<ConnectArgs
             if (!last.ok()) return ReportError(last.status());
             Status d = c->Download(*last, *out);
             if (!d.ok()) return ReportError(d);
-            std::cout << "assets   " << *out << " (" << last->artifacts_size() << " files from " << last->name() << ", digests verified)\n";
+            std::cout << "assets   " << *out << " (" << last->artifacts_size() << " files from " << last->name()
+                      << ", digests verified)\n";
             return 0;
         };
     });

@@ -49,12 +49,12 @@ int RunInfo(const InfoArgs& args) {
                   << "  strands       " << st.strands << "\n"
                   << "  points        " << st.points << " (" << st.min_points << " to " << st.max_points
                   << " per strand)\n"
-                  << "  bounding box  [" << st.bbox_min.x << ", " << st.bbox_min.y << ", " << st.bbox_min.z
-                  << "] .. [" << st.bbox_max.x << ", " << st.bbox_max.y << ", " << st.bbox_max.z << "]\n"
+                  << "  bounding box  [" << st.bbox_min.x << ", " << st.bbox_min.y << ", " << st.bbox_min.z << "] .. ["
+                  << st.bbox_max.x << ", " << st.bbox_max.y << ", " << st.bbox_max.z << "]\n"
                   << "  mean length   " << st.mean_length << " (file units)\n"
                   << "  per-point     radius " << (set->radius.empty() ? "no" : "yes") << ", colour "
-                  << (set->color.empty() ? "no" : "yes") << "; strand UVs "
-                  << (set->strand_uv.empty() ? "no" : "yes") << "\n";
+                  << (set->color.empty() ? "no" : "yes") << "; strand UVs " << (set->strand_uv.empty() ? "no" : "yes")
+                  << "\n";
     }
     return 0;
 }
@@ -73,29 +73,32 @@ int RunConvert(const ConvertArgs& args) {
     }
     Status written = geometry::WriteStrands(*set, args.out);
     if (!written.ok()) return ReportError(written);
-    std::cout << "wrote " << set->num_strands() << " strands, " << set->num_points() << " points to "
-              << args.out << "\n";
+    std::cout << "wrote " << set->num_strands() << " strands, " << set->num_points() << " points to " << args.out
+              << "\n";
     return 0;
 }
 
 }  // namespace
 
 void AddStrandsCommands(CLI::App& app, Runner& run) {
-    CLI::App* strands = app.add_subcommand("strands", "Inspect and convert strand files "
+    CLI::App* strands = app.add_subcommand("strands",
+                                           "Inspect and convert strand files "
                                            "(.hair, .data, .tfx v3/v4, .ply)");
     strands->require_subcommand(1);
 
     auto info = std::make_shared<InfoArgs>();
     CLI::App* info_cmd = strands->add_subcommand("info", "Print counts, bounding box and mean length");
     info_cmd->add_option("FILE", info->file, "Strand file")->required();
-    info_cmd->add_flag("--json", info->json, "Print JSON (keys strands, points, min_points, "
+    info_cmd->add_flag("--json", info->json,
+                       "Print JSON (keys strands, points, min_points, "
                        "max_points, bbox_min, bbox_max, mean_length)");
     info_cmd->add_option("--ply-points-per-strand", info->ply_points,
                          "For PLY point clouds without strand/edge elements");
     info_cmd->callback([info, &run] { run = [info] { return RunInfo(*info); }; });
 
     auto conv = std::make_shared<ConvertArgs>();
-    CLI::App* conv_cmd = strands->add_subcommand("convert", "Convert between formats (by extension); "
+    CLI::App* conv_cmd = strands->add_subcommand("convert",
+                                                 "Convert between formats (by extension); "
                                                  "writes .hair, .data or .ply");
     conv_cmd->add_option("IN", conv->in, "Input strand file")->required();
     conv_cmd->add_option("OUT", conv->out, "Output strand file (.hair, .data, .ply)")->required();

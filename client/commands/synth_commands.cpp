@@ -97,13 +97,15 @@ void AddSynthCommands(CLI::App& app, Runner& run) {
         "--print-config shows them all.");
     cmd->add_option("--preset", args->preset, "tiny, small, demo, blond or dark")->capture_default_str();
     cmd->add_option("--out", args->out, "Output capture directory (must be empty or absent unless --overwrite)");
-    cmd->add_option("--strands", args->strands, "Strand file instead of the preset's (relative to the data folder or absolute)");
+    cmd->add_option("--strands", args->strands,
+                    "Strand file instead of the preset's (relative to the data folder or absolute)");
     cmd->add_option("--head", args->head, "Head mesh instead of the preset's, or 'none'");
     cmd->add_option("--scale", args->scale, "Metres per unit of the strand and head files");
     cmd->add_option("--seed", args->seed, "Random seed (same seed, same capture)");
     cmd->add_option("--config", args->config_file, "JSON file with configuration fields to override");
     cmd->add_option("--set", args->overrides, "Override one field: PATH=VALUE (JSON value), repeatable");
-    cmd->add_option("--data", args->data_dir, "Data folder for relative paths (default $GROOMLIGHT_DATA or the build's shared data)");
+    cmd->add_option("--data", args->data_dir,
+                    "Data folder for relative paths (default $GROOMLIGHT_DATA or the build's shared data)");
     cmd->add_flag("--overwrite", args->overwrite, "Replace a non-empty output directory");
     cmd->add_flag("--print-config", args->print_config, "Print the resolved configuration as JSON and exit");
     cmd->add_flag("--quiet", args->quiet, "No progress on stderr");

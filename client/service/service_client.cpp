@@ -21,10 +21,14 @@ Status FromGrpc(const grpc::Status& s) {
 std::vector<std::pair<std::string, fs::path>> CaptureFiles(const fs::path& dir) {
     std::vector<std::pair<std::string, fs::path>> out;
     std::error_code ec;
-    for (auto it = fs::recursive_directory_iterator(dir, ec); it != fs::recursive_directory_iterator(); it.increment(ec)) {
+    for (auto it = fs::recursive_directory_iterator(dir, ec); it != fs::recursive_directory_iterator();
+         it.increment(ec)) {
         if (ec) break;
         std::string rel = fs::relative(it->path(), dir).generic_string();
-        if (it->is_directory() && (rel == "truth" || rel == "preview")) { it.disable_recursion_pending(); continue; }
+        if (it->is_directory() && (rel == "truth" || rel == "preview")) {
+            it.disable_recursion_pending();
+            continue;
+        }
         if (it->is_regular_file()) out.emplace_back(rel, it->path());
     }
     std::sort(out.begin(), out.end());
@@ -55,11 +59,15 @@ ServiceClient::ServiceClient(const ConnectOptions& options) : options_(options) 
 std::unique_ptr<grpc::ClientContext> ServiceClient::Context(double deadline_s) const {
     auto c = std::make_unique<grpc::ClientContext>();
     if (!options_.token.empty()) c->AddMetadata("authorization", "Bearer " + options_.token);
-    if (deadline_s > 0) c->set_deadline(std::chrono::system_clock::now() + std::chrono::duration_cast<std::chrono::milliseconds>(std::chrono::duration<double>(deadline_s)));
+    if (deadline_s > 0)
+        c->set_deadline(
+            std::chrono::system_clock::now() +
+            std::chrono::duration_cast<std::chrono::milliseconds>(std::chrono::duration<double>(deadline_s)));
     return c;
 }
 
-Status ServiceClient::UploadBlob(const fs::path& file, const ContentDigest& d, const std::function<void(int64_t)>& sent) {
+Status ServiceClient::UploadBlob(const fs::path& file, const ContentDigest& d,
+                                 const std::function<void(int64_t)>& sent) {
     // A stable upload id per blob, so an interrupted upload resumes from another process too.
     const std::string resource = StrCat("uploads/r", d.hash.substr(0, 32), "/blobs/", d.hash, "/", d.size);
     for (int tries = 0; tries < 5; ++tries) {
@@ -69,7 +77,10 @@ Status ServiceClient::UploadBlob(const fs::path& file, const ContentDigest& d, c
         auto qc = Context(30);
         grpc::Status st = blobs_->QueryWriteStatus(qc.get(), q, &qs);
         if (!st.ok()) return FromGrpc(st);
-        if (qs.complete()) { if (sent) sent(d.size); return Status(); }
+        if (qs.complete()) {
+            if (sent) sent(d.size);
+            return Status();
+        }
         int64_t offset = qs.committed_size();
         std::ifstream in(file, std::ios::binary);
         if (!in) return absl::NotFoundError(StrCat("'", file.string(), "': cannot open"));
@@ -88,12 +99,16 @@ Status ServiceClient::UploadBlob(const fs::path& file, const ContentDigest& d, c
             w.set_write_offset(offset);
             if (n > 0) {
                 in.read(buf.data(), std::streamsize(n));
-                if (in.gcount() != n) return absl::DataLossError(StrCat("'", file.string(), "' changed while uploading"));
+                if (in.gcount() != n)
+                    return absl::DataLossError(StrCat("'", file.string(), "' changed while uploading"));
                 w.set_data(buf.data(), size_t(n));
             }
             offset += n;
             w.set_finish_write(offset == d.size);
-            if (!writer->Write(w)) { broken = true; break; }
+            if (!writer->Write(w)) {
+                broken = true;
+                break;
+            }
             if (sent) sent(offset);
             if (offset == d.size) break;
         }
@@ -103,10 +118,12 @@ Status ServiceClient::UploadBlob(const fs::path& file, const ContentDigest& d, c
         if (fs_.error_code() != grpc::StatusCode::UNAVAILABLE && !fs_.ok()) return FromGrpc(fs_);
         std::this_thread::sleep_for(std::chrono::milliseconds(200 << tries));  // then resume at the committed size
     }
-    return absl::UnavailableError(StrCat("upload of '", file.string(), "' kept failing; run the upload again to resume"));
+    return absl::UnavailableError(
+        StrCat("upload of '", file.string(), "' kept failing; run the upload again to resume"));
 }
 
-StatusOr<v1::Capture> ServiceClient::UploadCapture(const fs::path& dir, const std::function<void(const UploadProgress&)>& progress) {
+StatusOr<v1::Capture> ServiceClient::UploadCapture(const fs::path& dir,
+                                                   const std::function<void(const UploadProgress&)>& progress) {
     if (!fs::exists(dir / "capture.json")) return absl::NotFoundError(StrCat("'", dir.string(), "': no capture.json"));
     auto start = std::chrono::steady_clock::now();
     auto files = CaptureFiles(dir);
@@ -208,7 +225,8 @@ StatusOr<v1::Job> ServiceClient::Control(const std::string& op, const std::strin
     return job;
 }
 
-StatusOr<v1::Job> ServiceClient::Watch(const std::string& name, const std::function<void(const v1::JobEvent&)>& on_event, int* reconnects,
+StatusOr<v1::Job> ServiceClient::Watch(const std::string& name,
+                                       const std::function<void(const v1::JobEvent&)>& on_event, int* reconnects,
                                        int64_t after) {
     int failures = 0;
     while (true) {
@@ -234,7 +252,8 @@ StatusOr<v1::Job> ServiceClient::Watch(const std::string& name, const std::funct
     }
 }
 
-Status ServiceClient::Logs(const std::string& name, int attempt, bool follow, const std::function<void(const std::string&)>& on_data) {
+Status ServiceClient::Logs(const std::string& name, int attempt, bool follow,
+                           const std::function<void(const std::string&)>& on_data) {
     v1::StreamJobLogRequest req;
     req.set_name(name);
     req.set_attempt(attempt);
@@ -269,7 +288,8 @@ Status ServiceClient::ReadBlob(const ContentDigest& d, const fs::path& dest) {
     std::string got = h.HexDigest();
     if (got != d.hash || size != d.size) {
         fs::remove(tmp, ec);
-        return absl::DataLossError(StrCat("download of '", dest.string(), "': sha256 ", got, " size ", size, ", expected ", d.hash, " size ", d.size));
+        return absl::DataLossError(StrCat("download of '", dest.string(), "': sha256 ", got, " size ", size,
+                                          ", expected ", d.hash, " size ", d.size));
     }
     fs::rename(tmp, dest, ec);
     if (ec) return absl::PermissionDeniedError(StrCat("'", dest.string(), "': ", ec.message()));
@@ -277,7 +297,9 @@ Status ServiceClient::ReadBlob(const ContentDigest& d, const fs::path& dest) {
 }
 
 Status ServiceClient::Download(const v1::Job& job, const fs::path& out) {
-    if (job.state() != v1::SUCCEEDED) return absl::FailedPreconditionError(StrCat(job.name(), " is ", v1::State_Name(job.state()), ", not SUCCEEDED"));
+    if (job.state() != v1::SUCCEEDED)
+        return absl::FailedPreconditionError(
+            StrCat(job.name(), " is ", v1::State_Name(job.state()), ", not SUCCEEDED"));
     for (const v1::Artifact& a : job.artifacts()) {
         if (a.path().empty() || a.path()[0] == '/' || a.path().find("..") != std::string::npos)
             return absl::DataLossError(StrCat("artifact path '", a.path(), "' is not a safe relative path"));

@@ -21,7 +21,7 @@ namespace groomlight::client {
 
 struct ConnectOptions {
     std::string server = "127.0.0.1:50151";
-    std::string token;   ///< bearer token ("" = none)
+    std::string token;  ///< bearer token ("" = none)
     std::string tls_ca;  ///< PEM file of the CA to trust ("" = plaintext)
 };
 
@@ -40,9 +40,11 @@ public:
     explicit ServiceClient(const ConnectOptions& options);
 
     /// Uploads the missing blobs of `dir` (resuming partial uploads), then creates the capture.
-    StatusOr<v1::Capture> UploadCapture(const std::filesystem::path& dir, const std::function<void(const UploadProgress&)>& progress = {});
+    StatusOr<v1::Capture> UploadCapture(const std::filesystem::path& dir,
+                                        const std::function<void(const UploadProgress&)>& progress = {});
     /// One blob, resumable: continues at the server's committed size.
-    Status UploadBlob(const std::filesystem::path& file, const ContentDigest& d, const std::function<void(int64_t)>& sent = {});
+    Status UploadBlob(const std::filesystem::path& file, const ContentDigest& d,
+                      const std::function<void(int64_t)>& sent = {});
 
     StatusOr<v1::Job> CreateJob(const v1::JobSpec& spec, const std::string& request_id, bool validate_only = false);
     StatusOr<v1::Job> GetJob(const std::string& name);
@@ -53,10 +55,11 @@ public:
     /// Calls `on_event` for every event until the job ends (returns the final job). A dropped
     /// stream (UNAVAILABLE) reconnects with the last sequence seen, so no event is missed or
     /// repeated; `reconnects` counts them.
-    StatusOr<v1::Job> Watch(const std::string& name, const std::function<void(const v1::JobEvent&)>& on_event, int* reconnects = nullptr,
-                            int64_t after_sequence = 0);
+    StatusOr<v1::Job> Watch(const std::string& name, const std::function<void(const v1::JobEvent&)>& on_event,
+                            int* reconnects = nullptr, int64_t after_sequence = 0);
     /// Log of an attempt (0 = current); `follow` streams until it ends.
-    Status Logs(const std::string& name, int attempt, bool follow, const std::function<void(const std::string&)>& on_data);
+    Status Logs(const std::string& name, int attempt, bool follow,
+                const std::function<void(const std::string&)>& on_data);
     /// Writes every artifact under `out`, verifying each digest.
     Status Download(const v1::Job& job, const std::filesystem::path& out);
     Status ReadBlob(const ContentDigest& d, const std::filesystem::path& dest);

@@ -11,8 +11,8 @@ namespace groomlight::apply {
 
 struct EditFootprint {
     bool rendered = false;
-    int changed = 0;    ///< pixels the edit changed
-    int outside = 0;    ///< of those, pixels whose rays land on no reached point
+    int changed = 0;  ///< pixels the edit changed
+    int outside = 0;  ///< of those, pixels whose rays land on no reached point
     int unreached = 0;  ///< hair pixels whose rays land on no reached point
 };
 
@@ -23,13 +23,15 @@ inline EditFootprint RenderEditFootprint(const geometry::StrandSet& strands, con
     auto scene = render::HairScene::Create(strands, &head, {});
     if (!scene.ok()) return f;
     const int n = 96;
-    capture::Camera cam = capture::Camera::LookAt("c", n, n, Vec3d(0, 1.75, 0.45), Vec3d(0, 1.55, 0), Vec3d(0, 1, 0), 40);
+    capture::Camera cam =
+        capture::Camera::LookAt("c", n, n, Vec3d(0, 1.75, 0.45), Vec3d(0, 1.55, 0), Vec3d(0, 1, 0), 40);
     render::Lighting light;
     light.point_lights = {{"key", Vec3d(0.3, 2.2, 0.8), Vec3d(2, 2, 2)}};
     render::RenderSettings rs;
     rs.spp = 2;
     rs.max_bounces = 1;
-    auto i0 = render::RenderImage(**scene, before, cam, light, rs), i1 = render::RenderImage(**scene, after, cam, light, rs),
+    auto i0 = render::RenderImage(**scene, before, cam, light, rs),
+         i1 = render::RenderImage(**scene, after, cam, light, rs),
          ir = render::RenderImage(**scene, reach, cam, light, rs);
     if (!i0.ok() || !i1.ok() || !ir.ok()) return f;
     f.rendered = true;

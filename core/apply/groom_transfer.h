@@ -23,7 +23,8 @@ namespace groomlight::apply {
 
 /// The strands of `strands` that carry a residual of `config` (their index in the groom), in
 /// the residual's order.
-std::vector<uint32_t> ResidualCarriers(const geometry::StrandSet& strands, double radius, const stage2::ResidualConfig& config);
+std::vector<uint32_t> ResidualCarriers(const geometry::StrandSet& strands, double radius,
+                                       const stage2::ResidualConfig& config);
 /// The root of each strand in `ids`.
 std::vector<Vec3f> StrandRoots(const geometry::StrandSet& strands, const std::vector<uint32_t>& ids);
 
@@ -31,10 +32,10 @@ std::vector<Vec3f> StrandRoots(const geometry::StrandSet& strands, const std::ve
 bool SameTopology(const geometry::StrandSet& a, const geometry::StrandSet& b);
 
 struct GroomAppearance {
-    render::HairMaterial material;              ///< per-point absorption and rotation for the target
+    render::HairMaterial material;  ///< per-point absorption and rotation for the target
     std::optional<stage2::ResidualModel> residual;
     bool same_topology = false;
-    double max_root_distance_uv = 0;            ///< other grooms: farthest residual root match, in (u, v)
+    double max_root_distance_uv = 0;  ///< other grooms: farthest residual root match, in (u, v)
 };
 
 /// `capture_strands` and `target` in metres; `residual` may be null (stage 1 only).

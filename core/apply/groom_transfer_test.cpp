@@ -46,7 +46,8 @@ stage1::Stage1Params GradientParams() {
             for (int u = 0; u < s.width; ++u) {
                 double value = 3.0 * std::pow(1.0 / 6, double(w) / (s.layers - 1)) * (1 + double(u) / (s.width - 1));
                 size_t t = size_t((w * s.height + v) * s.width + u);
-                for (int c = 0; c < 3; ++c) p.raw()[p.sigma_offset() + 3 * t + size_t(c)] = std::log(value * (1 + 0.3 * c));
+                for (int c = 0; c < 3; ++c)
+                    p.raw()[p.sigma_offset() + 3 * t + size_t(c)] = std::log(value * (1 + 0.3 * c));
             }
     return p;
 }
@@ -100,7 +101,10 @@ TEST(GroomTransfer, AnotherGroomTakesColourByRootPositionAndKeepsTheGradient) {
         float best_d = 1e30f;
         for (size_t g = 0; g < s.groom.num_strands(); ++g) {
             float d = LengthSquared(s.groom.points[s.groom.offsets[g]] - root);
-            if (d < best_d) { best_d = d; best = g; }
+            if (d < best_d) {
+                best_d = d;
+                best = g;
+            }
         }
         float got = out->material.point_sigma_a[s.lite.offsets[t]].x, want = own.point_sigma_a[s.groom.offsets[best]].x;
         errors.push_back(std::abs(got - want) / want);
@@ -128,7 +132,9 @@ TEST(GroomTransfer, AnotherGroomTakesColourByRootPositionAndKeepsTheGradient) {
     for (size_t j = 0; j < lite_carrying.num_strands(); ++j) {
         size_t source = size_t(out->residual->coeffs()[j * block]);
         for (size_t q = 1; q < block; ++q) ASSERT_EQ(out->residual->coeffs()[j * block + q], double(source));
-        mm.push_back(1000 * Length(s.groom.points[s.groom.offsets[source]] - s.lite.points[s.lite.offsets[lite_carrying.source_strand[j]]]));
+        mm.push_back(1000 *
+                     Length(s.groom.points[s.groom.offsets[source]] -
+                            s.lite.points[s.lite.offsets[lite_carrying.source_strand[j]]]));
     }
     std::sort(mm.begin(), mm.end());
     EXPECT_LT(mm[mm.size() / 2], 10.f);  // millimetres, median

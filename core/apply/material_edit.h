@@ -34,7 +34,7 @@ struct MaterialEdit {
 };
 
 struct EditReport {
-    size_t texels_changed = 0;           ///< absorption texels whose value changed
+    size_t texels_changed = 0;  ///< absorption texels whose value changed
     size_t residual_strands_scaled = 0;  ///< carrying strands whose coefficients changed
 };
 
@@ -47,8 +47,8 @@ std::vector<double> MaskWeights(const capture::Image& mask, const stage1::Volume
 
 /// Applies `edit`. `residual_root_uv`: (u, v) of each carrying strand's root (needed when the
 /// residual is scaled under a mask). Every parameter is checked before anything changes.
-StatusOr<EditReport> ApplyMaterialEdit(const MaterialEdit& edit, stage1::Stage1Params& params, stage2::ResidualModel* residual,
-                                       const std::vector<Vec2f>& residual_root_uv);
+StatusOr<EditReport> ApplyMaterialEdit(const MaterialEdit& edit, stage1::Stage1Params& params,
+                                       stage2::ResidualModel* residual, const std::vector<Vec2f>& residual_root_uv);
 
 /// The scalp-space absorption for painting a mask: exp(-sigma_a) (the transmittance across one
 /// fibre radius, darker where the hair is darker) averaged over the layers, `scale` pixels a

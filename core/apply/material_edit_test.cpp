@@ -55,7 +55,8 @@ TEST(MaterialEdit, AParameterEditChangesThatParameterAlone) {
     EXPECT_NEAR(p.beta_n(), before.beta_n() * 1.2, 1e-12);
     EXPECT_NEAR(p.alpha_degrees(), before.alpha_degrees(), 1e-12);
     EXPECT_NEAR(p.eta(), before.eta(), 1e-12);
-    EXPECT_TRUE(std::equal(p.raw().begin() + long(stage1::Stage1Params::kGlobals), p.raw().end(), before.raw().begin() + long(stage1::Stage1Params::kGlobals)));
+    EXPECT_TRUE(std::equal(p.raw().begin() + long(stage1::Stage1Params::kGlobals), p.raw().end(),
+                           before.raw().begin() + long(stage1::Stage1Params::kGlobals)));
     // Out of range: refused, nothing changed.
     stage1::Stage1Params q = Fitted();
     MaterialEdit bad;
@@ -69,7 +70,8 @@ TEST(MaterialEdit, AParameterEditChangesThatParameterAlone) {
 TEST(MaterialEdit, ARegionRecolourStaysInItsRegion) {
     // The left half of the scalp (u < 0.5), recoloured blond; the residual dropped there.
     capture::Image mask(64, 32, 1);
-    for (int y = 0; y < 32; ++y) for (int x = 0; x < 32; ++x) mask.at(x, y, 0) = 1;
+    for (int y = 0; y < 32; ++y)
+        for (int x = 0; x < 32; ++x) mask.at(x, y, 0) = 1;
     stage1::Stage1Params p = Fitted(), before = p;
     MaterialEdit e;
     e.sigma_a = Vec3d(0.2, 0.35, 0.7);
@@ -92,7 +94,8 @@ TEST(MaterialEdit, ARegionRecolourStaysInItsRegion) {
             }
     const size_t block = r.coeffs().size() / 4;
     for (size_t j = 0; j < 4; ++j)
-        for (size_t q = 0; q < block; ++q) EXPECT_EQ(r.coeffs()[j * block + q], j < 2 ? 0.0 : r_before.coeffs()[j * block + q]) << j;
+        for (size_t q = 0; q < block; ++q)
+            EXPECT_EQ(r.coeffs()[j * block + q], j < 2 ? 0.0 : r_before.coeffs()[j * block + q]) << j;
 
     // In a render (direct light only, so that a pixel depends on the material where its camera
     // rays land): the edit changes only pixels whose rays land on points the edit reaches,
@@ -108,7 +111,10 @@ TEST(MaterialEdit, ARegionRecolourStaysInItsRegion) {
     render::HairMaterial m0 = before.ToMaterial(uvw), m1 = p.ToMaterial(uvw), reach = m0;
     size_t reached = 0;
     for (size_t i = 0; i < m0.point_sigma_a.size(); ++i)
-        if (!(m0.point_sigma_a[i] == m1.point_sigma_a[i])) { reach.point_sigma_a[i] = Vec3f(60, 60, 60); ++reached; }
+        if (!(m0.point_sigma_a[i] == m1.point_sigma_a[i])) {
+            reach.point_sigma_a[i] = Vec3f(60, 60, 60);
+            ++reached;
+        }
     ASSERT_GT(reached, 0u);
     ASSERT_LT(reached, m0.point_sigma_a.size());
     EditFootprint f = RenderEditFootprint(strands, *head, m0, m1, reach);

@@ -22,7 +22,8 @@ using bundle::StrandAbsorption;
 
 /// Sets the points of every edited strand. INVALID_ARGUMENT when `strands` is not the groom the
 /// ids belong to (another strand count).
-Status ApplyStrandAbsorption(const StrandAbsorption& edits, const geometry::StrandSet& strands, render::HairMaterial& material);
+Status ApplyStrandAbsorption(const StrandAbsorption& edits, const geometry::StrandSet& strands,
+                             render::HairMaterial& material);
 
 /// "3,7,10-20" (ids below `count`, ranges inclusive), sorted, without repeats.
 StatusOr<std::vector<uint32_t>> ParseStrandIds(const std::string& text, size_t count);

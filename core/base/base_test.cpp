@@ -18,8 +18,7 @@ TEST(BinaryReader, ReportsOffsetOnTruncation) {
     EXPECT_EQ(*first, 1u);
     auto second = reader.Read<uint32_t>("points");
     ASSERT_FALSE(second.ok());
-    EXPECT_NE(second.status().message().find("byte offset 4"), std::string::npos)
-        << second.status();
+    EXPECT_NE(second.status().message().find("byte offset 4"), std::string::npos) << second.status();
     EXPECT_NE(second.status().message().find("t.bin"), std::string::npos);
 }
 
@@ -72,7 +71,8 @@ TEST(Status, ExitCodes) {
 
 TEST(Digest, Sha256KnownVectors) {
     // FIPS 180-2 examples.
-    EXPECT_EQ(groomlight::DigestOfBytes("abc").hash, "ba7816bf8f01cfea414140de5dae2223b00361a396177a9cb410ff61f20015ad");
+    EXPECT_EQ(groomlight::DigestOfBytes("abc").hash,
+              "ba7816bf8f01cfea414140de5dae2223b00361a396177a9cb410ff61f20015ad");
     EXPECT_EQ(groomlight::DigestOfBytes("").hash, "e3b0c44298fc1c149afbf4c8996fb92427ae41e4649b934ca495991b7852b855");
     groomlight::Sha256 h;
     h.Update("ab");

@@ -16,14 +16,10 @@ StatusOr<std::vector<uint8_t>> ReadFileBytes(const std::filesystem::path& path) 
         return absl::NotFoundError(StrCat("file '", path.string(), "': not found"));
     }
     if (std::filesystem::is_directory(path, ec)) {
-        return absl::InvalidArgumentError(
-            StrCat("file '", path.string(), "': is a directory, expected a file"));
+        return absl::InvalidArgumentError(StrCat("file '", path.string(), "': is a directory, expected a file"));
     }
     std::ifstream in(path, std::ios::binary);
-    if (!in) {
-        return absl::PermissionDeniedError(
-            StrCat("file '", path.string(), "': cannot be opened for reading"));
-    }
+    if (!in) { return absl::PermissionDeniedError(StrCat("file '", path.string(), "': cannot be opened for reading")); }
     in.seekg(0, std::ios::end);
     std::streamoff size = in.tellg();
     in.seekg(0, std::ios::beg);
@@ -39,8 +35,7 @@ Status WriteFileBytesAtomically(const std::filesystem::path& path, const void* d
     tmp += ".tmp-" + std::to_string(::getpid());
     int fd = ::open(tmp.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
     if (fd < 0) {
-        return absl::PermissionDeniedError(
-            StrCat("file '", path.string(), "': cannot create: ", std::strerror(errno)));
+        return absl::PermissionDeniedError(StrCat("file '", path.string(), "': cannot create: ", std::strerror(errno)));
     }
     const auto* p = static_cast<const uint8_t*>(data);
     size_t left = size;
@@ -51,8 +46,7 @@ Status WriteFileBytesAtomically(const std::filesystem::path& path, const void* d
             int err = errno;
             ::close(fd);
             ::unlink(tmp.c_str());
-            return absl::DataLossError(
-                StrCat("file '", path.string(), "': write failed: ", std::strerror(err)));
+            return absl::DataLossError(StrCat("file '", path.string(), "': write failed: ", std::strerror(err)));
         }
         p += n;
         left -= static_cast<size_t>(n);
@@ -64,26 +58,26 @@ Status WriteFileBytesAtomically(const std::filesystem::path& path, const void* d
     if (::rename(tmp.c_str(), path.c_str()) != 0) {
         int err = errno;
         ::unlink(tmp.c_str());
-        return absl::DataLossError(
-            StrCat("file '", path.string(), "': rename failed: ", std::strerror(err)));
+        return absl::DataLossError(StrCat("file '", path.string(), "': rename failed: ", std::strerror(err)));
     }
     return FsyncDirectory(path.has_parent_path() ? path.parent_path() : std::filesystem::path("."));
 }
 
 Status FsyncDirectory(const std::filesystem::path& dir) {
     int fd = ::open(dir.c_str(), O_RDONLY | O_DIRECTORY);
-    if (fd < 0) return absl::DataLossError(StrCat("directory '", dir.string(), "': cannot open: ", std::strerror(errno)));
+    if (fd < 0)
+        return absl::DataLossError(StrCat("directory '", dir.string(), "': cannot open: ", std::strerror(errno)));
     int rc = ::fsync(fd);
     int err = errno;
     ::close(fd);
-    if (rc != 0) return absl::DataLossError(StrCat("directory '", dir.string(), "': fsync failed: ", std::strerror(err)));
+    if (rc != 0)
+        return absl::DataLossError(StrCat("directory '", dir.string(), "': fsync failed: ", std::strerror(err)));
     return Status();
 }
 
 Status BinaryReader::Require(size_t count, std::string_view what) const {
     if (count > remaining()) {
-        return Error(what, StrCat("expected ", count, " bytes, but the file ends at byte ",
-                                        bytes_.size()));
+        return Error(what, StrCat("expected ", count, " bytes, but the file ends at byte ", bytes_.size()));
     }
     return Status();
 }
@@ -98,8 +92,8 @@ Status BinaryReader::ExpectMagic(std::string_view magic, std::string_view kind) 
 
 Status BinaryReader::ExpectEnd() const {
     if (offset_ != bytes_.size()) {
-        return Error("end of data", StrCat("expected the file to end here, but ",
-                                                 remaining(), " trailing bytes follow"));
+        return Error("end of data",
+                     StrCat("expected the file to end here, but ", remaining(), " trailing bytes follow"));
     }
     return Status();
 }
@@ -108,10 +102,8 @@ Status BinaryReader::Error(std::string_view what, std::string_view expected) con
     return ErrorAt(offset_, what, expected);
 }
 
-Status BinaryReader::ErrorAt(size_t offset, std::string_view what,
-                             std::string_view expected) const {
-    return absl::InvalidArgumentError(
-        StrCat(label_, ": byte offset ", offset, ": ", what, ": ", expected));
+Status BinaryReader::ErrorAt(size_t offset, std::string_view what, std::string_view expected) const {
+    return absl::InvalidArgumentError(StrCat(label_, ": byte offset ", offset, ": ", what, ": ", expected));
 }
 
 }  // namespace groomlight

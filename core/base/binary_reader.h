@@ -60,9 +60,9 @@ public:
     Status ReadArray(size_t count, std::string_view what, std::vector<T>& out) {
         static_assert(std::is_trivially_copyable_v<T>);
         if (count > remaining() / sizeof(T)) {
-            return Error(what, "expected " + std::to_string(count) + " x " +
-                                   std::to_string(sizeof(T)) + " bytes, but only " +
-                                   std::to_string(remaining()) + " bytes remain");
+            return Error(what,
+                         "expected " + std::to_string(count) + " x " + std::to_string(sizeof(T)) + " bytes, but only " +
+                             std::to_string(remaining()) + " bytes remain");
         }
         out.resize(count);
         if (count) std::memcpy(out.data(), bytes_.data() + offset_, count * sizeof(T));

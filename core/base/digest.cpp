@@ -21,9 +21,7 @@ Sha256::Sha256() : impl_(std::make_unique<Impl>()) {
 
 Sha256::~Sha256() { EVP_MD_CTX_free(impl_->ctx); }
 
-void Sha256::Update(const void* data, size_t size) {
-    EVP_DigestUpdate(impl_->ctx, data, size);
-}
+void Sha256::Update(const void* data, size_t size) { EVP_DigestUpdate(impl_->ctx, data, size); }
 
 std::string Sha256::HexDigest() {
     unsigned char md[EVP_MAX_MD_SIZE];
@@ -53,7 +51,10 @@ StatusOr<ContentDigest> DigestOfFile(const std::filesystem::path& path) {
     while (in) {
         in.read(buf.data(), std::streamsize(buf.size()));
         std::streamsize n = in.gcount();
-        if (n > 0) { h.Update(buf.data(), size_t(n)); size += n; }
+        if (n > 0) {
+            h.Update(buf.data(), size_t(n));
+            size += n;
+        }
     }
     if (in.bad()) return absl::DataLossError(StrCat("file '", path.string(), "': read failed"));
     return ContentDigest{h.HexDigest(), size};

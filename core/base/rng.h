@@ -64,7 +64,10 @@ public:
 
     uint64_t state() const { return state_; }
     uint64_t increment() const { return inc_; }
-    void Restore(uint64_t state, uint64_t inc) { state_ = state; inc_ = inc; }
+    void Restore(uint64_t state, uint64_t inc) {
+        state_ = state;
+        inc_ = inc;
+    }
 
 private:
     uint64_t state_ = 0, inc_ = 1;

@@ -22,9 +22,9 @@ using absl::StatusOr;
 #define GROOMLIGHT_CONCAT(a, b) GROOMLIGHT_CONCAT_INNER(a, b)
 
 /// Returns from the enclosing function when `expr` yields a non-OK status.
-#define GROOMLIGHT_RETURN_IF_ERROR(expr)               \
-    do {                                               \
-        ::absl::Status _groomlight_status = (expr);    \
+#define GROOMLIGHT_RETURN_IF_ERROR(expr)                         \
+    do {                                                         \
+        ::absl::Status _groomlight_status = (expr);              \
         if (!_groomlight_status.ok()) return _groomlight_status; \
     } while (0)
 

@@ -30,9 +30,24 @@ struct Vec3 {
     Vec3 operator-() const { return {-x, -y, -z}; }
     Vec3 operator*(const T& s) const { return {x * s, y * s, z * s}; }
     Vec3 operator/(const T& s) const { return {x / s, y / s, z / s}; }
-    Vec3& operator+=(const Vec3& o) { x += o.x; y += o.y; z += o.z; return *this; }
-    Vec3& operator-=(const Vec3& o) { x -= o.x; y -= o.y; z -= o.z; return *this; }
-    Vec3& operator*=(const T& s) { x *= s; y *= s; z *= s; return *this; }
+    Vec3& operator+=(const Vec3& o) {
+        x += o.x;
+        y += o.y;
+        z += o.z;
+        return *this;
+    }
+    Vec3& operator-=(const Vec3& o) {
+        x -= o.x;
+        y -= o.y;
+        z -= o.z;
+        return *this;
+    }
+    Vec3& operator*=(const T& s) {
+        x *= s;
+        y *= s;
+        z *= s;
+        return *this;
+    }
     bool operator==(const Vec3& o) const { return x == o.x && y == o.y && z == o.z; }
 };
 
@@ -41,22 +56,35 @@ using Vec3f = Vec3<float>;
 using Vec3d = Vec3<double>;
 
 template <typename T>
-inline Vec3<T> operator*(const T& s, const Vec3<T>& v) { return v * s; }
+inline Vec3<T> operator*(const T& s, const Vec3<T>& v) {
+    return v * s;
+}
 template <typename T>
-inline T Dot(const Vec3<T>& a, const Vec3<T>& b) { return a.x * b.x + a.y * b.y + a.z * b.z; }
+inline T Dot(const Vec3<T>& a, const Vec3<T>& b) {
+    return a.x * b.x + a.y * b.y + a.z * b.z;
+}
 template <typename T>
 inline Vec3<T> Cross(const Vec3<T>& a, const Vec3<T>& b) {
     return {a.y * b.z - a.z * b.y, a.z * b.x - a.x * b.z, a.x * b.y - a.y * b.x};
 }
 /// Component-wise product (RGB colours are Vec3 too).
 template <typename T>
-inline Vec3<T> Mul(const Vec3<T>& a, const Vec3<T>& b) { return {a.x * b.x, a.y * b.y, a.z * b.z}; }
+inline Vec3<T> Mul(const Vec3<T>& a, const Vec3<T>& b) {
+    return {a.x * b.x, a.y * b.y, a.z * b.z};
+}
 template <typename T>
-inline T LengthSquared(const Vec3<T>& v) { return Dot(v, v); }
+inline T LengthSquared(const Vec3<T>& v) {
+    return Dot(v, v);
+}
 template <typename T>
-inline T Length(const Vec3<T>& v) { using std::sqrt; return sqrt(Dot(v, v)); }
+inline T Length(const Vec3<T>& v) {
+    using std::sqrt;
+    return sqrt(Dot(v, v));
+}
 template <typename T>
-inline Vec3<T> Normalize(const Vec3<T>& v) { return v / Length(v); }
+inline Vec3<T> Normalize(const Vec3<T>& v) {
+    return v / Length(v);
+}
 template <typename T>
 inline Vec3<T> Min(const Vec3<T>& a, const Vec3<T>& b) {
     return {a.x < b.x ? a.x : b.x, a.y < b.y ? a.y : b.y, a.z < b.z ? a.z : b.z};

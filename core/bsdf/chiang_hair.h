@@ -37,7 +37,9 @@ using Rgb = Vec3<T>;
 
 /// pbrt-v3 Spectrum::y() luminance weights.
 template <typename T>
-inline T Luminance(const Rgb<T>& c) { return 0.212671 * c.x + 0.715160 * c.y + 0.072169 * c.z; }
+inline T Luminance(const Rgb<T>& c) {
+    return 0.212671 * c.x + 0.715160 * c.y + 0.072169 * c.z;
+}
 
 template <typename T>
 inline T SafeSqrt(const T& x) {
@@ -192,8 +194,8 @@ inline std::array<float, 2> DemuxFloat(float f) {
 template <typename T>
 struct HairSample {
     Vec3<T> wi;
-    Rgb<T> f;    ///< f(wo, wi), including 1/|wi.z| like pbrt's HairBSDF::f
-    T pdf = 0;   ///< solid-angle pdf of the whole mixture at wi
+    Rgb<T> f;  ///< f(wo, wi), including 1/|wi.z| like pbrt's HairBSDF::f
+    T pdf = 0;  ///< solid-angle pdf of the whole mixture at wi
     int lobe = 0;
 };
 
@@ -204,7 +206,7 @@ public:
     /// so a caller shading many vertices with one parameter set computes it once.
     struct LobeConstants {
         std::array<T, kPMax + 1> v, mp_norm;  ///< variance and MpNormalisation per lobe
-        T s, trim;                            ///< logistic scale and its trimming normalisation
+        T s, trim;  ///< logistic scale and its trimming normalisation
         std::array<T, 3> sin2k_alpha, cos2k_alpha;
 
         LobeConstants(T beta_m, T beta_n, T alpha_degrees) {
@@ -312,12 +314,12 @@ public:
     }
     HairSample<T> Sample(const Outgoing& o, T u_lobe, T u_azimuth, T u_long, T u_cone,
                          bool abs_cos_tilted = true) const {
+        using std::abs;
         using std::atan2;
         using std::cos;
         using std::exp;
         using std::log;
         using std::sin;
-        using std::abs;
         const Geometry& g = o.g;
         int p = 0;
         for (; p < kPMax; ++p) {
@@ -416,7 +418,10 @@ private:
     static std::array<T, kPMax + 1> ApPdf(const std::array<Rgb<T>, kPMax + 1>& ap) {
         std::array<T, kPMax + 1> pdf;
         T sum(0);
-        for (int p = 0; p <= kPMax; ++p) { pdf[size_t(p)] = Luminance(ap[size_t(p)]); sum += pdf[size_t(p)]; }
+        for (int p = 0; p <= kPMax; ++p) {
+            pdf[size_t(p)] = Luminance(ap[size_t(p)]);
+            sum += pdf[size_t(p)];
+        }
         for (auto& x : pdf) x = Value(sum) > 0 ? x / sum : T(0.25);
         return pdf;
     }
@@ -437,9 +442,7 @@ private:
                 sin_op = so * cos2k_alpha_[2] + co * sin2k_alpha_[2];
                 cos_op = co * cos2k_alpha_[2] - so * sin2k_alpha_[2];
                 break;
-            default:
-                sin_op = so;
-                cos_op = co;
+            default: sin_op = so; cos_op = co;
         }
     }
 
@@ -453,13 +456,14 @@ private:
         T phi = atan2(wi.z, wi.y) - o.g.phi_o;
         for (int p = 0; p < kPMax; ++p) {
             T cos_op = abs(o.cos_op[size_t(p)]);
-            visit(p, hair_detail::Mp(cos_theta_i, cos_op, sin_theta_i, o.sin_op[size_t(p)], v_[size_t(p)],
-                                     mp_norm_[size_t(p)]) *
-                         hair_detail::Np(phi, p, s_, gamma_o_, o.g.gamma_t, trim_));
+            visit(p,
+                  hair_detail::Mp(cos_theta_i, cos_op, sin_theta_i, o.sin_op[size_t(p)], v_[size_t(p)],
+                                  mp_norm_[size_t(p)]) *
+                      hair_detail::Np(phi, p, s_, gamma_o_, o.g.gamma_t, trim_));
         }
-        visit(kPMax, hair_detail::Mp(cos_theta_i, o.g.cos_theta_o, sin_theta_i, o.g.sin_theta_o, v_[kPMax],
-                                     mp_norm_[kPMax]) *
-                         (1.0 / (2.0 * kPi)));
+        visit(kPMax,
+              hair_detail::Mp(cos_theta_i, o.g.cos_theta_o, sin_theta_i, o.g.sin_theta_o, v_[kPMax], mp_norm_[kPMax]) *
+                  (1.0 / (2.0 * kPi)));
     }
 
     T h_, eta_;

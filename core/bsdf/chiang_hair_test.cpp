@@ -57,8 +57,8 @@ TEST(ChiangHair, MatchesPbrtV3GoldenValues) {
         return size_t(it - header.begin());
     };
     size_t h = col("h"), eta = col("eta"), sa = col("sa_r"), bm = col("beta_m"), bn = col("beta_n"),
-           al = col("alpha_deg"), wo = col("wo_x"), wi = col("wi_x"), f = col("f_r"), pdf = col("pdf"),
-           u0 = col("u0"), u1 = col("u1"), swi = col("swi_x"), sf = col("sf_r"), spdf = col("spdf");
+           al = col("alpha_deg"), wo = col("wo_x"), wi = col("wi_x"), f = col("f_r"), pdf = col("pdf"), u0 = col("u0"),
+           u1 = col("u1"), swi = col("swi_x"), sf = col("sf_r"), spdf = col("spdf");
     double max_f = 0, max_pdf = 0, max_swi = 0, max_sf = 0, max_spdf = 0;
     for (size_t i = 0; i < rows.size(); ++i) {
         const auto& r = rows[i];
@@ -208,20 +208,26 @@ TEST(ChiangHair, FiniteEverywhereIncludingEdges) {
     const double alphas[] = {0, 2, 10, -5};
     const Vec3 special[] = {{1, 0, 0}, {-1, 0, 0}, {0, 0, 1}, {0, 1, 0}, {0.9999999, 0, 0.0004472}};
     size_t bad = 0, total = 0;
-    for (double h : hs) for (double b : betas) for (double eta : etas) for (double a : alphas) {
-        for (double sa : {0.0, 0.5, 100.0}) {
-            ChiangHair<double> bsdf(h, eta, {sa, sa, sa}, b, 1.0 - b * 0.5, a);
-            for (int k = 0; k < 12; ++k) {
-                Vec3 o = k < 5 ? special[k] : UniformSphere(rng.NextDouble(), rng.NextDouble());
-                Vec3 i = k % 3 == 0 ? special[(k + 1) % 5] : UniformSphere(rng.NextDouble(), rng.NextDouble());
-                Rgb<double> v = bsdf.Eval(o, i);
-                double p = bsdf.Pdf(o, i);
-                auto s = bsdf.Sample(o, rng.NextDouble(), rng.NextDouble(), rng.NextDouble(), rng.NextDouble());
-                total++;
-                bad += !IsFinite(v) || !std::isfinite(p) || !IsFinite(s.wi) || !IsFinite(s.f) || !std::isfinite(s.pdf);
-            }
-        }
-    }
+    for (double h : hs)
+        for (double b : betas)
+            for (double eta : etas)
+                for (double a : alphas) {
+                    for (double sa : {0.0, 0.5, 100.0}) {
+                        ChiangHair<double> bsdf(h, eta, {sa, sa, sa}, b, 1.0 - b * 0.5, a);
+                        for (int k = 0; k < 12; ++k) {
+                            Vec3 o = k < 5 ? special[k] : UniformSphere(rng.NextDouble(), rng.NextDouble());
+                            Vec3 i =
+                                k % 3 == 0 ? special[(k + 1) % 5] : UniformSphere(rng.NextDouble(), rng.NextDouble());
+                            Rgb<double> v = bsdf.Eval(o, i);
+                            double p = bsdf.Pdf(o, i);
+                            auto s =
+                                bsdf.Sample(o, rng.NextDouble(), rng.NextDouble(), rng.NextDouble(), rng.NextDouble());
+                            total++;
+                            bad += !IsFinite(v) || !std::isfinite(p) || !IsFinite(s.wi) || !IsFinite(s.f) ||
+                                !std::isfinite(s.pdf);
+                        }
+                    }
+                }
     EXPECT_EQ(bad, 0u) << "of " << total;
 }
 
@@ -234,7 +240,8 @@ TEST(ChiangHair, DualDerivativesMatchFiniteDifferences) {
         for (int i = 0; i < 10; ++i) x[size_t(i)] = D::Variable(p[size_t(i)], i);
         HairFrame<D> base{{D(1), D(0), D(0)}, {D(0), D(1), D(0)}, {D(0), D(0), D(1)}};
         HairFrame<D> frame = base.Rotated({x[7], x[8], x[9]});
-        groomlight::Vec3<D> wo(D(wo_world.x), D(wo_world.y), D(wo_world.z)), wi(D(wi_world.x), D(wi_world.y), D(wi_world.z));
+        groomlight::Vec3<D> wo(D(wo_world.x), D(wo_world.y), D(wo_world.z)),
+            wi(D(wi_world.x), D(wi_world.y), D(wi_world.z));
         ChiangHair<D> bsdf(D(h), x[6], {x[0], x[1], x[2]}, x[3], x[4], x[5]);
         return bsdf.EvalProjected(frame.ToLocal(wo), frame.ToLocal(wi));
     };
@@ -242,11 +249,12 @@ TEST(ChiangHair, DualDerivativesMatchFiniteDifferences) {
     double worst = 0;
     int checked = 0;
     for (int trial = 0; trial < 40; ++trial) {
-        std::array<double, 10> p = {0.2 + rng.NextDouble(), 0.1 + rng.NextDouble(), 0.5 * rng.NextDouble(),
-                                    0.2 + 0.6 * rng.NextDouble(), 0.2 + 0.6 * rng.NextDouble(),
-                                    -3 + 8 * rng.NextDouble(), 1.3 + 0.4 * rng.NextDouble(),
-                                    0.1 * (rng.NextDouble() - 0.5), 0.1 * (rng.NextDouble() - 0.5),
-                                    trial % 4 == 0 ? 0.0 : 0.1 * (rng.NextDouble() - 0.5)};
+        std::array<double, 10> p = {
+            0.2 + rng.NextDouble(),         0.1 + rng.NextDouble(),
+            0.5 * rng.NextDouble(),         0.2 + 0.6 * rng.NextDouble(),
+            0.2 + 0.6 * rng.NextDouble(),   -3 + 8 * rng.NextDouble(),
+            1.3 + 0.4 * rng.NextDouble(),   0.1 * (rng.NextDouble() - 0.5),
+            0.1 * (rng.NextDouble() - 0.5), trial % 4 == 0 ? 0.0 : 0.1 * (rng.NextDouble() - 0.5)};
         if (trial % 4 == 0) p[7] = p[8] = 0;  // the identity rotation, where stage 1 starts
         Vec3 wo = UniformSphere(rng.NextDouble(), rng.NextDouble());
         Vec3 wi = UniformSphere(rng.NextDouble(), rng.NextDouble());
@@ -265,8 +273,8 @@ TEST(ChiangHair, DualDerivativesMatchFiniteDifferences) {
                 double err = std::abs(ad - fd) / scale;
                 worst = std::max(worst, err);
                 ++checked;
-                EXPECT_LT(err, 2e-3) << "trial " << trial << " param " << k << " channel " << c
-                                     << ": dual " << ad << " fd " << fd;
+                EXPECT_LT(err, 2e-3) << "trial " << trial << " param " << k << " channel " << c << ": dual " << ad
+                                     << " fd " << fd;
             }
         }
     }

@@ -40,7 +40,9 @@ struct RodriguesRotation {
 };
 
 template <typename T>
-Vec3<T> RotateRodrigues(const Vec3<T>& r, const Vec3<T>& v) { return RodriguesRotation<T>(r)(v); }
+Vec3<T> RotateRodrigues(const Vec3<T>& r, const Vec3<T>& v) {
+    return RodriguesRotation<T>(r)(v);
+}
 
 /// Right-handed fibre frame: x = tangent (root to tip), z = shading normal, y = z x x.
 template <typename T>

@@ -63,8 +63,8 @@ Status ReadVolume(const fs::path& file, const VolumeSize& size, std::vector<doub
                   double bound) {
     GROOMLIGHT_ASSIGN_OR_RETURN(capture::Image im, capture::ReadImage(file));
     if (im.width != size.width || im.height != size.height * size.layers || im.channels < 3)
-        return absl::InvalidArgumentError(StrCat(file.string(), ": expected ", size.width, "x", size.height * size.layers,
-                                                 " RGB, found ", im.width, "x", im.height));
+        return absl::InvalidArgumentError(StrCat(file.string(), ": expected ", size.width, "x",
+                                                 size.height * size.layers, " RGB, found ", im.width, "x", im.height));
     for (size_t t = 0; t < size.texels(); ++t)
         for (size_t c = 0; c < 3; ++c) {
             double v = im.pixels[size_t(im.channels) * t + c];
@@ -80,10 +80,16 @@ Status ReadVolume(const fs::path& file, const VolumeSize& size, std::vector<doub
 json Stage1Section(const Stage1Params& p, const std::vector<std::string>& light_ids) {
     json s = {
         {"bsdf", "chiang2016"},
-        {"beta_m", p.beta_m()}, {"beta_n", p.beta_n()}, {"alpha_degrees", p.alpha_degrees()}, {"eta", p.eta()},
+        {"beta_m", p.beta_m()},
+        {"beta_n", p.beta_n()},
+        {"alpha_degrees", p.alpha_degrees()},
+        {"eta", p.eta()},
         {"sigma_a", {{"file", kSigmaFile}, {"size", SizeJson(p.sigma_size())}, {"units", "per unit fibre radius"}}},
-        {"rotation", {{"file", kRotationFile}, {"size", SizeJson(p.rotation_size())}, {"units", "Rodrigues vector, radians"},
-                      {"max_degrees", p.max_rotation_radians() * 180 / 3.14159265358979323846}}},
+        {"rotation",
+         {{"file", kRotationFile},
+          {"size", SizeJson(p.rotation_size())},
+          {"units", "Rodrigues vector, radians"},
+          {"max_degrees", p.max_rotation_radians() * 180 / 3.14159265358979323846}}},
         {"lookup", "(u, v, w) of the scalp map; bilinear in (u, v), linear in w; texel centres at (i + 0.5) / n"}};
     json gains = json::array();
     for (size_t l = 0; l < p.num_lights(); ++l)
@@ -96,8 +102,9 @@ json Stage1Section(const Stage1Params& p, const std::vector<std::string>& light_
 Status WriteStage1Volumes(const fs::path& dir, const Stage1Params& p) {
     GROOMLIGHT_RETURN_IF_ERROR(capture::WriteExr(
         dir / kSigmaFile, VolumeImage(p.sigma_size(), [&](size_t t, int c) { return p.SigmaTexel(t, c); }), false));
-    return capture::WriteExr(
-        dir / kRotationFile, VolumeImage(p.rotation_size(), [&](size_t t, int c) { return p.RotationTexel(t, c); }), false);
+    return capture::WriteExr(dir / kRotationFile,
+                             VolumeImage(p.rotation_size(), [&](size_t t, int c) { return p.RotationTexel(t, c); }),
+                             false);
 }
 
 Status ReadStage1(const fs::path& dir, const json& s1, AssetBundle& b) {
@@ -108,12 +115,14 @@ Status ReadStage1(const fs::path& dir, const json& s1, AssetBundle& b) {
     b.stage1 = Stage1Params(ss, rs, gains.size(), max_deg);
     b.stage1.Initialise(s1.at("beta_m"), s1.at("beta_n"), s1.at("alpha_degrees"), s1.at("eta"), {1, 1, 1});
     std::vector<double>& raw = b.stage1.raw();
-    GROOMLIGHT_RETURN_IF_ERROR(ReadVolume(dir / s1.at("sigma_a").value("file", kSigmaFile), ss, raw, b.stage1.sigma_offset(), true, 0));
+    GROOMLIGHT_RETURN_IF_ERROR(
+        ReadVolume(dir / s1.at("sigma_a").value("file", kSigmaFile), ss, raw, b.stage1.sigma_offset(), true, 0));
     GROOMLIGHT_RETURN_IF_ERROR(ReadVolume(dir / s1.at("rotation").value("file", kRotationFile), rs, raw,
                                           b.stage1.rotation_offset(), false, b.stage1.max_rotation_radians()));
     for (size_t l = 0; l < gains.size(); ++l) {
         b.light_ids.push_back(gains[l].at("light"));
-        for (size_t c = 0; c < 3; ++c) raw[b.stage1.gain_offset() + 3 * l + c] = std::log(double(gains[l].at("gain")[c]));
+        for (size_t c = 0; c < 3; ++c)
+            raw[b.stage1.gain_offset() + 3 * l + c] = std::log(double(gains[l].at("gain")[c]));
     }
     return Status();
 }
@@ -164,21 +173,24 @@ StatusOr<std::optional<StrandAbsorption>> ReadStrandAbsorption(const fs::path& d
         for (const json& row : j.at("sigma_a")) {
             uint32_t id = row.at(0);
             Vec3d s(row.at(1), row.at(2), row.at(3));
-            if (id >= e.strands) return absl::InvalidArgumentError(StrCat(file.string(), ": strand ", id, " of ", e.strands));
+            if (id >= e.strands)
+                return absl::InvalidArgumentError(StrCat(file.string(), ": strand ", id, " of ", e.strands));
             if (!(s.x > 0 && s.y > 0 && s.z > 0) || !std::isfinite(s.x + s.y + s.z))
-                return absl::InvalidArgumentError(StrCat(file.string(), ": strand ", id, ": sigma_a must be positive and finite"));
+                return absl::InvalidArgumentError(
+                    StrCat(file.string(), ": strand ", id, ": sigma_a must be positive and finite"));
             e.sigma_a[id] = s;
         }
-    } catch (const json::exception& ex) {
-        return absl::InvalidArgumentError(StrCat(file.string(), ": ", ex.what()));
-    }
+    } catch (const json::exception& ex) { return absl::InvalidArgumentError(StrCat(file.string(), ": ", ex.what())); }
     return std::optional<StrandAbsorption>(std::move(e));
 }
 
 std::string StrandAbsorptionText(const StrandAbsorption& e) {
     json rows = json::array();
     for (const auto& [id, s] : e.sigma_a) rows.push_back({id, s.x, s.y, s.z});
-    json j = {{"format", kStrandAbsorptionFormat}, {"strands", e.strands}, {"units", "per unit fibre radius"}, {"sigma_a", rows}};
+    json j = {{"format", kStrandAbsorptionFormat},
+              {"strands", e.strands},
+              {"units", "per unit fibre radius"},
+              {"sigma_a", rows}};
     return j.dump(1);
 }
 
@@ -188,7 +200,8 @@ Status AssetBundle::Merge(std::string_view patch_json) {
     json patch = json::parse(patch_json.empty() ? std::string_view("{}") : patch_json, nullptr, false);
     if (!patch.is_object()) return absl::InvalidArgumentError("bundle: a document patch must be a JSON object");
     for (const char* key : kOwnedKeys)
-        if (patch.contains(key)) return absl::InvalidArgumentError(StrCat("bundle: /", key, " is written from the bundle's values"));
+        if (patch.contains(key))
+            return absl::InvalidArgumentError(StrCat("bundle: /", key, " is written from the bundle's values"));
     json doc = json::parse(document_json, nullptr, false);
     if (!doc.is_object()) doc = json::object();
     doc.merge_patch(patch);

@@ -33,7 +33,7 @@ inline constexpr char kStrandAbsorptionFile[] = "strand_absorption.json";
 
 /// A strand selection's absorption (groomlight edit --strand-ids/--box), laid over the volume's.
 struct StrandAbsorption {
-    size_t strands = 0;                 ///< strand count of the groom the ids belong to
+    size_t strands = 0;  ///< strand count of the groom the ids belong to
     std::map<uint32_t, Vec3d> sigma_a;  ///< per edited strand, per unit fibre radius
 };
 
@@ -41,7 +41,7 @@ struct StrandAbsorption {
 /// "residual" section (configuration, selection record, metrics, or why it was dropped).
 struct Residual {
     std::optional<stage2::ResidualModel> model;
-    bool whole_image = false;     ///< the residual is the whole image (a GaussianHair-like fit)
+    bool whole_image = false;  ///< the residual is the whole image (a GaussianHair-like fit)
     std::string section_json = "{}";
     bool dropped() const { return !model; }
 };
@@ -49,7 +49,7 @@ struct Residual {
 struct AssetBundle {
     stage1::Stage1Params stage1;
     std::vector<std::string> light_ids;  ///< the gains' lights, in order
-    std::optional<Residual> residual;    ///< absent until stage 2 ran
+    std::optional<Residual> residual;  ///< absent until stage 2 ran
     std::optional<StrandAbsorption> strand_absorption;
     /// Every other field of appearance.json (provenance, metrics, edit records, and whatever a
     /// newer version wrote), as a JSON object.

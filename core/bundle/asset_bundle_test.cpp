@@ -24,7 +24,8 @@ AssetBundle Stage1Only() {
     b.stage1 = stage1::Stage1Params({2, 3, 4}, {2, 2, 2}, 3, 5);
     b.stage1.Initialise(0.27, 0.41, 2.5, 1.57, {0.4, 0.7, 1.3});
     Pcg32 rng(3);
-    for (size_t i = b.stage1.sigma_offset(); i < b.stage1.size(); ++i) b.stage1.raw()[i] += 0.2 * (rng.NextDouble() - 0.5);
+    for (size_t i = b.stage1.sigma_offset(); i < b.stage1.size(); ++i)
+        b.stage1.raw()[i] += 0.2 * (rng.NextDouble() - 0.5);
     b.light_ids = {"L0", "L1", "L2"};
     return b;
 }
@@ -48,7 +49,8 @@ TEST(AssetBundle, Stage1RoundTripsKeepingUnknownFields) {
     EXPECT_NEAR(q.alpha_degrees(), p.alpha_degrees(), 1e-9);
     ASSERT_EQ(q.size(), p.size());
     for (size_t t = 0; t < p.sigma_size().texels(); ++t)
-        for (int c = 0; c < 3; ++c) EXPECT_NEAR(q.SigmaTexel(t, c), p.SigmaTexel(t, c), 1e-6 * p.SigmaTexel(t, c));  // float EXR
+        for (int c = 0; c < 3; ++c)
+            EXPECT_NEAR(q.SigmaTexel(t, c), p.SigmaTexel(t, c), 1e-6 * p.SigmaTexel(t, c));  // float EXR
     for (size_t t = 0; t < p.rotation_size().texels(); ++t)
         for (int c = 0; c < 3; ++c) EXPECT_NEAR(q.RotationTexel(t, c), p.RotationTexel(t, c), 1e-7);
     for (size_t l = 0; l < p.num_lights(); ++l) EXPECT_NEAR(q.Gain(l, 1), p.Gain(l, 1), 1e-12);
@@ -97,7 +99,8 @@ TEST(AssetBundle, AKeptResidualReadsBackAndADroppedOneLeavesStage1Alone) {
     ASSERT_TRUE(WriteBundle(dir, b).ok());
     EXPECT_TRUE(ReadBundle(dir)->residual->whole_image);
     // Dropped: no file, the search still recorded, stage 1 kept.
-    b.residual = Residual{std::nullopt, false, R"({"reason": "gained too little", "selection": [{"validation_gain_db": 0.01}]})"};
+    b.residual = Residual{std::nullopt, false,
+                          R"({"reason": "gained too little", "selection": [{"validation_gain_db": 0.01}]})"};
     ASSERT_TRUE(WriteBundle(dir, b).ok());
     EXPECT_FALSE(fs::exists(dir / kResidualFile));
     auto dropped = ReadBundle(dir);

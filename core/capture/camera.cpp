@@ -5,19 +5,18 @@
 namespace groomlight::capture {
 
 bool Camera::has_distortion() const {
-    for (double d : distortion) if (d != 0) return true;
+    for (double d : distortion)
+        if (d != 0) return true;
     return false;
 }
 
 Vec3d Camera::WorldToCamera(const Vec3d& p) const {
-    return {R[0][0] * p.x + R[0][1] * p.y + R[0][2] * p.z + t.x,
-            R[1][0] * p.x + R[1][1] * p.y + R[1][2] * p.z + t.y,
+    return {R[0][0] * p.x + R[0][1] * p.y + R[0][2] * p.z + t.x, R[1][0] * p.x + R[1][1] * p.y + R[1][2] * p.z + t.y,
             R[2][0] * p.x + R[2][1] * p.y + R[2][2] * p.z + t.z};
 }
 
 Vec3d Camera::CameraToWorldDirection(const Vec3d& d) const {
-    return {R[0][0] * d.x + R[1][0] * d.y + R[2][0] * d.z,
-            R[0][1] * d.x + R[1][1] * d.y + R[2][1] * d.z,
+    return {R[0][0] * d.x + R[1][0] * d.y + R[2][0] * d.z, R[0][1] * d.x + R[1][1] * d.y + R[2][1] * d.z,
             R[0][2] * d.x + R[1][2] * d.y + R[2][2] * d.z};
 }
 
@@ -27,8 +26,7 @@ Vec2<double> Camera::Distort(Vec2<double> xn) const {
     const auto [k1, k2, p1, p2, k3] = distortion;
     double x = xn.x, y = xn.y, r2 = x * x + y * y;
     double radial = 1 + r2 * (k1 + r2 * (k2 + r2 * k3));
-    return {x * radial + 2 * p1 * x * y + p2 * (r2 + 2 * x * x),
-            y * radial + p1 * (r2 + 2 * y * y) + 2 * p2 * x * y};
+    return {x * radial + 2 * p1 * x * y + p2 * (r2 + 2 * x * x), y * radial + p1 * (r2 + 2 * y * y) + 2 * p2 * x * y};
 }
 
 Vec2<double> Camera::Undistort(Vec2<double> xd) const {
@@ -69,15 +67,15 @@ Vec3d Camera::PixelDirection(double px, double py) const {
     return Normalize(CameraToWorldDirection(Vec3d(xn.x, xn.y, 1.0)));
 }
 
-Camera Camera::LookAt(const std::string& id, int width, int height, const Vec3d& eye,
-                      const Vec3d& target, const Vec3d& up, double fov_y_degrees) {
+Camera Camera::LookAt(const std::string& id, int width, int height, const Vec3d& eye, const Vec3d& target,
+                      const Vec3d& up, double fov_y_degrees) {
     Camera cam;
     cam.id = id;
     cam.width = width;
     cam.height = height;
     Vec3d f = Normalize(target - eye);
     Vec3d r = Normalize(Cross(f, up));  // image right
-    Vec3d d = Cross(f, r);              // image down
+    Vec3d d = Cross(f, r);  // image down
     cam.R = {{{r.x, r.y, r.z}, {d.x, d.y, d.z}, {f.x, f.y, f.z}}};
     cam.t = -Vec3d(Dot(r, eye), Dot(d, eye), Dot(f, eye));
     cam.fy = cam.fx = 0.5 * height / std::tan(0.5 * fov_y_degrees * M_PI / 180.0);

@@ -18,8 +18,8 @@ struct Camera {
     int width = 0, height = 0;
     double fx = 1, fy = 1, cx = 0, cy = 0, skew = 0;
     Mat3d R{{{1, 0, 0}, {0, 1, 0}, {0, 0, 1}}};  ///< world -> camera rotation
-    Vec3d t;                                      ///< world -> camera translation
-    std::array<double, 5> distortion{};           ///< k1, k2, p1, p2, k3 (all 0 = none)
+    Vec3d t;  ///< world -> camera translation
+    std::array<double, 5> distortion{};  ///< k1, k2, p1, p2, k3 (all 0 = none)
 
     bool has_distortion() const;
     /// Camera centre in world coordinates (-R^T t).
@@ -40,8 +40,8 @@ struct Camera {
 
     /// Builds a camera at `eye` looking at `target` with `up` roughly up in the image, with a
     /// vertical field of view in degrees and the principal point at the image centre.
-    static Camera LookAt(const std::string& id, int width, int height, const Vec3d& eye,
-                         const Vec3d& target, const Vec3d& up, double fov_y_degrees);
+    static Camera LookAt(const std::string& id, int width, int height, const Vec3d& eye, const Vec3d& target,
+                         const Vec3d& up, double fov_y_degrees);
 };
 
 }  // namespace groomlight::capture

@@ -9,7 +9,10 @@ namespace {
 
 Camera DistortedCamera() {
     Camera cam = Camera::LookAt("c", 128, 96, {0.3, 1.6, 0.9}, {0, 1.5, 0}, {0, 1, 0}, 40);
-    cam.fx = 150; cam.fy = 138; cam.cx = 70.3; cam.cy = 41.7;
+    cam.fx = 150;
+    cam.fy = 138;
+    cam.cx = 70.3;
+    cam.cy = 41.7;
     cam.distortion = {-0.21, 0.08, 0.0013, -0.0007, -0.012};
     return cam;
 }
@@ -79,8 +82,8 @@ namespace groomlight::capture {
 namespace {
 
 TEST(LightStage, OpenIlluminationLayout) {
-    auto lights = ReadLightStagePositions(std::string(GROOMLIGHT_SHARED_DATA) +
-                                          "/lightstage/openillumination_142_lights.json");
+    auto lights =
+        ReadLightStagePositions(std::string(GROOMLIGHT_SHARED_DATA) + "/lightstage/openillumination_142_lights.json");
     ASSERT_TRUE(lights.ok()) << lights.status();
     ASSERT_EQ(lights->size(), 142u);
     for (const Vec3d& p : *lights) {

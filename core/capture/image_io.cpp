@@ -13,9 +13,8 @@ namespace groomlight::capture {
 namespace {
 
 bool IsLinearFormat(const OIIO::ImageSpec& spec) {
-    return spec.format.basetype == OIIO::TypeDesc::HALF ||
-           spec.format.basetype == OIIO::TypeDesc::FLOAT ||
-           spec.format.basetype == OIIO::TypeDesc::DOUBLE;
+    return spec.format.basetype == OIIO::TypeDesc::HALF || spec.format.basetype == OIIO::TypeDesc::FLOAT ||
+        spec.format.basetype == OIIO::TypeDesc::DOUBLE;
 }
 
 StatusOr<std::unique_ptr<OIIO::ImageInput>> Open(const std::filesystem::path& path) {
@@ -25,8 +24,7 @@ StatusOr<std::unique_ptr<OIIO::ImageInput>> Open(const std::filesystem::path& pa
     }
     auto in = OIIO::ImageInput::open(path.string());
     if (!in) {
-        return absl::InvalidArgumentError(
-            StrCat("image '", path.string(), "': cannot decode: ", OIIO::geterror()));
+        return absl::InvalidArgumentError(StrCat("image '", path.string(), "': cannot decode: ", OIIO::geterror()));
     }
     return in;
 }
@@ -47,8 +45,7 @@ Status WriteWithOiio(const std::filesystem::path& path, const Image& image, OIIO
     OIIO::ImageSpec spec(image.width, image.height, image.channels, format);
     if (image.channels == 1) spec.channelnames = {"Y"};
     if (image.channels == 4) spec.alpha_channel = 3;
-    if (!out->open(tmp.string(), spec) || !out->write_image(OIIO::TypeDesc::FLOAT, data.data()) ||
-        !out->close()) {
+    if (!out->open(tmp.string(), spec) || !out->write_image(OIIO::TypeDesc::FLOAT, data.data()) || !out->close()) {
         std::string err = out->geterror();
         std::filesystem::remove(tmp);
         return absl::DataLossError(StrCat("image '", path.string(), "': write failed: ", err));
@@ -61,9 +58,7 @@ Status WriteWithOiio(const std::filesystem::path& path, const Image& image, OIIO
 
 }  // namespace
 
-float SrgbToLinear(float c) {
-    return c <= 0.04045f ? c / 12.92f : std::pow((c + 0.055f) / 1.055f, 2.4f);
-}
+float SrgbToLinear(float c) { return c <= 0.04045f ? c / 12.92f : std::pow((c + 0.055f) / 1.055f, 2.4f); }
 
 float LinearToSrgb(float c) {
     c = std::clamp(c, 0.f, 1.f);
@@ -88,13 +83,16 @@ StatusOr<Image> ReadImage(const std::filesystem::path& path) {
     size_t bad = 0;
     for (size_t i = 0; i < image.pixels.size(); ++i) {
         float& v = image.pixels[i];
-        if (!std::isfinite(v)) { ++bad; v = 0; continue; }
+        if (!std::isfinite(v)) {
+            ++bad;
+            v = 0;
+            continue;
+        }
         // The alpha channel is never colour-encoded.
         if (!linear && int(i % size_t(spec.nchannels)) != spec.alpha_channel) v = SrgbToLinear(v);
     }
     if (bad) {
-        return absl::InvalidArgumentError(
-            StrCat("image '", path.string(), "': ", bad, " pixel values are NaN or Inf"));
+        return absl::InvalidArgumentError(StrCat("image '", path.string(), "': ", bad, " pixel values are NaN or Inf"));
     }
     return image;
 }
@@ -104,8 +102,7 @@ StatusOr<Image> ReadMask(const std::filesystem::path& path) {
     const OIIO::ImageSpec& spec = in->spec();
     std::vector<float> raw(size_t(spec.width) * spec.height);
     if (!in->read_image(0, 0, 0, 1, OIIO::TypeDesc::FLOAT, raw.data())) {
-        return absl::InvalidArgumentError(
-            StrCat("mask '", path.string(), "': cannot decode pixels: ", in->geterror()));
+        return absl::InvalidArgumentError(StrCat("mask '", path.string(), "': cannot decode pixels: ", in->geterror()));
     }
     Image mask(spec.width, spec.height, 1);
     for (size_t i = 0; i < raw.size(); ++i) mask.pixels[i] = raw[i] > 127.5f / 255.f ? 1.f : 0.f;

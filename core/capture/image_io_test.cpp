@@ -30,12 +30,14 @@ TEST(ImageIo, ExrHalfWithinHalfPrecision) {
     ASSERT_TRUE(WriteExr(Dir() / "h.exr", img).ok());
     auto back = ReadImage(Dir() / "h.exr");
     ASSERT_TRUE(back.ok());
-    for (size_t i = 0; i < img.pixels.size(); ++i) EXPECT_NEAR(back->pixels[i], img.pixels[i], 1e-3 * (1 + img.pixels[i]));
+    for (size_t i = 0; i < img.pixels.size(); ++i)
+        EXPECT_NEAR(back->pixels[i], img.pixels[i], 1e-3 * (1 + img.pixels[i]));
 }
 
 TEST(ImageIo, PngIsSrgbDecoded) {
     Image img(2, 1, 3);
-    img.at(0, 0, 0) = 0.5f; img.at(1, 0, 1) = 0.04f;
+    img.at(0, 0, 0) = 0.5f;
+    img.at(1, 0, 1) = 0.04f;
     ASSERT_TRUE(WritePng(Dir() / "s.png", img).ok());
     auto back = ReadImage(Dir() / "s.png");
     ASSERT_TRUE(back.ok());

@@ -42,7 +42,11 @@ std::string MarkNonFiniteTokens(const std::string& text) {
             else if (c == '"') in_string = false;
             continue;
         }
-        if (c == '"') { in_string = true; out += c; continue; }
+        if (c == '"') {
+            in_string = true;
+            out += c;
+            continue;
+        }
         bool matched = false;
         for (std::string_view token : {"-Infinity", "Infinity", "NaN"}) {
             if (text.compare(i, token.size(), token) == 0) {
@@ -86,7 +90,10 @@ public:
     std::optional<std::string> String(const std::string& key, bool required) {
         const json* v = Get(key, required);
         if (!v) return std::nullopt;
-        if (!v->is_string()) { report_.Add(Child(pointer_, key), "expected a string"); return std::nullopt; }
+        if (!v->is_string()) {
+            report_.Add(Child(pointer_, key), "expected a string");
+            return std::nullopt;
+        }
         return v->get<std::string>();
     }
 
@@ -98,13 +105,19 @@ public:
 
     std::optional<double> NumberAt(const json& v, const std::string& ptr) {
         if (v.is_string() && v.get<std::string>().rfind(kNonFiniteMarker, 0) == 0) {
-            report_.Add(ptr, StrCat("expected a finite number, found ",
-                                    v.get<std::string>().substr(kNonFiniteMarker.size())));
+            report_.Add(
+                ptr, StrCat("expected a finite number, found ", v.get<std::string>().substr(kNonFiniteMarker.size())));
             return std::nullopt;
         }
-        if (!v.is_number()) { report_.Add(ptr, "expected a number"); return std::nullopt; }
+        if (!v.is_number()) {
+            report_.Add(ptr, "expected a number");
+            return std::nullopt;
+        }
         double d = v.get<double>();
-        if (!std::isfinite(d)) { report_.Add(ptr, "expected a finite number (NaN or Inf given)"); return std::nullopt; }
+        if (!std::isfinite(d)) {
+            report_.Add(ptr, "expected a finite number (NaN or Inf given)");
+            return std::nullopt;
+        }
         return d;
     }
 
@@ -125,7 +138,8 @@ public:
             }
             for (size_t c = 0; c < cols; ++c) {
                 auto d = NumberAt(row[c], Child(row_ptr, c));
-                if (!d) good = false; else out.push_back(*d);
+                if (!d) good = false;
+                else out.push_back(*d);
             }
         };
         if (rows == 0) {
@@ -159,11 +173,20 @@ private:
 
 void CheckFile(const Capture& capture, const std::string& relative, const std::string& pointer,
                const ManifestOptions& options, ManifestReport& report) {
-    if (relative.empty()) { report.Add(pointer, "empty path"); return; }
+    if (relative.empty()) {
+        report.Add(pointer, "empty path");
+        return;
+    }
     std::filesystem::path p(relative);
-    if (p.is_absolute()) { report.Add(pointer, "path must be relative to the capture directory"); return; }
+    if (p.is_absolute()) {
+        report.Add(pointer, "path must be relative to the capture directory");
+        return;
+    }
     for (const auto& part : p) {
-        if (part == "..") { report.Add(pointer, "path must not leave the capture directory ('..')"); return; }
+        if (part == "..") {
+            report.Add(pointer, "path must not leave the capture directory ('..')");
+            return;
+        }
     }
     std::error_code ec;
     if (options.check_files_exist && !std::filesystem::is_regular_file(capture.Resolve(relative), ec)) {
@@ -172,17 +195,22 @@ void CheckFile(const Capture& capture, const std::string& relative, const std::s
 }
 
 // An id array (splits) whose entries must name known ids.
-std::vector<std::string> IdList(ObjectChecker& obj, const std::string& key,
-                                const std::map<std::string, size_t>& known, const char* what,
-                                ManifestReport& report) {
+std::vector<std::string> IdList(ObjectChecker& obj, const std::string& key, const std::map<std::string, size_t>& known,
+                                const char* what, ManifestReport& report) {
     std::vector<std::string> out;
     const json* v = obj.Get(key, false);
     if (!v) return out;
     std::string ptr = Child(obj.pointer(), key);
-    if (!v->is_array()) { report.Add(ptr, "expected an array of ids"); return out; }
+    if (!v->is_array()) {
+        report.Add(ptr, "expected an array of ids");
+        return out;
+    }
     for (size_t i = 0; i < v->size(); ++i) {
         const json& e = (*v)[i];
-        if (!e.is_string()) { report.Add(Child(ptr, i), "expected a string id"); continue; }
+        if (!e.is_string()) {
+            report.Add(Child(ptr, i), "expected a string id");
+            continue;
+        }
         std::string id = e.get<std::string>();
         if (!known.count(id)) report.Add(Child(ptr, i), StrCat("unknown ", what, " id '", id, "'"));
         else out.push_back(id);
@@ -193,12 +221,14 @@ std::vector<std::string> IdList(ObjectChecker& obj, const std::string& key,
 }  // namespace
 
 bool Capture::IsTestCamera(size_t camera) const {
-    for (const auto& id : splits.test_cameras) if (cameras[camera].id == id) return true;
+    for (const auto& id : splits.test_cameras)
+        if (cameras[camera].id == id) return true;
     return false;
 }
 
 bool Capture::IsTestLight(size_t light) const {
-    for (const auto& id : splits.test_lights) if (lights[light].id == id) return true;
+    for (const auto& id : splits.test_lights)
+        if (lights[light].id == id) return true;
     return false;
 }
 
@@ -222,8 +252,8 @@ void CheckRotation(const Camera& c, const std::string& pointer, ManifestReport& 
             worst = std::max(worst, std::abs(d - (a == b ? 1.0 : 0.0)));
         }
     double det = c.R[0][0] * (c.R[1][1] * c.R[2][2] - c.R[1][2] * c.R[2][1]) -
-                 c.R[0][1] * (c.R[1][0] * c.R[2][2] - c.R[1][2] * c.R[2][0]) +
-                 c.R[0][2] * (c.R[1][0] * c.R[2][1] - c.R[1][1] * c.R[2][0]);
+        c.R[0][1] * (c.R[1][0] * c.R[2][2] - c.R[1][2] * c.R[2][0]) +
+        c.R[0][2] * (c.R[1][0] * c.R[2][1] - c.R[1][1] * c.R[2][0]);
     if (worst > 1e-4 || det < 0)
         report.Add(Child(pointer, "world_to_camera"),
                    StrCat("the 3x3 part is not a rotation (orthonormality error ", worst, ", det ", det, ")"));
@@ -252,7 +282,11 @@ Camera ParseCamera(ObjectChecker& cam, size_t index, IdMap& ids, ManifestReport&
             report.Add(Child(cam.pointer(), "K"), "last row must be [0, 0, 1] and K[1][0] must be 0");
         if (!(k[0] > 0) || !(k[4] > 0))
             report.Add(Child(cam.pointer(), "K"), "focal lengths K[0][0] and K[1][1] must be positive");
-        c.fx = k[0]; c.skew = k[1]; c.cx = k[2]; c.fy = k[4]; c.cy = k[5];
+        c.fx = k[0];
+        c.skew = k[1];
+        c.cx = k[2];
+        c.fy = k[4];
+        c.cy = k[5];
     }
     if (Rt) {
         const auto& m = *Rt;
@@ -286,7 +320,8 @@ PointLight ParseLight(ObjectChecker& l, size_t index, IdMap& ids, ManifestReport
     if (auto p = l.Matrix("position", 0, 3, true)) light.position = Vec3d((*p)[0], (*p)[1], (*p)[2]);
     if (auto e = l.Matrix("intensity", 0, 3, true)) {
         light.intensity = Vec3d((*e)[0], (*e)[1], (*e)[2]);
-        if ((*e)[0] < 0 || (*e)[1] < 0 || (*e)[2] < 0) report.Add(Child(l.pointer(), "intensity"), "must be non-negative");
+        if ((*e)[0] < 0 || (*e)[1] < 0 || (*e)[2] < 0)
+            report.Add(Child(l.pointer(), "intensity"), "must be non-negative");
     }
     l.RejectUnknownKeys();
     return light;
@@ -409,7 +444,8 @@ std::optional<Capture> ParseCaptureManifest(const std::string& text, const std::
     if (!root.ok()) return std::nullopt;
     if (auto format = root.String("format", true); format && *format != kCaptureFormat)
         report.Add("/format", StrCat("expected \"", kCaptureFormat, "\", found \"", *format, "\""));
-    if (auto units = root.String("units", false); units && *units != "meters") report.Add("/units", "only \"meters\" is supported");
+    if (auto units = root.String("units", false); units && *units != "meters")
+        report.Add("/units", "only \"meters\" is supported");
 
     IdMap camera_ids, light_ids;
     ForEachObject(root, "cameras", report, [&](ObjectChecker& c, const json&, size_t i) {
@@ -443,8 +479,9 @@ StatusOr<Capture> LoadCapture(const std::filesystem::path& directory, const Mani
     std::filesystem::path manifest = directory / "capture.json";
     auto bytes = ReadFileBytes(manifest);
     if (!bytes.ok()) {
-        return Status(bytes.status().code(), StrCat("capture '", directory.string(),
-                                                    "': no readable capture.json (", bytes.status().message(), ")"));
+        return Status(
+            bytes.status().code(),
+            StrCat("capture '", directory.string(), "': no readable capture.json (", bytes.status().message(), ")"));
     }
     ManifestReport local;
     ManifestReport& report = report_out ? *report_out : local;
@@ -473,22 +510,24 @@ std::string CaptureManifestToJson(const Capture& c) {
     doc["cameras"] = cams;
     json lights = json::array();
     for (const PointLight& l : c.lights) {
-        lights.push_back({{"id", l.id}, {"type", "point"},
+        lights.push_back({{"id", l.id},
+                          {"type", "point"},
                           {"position", {l.position.x, l.position.y, l.position.z}},
                           {"intensity", {l.intensity.x, l.intensity.y, l.intensity.z}}});
     }
     doc["lights"] = lights;
     json frames = json::array();
     for (const Frame& f : c.frames) {
-        json j = {{"camera", c.cameras[f.camera].id}, {"light", c.lights[f.light].id},
-                  {"image", f.image}, {"exposure", f.exposure}};
+        json j = {{"camera", c.cameras[f.camera].id},
+                  {"light", c.lights[f.light].id},
+                  {"image", f.image},
+                  {"exposure", f.exposure}};
         if (!f.mask.empty()) j["mask"] = f.mask;
         if (f.back_lit) j["extra"] = {{"back_lit", true}};
         frames.push_back(j);
     }
     doc["frames"] = frames;
-    doc["hair"] = {{"strands", c.hair.strands}, {"scale_to_meters", c.hair.scale_to_meters},
-                   {"radius", c.hair.radius}};
+    doc["hair"] = {{"strands", c.hair.strands}, {"scale_to_meters", c.hair.scale_to_meters}, {"radius", c.hair.radius}};
     if (c.head) doc["head"] = {{"mesh", c.head->mesh}, {"scale_to_meters", c.head->scale_to_meters}};
     doc["splits"] = {{"test_cameras", c.splits.test_cameras}, {"test_lights", c.splits.test_lights}};
     if (!c.extra_json.empty()) doc["extra"] = json::parse(c.extra_json, nullptr, false);
@@ -510,8 +549,9 @@ void CheckCaptureFiles(const Capture& capture, ManifestReport& report) {
         if (!info.ok()) {
             report.Add(Child(ptr, "image"), std::string(info.status().message()));
         } else if (info->width != cam.width || info->height != cam.height) {
-            report.Add(Child(ptr, "image"), StrCat("image is ", info->width, "x", info->height, " but camera '",
-                                                   cam.id, "' is ", cam.width, "x", cam.height));
+            report.Add(Child(ptr, "image"),
+                       StrCat("image is ", info->width, "x", info->height, " but camera '", cam.id, "' is ", cam.width,
+                              "x", cam.height));
         } else if (info->channels < 3 && info->channels != 1) {
             report.Add(Child(ptr, "image"), StrCat("expected 1, 3 or 4 channels, found ", info->channels));
         } else {
@@ -529,8 +569,9 @@ void CheckCaptureFiles(const Capture& capture, ManifestReport& report) {
                 it = mask_cache.emplace(f.mask, mi).first;
             }
             if (it->second.width && (it->second.width != cam.width || it->second.height != cam.height)) {
-                report.Add(Child(ptr, "mask"), StrCat("mask is ", it->second.width, "x", it->second.height,
-                                                      " but camera '", cam.id, "' is ", cam.width, "x", cam.height));
+                report.Add(Child(ptr, "mask"),
+                           StrCat("mask is ", it->second.width, "x", it->second.height, " but camera '", cam.id,
+                                  "' is ", cam.width, "x", cam.height));
             }
         }
     }

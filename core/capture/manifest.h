@@ -21,15 +21,15 @@ inline constexpr double kDefaultHairRadius = 4.0e-5;  // metres, the paper's val
 
 struct PointLight {
     std::string id;
-    Vec3d position;   ///< metres, world space
+    Vec3d position;  ///< metres, world space
     Vec3d intensity;  ///< radiant intensity (RGB); irradiance at distance d is I / d^2
 };
 
 struct Frame {
     size_t camera = 0;  ///< index into Capture::cameras
-    size_t light = 0;   ///< index into Capture::lights
+    size_t light = 0;  ///< index into Capture::lights
     std::string image;  ///< relative to the capture directory
-    std::string mask;   ///< relative; empty when none
+    std::string mask;  ///< relative; empty when none
     double exposure = 1.0;
     bool back_lit = false;  ///< "extra": {"back_lit": true}: the light is behind the hair (fits skip it)
 };
@@ -75,9 +75,7 @@ struct ManifestIssue {
 struct ManifestReport {
     std::vector<ManifestIssue> issues;
     bool ok() const { return issues.empty(); }
-    void Add(std::string pointer, std::string message) {
-        issues.push_back({std::move(pointer), std::move(message)});
-    }
+    void Add(std::string pointer, std::string message) { issues.push_back({std::move(pointer), std::move(message)}); }
     /// All issues, one per line, as an INVALID_ARGUMENT status (OK when there are none).
     Status ToStatus(const std::string& context) const;
 };
@@ -88,14 +86,13 @@ struct ManifestOptions {
 
 /// Parses and validates `text` as a manifest of a capture in `directory`. Always fills `report`;
 /// returns the capture only when the report is empty.
-std::optional<Capture> ParseCaptureManifest(const std::string& text,
-                                            const std::filesystem::path& directory,
+std::optional<Capture> ParseCaptureManifest(const std::string& text, const std::filesystem::path& directory,
                                             const ManifestOptions& options, ManifestReport& report);
 
 /// Reads `directory/capture.json` and validates it; the error lists every issue. When
 /// `report` is given, the structured issues are appended to it as well.
-StatusOr<Capture> LoadCapture(const std::filesystem::path& directory,
-                              const ManifestOptions& options = {}, ManifestReport* report = nullptr);
+StatusOr<Capture> LoadCapture(const std::filesystem::path& directory, const ManifestOptions& options = {},
+                              ManifestReport* report = nullptr);
 
 /// Serialises a capture back to manifest JSON (pretty-printed).
 std::string CaptureManifestToJson(const Capture& capture);

@@ -18,7 +18,7 @@ class ManifestTest : public ::testing::Test {
 protected:
     void SetUp() override {
         dir_ = std::filesystem::path(GROOMLIGHT_TEST_OUTPUT) / "manifest" /
-               ::testing::UnitTest::GetInstance()->current_test_info()->name();
+            ::testing::UnitTest::GetInstance()->current_test_info()->name();
         std::filesystem::remove_all(dir_);
         std::filesystem::create_directories(dir_ / "images");
         std::filesystem::create_directories(dir_ / "masks");

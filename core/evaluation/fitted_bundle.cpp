@@ -11,7 +11,8 @@ namespace groomlight::evaluation {
 StatusOr<render::HairMaterial> BundleMaterial(const bundle::AssetBundle& bundle, const scene::CaptureGroom& groom) {
     render::HairMaterial material = bundle.stage1.ToMaterial(groom.map.MapPoints(groom.scene.strands));
     if (bundle.strand_absorption)
-        GROOMLIGHT_RETURN_IF_ERROR(apply::ApplyStrandAbsorption(*bundle.strand_absorption, groom.scene.strands, material));
+        GROOMLIGHT_RETURN_IF_ERROR(
+            apply::ApplyStrandAbsorption(*bundle.strand_absorption, groom.scene.strands, material));
     return material;
 }
 
@@ -39,13 +40,15 @@ StatusOr<FittedBundle> LoadFittedBundle(const std::filesystem::path& dir, const 
     // Gains frozen at 1 (lr_gains 0: the HairInverse-like baseline) are not fitted numbers.
     nlohmann::json provenance = nlohmann::json::parse(assets.Field("provenance"), nullptr, false);
     const bool gains = !provenance.is_object() || provenance.value("gains_fitted", true);
-    b.parameters = (b.residual_only ? 0 : Stage1ParameterCount(b.stage1, groom.capture, gains)) + (b.residual ? b.residual->coeffs().size() : 0);
+    b.parameters = (b.residual_only ? 0 : Stage1ParameterCount(b.stage1, groom.capture, gains)) +
+        (b.residual ? b.residual->coeffs().size() : 0);
     return b;
 }
 
 StatusOr<std::vector<capture::Image>> RenderBundleFrames(const FittedBundle& bundle, const scene::CaptureGroom& groom,
                                                          const std::vector<size_t>& frames,
-                                                         const render::RenderSettings& settings, render::RenderStats* stats) {
+                                                         const render::RenderSettings& settings,
+                                                         render::RenderStats* stats) {
     const capture::Capture& cap = groom.capture;
     if (frames.empty()) return std::vector<capture::Image>{};
     const size_t camera = cap.frames[frames[0]].camera;
@@ -62,14 +65,16 @@ StatusOr<std::vector<capture::Image>> RenderBundleFrames(const FittedBundle& bun
     if (bundle.residual_only) {
         images.assign(frames.size(), capture::Image(cam.width, cam.height, 4));
     } else {
-        GROOMLIGHT_ASSIGN_OR_RETURN(images, render::RenderOlat(*groom.scene.scene, bundle.material, cam, lights, settings, stats));
+        GROOMLIGHT_ASSIGN_OR_RETURN(
+            images, render::RenderOlat(*groom.scene.scene, bundle.material, cam, lights, settings, stats));
     }
     for (size_t k = 0; k < frames.size(); ++k) {
         if (bundle.residual) {
             stage2::ResidualLighting rl;
             rl.point_lights = {lights[k]};
-            GROOMLIGHT_ASSIGN_OR_RETURN(capture::Image res, stage2::RenderResidual(*bundle.residual, groom.scene.strands, cap.hair.radius,
-                                                                                   cam, rl, groom.scene.scene.get()));
+            GROOMLIGHT_ASSIGN_OR_RETURN(capture::Image res,
+                                        stage2::RenderResidual(*bundle.residual, groom.scene.strands, cap.hair.radius,
+                                                               cam, rl, groom.scene.scene.get()));
             stage2::AddResidual(images[k], res);
         }
         const float exposure = float(cap.frames[frames[k]].exposure);

@@ -24,7 +24,7 @@ struct FittedBundle {
     render::HairMaterial material;
     std::optional<stage2::ResidualModel> residual;
     bool residual_only = false;  ///< no BSDF: the image is the residual (GaussianHair-like)
-    size_t parameters = 0;       ///< fitted numbers: stage 1's (unless residual_only) plus the residual's
+    size_t parameters = 0;  ///< fitted numbers: stage 1's (unless residual_only) plus the residual's
 };
 
 /// The bundle's material on the capture's groom (scalp-map lookup plus its strand edits).

@@ -23,7 +23,9 @@ json ScoresJson(const metrics::DisplayScores& s) {
 }
 
 json MeansJson(const ScoreMeans& m) {
-    json j = {{"frames", m.frames}, {"score", ScoresJson(m.score)}, {"linear_psnr_db", Finite(m.linear_psnr_db)},
+    json j = {{"frames", m.frames},
+              {"score", ScoresJson(m.score)},
+              {"linear_psnr_db", Finite(m.linear_psnr_db)},
               {"prediction_floor", ScoresJson(m.prediction_floor)}};
     if (m.truth_frames > 0) j["truth_floor"] = ScoresJson(m.truth_floor);
     return j;
@@ -111,7 +113,8 @@ StatusOr<EvalReport> EvaluateBundle(const fs::path& capture_dir, const fs::path&
         by_camera[f.camera].push_back(i);
         ++scored;
     }
-    if (scored == 0) return absl::InvalidArgumentError(StrCat("capture '", capture_dir.string(), "': no frames in the split"));
+    if (scored == 0)
+        return absl::InvalidArgumentError(StrCat("capture '", capture_dir.string(), "': no frames in the split"));
 
     int done = 0, total = 0;
     for (const auto& g : by_camera) total += !g.empty();
@@ -139,7 +142,9 @@ StatusOr<EvalReport> EvaluateBundle(const fs::path& capture_dir, const fs::path&
             e.back_lit = f.back_lit;
             GROOMLIGHT_ASSIGN_OR_RETURN(capture::Image observed, capture::ReadImage(cap.Resolve(f.image)));
             GROOMLIGHT_ASSIGN_OR_RETURN(capture::Image mask, capture::ReadMask(cap.Resolve(f.mask)));
-            auto annotate = [&](const Status& s) { return Annotate(s, StrCat("frame ", frames[k], " (", f.image, ")")); };
+            auto annotate = [&](const Status& s) {
+                return Annotate(s, StrCat("frame ", frames[k], " (", f.image, ")"));
+            };
             auto score = metrics::CompareDisplay(observed, MeanImage(first[k], second[k]), mask, &report.non_finite);
             if (!score.ok()) return annotate(score.status());
             e.score = *score;
@@ -164,7 +169,8 @@ StatusOr<EvalReport> EvaluateBundle(const fs::path& capture_dir, const fs::path&
     }
     report.all = MeanScores(report.frames, [](const FrameEval&) { return true; });
     report.novel_lights = MeanScores(report.frames, [](const FrameEval& f) { return f.novel_light; });
-    report.novel_views_known_lights = MeanScores(report.frames, [](const FrameEval& f) { return f.novel_view && !f.novel_light; });
+    report.novel_views_known_lights =
+        MeanScores(report.frames, [](const FrameEval& f) { return f.novel_view && !f.novel_light; });
     report.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
     return report;
 }
@@ -172,19 +178,33 @@ StatusOr<EvalReport> EvaluateBundle(const fs::path& capture_dir, const fs::path&
 std::string EvalReportJson(const EvalReport& r) {
     json frames = json::array();
     for (const FrameEval& f : r.frames) {
-        json j = {{"frame", f.frame}, {"camera", f.camera}, {"light", f.light}, {"novel_view", f.novel_view},
-                  {"novel_light", f.novel_light}, {"back_lit", f.back_lit}, {"score", ScoresJson(f.score)},
+        json j = {{"frame", f.frame},
+                  {"camera", f.camera},
+                  {"light", f.light},
+                  {"novel_view", f.novel_view},
+                  {"novel_light", f.novel_light},
+                  {"back_lit", f.back_lit},
+                  {"score", ScoresJson(f.score)},
                   {"linear_psnr_db", Finite(f.linear_psnr_db)},
                   {"prediction_floor", ScoresJson(f.prediction_floor)}};
         if (f.truth_floor) j["truth_floor"] = ScoresJson(*f.truth_floor);
         frames.push_back(j);
     }
-    json doc = {{"format", "groomlight.eval/1"},
-                {"metrics", "PSNR (peak 1), SSIM (Wang 2004), FLIP (LDR) on exposed, [0,1]-clamped, sRGB-encoded images in the hair mask"},
-                {"parameters", r.parameters}, {"residual", r.residual}, {"residual_only", r.residual_only},
-                {"spp", r.spp}, {"bounces", r.bounces}, {"non_finite", r.non_finite}, {"seconds", r.seconds},
-                {"mean", MeansJson(r.all)}, {"novel_lights", MeansJson(r.novel_lights)},
-                {"novel_views_known_lights", MeansJson(r.novel_views_known_lights)}, {"frames", frames}};
+    json doc = {
+        {"format", "groomlight.eval/1"},
+        {"metrics",
+         "PSNR (peak 1), SSIM (Wang 2004), FLIP (LDR) on exposed, [0,1]-clamped, sRGB-encoded images in the hair mask"},
+        {"parameters", r.parameters},
+        {"residual", r.residual},
+        {"residual_only", r.residual_only},
+        {"spp", r.spp},
+        {"bounces", r.bounces},
+        {"non_finite", r.non_finite},
+        {"seconds", r.seconds},
+        {"mean", MeansJson(r.all)},
+        {"novel_lights", MeansJson(r.novel_lights)},
+        {"novel_views_known_lights", MeansJson(r.novel_views_known_lights)},
+        {"frames", frames}};
     return doc.dump(2);
 }
 

@@ -24,7 +24,7 @@ StatusOr<Split> ParseSplit(const std::string& name);  ///< test, train or all
 struct EvalOptions {
     Split split = Split::kTest;
     bool include_back_lit = false;  ///< the fits skip back-lit frames; so does the score by default
-    bool with_residual = true;      ///< false: stage 1 alone
+    bool with_residual = true;  ///< false: stage 1 alone
     int spp = 128, bounces = 4, rr_depth = 3;
     uint64_t seed = 7;
     std::function<void(int done, int total)> progress;  ///< per camera rendered
@@ -34,8 +34,8 @@ struct FrameEval {
     size_t frame = 0;  ///< index into the capture's frames
     std::string camera, light;
     bool novel_view = false, novel_light = false, back_lit = false;
-    metrics::DisplayScores score;             ///< mean of the two renders against the capture's image
-    double linear_psnr_db = 0;                ///< the same in linear radiance (peak 1), as the fits score
+    metrics::DisplayScores score;  ///< mean of the two renders against the capture's image
+    double linear_psnr_db = 0;  ///< the same in linear radiance (peak 1), as the fits score
     metrics::DisplayScores prediction_floor;  ///< render 1 against render 2
     std::optional<metrics::DisplayScores> truth_floor;
 };

@@ -18,11 +18,12 @@ namespace fs = std::filesystem;
 // A clean tiny capture with a homogeneous truth the stage-1 model holds exactly.
 fs::path CleanTinyCapture() {
     auto config = synth::Preset("tiny");
-    for (const char* o : {"render/train_spp=16", "render/truth_spp=64", "appearance/glint_fraction=0", "appearance/haze_strength=0",
-                          "appearance/wisp_sigma=0", "appearance/odd_fraction=0", "appearance/roughness_sigma=0",
-                          "appearance/tip_lightening=0", "appearance/beta_m=0.35", "appearance/beta_n=0.45", "appearance/eta=1.55",
-                          "appearance/eumelanin=1.6", "imperfection/tangent_degrees=0", "imperfection/light_position_error=0",
-                          "imperfection/light_intensity_error=0", "imperfection/photons_per_unit=0", "imperfection/read_noise=0"})
+    for (const char* o :
+         {"render/train_spp=16", "render/truth_spp=64", "appearance/glint_fraction=0", "appearance/haze_strength=0",
+          "appearance/wisp_sigma=0", "appearance/odd_fraction=0", "appearance/roughness_sigma=0",
+          "appearance/tip_lightening=0", "appearance/beta_m=0.35", "appearance/beta_n=0.45", "appearance/eta=1.55",
+          "appearance/eumelanin=1.6", "imperfection/tangent_degrees=0", "imperfection/light_position_error=0",
+          "imperfection/light_intensity_error=0", "imperfection/photons_per_unit=0", "imperfection/read_noise=0"})
         config = synth::ApplyOverride(*config, o);
     fs::path dir = fs::path(GROOMLIGHT_TEST_OUTPUT) / "evaluation" / "clean_tiny";
     synth::SynthControl control;
@@ -71,9 +72,10 @@ TEST(Evaluation, TheTruthScoresAboveItsNoiseFloorAndAWrongColourFarBelow) {
 
     auto wrong = EvaluateBundle(capture_dir, HomogeneousBundle(capture_dir, "light_bundle", truth * (1.0 / 3.0)), o);
     ASSERT_TRUE(wrong.ok()) << wrong.status();
-    std::cerr << "truth: " << exact->all.score.psnr_db << " dB, SSIM " << exact->all.score.ssim << ", FLIP " << exact->all.score.flip
-              << " (floors " << exact->all.prediction_floor.psnr_db << " / " << exact->all.truth_floor.psnr_db << " dB); lighter: "
-              << wrong->all.score.psnr_db << " dB, SSIM " << wrong->all.score.ssim << ", FLIP " << wrong->all.score.flip << "\n";
+    std::cerr << "truth: " << exact->all.score.psnr_db << " dB, SSIM " << exact->all.score.ssim << ", FLIP "
+              << exact->all.score.flip << " (floors " << exact->all.prediction_floor.psnr_db << " / "
+              << exact->all.truth_floor.psnr_db << " dB); lighter: " << wrong->all.score.psnr_db << " dB, SSIM "
+              << wrong->all.score.ssim << ", FLIP " << wrong->all.score.flip << "\n";
     EXPECT_LT(wrong->all.score.psnr_db, exact->all.score.psnr_db - 3);  // measured 33.1 against 27.8 dB
     EXPECT_LT(wrong->all.score.ssim, exact->all.score.ssim);
     EXPECT_GT(wrong->all.score.flip, exact->all.score.flip + 0.02);

@@ -20,11 +20,10 @@ StatusOr<HeadMesh> ReadHeadMesh(const std::filesystem::path& path) {
     }
     Assimp::Importer importer;
     // No vertex joining: it would average UVs across seams.
-    const aiScene* scene = importer.ReadFile(path.string(), aiProcess_Triangulate |
-                                                                aiProcess_SortByPType);
+    const aiScene* scene = importer.ReadFile(path.string(), aiProcess_Triangulate | aiProcess_SortByPType);
     if (!scene || !scene->mRootNode) {
-        return absl::InvalidArgumentError(StrCat("head mesh '", path.string(),
-                                                       "': cannot parse: ", importer.GetErrorString()));
+        return absl::InvalidArgumentError(
+            StrCat("head mesh '", path.string(), "': cannot parse: ", importer.GetErrorString()));
     }
     HeadMesh mesh;
     bool all_have_uvs = true;
@@ -35,8 +34,8 @@ StatusOr<HeadMesh> ReadHeadMesh(const std::filesystem::path& path) {
         for (unsigned v = 0; v < am->mNumVertices; ++v) {
             const aiVector3D& p = am->mVertices[v];
             if (!std::isfinite(p.x) || !std::isfinite(p.y) || !std::isfinite(p.z)) {
-                return absl::InvalidArgumentError(StrCat(
-                    "head mesh '", path.string(), "': vertex ", v, " is not finite"));
+                return absl::InvalidArgumentError(
+                    StrCat("head mesh '", path.string(), "': vertex ", v, " is not finite"));
             }
             mesh.positions.emplace_back(p.x, p.y, p.z);
             if (all_have_uvs) mesh.uvs.emplace_back(am->mTextureCoords[0][v].x, am->mTextureCoords[0][v].y);
@@ -56,38 +55,53 @@ StatusOr<HeadMesh> ReadHeadMesh(const std::filesystem::path& path) {
 namespace {
 
 // Closest point on triangle (a, b, c) to p (Ericson, Real-Time Collision Detection, 5.1.5).
-Vec3f ClosestOnTriangle(const Vec3f& p, const Vec3f& a, const Vec3f& b, const Vec3f& c,
-                        float& v_out, float& w_out) {
+Vec3f ClosestOnTriangle(const Vec3f& p, const Vec3f& a, const Vec3f& b, const Vec3f& c, float& v_out, float& w_out) {
     Vec3f ab = b - a, ac = c - a, ap = p - a;
     float d1 = Dot(ab, ap), d2 = Dot(ac, ap);
-    if (d1 <= 0 && d2 <= 0) { v_out = 0; w_out = 0; return a; }
+    if (d1 <= 0 && d2 <= 0) {
+        v_out = 0;
+        w_out = 0;
+        return a;
+    }
     Vec3f bp = p - b;
     float d3 = Dot(ab, bp), d4 = Dot(ac, bp);
-    if (d3 >= 0 && d4 <= d3) { v_out = 1; w_out = 0; return b; }
+    if (d3 >= 0 && d4 <= d3) {
+        v_out = 1;
+        w_out = 0;
+        return b;
+    }
     float vc = d1 * d4 - d3 * d2;
     if (vc <= 0 && d1 >= 0 && d3 <= 0) {
         float v = d1 / (d1 - d3);
-        v_out = v; w_out = 0;
+        v_out = v;
+        w_out = 0;
         return a + ab * v;
     }
     Vec3f cp = p - c;
     float d5 = Dot(ab, cp), d6 = Dot(ac, cp);
-    if (d6 >= 0 && d5 <= d6) { v_out = 0; w_out = 1; return c; }
+    if (d6 >= 0 && d5 <= d6) {
+        v_out = 0;
+        w_out = 1;
+        return c;
+    }
     float vb = d5 * d2 - d1 * d6;
     if (vb <= 0 && d2 >= 0 && d6 <= 0) {
         float w = d2 / (d2 - d6);
-        v_out = 0; w_out = w;
+        v_out = 0;
+        w_out = w;
         return a + ac * w;
     }
     float va = d3 * d6 - d5 * d4;
     if (va <= 0 && (d4 - d3) >= 0 && (d5 - d6) >= 0) {
         float w = (d4 - d3) / ((d4 - d3) + (d5 - d6));
-        v_out = 1 - w; w_out = w;
+        v_out = 1 - w;
+        w_out = w;
         return b + (c - b) * w;
     }
     float denom = 1.f / (va + vb + vc);
     float v = vb * denom, w = vc * denom;
-    v_out = v; w_out = w;
+    v_out = v;
+    w_out = w;
     return a + ab * v + ac * w;
 }
 
@@ -112,7 +126,10 @@ Status WriteHeadMeshObj(const HeadMesh& mesh, const std::filesystem::path& path)
 }
 
 std::vector<ClosestPoint> ClosestPoints(const HeadMesh& mesh, const std::vector<Vec3f>& queries) {
-    struct Sphere { Vec3f c; float r; };
+    struct Sphere {
+        Vec3f c;
+        float r;
+    };
     std::vector<Sphere> spheres(mesh.triangles.size());
     for (size_t t = 0; t < mesh.triangles.size(); ++t) {
         const auto& tri = mesh.triangles[t];
@@ -131,8 +148,8 @@ std::vector<ClosestPoint> ClosestPoints(const HeadMesh& mesh, const std::vector<
             if (Length(p - spheres[t].c) - spheres[t].r >= best.distance) continue;
             const auto& tri = mesh.triangles[t];
             float b1, b2;
-            Vec3f x = ClosestOnTriangle(p, mesh.positions[tri[0]], mesh.positions[tri[1]],
-                                        mesh.positions[tri[2]], b1, b2);
+            Vec3f x =
+                ClosestOnTriangle(p, mesh.positions[tri[0]], mesh.positions[tri[1]], mesh.positions[tri[2]], b1, b2);
             float d = Length(p - x);
             if (d < best.distance) best = {static_cast<uint32_t>(t), b1, b2, d, x};
         }

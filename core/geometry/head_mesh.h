@@ -17,7 +17,9 @@ struct HeadMesh {
     std::vector<std::array<uint32_t, 3>> triangles;
 
     bool has_uvs() const { return !uvs.empty(); }
-    void Scale(float factor) { for (Vec3f& p : positions) p *= factor; }
+    void Scale(float factor) {
+        for (Vec3f& p : positions) p *= factor;
+    }
 };
 
 /// Loads every mesh in an OBJ or PLY file into one triangle list. NOT_FOUND for a missing file,

@@ -20,9 +20,13 @@ enum class PlyType { kInt8, kUint8, kInt16, kUint16, kInt32, kUint32, kFloat32, 
 
 size_t TypeSize(PlyType t) {
     switch (t) {
-        case PlyType::kInt8: case PlyType::kUint8: return 1;
-        case PlyType::kInt16: case PlyType::kUint16: return 2;
-        case PlyType::kInt32: case PlyType::kUint32: case PlyType::kFloat32: return 4;
+        case PlyType::kInt8:
+        case PlyType::kUint8: return 1;
+        case PlyType::kInt16:
+        case PlyType::kUint16: return 2;
+        case PlyType::kInt32:
+        case PlyType::kUint32:
+        case PlyType::kFloat32: return 4;
         case PlyType::kFloat64: return 8;
     }
     return 0;
@@ -30,11 +34,11 @@ size_t TypeSize(PlyType t) {
 
 bool ParseType(std::string_view name, PlyType& t) {
     static const std::map<std::string_view, PlyType> kTypes = {
-        {"char", PlyType::kInt8},     {"int8", PlyType::kInt8},     {"uchar", PlyType::kUint8},
-        {"uint8", PlyType::kUint8},   {"short", PlyType::kInt16},   {"int16", PlyType::kInt16},
-        {"ushort", PlyType::kUint16}, {"uint16", PlyType::kUint16}, {"int", PlyType::kInt32},
-        {"int32", PlyType::kInt32},   {"uint", PlyType::kUint32},   {"uint32", PlyType::kUint32},
-        {"float", PlyType::kFloat32}, {"float32", PlyType::kFloat32}, {"double", PlyType::kFloat64},
+        {"char", PlyType::kInt8},      {"int8", PlyType::kInt8},       {"uchar", PlyType::kUint8},
+        {"uint8", PlyType::kUint8},    {"short", PlyType::kInt16},     {"int16", PlyType::kInt16},
+        {"ushort", PlyType::kUint16},  {"uint16", PlyType::kUint16},   {"int", PlyType::kInt32},
+        {"int32", PlyType::kInt32},    {"uint", PlyType::kUint32},     {"uint32", PlyType::kUint32},
+        {"float", PlyType::kFloat32},  {"float32", PlyType::kFloat32}, {"double", PlyType::kFloat64},
         {"float64", PlyType::kFloat64}};
     auto it = kTypes.find(name);
     if (it == kTypes.end()) return false;
@@ -60,8 +64,7 @@ enum class PlyEncoding { kAscii, kBinaryLittle, kBinaryBig };
 
 class PlyBodyReader {
 public:
-    PlyBodyReader(const std::vector<uint8_t>& bytes, size_t offset, PlyEncoding enc,
-                  const std::string& label)
+    PlyBodyReader(const std::vector<uint8_t>& bytes, size_t offset, PlyEncoding enc, const std::string& label)
         : bytes_(bytes), offset_(offset), enc_(enc), reader_(bytes, label) {}
 
     StatusOr<double> Next(PlyType type, std::string_view what) {
@@ -69,22 +72,49 @@ public:
         size_t n = TypeSize(type);
         if (offset_ + n > bytes_.size()) {
             return reader_.ErrorAt(offset_, what,
-                                   StrCat("expected ", n, " bytes, but the file ends at byte ",
-                                                bytes_.size()));
+                                   StrCat("expected ", n, " bytes, but the file ends at byte ", bytes_.size()));
         }
         uint8_t buf[8];
         std::memcpy(buf, bytes_.data() + offset_, n);
         if (enc_ == PlyEncoding::kBinaryBig) std::reverse(buf, buf + n);
         offset_ += n;
         switch (type) {
-            case PlyType::kInt8: { int8_t v; std::memcpy(&v, buf, 1); return v; }
+            case PlyType::kInt8: {
+                int8_t v;
+                std::memcpy(&v, buf, 1);
+                return v;
+            }
             case PlyType::kUint8: return buf[0];
-            case PlyType::kInt16: { int16_t v; std::memcpy(&v, buf, 2); return v; }
-            case PlyType::kUint16: { uint16_t v; std::memcpy(&v, buf, 2); return v; }
-            case PlyType::kInt32: { int32_t v; std::memcpy(&v, buf, 4); return v; }
-            case PlyType::kUint32: { uint32_t v; std::memcpy(&v, buf, 4); return v; }
-            case PlyType::kFloat32: { float v; std::memcpy(&v, buf, 4); return v; }
-            case PlyType::kFloat64: { double v; std::memcpy(&v, buf, 8); return v; }
+            case PlyType::kInt16: {
+                int16_t v;
+                std::memcpy(&v, buf, 2);
+                return v;
+            }
+            case PlyType::kUint16: {
+                uint16_t v;
+                std::memcpy(&v, buf, 2);
+                return v;
+            }
+            case PlyType::kInt32: {
+                int32_t v;
+                std::memcpy(&v, buf, 4);
+                return v;
+            }
+            case PlyType::kUint32: {
+                uint32_t v;
+                std::memcpy(&v, buf, 4);
+                return v;
+            }
+            case PlyType::kFloat32: {
+                float v;
+                std::memcpy(&v, buf, 4);
+                return v;
+            }
+            case PlyType::kFloat64: {
+                double v;
+                std::memcpy(&v, buf, 8);
+                return v;
+            }
         }
         return 0.0;
     }
@@ -97,8 +127,7 @@ public:
         }
         if (offset_ != bytes_.size()) {
             return reader_.ErrorAt(offset_, "end of data",
-                                   StrCat("expected the file to end, but ",
-                                                bytes_.size() - offset_, " bytes follow"));
+                                   StrCat("expected the file to end, but ", bytes_.size() - offset_, " bytes follow"));
         }
         return Status();
     }
@@ -109,9 +138,7 @@ private:
         while (offset_ < bytes_.size() && std::isspace(bytes_[offset_])) ++offset_;
         size_t start = offset_;
         while (offset_ < bytes_.size() && !std::isspace(bytes_[offset_])) ++offset_;
-        if (start == offset_) {
-            return reader_.ErrorAt(start, what, "expected a number, but the file ends");
-        }
+        if (start == offset_) { return reader_.ErrorAt(start, what, "expected a number, but the file ends"); }
         std::string token(reinterpret_cast<const char*>(bytes_.data() + start), offset_ - start);
         char* end = nullptr;
         double v = std::strtod(token.c_str(), &end);
@@ -135,9 +162,9 @@ const std::vector<double>* Column(const PlyElement& e, std::string_view name) {
 }
 
 // Walks polylines through an undirected edge graph: starts at degree-1 vertices, in index order.
-StatusOr<std::vector<std::vector<uint32_t>>> PolylinesFromEdges(
-    size_t num_vertices, const std::vector<double>& a, const std::vector<double>& b,
-    const std::string& label) {
+StatusOr<std::vector<std::vector<uint32_t>>> PolylinesFromEdges(size_t num_vertices, const std::vector<double>& a,
+                                                                const std::vector<double>& b,
+                                                                const std::string& label) {
     std::vector<std::vector<uint32_t>> adjacency(num_vertices);
     for (size_t i = 0; i < a.size(); ++i) {
         if (a[i] < 0 || b[i] < 0 || a[i] >= double(num_vertices) || b[i] >= double(num_vertices)) {
@@ -223,7 +250,8 @@ StatusOr<PlyHeader> ParseHeader(const std::string& header, const BinaryReader& r
         const size_t offset = line_offset;
         line_offset += raw.size() + 1;
         std::vector<std::string_view> tok = SplitAny(raw, " \t\r");
-        if (tok.empty() || tok[0] == "ply" || tok[0] == "comment" || tok[0] == "obj_info" || tok[0] == "end_header") continue;
+        if (tok.empty() || tok[0] == "ply" || tok[0] == "comment" || tok[0] == "obj_info" || tok[0] == "end_header")
+            continue;
         if (tok[0] == "format") {
             if (tok.size() < 2) return reader.ErrorAt(offset, "format", "expected an encoding");
             if (tok[1] == "ascii") h.encoding = PlyEncoding::kAscii;
@@ -233,7 +261,8 @@ StatusOr<PlyHeader> ParseHeader(const std::string& header, const BinaryReader& r
             have_format = true;
         } else if (tok[0] == "element") {
             uint64_t count = 0;
-            if (tok.size() != 3 || std::from_chars(tok[2].data(), tok[2].data() + tok[2].size(), count).ec != std::errc())
+            if (tok.size() != 3 ||
+                std::from_chars(tok[2].data(), tok[2].data() + tok[2].size(), count).ec != std::errc())
                 return reader.ErrorAt(offset, "element", "expected 'element NAME COUNT'");
             h.elements.push_back({std::string(tok[1]), count, {}, {}});
         } else if (tok[0] == "property") {
@@ -265,7 +294,8 @@ Status ReadElement(PlyElement& e, PlyEncoding encoding, PlyBodyReader& body) {
             const PlyProperty& prop = e.properties[p];
             if (prop.is_list) {
                 GROOMLIGHT_ASSIGN_OR_RETURN(double n, body.Next(prop.count_type, "list count"));
-                if (n < 0 || n > double(body.remaining())) return body.reader().ErrorAt(body.offset(), prop.name, "list count out of range");
+                if (n < 0 || n > double(body.remaining()))
+                    return body.reader().ErrorAt(body.offset(), prop.name, "list count out of range");
                 for (int64_t k = 0; k < static_cast<int64_t>(n); ++k) {
                     GROOMLIGHT_ASSIGN_OR_RETURN(double ignored, body.Next(prop.type, prop.name));
                     (void)ignored;
@@ -275,7 +305,8 @@ Status ReadElement(PlyElement& e, PlyEncoding encoding, PlyBodyReader& body) {
             size_t at = body.offset();
             GROOMLIGHT_ASSIGN_OR_RETURN(double v, body.Next(prop.type, StrCat(e.name, ".", prop.name)));
             if (!std::isfinite(v))
-                return body.reader().ErrorAt(at, StrCat(e.name, ".", prop.name), "expected a finite number, found NaN or Inf");
+                return body.reader().ErrorAt(at, StrCat(e.name, ".", prop.name),
+                                             "expected a finite number, found NaN or Inf");
             e.columns[p].push_back(v);
         }
     }
@@ -290,13 +321,15 @@ StatusOr<std::vector<std::vector<uint32_t>>> PolylinesFromSegmentCounts(const st
     for (size_t s = 0; s < nsegs.size(); ++s) {
         uint64_t n = static_cast<uint64_t>(nsegs[s]) + 1;
         if (next + n > nv)
-            return absl::InvalidArgumentError(StrCat(label, ": strand ", s, " needs points up to ", next + n, " but there are ", nv));
+            return absl::InvalidArgumentError(
+                StrCat(label, ": strand ", s, " needs points up to ", next + n, " but there are ", nv));
         std::vector<uint32_t> line(n);
         for (uint64_t k = 0; k < n; ++k) line[k] = static_cast<uint32_t>(next + k);
         next += n;
         lines.push_back(std::move(line));
     }
-    if (next != nv) return absl::InvalidArgumentError(StrCat(label, ": strands use ", next, " points but the file has ", nv));
+    if (next != nv)
+        return absl::InvalidArgumentError(StrCat(label, ": strands use ", next, " points but the file has ", nv));
     return lines;
 }
 
@@ -321,9 +354,12 @@ StatusOr<std::vector<std::vector<uint32_t>>> Polylines(const std::vector<PlyElem
         return PolylinesFromEdges(nv, *v1, *v2, label);
     }
     if (options.ply_points_per_strand < 2)
-        return absl::InvalidArgumentError(StrCat(label, ": no 'strand' or 'edge' element; give the points per strand for a point cloud"));
+        return absl::InvalidArgumentError(
+            StrCat(label, ": no 'strand' or 'edge' element; give the points per strand for a point cloud"));
     const uint32_t L = options.ply_points_per_strand;
-    if (nv % L != 0) return absl::InvalidArgumentError(StrCat(label, ": ", nv, " points are not a multiple of ", L, " points per strand"));
+    if (nv % L != 0)
+        return absl::InvalidArgumentError(
+            StrCat(label, ": ", nv, " points are not a multiple of ", L, " points per strand"));
     std::vector<std::vector<uint32_t>> lines;
     for (size_t s = 0; s < nv / L; ++s) {
         std::vector<uint32_t> line(L);
@@ -390,12 +426,16 @@ std::vector<uint8_t> EncodePlyStrands(const StrandSet& set, bool ascii) {
                 if (!line.empty()) line += ' ';
                 line.append(buf, res.ptr);
             };
-            add(p.x); add(p.y); add(p.z);
+            add(p.x);
+            add(p.y);
+            add(p.z);
             if (!set.radius.empty()) add(2.f * set.radius[i]);
             line += "\n";
             out.insert(out.end(), line.begin(), line.end());
         } else {
-            put(p.x); put(p.y); put(p.z);
+            put(p.x);
+            put(p.y);
+            put(p.z);
             if (!set.radius.empty()) put(2.f * set.radius[i]);
         }
     }

@@ -29,7 +29,8 @@ bool FitSphereCentre(const std::vector<Vec3f>& pts, Vec3f& centre) {
     }
     for (int col = 0; col < 4; ++col) {
         int piv = col;
-        for (int r = col + 1; r < 4; ++r) if (std::abs(A[r][col]) > std::abs(A[piv][col])) piv = r;
+        for (int r = col + 1; r < 4; ++r)
+            if (std::abs(A[r][col]) > std::abs(A[piv][col])) piv = r;
         if (std::abs(A[piv][col]) < 1e-18) return false;
         for (int k = 0; k < 5; ++k) std::swap(A[col][k], A[piv][k]);
         for (int r = 0; r < 4; ++r) {
@@ -54,7 +55,10 @@ double SeamFraction(const std::vector<Vec3f>& roots, const std::vector<Vec2f>& u
         for (size_t j = 0; j < n; ++j) {
             if (i == j) continue;
             float d = LengthSquared(roots[i] - roots[j]);
-            if (d < best && d > 0) { best = d; nearest[i] = j; }
+            if (d < best && d > 0) {
+                best = d;
+                nearest[i] = j;
+            }
         }
         double du = std::hypot(uv[i].x - uv[nearest[i]].x, uv[i].y - uv[nearest[i]].y);
         ratio.push_back(du / std::max(1e-9, double(std::sqrt(best))));
@@ -75,12 +79,9 @@ float EqualAreaRadius(const Vec3f& d, const Vec3f& pole) {
 
 }  // namespace
 
-const char* ScalpMethodName(ScalpMethod m) {
-    return m == ScalpMethod::kMeshUv ? "mesh_uv" : "equal_area";
-}
+const char* ScalpMethodName(ScalpMethod m) { return m == ScalpMethod::kMeshUv ? "mesh_uv" : "equal_area"; }
 
-StatusOr<ScalpMap> ScalpMap::Build(const StrandSet& strands, const HeadMesh* head,
-                                   const ScalpMapOptions& options) {
+StatusOr<ScalpMap> ScalpMap::Build(const StrandSet& strands, const HeadMesh* head, const ScalpMapOptions& options) {
     if (strands.num_strands() == 0) return absl::InvalidArgumentError("scalp map: no strands");
     std::vector<Vec3f> roots(strands.num_strands());
     for (size_t s = 0; s < roots.size(); ++s) roots[s] = strands.root(s);
@@ -90,7 +91,10 @@ StatusOr<ScalpMap> ScalpMap::Build(const StrandSet& strands, const HeadMesh* hea
     Vec3f centre;
     if (head && !head->positions.empty()) {
         Vec3f lo(INFINITY, INFINITY, INFINITY), hi(-INFINITY, -INFINITY, -INFINITY);
-        for (const Vec3f& p : head->positions) { lo = Min(lo, p); hi = Max(hi, p); }
+        for (const Vec3f& p : head->positions) {
+            lo = Min(lo, p);
+            hi = Max(hi, p);
+        }
         // Fit the sphere to the roots but fall back to the mesh centre when that fit fails.
         centre = (lo + hi) * 0.5f;
         Vec3f fitted;
@@ -134,8 +138,8 @@ StatusOr<ScalpMap> ScalpMap::Build(const StrandSet& strands, const HeadMesh* hea
         bool on_mesh = median <= options.max_median_root_distance;
         if (options.method == ScalpMethod::kMeshUv || (on_mesh && seams < 0.002)) {
             map.method_ = ScalpMethod::kMeshUv;
-            map.reason_ = StrCat("roots lie on the UV-mapped head (median distance ",
-                                       median * 1000, " mm, seam fraction ", seams, ")");
+            map.reason_ = StrCat("roots lie on the UV-mapped head (median distance ", median * 1000,
+                                 " mm, seam fraction ", seams, ")");
             map.mesh_copy_ = *head;
             Vec2f lo(INFINITY, INFINITY), hi(-INFINITY, -INFINITY);
             for (const Vec2f& t : uv) {
@@ -148,9 +152,8 @@ StatusOr<ScalpMap> ScalpMap::Build(const StrandSet& strands, const HeadMesh* hea
             for (size_t i = 0; i < uv.size(); ++i) map.root_uv_[i] = map.NormalizeUv(uv[i]);
             return map;
         }
-        map.reason_ = on_mesh
-            ? StrCat("head UVs have a seam between neighbouring roots (", seams * 100, "% of roots)")
-            : StrCat("roots are ", median * 1000, " mm from the head mesh (median)");
+        map.reason_ = on_mesh ? StrCat("head UVs have a seam between neighbouring roots (", seams * 100, "% of roots)")
+                              : StrCat("roots are ", median * 1000, " mm from the head mesh (median)");
     }
     map.root_uv_.resize(roots.size());
     for (size_t i = 0; i < roots.size(); ++i) map.root_uv_[i] = map.EqualArea(roots[i]);
@@ -171,8 +174,7 @@ Vec2f ScalpMap::EqualArea(const Vec3f& root) const {
     float a = Dot(d, axis_u_), b = Dot(d, axis_v_);
     float planar = std::sqrt(a * a + b * b);
     float x = planar > 0 ? rho * a / planar : 0.f, y = planar > 0 ? rho * b / planar : 0.f;
-    return {std::clamp(0.5f + 0.5f * x / rho_max_, 0.f, 1.f),
-            std::clamp(0.5f + 0.5f * y / rho_max_, 0.f, 1.f)};
+    return {std::clamp(0.5f + 0.5f * x / rho_max_, 0.f, 1.f), std::clamp(0.5f + 0.5f * y / rho_max_, 0.f, 1.f)};
 }
 
 std::vector<Vec2f> ScalpMap::MapRoots(const std::vector<Vec3f>& roots) const {

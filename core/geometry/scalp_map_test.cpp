@@ -22,7 +22,10 @@ std::pair<double, double> NeighbourUvSpread(const std::vector<Vec3f>& roots, con
         size_t j_best = i;
         for (size_t j = 0; j < roots.size(); ++j) {
             float d = LengthSquared(roots[i] - roots[j]);
-            if (j != i && d < best && d > 0) { best = d; j_best = j; }
+            if (j != i && d < best && d > 0) {
+                best = d;
+                j_best = j;
+            }
         }
         duv.push_back(std::hypot(uv[i].x - uv[j_best].x, uv[i].y - uv[j_best].y));
         dworld.push_back(std::sqrt(best));

@@ -4,7 +4,6 @@
 #include <cmath>
 #include <cstring>
 
-
 #include "core/base/strings.h"
 #include "core/base/binary_reader.h"
 #include "core/base/log.h"
@@ -12,17 +11,16 @@
 namespace groomlight::geometry {
 namespace {
 
-constexpr uint32_t kHairSegmentsBit = 1, kHairPointsBit = 2, kHairThicknessBit = 4,
-                   kHairTransparencyBit = 8, kHairColorsBit = 16, kHairUvsBit = 32;
+constexpr uint32_t kHairSegmentsBit = 1, kHairPointsBit = 2, kHairThicknessBit = 4, kHairTransparencyBit = 8,
+                   kHairColorsBit = 16, kHairUvsBit = 32;
 
 // Rejects NaN/Inf coordinates with the byte offset of the offending float.
-Status CheckFinitePoints(const BinaryReader& reader, const std::vector<float>& xyz,
-                         size_t first_byte, size_t stride_floats, size_t used_floats) {
+Status CheckFinitePoints(const BinaryReader& reader, const std::vector<float>& xyz, size_t first_byte,
+                         size_t stride_floats, size_t used_floats) {
     for (size_t i = 0; i < xyz.size(); ++i) {
         if (i % stride_floats >= used_floats) continue;
         if (!std::isfinite(xyz[i])) {
-            return reader.ErrorAt(first_byte + 4 * i, "point coordinate",
-                                  "expected a finite float, found NaN or Inf");
+            return reader.ErrorAt(first_byte + 4 * i, "point coordinate", "expected a finite float, found NaN or Inf");
         }
     }
     return Status();
@@ -31,9 +29,7 @@ Status CheckFinitePoints(const BinaryReader& reader, const std::vector<float>& x
 void GatherPoints(const std::vector<float>& xyz, size_t stride, StrandSet& set) {
     size_t n = xyz.size() / stride;
     set.points.resize(n);
-    for (size_t i = 0; i < n; ++i) {
-        set.points[i] = Vec3f(xyz[stride * i], xyz[stride * i + 1], xyz[stride * i + 2]);
-    }
+    for (size_t i = 0; i < n; ++i) { set.points[i] = Vec3f(xyz[stride * i], xyz[stride * i + 1], xyz[stride * i + 2]); }
 }
 
 // Headerless variant (formats.md 1.1): hair_count, point_count, uint16 points_per_strand[],
@@ -80,21 +76,17 @@ StatusOr<StrandFormat> StrandFormatFromPath(const std::filesystem::path& path) {
     if (ext == ".data") return StrandFormat::kUscData;
     if (ext == ".tfx") return StrandFormat::kTressFx;
     if (ext == ".ply") return StrandFormat::kPly;
-    return absl::InvalidArgumentError(StrCat(
-        "strand file '", path.string(), "': unknown extension '", ext,
-        "', expected .hair, .data, .tfx or .ply"));
+    return absl::InvalidArgumentError(StrCat("strand file '", path.string(), "': unknown extension '", ext,
+                                             "', expected .hair, .data, .tfx or .ply"));
 }
 
 StatusOr<StrandSet> ParseCyHair(const std::vector<uint8_t>& bytes, const std::string& label) {
-    if (bytes.size() >= 4 && std::memcmp(bytes.data(), "HAIR", 4) != 0 &&
-        LooksLikeHeaderlessHair(bytes)) {
+    if (bytes.size() >= 4 && std::memcmp(bytes.data(), "HAIR", 4) != 0 && LooksLikeHeaderlessHair(bytes)) {
         return ParseHeaderlessHair(bytes, label);
     }
     BinaryReader r(bytes, label);
     GROOMLIGHT_RETURN_IF_ERROR(r.Require(128, "header"));
-    if (std::memcmp(bytes.data(), "HAIR", 4) != 0) {
-        return r.Error("signature", "expected the 4 bytes \"HAIR\"");
-    }
+    if (std::memcmp(bytes.data(), "HAIR", 4) != 0) { return r.Error("signature", "expected the 4 bytes \"HAIR\""); }
     r.Seek(4);
     GROOMLIGHT_ASSIGN_OR_RETURN(uint32_t hair_count, r.Read<uint32_t>("hair_count"));
     GROOMLIGHT_ASSIGN_OR_RETURN(uint32_t point_count, r.Read<uint32_t>("point_count"));
@@ -102,12 +94,8 @@ StatusOr<StrandSet> ParseCyHair(const std::vector<uint8_t>& bytes, const std::st
     GROOMLIGHT_ASSIGN_OR_RETURN(uint32_t d_segments, r.Read<uint32_t>("d_segments"));
     GROOMLIGHT_ASSIGN_OR_RETURN(float d_thickness, r.Read<float>("d_thickness"));
     r.Seek(128);
-    if (!(arrays & kHairPointsBit)) {
-        return r.ErrorAt(12, "arrays", "the points bit (2) must be set");
-    }
-    if (arrays & ~uint32_t{63}) {
-        return r.ErrorAt(12, "arrays", StrCat("unknown flag bits in ", arrays));
-    }
+    if (!(arrays & kHairPointsBit)) { return r.ErrorAt(12, "arrays", "the points bit (2) must be set"); }
+    if (arrays & ~uint32_t{63}) { return r.ErrorAt(12, "arrays", StrCat("unknown flag bits in ", arrays)); }
     StrandSet set;
     uint64_t sum = 0;
     if (arrays & kHairSegmentsBit) {
@@ -127,8 +115,7 @@ StatusOr<StrandSet> ParseCyHair(const std::vector<uint8_t>& bytes, const std::st
     }
     if (sum != point_count) {
         return r.ErrorAt(8, "point_count",
-                         StrCat("header says ", point_count,
-                                      " points, the strands' segment counts give ", sum));
+                         StrCat("header says ", point_count, " points, the strands' segment counts give ", sum));
     }
     size_t first = r.offset();
     std::vector<float> xyz;
@@ -152,8 +139,7 @@ StatusOr<StrandSet> ParseCyHair(const std::vector<uint8_t>& bytes, const std::st
         std::vector<float> rgb;
         GROOMLIGHT_RETURN_IF_ERROR(r.ReadArray(3ull * point_count, "colors", rgb));
         set.color.resize(point_count);
-        for (size_t i = 0; i < point_count; ++i)
-            set.color[i] = Vec3f(rgb[3 * i], rgb[3 * i + 1], rgb[3 * i + 2]);
+        for (size_t i = 0; i < point_count; ++i) set.color[i] = Vec3f(rgb[3 * i], rgb[3 * i + 1], rgb[3 * i + 2]);
     }
     if (arrays & kHairUvsBit) {
         std::vector<float> uvs;
@@ -177,14 +163,23 @@ std::vector<uint8_t> EncodeCyHair(const StrandSet& set) {
     AppendBytes(out, uint32_t{0});
     AppendBytes(out, 1.0f);
     AppendBytes(out, 0.0f);
-    AppendBytes(out, 1.0f); AppendBytes(out, 1.0f); AppendBytes(out, 1.0f);
+    AppendBytes(out, 1.0f);
+    AppendBytes(out, 1.0f);
+    AppendBytes(out, 1.0f);
     char info[88] = "groomlight";
     out.insert(out.end(), info, info + 88);
-    for (size_t i = 0; i < set.num_strands(); ++i)
-        AppendBytes(out, static_cast<uint16_t>(set.strand_size(i) - 1));
-    for (const Vec3f& p : set.points) { AppendBytes(out, p.x); AppendBytes(out, p.y); AppendBytes(out, p.z); }
+    for (size_t i = 0; i < set.num_strands(); ++i) AppendBytes(out, static_cast<uint16_t>(set.strand_size(i) - 1));
+    for (const Vec3f& p : set.points) {
+        AppendBytes(out, p.x);
+        AppendBytes(out, p.y);
+        AppendBytes(out, p.z);
+    }
     for (float r : set.radius) AppendBytes(out, 2.f * r);
-    for (const Vec3f& c : set.color) { AppendBytes(out, c.x); AppendBytes(out, c.y); AppendBytes(out, c.z); }
+    for (const Vec3f& c : set.color) {
+        AppendBytes(out, c.x);
+        AppendBytes(out, c.y);
+        AppendBytes(out, c.z);
+    }
     return out;
 }
 
@@ -194,8 +189,7 @@ StatusOr<StrandSet> ParseUscData(const std::vector<uint8_t>& bytes, const std::s
     // Each strand needs at least its 4-byte vertex count: bound the count by the size.
     if (num_strands < 0 || static_cast<uint64_t>(num_strands) > r.remaining() / 4) {
         return r.ErrorAt(0, "num_strands",
-                         StrCat("header says ", num_strands,
-                                      " strands, which cannot fit in ", bytes.size(), " bytes"));
+                         StrCat("header says ", num_strands, " strands, which cannot fit in ", bytes.size(), " bytes"));
     }
     StrandSet set;
     size_t skipped = 0;
@@ -208,21 +202,19 @@ StatusOr<StrandSet> ParseUscData(const std::vector<uint8_t>& bytes, const std::s
                              StrCat("expected a non-negative count, found ", nv));
         }
         size_t first = r.offset();
-        GROOMLIGHT_RETURN_IF_ERROR(r.ReadArray(3ull * static_cast<uint64_t>(nv),
-                                               StrCat("strand ", s, " vertices"), xyz));
+        GROOMLIGHT_RETURN_IF_ERROR(
+            r.ReadArray(3ull * static_cast<uint64_t>(nv), StrCat("strand ", s, " vertices"), xyz));
         GROOMLIGHT_RETURN_IF_ERROR(CheckFinitePoints(r, xyz, first, 3, 3));
         if (nv < 2) {  // USC-HairSalon stores 1-vertex strands for empty roots.
             ++skipped;
             continue;
         }
-        for (int32_t k = 0; k < nv; ++k)
-            set.points.emplace_back(xyz[3 * k], xyz[3 * k + 1], xyz[3 * k + 2]);
+        for (int32_t k = 0; k < nv; ++k) set.points.emplace_back(xyz[3 * k], xyz[3 * k + 1], xyz[3 * k + 2]);
         set.offsets.push_back(static_cast<uint32_t>(set.points.size()));
     }
     GROOMLIGHT_RETURN_IF_ERROR(r.ExpectEnd());
     if (skipped) {
-        GetLogger("core.geometry")->info("{}: skipped {} strands with fewer than 2 vertices",
-                                         label, skipped);
+        GetLogger("core.geometry")->info("{}: skipped {} strands with fewer than 2 vertices", label, skipped);
     }
     GROOMLIGHT_RETURN_IF_ERROR(set.Validate(label));
     return set;
@@ -235,7 +227,9 @@ std::vector<uint8_t> EncodeUscData(const StrandSet& set) {
     for (size_t s = 0; s < set.num_strands(); ++s) {
         AppendBytes(out, static_cast<int32_t>(set.strand_size(s)));
         for (uint32_t k = set.offsets[s]; k < set.offsets[s + 1]; ++k) {
-            AppendBytes(out, set.points[k].x); AppendBytes(out, set.points[k].y); AppendBytes(out, set.points[k].z);
+            AppendBytes(out, set.points[k].x);
+            AppendBytes(out, set.points[k].y);
+            AppendBytes(out, set.points[k].z);
         }
     }
     return out;
@@ -255,8 +249,7 @@ StatusOr<StrandSet> ParseTressFx(const std::vector<uint8_t>& bytes, const std::s
         GROOMLIGHT_ASSIGN_OR_RETURN(uint32_t thick_offset, r.Read<uint32_t>("offsetStrandThickness"));
         GROOMLIGHT_ASSIGN_OR_RETURN(uint32_t color_offset, r.Read<uint32_t>("offsetVertexColor"));
         if (per_strand < 2 || per_strand > 1024) {
-            return r.ErrorAt(8, "numVerticesPerStrand",
-                             StrCat("expected 2..1024, found ", per_strand));
+            return r.ErrorAt(8, "numVerticesPerStrand", StrCat("expected 2..1024, found ", per_strand));
         }
         if (pos_offset < 160) {
             return r.ErrorAt(12, "offsetVertexPosition",
@@ -279,8 +272,8 @@ StatusOr<StrandSet> ParseTressFx(const std::vector<uint8_t>& bytes, const std::s
         }
         if (vuv_offset || thick_offset || color_offset) {
             // Layouts of these arrays are not verified (formats.md 1.4): accept and ignore.
-            GetLogger("core.geometry")->warn(
-                "{}: ignoring vertex UV / thickness / colour arrays of unverified layout", label);
+            GetLogger("core.geometry")
+                ->warn("{}: ignoring vertex UV / thickness / colour arrays of unverified layout", label);
         } else {
             r.Seek(end);
             GROOMLIGHT_RETURN_IF_ERROR(r.ExpectEnd());
@@ -291,14 +284,12 @@ StatusOr<StrandSet> ParseTressFx(const std::vector<uint8_t>& bytes, const std::s
         GROOMLIGHT_ASSIGN_OR_RETURN(uint32_t strands, r.Read<uint32_t>("numGuideHairStrands"));
         GROOMLIGHT_ASSIGN_OR_RETURN(uint32_t per_strand, r.Read<uint32_t>("numVerticesPerStrand"));
         if (per_strand < 2 || per_strand > 1024) {
-            return r.ErrorAt(8, "numVerticesPerStrand",
-                             StrCat("expected 2..1024, found ", per_strand));
+            return r.ErrorAt(8, "numVerticesPerStrand", StrCat("expected 2..1024, found ", per_strand));
         }
         r.Seek(144);
         GROOMLIGHT_ASSIGN_OR_RETURN(uint32_t vert_offset, r.Read<uint32_t>("verticesOffset"));
         if (vert_offset < 296) {
-            return r.ErrorAt(144, "verticesOffset",
-                             StrCat("expected >= 296 (after the header), found ", vert_offset));
+            return r.ErrorAt(144, "verticesOffset", StrCat("expected >= 296 (after the header), found ", vert_offset));
         }
         uint32_t other[5];
         for (uint32_t& o : other) { GROOMLIGHT_ASSIGN_OR_RETURN(o, r.Read<uint32_t>("array offset")); }
@@ -315,8 +306,7 @@ StatusOr<StrandSet> ParseTressFx(const std::vector<uint8_t>& bytes, const std::s
         }
         for (uint32_t s = 1; s <= strands; ++s) set.offsets.push_back(s * per_strand);
     } else {
-        return r.ErrorAt(0, "version",
-                         StrCat("expected the float 3.0 or 4.0 (TressFX), found ", version));
+        return r.ErrorAt(0, "version", StrCat("expected the float 3.0 or 4.0 (TressFX), found ", version));
     }
     GROOMLIGHT_RETURN_IF_ERROR(set.Validate(label));
     return set;
@@ -343,9 +333,9 @@ Status WriteStrands(const StrandSet& set, const std::filesystem::path& path) {
         case StrandFormat::kHair:
             for (size_t s = 0; s < set.num_strands(); ++s) {
                 if (set.strand_size(s) - 1 > 65535) {
-                    return absl::InvalidArgumentError(StrCat(
-                        "'", path.string(), "': strand ", s, " has more than 65,535 segments, "
-                        "which the .hair format cannot store"));
+                    return absl::InvalidArgumentError(StrCat("'", path.string(), "': strand ", s,
+                                                             " has more than 65,535 segments, "
+                                                             "which the .hair format cannot store"));
                 }
             }
             bytes = EncodeCyHair(set);
@@ -353,9 +343,9 @@ Status WriteStrands(const StrandSet& set, const std::filesystem::path& path) {
         case StrandFormat::kUscData: bytes = EncodeUscData(set); break;
         case StrandFormat::kPly: bytes = EncodePlyStrands(set); break;
         case StrandFormat::kTressFx:
-            return absl::UnimplementedError(
-                StrCat("'", path.string(), "': writing TressFX is not supported; "
-                             "use .hair, .data or .ply"));
+            return absl::UnimplementedError(StrCat("'", path.string(),
+                                                   "': writing TressFX is not supported; "
+                                                   "use .hair, .data or .ply"));
     }
     return WriteFileBytesAtomically(path, bytes.data(), bytes.size());
 }

@@ -24,8 +24,7 @@ struct StrandReadOptions {
 StatusOr<StrandFormat> StrandFormatFromPath(const std::filesystem::path& path);
 
 /// Reads any supported strand file, choosing the format by extension.
-StatusOr<StrandSet> ReadStrands(const std::filesystem::path& path,
-                                const StrandReadOptions& options = {});
+StatusOr<StrandSet> ReadStrands(const std::filesystem::path& path, const StrandReadOptions& options = {});
 
 /// Writes .hair, .data or .ply (binary little-endian) by extension, atomically.
 Status WriteStrands(const StrandSet& set, const std::filesystem::path& path);

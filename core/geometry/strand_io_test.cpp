@@ -25,8 +25,7 @@ std::filesystem::path TempDir() {
 void ExpectRejectedWithOffset(const StatusOr<StrandSet>& result, const std::string& why) {
     ASSERT_FALSE(result.ok()) << why;
     EXPECT_EQ(result.status().code(), absl::StatusCode::kInvalidArgument) << why;
-    EXPECT_NE(result.status().message().find("byte offset"), std::string::npos)
-        << why << ": " << result.status();
+    EXPECT_NE(result.status().message().find("byte offset"), std::string::npos) << why << ": " << result.status();
 }
 
 StrandSet Wavy(size_t strands, bool with_radius) {
@@ -149,8 +148,8 @@ TEST(StrandIo, PlyFixedLengthAndEdges) {
     ASSERT_TRUE(fixed.ok()) << fixed.status();
     EXPECT_EQ(fixed->num_strands(), 2u);
     std::string edges = cloud.substr(0, cloud.find("end_header")) +
-                        "element edge 4\nproperty int vertex1\nproperty int vertex2\nend_header\n"
-                        "0 0 0\n0 1 0\n0 2 0\n1 0 0\n1 1 0\n1 2 0\n1 0\n1 2\n3 4\n5 4\n";
+        "element edge 4\nproperty int vertex1\nproperty int vertex2\nend_header\n"
+        "0 0 0\n0 1 0\n0 2 0\n1 0 0\n1 1 0\n1 2 0\n1 0\n1 2\n3 4\n5 4\n";
     std::vector<uint8_t> eb(edges.begin(), edges.end());
     auto lines = ParsePlyStrands(eb, "edges", {});
     ASSERT_TRUE(lines.ok()) << lines.status();
@@ -251,8 +250,7 @@ TEST(StrandIo, CorruptPlyRejected) {
     std::string huge = text;
     size_t at = huge.find("element vertex ");
     huge.replace(at, huge.find('\n', at) - at, "element vertex 4000000000");
-    ExpectRejectedWithOffset(ParsePlyStrands(std::vector<uint8_t>(huge.begin(), huge.end()), "h", {}),
-                             "oversized");
+    ExpectRejectedWithOffset(ParsePlyStrands(std::vector<uint8_t>(huge.begin(), huge.end()), "h", {}), "oversized");
     auto nan = good;
     float qnan = NAN;
     size_t body = text.find("end_header\n") + 11;
@@ -281,7 +279,11 @@ size_t UniquePositions(const HeadMesh& mesh) {
 }
 
 TEST(HeadMeshIo, EveryHeadInSharedData) {
-    struct Case { const char* path; size_t vertices, triangles; bool uvs; };
+    struct Case {
+        const char* path;
+        size_t vertices, triangles;
+        bool uvs;
+    };
     const Case cases[] = {{"sintel/head.obj", 3046, 5952, true},
                           {"sintel/head_collider.obj", 341, 678, false},
                           {"sintel_lite/head.obj", 3046, 5952, false}};

@@ -22,37 +22,33 @@ Status StrandSet::Validate(std::string_view label) const {
         return absl::InvalidArgumentError(StrCat(label, ": offsets must start at 0"));
     }
     if (offsets.back() != points.size()) {
-        return absl::InvalidArgumentError(StrCat(
-            label, ": offsets end at ", offsets.back(), " but there are ", points.size(), " points"));
+        return absl::InvalidArgumentError(
+            StrCat(label, ": offsets end at ", offsets.back(), " but there are ", points.size(), " points"));
     }
     for (size_t i = 0; i + 1 < offsets.size(); ++i) {
         if (offsets[i + 1] < offsets[i] + 2) {
-            return absl::InvalidArgumentError(
-                StrCat(label, ": strand ", i, " has fewer than 2 points"));
+            return absl::InvalidArgumentError(StrCat(label, ": strand ", i, " has fewer than 2 points"));
         }
     }
     if (!radius.empty() && radius.size() != points.size()) {
-        return absl::InvalidArgumentError(StrCat(label, ": radius count ", radius.size(),
-                                                       " != point count ", points.size()));
+        return absl::InvalidArgumentError(
+            StrCat(label, ": radius count ", radius.size(), " != point count ", points.size()));
     }
     if (!color.empty() && color.size() != points.size()) {
-        return absl::InvalidArgumentError(StrCat(label, ": colour count ", color.size(),
-                                                       " != point count ", points.size()));
+        return absl::InvalidArgumentError(
+            StrCat(label, ": colour count ", color.size(), " != point count ", points.size()));
     }
     if (!strand_uv.empty() && strand_uv.size() != num_strands()) {
-        return absl::InvalidArgumentError(StrCat(label, ": strand UV count ",
-                                                       strand_uv.size(), " != strand count"));
+        return absl::InvalidArgumentError(StrCat(label, ": strand UV count ", strand_uv.size(), " != strand count"));
     }
     for (size_t i = 0; i < points.size(); ++i) {
         if (!IsFinite(points[i])) {
-            return absl::InvalidArgumentError(
-                StrCat(label, ": point ", i, " is not finite (NaN or Inf)"));
+            return absl::InvalidArgumentError(StrCat(label, ": point ", i, " is not finite (NaN or Inf)"));
         }
     }
     for (size_t i = 0; i < radius.size(); ++i) {
         if (!std::isfinite(radius[i]) || radius[i] < 0) {
-            return absl::InvalidArgumentError(
-                StrCat(label, ": radius of point ", i, " is negative or not finite"));
+            return absl::InvalidArgumentError(StrCat(label, ": radius of point ", i, " is negative or not finite"));
         }
     }
     if (!(scale_to_meters > 0) || !std::isfinite(scale_to_meters)) {
@@ -109,8 +105,7 @@ StatusOr<StrandSet> ResampleStrands(const StrandSet& set, uint32_t n) {
         uint32_t begin = set.offsets[s], count = set.strand_size(s);
         cumulative.assign(count, 0.0);
         for (uint32_t k = 1; k < count; ++k) {
-            cumulative[k] = cumulative[k - 1] +
-                            Length(Vec3d(set.points[begin + k] - set.points[begin + k - 1]));
+            cumulative[k] = cumulative[k - 1] + Length(Vec3d(set.points[begin + k] - set.points[begin + k - 1]));
         }
         double total = cumulative.back();
         uint32_t seg = 0;
@@ -120,7 +115,10 @@ StatusOr<StrandSet> ResampleStrands(const StrandSet& set, uint32_t n) {
             double span = cumulative[seg + 1] - cumulative[seg];
             // Zero-length segments (duplicate points) interpolate to their start.
             float t = span > 0 ? static_cast<float>(std::clamp((target - cumulative[seg]) / span, 0.0, 1.0)) : 0.f;
-            if (j == n - 1) { seg = count - 2; t = 1.f; }
+            if (j == n - 1) {
+                seg = count - 2;
+                t = 1.f;
+            }
             const Vec3f& a = set.points[begin + seg];
             const Vec3f& b = set.points[begin + seg + 1];
             out.points.push_back(a + (b - a) * t);
@@ -139,8 +137,7 @@ StatusOr<StrandSet> ResampleStrands(const StrandSet& set, uint32_t n) {
     return out;
 }
 
-StrandSet SubsampleStrands(const StrandSet& set, size_t count, uint64_t seed,
-                           std::vector<uint32_t>* chosen) {
+StrandSet SubsampleStrands(const StrandSet& set, size_t count, uint64_t seed, std::vector<uint32_t>* chosen) {
     size_t total = set.num_strands();
     std::vector<uint32_t> index(total);
     std::iota(index.begin(), index.end(), 0u);
@@ -159,10 +156,8 @@ StrandSet SubsampleStrands(const StrandSet& set, size_t count, uint64_t seed,
     for (uint32_t s : index) {
         uint32_t b = set.offsets[s], e = set.offsets[s + 1];
         out.points.insert(out.points.end(), set.points.begin() + b, set.points.begin() + e);
-        if (!set.radius.empty())
-            out.radius.insert(out.radius.end(), set.radius.begin() + b, set.radius.begin() + e);
-        if (!set.color.empty())
-            out.color.insert(out.color.end(), set.color.begin() + b, set.color.begin() + e);
+        if (!set.radius.empty()) out.radius.insert(out.radius.end(), set.radius.begin() + b, set.radius.begin() + e);
+        if (!set.color.empty()) out.color.insert(out.color.end(), set.color.begin() + b, set.color.begin() + e);
         if (!set.strand_uv.empty()) out.strand_uv.push_back(set.strand_uv[s]);
         out.offsets.push_back(static_cast<uint32_t>(out.points.size()));
     }

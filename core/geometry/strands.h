@@ -14,11 +14,11 @@ namespace groomlight::geometry {
 
 struct StrandSet {
     std::vector<uint32_t> offsets{0};  ///< prefix sum, size num_strands() + 1
-    std::vector<Vec3f> points;         ///< all control points, strand after strand, root first
-    std::vector<float> radius;         ///< per point, in file units; empty = not given
-    std::vector<Vec3f> color;          ///< per point linear RGB; empty = not given
-    std::vector<Vec2f> strand_uv;      ///< per strand; empty = not given
-    double scale_to_meters = 1.0;      ///< multiply points (and radii) by this to get metres
+    std::vector<Vec3f> points;  ///< all control points, strand after strand, root first
+    std::vector<float> radius;  ///< per point, in file units; empty = not given
+    std::vector<Vec3f> color;  ///< per point linear RGB; empty = not given
+    std::vector<Vec2f> strand_uv;  ///< per strand; empty = not given
+    double scale_to_meters = 1.0;  ///< multiply points (and radii) by this to get metres
 
     size_t num_strands() const { return offsets.size() - 1; }
     size_t num_points() const { return points.size(); }
@@ -58,8 +58,7 @@ StatusOr<StrandSet> ResampleStrands(const StrandSet& set, uint32_t n);
 
 /// Picks `count` strands (all when count >= num_strands) uniformly at random from `seed`,
 /// keeping their original order; the same seed always gives the same subset.
-StrandSet SubsampleStrands(const StrandSet& set, size_t count, uint64_t seed,
-                           std::vector<uint32_t>* chosen = nullptr);
+StrandSet SubsampleStrands(const StrandSet& set, size_t count, uint64_t seed, std::vector<uint32_t>* chosen = nullptr);
 
 /// Normalised arc length w in [0,1] of every point of every strand (0 at the root).
 std::vector<float> NormalizedArcLength(const StrandSet& set);

@@ -25,11 +25,13 @@ capture::Image DisplayImage(const capture::Image& linear, size_t* non_finite) {
 
 Status CheckComparable(const capture::Image& a, const capture::Image& b, const capture::Image& mask, const char* what) {
     if (a.width != b.width || a.height != b.height)
-        return absl::InvalidArgumentError(StrCat(what, ": image sizes differ (", a.width, "x", a.height, " vs ", b.width, "x", b.height, ")"));
+        return absl::InvalidArgumentError(
+            StrCat(what, ": image sizes differ (", a.width, "x", a.height, " vs ", b.width, "x", b.height, ")"));
     if (a.channels < 3 || b.channels < 3) return absl::InvalidArgumentError(StrCat(what, ": need RGB images"));
     if (mask.pixels.empty()) return absl::OkStatus();
     if (mask.width != a.width || mask.height != a.height)
-        return absl::InvalidArgumentError(StrCat(what, ": mask is ", mask.width, "x", mask.height, ", images are ", a.width, "x", a.height));
+        return absl::InvalidArgumentError(
+            StrCat(what, ": mask is ", mask.width, "x", mask.height, ", images are ", a.width, "x", a.height));
     for (int y = 0; y < a.height; ++y)
         for (int x = 0; x < a.width; ++x)
             if (Masked(mask, x, y)) return absl::OkStatus();

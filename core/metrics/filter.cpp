@@ -26,7 +26,8 @@ Plane ConvolveSeparable(const Plane& in, const std::vector<double>& kx, const st
 std::vector<double> GaussianKernel(double sigma, int radius) {
     std::vector<double> k(size_t(2 * radius + 1));
     double sum = 0;
-    for (int i = -radius; i <= radius; ++i) sum += k[size_t(i + radius)] = std::exp(-double(i * i) / (2 * sigma * sigma));
+    for (int i = -radius; i <= radius; ++i)
+        sum += k[size_t(i + radius)] = std::exp(-double(i * i) / (2 * sigma * sigma));
     for (double& w : k) w /= sum;
     return k;
 }

@@ -29,8 +29,8 @@ struct XyzToRgb {
     double m[3][3];
     XyzToRgb() {  // the inverse of kRgbToXyz by cofactors
         const auto& a = kRgbToXyz;
-        double det = a[0][0] * (a[1][1] * a[2][2] - a[1][2] * a[2][1]) - a[0][1] * (a[1][0] * a[2][2] - a[1][2] * a[2][0]) +
-                     a[0][2] * (a[1][0] * a[2][1] - a[1][1] * a[2][0]);
+        double det = a[0][0] * (a[1][1] * a[2][2] - a[1][2] * a[2][1]) -
+            a[0][1] * (a[1][0] * a[2][2] - a[1][2] * a[2][0]) + a[0][2] * (a[1][0] * a[2][1] - a[1][1] * a[2][0]);
         for (int i = 0; i < 3; ++i)
             for (int j = 0; j < 3; ++j) {
                 int r0 = (j + 1) % 3, r1 = (j + 2) % 3, c0 = (i + 1) % 3, c1 = (i + 2) % 3;
@@ -124,7 +124,7 @@ Features LuminanceFeatures(const Plane& y, double ppd) {
 
 struct Prepared {
     std::array<Plane, 3> filtered;  ///< CSF-filtered YCxCz
-    Plane luminance;                ///< unfiltered Y', normalised to [0, 1]
+    Plane luminance;  ///< unfiltered Y', normalised to [0, 1]
 };
 Prepared Prepare(const capture::Image& srgb, double ppd, int radius) {
     const int w = srgb.width, h = srgb.height;
@@ -152,7 +152,8 @@ Vec FilteredLab(const Prepared& p, size_t i) {
 
 }  // namespace
 
-StatusOr<capture::Image> FlipErrorMap(const capture::Image& reference, const capture::Image& test, const FlipOptions& options) {
+StatusOr<capture::Image> FlipErrorMap(const capture::Image& reference, const capture::Image& test,
+                                      const FlipOptions& options) {
     GROOMLIGHT_RETURN_IF_ERROR(CheckComparable(reference, test, {}, "flip"));
     const double ppd = options.pixels_per_degree;
     if (!(ppd > 0)) return absl::InvalidArgumentError("flip: pixels_per_degree must be positive");
@@ -164,7 +165,9 @@ StatusOr<capture::Image> FlipErrorMap(const capture::Image& reference, const cap
     for (size_t i = 0; i < out.pixels.size(); ++i) {
         double d = std::pow(HyAb(FilteredLab(r, i), FilteredLab(t, i)), kQc);
         double colour = d < pccmax ? d * kPt / pccmax : kPt + (d - pccmax) / (cmax - pccmax) * (1 - kPt);
-        double feature = std::pow(std::max(std::abs(fr.edge.v[i] - ft.edge.v[i]), std::abs(fr.point.v[i] - ft.point.v[i])) / std::sqrt(2.0), kQf);
+        double feature = std::pow(
+            std::max(std::abs(fr.edge.v[i] - ft.edge.v[i]), std::abs(fr.point.v[i] - ft.point.v[i])) / std::sqrt(2.0),
+            kQf);
         out.pixels[i] = float(std::pow(colour, 1 - feature));
     }
     return out;

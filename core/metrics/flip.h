@@ -16,7 +16,8 @@ struct FlipOptions {
 };
 
 /// Per-pixel FLIP error (one channel) between a reference and a test image.
-StatusOr<capture::Image> FlipErrorMap(const capture::Image& reference, const capture::Image& test, const FlipOptions& options = {});
+StatusOr<capture::Image> FlipErrorMap(const capture::Image& reference, const capture::Image& test,
+                                      const FlipOptions& options = {});
 
 /// Mean FLIP error over the mask (an empty mask: every pixel).
 StatusOr<double> MaskedFlip(const capture::Image& reference, const capture::Image& test, const capture::Image& mask,

@@ -9,8 +9,8 @@
 
 namespace groomlight::metrics {
 
-StatusOr<MaskedError> CompareMasked(const capture::Image& a, const capture::Image& b,
-                                    const capture::Image& mask, double peak) {
+StatusOr<MaskedError> CompareMasked(const capture::Image& a, const capture::Image& b, const capture::Image& mask,
+                                    double peak) {
     GROOMLIGHT_RETURN_IF_ERROR(CheckComparable(a, b, mask, "metrics"));
     MaskedError out;
     double sum = 0;

@@ -61,7 +61,7 @@ TEST(Metrics, DisplayImageClampsThenEncodesSrgb) {
     capture::Image d = DisplayImage(lin, &bad);
     EXPECT_EQ(d.channels, 3);
     EXPECT_NEAR(d.at(0, 0, 0), 1.055 * std::pow(0.5, 1 / 2.4) - 0.055, 1e-6);  // 0.7354
-    EXPECT_NEAR(d.at(1, 0, 1), 12.92 * 0.002, 1e-7);                        // the linear toe
+    EXPECT_NEAR(d.at(1, 0, 1), 12.92 * 0.002, 1e-7);  // the linear toe
     EXPECT_NEAR(d.at(2, 0, 2), 1.f, 1e-6);
     EXPECT_EQ(d.at(3, 0, 0), 0.f);
     EXPECT_EQ(d.at(4, 0, 0), 0.f);
@@ -97,7 +97,8 @@ TEST(Ssim, MatchesTheDefinitionWithA2DWindowInTheMask) {
                 double mx = 0, my = 0, xx = 0, yy = 0, xy = 0;
                 for (int dj = -5; dj <= 5; ++dj)
                     for (int di = -5; di <= 5; ++di) {
-                        double wt = win[dj + 5][di + 5] / wsum, a = x.at(i + di, j + dj, c), b = y.at(i + di, j + dj, c);
+                        double wt = win[dj + 5][di + 5] / wsum, a = x.at(i + di, j + dj, c),
+                               b = y.at(i + di, j + dj, c);
                         mx += wt * a, my += wt * b, xx += wt * a * a, yy += wt * b * b, xy += wt * a * b;
                     }
                 double vx = xx - mx * mx, vy = yy - my * my, cxy = xy - mx * my;
@@ -120,7 +121,8 @@ double HyAbOfHunt(double l1, double a1, double b1, double l2, double a2, double 
 TEST(Flip, UniformImagesGiveTheCompressedColourDifference) {
     // Uniform images have no features (every derivative filter sums to zero) and the CSF keeps
     // their colour, so FLIP is the compressed HyAB difference of their CIELAB colours.
-    const double cmax = std::pow(HyAbOfHunt(87.737, -86.185, 83.181, 32.303, 79.197, -107.864), 0.7), pccmax = 0.4 * cmax;
+    const double cmax = std::pow(HyAbOfHunt(87.737, -86.185, 83.181, 32.303, 79.197, -107.864), 0.7),
+                 pccmax = 0.4 * cmax;
     auto black_white = MaskedFlip(Uniform(40, 40, 0, 0, 0), Uniform(40, 40, 1, 1, 1), {});
     ASSERT_TRUE(black_white.ok()) << black_white.status();
     double d = std::pow(100.0, 0.7);  // L 0 against L 100, no chroma

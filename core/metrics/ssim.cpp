@@ -11,7 +11,8 @@ StatusOr<double> MaskedSsim(const capture::Image& a, const capture::Image& b, co
     constexpr int kRadius = 5;
     constexpr double kC1 = 0.01 * 0.01, kC2 = 0.03 * 0.03;
     if (a.width <= 2 * kRadius || a.height <= 2 * kRadius)
-        return absl::InvalidArgumentError(StrCat("ssim: images of ", a.width, "x", a.height, " are smaller than the 11x11 window"));
+        return absl::InvalidArgumentError(
+            StrCat("ssim: images of ", a.width, "x", a.height, " are smaller than the 11x11 window"));
     const std::vector<double> g = GaussianKernel(1.5, kRadius);
     double sum = 0;
     size_t count = 0;

@@ -12,7 +12,9 @@ namespace groomlight::pbrt {
 
 namespace {
 
-Vec3d Log(const Vec3d& v) { return {std::log(std::max(v.x, 1e-6)), std::log(std::max(v.y, 1e-6)), std::log(std::max(v.z, 1e-6))}; }
+Vec3d Log(const Vec3d& v) {
+    return {std::log(std::max(v.x, 1e-6)), std::log(std::max(v.y, 1e-6)), std::log(std::max(v.z, 1e-6))};
+}
 Vec3d Exp(const Vec3d& v) { return {std::exp(v.x), std::exp(v.y), std::exp(v.z)}; }
 
 // Numbers as pbrt reads them: enough digits to round-trip a float.
@@ -64,15 +66,22 @@ AbsorptionGroups GroupAbsorption(const std::vector<Vec3d>& strand_sigma_a, int m
             double best_d = 1e300;
             for (size_t c = 0; c < k; ++c) {
                 double d = LengthSquared(logs[i] - centres[c]);
-                if (d < best_d) { best_d = d; best = uint32_t(c); }
+                if (d < best_d) {
+                    best_d = d;
+                    best = uint32_t(c);
+                }
             }
             moved |= best != g.group_of_strand[i] || iteration == 0;
             g.group_of_strand[i] = best;
         }
         std::vector<Vec3d> sum(k);
         std::vector<size_t> count(k, 0);
-        for (size_t i = 0; i < n; ++i) { sum[g.group_of_strand[i]] += logs[i]; ++count[g.group_of_strand[i]]; }
-        for (size_t c = 0; c < k; ++c) if (count[c]) centres[c] = sum[c] / double(count[c]);
+        for (size_t i = 0; i < n; ++i) {
+            sum[g.group_of_strand[i]] += logs[i];
+            ++count[g.group_of_strand[i]];
+        }
+        for (size_t c = 0; c < k; ++c)
+            if (count[c]) centres[c] = sum[c] / double(count[c]);
         if (!moved) break;
     }
     // Drop empty groups, renumbering in order.
@@ -88,56 +97,41 @@ AbsorptionGroups GroupAbsorption(const std::vector<Vec3d>& strand_sigma_a, int m
     return g;
 }
 
-StatusOr<PbrtExportReport> WritePbrtScene(const std::filesystem::path& file, const PbrtSceneInput& in, int max_materials) {
-    if (!in.strands || !in.material) return absl::InvalidArgumentError("pbrt export: no strands or no material");
-    if (max_materials < 1) return absl::InvalidArgumentError("pbrt export: --materials must be >= 1");
-    const geometry::StrandSet& strands = *in.strands;
-    const render::HairMaterial& m = *in.material;
-    for (const Vec3f& p : strands.points)
-        if (!std::isfinite(p.x) || !std::isfinite(p.y) || !std::isfinite(p.z))
-            return absl::InvalidArgumentError("pbrt export: the strands have a non-finite point");
-    PbrtExportReport report;
-    AbsorptionGroups groups = GroupAbsorption(StrandAbsorption(strands, m), max_materials);
-    std::vector<Vec3d> strand_sa = StrandAbsorption(strands, m);
-    for (size_t s = 0; s < strand_sa.size(); ++s)
-        for (int c = 0; c < 3; ++c) {
-            double want = strand_sa[s][size_t(c)], got = groups.sigma_a[groups.group_of_strand[s]][size_t(c)];
-            report.max_sigma_a_error = std::max(report.max_sigma_a_error, std::abs(got - want) / std::max(want, 1e-9));
-        }
-    report.materials = int(groups.sigma_a.size());
+namespace {
 
-    std::string out;
-    out.reserve(strands.num_points() * 3 * 3 * 12 + 4096);
-    out += "# pbrt-v4 scene written by GroomLight: the fitted stage-1 hair (Chiang BSDF) on the capture's strands.\n";
-    out += StrCat("# ", strands.num_strands(), " strands as cubic Bezier cylinders; per-strand absorption in ", report.materials,
-                  " materials (largest relative difference from a strand's own: ", report.max_sigma_a_error, ").\n");
-    out += "# Not exported: rotation correctives and the stage-2 residual (no pbrt counterpart).\n";
-    if (in.camera) {
-        // pbrt's camera space is OpenCV's with y up: M = diag(1, -1, 1, 1) [R t], column-major.
-        const capture::Camera& c = *in.camera;
-        double M[4][4] = {};
-        for (int i = 0; i < 3; ++i) {
-            double sign = i == 1 ? -1 : 1;
-            for (int j = 0; j < 3; ++j) M[i][j] = sign * c.R[size_t(i)][size_t(j)];
-            M[i][3] = sign * c.t[size_t(i)];
-        }
-        M[3][3] = 1;
-        out += "Transform [ ";
-        for (int j = 0; j < 4; ++j)
-            for (int i = 0; i < 4; ++i) { Num(out, M[i][j]); out += ' '; }
-        out += "]\n";
-        // General intrinsics: fov 90 (tan = 1 on the shorter axis) and the screen window.
-        out += "Camera \"perspective\" \"float fov\" [ 90 ] \"float screenwindow\" [ ";
-        Nums(out, {-(c.cx + 0.5) / c.fx, (c.width - c.cx - 0.5) / c.fx, (c.cy + 0.5 - c.height) / c.fy, (c.cy + 0.5) / c.fy});
-        out += " ]\n";
-        out += StrCat("Film \"rgb\" \"integer xresolution\" [ ", c.width, " ] \"integer yresolution\" [ ", c.height, " ] \"string filename\" [ \"",
-                      in.image, "\" ]\n");
-    } else {
+// The camera (pbrt's camera space is OpenCV's with y up), film, sampler and integrator.
+void WriteCameraAndFilm(std::string& out, const PbrtSceneInput& in) {
+    if (!in.camera) {
         out += StrCat("Film \"rgb\" \"string filename\" [ \"", in.image, "\" ]\n");
+        return;
     }
-    out += StrCat("Sampler \"zsobol\" \"integer pixelsamples\" [ ", in.spp, " ]\n");
-    out += StrCat("Integrator \"volpath\" \"integer maxdepth\" [ ", in.max_depth, " ]\n");
-    out += "WorldBegin\n";
+    // M = diag(1, -1, 1, 1) [R t], column-major.
+    const capture::Camera& c = *in.camera;
+    double M[4][4] = {};
+    for (int i = 0; i < 3; ++i) {
+        double sign = i == 1 ? -1 : 1;
+        for (int j = 0; j < 3; ++j) M[i][j] = sign * c.R[size_t(i)][size_t(j)];
+        M[i][3] = sign * c.t[size_t(i)];
+    }
+    M[3][3] = 1;
+    out += "Transform [ ";
+    for (int j = 0; j < 4; ++j)
+        for (int i = 0; i < 4; ++i) {
+            Num(out, M[i][j]);
+            out += ' ';
+        }
+    out += "]\n";
+    // General intrinsics: fov 90 (tan = 1 on the shorter axis) and the screen window.
+    out += "Camera \"perspective\" \"float fov\" [ 90 ] \"float screenwindow\" [ ";
+    Nums(out,
+         {-(c.cx + 0.5) / c.fx, (c.width - c.cx - 0.5) / c.fx, (c.cy + 0.5 - c.height) / c.fy, (c.cy + 0.5) / c.fy});
+    out += " ]\n";
+    out += StrCat("Film \"rgb\" \"integer xresolution\" [ ", c.width, " ] \"integer yresolution\" [ ", c.height,
+                  " ] \"string filename\" [ \"", in.image, "\" ]\n");
+}
+
+void WriteLightsAndMaterials(std::string& out, const PbrtSceneInput& in, const AbsorptionGroups& groups) {
+    const render::HairMaterial& m = *in.material;
     for (const capture::PointLight& l : in.lights) {
         out += "LightSource \"point\" \"point3 from\" [ ";
         Nums(out, {l.position.x, l.position.y, l.position.z});
@@ -159,22 +153,35 @@ StatusOr<PbrtExportReport> WritePbrtScene(const std::filesystem::path& file, con
         Num(out, m.eta);
         out += " ]\n";
     }
-    if (in.head && !in.head->triangles.empty()) {
-        out += "AttributeBegin\nMaterial \"diffuse\" \"rgb reflectance\" [ ";
-        Nums(out, {in.head_albedo.x, in.head_albedo.y, in.head_albedo.z});
-        out += " ]\nShape \"trianglemesh\" \"point3 P\" [ ";
-        for (const Vec3f& p : in.head->positions) { Nums(out, {p.x, p.y, p.z}); out += ' '; }
-        out += "] \"integer indices\" [ ";
-        for (const auto& t : in.head->triangles) out += StrCat(t[0], " ", t[1], " ", t[2], " ");
-        out += "]\nAttributeEnd\n";
+}
+
+void WriteHead(std::string& out, const PbrtSceneInput& in) {
+    if (!in.head || in.head->triangles.empty()) return;
+    out += "AttributeBegin\nMaterial \"diffuse\" \"rgb reflectance\" [ ";
+    Nums(out, {in.head_albedo.x, in.head_albedo.y, in.head_albedo.z});
+    out += " ]\nShape \"trianglemesh\" \"point3 P\" [ ";
+    for (const Vec3f& p : in.head->positions) {
+        Nums(out, {p.x, p.y, p.z});
+        out += ' ';
     }
+    out += "] \"integer indices\" [ ";
+    for (const auto& t : in.head->triangles) out += StrCat(t[0], " ", t[1], " ", t[2], " ");
+    out += "]\nAttributeEnd\n";
+}
+
+// One curve per strand, grouped by material: each straight segment a cubic Bezier with control
+// points at thirds (exact).
+void WriteStrands(std::string& out, const PbrtSceneInput& in, const AbsorptionGroups& groups,
+                  PbrtExportReport& report) {
+    const geometry::StrandSet& strands = *in.strands;
     const double width = 2 * in.radius;
     for (size_t g = 0; g < groups.sigma_a.size(); ++g) {
         out += StrCat("AttributeBegin\nNamedMaterial \"hair_", g, "\"\n");
         for (size_t s = 0; s < strands.num_strands(); ++s) {
             if (groups.group_of_strand[s] != g || strands.strand_size(s) < 2) continue;
-            // Each straight segment as a cubic Bezier with control points at thirds: exact.
-            out += "Shape \"curve\" \"string type\" [ \"cylinder\" ] \"string basis\" [ \"bezier\" ] \"integer degree\" [ 3 ] \"float width\" [ ";
+            out +=
+                "Shape \"curve\" \"string type\" [ \"cylinder\" ] \"string basis\" [ \"bezier\" ] \"integer degree\" [ "
+                "3 ] \"float width\" [ ";
             Num(out, width);
             out += " ] \"point3 P\" [ ";
             uint32_t b = strands.offsets[s], e = strands.offsets[s + 1];
@@ -197,6 +204,42 @@ StatusOr<PbrtExportReport> WritePbrtScene(const std::filesystem::path& file, con
         }
         out += "AttributeEnd\n";
     }
+}
+
+}  // namespace
+
+StatusOr<PbrtExportReport> WritePbrtScene(const std::filesystem::path& file, const PbrtSceneInput& in,
+                                          int max_materials) {
+    if (!in.strands || !in.material) return absl::InvalidArgumentError("pbrt export: no strands or no material");
+    if (max_materials < 1) return absl::InvalidArgumentError("pbrt export: --materials must be >= 1");
+    const geometry::StrandSet& strands = *in.strands;
+    for (const Vec3f& p : strands.points)
+        if (!std::isfinite(p.x) || !std::isfinite(p.y) || !std::isfinite(p.z))
+            return absl::InvalidArgumentError("pbrt export: the strands have a non-finite point");
+    PbrtExportReport report;
+    const std::vector<Vec3d> strand_sa = StrandAbsorption(strands, *in.material);
+    const AbsorptionGroups groups = GroupAbsorption(strand_sa, max_materials);
+    for (size_t s = 0; s < strand_sa.size(); ++s)
+        for (int c = 0; c < 3; ++c) {
+            double want = strand_sa[s][size_t(c)], got = groups.sigma_a[groups.group_of_strand[s]][size_t(c)];
+            report.max_sigma_a_error = std::max(report.max_sigma_a_error, std::abs(got - want) / std::max(want, 1e-9));
+        }
+    report.materials = int(groups.sigma_a.size());
+
+    std::string out;
+    out.reserve(strands.num_points() * 3 * 3 * 12 + 4096);
+    out += "# pbrt-v4 scene written by GroomLight: the fitted stage-1 hair (Chiang BSDF) on the capture's strands.\n";
+    out += StrCat("# ", strands.num_strands(), " strands as cubic Bezier cylinders; per-strand absorption in ",
+                  report.materials,
+                  " materials (largest relative difference from a strand's own: ", report.max_sigma_a_error, ").\n");
+    out += "# Not exported: rotation correctives and the stage-2 residual (no pbrt counterpart).\n";
+    WriteCameraAndFilm(out, in);
+    out += StrCat("Sampler \"zsobol\" \"integer pixelsamples\" [ ", in.spp, " ]\n");
+    out += StrCat("Integrator \"volpath\" \"integer maxdepth\" [ ", in.max_depth, " ]\n");
+    out += "WorldBegin\n";
+    WriteLightsAndMaterials(out, in, groups);
+    WriteHead(out, in);
+    WriteStrands(out, in, groups, report);
     GROOMLIGHT_RETURN_IF_ERROR(WriteFileBytesAtomically(file, out.data(), out.size()));
     return report;
 }

@@ -37,14 +37,14 @@ std::vector<Vec3d> StrandAbsorption(const geometry::StrandSet& strands, const re
 
 struct PbrtSceneInput {
     const geometry::StrandSet* strands = nullptr;  ///< metres
-    double radius = 4e-5;                          ///< fibre radius, metres
+    double radius = 4e-5;  ///< fibre radius, metres
     const render::HairMaterial* material = nullptr;
-    const geometry::HeadMesh* head = nullptr;      ///< optional, a diffuse occluder
+    const geometry::HeadMesh* head = nullptr;  ///< optional, a diffuse occluder
     Vec3f head_albedo{0.35f, 0.25f, 0.2f};
-    std::optional<capture::Camera> camera;         ///< none: the file has no camera (pbrt's default)
+    std::optional<capture::Camera> camera;  ///< none: the file has no camera (pbrt's default)
     std::vector<capture::PointLight> lights;
     int spp = 64, max_depth = 8;
-    std::string image = "groomlight.exr";          ///< pbrt's output file name
+    std::string image = "groomlight.exr";  ///< pbrt's output file name
 };
 
 struct PbrtExportReport {
@@ -55,6 +55,7 @@ struct PbrtExportReport {
     double max_sigma_a_error = 0;
 };
 
-StatusOr<PbrtExportReport> WritePbrtScene(const std::filesystem::path& file, const PbrtSceneInput& in, int max_materials);
+StatusOr<PbrtExportReport> WritePbrtScene(const std::filesystem::path& file, const PbrtSceneInput& in,
+                                          int max_materials);
 
 }  // namespace groomlight::pbrt

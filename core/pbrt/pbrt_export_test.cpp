@@ -43,7 +43,8 @@ TEST(PbrtExport, SintelSceneParsesAndKeepsGeometryAndAbsorption) {
     const Vec3f dark(2.0f, 3.0f, 5.0f), blond(0.2f, 0.35f, 0.7f);
     for (size_t s = 0; s < strands.num_strands(); ++s)
         for (uint32_t p = strands.offsets[s]; p < strands.offsets[s + 1]; ++p)
-            m.point_sigma_a.push_back((s % 3 == 0 ? blond : dark) * (1.f + 0.02f * float((p - strands.offsets[s]) % 2)));
+            m.point_sigma_a.push_back((s % 3 == 0 ? blond : dark) *
+                                      (1.f + 0.02f * float((p - strands.offsets[s]) % 2)));
 
     PbrtSceneInput in;
     in.strands = &strands;
@@ -61,7 +62,8 @@ TEST(PbrtExport, SintelSceneParsesAndKeepsGeometryAndAbsorption) {
     for (const std::string& e : parse.errors) ADD_FAILURE() << e;
     // Materials: at most the 4 asked; the two colours found, each strand within 2 % of its own.
     std::map<std::string, const PbrtStatement*> materials;
-    for (const PbrtStatement& st : parse.statements) if (st.directive == "MakeNamedMaterial") materials[st.kind] = &st;
+    for (const PbrtStatement& st : parse.statements)
+        if (st.directive == "MakeNamedMaterial") materials[st.kind] = &st;
     EXPECT_GE(materials.size(), 2u);
     EXPECT_LE(materials.size(), 4u);
     EXPECT_EQ(report->materials, int(materials.size()));
@@ -86,7 +88,9 @@ TEST(PbrtExport, SintelSceneParsesAndKeepsGeometryAndAbsorption) {
         size_t found = strands.num_strands();
         for (size_t s = 0; s < strands.num_strands() && found == strands.num_strands(); ++s) {
             const Vec3f& r = strands.points[strands.offsets[s]];
-            if (!matched[s] && std::abs(P[0] - r.x) < 1e-7 && std::abs(P[1] - r.y) < 1e-7 && std::abs(P[2] - r.z) < 1e-7) found = s;
+            if (!matched[s] && std::abs(P[0] - r.x) < 1e-7 && std::abs(P[1] - r.y) < 1e-7 &&
+                std::abs(P[2] - r.z) < 1e-7)
+                found = s;
         }
         ASSERT_LT(found, strands.num_strands()) << "a curve with no strand";
         matched[found] = true;
@@ -131,7 +135,8 @@ TEST(PbrtSceneParser, RejectsWhatTheFormatForbids) {
         "Camera \"perspective\" \"float fov\" [ 40 ]\nWorldBegin\n"
         "MakeNamedMaterial \"h\" \"string type\" [ \"hair\" ] \"float beta_m\" 0.3\n"
         "AttributeBegin\nNamedMaterial \"h\"\n"
-        "Shape \"curve\" \"string type\" \"cylinder\" \"point3 P\" [ 0 0 0 1 0 0 2 0 0 3 0 0 ] \"float width\" [ 0.1 ]\n"
+        "Shape \"curve\" \"string type\" \"cylinder\" \"point3 P\" [ 0 0 0 1 0 0 2 0 0 3 0 0 ] \"float width\" [ 0.1 "
+        "]\n"
         "AttributeEnd\n";
     EXPECT_TRUE(ParsePbrtScene(ok).errors.empty());
     auto rejects = [&](const std::string& text, const std::string& why) {
@@ -143,7 +148,8 @@ TEST(PbrtSceneParser, RejectsWhatTheFormatForbids) {
         s.replace(s.find(from), from.size(), to);
         return s;
     };
-    rejects(replace("3 0 0 ] \"float width\"", "3 0 0 4 0 0 ] \"float width\""), "5 Bezier control points for degree 3");
+    rejects(replace("3 0 0 ] \"float width\"", "3 0 0 4 0 0 ] \"float width\""),
+            "5 Bezier control points for degree 3");
     rejects(replace("1 0 0 2 0 0 3 0 0", "1 0 0 2 0"), "P not in triples");
     rejects(replace("\"float beta_m\" 0.3", "\"float beta_m\" 1.5"), "beta_m outside [0.01, 1]");
     rejects(replace("\"float beta_m\"", "\"float shine\""), "unknown hair parameter");

@@ -22,7 +22,7 @@ struct PbrtParameter {
 struct PbrtStatement {
     std::string directive;
     std::vector<double> arguments;  ///< positional numbers (LookAt, Transform, Scale, ...)
-    std::string kind;               ///< the quoted first argument (Shape "curve", ...), or a name
+    std::string kind;  ///< the quoted first argument (Shape "curve", ...), or a name
     std::vector<PbrtParameter> parameters;
     int line = 0;
     const PbrtParameter* Find(const std::string& name) const;

@@ -29,10 +29,16 @@ struct Field {
 template <typename Options, typename Get>
 Field<Options> Plain(const char* key, Get get) {
     using T = std::decay_t<decltype(get(std::declval<Options&>()))>;
-    return {key, [get](const json& v, Options& o) { get(o) = v.get<T>(); return Status(); },
+    return {key,
+            [get](const json& v, Options& o) {
+                get(o) = v.get<T>();
+                return Status();
+            },
             [get](const Options& o) { return json(get(o)); }};
 }
-#define GROOMLIGHT_FIELD(Options, name) Plain<Options>(#name, [](auto& o) -> auto& { return o.name; })
+#define GROOMLIGHT_FIELD(Options, name) \
+    Plain<Options>(                     \
+        #name, [](auto& o) -> auto& { return o.name; })
 
 // A field written as one of a few names.
 template <typename Options, typename E>
@@ -40,7 +46,10 @@ Field<Options> Choice(const char* key, E Options::*member, std::vector<std::pair
     auto read = [=](const json& v, Options& o) -> Status {
         const std::string name = v.get<std::string>();
         for (const auto& [n, e] : names)
-            if (n == name) { o.*member = e; return Status(); }
+            if (n == name) {
+                o.*member = e;
+                return Status();
+            }
         std::string all;
         for (const auto& [n, e] : names) all += (all.empty() ? "\"" : ", \"") + n + "\"";
         return absl::InvalidArgumentError(StrCat("must be one of ", all));
@@ -55,51 +64,91 @@ Field<Options> Choice(const char* key, E Options::*member, std::vector<std::pair
 
 // A volume size as [layers, height, width].
 Field<S1> Volume(const char* key, stage1::VolumeSize S1::*member) {
-    return {key, [member](const json& v, S1& o) {
+    return {key,
+            [member](const json& v, S1& o) {
                 (o.*member).layers = v.at(0);
                 (o.*member).height = v.at(1);
                 (o.*member).width = v.at(2);
                 return Status();
             },
-            [member](const S1& o) { return json{(o.*member).layers, (o.*member).height, (o.*member).width}; }};
+            [member](const S1& o) {
+                return json{(o.*member).layers, (o.*member).height, (o.*member).width};
+            }};
 }
 
 const std::vector<Field<S1>>& Stage1Fields() {
     static const std::vector<Field<S1>> fields = {
-        Choice<S1, stage1::Variant>("variant", &S1::variant,
-                                    {{"orig", stage1::Variant::kOrig}, {"nocorr", stage1::Variant::kNoCorr}, {"full", stage1::Variant::kFull}}),
-        GROOMLIGHT_FIELD(S1, iterations), GROOMLIGHT_FIELD(S1, batch), GROOMLIGHT_FIELD(S1, batch_cameras),
+        Choice<S1, stage1::Variant>(
+            "variant", &S1::variant,
+            {{"orig", stage1::Variant::kOrig}, {"nocorr", stage1::Variant::kNoCorr}, {"full", stage1::Variant::kFull}}),
+        GROOMLIGHT_FIELD(S1, iterations),
+        GROOMLIGHT_FIELD(S1, batch),
+        GROOMLIGHT_FIELD(S1, batch_cameras),
         GROOMLIGHT_FIELD(S1, average_from),
         Choice<S1, stage1::LossKind>("loss", &S1::loss, {{"l1", stage1::LossKind::kL1}, {"l2", stage1::LossKind::kL2}}),
-        Volume("sigma_volume", &S1::sigma_volume), Volume("rotation_volume", &S1::rotation_volume),
-        GROOMLIGHT_FIELD(S1, max_rotation_degrees), GROOMLIGHT_FIELD(S1, lr_globals), GROOMLIGHT_FIELD(S1, lr_sigma),
-        GROOMLIGHT_FIELD(S1, lr_rotation), GROOMLIGHT_FIELD(S1, lr_gains), GROOMLIGHT_FIELD(S1, final_lr_fraction),
-        GROOMLIGHT_FIELD(S1, smooth_sigma), GROOMLIGHT_FIELD(S1, smooth_rotation), GROOMLIGHT_FIELD(S1, cache_spp),
-        GROOMLIGHT_FIELD(S1, refresh_every), GROOMLIGHT_FIELD(S1, refresh_spread), GROOMLIGHT_FIELD(S1, retrace_every_iteration),
-        GROOMLIGHT_FIELD(S1, validate_every), GROOMLIGHT_FIELD(S1, patience), GROOMLIGHT_FIELD(S1, checkpoint_every),
-        GROOMLIGHT_FIELD(S1, seed), GROOMLIGHT_FIELD(S1, bounces), GROOMLIGHT_FIELD(S1, rr_depth),
-        GROOMLIGHT_FIELD(S1, select_correctives), GROOMLIGHT_FIELD(S1, use_back_lit), GROOMLIGHT_FIELD(S1, selection_light_every),
-        GROOMLIGHT_FIELD(S1, selection_spp), GROOMLIGHT_FIELD(S1, corrective_tolerance_db),
+        Volume("sigma_volume", &S1::sigma_volume),
+        Volume("rotation_volume", &S1::rotation_volume),
+        GROOMLIGHT_FIELD(S1, max_rotation_degrees),
+        GROOMLIGHT_FIELD(S1, lr_globals),
+        GROOMLIGHT_FIELD(S1, lr_sigma),
+        GROOMLIGHT_FIELD(S1, lr_rotation),
+        GROOMLIGHT_FIELD(S1, lr_gains),
+        GROOMLIGHT_FIELD(S1, final_lr_fraction),
+        GROOMLIGHT_FIELD(S1, smooth_sigma),
+        GROOMLIGHT_FIELD(S1, smooth_rotation),
+        GROOMLIGHT_FIELD(S1, cache_spp),
+        GROOMLIGHT_FIELD(S1, refresh_every),
+        GROOMLIGHT_FIELD(S1, refresh_spread),
+        GROOMLIGHT_FIELD(S1, retrace_every_iteration),
+        GROOMLIGHT_FIELD(S1, validate_every),
+        GROOMLIGHT_FIELD(S1, patience),
+        GROOMLIGHT_FIELD(S1, checkpoint_every),
+        GROOMLIGHT_FIELD(S1, seed),
+        GROOMLIGHT_FIELD(S1, bounces),
+        GROOMLIGHT_FIELD(S1, rr_depth),
+        GROOMLIGHT_FIELD(S1, select_correctives),
+        GROOMLIGHT_FIELD(S1, use_back_lit),
+        GROOMLIGHT_FIELD(S1, selection_light_every),
+        GROOMLIGHT_FIELD(S1, selection_spp),
+        GROOMLIGHT_FIELD(S1, corrective_tolerance_db),
     };
     return fields;
 }
 
 const std::vector<Field<S2>>& Stage2Fields() {
     static const std::vector<Field<S2>> fields = {
-        GROOMLIGHT_FIELD(S2, select), GROOMLIGHT_FIELD(S2, view_degrees), GROOMLIGHT_FIELD(S2, light_degrees),
-        GROOMLIGHT_FIELD(S2, anchor_counts), GROOMLIGHT_FIELD(S2, strand_fractions),
-        Plain<S2>("view_degree", [](auto& o) -> auto& { return o.model.view_degree; }),
-        Plain<S2>("light_degree", [](auto& o) -> auto& { return o.model.light_degree; }),
-        Plain<S2>("anchors", [](auto& o) -> auto& { return o.model.anchors; }),
-        Plain<S2>("strand_fraction", [](auto& o) -> auto& { return o.model.strand_fraction; }),
-        Plain<S2>("segments", [](auto& o) -> auto& { return o.model.segments; }),
-        GROOMLIGHT_FIELD(S2, tolerance_db), GROOMLIGHT_FIELD(S2, min_gain_db), GROOMLIGHT_FIELD(S2, ridge),
+        GROOMLIGHT_FIELD(S2, select),
+        GROOMLIGHT_FIELD(S2, view_degrees),
+        GROOMLIGHT_FIELD(S2, light_degrees),
+        GROOMLIGHT_FIELD(S2, anchor_counts),
+        GROOMLIGHT_FIELD(S2, strand_fractions),
+        Plain<S2>(
+            "view_degree", [](auto& o) -> auto& { return o.model.view_degree; }),
+        Plain<S2>(
+            "light_degree", [](auto& o) -> auto& { return o.model.light_degree; }),
+        Plain<S2>(
+            "anchors", [](auto& o) -> auto& { return o.model.anchors; }),
+        Plain<S2>(
+            "strand_fraction", [](auto& o) -> auto& { return o.model.strand_fraction; }),
+        Plain<S2>(
+            "segments", [](auto& o) -> auto& { return o.model.segments; }),
+        GROOMLIGHT_FIELD(S2, tolerance_db),
+        GROOMLIGHT_FIELD(S2, min_gain_db),
+        GROOMLIGHT_FIELD(S2, ridge),
         GROOMLIGHT_FIELD(S2, ridges),
-        Choice<S2, stage2::Solver>("solver", &S2::solver, {{"cgls", stage2::Solver::kCgls}, {"adam", stage2::Solver::kAdam}}),
-        GROOMLIGHT_FIELD(S2, block_preconditioner_limit), GROOMLIGHT_FIELD(S2, max_iterations), GROOMLIGHT_FIELD(S2, patience),
-        GROOMLIGHT_FIELD(S2, validation_light_every), GROOMLIGHT_FIELD(S2, validation_camera_every),
-        GROOMLIGHT_FIELD(S2, target_spp), GROOMLIGHT_FIELD(S2, eval_spp), GROOMLIGHT_FIELD(S2, seed),
-        GROOMLIGHT_FIELD(S2, shadowed), GROOMLIGHT_FIELD(S2, whole_image), GROOMLIGHT_FIELD(S2, bounces),
+        Choice<S2, stage2::Solver>("solver", &S2::solver,
+                                   {{"cgls", stage2::Solver::kCgls}, {"adam", stage2::Solver::kAdam}}),
+        GROOMLIGHT_FIELD(S2, block_preconditioner_limit),
+        GROOMLIGHT_FIELD(S2, max_iterations),
+        GROOMLIGHT_FIELD(S2, patience),
+        GROOMLIGHT_FIELD(S2, validation_light_every),
+        GROOMLIGHT_FIELD(S2, validation_camera_every),
+        GROOMLIGHT_FIELD(S2, target_spp),
+        GROOMLIGHT_FIELD(S2, eval_spp),
+        GROOMLIGHT_FIELD(S2, seed),
+        GROOMLIGHT_FIELD(S2, shadowed),
+        GROOMLIGHT_FIELD(S2, whole_image),
+        GROOMLIGHT_FIELD(S2, bounces),
         GROOMLIGHT_FIELD(S2, rr_depth),
     };
     return fields;
@@ -111,7 +160,8 @@ template <typename Options>
 Status ApplyFields(const std::string& path, const std::string& prefix, const json& j,
                    const std::vector<Field<Options>>& fields, Options& o) {
     if (!j.is_object())
-        return absl::InvalidArgumentError(StrCat("'", path, "': ", prefix.empty() ? "not a JSON object" : prefix + " must be an object"));
+        return absl::InvalidArgumentError(
+            StrCat("'", path, "': ", prefix.empty() ? "not a JSON object" : prefix + " must be an object"));
     for (auto it = j.begin(); it != j.end(); ++it) {
         const std::string& k = it.key();
         if (prefix.empty() && k == "stage2") continue;
@@ -136,11 +186,14 @@ json WriteFields(const std::vector<Field<Options>>& fields, const Options& o) {
 
 Status CheckRanges(const std::string& path, const S1& o, const S2& o2) {
     if (o.iterations < 1 || o.batch < 1 || o.cache_spp < 1 || o.bounces < 1 || o.selection_spp < 1)
-        return absl::InvalidArgumentError(StrCat("'", path, "': iterations, batch, cache_spp, bounces and selection_spp must be >= 1"));
+        return absl::InvalidArgumentError(
+            StrCat("'", path, "': iterations, batch, cache_spp, bounces and selection_spp must be >= 1"));
     if (o.selection_light_every < 2)
-        return absl::InvalidArgumentError(StrCat("'", path, "': /selection_light_every must be >= 2 (1 would hold back every light)"));
+        return absl::InvalidArgumentError(
+            StrCat("'", path, "': /selection_light_every must be >= 2 (1 would hold back every light)"));
     if (o2.max_iterations < 1 || o2.target_spp < 1 || o2.eval_spp < 1 || o2.model.segments < 1)
-        return absl::InvalidArgumentError(StrCat("'", path, "': /stage2: max_iterations, target_spp, eval_spp and segments must be >= 1"));
+        return absl::InvalidArgumentError(
+            StrCat("'", path, "': /stage2: max_iterations, target_spp, eval_spp and segments must be >= 1"));
     return Status();
 }
 

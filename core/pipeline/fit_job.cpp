@@ -9,8 +9,8 @@
 namespace groomlight::pipeline {
 
 StatusOr<stage1::Stage1Result> RunStage1Job(const capture::Capture& capture, const FitConfig& config,
-                                         const std::filesystem::path& out, const std::string& generator,
-                                         const stage1::Stage1Control& control) {
+                                            const std::filesystem::path& out, const std::string& generator,
+                                            const stage1::Stage1Control& control) {
     std::error_code ec;
     std::filesystem::create_directories(out, ec);
     if (ec) return absl::PermissionDeniedError(StrCat("'", out.string(), "': ", ec.message()));
@@ -19,20 +19,22 @@ StatusOr<stage1::Stage1Result> RunStage1Job(const capture::Capture& capture, con
     GROOMLIGHT_ASSIGN_OR_RETURN(std::string capture_digest, bundle::CaptureDigest(capture));
     // Nothing machine-specific (paths, hosts) goes in: a served fit and a local one of the same
     // capture and seed write the same bundle, up to the timing metrics.
-    nlohmann::json extra = {{"provenance", {{"variant", variants[int(config.stage1.variant)]},
-                                            {"iterations", result.iterations_run},
-                                            {"seed", config.stage1.seed},
-                                            {"gains_fitted", config.stage1.lr_gains > 0},
-                                            {"generator", generator},
-                                            {"capture_digest", capture_digest},
-                                            {"software", bundle::SoftwareVersion()},
-                                            {"fit_config", nlohmann::json::parse(FitConfigToJson(config))}}},
-                            {"metrics", {{"stage1_heldout_psnr_db", result.heldout_psnr_db},
-                                         {"stage1_final_loss", result.final_loss},
-                                         {"stage1_initial_loss_mean", result.initial_loss_mean},
-                                         {"stage1_final_loss_mean", result.final_loss_mean},
-                                         {"stage1_seconds", result.seconds},
-                                         {"stage1_cache_refreshes", result.cache_refreshes}}}};
+    nlohmann::json extra = {{"provenance",
+                             {{"variant", variants[int(config.stage1.variant)]},
+                              {"iterations", result.iterations_run},
+                              {"seed", config.stage1.seed},
+                              {"gains_fitted", config.stage1.lr_gains > 0},
+                              {"generator", generator},
+                              {"capture_digest", capture_digest},
+                              {"software", bundle::SoftwareVersion()},
+                              {"fit_config", nlohmann::json::parse(FitConfigToJson(config))}}},
+                            {"metrics",
+                             {{"stage1_heldout_psnr_db", result.heldout_psnr_db},
+                              {"stage1_final_loss", result.final_loss},
+                              {"stage1_initial_loss_mean", result.initial_loss_mean},
+                              {"stage1_final_loss_mean", result.final_loss_mean},
+                              {"stage1_seconds", result.seconds},
+                              {"stage1_cache_refreshes", result.cache_refreshes}}}};
     const stage1::CorrectiveChoice& c = result.correctives;
     if (c.tried) {
         // Model economy: whether the correctives paid on this scene, and by how much.
@@ -53,10 +55,12 @@ StatusOr<stage2::Stage2Result> RunStage2Job(const capture::Capture& capture, con
                                             const std::filesystem::path& out, const stage2::Stage2Control& control) {
     auto assets = bundle::ReadBundle(out);
     if (!assets.ok())
-        return Status(assets.status().code(), StrCat("stage 2 needs a stage-1 bundle in '", out.string(), "': ", assets.status().message()));
+        return Status(assets.status().code(),
+                      StrCat("stage 2 needs a stage-1 bundle in '", out.string(), "': ", assets.status().message()));
     if (assets->stage1.num_lights() != capture.lights.size())
-        return absl::InvalidArgumentError(StrCat("the stage-1 bundle in '", out.string(), "' has gains for ", assets->stage1.num_lights(),
-                                                 " lights but the capture has ", capture.lights.size(), ": fitted on another capture?"));
+        return absl::InvalidArgumentError(StrCat("the stage-1 bundle in '", out.string(), "' has gains for ",
+                                                 assets->stage1.num_lights(), " lights but the capture has ",
+                                                 capture.lights.size(), ": fitted on another capture?"));
     stage2::Stage2Options o = config.stage2;
     o.bounces = config.stage1.bounces;
     o.rr_depth = config.stage1.rr_depth;

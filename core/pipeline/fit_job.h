@@ -13,8 +13,8 @@ namespace groomlight::pipeline {
 
 /// Stage 1 on `capture`, bundle written to `out` (created). `generator` goes to provenance.
 StatusOr<stage1::Stage1Result> RunStage1Job(const capture::Capture& capture, const FitConfig& config,
-                                         const std::filesystem::path& out, const std::string& generator,
-                                         const stage1::Stage1Control& control);
+                                            const std::filesystem::path& out, const std::string& generator,
+                                            const stage1::Stage1Control& control);
 
 /// Stage 2 on the stage-1 bundle already in `out`, which gains its "residual" section (and residual.bin unless the residual is dropped).
 /// Its checkpoint defaults to OUT/stage2.ckpt.

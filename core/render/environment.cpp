@@ -24,15 +24,19 @@ size_t FindInterval(const float* cdf, size_t n, float u, float& frac) {
 Environment Environment::Constant(const Vec3f& rgb) {
     capture::Image img(4, 2, 3);
     for (int y = 0; y < 2; ++y)
-        for (int x = 0; x < 4; ++x) { img.at(x, y, 0) = rgb.x; img.at(x, y, 1) = rgb.y; img.at(x, y, 2) = rgb.z; }
+        for (int x = 0; x < 4; ++x) {
+            img.at(x, y, 0) = rgb.x;
+            img.at(x, y, 1) = rgb.y;
+            img.at(x, y, 2) = rgb.z;
+        }
     return *FromImage(std::move(img));
 }
 
 StatusOr<Environment> Environment::Load(const std::filesystem::path& path, float rotation_degrees, float scale) {
     GROOMLIGHT_ASSIGN_OR_RETURN(capture::Image img, capture::ReadImage(path));
     if (img.width < 2 * img.height - 1 || img.width > 2 * img.height + 1) {
-        return absl::InvalidArgumentError(StrCat("environment '", path.string(), "': expected a 2:1 lat-long image, got ",
-                                                 img.width, "x", img.height));
+        return absl::InvalidArgumentError(StrCat("environment '", path.string(),
+                                                 "': expected a 2:1 lat-long image, got ", img.width, "x", img.height));
     }
     return FromImage(std::move(img), rotation_degrees, scale);
 }
@@ -69,7 +73,8 @@ StatusOr<Environment> Environment::FromImage(capture::Image image, float rotatio
         float* cdf = &env.col_cdf_[size_t(y) * (w + 1)];
         for (int x = 0; x < w; ++x) {
             // A small floor keeps every direction sampleable, so MIS never divides by zero.
-            float wgt = (Lum(env.image_.at(x, y, 0), env.image_.at(x, y, 1), env.image_.at(x, y, 2)) + 1e-6f) * sin_theta;
+            float wgt =
+                (Lum(env.image_.at(x, y, 0), env.image_.at(x, y, 1), env.image_.at(x, y, 2)) + 1e-6f) * sin_theta;
             cdf[x + 1] = cdf[x] + wgt;
         }
         env.row_weight_[size_t(y)] = cdf[w];

@@ -29,7 +29,7 @@ public:
 struct HairMaterial {
     Vec3f sigma_a{0.5447f, 0.9061f, 1.7810f};  ///< per unit radius; eumelanin 1.3 by default
     float beta_m = 0.3f, beta_n = 0.3f, alpha_degrees = 2.f, eta = 1.55f;
-    std::vector<Vec3f> point_sigma_a;   ///< empty, or one per strand point (overrides sigma_a)
+    std::vector<Vec3f> point_sigma_a;  ///< empty, or one per strand point (overrides sigma_a)
     std::vector<Vec3f> point_rotation;  ///< empty, or one Rodrigues vector per strand point
     const HairShadingHook* hook = nullptr;  ///< not owned; null for the fitted model alone
 };

@@ -45,8 +45,12 @@ SkipContext MakeSkipContext(uint32_t skip_strand, const uint32_t* segment_strand
 
 RTCRay MakeRay(const Vec3f& org, const Vec3f& dir, float tnear, float tfar) {
     RTCRay ray;
-    ray.org_x = org.x; ray.org_y = org.y; ray.org_z = org.z;
-    ray.dir_x = dir.x; ray.dir_y = dir.y; ray.dir_z = dir.z;
+    ray.org_x = org.x;
+    ray.org_y = org.y;
+    ray.org_z = org.z;
+    ray.dir_x = dir.x;
+    ray.dir_y = dir.y;
+    ray.dir_z = dir.z;
     ray.tnear = tnear;
     ray.tfar = tfar;
     ray.time = 0;
@@ -86,23 +90,28 @@ Status HairScene::AttachHair() {
     const bool bspline = options_.basis == CurveBasis::kBSpline;
     const size_t num_segments = strands.num_points() - strands.num_strands();
     const size_t num_vertices = bspline ? strands.num_points() + 2 * strands.num_strands() : strands.num_points();
-    RTCGeometry geom = rtcNewGeometry(impl.device, bspline ? RTC_GEOMETRY_TYPE_ROUND_BSPLINE_CURVE
-                                                           : RTC_GEOMETRY_TYPE_ROUND_LINEAR_CURVE);
-    auto* vertices = static_cast<float*>(rtcSetNewGeometryBuffer(
-        geom, RTC_BUFFER_TYPE_VERTEX, 0, RTC_FORMAT_FLOAT4, 4 * sizeof(float), num_vertices));
-    auto* indices = static_cast<unsigned*>(rtcSetNewGeometryBuffer(
-        geom, RTC_BUFFER_TYPE_INDEX, 0, RTC_FORMAT_UINT, sizeof(unsigned), num_segments));
+    RTCGeometry geom = rtcNewGeometry(
+        impl.device, bspline ? RTC_GEOMETRY_TYPE_ROUND_BSPLINE_CURVE : RTC_GEOMETRY_TYPE_ROUND_LINEAR_CURVE);
+    auto* vertices = static_cast<float*>(
+        rtcSetNewGeometryBuffer(geom, RTC_BUFFER_TYPE_VERTEX, 0, RTC_FORMAT_FLOAT4, 4 * sizeof(float), num_vertices));
+    auto* indices = static_cast<unsigned*>(
+        rtcSetNewGeometryBuffer(geom, RTC_BUFFER_TYPE_INDEX, 0, RTC_FORMAT_UINT, sizeof(unsigned), num_segments));
     uint8_t* flags = nullptr;
     if (!bspline) {
-        flags = static_cast<uint8_t*>(rtcSetNewGeometryBuffer(
-            geom, RTC_BUFFER_TYPE_FLAGS, 0, RTC_FORMAT_UCHAR, sizeof(uint8_t), num_segments));
+        flags = static_cast<uint8_t*>(
+            rtcSetNewGeometryBuffer(geom, RTC_BUFFER_TYPE_FLAGS, 0, RTC_FORMAT_UCHAR, sizeof(uint8_t), num_segments));
     }
     if (!vertices || !indices) return absl::ResourceExhaustedError(StrCat("Embree: ", impl.errors.last));
     segment_strand_.resize(num_segments);
     segment_point_.resize(num_segments);
-    auto radius_of = [&](size_t point) { return strands.radius.empty() ? options_.default_radius : strands.radius[point]; };
+    auto radius_of = [&](size_t point) {
+        return strands.radius.empty() ? options_.default_radius : strands.radius[point];
+    };
     auto put = [&](size_t v, const Vec3f& p, float r) {
-        vertices[4 * v] = p.x; vertices[4 * v + 1] = p.y; vertices[4 * v + 2] = p.z; vertices[4 * v + 3] = r;
+        vertices[4 * v] = p.x;
+        vertices[4 * v + 1] = p.y;
+        vertices[4 * v + 2] = p.z;
+        vertices[4 * v + 3] = r;
     };
     size_t seg = 0, vtx = 0;
     for (size_t st = 0; st < strands.num_strands(); ++st) {
@@ -120,7 +129,8 @@ Status HairScene::AttachHair() {
         for (uint32_t k = 0; k + 1 < n; ++k, ++seg) {
             indices[seg] = static_cast<unsigned>(first_vertex + k);
             if (flags)
-                flags[seg] = uint8_t((k > 0 ? RTC_CURVE_FLAG_NEIGHBOR_LEFT : 0) | (k + 2 < n ? RTC_CURVE_FLAG_NEIGHBOR_RIGHT : 0));
+                flags[seg] = uint8_t((k > 0 ? RTC_CURVE_FLAG_NEIGHBOR_LEFT : 0) |
+                                     (k + 2 < n ? RTC_CURVE_FLAG_NEIGHBOR_RIGHT : 0));
             segment_strand_[seg] = static_cast<uint32_t>(st);
             segment_point_[seg] = b + k;
         }
@@ -142,7 +152,9 @@ Status HairScene::AttachHead(const geometry::HeadMesh& head) {
                                                               3 * sizeof(unsigned), head.triangles.size()));
     if (!tv || !ti) return absl::ResourceExhaustedError(StrCat("Embree: ", impl.errors.last));
     for (size_t i = 0; i < head.positions.size(); ++i) {
-        tv[3 * i] = head.positions[i].x; tv[3 * i + 1] = head.positions[i].y; tv[3 * i + 2] = head.positions[i].z;
+        tv[3 * i] = head.positions[i].x;
+        tv[3 * i + 1] = head.positions[i].y;
+        tv[3 * i + 2] = head.positions[i].z;
         bounds_min_ = Min(bounds_min_, head.positions[i]);
         bounds_max_ = Max(bounds_max_, head.positions[i]);
     }
@@ -155,8 +167,7 @@ Status HairScene::AttachHead(const geometry::HeadMesh& head) {
 }
 
 StatusOr<std::unique_ptr<HairScene>> HairScene::Create(const geometry::StrandSet& strands,
-                                                       const geometry::HeadMesh* head,
-                                                       const SceneOptions& options) {
+                                                       const geometry::HeadMesh* head, const SceneOptions& options) {
     GROOMLIGHT_RETURN_IF_ERROR(strands.Validate("scene strands"));
     std::unique_ptr<HairScene> s(new HairScene());
     s->impl_ = std::make_unique<Impl>();
@@ -177,8 +188,9 @@ StatusOr<std::unique_ptr<HairScene>> HairScene::Create(const geometry::StrandSet
     rtcCommitScene(impl.scene);
     if (rtcGetDeviceError(impl.device) != RTC_ERROR_NONE || !impl.errors.last.empty())
         return absl::InternalError(StrCat("Embree scene build failed: ", impl.errors.last));
-    GetLogger("core.render")->info("scene: {} strands, {} {} segments, head {}", strands.num_strands(),
-                                   num_segments, CurveBasisName(options.basis), head ? "yes" : "no");
+    GetLogger("core.render")
+        ->info("scene: {} strands, {} {} segments, head {}", strands.num_strands(), num_segments,
+               CurveBasisName(options.basis), head ? "yes" : "no");
     return s;
 }
 
@@ -243,8 +255,7 @@ float HairScene::IntersectDistance(const Vec3f& org, const Vec3f& dir) const {
     return rh.hit.geomID == RTC_INVALID_GEOMETRY_ID ? INFINITY : rh.ray.tfar;
 }
 
-bool HairScene::Occluded(const Vec3f& org, const Vec3f& dir, float tnear, float tfar,
-                         uint32_t skip_strand) const {
+bool HairScene::Occluded(const Vec3f& org, const Vec3f& dir, float tnear, float tfar, uint32_t skip_strand) const {
     SkipContext ctx = MakeSkipContext(skip_strand, segment_strand_.data());
     RTCRay ray = MakeRay(org, dir, tnear, tfar);
     rtcOccluded1(impl_->scene, &ctx.base, &ray);

@@ -35,8 +35,8 @@ struct SurfaceHit {
     uint32_t point = 0;
     float u = 0;
     Vec3f tangent;  ///< unit fibre direction, root to tip
-    Vec3f normal;   ///< unit: hair = geometric normal made orthogonal to the tangent; head = faces the ray
-    float h = 0;    ///< signed offset across the fibre, in [-1, 1]
+    Vec3f normal;  ///< unit: hair = geometric normal made orthogonal to the tangent; head = faces the ray
+    float h = 0;  ///< signed offset across the fibre, in [-1, 1]
 };
 
 class HairScene {
@@ -56,8 +56,7 @@ public:
     /// Benchmarks use it as the raw intersection baseline.
     float IntersectDistance(const Vec3f& org, const Vec3f& dir) const;
     /// True when anything blocks the segment (hair fibres are opaque to shadow rays).
-    bool Occluded(const Vec3f& org, const Vec3f& dir, float tnear, float tfar,
-                  uint32_t skip_strand = kNoStrand) const;
+    bool Occluded(const Vec3f& org, const Vec3f& dir, float tnear, float tfar, uint32_t skip_strand = kNoStrand) const;
 
     const geometry::StrandSet& strands() const { return strands_; }
     CurveBasis basis() const { return options_.basis; }
@@ -69,8 +68,7 @@ public:
 private:
     HairScene() = default;
     // The one closest-hit query behind Intersect and IntersectDistance.
-    RTCRayHit ClosestHit(const Vec3f& org, const Vec3f& dir, float tnear, float tfar,
-                         uint32_t skip_strand) const;
+    RTCRayHit ClosestHit(const Vec3f& org, const Vec3f& dir, float tnear, float tfar, uint32_t skip_strand) const;
     // The strands as round curves (with the map from segment to strand and point), the head as
     // triangles; both grow the bounds.
     Status AttachHair();
@@ -82,7 +80,7 @@ private:
     geometry::StrandSet strands_;
     SceneOptions options_;
     std::vector<uint32_t> segment_strand_;  ///< primID -> strand
-    std::vector<uint32_t> segment_point_;   ///< primID -> first point of the segment
+    std::vector<uint32_t> segment_point_;  ///< primID -> first point of the segment
     unsigned hair_geometry_ = kInvalid, head_geometry_ = kInvalid;
     Vec3f bounds_min_, bounds_max_;
 };

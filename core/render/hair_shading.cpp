@@ -26,7 +26,8 @@ Status CheckMaterial(const HairMaterial& material, const geometry::StrandSet& st
     for (auto [name, have] : {std::pair{"point_sigma_a", material.point_sigma_a.size()},
                               std::pair{"point_rotation", material.point_rotation.size()}}) {
         if (have != 0 && have != np)
-            return absl::InvalidArgumentError(StrCat("material: ", name, " has ", have, " entries for ", np, " strand points"));
+            return absl::InvalidArgumentError(
+                StrCat("material: ", name, " has ", have, " entries for ", np, " strand points"));
     }
     if (material.hook) return material.hook->CheckStrandCount(strands.num_strands());
     return Status();
@@ -91,7 +92,8 @@ Continuation SampleContinuation(const VertexShading& s, Pcg32& rng) {
         if (!(smp.pdf > 0)) return c;
         c.wi = Vec3f(s.frame.FromLocal(smp.wi));
         double cos = std::abs(smp.wi.z);
-        c.weight = Vec3f(float(smp.f.x * cos / smp.pdf), float(smp.f.y * cos / smp.pdf), float(smp.f.z * cos / smp.pdf));
+        c.weight =
+            Vec3f(float(smp.f.x * cos / smp.pdf), float(smp.f.y * cos / smp.pdf), float(smp.f.z * cos / smp.pdf));
         c.pdf = float(smp.pdf);
     } else {
         float u1 = rng.NextFloat(), u0 = rng.NextFloat();  // last to first, as above

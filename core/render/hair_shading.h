@@ -22,7 +22,7 @@ namespace groomlight::render {
 /// continuation.
 struct VertexShading {
     bool hair = false;
-    Vec3f normal;        ///< the head's (facing the ray)
+    Vec3f normal;  ///< the head's (facing the ray)
     Vec3f head_albedo;
     uint32_t strand = kNoStrand;
     bsdf::HairFrame<double> frame;

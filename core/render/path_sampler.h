@@ -19,10 +19,10 @@ struct PathVertex {
     int depth = 0;
     const SurfaceHit* hit = nullptr;
     const VertexShading* shading = nullptr;
-    Vec3f wo;                ///< unit, toward the previous vertex
-    Vec3f origin;            ///< where shadow and continuation rays leave the surface
+    Vec3f wo;  ///< unit, toward the previous vertex
+    Vec3f origin;  ///< where shadow and continuation rays leave the surface
     uint32_t self = kNoStrand;  ///< the strand those rays skip
-    Vec3f beta;              ///< throughput up to the vertex
+    Vec3f beta;  ///< throughput up to the vertex
 };
 
 /// How a path went on from a vertex: the sampled continuation and the Russian-roulette

@@ -99,8 +99,8 @@ WalkSettings WalkOf(const RenderSettings& s) { return {s.max_bounces, s.rr_depth
 // The shared pixel loop: `channels` images, filled as Li's channels.
 StatusOr<std::vector<capture::Image>> RenderChannels(const HairScene& scene, const HairMaterial& material,
                                                      const capture::Camera& camera, const Lighting& lighting,
-                                                     const RenderSettings& settings, bool per_light,
-                                                     RenderStats* stats, const RenderControl& control) {
+                                                     const RenderSettings& settings, bool per_light, RenderStats* stats,
+                                                     const RenderControl& control) {
     GROOMLIGHT_RETURN_IF_ERROR(CheckMaterial(material, scene.strands()));
     if (settings.spp < 1 || settings.max_bounces < 1)
         return absl::InvalidArgumentError("render: spp and max_bounces must be >= 1");
@@ -131,13 +131,19 @@ StatusOr<std::vector<capture::Image>> RenderChannels(const HairScene& scene, con
                     Pcg32 rng(HashCombine(settings.seed, pixel), uint64_t(s));
                     // Pixel centres at integer coordinates: the footprint is [x-0.5, x+0.5).
                     double px = x, py = y;
-                    if (settings.jitter) { px += rng.NextDouble() - 0.5; py += rng.NextDouble() - 0.5; }
+                    if (settings.jitter) {
+                        px += rng.NextDouble() - 0.5;
+                        py += rng.NextDouble() - 0.5;
+                    }
                     Vec3f dir(camera.PixelDirection(px, py));
                     std::fill(L.begin(), L.end(), Vec3f(0, 0, 0));
                     RadianceAccumulator radiance(scene, lighting, walk, per_light, L.data(), st);
                     WalkCameraPath(scene, material, walk, eye, dir, rng, radiance);
                     for (size_t c = 0; c < channels; ++c) {
-                        if (!IsFinite(L[c])) { ++st.nonfinite; L[c] = Vec3f(0, 0, 0); }
+                        if (!IsFinite(L[c])) {
+                            ++st.nonfinite;
+                            L[c] = Vec3f(0, 0, 0);
+                        }
                         sum[c] += Vec3d(L[c]);
                     }
                     covered += radiance.hit_hair();
@@ -177,8 +183,7 @@ StatusOr<std::vector<capture::Image>> RenderChannels(const HairScene& scene, con
 
 StatusOr<capture::Image> RenderImage(const HairScene& scene, const HairMaterial& material,
                                      const capture::Camera& camera, const Lighting& lighting,
-                                     const RenderSettings& settings, RenderStats* stats,
-                                     const RenderControl& control) {
+                                     const RenderSettings& settings, RenderStats* stats, const RenderControl& control) {
     GROOMLIGHT_ASSIGN_OR_RETURN(auto images,
                                 RenderChannels(scene, material, camera, lighting, settings, false, stats, control));
     return std::move(images[0]);

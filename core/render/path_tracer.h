@@ -27,12 +27,12 @@ namespace groomlight::render {
 
 struct RenderSettings {
     int spp = 16;
-    int max_bounces = 8;          ///< scattering events; 1 = direct lighting only
-    int rr_depth = 5;             ///< Russian roulette from this bounce on (>= max_bounces: never)
+    int max_bounces = 8;  ///< scattering events; 1 = direct lighting only
+    int rr_depth = 5;  ///< Russian roulette from this bounce on (>= max_bounces: never)
     uint64_t seed = 1;
-    bool jitter = true;           ///< false: every sample through the pixel centre
+    bool jitter = true;  ///< false: every sample through the pixel centre
     Vec3f head_albedo{0.35f, 0.25f, 0.2f};
-    float shadow_epsilon = 1e-5f; ///< metres, for head shading points
+    float shadow_epsilon = 1e-5f;  ///< metres, for head shading points
 };
 
 struct RenderStats {
@@ -45,7 +45,7 @@ struct RenderStats {
 
 struct RenderControl {
     std::function<void(int rows_done, int rows_total)> progress;  ///< called from worker threads
-    const std::atomic<bool>* cancel = nullptr;                    ///< checked once per row
+    const std::atomic<bool>* cancel = nullptr;  ///< checked once per row
 };
 
 struct Lighting {

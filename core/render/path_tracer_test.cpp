@@ -95,8 +95,8 @@ TEST(PathTracer, WhiteFurnaceConvergesToEnvironmentRadiance) {
     }
     ASSERT_GT(hair_weight, 20);
     double mean = hair_sum / hair_weight;
-    std::cout << "furnace: mean radiance over hair pixels " << mean << " (hair samples only, "
-              << stats.total_rays() << " rays)\n";
+    std::cout << "furnace: mean radiance over hair pixels " << mean << " (hair samples only, " << stats.total_rays()
+              << " rays)\n";
     EXPECT_NEAR(mean, 1.0, 0.02);
     EXPECT_EQ(stats.nonfinite_samples, 0u);
     // Control: absorbing hair must come out darker than the environment.
@@ -156,7 +156,8 @@ TEST(PathTracer, OneBounceEqualsDirectLighting) {
     auto multi = RenderImage(**scene, m, cam, lighting, settings);
     ASSERT_TRUE(multi.ok());
     double total_multi = 0;
-    for (int y = 0; y < 48; ++y) for (int x = 0; x < 48; ++x) total_multi += multi->at(x, y, 1);
+    for (int y = 0; y < 48; ++y)
+        for (int x = 0; x < 48; ++x) total_multi += multi->at(x, y, 1);
     EXPECT_GT(total_multi, total * 1.02);
 }
 
@@ -220,9 +221,8 @@ TEST(PathTracer, OlatImagesEqualSingleLightRenders) {
     TestHook hook;
     HairMaterial m;
     m.hook = &hook;  // the extension point's lobe is light-independent too
-    std::vector<capture::PointLight> lights = {{"A", {0.4, 1.9, 0.6}, {1, 1, 1}},
-                                               {"B", {-0.5, 1.2, 0.3}, {2, 1, 0.5}},
-                                               {"C", {0.0, 1.6, -0.8}, {1, 1, 1}}};
+    std::vector<capture::PointLight> lights = {
+        {"A", {0.4, 1.9, 0.6}, {1, 1, 1}}, {"B", {-0.5, 1.2, 0.3}, {2, 1, 0.5}}, {"C", {0.0, 1.6, -0.8}, {1, 1, 1}}};
     RenderSettings settings;
     settings.spp = 4;
     settings.max_bounces = 4;

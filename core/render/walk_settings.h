@@ -7,8 +7,8 @@
 namespace groomlight::render {
 
 struct WalkSettings {
-    int max_bounces = 8;           ///< scattering events; 1 = direct lighting only
-    int rr_depth = 5;              ///< Russian roulette from this bounce on (>= max_bounces: never)
+    int max_bounces = 8;  ///< scattering events; 1 = direct lighting only
+    int rr_depth = 5;  ///< Russian roulette from this bounce on (>= max_bounces: never)
     float shadow_epsilon = 1e-5f;  ///< metres: rays leave the head this far along its normal
     Vec3f head_albedo{0.35f, 0.25f, 0.2f};
 };

@@ -6,7 +6,8 @@
 namespace groomlight::scene {
 
 StatusOr<geometry::StrandSet> LoadStrandsInMeters(const capture::Capture& capture) {
-    GROOMLIGHT_ASSIGN_OR_RETURN(geometry::StrandSet strands, geometry::ReadStrands(capture.Resolve(capture.hair.strands)));
+    GROOMLIGHT_ASSIGN_OR_RETURN(geometry::StrandSet strands,
+                                geometry::ReadStrands(capture.Resolve(capture.hair.strands)));
     strands.scale_to_meters = capture.hair.scale_to_meters;
     geometry::ConvertToMeters(strands);
     return strands;
@@ -40,7 +41,8 @@ StatusOr<FrameData> ReadFrames(const capture::Capture& capture) {
     FrameData d;
     for (size_t i = 0; i < capture.frames.size(); ++i) {
         const capture::Frame& f = capture.frames[i];
-        if (f.mask.empty()) return absl::InvalidArgumentError(StrCat("/frames/", i, "/mask: stage 1 needs a hair mask"));
+        if (f.mask.empty())
+            return absl::InvalidArgumentError(StrCat("/frames/", i, "/mask: stage 1 needs a hair mask"));
         GROOMLIGHT_ASSIGN_OR_RETURN(capture::Image im, capture::ReadImage(capture.Resolve(f.image)));
         GROOMLIGHT_ASSIGN_OR_RETURN(capture::Image m, capture::ReadMask(capture.Resolve(f.mask)));
         d.images.push_back(std::move(im));

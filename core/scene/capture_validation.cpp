@@ -23,9 +23,9 @@ Status CheckStrandsProjectOntoMask(const capture::Capture& capture, size_t frame
         inside += mask.at(x, y, 0) > 0.5f;
     }
     if (projected > 0 && inside >= projected / 4) return Status();
-    return absl::InvalidArgumentError(StrCat("/frames/", frame, "/mask: the strands do not project onto the mask of camera '",
-                                             cam.id, "' (", inside, " of ", projected,
-                                             " projected points inside); check the calibration and strand units"));
+    return absl::InvalidArgumentError(
+        StrCat("/frames/", frame, "/mask: the strands do not project onto the mask of camera '", cam.id, "' (", inside,
+               " of ", projected, " projected points inside); check the calibration and strand units"));
 }
 
 double EnergyInMask(const capture::Image& image, const capture::Image& mask) {

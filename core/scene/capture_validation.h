@@ -13,9 +13,9 @@ namespace groomlight::scene {
 
 enum class CheckLevel {
     kManifest,  ///< the manifest parses, every field is valid, every referenced file exists
-    kFiles,     ///< and every image and mask decodes at its camera's size, strands and head load
-    kDeep,      ///< and the fit's prechecks: strands project onto the masks, images are not all
-                ///< black, every training light lights hair
+    kFiles,  ///< and every image and mask decodes at its camera's size, strands and head load
+    kDeep,  ///< and the fit's prechecks: strands project onto the masks, images are not all
+    ///< black, every training light lights hair
 };
 
 /// Validates the capture in `directory` up to `level`. Every problem found is appended to

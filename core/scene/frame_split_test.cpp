@@ -33,9 +33,9 @@ TEST(FrameSplit, RolesFollowTheManifestSplitsAndBackLighting) {
     ASSERT_EQ(split.num_frames(), 12u);
     // Test frames: all of cam2 (4) and L3 on cam0 and cam1 (2).
     EXPECT_EQ(split.CountTest(), 6u);
-    EXPECT_TRUE(split.IsNovelView(8) && !split.IsNovelLight(8));    // cam2, L0
-    EXPECT_TRUE(split.IsNovelLight(3) && !split.IsNovelView(3));    // cam0, L3
-    EXPECT_TRUE(split.IsNovelView(11) && split.IsNovelLight(11));   // cam2, L3
+    EXPECT_TRUE(split.IsNovelView(8) && !split.IsNovelLight(8));  // cam2, L0
+    EXPECT_TRUE(split.IsNovelLight(3) && !split.IsNovelView(3));  // cam0, L3
+    EXPECT_TRUE(split.IsNovelView(11) && split.IsNovelLight(11));  // cam2, L3
     // The back-lit training frame trains only when asked.
     EXPECT_TRUE(split.IsBackLit(1));
     EXPECT_FALSE(split.IsTrain(1));

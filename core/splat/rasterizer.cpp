@@ -26,7 +26,8 @@ std::vector<ProjectedGaussian> ProjectGaussians(const StrandGaussians& set, cons
         for (int r = 0; r < 3; ++r)
             for (int c = 0; c < 3; ++c) S[r][c] = (r == c ? sr2 : 0.0) + (sl2 - sr2) * ac[size_t(r)] * ac[size_t(c)];
         // EWA: J S J^T with J the pinhole Jacobian at the mean.
-        double J[2][3] = {{cam.fx / t.z, 0, -cam.fx * t.x / (t.z * t.z)}, {0, cam.fy / t.z, -cam.fy * t.y / (t.z * t.z)}};
+        double J[2][3] = {{cam.fx / t.z, 0, -cam.fx * t.x / (t.z * t.z)},
+                          {0, cam.fy / t.z, -cam.fy * t.y / (t.z * t.z)}};
         double C[2][2] = {{0, 0}, {0, 0}};
         for (int r = 0; r < 2; ++r)
             for (int c = 0; c < 2; ++c)

@@ -22,10 +22,10 @@ inline constexpr float kDilation = 0.3f;
 
 struct ProjectedGaussian {
     bool visible = false;
-    float x = 0, y = 0;            ///< mean in pixel coordinates (pixel centres at integers)
-    float conic[3] = {0, 0, 0};    ///< inverse 2D covariance (a, b, c): a dx^2 + 2 b dx dy + c dy^2
-    float opacity = 0;             ///< after the antialiasing compensation
-    float depth = 0;               ///< camera-space z
+    float x = 0, y = 0;  ///< mean in pixel coordinates (pixel centres at integers)
+    float conic[3] = {0, 0, 0};  ///< inverse 2D covariance (a, b, c): a dx^2 + 2 b dx dy + c dy^2
+    float opacity = 0;  ///< after the antialiasing compensation
+    float depth = 0;  ///< camera-space z
     int x0 = 0, y0 = 0, x1 = -1, y1 = -1;  ///< inclusive pixel bounds where alpha can reach 1/255
 };
 

@@ -25,7 +25,10 @@ geometry::StrandSet SintelLite() {
 capture::Camera FrontCamera(const geometry::StrandSet& s, int size) {
     Vec3d lo(1e9, 1e9, 1e9), hi(-1e9, -1e9, -1e9);
     for (const Vec3f& p : s.points)
-        for (size_t c = 0; c < 3; ++c) { lo[c] = std::min(lo[c], double(p[c])); hi[c] = std::max(hi[c], double(p[c])); }
+        for (size_t c = 0; c < 3; ++c) {
+            lo[c] = std::min(lo[c], double(p[c]));
+            hi[c] = std::max(hi[c], double(p[c]));
+        }
     Vec3d centre = (lo + hi) * 0.5;
     return capture::Camera::LookAt("front", size, size, centre + Vec3d(0.1, 0.05, 0.6), centre, {0, 1, 0}, 30);
 }
@@ -75,7 +78,8 @@ TEST(Sh, OneHotEnvironmentProjectsOntoTheTexelDirection) {
     double y[16];
     EvalSh(3, Vec3d(env->TexelDirection(10, 7)), y);
     // (The projection integrates over the texel's patch; its centre value is within 2 % of the largest.)
-    for (int k = 0; k < 16; ++k) EXPECT_NEAR(e[size_t(k)].x, 100 * y[k] * d_omega, 0.02 * 100 * 0.28 * d_omega * 2.4) << k;
+    for (int k = 0; k < 16; ++k)
+        EXPECT_NEAR(e[size_t(k)].x, 100 * y[k] * d_omega, 0.02 * 100 * 0.28 * d_omega * 2.4) << k;
 }
 
 TEST(Rasterizer, ProjectionOfAnIsotropicGaussianOnTheAxis) {

@@ -13,24 +13,24 @@ namespace groomlight::splat {
 
 struct StrandGaussianOptions {
     double strand_fraction = 1.0;  ///< fraction of the strands that carry Gaussians, (0, 1]
-    int segments = 8;              ///< Gaussians per strand (equal arc-length pieces)
-    uint64_t seed = 1;             ///< picks the strand subset
+    int segments = 8;  ///< Gaussians per strand (equal arc-length pieces)
+    uint64_t seed = 1;  ///< picks the strand subset
 };
 
 struct Gaussian3D {
     Vec3f mean;
-    Vec3f axis;           ///< unit segment direction
-    float sigma_long = 0; ///< standard deviation along the axis (half the segment: chains overlap evenly)
+    Vec3f axis;  ///< unit segment direction
+    float sigma_long = 0;  ///< standard deviation along the axis (half the segment: chains overlap evenly)
     float sigma_radial = 0;
     float opacity = 0.99f;
     uint32_t strand = 0;  ///< index among the carrying strands (0..num_strands-1)
-    float s = 0;          ///< on-strand coordinate of the centre, 0 at the root, 1 at the tip
+    float s = 0;  ///< on-strand coordinate of the centre, 0 at the root, 1 at the tip
 };
 
 struct StrandGaussians {
-    std::vector<Gaussian3D> gaussians;       ///< strand after strand, root first
-    std::vector<uint32_t> strand_begin{0};   ///< prefix sum over carrying strands
-    std::vector<uint32_t> source_strand;     ///< index of each carrying strand in the groom
+    std::vector<Gaussian3D> gaussians;  ///< strand after strand, root first
+    std::vector<uint32_t> strand_begin{0};  ///< prefix sum over carrying strands
+    std::vector<uint32_t> source_strand;  ///< index of each carrying strand in the groom
     size_t num_strands() const { return source_strand.size(); }
 };
 

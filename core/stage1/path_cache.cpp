@@ -89,8 +89,10 @@ struct VertexShading {
 // A parameter as scalar T: a dual variable in derivative slot `index`, or the plain value.
 template <typename T>
 T Var(double value, int index) {
-    if constexpr (std::is_same_v<T, double>) { (void)index; return value; }
-    else return T::Variable(value, index);
+    if constexpr (std::is_same_v<T, double>) {
+        (void)index;
+        return value;
+    } else return T::Variable(value, index);
 }
 
 template <typename T>
@@ -159,7 +161,7 @@ void PrepareStencils(EngineContext& ctx, const Stage1Params& params) {
 
 size_t CameraCache::bytes() const {
     return vertices_.size() * sizeof(CacheVertex) + visibility_.size() * 8 + paths_.size() * sizeof(CachedPath) +
-           pixel_begin_.size() * 4;
+        pixel_begin_.size() * 4;
 }
 
 render::SurfaceHit CacheVertex::AsHit() const {
@@ -279,7 +281,10 @@ CameraCache CameraCache::Build(const EngineContext& ctx, const Stage1Params& par
     cache.pixel_begin_.push_back(0);
     for (Block& blk : out) {
         uint32_t base = uint32_t(cache.vertices_.size());
-        for (CachedPath p : blk.paths) { p.first += base; cache.paths_.push_back(p); }
+        for (CachedPath p : blk.paths) {
+            p.first += base;
+            cache.paths_.push_back(p);
+        }
         const PathRecorder::Out& rec = blk.recorded;
         cache.vertices_.insert(cache.vertices_.end(), rec.vertices.begin(), rec.vertices.end());
         cache.visibility_.insert(cache.visibility_.end(), rec.visibility.begin(), rec.visibility.end());
@@ -293,14 +298,14 @@ namespace {
 // One light of a camera group: where its terms go.
 struct GroupLight {
     const LossImage* image = nullptr;
-    Vec3d scale;        ///< gain x intensity
-    double norm = 0;    ///< 1 / (3 x masked pixels x images in the batch)
+    Vec3d scale;  ///< gain x intensity
+    double norm = 0;  ///< 1 / (3 x masked pixels x images in the batch)
 };
 
 // Per vertex of one path: what the backward pass needs, shared by the group's lights.
 struct VertexState {
-    Vec3d beta;             ///< throughput before the vertex
-    D w[3];                 ///< continuation weight f |cos| / pdf0 x rr (per channel)
+    Vec3d beta;  ///< throughput before the vertex
+    D w[3];  ///< continuation weight f |cos| / pdf0 x rr (per channel)
     bool hair = false, next = false;
     uint32_t vertex = 0;
     uint32_t sample = 0;
@@ -308,18 +313,18 @@ struct VertexState {
 
 // Per vertex and light.
 struct LightTerm {
-    Vec3d C;                ///< contribution (beta x F x light x g)
-    Vec3d light;            ///< scale x g (zero when not visible)
+    Vec3d C;  ///< contribution (beta x F x light x g)
+    Vec3d light;  ///< scale x g (zero when not visible)
     D F[3];
 };
 
 struct BlockOut {
-    std::vector<double> loss;       ///< per group light
-    std::vector<uint64_t> pixels;   ///< per group light
+    std::vector<double> loss;  ///< per group light
+    std::vector<uint64_t> pixels;  ///< per group light
     uint64_t nonfinite = 0;
     double spread = 0;
     uint64_t spread_n = 0;
-    std::vector<Vec3d> gain_grad;   ///< per group light
+    std::vector<Vec3d> gain_grad;  ///< per group light
     std::array<double, 4> globals{};
     std::vector<std::pair<uint32_t, std::array<double, 6>>> vertex_grads;
 };
@@ -330,15 +335,16 @@ struct PixelScratch {
     std::vector<LightTerm> terms;  // states.size() x lights
     std::vector<std::pair<size_t, size_t>> ranges;  // each path's states
     std::vector<Vec3d> I, path_sum, path_adj;  // per light; path_sum per path and light
-    std::vector<char> active;                  // per light: the pixel is in its mask
+    std::vector<char> active;  // per light: the pixel is in its mask
 };
 
 // All lights of one camera in a single pass over its cached paths: shading and continuation
 // weights are evaluated once per vertex, only F is per light (the OLAT sharing of DESIGN 4.3).
 class GroupEvaluator {
 public:
-    GroupEvaluator(const EngineContext& ctx, const Stage1Params& params, const PointValues& pv, const CameraCache& cache,
-                   const std::vector<GroupLight>& lights, LossKind kind, bool want_grad, bool decorrelate)
+    GroupEvaluator(const EngineContext& ctx, const Stage1Params& params, const PointValues& pv,
+                   const CameraCache& cache, const std::vector<GroupLight>& lights, LossKind kind, bool want_grad,
+                   bool decorrelate)
         : ctx_(ctx), params_(params), pv_(pv), cache_(cache), lights_(lights), kind_(kind), want_grad_(want_grad),
           split_(decorrelate && cache.spp() >= 2), inv_spp_(1.0 / cache.spp()), lobes_(LobesOf<D>(params)) {}
 
@@ -356,7 +362,8 @@ public:
                 bo.loss.assign(nl, 0.0);
                 bo.pixels.assign(nl, 0);
                 bo.gain_grad.assign(nl, Vec3d());
-                for (size_t pixel = b * kBlockPixels; pixel < std::min(npix, (b + 1) * kBlockPixels); ++pixel) Pixel(pixel, sc, bo);
+                for (size_t pixel = b * kBlockPixels; pixel < std::min(npix, (b + 1) * kBlockPixels); ++pixel)
+                    Pixel(pixel, sc, bo);
             }
         });
     }
@@ -365,7 +372,8 @@ private:
     void Pixel(size_t pixel, PixelScratch& sc, BlockOut& bo) const {
         const int x = int(pixel % size_t(cache_.width())), y = int(pixel / size_t(cache_.width()));
         bool any = false;
-        for (size_t k = 0; k < lights_.size(); ++k) any |= (sc.active[k] = lights_[k].image->mask->at(x, y, 0) > 0.5f) != 0;
+        for (size_t k = 0; k < lights_.size(); ++k)
+            any |= (sc.active[k] = lights_[k].image->mask->at(x, y, 0) > 0.5f) != 0;
         if (!any) return;
         Forward(pixel, sc, bo);
         const bool any_adjoint = Loss(x, y, sc, bo);
@@ -433,7 +441,11 @@ private:
             const float lum0 = float(bsdf::Luminance(Vec3d(v.weight0)));
             if (v.hair && lum0 > 0) {
                 double lum = bsdf::Luminance(Vec3d(w.x.v, w.y.v, w.z.v)) / rr;
-                if (lum > 0) { double l = std::log(lum / lum0); bo.spread += l * l; ++bo.spread_n; }
+                if (lum > 0) {
+                    double l = std::log(lum / lum0);
+                    bo.spread += l * l;
+                    ++bo.spread_n;
+                }
             }
         }
         sc.states.push_back(st);
@@ -447,7 +459,11 @@ private:
         for (size_t k = 0; k < lights_.size(); ++k) {
             if (!sc.active[k]) continue;
             Vec3d Ik = sc.I[k] * inv_spp_;
-            if (!IsFinite(Ik)) { ++bo.nonfinite; sc.active[k] = 0; continue; }
+            if (!IsFinite(Ik)) {
+                ++bo.nonfinite;
+                sc.active[k] = 0;
+                continue;
+            }
             const LossImage& img = *lights_[k].image;
             for (int c = 0; c < 3; ++c) {
                 double r = img.exposure * Ik[size_t(c)] - img.observed->at(x, y, c);
@@ -485,7 +501,8 @@ private:
             if (s0 == s1) continue;
             AdjointFor(x, y, ri, sc);
             for (size_t k = 0; k < nl; ++k)  // d I / d raw gain = I (gain = exp(raw))
-                for (int c = 0; c < 3; ++c) bo.gain_grad[k][size_t(c)] += sc.path_adj[k][size_t(c)] * sc.path_sum[ri * nl + k][size_t(c)];
+                for (int c = 0; c < 3; ++c)
+                    bo.gain_grad[k][size_t(c)] += sc.path_adj[k][size_t(c)] * sc.path_sum[ri * nl + k][size_t(c)];
             std::vector<Vec3d> suffix(nl);
             for (size_t si = s1; si-- > s0;) BackwardVertex(si, sc, suffix, bo);
         }
@@ -514,8 +531,12 @@ private:
         if (!st.hair) return;
         bool finite = true;
         for (double g : local) finite &= std::isfinite(g);
-        if (!finite) { ++bo.nonfinite; return; }
-        for (int j = 0; j < Stage1Params::kGlobals; ++j) bo.globals[size_t(j)] += local[size_t(InfoOf(ParamId(j)).slot)];
+        if (!finite) {
+            ++bo.nonfinite;
+            return;
+        }
+        for (int j = 0; j < Stage1Params::kGlobals; ++j)
+            bo.globals[size_t(j)] += local[size_t(InfoOf(ParamId(j)).slot)];
         std::array<double, 6> sr;  // sigma_a RGB, then rotation xyz
         for (int j = 0; j < 3; ++j) {
             sr[size_t(j)] = local[size_t(kSlotSigma + j)];
@@ -567,7 +588,8 @@ EngineResult EvaluateLoss(const EngineContext& ctx, const Stage1Params& params, 
             if (img.cache != cache) continue;
             GroupLight gl;
             gl.image = &img;
-            for (int c = 0; c < 3; ++c) gl.scale[size_t(c)] = params.Gain(img.light, c) * ctx.lights[img.light].intensity[size_t(c)];
+            for (int c = 0; c < 3; ++c)
+                gl.scale[size_t(c)] = params.Gain(img.light, c) * ctx.lights[img.light].intensity[size_t(c)];
             size_t masked = MaskedPixels(*img.mask);
             gl.norm = masked ? 1.0 / (3.0 * double(masked) * double(batch.size())) : 0.0;
             group.push_back(gl);
@@ -580,7 +602,8 @@ EngineResult EvaluateLoss(const EngineContext& ctx, const Stage1Params& params, 
             spread_n += bo.spread_n;
             if (!want_grad) continue;
             for (size_t k = 0; k < group.size(); ++k)
-                for (int c = 0; c < 3; ++c) grad_gain[3 * group[k].image->light + size_t(c)] += bo.gain_grad[k][size_t(c)];
+                for (int c = 0; c < 3; ++c)
+                    grad_gain[3 * group[k].image->light + size_t(c)] += bo.gain_grad[k][size_t(c)];
             for (int j = 0; j < 4; ++j) grad_globals[size_t(j)] += bo.globals[size_t(j)];
             for (const auto& [vi, g] : bo.vertex_grads) {
                 const CacheVertex& v = cache->vertices()[vi];
@@ -600,14 +623,15 @@ EngineResult EvaluateLoss(const EngineContext& ctx, const Stage1Params& params, 
     for (int j = 0; j < 4; ++j) result.grad[size_t(j)] = grad_globals[size_t(j)] * params.GlobalJacobian(j);
     TexelValues sig = SigmaTexels(params), rot = RotationTexels(params);
     // One scatter for both volumes: point gradient x stencil weight x d texel / d raw.
-    auto scatter = [&](const std::vector<double>& point_grad, const std::vector<Stencil>& cached, const VolumeSize& size,
-                       const TexelValues& texels, size_t offset) {
+    auto scatter = [&](const std::vector<double>& point_grad, const std::vector<Stencil>& cached,
+                       const VolumeSize& size, const TexelValues& texels, size_t offset) {
         for (size_t p = 0; p < ctx.point_uvw.size(); ++p) {
             if (point_grad[3 * p] == 0 && point_grad[3 * p + 1] == 0 && point_grad[3 * p + 2] == 0) continue;
             Stencil s = StencilOf(cached, size, ctx, p);
             for (size_t k = 0; k < 8; ++k)
                 for (size_t c = 0; c < 3; ++c)
-                    result.grad[offset + 3 * s.texel[k] + c] += point_grad[3 * p + c] * s.weight[k] * texels.jacobian[s.texel[k]][c];
+                    result.grad[offset + 3 * s.texel[k] + c] +=
+                        point_grad[3 * p + c] * s.weight[k] * texels.jacobian[s.texel[k]][c];
         }
     };
     scatter(grad_point_sigma, ctx.sigma_stencils, params.sigma_size(), sig, params.sigma_offset());

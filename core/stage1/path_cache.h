@@ -23,7 +23,7 @@ namespace groomlight::stage1 {
 struct EngineContext {
     const render::HairScene* scene = nullptr;
     std::vector<capture::PointLight> lights;  ///< as written in the manifest (gains refine them)
-    std::vector<Vec3f> point_uvw;             ///< scalp coordinates of every strand point
+    std::vector<Vec3f> point_uvw;  ///< scalp coordinates of every strand point
     Vec3f head_albedo{0.35f, 0.25f, 0.2f};
     int max_bounces = 4, rr_depth = 3;
     /// Per-point volume stencils (fixed for a fit: (u, v, w) never change); PrepareStencils
@@ -41,8 +41,8 @@ struct CacheVertex {
     uint32_t point = 0;  ///< first point of the hit segment
     float u = 0, h = 0;
     Vec3f position, tangent, normal, wo, wi;  ///< wi: sampled continuation (when has_next)
-    Vec3f weight0;       ///< the walk's continuation weight F / pdf under theta_0
-    float pdf0 = 0;      ///< pdf of wi under theta_0
+    Vec3f weight0;  ///< the walk's continuation weight F / pdf under theta_0
+    float pdf0 = 0;  ///< pdf of wi under theta_0
     float rr_probability = 1;  ///< Russian roulette's survival probability after this vertex
     bool has_next = false;
 
@@ -94,17 +94,17 @@ struct LossImage {
     const CameraCache* cache = nullptr;
     size_t light = 0;
     const capture::Image* observed = nullptr;  ///< RGB(A), radiance x exposure
-    const capture::Image* mask = nullptr;      ///< one channel
+    const capture::Image* mask = nullptr;  ///< one channel
     double exposure = 1.0;
 };
 
 enum class LossKind { kL1, kL2 };
 
 struct EngineResult {
-    double loss = 0;             ///< mean over the images of the mean per masked pixel and channel
-    std::vector<double> grad;    ///< d loss / d raw parameter (empty when not requested)
+    double loss = 0;  ///< mean over the images of the mean per masked pixel and channel
+    std::vector<double> grad;  ///< d loss / d raw parameter (empty when not requested)
     double log_weight_spread = 0;  ///< RMS of log(w(theta)/w(theta_0)) over continuation vertices
-    uint64_t nonfinite = 0;      ///< non-finite vertex terms zeroed
+    uint64_t nonfinite = 0;  ///< non-finite vertex terms zeroed
 };
 
 /// Loss (and gradient) of a batch, by re-weighting the caches under `params`. Deterministic

@@ -10,10 +10,12 @@ constexpr char kCheckpointMagic[8] = {'G', 'L', 'S', '1', 'C', 'K', 'P', '2'};
 
 // The selection part, read first.
 StatusOr<SelectionState> ReadCheckpointSelection(BinaryReader& r, const std::filesystem::path& path) {
-    GROOMLIGHT_RETURN_IF_ERROR(r.ExpectMagic(std::string_view(kCheckpointMagic, 8), "a stage-1 checkpoint (version 2)"));
+    GROOMLIGHT_RETURN_IF_ERROR(
+        r.ExpectMagic(std::string_view(kCheckpointMagic, 8), "a stage-1 checkpoint (version 2)"));
     SelectionState sel;
     GROOMLIGHT_ASSIGN_OR_RETURN(int64_t phase, r.Read<int64_t>("selection phase"));
-    if (phase < 0 || phase > 2) return absl::InvalidArgumentError(StrCat(path.string(), ": selection phase ", phase, " is not 0, 1 or 2"));
+    if (phase < 0 || phase > 2)
+        return absl::InvalidArgumentError(StrCat(path.string(), ": selection phase ", phase, " is not 0, 1 or 2"));
     sel.phase = int(phase);
     GROOMLIGHT_ASSIGN_OR_RETURN(sel.choice.nocorr_db, r.Read<double>("nocorr score"));
     GROOMLIGHT_ASSIGN_OR_RETURN(sel.choice.full_db, r.Read<double>("full score"));
@@ -68,7 +70,8 @@ StatusOr<FitState> ReadCheckpoint(const std::filesystem::path& path, size_t expe
     s.refreshes = int(refreshes);
     s.stale = int(stale);
     s.averaged = int(averaged);
-    for (auto* vec : {&s.raw, &s.m, &s.v, &s.cache_raw, &s.average}) GROOMLIGHT_RETURN_IF_ERROR(r.ReadArray(n, "parameters", *vec));
+    for (auto* vec : {&s.raw, &s.m, &s.v, &s.cache_raw, &s.average})
+        GROOMLIGHT_RETURN_IF_ERROR(r.ReadArray(n, "parameters", *vec));
     GROOMLIGHT_RETURN_IF_ERROR(r.ExpectEnd());
     return s;
 }

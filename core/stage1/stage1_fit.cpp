@@ -26,7 +26,8 @@ using scene::FrameSplit;
 namespace {
 
 // Squared differences between neighbouring layers along w, on the raw values.
-double Smoothness(const Stage1Params& p, size_t offset, const VolumeSize& size, double weight, std::vector<double>* grad) {
+double Smoothness(const Stage1Params& p, size_t offset, const VolumeSize& size, double weight,
+                  std::vector<double>* grad) {
     if (weight <= 0 || size.layers < 2) return 0;
     double loss = 0;
     size_t plane = size_t(size.height) * size_t(size.width);
@@ -36,7 +37,10 @@ double Smoothness(const Stage1Params& p, size_t offset, const VolumeSize& size, 
                 size_t a = offset + 3 * (size_t(l) * plane + t) + c, b = a + 3 * plane;
                 double d = p.raw()[b] - p.raw()[a];
                 loss += weight * d * d;
-                if (grad) { (*grad)[b] += 2 * weight * d; (*grad)[a] -= 2 * weight * d; }
+                if (grad) {
+                    (*grad)[b] += 2 * weight * d;
+                    (*grad)[a] -= 2 * weight * d;
+                }
             }
     return loss / double(plane * 3);
 }
@@ -66,7 +70,8 @@ StatusOr<HeldOutScore> RenderFrames(const capture::Capture& capture, const Captu
         }
         if (frames.empty()) continue;
         settings.seed = HashCombine(seed, c);
-        GROOMLIGHT_ASSIGN_OR_RETURN(auto images, render::RenderOlat(*cs.scene, material, capture.cameras[c], lights, settings));
+        GROOMLIGHT_ASSIGN_OR_RETURN(auto images,
+                                    render::RenderOlat(*cs.scene, material, capture.cameras[c], lights, settings));
         for (size_t k = 0; k < frames.size(); ++k) {
             const capture::Frame& f = capture.frames[frames[k]];
             capture::Image read_image, read_mask;  // only when the frames are not in `data`
@@ -87,9 +92,9 @@ StatusOr<HeldOutScore> RenderFrames(const capture::Capture& capture, const Captu
     return score;
 }
 
-StatusOr<HeldOutScore> RenderHeldOut(const capture::Capture& capture, const CaptureScene& cs, const Stage1Params& params,
-                                     const std::vector<Vec3f>& point_uvw, int spp, int bounces, int rr_depth,
-                                     uint64_t seed) {
+StatusOr<HeldOutScore> RenderHeldOut(const capture::Capture& capture, const CaptureScene& cs,
+                                     const Stage1Params& params, const std::vector<Vec3f>& point_uvw, int spp,
+                                     int bounces, int rr_depth, uint64_t seed) {
     const FrameSplit split(capture);
     std::vector<bool> held(capture.frames.size(), false);
     bool any = false;
@@ -108,7 +113,6 @@ StatusOr<Variant> ParseVariant(const std::string& name) {
     return absl::InvalidArgumentError(StrCat("variant '", name, "': expected orig, nocorr or full"));
 }
 
-
 namespace {
 
 // What every run of one fit shares: the frames, the scene and the strands' scalp coordinates.
@@ -124,8 +128,8 @@ struct FitInputs {
 // (the corrective selection scores them afterwards).
 class Stage1Run {
 public:
-    Stage1Run(const capture::Capture& capture, const FitInputs& in, const Stage1Options& o, const Stage1Control& control,
-              const std::vector<bool>& held_back_light, const SelectionState& selection)
+    Stage1Run(const capture::Capture& capture, const FitInputs& in, const Stage1Options& o,
+              const Stage1Control& control, const std::vector<bool>& held_back_light, const SelectionState& selection)
         : capture_(capture), in_(in), o_(o), control_(control), selection_(selection),
           start_(std::chrono::steady_clock::now()), log_(GetLogger("core.fit")),
           rng_(HashCombine(o.seed, 0x737461676531ULL)) {
@@ -147,11 +151,17 @@ public:
     StatusOr<Stage1Result> Run() {
         if (train_.empty()) return absl::InvalidArgumentError("no training frames (all held out or back-lit)");
         GROOMLIGHT_RETURN_IF_ERROR(Resume());
-        if (state_.iteration > 0 && !o_.retrace_every_iteration) { Rebuild(state_.refreshes - 1); have_cache_ = true; }
+        if (state_.iteration > 0 && !o_.retrace_every_iteration) {
+            Rebuild(state_.refreshes - 1);
+            have_cache_ = true;
+        }
         for (; state_.iteration < o_.iterations; ++state_.iteration) {
             bool stop = false;
             GROOMLIGHT_RETURN_IF_ERROR(Iterate(state_.iteration, stop));
-            if (stop) { ++state_.iteration; break; }
+            if (stop) {
+                ++state_.iteration;
+                break;
+            }
         }
         return Finish();
     }
@@ -168,7 +178,10 @@ private:
         std::map<size_t, std::vector<size_t>> by_camera;
         for (size_t i : train_) by_camera[capture_.frames[i].camera].push_back(i);
         train_of_camera_.resize(capture_.cameras.size());
-        for (auto& [c, frames] : by_camera) { train_cameras_.push_back(c); train_of_camera_[c] = frames; }
+        for (auto& [c, frames] : by_camera) {
+            train_cameras_.push_back(c);
+            train_of_camera_[c] = frames;
+        }
         camera_used_.assign(capture_.cameras.size(), false);
         for (size_t i : train_) camera_used_[capture_.frames[i].camera] = true;
         for (size_t i : held_) camera_used_[capture_.frames[i].camera] = true;
@@ -193,22 +206,28 @@ private:
     // ---- the cache schedule ----
 
     // (Re)traces the cameras marked in `which` (all used ones by default) under cache_raw.
-    void Rebuild(int refresh_index, const std::vector<bool>* which = nullptr, const std::vector<bool>* lights = nullptr) {
+    void Rebuild(int refresh_index, const std::vector<bool>* which = nullptr,
+                 const std::vector<bool>* lights = nullptr) {
         Stage1Params at = params_;
         at.raw() = state_.cache_raw;
         for (size_t c = 0; c < caches_.size(); ++c)
             if (which ? (*which)[c] : camera_used_[c])
-                caches_[c] = std::make_unique<CameraCache>(CameraCache::Build(
-                    ctx_, at, capture_.cameras[c], c, o_.cache_spp, HashCombine(o_.seed, 1000 + uint64_t(refresh_index)), lights));
+                caches_[c] = std::make_unique<CameraCache>(
+                    CameraCache::Build(ctx_, at, capture_.cameras[c], c, o_.cache_spp,
+                                       HashCombine(o_.seed, 1000 + uint64_t(refresh_index)), lights));
         size_t bytes = 0;
-        for (const auto& c : caches_) if (c) bytes += c->bytes();
+        for (const auto& c : caches_)
+            if (c) bytes += c->bytes();
         result_.cache_bytes = std::max(result_.cache_bytes, bytes);
     }
 
     // Re-trace mode: only the frames' cameras, shadow rays only to the frames' lights.
     void RetraceFor(const std::vector<size_t>& frames, int refresh_index) {
         std::vector<bool> cams(capture_.cameras.size(), false), lights(capture_.lights.size(), false);
-        for (size_t i : frames) { cams[capture_.frames[i].camera] = true; lights[capture_.frames[i].light] = true; }
+        for (size_t i : frames) {
+            cams[capture_.frames[i].camera] = true;
+            lights[capture_.frames[i].light] = true;
+        }
         state_.cache_raw = params_.raw();
         Rebuild(refresh_index, &cams, &lights);
     }
@@ -216,7 +235,8 @@ private:
     // A refresh before iteration `it`: the first, every refresh_every, or when re-weighting spreads.
     void RefreshCacheIfDue(int it) {
         if (o_.retrace_every_iteration) return;
-        if (have_cache_ && !(o_.refresh_every > 0 && it % o_.refresh_every == 0) && !(spread_ > o_.refresh_spread)) return;
+        if (have_cache_ && !(o_.refresh_every > 0 && it % o_.refresh_every == 0) && !(spread_ > o_.refresh_spread))
+            return;
         state_.cache_raw = params_.raw();
         Rebuild(state_.refreshes++);
         have_cache_ = true;
@@ -263,8 +283,8 @@ private:
         for (size_t i = 0; i < r.grad.size(); ++i)
             if (!std::isfinite(r.grad[i]))
                 return absl::InternalError(StrCat("stage 1: non-finite gradient at iteration ", it, " in the ",
-                                                  GroupName(params_.GroupOf(i)), " group (last checkpoint kept: ",
-                                                  o_.checkpoint.string(), ")"));
+                                                  GroupName(params_.GroupOf(i)),
+                                                  " group (last checkpoint kept: ", o_.checkpoint.string(), ")"));
         return r;
     }
 
@@ -296,7 +316,8 @@ private:
         // cancels most of the gradient noise that the iterates still carry.
         if (it >= int(o_.average_from * o_.iterations)) {
             ++state_.averaged;
-            for (size_t i = 0; i < params_.size(); ++i) state_.average[i] += (params_.raw()[i] - state_.average[i]) / state_.averaged;
+            for (size_t i = 0; i < params_.size(); ++i)
+                state_.average[i] += (params_.raw()[i] - state_.average[i]) / state_.averaged;
         }
     }
 
@@ -312,7 +333,10 @@ private:
             capture::Image est = EstimateImage(ctx_, params_, *caches_[f.camera], f.light);
             for (float& x : est.pixels) x *= float(f.exposure);
             auto e = metrics::CompareMasked(est, in_.frame_data.images[i], in_.frame_data.masks[i]);
-            if (e.ok()) { sum += e->psnr_db; ++n; }
+            if (e.ok()) {
+                sum += e->psnr_db;
+                ++n;
+            }
         }
         return n ? sum / n : 0.0;
     }
@@ -348,15 +372,17 @@ private:
         loss_ = r.loss;
         run_losses_.push_back(loss_);
         spread_ = r.log_weight_spread;
-        log_->debug("stage 1: iteration {} loss {:.6g} beta_m {:.4f} beta_n {:.4f} eta {:.4f} spread {:.3f}", it, r.loss,
-                    params_.beta_m(), params_.beta_n(), params_.eta(), spread_);
+        log_->debug("stage 1: iteration {} loss {:.6g} beta_m {:.4f} beta_n {:.4f} eta {:.4f} spread {:.3f}", it,
+                    r.loss, params_.beta_m(), params_.beta_n(), params_.eta(), spread_);
         AdamStep(r.grad, it);
         Stage1Progress prog{it + 1, o_.iterations, loss_, 0, 0, 0};
         const bool last = it + 1 == o_.iterations;
         if (o_.validate_every > 0 && ((it + 1) % o_.validate_every == 0 || last)) {
             prog.heldout_psnr_db = result_.heldout_psnr_db = Validate();
-            if (prog.heldout_psnr_db > state_.best_psnr + 0.01) { state_.best_psnr = prog.heldout_psnr_db; state_.stale = 0; }
-            else ++state_.stale;
+            if (prog.heldout_psnr_db > state_.best_psnr + 0.01) {
+                state_.best_psnr = prog.heldout_psnr_db;
+                state_.stale = 0;
+            } else ++state_.stale;
         }
         prog.elapsed_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - start_).count();
         prog.eta_s = prog.elapsed_s / (it + 1) * (o_.iterations - it - 1);
@@ -441,7 +467,8 @@ HeldBack HeldBackForSelection(const capture::Capture& capture, const Stage1Optio
         h.scored[i] = split.IsTrain(i) && h.lights[capture.frames[i].light];
         h.frames += h.scored[i];
     }
-    if (train_lights.size() < 3 || h.frames == 0) return HeldBack{std::vector<bool>(capture.lights.size(), false), {}, 0};
+    if (train_lights.size() < 3 || h.frames == 0)
+        return HeldBack{std::vector<bool>(capture.lights.size(), false), {}, 0};
     return h;
 }
 
@@ -459,20 +486,23 @@ Stage1Control PhaseControl(const Stage1Control& control, int phase, bool resume,
             q.eta_s = q.iteration > 0 ? q.elapsed_s / q.iteration * (total - q.iteration) : 0;
             control.progress(q);
         };
-    if (control.checkpointed) c.checkpointed = [&control, offset](int iteration) { control.checkpointed(iteration + offset); };
+    if (control.checkpointed)
+        c.checkpointed = [&control, offset](int iteration) { control.checkpointed(iteration + offset); };
     return c;
 }
 
 }  // namespace
 
-StatusOr<Stage1Result> FitStage1(const capture::Capture& capture, const Stage1Options& o, const Stage1Control& control) {
+StatusOr<Stage1Result> FitStage1(const capture::Capture& capture, const Stage1Options& o,
+                                 const Stage1Control& control) {
     auto start = std::chrono::steady_clock::now();
     auto elapsed = [&] { return std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count(); };
     // Read everything once and check it before any long work.
     GROOMLIGHT_ASSIGN_OR_RETURN(FrameData frame_data, scene::ReadFrames(capture));
     GROOMLIGHT_ASSIGN_OR_RETURN(CaptureScene loaded, scene::LoadCaptureScene(capture));
     GROOMLIGHT_RETURN_IF_ERROR(scene::CheckFitInputs(capture, loaded.strands, frame_data));
-    GROOMLIGHT_ASSIGN_OR_RETURN(geometry::ScalpMap map, geometry::ScalpMap::Build(loaded.strands, loaded.head_or_null()));
+    GROOMLIGHT_ASSIGN_OR_RETURN(geometry::ScalpMap map,
+                                geometry::ScalpMap::Build(loaded.strands, loaded.head_or_null()));
     std::vector<Vec3f> point_uvw = map.MapPoints(loaded.strands);
     FitInputs in{frame_data, loaded, point_uvw};
     const std::vector<bool> none(capture.lights.size(), false);
@@ -497,11 +527,15 @@ StatusOr<Stage1Result> FitStage1(const capture::Capture& capture, const Stage1Op
         so.validate_every = 0;
         so.patience = 0;
         sel.phase = phase;
-        GROOMLIGHT_ASSIGN_OR_RETURN(Stage1Result r, RunFit(capture, in, so, PhaseControl(control, phase, phase == resume_phase, o.iterations, elapsed()),
-                                                           held_back.lights, sel));
+        GROOMLIGHT_ASSIGN_OR_RETURN(
+            Stage1Result r,
+            RunFit(capture, in, so, PhaseControl(control, phase, phase == resume_phase, o.iterations, elapsed()),
+                   held_back.lights, sel));
         if (phase == resume_phase && r.resumed_from > 0) resumed_from = phase * o.iterations + r.resumed_from;
-        GROOMLIGHT_ASSIGN_OR_RETURN(HeldOutScore s, RenderFrames(capture, loaded, r.params, point_uvw, held_back.scored, o.selection_spp,
-                                                                 o.bounces, o.rr_depth, HashCombine(o.seed, 0x73656c), &frame_data));
+        GROOMLIGHT_ASSIGN_OR_RETURN(
+            HeldOutScore s,
+            RenderFrames(capture, loaded, r.params, point_uvw, held_back.scored, o.selection_spp, o.bounces, o.rr_depth,
+                         HashCombine(o.seed, 0x73656c), &frame_data));
         (phase == 0 ? sel.choice.nocorr_db : sel.choice.full_db) = s.mean_psnr_db;
     }
     CorrectiveChoice& choice = sel.choice;
@@ -511,12 +545,14 @@ StatusOr<Stage1Result> FitStage1(const capture::Capture& capture, const Stage1Op
     }
     choice.tried = true;
     choice.frames = held_back.frames;
-    GetLogger("core.fit")->info("stage 1: correctives {} (held-back frames {:.3f} dB with, {:.3f} dB without, {} frames)",
-                                choice.kept ? "kept" : "dropped", choice.full_db, choice.nocorr_db, choice.frames);
+    GetLogger("core.fit")
+        ->info("stage 1: correctives {} (held-back frames {:.3f} dB with, {:.3f} dB without, {} frames)",
+               choice.kept ? "kept" : "dropped", choice.full_db, choice.nocorr_db, choice.frames);
     Stage1Options fo = o;
     fo.variant = choice.kept ? Variant::kFull : Variant::kNoCorr;
-    GROOMLIGHT_ASSIGN_OR_RETURN(Stage1Result result,
-                                RunFit(capture, in, fo, PhaseControl(control, 2, resume_phase == 2, o.iterations, elapsed()), none, sel));
+    GROOMLIGHT_ASSIGN_OR_RETURN(
+        Stage1Result result,
+        RunFit(capture, in, fo, PhaseControl(control, 2, resume_phase == 2, o.iterations, elapsed()), none, sel));
     if (resume_phase == 2 && result.resumed_from > 0) resumed_from = 2 * o.iterations + result.resumed_from;
     result.resumed_from = resumed_from;
     result.correctives = choice;

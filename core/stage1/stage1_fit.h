@@ -54,7 +54,7 @@ struct Stage1Options {
     /// (37.02 against 36.75 and 36.92), so stage 2 takes over what the gains no longer overfit.
     double lr_gains = 0.002;
     double final_lr_fraction = 0.1;  ///< exponential decay to this fraction at the last iteration
-    double average_from = 0.5;       ///< the result averages the iterates from this fraction of the run on
+    double average_from = 0.5;  ///< the result averages the iterates from this fraction of the run on
     LossKind loss = LossKind::kL1;
     /// Back-lit frames (the manifest's back_lit) are skipped unless this is set: behind the hair
     /// the light reaches the camera through the fibres' edges and the head's silhouette, which the
@@ -62,10 +62,10 @@ struct Stage1Options {
     bool use_back_lit = false;
     double smooth_sigma = 0.5, smooth_rotation = 10;  ///< weights of the squared w-differences
     int cache_spp = 4, refresh_every = 50;
-    double refresh_spread = 0.7;     ///< refresh when RMS log re-weighting passes this
+    double refresh_spread = 0.7;  ///< refresh when RMS log re-weighting passes this
     bool retrace_every_iteration = false;
     int validate_every = 25, patience = 4;  ///< early stop after this many validations without gain
-    int checkpoint_every = 0;               ///< 0 = no checkpoints
+    int checkpoint_every = 0;  ///< 0 = no checkpoints
     std::filesystem::path checkpoint;
     uint64_t seed = 1;
     int bounces = 4, rr_depth = 3;
@@ -118,9 +118,10 @@ StatusOr<HeldOutScore> RenderHeldOut(const capture::Capture& capture, const scen
 
 /// RenderHeldOut's score over the frames marked in `scored` (images from `data` when given,
 /// else read from the capture).
-StatusOr<HeldOutScore> RenderFrames(const capture::Capture& capture, const scene::CaptureScene& scene, const Stage1Params& params,
-                                    const std::vector<Vec3f>& point_uvw, const std::vector<bool>& scored, int spp,
-                                    int bounces, int rr_depth, uint64_t seed, const scene::FrameData* data = nullptr);
+StatusOr<HeldOutScore> RenderFrames(const capture::Capture& capture, const scene::CaptureScene& scene,
+                                    const Stage1Params& params, const std::vector<Vec3f>& point_uvw,
+                                    const std::vector<bool>& scored, int spp, int bounces, int rr_depth, uint64_t seed,
+                                    const scene::FrameData* data = nullptr);
 
 StatusOr<Stage1Result> FitStage1(const capture::Capture& capture, const Stage1Options& options,
                                  const Stage1Control& control = {});

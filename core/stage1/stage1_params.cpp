@@ -37,7 +37,10 @@ double BoundOf(const ParamInfo& info, double hi) { return hi > 0 ? hi : info.hi;
 double ToPhysical(const ParamInfo& info, double raw, double hi) {
     switch (info.reparam) {
         case Reparam::kSigmoid: return info.lo + (info.hi - info.lo) * Sigmoid(raw);
-        case Reparam::kTanh: { double b = BoundOf(info, hi); return b * std::tanh(raw / b); }
+        case Reparam::kTanh: {
+            double b = BoundOf(info, hi);
+            return b * std::tanh(raw / b);
+        }
         case Reparam::kExp: return std::exp(raw);
     }
     return 0;
@@ -45,8 +48,14 @@ double ToPhysical(const ParamInfo& info, double raw, double hi) {
 
 double ToRaw(const ParamInfo& info, double physical, double hi) {
     switch (info.reparam) {
-        case Reparam::kSigmoid: { double p = (physical - info.lo) / (info.hi - info.lo); return std::log(p / (1 - p)); }
-        case Reparam::kTanh: { double b = BoundOf(info, hi); return b * std::atanh(physical / b); }
+        case Reparam::kSigmoid: {
+            double p = (physical - info.lo) / (info.hi - info.lo);
+            return std::log(p / (1 - p));
+        }
+        case Reparam::kTanh: {
+            double b = BoundOf(info, hi);
+            return b * std::atanh(physical / b);
+        }
         case Reparam::kExp: return std::log(physical);
     }
     return 0;
@@ -54,8 +63,14 @@ double ToRaw(const ParamInfo& info, double physical, double hi) {
 
 double Jacobian(const ParamInfo& info, double raw, double hi) {
     switch (info.reparam) {
-        case Reparam::kSigmoid: { double s = Sigmoid(raw); return (info.hi - info.lo) * s * (1 - s); }
-        case Reparam::kTanh: { double t = std::tanh(raw / BoundOf(info, hi)); return 1 - t * t; }
+        case Reparam::kSigmoid: {
+            double s = Sigmoid(raw);
+            return (info.hi - info.lo) * s * (1 - s);
+        }
+        case Reparam::kTanh: {
+            double t = std::tanh(raw / BoundOf(info, hi));
+            return 1 - t * t;
+        }
         case Reparam::kExp: return std::exp(raw);
     }
     return 0;
@@ -101,7 +116,8 @@ void Stage1Params::SetGlobals(double beta_m, double beta_n, double alpha_degrees
 void Stage1Params::Initialise(double beta_m, double beta_n, double alpha_degrees, double eta, const Vec3d& sigma_a) {
     SetGlobals(beta_m, beta_n, alpha_degrees, eta);
     for (size_t t = 0; t < sigma_size_.texels(); ++t)
-        for (int c = 0; c < 3; ++c) raw_[sigma_offset() + 3 * t + size_t(c)] = std::log(std::max(1e-6, sigma_a[size_t(c)]));
+        for (int c = 0; c < 3; ++c)
+            raw_[sigma_offset() + 3 * t + size_t(c)] = std::log(std::max(1e-6, sigma_a[size_t(c)]));
     std::fill(raw_.begin() + long(rotation_offset()), raw_.end(), 0.0);
 }
 
@@ -138,8 +154,8 @@ render::HairMaterial Stage1Params::ToMaterial(const std::vector<Vec3f>& point_uv
         m.point_sigma_a[p] = Vec3f(SigmaAt(VolumeStencil(sigma_size_, point_uvw[p])));
         m.point_rotation[p] = Vec3f(RotationAt(VolumeStencil(rotation_size_, point_uvw[p])));
     }
-    m.sigma_a = m.point_sigma_a.empty() ? Vec3f(SigmaAt(VolumeStencil(sigma_size_, {0.5f, 0.5f, 0.f})))
-                                        : m.point_sigma_a[0];
+    m.sigma_a =
+        m.point_sigma_a.empty() ? Vec3f(SigmaAt(VolumeStencil(sigma_size_, {0.5f, 0.5f, 0.f}))) : m.point_sigma_a[0];
     return m;
 }
 

@@ -32,8 +32,8 @@ const char* GroupName(Group g);
 /// How an unconstrained raw value maps into its physical range.
 enum class Reparam {
     kSigmoid,  ///< lo + (hi - lo) / (1 + exp(-x))
-    kTanh,     ///< hi tanh(x / hi), |value| < hi
-    kExp,      ///< exp(x), positive
+    kTanh,  ///< hi tanh(x / hi), |value| < hi
+    kExp,  ///< exp(x), positive
 };
 
 /// The stage-1 parameters, in the order of the raw vector.
@@ -46,8 +46,8 @@ struct ParamInfo {
     Group group;
     Reparam reparam;
     double lo, hi;  ///< the physical range (kTanh: -hi..hi, hi from the fit for rotations; kExp: unused)
-    int slot;       ///< first derivative slot at a path vertex (bsdf::Dual), -1: not a BSDF input
-    int width;      ///< values per entry: 1, or 3 (RGB, xyz)
+    int slot;  ///< first derivative slot at a path vertex (bsdf::Dual), -1: not a BSDF input
+    int width;  ///< values per entry: 1, or 3 (RGB, xyz)
 };
 const ParamInfo& InfoOf(ParamId id);
 /// The derivative slots of a vertex: sigma_a RGB, rotation xyz, beta_m, beta_n, alpha, eta.

@@ -37,7 +37,8 @@ TEST(ParamRegistry, MapsInvertStayInRangeAndDifferentiate) {
 // The registry's slots are the vertex's derivative slots, each used once; gains have none.
 TEST(ParamRegistry, SlotsCoverTheVertexOnce) {
     std::vector<int> used(kVertexSlots, 0);
-    for (ParamId id : {ParamId::kBetaM, ParamId::kBetaN, ParamId::kAlpha, ParamId::kEta, ParamId::kSigmaA, ParamId::kRotation}) {
+    for (ParamId id :
+         {ParamId::kBetaM, ParamId::kBetaN, ParamId::kAlpha, ParamId::kEta, ParamId::kSigmaA, ParamId::kRotation}) {
         const ParamInfo& info = InfoOf(id);
         ASSERT_GE(info.slot, 0) << info.name;
         for (int k = 0; k < info.width; ++k) ++used[size_t(info.slot + k)];

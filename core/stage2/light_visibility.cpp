@@ -18,7 +18,10 @@ std::vector<float> PointLightVisibility(const render::HairScene& scene, const sp
             Vec3f org = g.mean + g.axis * (t * g.sigma_long);
             Vec3d d = light - Vec3d(org);
             double len = Length(d);
-            if (!(len > 0)) { ++open; continue; }
+            if (!(len > 0)) {
+                ++open;
+                continue;
+            }
             open += !scene.Occluded(org, Vec3f(d / len), 1e-5f, float(len) * (1 - 1e-4f), strand);
         }
         vis[i] = float(open) / float(kVisibilityRays);

@@ -19,7 +19,10 @@ std::string ResidualConfig::ToString() const {
 double FibreIrradiance(const splat::Gaussian3D& g, const Vec3d& light_position, Vec3d& to_light) {
     Vec3d d = light_position - Vec3d(g.mean);
     double d2 = LengthSquared(d);
-    if (!(d2 > 0)) { to_light = Vec3d(0, 0, 1); return 0; }
+    if (!(d2 > 0)) {
+        to_light = Vec3d(0, 0, 1);
+        return 0;
+    }
     to_light = d / std::sqrt(d2);
     double along = Dot(to_light, Vec3d(g.axis));
     return std::sqrt(std::max(0.0, 1 - along * along)) / d2;
@@ -71,7 +74,8 @@ Vec3d ResidualModel::Contract(const splat::Gaussian3D& g, const Vec3d& eye, cons
     return out;
 }
 
-Vec3d ResidualModel::PointLightColor(const splat::Gaussian3D& g, const Vec3d& eye, const capture::PointLight& light) const {
+Vec3d ResidualModel::PointLightColor(const splat::Gaussian3D& g, const Vec3d& eye,
+                                     const capture::PointLight& light) const {
     Vec3d w;
     double irradiance = FibreIrradiance(g, light.position, w);
     double yl[splat::kMaxShCount];
@@ -129,7 +133,8 @@ StatusOr<ResidualModel> ReadResidual(const std::filesystem::path& path) {
     GROOMLIGHT_RETURN_IF_ERROR(r.ReadArray(model.coeffs().size(), "coefficients", values));
     GROOMLIGHT_RETURN_IF_ERROR(r.ExpectEnd());
     for (size_t i = 0; i < values.size(); ++i) {
-        if (!std::isfinite(values[i])) return r.ErrorAt(0, "coefficients", StrCat("finite values (entry ", i, " is not)"));
+        if (!std::isfinite(values[i]))
+            return r.ErrorAt(0, "coefficients", StrCat("finite values (entry ", i, " is not)"));
         model.coeffs()[i] = values[i];
     }
     return model;

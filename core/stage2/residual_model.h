@@ -23,10 +23,10 @@ namespace groomlight::stage2 {
 
 struct ResidualConfig {
     int view_degree = 3, light_degree = 3;  ///< l_v, l_l in 0..3
-    int anchors = 8;                        ///< k per strand
-    double strand_fraction = 1.0;           ///< of the strands, carrying Gaussians
-    int segments = 8;                       ///< Gaussians per carrying strand
-    uint64_t seed = 1;                      ///< strand subset
+    int anchors = 8;  ///< k per strand
+    double strand_fraction = 1.0;  ///< of the strands, carrying Gaussians
+    int segments = 8;  ///< Gaussians per carrying strand
+    uint64_t seed = 1;  ///< strand subset
 
     int nv() const { return splat::ShCount(view_degree); }
     int nl() const { return splat::ShCount(light_degree); }
@@ -79,7 +79,8 @@ public:
     Vec3d PointLightColor(const splat::Gaussian3D& g, const Vec3d& eye, const capture::PointLight& light) const;
     /// Colour under a distant environment given by its light-SH projection E_k (per channel) as
     /// seen by this Gaussian's fibre (FibreEnvironmentSh of its axis).
-    Vec3d EnvironmentColor(const splat::Gaussian3D& g, const Vec3d& eye, const std::array<Vec3d, splat::kMaxShCount>& env) const;
+    Vec3d EnvironmentColor(const splat::Gaussian3D& g, const Vec3d& eye,
+                           const std::array<Vec3d, splat::kMaxShCount>& env) const;
 
 private:
     // sum_a lambda_a Y_v^T C_{a,c} L_c with L_c a light-SH vector per channel.

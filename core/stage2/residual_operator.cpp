@@ -42,8 +42,9 @@ ResidualOperator::ResidualOperator(const ResidualConfig& config, const splat::St
     for (size_t n = 0; n < frames_.size(); ++n) {
         const ResidualFrame& f = frames_[n];
         size_t slot = 0;
-        while (slot < slot_frame.size() && !(frames_[slot_frame[slot]].light.position == f.light.position &&
-                                             frames_[slot_frame[slot]].visibility == f.visibility))
+        while (slot < slot_frame.size() &&
+               !(frames_[slot_frame[slot]].light.position == f.light.position &&
+                 frames_[slot_frame[slot]].visibility == f.visibility))
             ++slot;
         if (slot == slot_frame.size()) slot_frame.push_back(n);
         light_slot_.push_back(uint32_t(slot));
@@ -73,7 +74,6 @@ struct GaussianView {
     AnchorPair anchors;
 };
 
-
 }  // namespace
 
 template <typename PerCamera>
@@ -101,34 +101,36 @@ void ResidualOperator::Apply(const std::vector<double>& x, std::vector<double>& 
     colors.resize(frames_.size());
     for (size_t n = 0; n < frames_.size(); ++n)
         colors[n].assign(3 * (*cameras_)[frames_[n].camera].local_gaussians.size(), 0.f);
-    tbb::parallel_for(tbb::blocked_range<size_t>(0, gaussians_->num_strands()), [&](const tbb::blocked_range<size_t>& r) {
-        double u[3][splat::kMaxShCount], e[3];
-        for (size_t s = r.begin(); s < r.end(); ++s) {
-            ForEachGaussianView(s, [&](size_t v, const GaussianView& view) {
-                // u_c = sum_a lambda_a C_{a,c}^T Y_v: the view contracted once per camera.
-                for (int c = 0; c < 3; ++c) {
-                    std::fill(u[c], u[c] + nl, 0.0);
-                    for (int side = 0; side < 2; ++side) {
-                        float w = side == 0 ? view.anchors.w0 : view.anchors.w1;
-                        if (w == 0) continue;
-                        const double* C = &x[CoefficientOffset(config_, s, side == 0 ? view.anchors.a0 : view.anchors.a1, c)];
-                        for (int jv = 0; jv < nv; ++jv) {
-                            double a = w * view.yv[jv];
-                            for (int jl = 0; jl < nl; ++jl) u[c][jl] += a * C[jv * nl + jl];
+    tbb::parallel_for(
+        tbb::blocked_range<size_t>(0, gaussians_->num_strands()), [&](const tbb::blocked_range<size_t>& r) {
+            double u[3][splat::kMaxShCount], e[3];
+            for (size_t s = r.begin(); s < r.end(); ++s) {
+                ForEachGaussianView(s, [&](size_t v, const GaussianView& view) {
+                    // u_c = sum_a lambda_a C_{a,c}^T Y_v: the view contracted once per camera.
+                    for (int c = 0; c < 3; ++c) {
+                        std::fill(u[c], u[c] + nl, 0.0);
+                        for (int side = 0; side < 2; ++side) {
+                            float w = side == 0 ? view.anchors.w0 : view.anchors.w1;
+                            if (w == 0) continue;
+                            const double* C =
+                                &x[CoefficientOffset(config_, s, side == 0 ? view.anchors.a0 : view.anchors.a1, c)];
+                            for (int jv = 0; jv < nv; ++jv) {
+                                double a = w * view.yv[jv];
+                                for (int jl = 0; jl < nl; ++jl) u[c][jl] += a * C[jv * nl + jl];
+                            }
                         }
                     }
-                }
-                for (size_t n : frames_of_camera_[v]) {
-                    const double* yl = LightAt(n, view.global, e);
-                    for (int c = 0; c < 3; ++c) {
-                        double dot = 0;
-                        for (int jl = 0; jl < nl; ++jl) dot += u[c][jl] * yl[jl];
-                        colors[n][3 * size_t(view.local) + size_t(c)] = float(e[c] * dot);
+                    for (size_t n : frames_of_camera_[v]) {
+                        const double* yl = LightAt(n, view.global, e);
+                        for (int c = 0; c < 3; ++c) {
+                            double dot = 0;
+                            for (int jl = 0; jl < nl; ++jl) dot += u[c][jl] * yl[jl];
+                            colors[n][3 * size_t(view.local) + size_t(c)] = float(e[c] * dot);
+                        }
                     }
-                }
-            });
-        }
-    });
+                });
+            }
+        });
     y.assign(rows(), 0.0);
     tbb::parallel_for(size_t(0), frames_.size(), [&](size_t n) {
         const splat::CompositingWeights& w = (*cameras_)[frames_[n].camera].weights;
@@ -137,7 +139,8 @@ void ResidualOperator::Apply(const std::vector<double>& x, std::vector<double>& 
             uint32_t p = frames_[n].pixels[k];
             double acc[3] = {0, 0, 0};
             for (uint32_t j = w.pixel_begin[p]; j < w.pixel_begin[p + 1]; ++j)
-                for (int c = 0; c < 3; ++c) acc[c] += double(w.weight[j]) * colors[n][3 * size_t(w.gaussian[j]) + size_t(c)];
+                for (int c = 0; c < 3; ++c)
+                    acc[c] += double(w.weight[j]) * colors[n][3 * size_t(w.gaussian[j]) + size_t(c)];
             for (int c = 0; c < 3; ++c) out[3 * k + size_t(c)] = acc[c];
         }
     });
@@ -156,74 +159,81 @@ void ResidualOperator::ApplyAdjoint(const std::vector<double>& y, std::vector<do
         for (size_t k = 0; k < frames_[n].pixels.size(); ++k) {
             uint32_t p = frames_[n].pixels[k];
             for (uint32_t j = cam.weights.pixel_begin[p]; j < cam.weights.pixel_begin[p + 1]; ++j)
-                for (int c = 0; c < 3; ++c) g[3 * size_t(cam.weights.gaussian[j]) + size_t(c)] += double(cam.weights.weight[j]) * in[3 * k + size_t(c)];
+                for (int c = 0; c < 3; ++c)
+                    g[3 * size_t(cam.weights.gaussian[j]) + size_t(c)] +=
+                        double(cam.weights.weight[j]) * in[3 * k + size_t(c)];
         }
     });
     x.assign(cols_, 0.0);
-    tbb::parallel_for(tbb::blocked_range<size_t>(0, gaussians_->num_strands()), [&](const tbb::blocked_range<size_t>& r) {
-        double h[3][splat::kMaxShCount], e[3];
-        for (size_t s = r.begin(); s < r.end(); ++s) {
-            ForEachGaussianView(s, [&](size_t v, const GaussianView& view) {
-                // h_c = sum over the camera's frames of exposure E g_i Y_l, then C_a += lambda Y_v h^T.
-                for (auto& hc : h) std::fill(hc, hc + nl, 0.0);
-                for (size_t n : frames_of_camera_[v]) {
-                    const double* yl = LightAt(n, view.global, e);
-                    for (int c = 0; c < 3; ++c) {
-                        double a = e[c] * grads[n][3 * size_t(view.local) + size_t(c)];
-                        if (a == 0) continue;
-                        for (int jl = 0; jl < nl; ++jl) h[c][jl] += a * yl[jl];
-                    }
-                }
-                for (int c = 0; c < 3; ++c) {
-                    for (int side = 0; side < 2; ++side) {
-                        float w = side == 0 ? view.anchors.w0 : view.anchors.w1;
-                        if (w == 0) continue;
-                        double* C = &x[CoefficientOffset(config_, s, side == 0 ? view.anchors.a0 : view.anchors.a1, c)];
-                        for (int jv = 0; jv < nv; ++jv) {
-                            double a = w * view.yv[jv];
-                            for (int jl = 0; jl < nl; ++jl) C[jv * nl + jl] += a * h[c][jl];
+    tbb::parallel_for(
+        tbb::blocked_range<size_t>(0, gaussians_->num_strands()), [&](const tbb::blocked_range<size_t>& r) {
+            double h[3][splat::kMaxShCount], e[3];
+            for (size_t s = r.begin(); s < r.end(); ++s) {
+                ForEachGaussianView(s, [&](size_t v, const GaussianView& view) {
+                    // h_c = sum over the camera's frames of exposure E g_i Y_l, then C_a += lambda Y_v h^T.
+                    for (auto& hc : h) std::fill(hc, hc + nl, 0.0);
+                    for (size_t n : frames_of_camera_[v]) {
+                        const double* yl = LightAt(n, view.global, e);
+                        for (int c = 0; c < 3; ++c) {
+                            double a = e[c] * grads[n][3 * size_t(view.local) + size_t(c)];
+                            if (a == 0) continue;
+                            for (int jl = 0; jl < nl; ++jl) h[c][jl] += a * yl[jl];
                         }
                     }
-                }
-            });
-        }
-    });
+                    for (int c = 0; c < 3; ++c) {
+                        for (int side = 0; side < 2; ++side) {
+                            float w = side == 0 ? view.anchors.w0 : view.anchors.w1;
+                            if (w == 0) continue;
+                            double* C =
+                                &x[CoefficientOffset(config_, s, side == 0 ? view.anchors.a0 : view.anchors.a1, c)];
+                            for (int jv = 0; jv < nv; ++jv) {
+                                double a = w * view.yv[jv];
+                                for (int jl = 0; jl < nl; ++jl) C[jv * nl + jl] += a * h[c][jl];
+                            }
+                        }
+                    }
+                });
+            }
+        });
 }
 
 std::vector<double> ResidualOperator::ApproxDiagonal() const {
     const int nv = config_.nv(), nl = config_.nl();
     std::vector<std::vector<double>> w2 = SquaredWeights();
     std::vector<double> d(cols_, 0.0);
-    tbb::parallel_for(tbb::blocked_range<size_t>(0, gaussians_->num_strands()), [&](const tbb::blocked_range<size_t>& r) {
-        double h[3][splat::kMaxShCount], e[3];
-        for (size_t s = r.begin(); s < r.end(); ++s) {
-            ForEachGaussianView(s, [&](size_t v, const GaussianView& view) {
-                for (auto& hc : h) std::fill(hc, hc + nl, 0.0);
-                for (size_t n : frames_of_camera_[v]) {
-                    const double* yl = LightAt(n, view.global, e);
-                    double ww = w2[n][size_t(view.local)];
-                    for (int c = 0; c < 3; ++c)
-                        for (int jl = 0; jl < nl; ++jl) h[c][jl] += ww * e[c] * e[c] * yl[jl] * yl[jl];
-                }
-                for (int c = 0; c < 3; ++c) {
-                    for (int side = 0; side < 2; ++side) {
-                        float w = side == 0 ? view.anchors.w0 : view.anchors.w1;
-                        if (w == 0) continue;
-                        double* D = &d[CoefficientOffset(config_, s, side == 0 ? view.anchors.a0 : view.anchors.a1, c)];
-                        for (int jv = 0; jv < nv; ++jv) {
-                            double a = double(w) * w * view.yv[jv] * view.yv[jv];
-                            for (int jl = 0; jl < nl; ++jl) D[jv * nl + jl] += a * h[c][jl];
+    tbb::parallel_for(
+        tbb::blocked_range<size_t>(0, gaussians_->num_strands()), [&](const tbb::blocked_range<size_t>& r) {
+            double h[3][splat::kMaxShCount], e[3];
+            for (size_t s = r.begin(); s < r.end(); ++s) {
+                ForEachGaussianView(s, [&](size_t v, const GaussianView& view) {
+                    for (auto& hc : h) std::fill(hc, hc + nl, 0.0);
+                    for (size_t n : frames_of_camera_[v]) {
+                        const double* yl = LightAt(n, view.global, e);
+                        double ww = w2[n][size_t(view.local)];
+                        for (int c = 0; c < 3; ++c)
+                            for (int jl = 0; jl < nl; ++jl) h[c][jl] += ww * e[c] * e[c] * yl[jl] * yl[jl];
+                    }
+                    for (int c = 0; c < 3; ++c) {
+                        for (int side = 0; side < 2; ++side) {
+                            float w = side == 0 ? view.anchors.w0 : view.anchors.w1;
+                            if (w == 0) continue;
+                            double* D =
+                                &d[CoefficientOffset(config_, s, side == 0 ? view.anchors.a0 : view.anchors.a1, c)];
+                            for (int jv = 0; jv < nv; ++jv) {
+                                double a = double(w) * w * view.yv[jv] * view.yv[jv];
+                                for (int jl = 0; jl < nl; ++jl) D[jv * nl + jl] += a * h[c][jl];
+                            }
                         }
                     }
-                }
-            });
-        }
-    });
+                });
+            }
+        });
     return d;
 }
 
 const double* ResidualOperator::LightAt(size_t frame, uint32_t gaussian, double e[3]) const {
-    const double* terms = &light_terms_[(size_t(light_slot_[frame]) * gaussians_->gaussians.size() + gaussian) * light_stride_];
+    const double* terms =
+        &light_terms_[(size_t(light_slot_[frame]) * gaussians_->gaussians.size() + gaussian) * light_stride_];
     const ResidualFrame& f = frames_[frame];
     for (int ch = 0; ch < 3; ++ch) e[ch] = terms[0] * f.exposure * f.light.intensity[size_t(ch)];
     return terms + 1;
@@ -247,44 +257,45 @@ std::vector<double> ResidualOperator::ApproxBlockDiagonal() const {
     const size_t b = block_size();
     std::vector<std::vector<double>> w2 = SquaredWeights();
     std::vector<double> blocks(cols_ * b, 0.0);
-    tbb::parallel_for(tbb::blocked_range<size_t>(0, gaussians_->num_strands()), [&](const tbb::blocked_range<size_t>& r) {
-        std::vector<double> H(3 * size_t(nl * nl));  // per channel: sum over frames of w^2 e^2 Y_l Y_l^T
-        double e[3];
-        for (size_t s = r.begin(); s < r.end(); ++s) {
-            ForEachGaussianView(s, [&](size_t v, const GaussianView& view) {
-                std::fill(H.begin(), H.end(), 0.0);
-                for (size_t n : frames_of_camera_[v]) {
-                    const double* yl = LightAt(n, view.global, e);
-                    double ww = w2[n][size_t(view.local)];
+    tbb::parallel_for(
+        tbb::blocked_range<size_t>(0, gaussians_->num_strands()), [&](const tbb::blocked_range<size_t>& r) {
+            std::vector<double> H(3 * size_t(nl * nl));  // per channel: sum over frames of w^2 e^2 Y_l Y_l^T
+            double e[3];
+            for (size_t s = r.begin(); s < r.end(); ++s) {
+                ForEachGaussianView(s, [&](size_t v, const GaussianView& view) {
+                    std::fill(H.begin(), H.end(), 0.0);
+                    for (size_t n : frames_of_camera_[v]) {
+                        const double* yl = LightAt(n, view.global, e);
+                        double ww = w2[n][size_t(view.local)];
+                        for (int c = 0; c < 3; ++c) {
+                            double a = ww * e[c] * e[c];
+                            if (a == 0) continue;
+                            double* Hc = &H[size_t(c * nl * nl)];
+                            for (int i = 0; i < nl; ++i)
+                                for (int j = 0; j < nl; ++j) Hc[i * nl + j] += a * yl[i] * yl[j];
+                        }
+                    }
+                    // Block += lambda^2 (Y_v Y_v^T) kron H, row (jv, jl), column (jv', jl').
                     for (int c = 0; c < 3; ++c) {
-                        double a = ww * e[c] * e[c];
-                        if (a == 0) continue;
-                        double* Hc = &H[size_t(c * nl * nl)];
-                        for (int i = 0; i < nl; ++i)
-                            for (int j = 0; j < nl; ++j) Hc[i * nl + j] += a * yl[i] * yl[j];
-                    }
-                }
-                // Block += lambda^2 (Y_v Y_v^T) kron H, row (jv, jl), column (jv', jl').
-                for (int c = 0; c < 3; ++c) {
-                    const double* Hc = &H[size_t(c * nl * nl)];
-                    for (int side = 0; side < 2; ++side) {
-                        float w = side == 0 ? view.anchors.w0 : view.anchors.w1;
-                        if (w == 0) continue;
-                        size_t q0 = CoefficientOffset(config_, s, side == 0 ? view.anchors.a0 : view.anchors.a1, c);
-                        double* B = &blocks[q0 * b];
-                        for (int jv = 0; jv < nv; ++jv)
-                            for (int kv = 0; kv < nv; ++kv) {
-                                double a = double(w) * w * view.yv[jv] * view.yv[kv];
-                                for (int jl = 0; jl < nl; ++jl) {
-                                    double* row = &B[size_t(jv * nl + jl) * b + size_t(kv * nl)];
-                                    for (int kl = 0; kl < nl; ++kl) row[kl] += a * Hc[jl * nl + kl];
+                        const double* Hc = &H[size_t(c * nl * nl)];
+                        for (int side = 0; side < 2; ++side) {
+                            float w = side == 0 ? view.anchors.w0 : view.anchors.w1;
+                            if (w == 0) continue;
+                            size_t q0 = CoefficientOffset(config_, s, side == 0 ? view.anchors.a0 : view.anchors.a1, c);
+                            double* B = &blocks[q0 * b];
+                            for (int jv = 0; jv < nv; ++jv)
+                                for (int kv = 0; kv < nv; ++kv) {
+                                    double a = double(w) * w * view.yv[jv] * view.yv[kv];
+                                    for (int jl = 0; jl < nl; ++jl) {
+                                        double* row = &B[size_t(jv * nl + jl) * b + size_t(kv * nl)];
+                                        for (int kl = 0; kl < nl; ++kl) row[kl] += a * Hc[jl * nl + kl];
+                                    }
                                 }
-                            }
+                        }
                     }
-                }
-            });
-        }
-    });
+                });
+            }
+        });
     return blocks;
 }
 

@@ -21,16 +21,16 @@ namespace groomlight::stage2 {
 /// A camera's compositing weights over the Gaussians it sees (local indices).
 struct SplatCamera {
     capture::Camera camera;
-    splat::CompositingWeights weights;     ///< gaussian[] holds local indices
-    std::vector<uint32_t> local_gaussians; ///< local -> global Gaussian id
-    std::vector<int32_t> local_of;         ///< global -> local, -1 when unseen
+    splat::CompositingWeights weights;  ///< gaussian[] holds local indices
+    std::vector<uint32_t> local_gaussians;  ///< local -> global Gaussian id
+    std::vector<int32_t> local_of;  ///< global -> local, -1 when unseen
 };
 std::vector<SplatCamera> BuildSplatCameras(const splat::StrandGaussians& gaussians,
                                            const std::vector<capture::Camera>& cameras);
 
 struct ResidualFrame {
-    size_t camera = 0;             ///< into the SplatCamera list
-    capture::PointLight light;     ///< intensity with the fitted gain applied
+    size_t camera = 0;  ///< into the SplatCamera list
+    capture::PointLight light;  ///< intensity with the fitted gain applied
     double exposure = 1;
     std::vector<uint32_t> pixels;  ///< rows: masked pixel indices (y x width + x)
     /// Per global Gaussian, the fraction of the light it sees (null: unshadowed).

@@ -15,8 +15,9 @@ StatusOr<capture::Image> RenderResidual(const ResidualModel& model, const geomet
                                         const render::HairScene* scene) {
     splat::StrandGaussians set = splat::BuildStrandGaussians(strands, radius, model.config().gaussian_options());
     if (set.num_strands() != model.num_strands())
-        return absl::InvalidArgumentError(StrCat("residual: the model has ", model.num_strands(), " carrying strands but this groom gives ",
-                                                 set.num_strands(), " (a different groom needs the strand mapping)"));
+        return absl::InvalidArgumentError(StrCat("residual: the model has ", model.num_strands(),
+                                                 " carrying strands but this groom gives ", set.num_strands(),
+                                                 " (a different groom needs the strand mapping)"));
     splat::CompositingWeights w = splat::ComputeCompositingWeights(set, camera);
     std::vector<Vec3f> colors(set.gaussians.size());
     Vec3d eye = camera.Position();
@@ -24,7 +25,8 @@ StatusOr<capture::Image> RenderResidual(const ResidualModel& model, const geomet
     std::vector<float> env_vis;
     std::vector<splat::ShCell> env_cells;
     if (scene)
-        for (const capture::PointLight& l : lighting.point_lights) light_vis.push_back(PointLightVisibility(*scene, set, l.position));
+        for (const capture::PointLight& l : lighting.point_lights)
+            light_vis.push_back(PointLightVisibility(*scene, set, l.position));
     if (lighting.environment) {
         env_cells = splat::ProjectEnvironmentCells(*lighting.environment);
         if (scene) env_vis = EnvironmentVisibility(*scene, set, *lighting.environment);
@@ -32,10 +34,11 @@ StatusOr<capture::Image> RenderResidual(const ResidualModel& model, const geomet
     tbb::parallel_for(size_t(0), set.gaussians.size(), [&](size_t i) {
         Vec3d c;
         for (size_t k = 0; k < lighting.point_lights.size(); ++k)
-            c += model.PointLightColor(set.gaussians[i], eye, lighting.point_lights[k]) * (scene ? double(light_vis[k][i]) : 1.0);
+            c += model.PointLightColor(set.gaussians[i], eye, lighting.point_lights[k]) *
+                (scene ? double(light_vis[k][i]) : 1.0);
         if (lighting.environment)
             c += model.EnvironmentColor(set.gaussians[i], eye, FibreEnvironmentSh(env_cells, set.gaussians[i].axis)) *
-                 (scene ? double(env_vis[i]) : 1.0);
+                (scene ? double(env_vis[i]) : 1.0);
         colors[i] = Vec3f(c);
     });
     return splat::Composite(w, colors);

@@ -35,7 +35,9 @@ double Dot(const Vector& a, const Vector& b) {
 
 // a += alpha b
 void Axpy(double alpha, const Vector& b, Vector& a) {
-    ForChunks(a.size(), [&](size_t i0, size_t i1, size_t) { for (size_t i = i0; i < i1; ++i) a[i] += alpha * b[i]; });
+    ForChunks(a.size(), [&](size_t i0, size_t i1, size_t) {
+        for (size_t i = i0; i < i1; ++i) a[i] += alpha * b[i];
+    });
 }
 
 // Keeps the best held-out iterate and says when to stop for lack of progress.
@@ -76,14 +78,19 @@ public:
         ForBlocks([&](size_t k) {
             double* L = &L_[k * b_ * b_];
             for (size_t i = 0; i < b_; ++i) {
-                for (size_t j = 0; j < b_; ++j) L[i * b_ + j] = blocks ? p.blocks[k * b_ * b_ + i * b_ + j] : (p.diagonal.empty() ? 0.0 : p.diagonal[k]);
+                for (size_t j = 0; j < b_; ++j)
+                    L[i * b_ + j] =
+                        blocks ? p.blocks[k * b_ * b_ + i * b_ + j] : (p.diagonal.empty() ? 0.0 : p.diagonal[k]);
                 if (!p.ridge.empty()) L[i * b_ + i] += p.ridge[k * b_ + i];
             }
             Factor(L);
         });
     }
     void Apply(const Vector& y, Vector& x) const {  // x = L^-T y
-        if (identity_) { x = y; return; }
+        if (identity_) {
+            x = y;
+            return;
+        }
         x.resize(n_);
         ForBlocks([&](size_t k) {
             const double* L = &L_[k * b_ * b_];
@@ -111,7 +118,9 @@ private:
     template <typename Body>
     void ForBlocks(Body&& body) const {
         tbb::parallel_for(tbb::blocked_range<size_t>(0, n_ / b_, std::max<size_t>(1, kChunk / b_)),
-                          [&](const tbb::blocked_range<size_t>& r) { for (size_t k = r.begin(); k < r.end(); ++k) body(k); });
+                          [&](const tbb::blocked_range<size_t>& r) {
+                              for (size_t k = r.begin(); k < r.end(); ++k) body(k);
+                          });
     }
 
     // In-place lower Cholesky factor; a pivot at or below 1e-12 of the block's largest diagonal
@@ -152,7 +161,10 @@ SolveResult SolveCgls(const LeastSquaresProblem& p, const SolveControl& control)
     Vector y(n, 0.0), x(n, 0.0), r1 = *p.b, r2(has_ridge ? n : 0, 0.0), s(n), t(n), q1, q2(has_ridge ? n : 0);
     auto normal_residual = [&](Vector& out) {  // P^T (A^T r1 + sqrt(ridge) r2)
         p.adjoint(r1, out);
-        if (has_ridge) ForChunks(n, [&](size_t i0, size_t i1, size_t) { for (size_t i = i0; i < i1; ++i) out[i] += sqrt_ridge[i] * r2[i]; });
+        if (has_ridge)
+            ForChunks(n, [&](size_t i0, size_t i1, size_t) {
+                for (size_t i = i0; i < i1; ++i) out[i] += sqrt_ridge[i] * r2[i];
+            });
         P.ApplyTranspose(out);
     };
     normal_residual(s);
@@ -161,12 +173,17 @@ SolveResult SolveCgls(const LeastSquaresProblem& p, const SolveControl& control)
     EarlyStop stop{control, result};
     stop.Record(0, Dot(r1, r1) / double(std::max<size_t>(1, p.rows)), x);
     for (int it = 1; it <= control.max_iterations && gamma > 0; ++it) {
-        if (control.cancel && control.cancel->load()) { result.cancelled = true; break; }
+        if (control.cancel && control.cancel->load()) {
+            result.cancelled = true;
+            break;
+        }
         P.Apply(dir, t);
         p.apply(t, q1);
         double qq = Dot(q1, q1);
         if (has_ridge) {
-            ForChunks(n, [&](size_t i0, size_t i1, size_t) { for (size_t i = i0; i < i1; ++i) q2[i] = sqrt_ridge[i] * t[i]; });
+            ForChunks(n, [&](size_t i0, size_t i1, size_t) {
+                for (size_t i = i0; i < i1; ++i) q2[i] = sqrt_ridge[i] * t[i];
+            });
             qq += Dot(q2, q2);
         }
         if (!(qq > 0)) break;
@@ -178,7 +195,9 @@ SolveResult SolveCgls(const LeastSquaresProblem& p, const SolveControl& control)
         double gamma_new = Dot(s, s);
         double beta = gamma_new / gamma;
         gamma = gamma_new;
-        ForChunks(n, [&](size_t i0, size_t i1, size_t) { for (size_t i = i0; i < i1; ++i) dir[i] = s[i] + beta * dir[i]; });
+        ForChunks(n, [&](size_t i0, size_t i1, size_t) {
+            for (size_t i = i0; i < i1; ++i) dir[i] = s[i] + beta * dir[i];
+        });
         P.Apply(y, x);
         if (stop.Record(it, Dot(r1, r1) / double(std::max<size_t>(1, p.rows)), x)) break;
         if (gamma <= control.tolerance * control.tolerance * gamma0) break;
@@ -199,7 +218,10 @@ SolveResult SolveAdam(const LeastSquaresProblem& p, const SolveControl& control,
     };
     stop.Record(0, train_loss(), x);
     for (int it = 1; it <= control.max_iterations; ++it) {
-        if (control.cancel && control.cancel->load()) { result.cancelled = true; break; }
+        if (control.cancel && control.cancel->load()) {
+            result.cancelled = true;
+            break;
+        }
         // res holds A x - b from the loss evaluation of the current x.
         p.adjoint(res, grad);
         if (lr <= 0) {
@@ -209,7 +231,10 @@ SolveResult SolveAdam(const LeastSquaresProblem& p, const SolveControl& control,
             size_t count = 0;
             for (size_t i = 0; i < n; ++i) {
                 double d = (p.diagonal.empty() ? 1.0 : p.diagonal[i]) + (p.ridge.empty() ? 0.0 : p.ridge[i]);
-                if (d > 0 && grad[i] != 0) { sum += (grad[i] / d) * (grad[i] / d); ++count; }
+                if (d > 0 && grad[i] != 0) {
+                    sum += (grad[i] / d) * (grad[i] / d);
+                    ++count;
+                }
             }
             lr = count ? 0.1 * std::sqrt(sum / double(count)) : 1e-3;
         }

@@ -18,11 +18,11 @@ namespace groomlight::stage2 {
 using Vector = std::vector<double>;
 
 struct LeastSquaresProblem {
-    std::function<void(const Vector& x, Vector& y)> apply;    ///< y = A x
+    std::function<void(const Vector& x, Vector& y)> apply;  ///< y = A x
     std::function<void(const Vector& y, Vector& x)> adjoint;  ///< x = A^T y
     size_t rows = 0, cols = 0;
     const Vector* b = nullptr;
-    Vector ridge;     ///< per column, >= 0 (empty: none)
+    Vector ridge;  ///< per column, >= 0 (empty: none)
     Vector diagonal;  ///< approximate diag(A^T A) for the preconditioner (empty: none)
     /// Approximate diagonal blocks of A^T A, each over `block` consecutive columns (row-major),
     /// for CGLS's preconditioner instead of `diagonal` (empty: `diagonal` alone).
@@ -35,7 +35,7 @@ struct SolveControl {
     double tolerance = 1e-3;  ///< stop when ||gradient|| falls to this fraction of its start
     /// Held-out loss of an iterate (lower is better); the best iterate is returned. Null: none.
     std::function<double(const Vector& x)> validate;
-    int patience = 6;          ///< iterations without a held-out gain before stopping
+    int patience = 6;  ///< iterations without a held-out gain before stopping
     std::function<void(int iteration, double train_loss, double heldout_loss)> progress;
     const std::atomic<bool>* cancel = nullptr;
 };
@@ -46,7 +46,7 @@ struct SolveStep {
 };
 
 struct SolveResult {
-    Vector x;                   ///< the best held-out iterate (the last when no validation)
+    Vector x;  ///< the best held-out iterate (the last when no validation)
     int iterations = 0, best_iteration = 0;
     double heldout_loss = 0;
     bool cancelled = false;
@@ -56,8 +56,8 @@ struct SolveResult {
 SolveResult SolveCgls(const LeastSquaresProblem& problem, const SolveControl& control);
 
 struct AdamOptions {
-    double learning_rate = 0;        ///< 0: scaled from the preconditioner
-    double final_fraction = 0.01;    ///< exponential decay to this fraction at the last iteration
+    double learning_rate = 0;  ///< 0: scaled from the preconditioner
+    double final_fraction = 0.01;  ///< exponential decay to this fraction at the last iteration
     double beta1 = 0.9, beta2 = 0.999, epsilon = 1e-15;
 };
 SolveResult SolveAdam(const LeastSquaresProblem& problem, const SolveControl& control, const AdamOptions& options);

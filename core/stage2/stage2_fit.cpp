@@ -34,8 +34,8 @@ namespace fs = std::filesystem;
 struct FrameSet {
     std::vector<size_t> capture_frames, lights;
     std::vector<ResidualFrame> frames;
-    Vector b;           ///< target: observed - exposure x stage 1 (or observed for whole_image)
-    Vector stage1;      ///< exposure x stage-1 render at the rows (zero for whole_image)
+    Vector b;  ///< target: observed - exposure x stage 1 (or observed for whole_image)
+    Vector stage1;  ///< exposure x stage-1 render at the rows (zero for whole_image)
 };
 
 // Gaussians and per-camera weights for one strand fraction (shared by the candidates using it).
@@ -82,7 +82,7 @@ double GeometricMeanMse(const std::vector<double>& mse) {
 
 bool SameModel(const ResidualConfig& a, const ResidualConfig& b) {
     return a.view_degree == b.view_degree && a.light_degree == b.light_degree && a.anchors == b.anchors &&
-           a.strand_fraction == b.strand_fraction;
+        a.strand_fraction == b.strand_fraction;
 }
 
 bool SameCandidate(const Candidate& c, const ResidualConfig& config, double ridge) {
@@ -90,11 +90,17 @@ bool SameCandidate(const Candidate& c, const ResidualConfig& config, double ridg
 }
 
 json CandidateJson(const Candidate& c) {
-    return {{"view_degree", c.config.view_degree}, {"light_degree", c.config.light_degree}, {"anchors", c.config.anchors},
-            {"strand_fraction", c.config.strand_fraction}, {"ridge", c.ridge}, {"coefficients", c.coefficients},
-            {"validation_psnr_db", c.validation_psnr_db}, {"validation_gain_db", c.validation_gain_db},
+    return {{"view_degree", c.config.view_degree},
+            {"light_degree", c.config.light_degree},
+            {"anchors", c.config.anchors},
+            {"strand_fraction", c.config.strand_fraction},
+            {"ridge", c.ridge},
+            {"coefficients", c.coefficients},
+            {"validation_psnr_db", c.validation_psnr_db},
+            {"validation_gain_db", c.validation_gain_db},
             {"iterations", c.iterations},
-            {"best_iteration", c.best_iteration}, {"seconds", c.seconds}};
+            {"best_iteration", c.best_iteration},
+            {"seconds", c.seconds}};
 }
 
 Status WriteCheckpoint(const fs::path& path, const std::vector<Candidate>& done) {
@@ -127,9 +133,7 @@ StatusOr<std::vector<Candidate>> ReadCheckpoint(const fs::path& path, const Resi
             c.seconds = e.at("seconds");
             out.push_back(c);
         }
-    } catch (const json::exception& e) {
-        return absl::InvalidArgumentError(StrCat(path.string(), ": ", e.what()));
-    }
+    } catch (const json::exception& e) { return absl::InvalidArgumentError(StrCat(path.string(), ": ", e.what())); }
     return out;
 }
 
@@ -138,12 +142,16 @@ StatusOr<std::vector<Candidate>> ReadCheckpoint(const fs::path& path, const Resi
 namespace {
 
 Status CheckOptions(const Stage2Options& o) {
-    for (int d : o.view_degrees) if (d < 0 || d > 3) return absl::InvalidArgumentError("stage2: view degrees must be in 0..3");
-    for (int d : o.light_degrees) if (d < 0 || d > 3) return absl::InvalidArgumentError("stage2: light degrees must be in 0..3");
-    for (int k : o.anchor_counts) if (k < 1 || k > 64) return absl::InvalidArgumentError("stage2: anchor counts must be in 1..64");
+    for (int d : o.view_degrees)
+        if (d < 0 || d > 3) return absl::InvalidArgumentError("stage2: view degrees must be in 0..3");
+    for (int d : o.light_degrees)
+        if (d < 0 || d > 3) return absl::InvalidArgumentError("stage2: light degrees must be in 0..3");
+    for (int k : o.anchor_counts)
+        if (k < 1 || k > 64) return absl::InvalidArgumentError("stage2: anchor counts must be in 1..64");
     for (double f : o.strand_fractions)
         if (!(f > 0 && f <= 1)) return absl::InvalidArgumentError("stage2: strand fractions must be in (0, 1]");
-    if (o.select && (o.view_degrees.empty() || o.light_degrees.empty() || o.anchor_counts.empty() || o.strand_fractions.empty()))
+    if (o.select &&
+        (o.view_degrees.empty() || o.light_degrees.empty() || o.anchor_counts.empty() || o.strand_fractions.empty()))
         return absl::InvalidArgumentError("stage2: model selection needs at least one value of every knob");
     return Status();
 }
@@ -156,8 +164,8 @@ class Stage2Fit {
 public:
     Stage2Fit(const capture::Capture& capture, const stage1::Stage1Params& stage1, const Stage2Options& o,
               const Stage2Control& control)
-        : capture_(capture), stage1_(stage1), o_(o), control_(control), split_(capture), start_(std::chrono::steady_clock::now()),
-          log_(GetLogger("core.stage2")) {}
+        : capture_(capture), stage1_(stage1), o_(o), control_(control), split_(capture),
+          start_(std::chrono::steady_clock::now()), log_(GetLogger("core.stage2")) {}
 
     StatusOr<Stage2Result> Run() {
         GROOMLIGHT_RETURN_IF_ERROR(CheckOptions(o_));
@@ -172,9 +180,7 @@ public:
         GROOMLIGHT_RETURN_IF_ERROR(BuildRows(data, targets));
         GROOMLIGHT_RETURN_IF_ERROR(ResumeCandidates());
         ResidualConfig chosen = o_.model;
-        if (o_.select) {
-            GROOMLIGHT_ASSIGN_OR_RETURN(chosen, Select());
-        }
+        if (o_.select) { GROOMLIGHT_ASSIGN_OR_RETURN(chosen, Select()); }
         GROOMLIGHT_RETURN_IF_ERROR(FinishModel(chosen));
         ScoreHeldOut(chosen);
         result_.seconds = Elapsed();
@@ -241,7 +247,8 @@ private:
     // so its noise is common to them: held-back frames get their own pass, or the solve's fit
     // of that noise would look like a gain on them.
     StatusOr<std::vector<capture::Image>> RenderStage1Targets() {
-        GROOMLIGHT_ASSIGN_OR_RETURN(geometry::ScalpMap map, geometry::ScalpMap::Build(scene_.strands, scene_.head_or_null()));
+        GROOMLIGHT_ASSIGN_OR_RETURN(geometry::ScalpMap map,
+                                    geometry::ScalpMap::Build(scene_.strands, scene_.head_or_null()));
         const render::HairMaterial material = stage1_.ToMaterial(map.MapPoints(scene_.strands));
         std::vector<capture::Image> images(capture_.frames.size());
         std::vector<std::vector<size_t>> groups;  // frame indices sharing a camera and role
@@ -249,7 +256,8 @@ private:
             for (int r : {kSolve, kValidate, kTest}) {
                 std::vector<size_t> g;
                 for (size_t i = 0; i < capture_.frames.size(); ++i)
-                    if (role_[i] == r && capture_.frames[i].camera == c && !(o_.whole_image && r != kTest)) g.push_back(i);
+                    if (role_[i] == r && capture_.frames[i].camera == c && !(o_.whole_image && r != kTest))
+                        g.push_back(i);
                 if (!g.empty()) groups.push_back(g);
             }
         }
@@ -265,7 +273,8 @@ private:
             rs.max_bounces = o_.bounces;
             rs.rr_depth = o_.rr_depth;
             rs.seed = HashCombine(o_.seed, HashCombine(f0.camera, test ? 2 : role_[g[0]] == kValidate ? 3 : 1));
-            GROOMLIGHT_ASSIGN_OR_RETURN(auto rendered, render::RenderOlat(*scene_.scene, material, capture_.cameras[f0.camera], lights, rs));
+            GROOMLIGHT_ASSIGN_OR_RETURN(
+                auto rendered, render::RenderOlat(*scene_.scene, material, capture_.cameras[f0.camera], lights, rs));
             for (size_t k = 0; k < g.size(); ++k) images[g[k]] = std::move(rendered[k]);
             Report("targets", ++done, int(groups.size()), 0, 0);
         }
@@ -293,7 +302,9 @@ private:
                     for (int c = 0; c < 3; ++c) {
                         double pbr = s1 ? f.exposure * double(s1->at(x, y, c)) : 0.0;
                         double t = double(obs.at(x, y, c)) - pbr;
-                        if (!std::isfinite(t)) return absl::InvalidArgumentError(StrCat("/frames/", i, "/image: non-finite pixel at ", x, ",", y));
+                        if (!std::isfinite(t))
+                            return absl::InvalidArgumentError(
+                                StrCat("/frames/", i, "/image: non-finite pixel at ", x, ",", y));
                         s.b.push_back(t);
                         s.stage1.push_back(pbr);
                     }
@@ -346,7 +357,11 @@ private:
         }
         double mean = 0;
         size_t seen = 0;
-        for (double d : p.diagonal) if (d > 0) { mean += d; ++seen; }
+        for (double d : p.diagonal)
+            if (d > 0) {
+                mean += d;
+                ++seen;
+            }
         mean = seen ? mean / double(seen) : 1.0;
         p.ridge.resize(p.cols);
         const int nv = config.nv(), nl = config.nl();
@@ -380,13 +395,15 @@ private:
         SolveResult r = o_.solver == Solver::kCgls ? SolveCgls(p, sc) : SolveAdam(p, sc, AdamOptions{});
         if (r.cancelled) return absl::CancelledError("stage 2 cancelled");
         for (double v : r.x)
-            if (!std::isfinite(v)) return absl::InternalError(StrCat("stage 2: non-finite coefficients in ", config.ToString()));
+            if (!std::isfinite(v))
+                return absl::InternalError(StrCat("stage 2: non-finite coefficients in ", config.ToString()));
         result_.passes += r.iterations;
         cand.config = config;
         cand.ridge = ridge;
         cand.coefficients = p.cols;
         cand.validation_psnr_db = PsnrOfMse(r.heldout_loss);
-        cand.validation_gain_db = r.history.empty() ? 0.0 : cand.validation_psnr_db - PsnrOfMse(r.history.front().heldout_loss);
+        cand.validation_gain_db =
+            r.history.empty() ? 0.0 : cand.validation_psnr_db - PsnrOfMse(r.history.front().heldout_loss);
         cand.iterations = r.iterations;
         cand.best_iteration = r.best_iteration;
         cand.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
@@ -407,20 +424,22 @@ private:
     // At the current ridge and within the tolerance of the best candidate at it.
     bool WithinOfBest(const Candidate& c) const {
         double best = -1e30;
-        for (const Candidate& d : done_) if (d.ridge == ridge_) best = std::max(best, d.validation_psnr_db);
+        for (const Candidate& d : done_)
+            if (d.ridge == ridge_) best = std::max(best, d.validation_psnr_db);
         return c.ridge == ridge_ && c.validation_psnr_db >= best - o_.tolerance_db;
     }
 
     // A candidate at the current ridge: found among those done, or solved (and checkpointed).
     StatusOr<const Candidate*> Evaluate(const ResidualConfig& config) {
-        for (const Candidate& c : done_) if (SameCandidate(c, config, ridge_)) return &c;
+        for (const Candidate& c : done_)
+            if (SameCandidate(c, config, ridge_)) return &c;
         Candidate cand;
         Solved solved;
         GROOMLIGHT_RETURN_IF_ERROR(Solve(config, ridge_, cand, &solved, false));
         kept_[done_.size()] = std::move(solved);
         ++evaluated_;
-        log_->info("stage 2: {} ridge {} -> {:.2f} dB held-back, {} coefficients, {} iterations", config.ToString(), ridge_,
-                   cand.validation_psnr_db, cand.coefficients, cand.iterations);
+        log_->info("stage 2: {} ridge {} -> {:.2f} dB held-back, {} coefficients, {} iterations", config.ToString(),
+                   ridge_, cand.validation_psnr_db, cand.coefficients, cand.iterations);
         done_.push_back(cand);
         // A candidate out of the tolerance of the best at its ridge is never picked.
         for (auto it = kept_.begin(); it != kept_.end();)
@@ -443,7 +462,10 @@ private:
             ResidualConfig c = current;
             c.*knob = v;
             for (const Candidate& d : done_)
-                if (SameCandidate(d, c, ridge_) && WithinOfBest(d)) { current = c; return Status(); }
+                if (SameCandidate(d, c, ridge_) && WithinOfBest(d)) {
+                    current = c;
+                    return Status();
+                }
         }
         return Status();
     }
@@ -453,7 +475,8 @@ private:
     // every later candidate, and only candidates at it are picked.
     Status ChooseRidge(const ResidualConfig& current) {
         std::vector<std::pair<double, double>> scores;  // (ridge, held-back PSNR)
-        for (const Candidate& d : done_) if (SameCandidate(d, current, ridge_)) scores.push_back({ridge_, d.validation_psnr_db});
+        for (const Candidate& d : done_)
+            if (SameCandidate(d, current, ridge_)) scores.push_back({ridge_, d.validation_psnr_db});
         const double descent_ridge = ridge_;
         for (double r : o_.ridges) {
             if (Cancelled()) return absl::CancelledError("stage 2 cancelled");
@@ -465,7 +488,8 @@ private:
         double best_db = -1e30;
         for (const auto& [r, db] : scores) best_db = std::max(best_db, db);
         ridge_ = -1;
-        for (const auto& [r, db] : scores) if (db >= best_db - o_.tolerance_db) ridge_ = std::max(ridge_, r);
+        for (const auto& [r, db] : scores)
+            if (db >= best_db - o_.tolerance_db) ridge_ = std::max(ridge_, r);
         for (auto it = kept_.begin(); it != kept_.end();)  // solves at the ridges not kept
             it = WithinOfBest(done_[it->first]) ? std::next(it) : kept_.erase(it);
         return Status();
@@ -476,7 +500,8 @@ private:
     // gained 0.05 dB and 0.5 -> 1.0 lost 0.01 dB, at twice the time each).
     Status GrowStrands(const ResidualConfig& current, const std::vector<double>& larger) {
         double previous_db = -1e30;
-        for (const Candidate& d : done_) if (SameCandidate(d, current, ridge_)) previous_db = d.validation_psnr_db;
+        for (const Candidate& d : done_)
+            if (SameCandidate(d, current, ridge_)) previous_db = d.validation_psnr_db;
         for (double f : larger) {
             if (Cancelled()) return absl::CancelledError("stage 2 cancelled");
             ResidualConfig c = current;
@@ -501,10 +526,11 @@ private:
         top.anchors = *std::max_element(o_.anchor_counts.begin(), o_.anchor_counts.end());
         top.strand_fraction = *std::min_element(o_.strand_fractions.begin(), o_.strand_fractions.end());
         std::vector<double> larger;
-        for (double f : o_.strand_fractions) if (f != top.strand_fraction) larger.push_back(f);
+        for (double f : o_.strand_fractions)
+            if (f != top.strand_fraction) larger.push_back(f);
         std::sort(larger.begin(), larger.end());
         planned_ = int(o_.view_degrees.size() + o_.light_degrees.size() + o_.anchor_counts.size()) - 2 +
-                   int(o_.ridges.size()) - 1 + int(larger.size());  // at most
+            int(o_.ridges.size()) - 1 + int(larger.size());  // at most
         GROOMLIGHT_RETURN_IF_ERROR(Evaluate(top).status());
         ResidualConfig current = top;
         GROOMLIGHT_RETURN_IF_ERROR(Descend(o_.view_degrees, &ResidualConfig::view_degree, current));
@@ -525,7 +551,8 @@ private:
         Candidate final_cand;
         Solved final_solve;
         size_t chosen_index = done_.size();
-        for (size_t i = 0; i < done_.size(); ++i) if (SameCandidate(done_[i], chosen, ridge_)) chosen_index = i;
+        for (size_t i = 0; i < done_.size(); ++i)
+            if (SameCandidate(done_[i], chosen, ridge_)) chosen_index = i;
         if (kept_.count(chosen_index)) {
             final_cand = done_[chosen_index];
             final_solve = std::move(kept_[chosen_index]);
@@ -537,7 +564,8 @@ private:
         result_.final_history = std::move(final_solve.history);
         if (!o_.select) done_.push_back(final_cand);
         result_.candidates = done_;
-        for (size_t i = 0; i < done_.size(); ++i) if (SameCandidate(done_[i], chosen, ridge_)) result_.chosen = i;
+        for (size_t i = 0; i < done_.size(); ++i)
+            if (SameCandidate(done_[i], chosen, ridge_)) result_.chosen = i;
         result_.ridge = ridge_;
         result_.model = ResidualModel(chosen, SetupFor(chosen.strand_fraction).gaussians.num_strands());
         result_.dropped = final_cand.validation_gain_db < o_.min_gain_db;
@@ -609,15 +637,25 @@ StatusOr<Stage2Result> FitStage2(const capture::Capture& capture, const stage1::
 HeldOutMeans MeanHeldOut(const Stage2Result& result, bool novel_light) {
     HeldOutMeans m;
     for (const HeldOutFrame& h : result.heldout)
-        if (h.novel_light == novel_light) { m.psnr_stage1_db += h.psnr_stage1_db; m.psnr_db += h.psnr_db; ++m.frames; }
-    if (m.frames) { m.psnr_stage1_db /= m.frames; m.psnr_db /= m.frames; }
+        if (h.novel_light == novel_light) {
+            m.psnr_stage1_db += h.psnr_stage1_db;
+            m.psnr_db += h.psnr_db;
+            ++m.frames;
+        }
+    if (m.frames) {
+        m.psnr_stage1_db /= m.frames;
+        m.psnr_db /= m.frames;
+    }
     return m;
 }
 
 std::string ResidualSectionJson(const Stage2Result& r) {
     const ResidualConfig& c = r.model.config();
-    json metrics = {{"heldout_psnr_stage1_db", r.heldout_psnr_stage1_db}, {"heldout_psnr_db", r.heldout_psnr_db},
-                    {"heldout_frames", r.heldout_frames}, {"passes", r.passes}, {"seconds", r.seconds}};
+    json metrics = {{"heldout_psnr_stage1_db", r.heldout_psnr_stage1_db},
+                    {"heldout_psnr_db", r.heldout_psnr_db},
+                    {"heldout_frames", r.heldout_frames},
+                    {"passes", r.passes},
+                    {"seconds", r.seconds}};
     // Held-out means split by what is new in the frame: the light (seen views) or the view.
     for (bool novel_light : {true, false}) {
         HeldOutMeans m = MeanHeldOut(r, novel_light);
@@ -628,20 +666,32 @@ std::string ResidualSectionJson(const Stage2Result& r) {
     }
     json frames = json::array();  // per held-out frame, to see where the residual gains or loses
     for (const HeldOutFrame& h : r.heldout)
-        frames.push_back({{"frame", h.frame}, {"novel_light", h.novel_light}, {"psnr_stage1_db", h.psnr_stage1_db}, {"psnr_db", h.psnr_db}});
+        frames.push_back({{"frame", h.frame},
+                          {"novel_light", h.novel_light},
+                          {"psnr_stage1_db", h.psnr_stage1_db},
+                          {"psnr_db", h.psnr_db}});
     metrics["frames"] = frames;
     json selection = json::array();
     for (const Candidate& cand : r.candidates) selection.push_back(CandidateJson(cand));
     if (r.dropped) {
         // The record of the search stays; no model, so readers render stage 1 alone.
-        return json{{"reason", StrCat("the chosen model (", c.ToString(), ") gained under the minimum over no residual on the held-back frames")},
-                    {"metrics", metrics}, {"selection", selection}}
+        return json{{"reason",
+                     StrCat("the chosen model (", c.ToString(),
+                            ") gained under the minimum over no residual on the held-back frames")},
+                    {"metrics", metrics},
+                    {"selection", selection}}
             .dump();
     }
     return json{{"kind", "dual-level spherical harmonics on Gaussians along strands"},
-                {"view_degree", c.view_degree}, {"light_degree", c.light_degree}, {"anchors", c.anchors},
-                {"strand_fraction", c.strand_fraction}, {"segments", c.segments}, {"seed", c.seed},
-                {"ridge", r.ridge}, {"carrying_strands", r.model.num_strands()}, {"coefficients", r.model.coeffs().size()},
+                {"view_degree", c.view_degree},
+                {"light_degree", c.light_degree},
+                {"anchors", c.anchors},
+                {"strand_fraction", c.strand_fraction},
+                {"segments", c.segments},
+                {"seed", c.seed},
+                {"ridge", r.ridge},
+                {"carrying_strands", r.model.num_strands()},
+                {"coefficients", r.model.coeffs().size()},
                 {"paper_coefficients", r.paper_coefficients},
                 {"metrics", metrics},
                 {"selection", selection}}

@@ -27,7 +27,7 @@ struct Stage2Options {
     bool select = true;
     std::vector<int> view_degrees{0, 1, 2, 3}, light_degrees{0, 1, 2, 3}, anchor_counts{1, 2, 4, 8};
     std::vector<double> strand_fractions{0.25, 0.5, 1.0};
-    double tolerance_db = 0.1;   ///< selection: smallest model within this of the best
+    double tolerance_db = 0.1;  ///< selection: smallest model within this of the best
     /// A chosen model that gains less than this over no residual on the held-back frames is
     /// dropped: the bundle then renders stage 1 alone.
     double min_gain_db = 0.05;
@@ -54,7 +54,7 @@ struct Stage2Options {
     /// Stage-1 renders of the training frames: the captured ones have 32 spp and sensor noise.
     /// On `demo` 64 spp cost 47 s more and gained 0.013 dB held-out.
     int target_spp = 32;
-    int eval_spp = 128;          ///< stage-1 renders of the held-out frames
+    int eval_spp = 128;  ///< stage-1 renders of the held-out frames
     int bounces = 4, rr_depth = 3;
     /// Irradiance at a Gaussian includes its visibility of the light (shadow rays).
     bool shadowed = true;
@@ -87,26 +87,26 @@ struct Candidate {
 };
 
 struct HeldOutFrame {
-    size_t frame = 0;           ///< index into the capture's frames
-    bool novel_light = false;   ///< its light is one of the capture's test lights
+    size_t frame = 0;  ///< index into the capture's frames
+    bool novel_light = false;  ///< its light is one of the capture's test lights
     double psnr_stage1_db = 0, psnr_db = 0;
 };
 
 struct Stage2Result {
     ResidualModel model;
     std::vector<Candidate> candidates;  ///< in evaluation order
-    size_t chosen = 0;                  ///< index into candidates
-    bool dropped = false;               ///< the chosen model gained under min_gain_db: coefficients zero
-    double ridge = 0;                   ///< the chosen model's ridge
+    size_t chosen = 0;  ///< index into candidates
+    bool dropped = false;  ///< the chosen model gained under min_gain_db: coefficients zero
+    double ridge = 0;  ///< the chosen model's ridge
     size_t paper_coefficients = 0;
     double heldout_psnr_stage1_db = 0;  ///< held-out frames, stage 1 alone
-    double heldout_psnr_db = 0;         ///< held-out frames, stage 1 + residual (or the baseline alone)
+    double heldout_psnr_db = 0;  ///< held-out frames, stage 1 + residual (or the baseline alone)
     size_t heldout_frames = 0;
     std::vector<HeldOutFrame> heldout;  ///< per held-out frame
-    int passes = 0;                     ///< A + A^T over the training frames, all solves
+    int passes = 0;  ///< A + A^T over the training frames, all solves
     std::vector<SolveStep> final_history;  ///< the chosen model's solve, per iteration
     double seconds = 0, target_seconds = 0;
-    bool whole_image = false;           ///< fitted as the GaussianHair-like baseline (Stage2Options::whole_image)
+    bool whole_image = false;  ///< fitted as the GaussianHair-like baseline (Stage2Options::whole_image)
 };
 
 /// Mean held-out PSNR (stage 1 alone and with the residual) over the frames whose light is one

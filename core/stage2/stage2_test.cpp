@@ -47,14 +47,16 @@ struct Rig {
         for (int i = 0; i < 3; ++i) {
             double a = 0.8 * i;
             cams.push_back(capture::Camera::LookAt("c" + std::to_string(i), 40, 40,
-                                                   centre + Vec3d(0.6 * std::sin(a), 0.1, 0.6 * std::cos(a)), centre, {0, 1, 0}, 35));
+                                                   centre + Vec3d(0.6 * std::sin(a), 0.1, 0.6 * std::cos(a)), centre,
+                                                   {0, 1, 0}, 35));
         }
         cameras = BuildSplatCameras(gaussians, cams);
         for (size_t v = 0; v < cameras.size(); ++v) {
             for (int l = 0; l < 4; ++l) {
                 ResidualFrame f;
                 f.camera = v;
-                f.light = {"l", centre + Vec3d(std::cos(1.7 * l), 0.5, std::sin(1.7 * l)) * 1.5, Vec3d(9, 8, 7) * (1 + 0.1 * l)};
+                f.light = {"l", centre + Vec3d(std::cos(1.7 * l), 0.5, std::sin(1.7 * l)) * 1.5,
+                           Vec3d(9, 8, 7) * (1 + 0.1 * l)};
                 f.exposure = 0.8 + 0.1 * double(v);
                 const auto& w = cameras[v].weights;
                 for (uint32_t p = 0; p + 1 < w.pixel_begin.size(); ++p)
@@ -86,7 +88,10 @@ TEST(ResidualOperator, AdjointMatchesForward) {
     A.Apply(x, Ax);
     A.ApplyAdjoint(y, Aty);
     double lhs = 0, rhs = 0, scale = 0;
-    for (size_t i = 0; i < y.size(); ++i) { lhs += Ax[i] * y[i]; scale += std::abs(Ax[i] * y[i]); }
+    for (size_t i = 0; i < y.size(); ++i) {
+        lhs += Ax[i] * y[i];
+        scale += std::abs(Ax[i] * y[i]);
+    }
     for (size_t i = 0; i < x.size(); ++i) rhs += x[i] * Aty[i];
     EXPECT_NEAR(lhs, rhs, 1e-6 * scale);  // float colours in A: relative to the sum of magnitudes
     EXPECT_GT(scale, 0);
@@ -95,9 +100,7 @@ TEST(ResidualOperator, AdjointMatchesForward) {
     size_t seen = 0;
     for (size_t q = 0; q < d.size(); ++q) {
         EXPECT_GE(d[q], 0);
-        if (d[q] == 0) {
-            EXPECT_EQ(Aty[q], 0) << q;
-        }
+        if (d[q] == 0) { EXPECT_EQ(Aty[q], 0) << q; }
         seen += d[q] > 0;
     }
     EXPECT_GT(seen, d.size() / 4);
@@ -168,7 +171,8 @@ TEST(ResidualModel, EnvironmentContractionEqualsADirectionalLight) {
     splat::EvalSh(3, w, y);
     for (int k = 0; k < 16; ++k) cells[0].e[size_t(k)] = Vec3d(2, 3, 4) * y[k];
     Vec3d eye(0.5, 0.1, 1.2);
-    Vec3d a = model.PointLightColor(g, eye, light), b = model.EnvironmentColor(g, eye, FibreEnvironmentSh(cells, g.axis));
+    Vec3d a = model.PointLightColor(g, eye, light),
+          b = model.EnvironmentColor(g, eye, FibreEnvironmentSh(cells, g.axis));
     for (size_t ch = 0; ch < 3; ++ch) EXPECT_NEAR(a[ch], b[ch], 1e-6 * (1 + std::abs(a[ch])));
     EXPECT_GT(std::abs(a.x), 0);
 }
@@ -183,7 +187,8 @@ TEST(ResidualModel, FibreEnvironmentProjectionMatchesDirectIntegration) {
     for (int v = 0; v < 32; ++v)
         for (int u = 0; u < 64; ++u)
             for (int ch = 0; ch < 3; ++ch)
-                img.pixels[size_t((v * 64 + u) * 3 + ch)] = float(1 + std::sin(0.2 * u + ch) * std::cos(0.3 * v)) + (u == 40 && v == 10 ? 50.f : 0.f);
+                img.pixels[size_t((v * 64 + u) * 3 + ch)] =
+                    float(1 + std::sin(0.2 * u + ch) * std::cos(0.3 * v)) + (u == 40 && v == 10 ? 50.f : 0.f);
     auto env = render::Environment::FromImage(img, 30);
     ASSERT_TRUE(env.ok()) << env.status();
     Vec3f axis(Normalize(Vec3d(0.3, 0.9, 0.2)));
@@ -203,7 +208,8 @@ TEST(ResidualModel, FibreEnvironmentProjectionMatchesDirectIntegration) {
     }
     double scale = std::abs(fine[0].x);
     for (int k = 0; k < 16; ++k)
-        for (size_t ch = 0; ch < 3; ++ch) EXPECT_NEAR(coarse[size_t(k)][ch], fine[size_t(k)][ch], 0.01 * scale) << "k " << k;
+        for (size_t ch = 0; ch < 3; ++ch)
+            EXPECT_NEAR(coarse[size_t(k)][ch], fine[size_t(k)][ch], 0.01 * scale) << "k " << k;
 }
 
 TEST(ResidualModel, AnchorsInterpolateLinearly) {
@@ -245,7 +251,6 @@ TEST(ResidualModel, FileRoundTrip) {
     EXPECT_NE(std::string(bad.status().message()).find("coefficients"), std::string::npos) << bad.status();
 }
 
-
 // Dense least squares with a ridge: (A^T A + R) x = A^T b by Gaussian elimination.
 Vector NormalEquations(const std::vector<Vector>& A, const Vector& b, const Vector& ridge) {
     size_t n = ridge.size();
@@ -258,7 +263,8 @@ Vector NormalEquations(const std::vector<Vector>& A, const Vector& b, const Vect
     }
     for (size_t k = 0; k < n; ++k) {
         size_t piv = k;
-        for (size_t i = k + 1; i < n; ++i) if (std::abs(M[i][k]) > std::abs(M[piv][k])) piv = i;
+        for (size_t i = k + 1; i < n; ++i)
+            if (std::abs(M[i][k]) > std::abs(M[piv][k])) piv = i;
         std::swap(M[k], M[piv]);
         for (size_t i = k + 1; i < n; ++i) {
             double f = M[i][k] / M[k][k];
@@ -289,14 +295,17 @@ TEST(Solvers, CglsReachesTheNormalEquationSolution) {
     p.ridge = ridge;
     p.apply = [&](const Vector& x, Vector& y) {
         y.assign(rows, 0.0);
-        for (size_t r = 0; r < rows; ++r) for (size_t c = 0; c < cols; ++c) y[r] += A[r][c] * x[c];
+        for (size_t r = 0; r < rows; ++r)
+            for (size_t c = 0; c < cols; ++c) y[r] += A[r][c] * x[c];
     };
     p.adjoint = [&](const Vector& y, Vector& x) {
         x.assign(cols, 0.0);
-        for (size_t r = 0; r < rows; ++r) for (size_t c = 0; c < cols; ++c) x[c] += A[r][c] * y[r];
+        for (size_t r = 0; r < rows; ++r)
+            for (size_t c = 0; c < cols; ++c) x[c] += A[r][c] * y[r];
     };
     p.diagonal.assign(cols, 0.0);
-    for (size_t r = 0; r < rows; ++r) for (size_t c = 0; c < cols; ++c) p.diagonal[c] += A[r][c] * A[r][c];
+    for (size_t r = 0; r < rows; ++r)
+        for (size_t c = 0; c < cols; ++c) p.diagonal[c] += A[r][c] * A[r][c];
     SolveControl sc;
     sc.max_iterations = 100;
     sc.tolerance = 1e-10;
@@ -316,7 +325,8 @@ TEST(Solvers, CglsReachesTheNormalEquationSolution) {
                     for (size_t row = 0; row < rows; ++row)
                         pb.blocks[(k * block + i) * block + j] += A[row][k * block + i] * A[row][k * block + j];
         SolveResult rb = SolveCgls(pb, sc);
-        for (size_t c = 0; c < cols; ++c) EXPECT_NEAR(rb.x[c], want[c], 1e-7 * (1 + std::abs(want[c]))) << block << " " << c;
+        for (size_t c = 0; c < cols; ++c)
+            EXPECT_NEAR(rb.x[c], want[c], 1e-7 * (1 + std::abs(want[c]))) << block << " " << c;
         if (block == cols) EXPECT_LE(rb.iterations, 2);
         else EXPECT_LE(rb.iterations, r.iterations);
     }
@@ -327,7 +337,10 @@ TEST(Solvers, CglsReachesTheNormalEquationSolution) {
     ao.final_fraction = 1e-3;
     SolveResult a = SolveAdam(p, sa, ao);
     double err = 0, norm = 0;
-    for (size_t c = 0; c < cols; ++c) { err += std::pow(a.x[c] - want[c], 2); norm += want[c] * want[c]; }
+    for (size_t c = 0; c < cols; ++c) {
+        err += std::pow(a.x[c] - want[c], 2);
+        norm += want[c] * want[c];
+    }
     EXPECT_LT(std::sqrt(err / norm), 0.05);
 }
 

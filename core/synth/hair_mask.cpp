@@ -38,7 +38,8 @@ capture::Image RasterizeHairMask(const geometry::StrandSet& strands, const rende
             }
         }
     });
-    for (const auto& list : hits) for (uint32_t pixel : list) mask.pixels[pixel] = 1.f;
+    for (const auto& list : hits)
+        for (uint32_t pixel : list) mask.pixels[pixel] = 1.f;
     if (coverage) {
         for (int y = 0; y < camera.height; ++y)
             for (int x = 0; x < camera.width; ++x)

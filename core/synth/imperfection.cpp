@@ -39,7 +39,7 @@ geometry::StrandSet PerturbStrandTangents(const geometry::StrandSet& strands, do
         for (uint32_t p = b; p < e; ++p) {
             if (p > b) arc += Length(Vec3d(strands.points[p] - strands.points[p - 1]));
             Vec3d d = n1 * (amplitude * (std::sin(k * arc + p1) - std::sin(p1))) +
-                      n2 * (amplitude * (std::sin(k * arc + p2) - std::sin(p2)));
+                n2 * (amplitude * (std::sin(k * arc + p2) - std::sin(p2)));
             out.points[p] = Vec3f(Vec3d(strands.points[p]) + d);
         }
     }
@@ -51,7 +51,8 @@ double MeanSegmentAngleDegrees(const geometry::StrandSet& a, const geometry::Str
     size_t n = 0;
     for (size_t s = 0; s < a.num_strands(); ++s) {
         for (uint32_t p = a.offsets[s]; p + 1 < a.offsets[s + 1]; ++p) {
-            Vec3d ta = Normalize(Vec3d(a.points[p + 1] - a.points[p])), tb = Normalize(Vec3d(b.points[p + 1] - b.points[p]));
+            Vec3d ta = Normalize(Vec3d(a.points[p + 1] - a.points[p])),
+                  tb = Normalize(Vec3d(b.points[p + 1] - b.points[p]));
             if (!IsFinite(ta) || !IsFinite(tb)) continue;
             sum += std::acos(std::clamp(Dot(ta, tb), -1.0, 1.0)) * 180 / kPi;
             ++n;

@@ -33,7 +33,7 @@ std::vector<capture::PointLight> PerturbLights(const std::vector<capture::PointL
 
 struct SensorNoise {
     double photons_per_unit = 0;  ///< shot noise variance = value / photons_per_unit (0 = none)
-    double read_noise = 0;        ///< standard deviation, image units
+    double read_noise = 0;  ///< standard deviation, image units
     /// Standard deviation of the noise at a (noise-free) image value.
     double Sigma(double value) const {
         double shot = photons_per_unit > 0 ? std::max(value, 0.0) / photons_per_unit : 0.0;

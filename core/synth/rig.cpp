@@ -27,7 +27,10 @@ std::vector<size_t> FarthestPointSubset(const std::vector<Vec3d>& points, size_t
     double best = -std::numeric_limits<double>::infinity();
     for (size_t i = 0; i < points.size(); ++i) {
         double d = Dot(Normalize(points[i]), start_dir);
-        if (d > best) { best = d; first = i; }
+        if (d > best) {
+            best = d;
+            first = i;
+        }
     }
     std::vector<double> dist(points.size(), std::numeric_limits<double>::infinity());
     chosen.push_back(first);
@@ -36,7 +39,10 @@ std::vector<size_t> FarthestPointSubset(const std::vector<Vec3d>& points, size_t
         double far = -1;
         for (size_t i = 0; i < points.size(); ++i) {
             dist[i] = std::min(dist[i], Length(points[i] - points[chosen.back()]));
-            if (dist[i] > far) { far = dist[i]; next = i; }
+            if (dist[i] > far) {
+                far = dist[i];
+                next = i;
+            }
         }
         chosen.push_back(next);
     }
@@ -75,7 +81,8 @@ StatusOr<Rig> BuildRig(const RigConfig& config, const Vec3d& center, double radi
         int k = i / int(rings);
         double azimuth = 2 * kPi * (k + 0.5 * double(ring) / rings) / on_ring;
         double elevation = config.ring_elevations_degrees[ring] * kPi / 180;
-        Vec3d dir(std::cos(elevation) * std::sin(azimuth), std::sin(elevation), std::cos(elevation) * std::cos(azimuth));
+        Vec3d dir(std::cos(elevation) * std::sin(azimuth), std::sin(elevation),
+                  std::cos(elevation) * std::cos(azimuth));
         rig.cameras.push_back(capture::Camera::LookAt(StrCat("cam", i < 10 ? "0" : "", i), config.width, config.height,
                                                       center + dir * distance, center, {0, 1, 0}, fov));
     }
@@ -89,7 +96,8 @@ StatusOr<Rig> BuildRig(const RigConfig& config, const Vec3d& center, double radi
         dome = FibonacciSphere(config.lights);
     }
     if (size_t(config.lights) > dome.size())
-        return absl::InvalidArgumentError(StrCat("rig/lights: ", config.lights, " requested, the layout has ", dome.size()));
+        return absl::InvalidArgumentError(
+            StrCat("rig/lights: ", config.lights, " requested, the layout has ", dome.size()));
     // Start above the front; the rest spread as far apart as the dome allows.
     std::vector<size_t> pick = FarthestPointSubset(dome, size_t(config.lights), Normalize(Vec3d(0, 1, 1)));
     double intensity = config.irradiance * config.dome_radius * config.dome_radius;

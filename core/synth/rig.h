@@ -15,8 +15,8 @@
 namespace groomlight::synth {
 
 struct Rig {
-    Vec3d center;         ///< hair bounding-sphere centre
-    double radius = 0;    ///< its radius
+    Vec3d center;  ///< hair bounding-sphere centre
+    double radius = 0;  ///< its radius
     std::vector<capture::Camera> cameras;
     std::vector<capture::PointLight> lights;  ///< true positions and intensities
     std::vector<size_t> test_cameras, test_lights;

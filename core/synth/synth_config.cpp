@@ -9,14 +9,13 @@ namespace groomlight::synth {
 NLOHMANN_DEFINE_TYPE_NON_INTRUSIVE_WITH_DEFAULT(RigConfig, cameras, ring_elevations_degrees, width, height,
                                                 camera_distance, framing, lights, light_layout, light_stage_file,
                                                 dome_radius, irradiance, back_lit_degrees, test_cameras, test_lights)
-NLOHMANN_DEFINE_TYPE_NON_INTRUSIVE_WITH_DEFAULT(AppearanceConfig, eumelanin, pheomelanin, beta_m, beta_n,
-                                                alpha_degrees, eta, tip_lightening, wisp_strands, wisp_sigma,
-                                                odd_fraction, odd_eumelanin, odd_pheomelanin, roughness_sigma,
-                                                glint_fraction, glint_strength, glint_width_degrees, haze_strength,
-                                                haze_width_degrees)
-NLOHMANN_DEFINE_TYPE_NON_INTRUSIVE_WITH_DEFAULT(ImperfectionConfig, tangent_degrees, tangent_wavelength, tangent_coherence,
-                                                light_position_error, light_intensity_error, exposure,
-                                                photons_per_unit, read_noise)
+NLOHMANN_DEFINE_TYPE_NON_INTRUSIVE_WITH_DEFAULT(AppearanceConfig, eumelanin, pheomelanin, beta_m, beta_n, alpha_degrees,
+                                                eta, tip_lightening, wisp_strands, wisp_sigma, odd_fraction,
+                                                odd_eumelanin, odd_pheomelanin, roughness_sigma, glint_fraction,
+                                                glint_strength, glint_width_degrees, haze_strength, haze_width_degrees)
+NLOHMANN_DEFINE_TYPE_NON_INTRUSIVE_WITH_DEFAULT(ImperfectionConfig, tangent_degrees, tangent_wavelength,
+                                                tangent_coherence, light_position_error, light_intensity_error,
+                                                exposure, photons_per_unit, read_noise)
 NLOHMANN_DEFINE_TYPE_NON_INTRUSIVE_WITH_DEFAULT(RenderBudget, train_spp, truth_spp, bounces, rr_depth)
 NLOHMANN_DEFINE_TYPE_NON_INTRUSIVE_WITH_DEFAULT(SynthConfig, preset, strands, head, scale_to_meters, radius,
                                                 max_strands, seed, rig, appearance, imperfection, render)
@@ -33,7 +32,8 @@ Status CheckKeys(const json& patch, const json& schema, const std::string& point
         if (!schema.contains(it.key())) return absl::InvalidArgumentError(StrCat("synth config: unknown key ", child));
         const json& s = schema[it.key()];
         if (s.is_object()) {
-            if (!it->is_object()) return absl::InvalidArgumentError(StrCat("synth config: ", child, " must be an object"));
+            if (!it->is_object())
+                return absl::InvalidArgumentError(StrCat("synth config: ", child, " must be an object"));
             GROOMLIGHT_RETURN_IF_ERROR(CheckKeys(*it, s, child));
         } else if (s.is_number() != it->is_number() || s.is_string() != it->is_string() ||
                    s.is_array() != it->is_array()) {
@@ -102,7 +102,8 @@ StatusOr<SynthConfig> Preset(const std::string& name) {
         c.render.bounces = 4;
         c.render.rr_depth = 3;
     } else {
-        return absl::InvalidArgumentError(StrCat("unknown preset '", name, "' (known: tiny, small, demo, blond, dark)"));
+        return absl::InvalidArgumentError(
+            StrCat("unknown preset '", name, "' (known: tiny, small, demo, blond, dark)"));
     }
     c.preset = name;
     return c;
@@ -119,9 +120,7 @@ StatusOr<SynthConfig> SynthConfigFromJson(const std::string& json_text, const Sy
     full.merge_patch(patch);
     try {
         return full.get<SynthConfig>();
-    } catch (const json::exception& e) {
-        return absl::InvalidArgumentError(StrCat("synth config: ", e.what()));
-    }
+    } catch (const json::exception& e) { return absl::InvalidArgumentError(StrCat("synth config: ", e.what())); }
 }
 
 StatusOr<SynthConfig> ApplyOverride(const SynthConfig& config, const std::string& assignment) {
@@ -129,7 +128,8 @@ StatusOr<SynthConfig> ApplyOverride(const SynthConfig& config, const std::string
     if (eq == std::string::npos || eq == 0)
         return absl::InvalidArgumentError(StrCat("override '", assignment, "': expected PATH=VALUE"));
     std::string path = assignment.substr(0, eq), text = assignment.substr(eq + 1);
-    for (char& ch : path) if (ch == '.') ch = '/';
+    for (char& ch : path)
+        if (ch == '.') ch = '/';
     if (path[0] != '/') path = "/" + path;
     json value = json::parse(text, nullptr, false);
     if (value.is_discarded()) value = text;  // a bare string
@@ -158,7 +158,8 @@ Status ValidateSynthConfig(const SynthConfig& c) {
     if (c.rig.light_layout != "lightstage" && c.rig.light_layout != "fibonacci")
         return fail("rig/light_layout", "must be \"lightstage\" or \"fibonacci\"");
     if (!(c.rig.camera_distance > 1)) return fail("rig/camera_distance", "must be > 1 (bounding radii)");
-    if (!(c.rig.dome_radius > 0) || !(c.rig.irradiance > 0)) return fail("rig/dome_radius", "and rig/irradiance must be positive");
+    if (!(c.rig.dome_radius > 0) || !(c.rig.irradiance > 0))
+        return fail("rig/dome_radius", "and rig/irradiance must be positive");
     if (c.rig.test_cameras < 0 || c.rig.test_cameras >= c.rig.cameras)
         return fail("rig/test_cameras", "must leave at least one training camera");
     if (c.rig.test_lights < 0 || c.rig.test_lights >= c.rig.lights)
@@ -178,7 +179,8 @@ Status ValidateSynthConfig(const SynthConfig& c) {
     if (a.haze_strength < 0 || !(a.haze_width_degrees > 0))
         return fail("appearance/haze_strength", "must be >= 0 and haze_width_degrees > 0");
     const ImperfectionConfig& im = c.imperfection;
-    if (im.tangent_degrees < 0 || im.tangent_degrees > 30) return fail("imperfection/tangent_degrees", "must be in [0, 30]");
+    if (im.tangent_degrees < 0 || im.tangent_degrees > 30)
+        return fail("imperfection/tangent_degrees", "must be in [0, 30]");
     if (!(im.tangent_wavelength > 0)) return fail("imperfection/tangent_wavelength", "must be positive");
     if (!(im.tangent_coherence > 0)) return fail("imperfection/tangent_coherence", "must be positive");
     if (im.light_position_error < 0 || im.light_intensity_error < 0 || im.photons_per_unit < 0 || im.read_noise < 0)

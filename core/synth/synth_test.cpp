@@ -155,7 +155,10 @@ TEST(Synth, TruthFolderRoundTrips) {
     EXPECT_NEAR(truth->floor_median_db, report.floor_median_db, 1e-9);
     // Truth appearance of a strand: colour gradient root to tip, odd strands, glints present.
     size_t odd = 0, glints = 0;
-    for (size_t s = 0; s < rebuilt.strand_odd.size(); ++s) { odd += rebuilt.strand_odd[s]; glints += rebuilt.effects.strand_glint[s] > 0; }
+    for (size_t s = 0; s < rebuilt.strand_odd.size(); ++s) {
+        odd += rebuilt.strand_odd[s];
+        glints += rebuilt.effects.strand_glint[s] > 0;
+    }
     EXPECT_GT(odd, 0u);
     EXPECT_GT(glints, 0u);
     const auto& sig = rebuilt.material.point_sigma_a;
@@ -163,9 +166,9 @@ TEST(Synth, TruthFolderRoundTrips) {
 }
 
 TEST(Synth, ZeroImperfectionGivesTheTruthStrandsAndLights) {
-    fs::path dir = Make("zero", Tiny({"imperfection/tangent_degrees=0", "imperfection/light_position_error=0",
-                                      "imperfection/light_intensity_error=0", "render/train_spp=2",
-                                      "render/truth_spp=2"}));
+    fs::path dir = Make("zero",
+                        Tiny({"imperfection/tangent_degrees=0", "imperfection/light_position_error=0",
+                              "imperfection/light_intensity_error=0", "render/train_spp=2", "render/truth_spp=2"}));
     EXPECT_EQ(Bytes(dir / "hair.hair"), Bytes(dir / "truth/hair.hair"));
     auto truth = ReadSynthTruth(dir);
     auto cap = capture::LoadCapture(dir);
@@ -187,7 +190,8 @@ TEST(Synth, TangentPerturbationTurnsTangentsByTheConfiguredAngle) {
         EXPECT_GT(mean, 0.6 * deg) << deg;
         EXPECT_LT(mean, 1.2 * deg) << deg;
         double max_move = 0;
-        for (size_t i = 0; i < set.points.size(); ++i) max_move = std::max(max_move, double(Length(p.points[i] - set.points[i])));
+        for (size_t i = 0; i < set.points.size(); ++i)
+            max_move = std::max(max_move, double(Length(p.points[i] - set.points[i])));
         EXPECT_LE(max_move, 2 * std::sqrt(2.0) * std::tan(deg * M_PI / 180) * 0.04 / (2 * M_PI) * 1.0001);
         for (size_t s = 0; s < set.num_strands(); ++s) EXPECT_EQ(p.root(s), set.root(s));  // roots stay on the scalp
     }
@@ -236,7 +240,10 @@ TEST(Synth, MasksCoverTheProjectedStrandPoints) {
             if (!px) continue;
             int x = int(std::lround(px->x)), y = int(std::lround(px->y));
             if (x < 0 || y < 0 || x >= cam.width || y >= cam.height) continue;
-            if (HiddenByHead(*head, cam.Position(), p)) { ++hidden; continue; }
+            if (HiddenByHead(*head, cam.Position(), p)) {
+                ++hidden;
+                continue;
+            }
             ++checked;
             EXPECT_GT(mask->at(x, y, 0), 0.5f) << cam.id << " point " << i << " at " << x << "," << y;
         }
@@ -270,7 +277,10 @@ TEST(Synth, SensorNoiseMatchesTheConfiguredModel) {
             sum += z;
             sum2 += z * z;
             ++n;
-            if (v > 0.05) { bright_sum2 += z * z; ++bright_n; }
+            if (v > 0.05) {
+                bright_sum2 += z * z;
+                ++bright_n;
+            }
         }
     }
     double mean = sum / n, var = sum2 / n - mean * mean;
@@ -282,8 +292,8 @@ TEST(Synth, SensorNoiseMatchesTheConfiguredModel) {
 }
 
 TEST(Synth, BackLitFramesAreMarkedByGeometry) {
-    fs::path dir = Make("backlit", Tiny({"render/train_spp=1", "render/truth_spp=1", "rig/lights=16",
-                                         "rig/back_lit_degrees=120"}));
+    fs::path dir = Make(
+        "backlit", Tiny({"render/train_spp=1", "render/truth_spp=1", "rig/lights=16", "rig/back_lit_degrees=120"}));
     auto cap = capture::LoadCapture(dir);
     auto truth = ReadSynthTruth(dir);
     ASSERT_TRUE(cap.ok() && truth.ok());
@@ -294,7 +304,8 @@ TEST(Synth, BackLitFramesAreMarkedByGeometry) {
         Vec3d l = truth->lights[f.light].position - truth->hair_center;
         double cos_angle = (LengthSquared(c) + LengthSquared(l) - LengthSquared(c - l)) / (2 * Length(c) * Length(l));
         double degrees = std::acos(cos_angle) * 180 / M_PI;
-        EXPECT_EQ(f.back_lit, degrees > 120) << cap->cameras[f.camera].id << " " << cap->lights[f.light].id << " " << degrees;
+        EXPECT_EQ(f.back_lit, degrees > 120)
+            << cap->cameras[f.camera].id << " " << cap->lights[f.light].id << " " << degrees;
         marked += f.back_lit;
     }
     EXPECT_GT(marked, 0u);
@@ -343,7 +354,8 @@ TEST(Synth, RigCamerasLookAtTheHairAndLightsSitOnTheDome) {
         double min_gap = 1e9;
         for (size_t i = 0; i < rig->lights.size(); ++i) {
             EXPECT_NEAR(Length(rig->lights[i].position - center), rc.dome_radius, 1e-9);
-            for (size_t j = 0; j < i; ++j) min_gap = std::min(min_gap, Length(rig->lights[i].position - rig->lights[j].position));
+            for (size_t j = 0; j < i; ++j)
+                min_gap = std::min(min_gap, Length(rig->lights[i].position - rig->lights[j].position));
         }
         EXPECT_GT(min_gap, 0.3 * rc.dome_radius) << layout << ": lights spread over the dome";
     }

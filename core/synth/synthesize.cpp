@@ -48,7 +48,9 @@ capture::Image Rgb(const capture::Image& rgba) {
     return out;
 }
 
-void ScaleImage(capture::Image& image, float factor) { for (float& v : image.pixels) v *= factor; }
+void ScaleImage(capture::Image& image, float factor) {
+    for (float& v : image.pixels) v *= factor;
+}
 
 json LightsJson(const std::vector<capture::PointLight>& lights) {
     json out = json::array();
@@ -72,7 +74,8 @@ capture::Image ContactSheet(const std::vector<std::vector<const capture::Image*>
             for (int y = 0; y < th; ++y)
                 for (int x = 0; x < tw; ++x)
                     for (int k = 0; k < 3; ++k)
-                        sheet.at(gap + int(c) * (tw + gap) + x, gap + int(r) * (th + gap) + y, k) = rows[r][c]->at(x, y, k);
+                        sheet.at(gap + int(c) * (tw + gap) + x, gap + int(r) * (th + gap) + y, k) =
+                            rows[r][c]->at(x, y, k);
     return sheet;
 }
 
@@ -103,8 +106,10 @@ namespace {
 // truth folder and the previews, then the rename into place.
 class Synthesizer {
 public:
-    Synthesizer(const SynthConfig& config, const fs::path& out_dir, const fs::path& data_dir, const SynthControl& control)
-        : config_(config), out_dir_(out_dir), data_dir_(data_dir), control_(control), t0_(std::chrono::steady_clock::now()) {}
+    Synthesizer(const SynthConfig& config, const fs::path& out_dir, const fs::path& data_dir,
+                const SynthControl& control)
+        : config_(config), out_dir_(out_dir), data_dir_(data_dir), control_(control),
+          t0_(std::chrono::steady_clock::now()) {}
 
     StatusOr<SynthReport> Run() {
         GROOMLIGHT_RETURN_IF_ERROR(ValidateSynthConfig(config_));
@@ -130,12 +135,13 @@ public:
 private:
     // Geometry in metres, and the rig around the hair.
     Status LoadGeometry() {
-        GROOMLIGHT_ASSIGN_OR_RETURN(geometry::StrandSet loaded, geometry::ReadStrands(ResolveData(config_.strands, data_dir_)));
+        GROOMLIGHT_ASSIGN_OR_RETURN(geometry::StrandSet loaded,
+                                    geometry::ReadStrands(ResolveData(config_.strands, data_dir_)));
         loaded.scale_to_meters = config_.scale_to_meters;
         geometry::ConvertToMeters(loaded);
         truth_strands_ = config_.max_strands > 0
-                             ? geometry::SubsampleStrands(loaded, size_t(config_.max_strands), HashCombine(config_.seed, 1))
-                             : loaded;
+            ? geometry::SubsampleStrands(loaded, size_t(config_.max_strands), HashCombine(config_.seed, 1))
+            : loaded;
         if (!config_.head.empty()) {
             GROOMLIGHT_ASSIGN_OR_RETURN(head_, geometry::ReadHeadMesh(ResolveData(config_.head, data_dir_)));
             head_->Scale(float(config_.scale_to_meters));
@@ -153,10 +159,12 @@ private:
         const ImperfectionConfig& imp = config_.imperfection;
         written_strands_ = PerturbStrandTangents(truth_strands_, imp.tangent_degrees, imp.tangent_wavelength,
                                                  HashCombine(config_.seed, 2), imp.tangent_coherence);
-        written_lights_ = PerturbLights(rig_.lights, imp.light_position_error, imp.light_intensity_error, HashCombine(config_.seed, 3));
+        written_lights_ = PerturbLights(rig_.lights, imp.light_position_error, imp.light_intensity_error,
+                                        HashCombine(config_.seed, 3));
         render::SceneOptions scene_options;
         scene_options.default_radius = float(config_.radius);
-        GROOMLIGHT_ASSIGN_OR_RETURN(scene_, render::HairScene::Create(truth_strands_, head_ ? &*head_ : nullptr, scene_options));
+        GROOMLIGHT_ASSIGN_OR_RETURN(
+            scene_, render::HairScene::Create(truth_strands_, head_ ? &*head_ : nullptr, scene_options));
         if (head_) {
             GROOMLIGHT_ASSIGN_OR_RETURN(head_scene_, render::HairScene::Create(geometry::StrandSet{}, &*head_));
         }
@@ -171,7 +179,9 @@ private:
         fs::remove_all(tmp_, ec);
         for (const char* sub : {"images", "masks", "truth/images", "truth/pair_a", "truth/pair_b", "preview"}) {
             fs::create_directories(tmp_ / sub, ec);
-            if (ec) return absl::PermissionDeniedError(StrCat("synth: cannot create '", (tmp_ / sub).string(), "': ", ec.message()));
+            if (ec)
+                return absl::PermissionDeniedError(
+                    StrCat("synth: cannot create '", (tmp_ / sub).string(), "': ", ec.message()));
         }
         cleanup_.dir = tmp_;
         cap_.directory = tmp_;
@@ -205,7 +215,8 @@ private:
     }
 
     // A frame of the capture: the observed image and the noise-free one of the truth folder.
-    Status AddFrame(size_t ci, size_t li, const std::string& mask_name, const capture::Image& observed, const capture::Image& clean) {
+    Status AddFrame(size_t ci, size_t li, const std::string& mask_name, const capture::Image& observed,
+                    const capture::Image& clean) {
         const capture::Camera& cam = rig_.cameras[ci];
         const std::string name = StrCat(cam.id, "_", rig_.lights[li].id, ".exr");
         capture::Frame f;
@@ -250,21 +261,28 @@ private:
         const ImperfectionConfig& imp = config_.imperfection;
         const bool test_camera = cap_.IsTestCamera(ci);
         std::vector<size_t> train, held;
-        for (size_t li = 0; li < rig_.lights.size(); ++li) (test_camera || cap_.IsTestLight(li) ? held : train).push_back(li);
+        for (size_t li = 0; li < rig_.lights.size(); ++li)
+            (test_camera || cap_.IsTestLight(li) ? held : train).push_back(li);
         const render::HairMaterial material = truth_.RenderMaterial();
         render::RenderControl rcontrol;
         rcontrol.cancel = control_.cancel;
         auto cam_start = std::chrono::steady_clock::now();
         std::vector<capture::Image> train_images, held_a, held_b;
         if (!train.empty()) {
-            GROOMLIGHT_ASSIGN_OR_RETURN(train_images, render::RenderOlat(*scene_, material, cam, LightsOf(train),
-                                                                         Settings(ci, config_.render.train_spp, 0), nullptr, rcontrol));
+            GROOMLIGHT_ASSIGN_OR_RETURN(
+                train_images,
+                render::RenderOlat(*scene_, material, cam, LightsOf(train), Settings(ci, config_.render.train_spp, 0),
+                                   nullptr, rcontrol));
         }
         if (!held.empty()) {
-            GROOMLIGHT_ASSIGN_OR_RETURN(held_a, render::RenderOlat(*scene_, material, cam, LightsOf(held),
-                                                                   Settings(ci, config_.render.truth_spp, 1), nullptr, rcontrol));
-            GROOMLIGHT_ASSIGN_OR_RETURN(held_b, render::RenderOlat(*scene_, material, cam, LightsOf(held),
-                                                                   Settings(ci, config_.render.truth_spp, 2), nullptr, rcontrol));
+            GROOMLIGHT_ASSIGN_OR_RETURN(
+                held_a,
+                render::RenderOlat(*scene_, material, cam, LightsOf(held), Settings(ci, config_.render.truth_spp, 1),
+                                   nullptr, rcontrol));
+            GROOMLIGHT_ASSIGN_OR_RETURN(
+                held_b,
+                render::RenderOlat(*scene_, material, cam, LightsOf(held), Settings(ci, config_.render.truth_spp, 2),
+                                   nullptr, rcontrol));
         }
         const capture::Image& coverage = train.empty() ? held_a[0] : train_images[0];
         capture::Image mask = RasterizeHairMask(truth_strands_, head_scene_.get(), cam, &coverage);
@@ -289,9 +307,9 @@ private:
             sheet_images_.push_back(std::move(row));
         }
         if (control_.progress)
-            control_.progress(StrCat("camera ", ci + 1, "/", rig_.cameras.size(), " (", cam.id, test_camera ? ", held out" : "",
-                                     "): ", train.size(), " training + ", held.size(), " held-out frames in ",
-                                     std::round(Seconds(cam_start) * 10) / 10, " s"));
+            control_.progress(StrCat("camera ", ci + 1, "/", rig_.cameras.size(), " (", cam.id,
+                                     test_camera ? ", held out" : "", "): ", train.size(), " training + ", held.size(),
+                                     " held-out frames in ", std::round(Seconds(cam_start) * 10) / 10, " s"));
         return Status();
     }
 
@@ -312,7 +330,9 @@ private:
         GROOMLIGHT_RETURN_IF_ERROR(geometry::WriteStrands(truth_strands_, tmp_ / "truth/hair.hair"));
         if (head_) GROOMLIGHT_RETURN_IF_ERROR(geometry::WriteHeadMeshObj(*head_, tmp_ / "head.obj"));
         GROOMLIGHT_RETURN_IF_ERROR(WriteTruthAppearance(tmp_ / "truth/appearance.bin", truth_));
-        json synthetic = {{"generator", "groomlight synth"}, {"preset", config_.preset}, {"seed", config_.seed},
+        json synthetic = {{"generator", "groomlight synth"},
+                          {"preset", config_.preset},
+                          {"seed", config_.seed},
                           {"truth", "truth/ holds the truth; fitting must not read it"}};
         cap_.extra_json = json{{"synthetic", synthetic}}.dump();
         GROOMLIGHT_RETURN_IF_ERROR(capture::WriteCaptureManifest(cap_));
@@ -328,24 +348,32 @@ private:
     Status WriteTruthDocument() {
         json floors = json::array();
         for (const auto& f : report_.floors)
-            floors.push_back({{"camera", f.camera}, {"light", f.light}, {"pair_psnr_db", f.pair_psnr_db},
+            floors.push_back({{"camera", f.camera},
+                              {"light", f.light},
+                              {"pair_psnr_db", f.pair_psnr_db},
                               {"floor_psnr_db", f.floor_psnr_db}});
         report_.seconds = Seconds(t0_);
         const render::HairMaterial& m = truth_.material;
-        json truth_doc = {
-            {"format", kTruthFormat},
-            {"config", json::parse(SynthConfigToJson(config_))},
-            {"lights", LightsJson(rig_.lights)},
-            {"hair_center", {center_.x, center_.y, center_.z}},
-            {"hair_radius", radius_},
-            {"global", {{"sigma_a_mean", {m.sigma_a.x, m.sigma_a.y, m.sigma_a.z}},
-                        {"beta_m", config_.appearance.beta_m}, {"beta_n", config_.appearance.beta_n},
-                        {"alpha_degrees", config_.appearance.alpha_degrees}, {"eta", config_.appearance.eta}}},
-            {"tangent_degrees_measured", report_.tangent_degrees_measured},
-            {"noise_floor", {{"metric", "PSNR (peak 1) in the hair mask of (A+B)/2 vs the noise-free image, from "
-                                        "two independent renders A and B at render.truth_spp"},
-                             {"median_db", report_.floor_median_db}, {"min_db", report_.floor_min_db}, {"frames", floors}}},
-            {"timing", {{"seconds", report_.seconds}, {"render_seconds", report_.render_seconds}}}};
+        json truth_doc = {{"format", kTruthFormat},
+                          {"config", json::parse(SynthConfigToJson(config_))},
+                          {"lights", LightsJson(rig_.lights)},
+                          {"hair_center", {center_.x, center_.y, center_.z}},
+                          {"hair_radius", radius_},
+                          {"global",
+                           {{"sigma_a_mean", {m.sigma_a.x, m.sigma_a.y, m.sigma_a.z}},
+                            {"beta_m", config_.appearance.beta_m},
+                            {"beta_n", config_.appearance.beta_n},
+                            {"alpha_degrees", config_.appearance.alpha_degrees},
+                            {"eta", config_.appearance.eta}}},
+                          {"tangent_degrees_measured", report_.tangent_degrees_measured},
+                          {"noise_floor",
+                           {{"metric",
+                             "PSNR (peak 1) in the hair mask of (A+B)/2 vs the noise-free image, from "
+                             "two independent renders A and B at render.truth_spp"},
+                            {"median_db", report_.floor_median_db},
+                            {"min_db", report_.floor_min_db},
+                            {"frames", floors}}},
+                          {"timing", {{"seconds", report_.seconds}, {"render_seconds", report_.render_seconds}}}};
         std::string truth_text = truth_doc.dump(1);
         return WriteFileBytesAtomically(tmp_ / "truth/truth.json", truth_text.data(), truth_text.size());
     }
@@ -355,7 +383,9 @@ private:
         std::error_code ec;
         if (fs::exists(final_dir_, ec)) fs::remove_all(final_dir_, ec);
         fs::rename(tmp_, final_dir_, ec);
-        if (ec) return absl::InternalError(StrCat("synth: cannot move '", tmp_.string(), "' to '", final_dir_.string(), "': ", ec.message()));
+        if (ec)
+            return absl::InternalError(
+                StrCat("synth: cannot move '", tmp_.string(), "' to '", final_dir_.string(), "': ", ec.message()));
         cleanup_.keep = true;
         return report_;
     }
@@ -415,9 +445,7 @@ StatusOr<SynthTruth> ReadSynthTruth(const fs::path& capture_dir) {
         t.floor_median_db = doc.at("noise_floor").at("median_db");
         const json& hc = doc.at("hair_center");
         t.hair_center = Vec3d(hc[0], hc[1], hc[2]);
-    } catch (const json::exception& e) {
-        return absl::InvalidArgumentError(StrCat(file.string(), ": ", e.what()));
-    }
+    } catch (const json::exception& e) { return absl::InvalidArgumentError(StrCat(file.string(), ": ", e.what())); }
     GROOMLIGHT_ASSIGN_OR_RETURN(t.strands, geometry::ReadStrands(capture_dir / "truth/hair.hair"));
     GROOMLIGHT_ASSIGN_OR_RETURN(t.appearance, ReadTruthAppearance(capture_dir / "truth/appearance.bin"));
     SetTruthGlobals(t.config.appearance, t.appearance);  // appearance.bin holds the arrays only

@@ -28,7 +28,7 @@ inline constexpr const char* kTruthFormat = "groomlight.synth-truth/1";
 
 struct FrameFloor {
     std::string camera, light;
-    double pair_psnr_db = 0;   ///< PSNR between the two independent renders, in the mask
+    double pair_psnr_db = 0;  ///< PSNR between the two independent renders, in the mask
     double floor_psnr_db = 0;  ///< estimated PSNR of their average against the noise-free image
 };
 
@@ -57,15 +57,16 @@ StatusOr<SynthReport> Synthesize(const SynthConfig& config, const std::filesyste
 /// The preset's capture in `dir`, synthesised only when `dir` holds no capture made from this
 /// preset's current configuration (truth/truth.json's "config"): tests and benchmarks share one
 /// capture per run this way, and never measure a capture of an older truth.
-Status EnsurePresetCapture(const std::string& preset, const std::filesystem::path& dir, const std::filesystem::path& data_dir);
+Status EnsurePresetCapture(const std::string& preset, const std::filesystem::path& dir,
+                           const std::filesystem::path& data_dir);
 
 /// Everything under truth/, read back.
 struct SynthTruth {
     SynthConfig config;
     std::vector<capture::PointLight> lights;  ///< true positions and intensities
-    geometry::StrandSet strands;              ///< unperturbed, metres
-    Vec3d hair_center;                        ///< the rig's centre
-    TruthAppearance appearance;               ///< with the global parameters of config.appearance
+    geometry::StrandSet strands;  ///< unperturbed, metres
+    Vec3d hair_center;  ///< the rig's centre
+    TruthAppearance appearance;  ///< with the global parameters of config.appearance
     std::vector<FrameFloor> floors;
     double floor_median_db = 0;
 };

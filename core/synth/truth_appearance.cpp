@@ -24,7 +24,10 @@ std::vector<uint32_t> AssignWisps(const geometry::StrandSet& strands, size_t cou
         float best = std::numeric_limits<float>::infinity();
         for (size_t k = 0; k < centres.size(); ++k) {
             float d = LengthSquared(strands.root(s) - centres[k]);
-            if (d < best) { best = d; wisp[s] = uint32_t(k); }
+            if (d < best) {
+                best = d;
+                wisp[s] = uint32_t(k);
+            }
         }
     }
     return wisp;
@@ -91,7 +94,9 @@ Status WriteTruthAppearance(const std::filesystem::path& path, const TruthAppear
     if (e.strand_glint.size() != ns || e.strand_roughness_scale.size() != ns || truth.strand_odd.size() != ns)
         return absl::InvalidArgumentError("truth appearance: per-strand arrays differ in length");
     std::vector<uint8_t> bytes(kMagic, kMagic + 8);
-    auto put_all = [&](const auto& values) { for (const auto& v : values) AppendBytes(bytes, v); };
+    auto put_all = [&](const auto& values) {
+        for (const auto& v : values) AppendBytes(bytes, v);
+    };
     AppendBytes(bytes, uint64_t(np));
     AppendBytes(bytes, uint64_t(ns));
     put_all(m.point_sigma_a);

@@ -18,10 +18,10 @@
 namespace groomlight::synth {
 
 struct TruthAppearance {
-    render::HairMaterial material;      ///< global parameters + per-point sigma_a
-    TruthEffects effects;               ///< per-strand roughness and the two extra lobes
+    render::HairMaterial material;  ///< global parameters + per-point sigma_a
+    TruthEffects effects;  ///< per-strand roughness and the two extra lobes
     std::vector<uint32_t> strand_wisp;  ///< wisp index of each strand
-    std::vector<uint8_t> strand_odd;    ///< 1 for a differently coloured strand
+    std::vector<uint8_t> strand_odd;  ///< 1 for a differently coloured strand
 
     /// The material with the effects attached, for rendering the truth (valid while this lives).
     render::HairMaterial RenderMaterial() const;
@@ -32,8 +32,7 @@ struct TruthAppearance {
 void SetTruthGlobals(const AppearanceConfig& config, TruthAppearance& truth);
 
 /// Deterministic in `seed`. Strands in metres.
-TruthAppearance BuildTruthAppearance(const geometry::StrandSet& strands, const AppearanceConfig& config,
-                                     uint64_t seed);
+TruthAppearance BuildTruthAppearance(const geometry::StrandSet& strands, const AppearanceConfig& config, uint64_t seed);
 
 /// Binary round trip of the per-point and per-strand arrays (truth/appearance.bin) and of the
 /// global parameters (kept in truth/truth.json by the caller).

@@ -30,7 +30,8 @@ float TruthEffects::ExtraProjected(uint32_t strand, const Vec3d& wo_local, const
     const float glint = strand_glint.empty() ? 0.f : strand_glint[strand];
     float sheen = 0;
     if (glint > 0) sheen = glint * SheenProjected(wo_local, wi_local, glint_width_degrees * kPiF / 180.f);
-    if (haze_strength > 0) sheen += haze_strength * SheenProjected(wo_local, wi_local, haze_width_degrees * kPiF / 180.f);
+    if (haze_strength > 0)
+        sheen += haze_strength * SheenProjected(wo_local, wi_local, haze_width_degrees * kPiF / 180.f);
     return sheen;
 }
 
@@ -38,7 +39,8 @@ Status TruthEffects::CheckStrandCount(size_t num_strands) const {
     for (auto [name, have] : {std::pair{"strand_roughness_scale", strand_roughness_scale.size()},
                               std::pair{"strand_glint", strand_glint.size()}}) {
         if (have != 0 && have != num_strands)
-            return absl::InvalidArgumentError(StrCat("material: ", name, " has ", have, " entries for ", num_strands, " strands"));
+            return absl::InvalidArgumentError(
+                StrCat("material: ", name, " has ", have, " entries for ", num_strands, " strands"));
     }
     return Status();
 }

@@ -14,8 +14,8 @@ namespace groomlight::synth {
 class TruthEffects : public render::HairShadingHook {
 public:
     std::vector<float> strand_roughness_scale;  ///< empty, or per strand: multiplies beta_m and beta_n
-    std::vector<float> strand_glint;            ///< empty, or per strand: strength of a white sheen lobe
-    float glint_width_degrees = 4.f;            ///< longitudinal width of that lobe
+    std::vector<float> strand_glint;  ///< empty, or per strand: strength of a white sheen lobe
+    float glint_width_degrees = 4.f;  ///< longitudinal width of that lobe
     /// A broad white scattering lobe on every strand, the sheen's shape made wide (as a medulla
     /// or a dusty surface scatters, which Chiang's three lobes do not). Smooth in light and view
     /// direction, so a degree-3 SH residual can learn it; the 4-degree sheen it cannot (a ring
