@@ -41,6 +41,7 @@ int RunExportPbrt(const ExportArgs& a) {
     in.radius = cap->hair.radius;
     in.material = &material;
     in.head = scene->head ? &*scene->head : nullptr;
+    in.head_albedo = scene::HeadAlbedo(*cap);
     in.spp = a.spp;
     in.max_depth = a.max_depth;
     in.image = fs::path(a.out).stem().string() + ".exr";

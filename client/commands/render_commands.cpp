@@ -392,6 +392,7 @@ int RunRender(const RenderArgs& a) {
     settings.max_bounces = a.bounces;
     settings.rr_depth = a.rr_depth;
     settings.seed = a.seed;
+    if (in.cap) settings.head_albedo = scene::HeadAlbedo(*in.cap);
     const render::RenderControl control = ProgressBar(a.quiet);
     // PNG frames: --png's, or beside the EXRs when only the MP4 asks for them.
     const std::string png_path = !a.out_png.empty() || a.mp4.empty()

@@ -1,5 +1,6 @@
 #include "core/capture/manifest.h"
 
+#include <algorithm>
 #include <cmath>
 #include <map>
 #include <set>
@@ -423,6 +424,11 @@ void ParseHead(ObjectChecker& root, Capture& capture, const ManifestOptions& opt
         if (!(*s > 0)) report.Add("/head/scale_to_meters", "must be positive");
         ref.scale_to_meters = *s;
     }
+    if (auto a = h.Matrix("albedo", 0, 3, false)) {
+        if (std::any_of(a->begin(), a->end(), [](double v) { return !(v >= 0 && v <= 1); }))
+            report.Add("/head/albedo", "each value must be in [0, 1] (a linear Lambertian albedo)");
+        ref.albedo = Vec3d((*a)[0], (*a)[1], (*a)[2]);
+    }
     h.RejectUnknownKeys();
     capture.head = ref;
 }
@@ -528,7 +534,10 @@ std::string CaptureManifestToJson(const Capture& c) {
     }
     doc["frames"] = frames;
     doc["hair"] = {{"strands", c.hair.strands}, {"scale_to_meters", c.hair.scale_to_meters}, {"radius", c.hair.radius}};
-    if (c.head) doc["head"] = {{"mesh", c.head->mesh}, {"scale_to_meters", c.head->scale_to_meters}};
+    if (c.head) {
+        doc["head"] = {{"mesh", c.head->mesh}, {"scale_to_meters", c.head->scale_to_meters}};
+        if (c.head->albedo) doc["head"]["albedo"] = {c.head->albedo->x, c.head->albedo->y, c.head->albedo->z};
+    }
     doc["splits"] = {{"test_cameras", c.splits.test_cameras}, {"test_lights", c.splits.test_lights}};
     if (!c.extra_json.empty()) doc["extra"] = json::parse(c.extra_json, nullptr, false);
     return doc.dump(1);

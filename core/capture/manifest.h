@@ -43,6 +43,8 @@ struct HairReference {
 struct HeadReference {
     std::string mesh;
     double scale_to_meters = 1.0;
+    /// The head's linear Lambertian albedo (RGB in [0, 1]) when the manifest states it.
+    std::optional<Vec3d> albedo;
 };
 
 struct Splits {

@@ -199,5 +199,31 @@ TEST_F(ManifestTest, MissingManifest) {
     EXPECT_EQ(capture.status().code(), absl::StatusCode::kNotFound);
 }
 
+// The head's albedo: read and written back when given, named when wrong.
+TEST_F(ManifestTest, HeadAlbedoIsReadCheckedAndWrittenBack) {
+    std::ofstream(dir_ / "head.obj") << "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n";
+    json doc = doc_;
+    doc["head"] = {{"mesh", "head.obj"}, {"albedo", {0.45, 0.32, 0.26}}};
+    ManifestReport report;
+    auto cap = ParseCaptureManifest(doc.dump(), dir_, {}, report);
+    ASSERT_TRUE(cap.has_value()) << report.ToStatus("manifest");
+    ASSERT_TRUE(cap->head && cap->head->albedo);
+    EXPECT_EQ(cap->head->albedo->y, 0.32);
+    ManifestReport again;
+    auto back = ParseCaptureManifest(CaptureManifestToJson(*cap), dir_, {}, again);
+    ASSERT_TRUE(back && back->head->albedo) << again.ToStatus("written back");
+    EXPECT_EQ(*back->head->albedo, *cap->head->albedo);
+    doc["head"].erase("albedo");  // optional: the fit's (or the default) then
+    EXPECT_TRUE(Validate(doc).ok());
+    for (const json& bad : {json{-0.1, 0.3, 0.3}, json{0.2, 1.5, 0.3}}) {
+        doc["head"]["albedo"] = bad;
+        ExpectIssue(Validate(doc), "/head/albedo", "in [0, 1]");
+    }
+    doc["head"]["albedo"] = {0.2, 0.3};
+    ExpectIssue(Validate(doc), "/head/albedo", "wrong shape");
+    doc["head"]["albedo"] = "grey";
+    ExpectIssue(Validate(doc), "/head/albedo", "wrong shape");
+}
+
 }  // namespace
 }  // namespace groomlight::capture

@@ -51,6 +51,8 @@ StatusOr<std::vector<capture::Image>> RenderBundleFrames(const FittedBundle& bun
                                                          render::RenderStats* stats) {
     const capture::Capture& cap = groom.capture;
     if (frames.empty()) return std::vector<capture::Image>{};
+    render::RenderSettings with_head = settings;  // the head as the capture states it
+    with_head.head_albedo = scene::HeadAlbedo(cap);
     const size_t camera = cap.frames[frames[0]].camera;
     std::vector<capture::PointLight> lights;
     for (size_t i : frames) {
@@ -66,7 +68,7 @@ StatusOr<std::vector<capture::Image>> RenderBundleFrames(const FittedBundle& bun
         images.assign(frames.size(), capture::Image(cam.width, cam.height, 4));
     } else {
         GROOMLIGHT_ASSIGN_OR_RETURN(
-            images, render::RenderOlat(*groom.scene.scene, bundle.material, cam, lights, settings, stats));
+            images, render::RenderOlat(*groom.scene.scene, bundle.material, cam, lights, with_head, stats));
     }
     for (size_t k = 0; k < frames.size(); ++k) {
         if (bundle.residual) {

@@ -19,6 +19,7 @@
 #include "core/geometry/head_mesh.h"
 #include "core/geometry/strands.h"
 #include "core/render/path_tracer.h"
+#include "core/render/walk_settings.h"
 
 namespace groomlight::pbrt {
 
@@ -40,7 +41,7 @@ struct PbrtSceneInput {
     double radius = 4e-5;  ///< fibre radius, metres
     const render::HairMaterial* material = nullptr;
     const geometry::HeadMesh* head = nullptr;  ///< optional, a diffuse occluder
-    Vec3f head_albedo{0.35f, 0.25f, 0.2f};
+    Vec3f head_albedo = render::DefaultHeadAlbedo();
     std::optional<capture::Camera> camera;  ///< none: the file has no camera (pbrt's default)
     std::vector<capture::PointLight> lights;
     int spp = 64, max_depth = 8;

@@ -22,6 +22,7 @@
 #include "core/render/environment.h"
 #include "core/render/hair_scene.h"
 #include "core/render/hair_material.h"
+#include "core/render/walk_settings.h"
 
 namespace groomlight::render {
 
@@ -31,7 +32,7 @@ struct RenderSettings {
     int rr_depth = 5;  ///< Russian roulette from this bounce on (>= max_bounces: never)
     uint64_t seed = 1;
     bool jitter = true;  ///< false: every sample through the pixel centre
-    Vec3f head_albedo{0.35f, 0.25f, 0.2f};
+    Vec3f head_albedo = DefaultHeadAlbedo();  ///< linear Lambertian
     float shadow_epsilon = 1e-5f;  ///< metres, for head shading points
 };
 

@@ -6,11 +6,14 @@
 
 namespace groomlight::render {
 
+/// The head's albedo where nothing states it (a capture's manifest may: scene::HeadAlbedo).
+inline Vec3f DefaultHeadAlbedo() { return {0.35f, 0.25f, 0.2f}; }
+
 struct WalkSettings {
     int max_bounces = 8;  ///< scattering events; 1 = direct lighting only
     int rr_depth = 5;  ///< Russian roulette from this bounce on (>= max_bounces: never)
     float shadow_epsilon = 1e-5f;  ///< metres: rays leave the head this far along its normal
-    Vec3f head_albedo{0.35f, 0.25f, 0.2f};
+    Vec3f head_albedo = DefaultHeadAlbedo();
 };
 
 }  // namespace groomlight::render

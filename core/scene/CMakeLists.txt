@@ -5,6 +5,6 @@ target_link_libraries(groomlight_scene
   PRIVATE groomlight_warnings)
 
 if(GROOMLIGHT_BUILD_TESTS)
-  groomlight_add_gtest(groomlight_scene_tests SOURCES frame_split_test.cpp
-    LIBS groomlight::scene LABELS unit)
+  groomlight_add_gtest(groomlight_scene_tests SOURCES frame_split_test.cpp capture_validation_test.cpp
+    LIBS groomlight::scene groomlight::synth LABELS unit)
 endif()

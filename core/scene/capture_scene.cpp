@@ -2,8 +2,13 @@
 
 #include "core/base/strings.h"
 #include "core/geometry/strand_io.h"
+#include "core/render/walk_settings.h"
 
 namespace groomlight::scene {
+
+Vec3f HeadAlbedo(const capture::Capture& capture) {
+    return capture.head && capture.head->albedo ? Vec3f(*capture.head->albedo) : render::DefaultHeadAlbedo();
+}
 
 StatusOr<geometry::StrandSet> LoadStrandsInMeters(const capture::Capture& capture) {
     GROOMLIGHT_ASSIGN_OR_RETURN(geometry::StrandSet strands,

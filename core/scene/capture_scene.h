@@ -18,6 +18,9 @@
 
 namespace groomlight::scene {
 
+/// The head's linear albedo: the manifest's, or render::DefaultHeadAlbedo() when it states none.
+Vec3f HeadAlbedo(const capture::Capture& capture);
+
 /// The capture's reference strands, converted to metres (the manifest's scale_to_meters).
 StatusOr<geometry::StrandSet> LoadStrandsInMeters(const capture::Capture& capture);
 

@@ -24,7 +24,7 @@ struct EngineContext {
     const render::HairScene* scene = nullptr;
     std::vector<capture::PointLight> lights;  ///< as written in the manifest (gains refine them)
     std::vector<Vec3f> point_uvw;  ///< scalp coordinates of every strand point
-    Vec3f head_albedo{0.35f, 0.25f, 0.2f};
+    Vec3f head_albedo = render::DefaultHeadAlbedo();
     int max_bounces = 4, rr_depth = 3;
     /// Per-point volume stencils (fixed for a fit: (u, v, w) never change); PrepareStencils
     /// fills them, and they are computed on the fly when absent.

@@ -55,6 +55,7 @@ StatusOr<HeldOutScore> RenderFrames(const capture::Capture& capture, const Captu
     settings.spp = spp;
     settings.max_bounces = bounces;
     settings.rr_depth = rr_depth;
+    settings.head_albedo = scene::HeadAlbedo(capture);
     HeldOutScore score;
     double sum = 0;
     for (size_t c = 0; c < capture.cameras.size(); ++c) {
@@ -137,6 +138,7 @@ public:
         ctx_.lights = capture.lights;
         ctx_.point_uvw = in.point_uvw;
         ctx_.max_bounces = o.bounces;
+        ctx_.head_albedo = scene::HeadAlbedo(capture);
         ctx_.rr_depth = o.rr_depth;
         // Parameters of the variant; frozen groups keep their start.
         const VolumeSize one{1, 1, 1};

@@ -188,7 +188,8 @@ private:
         cap_.cameras = rig_.cameras;
         cap_.lights = written_lights_;
         cap_.hair = {"hair.hair", 1.0, config_.radius};
-        if (head_) cap_.head = capture::HeadReference{"head.obj", 1.0};
+        // The head's albedo is the one the truth is rendered with.
+        if (head_) cap_.head = capture::HeadReference{"head.obj", 1.0, Vec3d(render::RenderSettings{}.head_albedo)};
         for (size_t c : rig_.test_cameras) cap_.splits.test_cameras.push_back(rig_.cameras[c].id);
         for (size_t l : rig_.test_lights) cap_.splits.test_lights.push_back(rig_.lights[l].id);
         report_.strands = truth_strands_.num_strands();
