@@ -105,9 +105,7 @@ TEST(Stage1Engine, GradientMatchesFiniteDifferencesOfTheReweightedLoss) {
 // The renderer's lights with the parameters' gains applied (the renderer has no gains).
 render::Lighting GainedLight(const Fixture& fx, const Stage1Params& p, size_t light) {
     render::Lighting lighting;
-    capture::PointLight l = fx.cap.lights[light];
-    for (int c = 0; c < 3; ++c) l.intensity[size_t(c)] *= p.Gain(light, c);
-    lighting.point_lights = {l};
+    lighting.point_lights = {p.GainedLight(fx.cap.lights[light], light)};
     return lighting;
 }
 

@@ -138,13 +138,6 @@ struct RenderInputs {
     const geometry::HeadMesh* head_or_null() const { return head ? &*head : nullptr; }
 };
 
-StatusOr<geometry::StrandSet> ReadStrandsScaled(const std::string& path, double scale) {
-    GROOMLIGHT_ASSIGN_OR_RETURN(geometry::StrandSet s, geometry::ReadStrands(path));
-    s.scale_to_meters = scale;
-    geometry::ConvertToMeters(s);
-    return s;
-}
-
 // A capture's strands and head, or files given directly; other strands on the capture's head
 // (an animation frame, another groom) take the capture's appearance by its scalp map.
 Status LoadGeometry(const RenderArgs& a, RenderInputs& in) {
@@ -159,14 +152,14 @@ Status LoadGeometry(const RenderArgs& a, RenderInputs& in) {
         }
     } else {
         if (a.strands.empty()) return absl::InvalidArgumentError("give --strands FILE or --capture DIR");
-        GROOMLIGHT_ASSIGN_OR_RETURN(in.strands, ReadStrandsScaled(a.strands, a.scale));
+        GROOMLIGHT_ASSIGN_OR_RETURN(in.strands, geometry::ReadStrandsInMeters(a.strands, a.scale));
         if (!a.head.empty()) {
             GROOMLIGHT_ASSIGN_OR_RETURN(in.head, geometry::ReadHeadMesh(a.head));
             in.head->Scale(float(a.scale));
         }
     }
     if (in.cap && !a.strands.empty()) {
-        GROOMLIGHT_ASSIGN_OR_RETURN(geometry::StrandSet other, ReadStrandsScaled(a.strands, a.scale));
+        GROOMLIGHT_ASSIGN_OR_RETURN(geometry::StrandSet other, geometry::ReadStrandsInMeters(a.strands, a.scale));
         if (!a.strands_offset.empty())
             for (Vec3f& q : other.points) q = q + Vec3f(ToVec(a.strands_offset));
         in.capture_strands = std::move(in.strands);

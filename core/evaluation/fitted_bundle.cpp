@@ -58,9 +58,7 @@ StatusOr<std::vector<capture::Image>> RenderBundleFrames(const FittedBundle& bun
     for (size_t i : frames) {
         const capture::Frame& f = cap.frames[i];
         if (f.camera != camera) return absl::InternalError("RenderBundleFrames: frames of different cameras");
-        capture::PointLight l = cap.lights[f.light];
-        for (int k = 0; k < 3; ++k) l.intensity[size_t(k)] *= bundle.stage1.Gain(f.light, k);
-        lights.push_back(l);
+        lights.push_back(bundle.stage1.GainedLight(cap.lights[f.light], f.light));
     }
     const capture::Camera& cam = cap.cameras[camera];
     std::vector<capture::Image> images;

@@ -312,6 +312,13 @@ StatusOr<StrandSet> ParseTressFx(const std::vector<uint8_t>& bytes, const std::s
     return set;
 }
 
+StatusOr<StrandSet> ReadStrandsInMeters(const std::filesystem::path& path, double scale_to_meters) {
+    GROOMLIGHT_ASSIGN_OR_RETURN(StrandSet set, ReadStrands(path));
+    set.scale_to_meters = scale_to_meters;
+    ConvertToMeters(set);
+    return set;
+}
+
 StatusOr<StrandSet> ReadStrands(const std::filesystem::path& path, const StrandReadOptions& options) {
     GROOMLIGHT_ASSIGN_OR_RETURN(StrandFormat format, StrandFormatFromPath(path));
     GROOMLIGHT_ASSIGN_OR_RETURN(std::vector<uint8_t> bytes, ReadFileBytes(path));

@@ -25,6 +25,8 @@ StatusOr<StrandFormat> StrandFormatFromPath(const std::filesystem::path& path);
 
 /// Reads any supported strand file, choosing the format by extension.
 StatusOr<StrandSet> ReadStrands(const std::filesystem::path& path, const StrandReadOptions& options = {});
+/// ReadStrands, then the file's units (metres per unit) converted to metres.
+StatusOr<StrandSet> ReadStrandsInMeters(const std::filesystem::path& path, double scale_to_meters);
 
 /// Writes .hair, .data or .ply (binary little-endian) by extension, atomically.
 Status WriteStrands(const StrandSet& set, const std::filesystem::path& path);

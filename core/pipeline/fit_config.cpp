@@ -76,11 +76,16 @@ Field<S1> Volume(const char* key, stage1::VolumeSize S1::*member) {
             }};
 }
 
+// The variants by the names stage 1 gives them.
+std::vector<std::pair<std::string, stage1::Variant>> VariantChoices() {
+    std::vector<std::pair<std::string, stage1::Variant>> out;
+    for (stage1::Variant v : stage1::kVariants) out.push_back({stage1::VariantName(v), v});
+    return out;
+}
+
 const std::vector<Field<S1>>& Stage1Fields() {
     static const std::vector<Field<S1>> fields = {
-        Choice<S1, stage1::Variant>(
-            "variant", &S1::variant,
-            {{"orig", stage1::Variant::kOrig}, {"nocorr", stage1::Variant::kNoCorr}, {"full", stage1::Variant::kFull}}),
+        Choice<S1, stage1::Variant>("variant", &S1::variant, VariantChoices()),
         GROOMLIGHT_FIELD(S1, iterations),
         GROOMLIGHT_FIELD(S1, batch),
         GROOMLIGHT_FIELD(S1, batch_cameras),

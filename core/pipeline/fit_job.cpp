@@ -15,12 +15,11 @@ StatusOr<stage1::Stage1Result> RunStage1Job(const capture::Capture& capture, con
     std::filesystem::create_directories(out, ec);
     if (ec) return absl::PermissionDeniedError(StrCat("'", out.string(), "': ", ec.message()));
     GROOMLIGHT_ASSIGN_OR_RETURN(stage1::Stage1Result result, stage1::FitStage1(capture, config.stage1, control));
-    const char* variants[] = {"orig", "nocorr", "full"};
     GROOMLIGHT_ASSIGN_OR_RETURN(std::string capture_digest, bundle::CaptureDigest(capture));
     // Nothing machine-specific (paths, hosts) goes in: a served fit and a local one of the same
     // capture and seed write the same bundle, up to the timing metrics.
     nlohmann::json extra = {{"provenance",
-                             {{"variant", variants[int(config.stage1.variant)]},
+                             {{"variant", stage1::VariantName(config.stage1.variant)},
                               {"iterations", result.iterations_run},
                               {"seed", config.stage1.seed},
                               {"gains_fitted", config.stage1.lr_gains > 0},

@@ -34,6 +34,10 @@ struct HairMaterial {
     const HairShadingHook* hook = nullptr;  ///< not owned; null for the fitted model alone
 };
 
+/// A per-point or per-strand array of a material is empty (not used) or has one entry per
+/// `what` ("strand points", "strands"); the error names the array.
+Status CheckOptionalArray(const char* name, size_t have, size_t want, const char* what);
+
 /// Checks the material's per-point arrays against the scene's strands.
 Status CheckMaterial(const HairMaterial& material, const geometry::StrandSet& strands);
 

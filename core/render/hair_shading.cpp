@@ -21,14 +21,16 @@ Vec3f CosineHemisphere(const Vec3f& n, float u0, float u1, float& pdf) {
 
 }  // namespace
 
+Status CheckOptionalArray(const char* name, size_t have, size_t want, const char* what) {
+    if (have == 0 || have == want) return Status();
+    return absl::InvalidArgumentError(StrCat("material: ", name, " has ", have, " entries for ", want, " ", what));
+}
+
 Status CheckMaterial(const HairMaterial& material, const geometry::StrandSet& strands) {
     const size_t np = strands.num_points();
-    for (auto [name, have] : {std::pair{"point_sigma_a", material.point_sigma_a.size()},
-                              std::pair{"point_rotation", material.point_rotation.size()}}) {
-        if (have != 0 && have != np)
-            return absl::InvalidArgumentError(
-                StrCat("material: ", name, " has ", have, " entries for ", np, " strand points"));
-    }
+    GROOMLIGHT_RETURN_IF_ERROR(CheckOptionalArray("point_sigma_a", material.point_sigma_a.size(), np, "strand points"));
+    GROOMLIGHT_RETURN_IF_ERROR(
+        CheckOptionalArray("point_rotation", material.point_rotation.size(), np, "strand points"));
     if (material.hook) return material.hook->CheckStrandCount(strands.num_strands());
     return Status();
 }

@@ -11,11 +11,7 @@ Vec3f HeadAlbedo(const capture::Capture& capture) {
 }
 
 StatusOr<geometry::StrandSet> LoadStrandsInMeters(const capture::Capture& capture) {
-    GROOMLIGHT_ASSIGN_OR_RETURN(geometry::StrandSet strands,
-                                geometry::ReadStrands(capture.Resolve(capture.hair.strands)));
-    strands.scale_to_meters = capture.hair.scale_to_meters;
-    geometry::ConvertToMeters(strands);
-    return strands;
+    return geometry::ReadStrandsInMeters(capture.Resolve(capture.hair.strands), capture.hair.scale_to_meters);
 }
 
 StatusOr<CaptureScene> LoadCaptureScene(const capture::Capture& capture) {
@@ -31,15 +27,11 @@ StatusOr<CaptureScene> LoadCaptureScene(const capture::Capture& capture) {
     return cs;
 }
 
-StatusOr<CaptureGroom> LoadCaptureGroom(capture::Capture capture) {
-    GROOMLIGHT_ASSIGN_OR_RETURN(CaptureScene scene, LoadCaptureScene(capture));
-    GROOMLIGHT_ASSIGN_OR_RETURN(geometry::ScalpMap map, geometry::ScalpMap::Build(scene.strands, scene.head_or_null()));
-    return CaptureGroom{std::move(capture), std::move(scene), std::move(map)};
-}
-
 StatusOr<CaptureGroom> LoadCaptureGroom(const std::filesystem::path& capture_dir) {
     GROOMLIGHT_ASSIGN_OR_RETURN(capture::Capture cap, capture::LoadCapture(capture_dir));
-    return LoadCaptureGroom(std::move(cap));
+    GROOMLIGHT_ASSIGN_OR_RETURN(CaptureScene scene, LoadCaptureScene(cap));
+    GROOMLIGHT_ASSIGN_OR_RETURN(geometry::ScalpMap map, geometry::ScalpMap::Build(scene.strands, scene.head_or_null()));
+    return CaptureGroom{std::move(cap), std::move(scene), std::move(map)};
 }
 
 StatusOr<FrameData> ReadFrames(const capture::Capture& capture) {

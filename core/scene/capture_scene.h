@@ -42,8 +42,6 @@ struct CaptureGroom {
     geometry::ScalpMap map;
 };
 StatusOr<CaptureGroom> LoadCaptureGroom(const std::filesystem::path& capture_dir);
-/// The same from a capture already parsed.
-StatusOr<CaptureGroom> LoadCaptureGroom(capture::Capture capture);
 
 /// Every frame's image and mask, read once for the checks and the fits (stage 1 and 2).
 struct FrameData {

@@ -78,72 +78,44 @@ PointValues ComputePointValues(const EngineContext& ctx, const Stage1Params& par
     return pv;
 }
 
-// The shading of a hair vertex under the current parameters, on scalar T (double or D).
-template <typename T>
-struct VertexShading {
-    bsdf::HairFrame<T> frame;
-    std::optional<bsdf::ChiangHair<T>> bsdf;
-    typename bsdf::ChiangHair<T>::Outgoing outgoing;  ///< wo's share, once for every light
+// The shading of a hair vertex under the current parameters on dual numbers: the gradient
+// pass's counterpart of render::ShadeVertex, with a derivative slot for every input.
+struct DualShading {
+    bsdf::HairFrame<D> frame;
+    std::optional<bsdf::ChiangHair<D>> bsdf;
+    bsdf::ChiangHair<D>::Outgoing outgoing;  ///< wo's share, once for every light
 };
 
-// A parameter as scalar T: a dual variable in derivative slot `index`, or the plain value.
-template <typename T>
-T Var(double value, int index) {
-    if constexpr (std::is_same_v<T, double>) {
-        (void)index;
-        return value;
-    } else return T::Variable(value, index);
-}
-
-template <typename T>
-using LobeConstants = typename bsdf::ChiangHair<T>::LobeConstants;
+using DualLobes = bsdf::ChiangHair<D>::LobeConstants;
 
 // The global roughness and tilt's share of the BSDF, once per evaluation rather than per vertex.
-template <typename T>
-LobeConstants<T> LobesOf(const Stage1Params& params) {
-    return LobeConstants<T>(Var<T>(params.beta_m(), kSlotBetaM), Var<T>(params.beta_n(), kSlotBetaN),
-                            Var<T>(params.alpha_degrees(), kSlotAlpha));
+DualLobes LobesOf(const Stage1Params& params) {
+    return DualLobes(D::Variable(params.beta_m(), kSlotBetaM), D::Variable(params.beta_n(), kSlotBetaN),
+                     D::Variable(params.alpha_degrees(), kSlotAlpha));
 }
 
-template <typename T>
-VertexShading<T> Shade(const CacheVertex& v, const Stage1Params& params, const PointValues& pv,
-                       const LobeConstants<T>& lobes) {
+DualShading Shade(const CacheVertex& v, const Stage1Params& params, const PointValues& pv, const DualLobes& lobes) {
     auto lerp = [&](const std::vector<Vec3d>& a) { return a[v.point] * (1.0 - v.u) + a[v.point + 1] * double(v.u); };
     Vec3d sig = lerp(pv.sigma), rot = lerp(pv.rotation);
-    Vec3<T> s(Var<T>(sig.x, kSlotSigma), Var<T>(sig.y, kSlotSigma + 1), Var<T>(sig.z, kSlotSigma + 2));
-    VertexShading<T> out;
+    Vec3<D> s(D::Variable(sig.x, kSlotSigma), D::Variable(sig.y, kSlotSigma + 1), D::Variable(sig.z, kSlotSigma + 2));
+    DualShading out;
     auto base = bsdf::HairFrame<double>::FromTangentNormal(Vec3d(v.tangent), Vec3d(v.normal));
-    if constexpr (std::is_same_v<T, double>) {
-        out.frame = base.Rotated(rot);
-    } else {
-        // The frame depends on the rotation's 3 slots only: rotate on Dual<3>, widen into its slots.
-        using R = bsdf::Dual<3>;
-        Vec3<R> r3(R::Variable(rot.x, 0), R::Variable(rot.y, 1), R::Variable(rot.z, 2));
-        bsdf::HairFrame<R> f3 = bsdf::HairFrame<R>{Vec3<R>(base.x), Vec3<R>(base.y), Vec3<R>(base.z)}.Rotated(r3);
-        auto widen = [](const Vec3<R>& a) {
-            return Vec3<T>(bsdf::Widen<kLocal>(a.x, kSlotRotation), bsdf::Widen<kLocal>(a.y, kSlotRotation),
-                           bsdf::Widen<kLocal>(a.z, kSlotRotation));
-        };
-        out.frame = {widen(f3.x), widen(f3.y), widen(f3.z)};
-    }
-    out.bsdf.emplace(T(double(v.h)), Var<T>(params.eta(), kSlotEta), s, lobes);
-    out.outgoing = out.bsdf->Prepare(out.frame.ToLocal(Vec3<T>(Vec3d(v.wo))));
+    // The frame depends on the rotation's 3 slots only: rotate on Dual<3>, widen into its slots.
+    using R = bsdf::Dual<3>;
+    Vec3<R> r3(R::Variable(rot.x, 0), R::Variable(rot.y, 1), R::Variable(rot.z, 2));
+    bsdf::HairFrame<R> f3 = bsdf::HairFrame<R>{Vec3<R>(base.x), Vec3<R>(base.y), Vec3<R>(base.z)}.Rotated(r3);
+    auto widen = [](const Vec3<R>& a) {
+        return Vec3<D>(bsdf::Widen<kLocal>(a.x, kSlotRotation), bsdf::Widen<kLocal>(a.y, kSlotRotation),
+                       bsdf::Widen<kLocal>(a.z, kSlotRotation));
+    };
+    out.frame = {widen(f3.x), widen(f3.y), widen(f3.z)};
+    out.bsdf.emplace(D(double(v.h)), D::Variable(params.eta(), kSlotEta), s, lobes);
+    out.outgoing = out.bsdf->Prepare(out.frame.ToLocal(Vec3<D>(Vec3d(v.wo))));
     return out;
 }
 
-template <typename T>
-Vec3<T> EvalF(const VertexShading<T>& s, const Vec3f& wi_world) {
-    return s.bsdf->EvalProjected(s.outgoing, s.frame.ToLocal(Vec3<T>(Vec3d(wi_world))));
-}
-
-// Light k's radiance scale at a vertex (I_k / d^2) and direction; false when behind/at the light.
-bool LightAt(const EngineContext& ctx, size_t k, const Vec3f& origin, Vec3f& wi, double& g) {
-    Vec3f to = Vec3f(ctx.lights[k].position) - origin;
-    float d2 = LengthSquared(to);
-    if (!(d2 > 0)) return false;
-    wi = to / std::sqrt(d2);
-    g = 1.0 / d2;
-    return true;
+Vec3<D> EvalF(const DualShading& s, const Vec3f& wi_world) {
+    return s.bsdf->EvalProjected(s.outgoing, s.frame.ToLocal(Vec3<D>(Vec3d(wi_world))));
 }
 
 constexpr size_t kBlockPixels = 128;
@@ -346,7 +318,7 @@ public:
                    const CameraCache& cache, const std::vector<GroupLight>& lights, LossKind kind, bool want_grad,
                    bool decorrelate)
         : ctx_(ctx), params_(params), pv_(pv), cache_(cache), lights_(lights), kind_(kind), want_grad_(want_grad),
-          split_(decorrelate && cache.spp() >= 2), inv_spp_(1.0 / cache.spp()), lobes_(LobesOf<D>(params)) {}
+          split_(decorrelate && cache.spp() >= 2), inv_spp_(1.0 / cache.spp()), lobes_(LobesOf(params)) {}
 
     void Run(std::vector<BlockOut>& out) const {
         const size_t npix = size_t(cache_.width()) * size_t(cache_.height());
@@ -409,19 +381,20 @@ private:
         st.next = v.has_next;
         st.vertex = vi;
         st.sample = sample;
-        std::optional<VertexShading<D>> sh;
-        if (v.hair) sh = Shade<D>(v, params_, pv_, lobes_);
+        std::optional<DualShading> sh;
+        if (v.hair) sh = Shade(v, params_, pv_, lobes_);
         for (size_t k = 0; k < lights_.size(); ++k) {
             LightTerm t;
-            Vec3f wi;
-            double g = 0;
             const size_t light = lights_[k].image->light;
-            if (sc.active[k] && cache_.Visible(vi, light) && LightAt(ctx_, light, v.position, wi, g)) {
-                t.light = lights_[k].scale * g;
+            const render::LightPath lp = sc.active[k] && cache_.Visible(vi, light)
+                ? render::ToLight(v.position, ctx_.lights[light].position)
+                : render::LightPath{};
+            if (lp.ok) {
+                t.light = lights_[k].scale * (1.0 / lp.d2);  // I_k / d^2
                 Vec3<D> F;
-                if (v.hair) F = EvalF(*sh, wi);
+                if (v.hair) F = EvalF(*sh, lp.wi);
                 else {
-                    double c = std::max(0.0, double(Dot(wi, v.normal))) / kPi;
+                    double c = std::max(0.0, double(Dot(lp.wi, v.normal))) / kPi;
                     F = Vec3<D>(D(ctx_.head_albedo.x * c), D(ctx_.head_albedo.y * c), D(ctx_.head_albedo.z * c));
                 }
                 for (int c = 0; c < 3; ++c) t.F[c] = F[size_t(c)];
@@ -553,7 +526,7 @@ private:
     const LossKind kind_;
     const bool want_grad_, split_;
     const double inv_spp_;
-    const LobeConstants<D> lobes_;
+    const DualLobes lobes_;
 };
 
 size_t MaskedPixels(const capture::Image& mask) {
@@ -681,8 +654,7 @@ capture::Image EstimateImage(const EngineContext& ctx, const Stage1Params& param
     const render::HairMaterial material = params.ToMaterial(ctx.point_uvw);
     const render::HairMaterial material0 = cache.sampling_params().ToMaterial(ctx.point_uvw);
     const render::WalkSettings walk = ctx.walk();
-    capture::PointLight lit = ctx.lights[light];
-    for (int c = 0; c < 3; ++c) lit.intensity[size_t(c)] *= params.Gain(light, c);
+    const capture::PointLight lit = params.GainedLight(ctx.lights[light], light);
     capture::Image image(cache.width(), cache.height(), 3);
     const size_t npix = size_t(cache.width()) * size_t(cache.height());
     const double inv_spp = 1.0 / cache.spp();

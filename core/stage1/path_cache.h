@@ -30,7 +30,14 @@ struct EngineContext {
     /// fills them, and they are computed on the fly when absent.
     std::vector<Stencil> sigma_stencils, rotation_stencils;
 
-    render::WalkSettings walk() const { return {max_bounces, rr_depth, 1e-5f, head_albedo}; }
+    /// The walk the caches trace: the renderer's, with this context's bounces and head.
+    render::WalkSettings walk() const {
+        render::WalkSettings w;
+        w.max_bounces = max_bounces;
+        w.rr_depth = rr_depth;
+        w.head_albedo = head_albedo;
+        return w;
+    }
 };
 
 void PrepareStencils(EngineContext& ctx, const Stage1Params& params);

@@ -65,9 +65,7 @@ StatusOr<HeldOutScore> RenderFrames(const capture::Capture& capture, const Captu
             const capture::Frame& f = capture.frames[i];
             if (f.camera != c || !scored[i]) continue;
             frames.push_back(i);
-            capture::PointLight l = capture.lights[f.light];
-            for (int k = 0; k < 3; ++k) l.intensity[size_t(k)] *= params.Gain(f.light, k);
-            lights.push_back(l);
+            lights.push_back(params.GainedLight(capture.lights[f.light], f.light));
         }
         if (frames.empty()) continue;
         settings.seed = HashCombine(seed, c);
@@ -107,10 +105,18 @@ StatusOr<HeldOutScore> RenderHeldOut(const capture::Capture& capture, const Capt
     return RenderFrames(capture, cs, params, point_uvw, held, spp, bounces, rr_depth, seed);
 }
 
+const char* VariantName(Variant variant) {
+    switch (variant) {
+        case Variant::kOrig: return "orig";
+        case Variant::kNoCorr: return "nocorr";
+        case Variant::kFull: return "full";
+    }
+    return "?";
+}
+
 StatusOr<Variant> ParseVariant(const std::string& name) {
-    if (name == "orig") return Variant::kOrig;
-    if (name == "nocorr") return Variant::kNoCorr;
-    if (name == "full") return Variant::kFull;
+    for (Variant v : kVariants)
+        if (name == VariantName(v)) return v;
     return absl::InvalidArgumentError(StrCat("variant '", name, "': expected orig, nocorr or full"));
 }
 

@@ -25,6 +25,9 @@
 namespace groomlight::stage1 {
 
 enum class Variant { kOrig, kNoCorr, kFull };
+inline constexpr Variant kVariants[] = {Variant::kOrig, Variant::kNoCorr, Variant::kFull};
+/// "orig", "nocorr" or "full": the name FIT.json, the CLI and the bundle use.
+const char* VariantName(Variant variant);
 StatusOr<Variant> ParseVariant(const std::string& name);
 
 struct Stage1Options {

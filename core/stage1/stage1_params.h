@@ -105,6 +105,12 @@ public:
         return Jacobian(InfoOf(ParamId::kRotation), raw_[rotation_offset() + 3 * texel + size_t(c)], max_rotation_);
     }
     double Gain(size_t light, int c) const { return std::exp(raw_[gain_offset() + 3 * light + size_t(c)]); }
+    /// `light` (the capture's light number `index`) with its fitted gain applied, as renders take it.
+    capture::PointLight GainedLight(const capture::PointLight& light, size_t index) const {
+        capture::PointLight l = light;
+        for (int c = 0; c < 3; ++c) l.intensity[size_t(c)] *= Gain(index, c);
+        return l;
+    }
 
     Vec3d SigmaAt(const Stencil& s) const;
     Vec3d RotationAt(const Stencil& s) const;

@@ -237,9 +237,7 @@ private:
     // The frame's light with its fitted gain.
     capture::PointLight GainedLight(size_t frame) const {
         const size_t light = capture_.frames[frame].light;
-        capture::PointLight l = capture_.lights[light];
-        for (int k = 0; k < 3; ++k) l.intensity[size_t(k)] *= stage1_.Gain(light, k);
-        return l;
+        return stage1_.GainedLight(capture_.lights[light], light);
     }
 
     // Stage-1 renders, one OLAT pass per camera and role (training at target_spp, held-out at

@@ -135,10 +135,9 @@ public:
 private:
     // Geometry in metres, and the rig around the hair.
     Status LoadGeometry() {
-        GROOMLIGHT_ASSIGN_OR_RETURN(geometry::StrandSet loaded,
-                                    geometry::ReadStrands(ResolveData(config_.strands, data_dir_)));
-        loaded.scale_to_meters = config_.scale_to_meters;
-        geometry::ConvertToMeters(loaded);
+        GROOMLIGHT_ASSIGN_OR_RETURN(
+            geometry::StrandSet loaded,
+            geometry::ReadStrandsInMeters(ResolveData(config_.strands, data_dir_), config_.scale_to_meters));
         truth_strands_ = config_.max_strands > 0
             ? geometry::SubsampleStrands(loaded, size_t(config_.max_strands), HashCombine(config_.seed, 1))
             : loaded;
@@ -156,6 +155,7 @@ private:
     // The truth, its imperfect copy (strands and lights as written) and the truth's scenes.
     Status MakeTruth() {
         truth_ = BuildTruthAppearance(truth_strands_, config_.appearance, config_.seed);
+        truth_material_ = truth_.RenderMaterial();  // points at truth_'s effects: made once, here
         const ImperfectionConfig& imp = config_.imperfection;
         written_strands_ = PerturbStrandTangents(truth_strands_, imp.tangent_degrees, imp.tangent_wavelength,
                                                  HashCombine(config_.seed, 2), imp.tangent_coherence);
@@ -264,7 +264,6 @@ private:
         std::vector<size_t> train, held;
         for (size_t li = 0; li < rig_.lights.size(); ++li)
             (test_camera || cap_.IsTestLight(li) ? held : train).push_back(li);
-        const render::HairMaterial material = truth_.RenderMaterial();
         render::RenderControl rcontrol;
         rcontrol.cancel = control_.cancel;
         auto cam_start = std::chrono::steady_clock::now();
@@ -272,18 +271,18 @@ private:
         if (!train.empty()) {
             GROOMLIGHT_ASSIGN_OR_RETURN(
                 train_images,
-                render::RenderOlat(*scene_, material, cam, LightsOf(train), Settings(ci, config_.render.train_spp, 0),
-                                   nullptr, rcontrol));
+                render::RenderOlat(*scene_, truth_material_, cam, LightsOf(train),
+                                   Settings(ci, config_.render.train_spp, 0), nullptr, rcontrol));
         }
         if (!held.empty()) {
             GROOMLIGHT_ASSIGN_OR_RETURN(
                 held_a,
-                render::RenderOlat(*scene_, material, cam, LightsOf(held), Settings(ci, config_.render.truth_spp, 1),
-                                   nullptr, rcontrol));
+                render::RenderOlat(*scene_, truth_material_, cam, LightsOf(held),
+                                   Settings(ci, config_.render.truth_spp, 1), nullptr, rcontrol));
             GROOMLIGHT_ASSIGN_OR_RETURN(
                 held_b,
-                render::RenderOlat(*scene_, material, cam, LightsOf(held), Settings(ci, config_.render.truth_spp, 2),
-                                   nullptr, rcontrol));
+                render::RenderOlat(*scene_, truth_material_, cam, LightsOf(held),
+                                   Settings(ci, config_.render.truth_spp, 2), nullptr, rcontrol));
         }
         const capture::Image& coverage = train.empty() ? held_a[0] : train_images[0];
         capture::Image mask = RasterizeHairMask(truth_strands_, head_scene_.get(), cam, &coverage);
@@ -411,6 +410,7 @@ private:
     double radius_ = 0;
     Rig rig_;
     TruthAppearance truth_;
+    render::HairMaterial truth_material_;
     std::vector<capture::PointLight> written_lights_;
     std::unique_ptr<render::HairScene> scene_, head_scene_;
     fs::path final_dir_, tmp_;

@@ -3,8 +3,6 @@
 #include <algorithm>
 #include <cmath>
 
-#include "core/base/strings.h"
-
 namespace groomlight::synth {
 namespace {
 
@@ -36,13 +34,9 @@ float TruthEffects::ExtraProjected(uint32_t strand, const Vec3d& wo_local, const
 }
 
 Status TruthEffects::CheckStrandCount(size_t num_strands) const {
-    for (auto [name, have] : {std::pair{"strand_roughness_scale", strand_roughness_scale.size()},
-                              std::pair{"strand_glint", strand_glint.size()}}) {
-        if (have != 0 && have != num_strands)
-            return absl::InvalidArgumentError(
-                StrCat("material: ", name, " has ", have, " entries for ", num_strands, " strands"));
-    }
-    return Status();
+    GROOMLIGHT_RETURN_IF_ERROR(
+        render::CheckOptionalArray("strand_roughness_scale", strand_roughness_scale.size(), num_strands, "strands"));
+    return render::CheckOptionalArray("strand_glint", strand_glint.size(), num_strands, "strands");
 }
 
 }  // namespace groomlight::synth
