@@ -28,3 +28,7 @@ foreach(bench table1 pareto stability)
     GROOMLIGHT_BENCH_DATA="${CMAKE_BINARY_DIR}/bench-data")
   add_dependencies(bench_${bench} groomlight)
 endforeach()
+
+add_executable(bench_fidelity fidelity_bench.cpp)
+target_link_libraries(bench_fidelity PRIVATE groomlight::pbrt TBB::tbb groomlight_warnings)
+target_compile_definitions(bench_fidelity PRIVATE GROOMLIGHT_SHARED_DATA="${GROOMLIGHT_SHARED_DATA}")

@@ -38,3 +38,7 @@ set_tests_properties(groomlight_architecture PROPERTIES LABELS unit)
 # No function longer than a screen or two (100 lines).
 add_test(NAME groomlight_function_lengths COMMAND python3 ${CMAKE_SOURCE_DIR}/tests/function_lengths.py ${CMAKE_SOURCE_DIR})
 set_tests_properties(groomlight_function_lengths PROPERTIES LABELS unit)
+
+# Our renderer against frames pbrt-v3 rendered with a known scene (about a minute on two cores).
+groomlight_add_gtest(groomlight_pbrt_fidelity_tests SOURCES pbrt_fidelity_test.cpp
+  LIBS groomlight::pbrt groomlight::scene groomlight::metrics nlohmann_json::nlohmann_json LABELS slow)

@@ -53,6 +53,7 @@ Outcome RunCase(const std::string& name, const std::vector<std::string>& overrid
     pipeline::FitConfig fit;
     fit.stage1.variant = stage1::Variant::kNoCorr;
     EXPECT_TRUE(pipeline::ApplyFitConfigText(fit_json, name, fit).ok());
+    fit.stage1.heldout_spp = 0;  // scored below at 32 spp
     fs::remove_all(bundle);
     auto r = pipeline::RunStage1Job(*cap, fit, bundle, "stability test", {});
     EXPECT_TRUE(r.ok()) << name << ": " << r.status();

@@ -73,6 +73,7 @@ TEST(Stage1Fit, RecoversHomogeneousTruthOnACleanCapture) {
     o.refresh_every = 5;  // frequent fresh paths: cache noise averages out instead of biasing a stretch
     o.patience = 0;
     o.lr_gains = 0;  // exact lights: gains stay 1
+    o.select_bounces = false;  // the truth is rendered with tiny's 4 bounces, the fit's default
     auto r = FitStage1(cap, o);
     ASSERT_TRUE(r.ok()) << r.status();
     Vec3d truth = bsdf::SigmaAFromConcentration(1.6, 0.2);
@@ -86,6 +87,41 @@ TEST(Stage1Fit, RecoversHomogeneousTruthOnACleanCapture) {
     EXPECT_NEAR(r->params.beta_n(), 0.45, 0.05 * 0.45);
     EXPECT_NEAR(r->params.eta(), 1.55, 0.03);
     for (size_t c = 0; c < 3; ++c) EXPECT_NEAR(got[c], truth[c], 0.1 * truth[c]) << "channel " << c;
+}
+
+// The head's albedo: fitted with the hair where the manifest states none (the head shows through
+// the gaps between strands in the hair pixels), kept exactly where it does.
+TEST(Stage1Fit, RecoversAnUndeclaredHeadAlbedoAndKeepsADeclaredOne) {
+    const Vec3d truth(0.55, 0.4, 0.3);
+    for (bool declared : {false, true}) {
+        capture::Capture cap =
+            CleanTiny(declared ? "head_declared" : "head_fitted",
+                      {"head_albedo=[0.55, 0.4, 0.3]",
+                       declared ? "declare_head_albedo=true" : "declare_head_albedo=false", "render/train_spp=256"});
+        ASSERT_TRUE(cap.head);
+        EXPECT_EQ(cap.head->albedo.has_value(), declared);
+        EXPECT_EQ(HeadAlbedoIsFitted(cap), !declared);
+        Stage1Options o;
+        o.variant = Variant::kOrig;
+        o.iterations = 150;
+        o.loss = LossKind::kL2;
+        o.cache_spp = 4;
+        o.batch = 32;
+        o.batch_cameras = 4;
+        o.refresh_every = 10;
+        o.patience = 0;
+        o.lr_gains = 0;
+        auto r = FitStage1(cap, o);
+        ASSERT_TRUE(r.ok()) << r.status();
+        const Vec3d got = r->params.HeadAlbedo();
+        std::cerr << (declared ? "declared" : "fitted") << " head albedo " << got.x << " " << got.y << " " << got.z
+                  << " beta_m " << r->params.beta_m() << " beta_n " << r->params.beta_n() << " eta " << r->params.eta()
+                  << "\n";
+        for (size_t c = 0; c < 3; ++c) {
+            if (declared) EXPECT_NEAR(got[c], truth[c], 1e-6) << "channel " << c;  // float in the scene
+            else EXPECT_NEAR(got[c], truth[c], 0.03) << "channel " << c;
+        }
+    }
 }
 
 TEST(Stage1Fit, ResumeFromACheckpointGivesTheSameParameters) {

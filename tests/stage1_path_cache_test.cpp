@@ -44,6 +44,7 @@ struct Fixture {
         head = *geometry::ReadHeadMesh(cap.Resolve(cap.head->mesh));
         render::SceneOptions so;
         so.default_radius = float(cap.hair.radius);
+        so.basis = *render::CurveBasisFromName(cap.hair.curve_basis);
         scene = std::move(*render::HairScene::Create(strands, &*head, so));
         auto map = geometry::ScalpMap::Build(strands, &*head);
         ctx.scene = scene.get();
@@ -109,12 +110,12 @@ render::Lighting GainedLight(const Fixture& fx, const Stage1Params& p, size_t li
     return lighting;
 }
 
-render::RenderSettings SettingsOf(const EngineContext& ctx, int spp, uint64_t seed) {
+render::RenderSettings SettingsOf(const EngineContext& ctx, const Stage1Params& p, int spp, uint64_t seed) {
     render::RenderSettings s;
     s.spp = spp;
     s.max_bounces = ctx.max_bounces;
     s.rr_depth = ctx.rr_depth;
-    s.head_albedo = ctx.head_albedo;
+    s.head_albedo = Vec3f(p.HeadAlbedo());
     s.seed = seed;
     return s;
 }
@@ -142,7 +143,7 @@ TEST(Stage1Engine, CacheAtSamplingParametersIsTheRendererBitForBit) {
     for (size_t light : {size_t(0), size_t(3)}) {
         capture::Image cached = EstimateImage(fx.ctx, p, cache, light);
         capture::Image rendered =
-            *render::RenderImage(*fx.scene, m, cam, GainedLight(fx, p, light), SettingsOf(fx.ctx, 4, 11));
+            *render::RenderImage(*fx.scene, m, cam, GainedLight(fx, p, light), SettingsOf(fx.ctx, p, 4, 11));
         double sum = 0;
         size_t differing = 0;
         for (int y = 0; y < cam.height; ++y)
@@ -164,6 +165,9 @@ TEST(Stage1Engine, ReweightedEstimatesAgreeWithFreshRenders) {
     theta.raw()[0] += 0.4;  // beta_m up
     theta.raw()[3] -= 0.3;  // eta down
     for (size_t i = theta.sigma_offset(); i < theta.rotation_offset(); ++i) theta.raw()[i] += 0.3;  // darker
+    theta.SetHeadAlbedo(theta0.HeadAlbedo() * 1.6);  // the head's recorded bounces re-weighted too
+    for (size_t i = theta.rotation_offset(); i < theta.gain_offset(); ++i)  // frames tilted by 2 to 3 degrees
+        theta.raw()[i] += 0.03 + 0.02 * double((i - theta.rotation_offset()) % 3);
     const capture::Camera& cam = fx.cap.cameras[0];
     CameraCache cache = CameraCache::Build(fx.ctx, theta0, cam, 0, 256, 11);
     render::HairMaterial m = theta.ToMaterial(fx.ctx.point_uvw);
@@ -171,8 +175,8 @@ TEST(Stage1Engine, ReweightedEstimatesAgreeWithFreshRenders) {
     for (size_t light : {size_t(0), size_t(3)}) {
         capture::Image reweighted = EstimateImage(fx.ctx, theta, cache, light);
         render::Lighting lighting = GainedLight(fx, theta, light);
-        capture::Image fresh_a = *render::RenderImage(*fx.scene, m, cam, lighting, SettingsOf(fx.ctx, 256, 21));
-        capture::Image fresh_b = *render::RenderImage(*fx.scene, m, cam, lighting, SettingsOf(fx.ctx, 256, 22));
+        capture::Image fresh_a = *render::RenderImage(*fx.scene, m, cam, lighting, SettingsOf(fx.ctx, theta, 256, 21));
+        capture::Image fresh_b = *render::RenderImage(*fx.scene, m, cam, lighting, SettingsOf(fx.ctx, theta, 256, 22));
         double noise = metrics::CompareMasked(fresh_a, fresh_b, mask)->mse;
         double err = metrics::CompareMasked(reweighted, fresh_a, mask)->mse;
         // Independent estimates of one image: their difference has about the pair's variance
@@ -207,7 +211,7 @@ TEST(Stage1Engine, GradientMatchesFiniteDifferencesOfFreshRenders) {
     EngineResult r = EvaluateLoss(fx.ctx, p, batch, LossKind::kL1, true, false);
     auto mean_radiance = [&](const Stage1Params& q, uint64_t seed) {
         capture::Image im = *render::RenderImage(*fx.scene, q.ToMaterial(fx.ctx.point_uvw), cam,
-                                                 GainedLight(fx, q, light), SettingsOf(fx.ctx, spp, seed));
+                                                 GainedLight(fx, q, light), SettingsOf(fx.ctx, q, spp, seed));
         double sum = 0;
         size_t n = 0;
         for (int y = 0; y < cam.height; ++y)
@@ -225,19 +229,28 @@ TEST(Stage1Engine, GradientMatchesFiniteDifferencesOfFreshRenders) {
             if (std::abs(r.grad[i]) > std::abs(r.grad[best])) best = i;
         return best;
     };
-    std::vector<size_t> check = {0, 3, strongest(p.sigma_offset(), p.rotation_offset()),
-                                 strongest(p.rotation_offset(), p.gain_offset()), p.gain_offset() + 3 * light + 1};
+    std::vector<size_t> check = {0,
+                                 3,
+                                 strongest(p.sigma_offset(), p.rotation_offset()),
+                                 strongest(p.rotation_offset(), p.gain_offset()),
+                                 p.gain_offset() + 3 * light + 1,
+                                 p.head_offset() + 0,
+                                 p.head_offset() + 2};
     for (size_t i : check) {
         // Steps well inside the smooth maps (rotations are bounded at 10 degrees).
         double h = p.GroupOf(i) == Group::kRotation ? 0.04 : 0.15;
         Stage1Params a = p, b = p;
         a.raw()[i] += h;
         b.raw()[i] -= h;
-        // Fresh paths at each value make the difference noisy: two seeds measure that noise,
-        // and the tolerance is 10 % plus three of its standard deviations.
-        double fd5 = (mean_radiance(a, 5) - mean_radiance(b, 5)) / (2 * h);
-        double fd6 = (mean_radiance(a, 6) - mean_radiance(b, 6)) / (2 * h);
-        double fd = 0.5 * (fd5 + fd6), noise = std::abs(fd5 - fd6) / 2;  // sd of the mean of two
+        // Fresh paths at each value make the difference noisy: four seeds measure that noise
+        // (two gave too unsure a spread), and the tolerance is 10 % plus three of its standard
+        // deviations.
+        std::vector<double> fds;
+        for (uint64_t seed : {5, 6, 7, 8}) fds.push_back((mean_radiance(a, seed) - mean_radiance(b, seed)) / (2 * h));
+        double fd = 0, var = 0;
+        for (double f : fds) fd += f / double(fds.size());
+        for (double f : fds) var += (f - fd) * (f - fd) / double(fds.size() - 1);
+        const double noise = std::sqrt(var / double(fds.size()));  // sd of the mean
         std::cerr << GroupName(p.GroupOf(i)) << " " << i << ": engine " << r.grad[i] << " fresh-render fd " << fd
                   << " +- " << noise << "\n";
         EXPECT_NEAR(r.grad[i], fd, 0.1 * std::abs(fd) + 3 * noise + 1e-7)

@@ -18,7 +18,7 @@ namespace {
 
 struct EvalArgs {
     std::string capture, assets, split = "test", out;
-    int spp = 128, bounces = 4;
+    int spp = 128, bounces = 0;
     uint64_t seed = 7;
     bool json = false, back_lit = false, no_residual = false, quiet = false;
 };
@@ -120,8 +120,9 @@ void AddEvalCommands(CLI::App& app, Runner& run) {
     cmd->add_option("--split", a->split, "test (held-out: test cameras or test lights), train, or all")
         ->capture_default_str();
     cmd->add_option("--spp", a->spp, "Samples per pixel of each render")->capture_default_str();
-    cmd->add_option("--bounces", a->bounces, "Scattering events per path (the fit's default is 4)")
-        ->capture_default_str();
+    cmd->add_option("--bounces", a->bounces,
+                    "Scattering events per path (default: the bundle's, the depth its fit chose)")
+        ->check(CLI::NonNegativeNumber);
     cmd->add_option("--seed", a->seed, "Seed of the first render; the second uses another")->capture_default_str();
     cmd->add_flag("--back-lit", a->back_lit, "Score back-lit frames too (the fits skip them)");
     cmd->add_flag("--no-residual", a->no_residual, "Score stage 1 alone");

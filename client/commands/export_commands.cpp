@@ -39,9 +39,10 @@ int RunExportPbrt(const ExportArgs& a) {
     pbrt::PbrtSceneInput in;
     in.strands = &scene->strands;
     in.radius = cap->hair.radius;
+    in.basis = scene->scene->basis();
     in.material = &material;
     in.head = scene->head ? &*scene->head : nullptr;
-    in.head_albedo = scene::HeadAlbedo(*cap);
+    in.head_albedo = stage1::HeadAlbedoFor(*cap, assets->stage1);
     in.spp = a.spp;
     in.max_depth = a.max_depth;
     in.image = fs::path(a.out).stem().string() + ".exr";

@@ -48,7 +48,8 @@ int RunStage1(const FitArgs& a, const capture::Capture& cap, pipeline::FitConfig
     if (!a.quiet) std::cerr << "\n";
     if (!result.ok()) return ReportError(result.status());
     std::cout << "stage 1: " << result->iterations_run << " iterations in " << std::round(result->seconds * 10) / 10
-              << " s, held-out PSNR " << result->heldout_psnr_db << " dB (re-weighted estimate)\n"
+              << " s, held-out PSNR " << Db(result->heldout_psnr_db) << " (linear, in the masks, "
+              << result->heldout_frames << " test frames, as eval --no-residual reports)\n"
               << "  beta_m " << result->params.beta_m() << ", beta_n " << result->params.beta_n() << ", alpha "
               << result->params.alpha_degrees() << " deg, eta " << result->params.eta() << "\n"
               << "  assets   " << a.out << "/appearance.json, sigma_a.exr, rotation.exr\n";

@@ -20,6 +20,7 @@
 #include "core/geometry/strand_io.h"
 #include "core/render/path_tracer.h"
 #include "core/scene/capture_scene.h"
+#include "core/stage1/stage1_fit.h"
 #include "core/stage2/residual_render.h"
 #include "core/stage2/stage2_fit.h"
 
@@ -27,14 +28,14 @@ namespace groomlight::cli {
 namespace {
 
 struct RenderArgs {
-    std::string strands, head, capture, camera_id, out_exr, out_png, env, basis = "linear", assets;
+    std::string strands, head, capture, camera_id, out_exr, out_png, env, basis, assets;
     std::vector<double> eye, target, up{0, 1, 0}, sigma_a, color, strands_offset;
     std::vector<std::vector<double>> lights, light_intensities;  ///< per --light / --light-intensity
     int turntable = 0;  ///< frames of a full turn (0: one image)
     std::string turntable_of = "camera", mp4;
     double fov = 30, scale = 1, radius = 4e-5, env_rotation = 0, env_scale = 1;
     double eumelanin = 1.3, pheomelanin = 0, beta_m = 0.3, beta_n = 0.3, alpha = 2, eta = 1.55;
-    int width = 256, height = 256, spp = 16, bounces = 8, rr_depth = 5;
+    int width = 256, height = 256, spp = 16, bounces = 0, rr_depth = 5;
     uint64_t seed = 1;
     size_t subsample = 0;
     bool quiet = false, no_residual = false;
@@ -349,7 +350,7 @@ StatusOr<std::string> RenderFrame(const RenderArgs& a, const RenderInputs& in, c
         GROOMLIGHT_RETURN_IF_ERROR(capture::WritePng(png, rgb));
     }
     std::cout << "rendered " << frame_camera.width << "x" << frame_camera.height << " at " << a.spp << " spp, "
-              << a.bounces << " bounces, " << in.strands.num_strands() << " strands, "
+              << settings.max_bounces << " bounces, " << in.strands.num_strands() << " strands, "
               << frame_lighting.point_lights.size() << " point light(s)"
               << (frame_lighting.environment ? " and an environment" : "") << " in " << stats.seconds << " s ("
               << stats.total_rays() / std::max(1e-9, stats.seconds) / 1e6 << " Mrays/s); wrote " << exr
@@ -368,7 +369,10 @@ Status PrepareRender(const RenderArgs& a, RenderInputs& in) {
     GROOMLIGHT_RETURN_IF_ERROR(Subsample(a, in));
     render::SceneOptions scene_options;
     scene_options.default_radius = float(in.radius);
-    scene_options.basis = a.basis == "bspline" ? render::CurveBasis::kBSpline : render::CurveBasis::kLinear;
+    // The capture states its curves; a bare strand file gets the default (through the points).
+    std::string basis = a.basis;
+    if (basis.empty()) basis = in.cap ? in.cap->hair.curve_basis : render::CurveBasisName(scene_options.basis);
+    GROOMLIGHT_ASSIGN_OR_RETURN(scene_options.basis, render::CurveBasisFromName(basis));
     GROOMLIGHT_ASSIGN_OR_RETURN(in.scene, render::HairScene::Create(in.strands, in.head_or_null(), scene_options));
     GROOMLIGHT_ASSIGN_OR_RETURN(in.camera, ChooseCamera(a, in));
     GROOMLIGHT_RETURN_IF_ERROR(SetUpLighting(a, in));
@@ -382,10 +386,14 @@ int RunRender(const RenderArgs& a) {
     if (Status s = PrepareRender(a, in); !s.ok()) return ReportError(s);
     render::RenderSettings settings;
     settings.spp = a.spp;
-    settings.max_bounces = a.bounces;
+    // --bounces, else the depth the bundle was fitted with, else 8.
+    settings.max_bounces = a.bounces > 0 ? a.bounces : in.assets ? bundle::BundleBounces(*in.assets, 8) : 8;
     settings.rr_depth = a.rr_depth;
     settings.seed = a.seed;
-    if (in.cap) settings.head_albedo = scene::HeadAlbedo(*in.cap);
+    if (in.cap) {  // the manifest's albedo, else the bundle's fitted one
+        settings.head_albedo =
+            in.assets ? stage1::HeadAlbedoFor(*in.cap, in.assets->stage1) : scene::HeadAlbedo(*in.cap);
+    }
     const render::RenderControl control = ProgressBar(a.quiet);
     // PNG frames: --png's, or beside the EXRs when only the MP4 asks for them.
     const std::string png_path = !a.out_png.empty() || a.mp4.empty()
@@ -424,9 +432,11 @@ void AddRenderCommands(CLI::App& app, Runner& run) {
         ->expected(3);
     geo->add_option("--subsample", a->subsample, "Render only this many strands (chosen from --seed)");
     geo->add_option("--radius", a->radius, "Fibre radius in metres when the file has none")->capture_default_str();
-    geo->add_option("--basis", a->basis, "Curve basis: linear or bspline")
-        ->check(CLI::IsMember({"linear", "bspline"}))
-        ->capture_default_str();
+    geo->add_option("--basis", a->basis,
+                    "Curve through each strand's points: linear, bspline (near them) or catmull_rom (through "
+                    "them, as pbrt scenes converted from polylines); default: the capture's "
+                    "hair.curve_basis, else catmull_rom")
+        ->check(CLI::IsMember({"linear", "bspline", "catmull_rom"}));
     auto* cam = r->add_option_group("camera", "capture camera or look-at");
     cam->add_option("--camera", a->camera_id, "Camera id in --capture");
     cam->add_option("--eye", a->eye, "Camera position x y z (default: in front of the hair, +z)")->expected(3);
@@ -467,7 +477,8 @@ void AddRenderCommands(CLI::App& app, Runner& run) {
     mat->add_flag("--no-residual", a->no_residual, "With --assets: render stage 1 only (no stage-2 residual)");
     auto* q = r->add_option_group("quality", "sampling");
     q->add_option("--spp", a->spp, "Samples per pixel")->check(CLI::Range(1, 1 << 20))->capture_default_str();
-    q->add_option("--bounces", a->bounces, "Maximum scattering events (1 = direct only)")
+    q->add_option("--bounces", a->bounces,
+                  "Maximum scattering events (1 = direct only; default: the --assets bundle's fitted depth, else 8)")
         ->check(CLI::Range(1, 1024))
         ->capture_default_str();
     q->add_option("--rr-depth", a->rr_depth, "Russian roulette from this bounce on")->capture_default_str();

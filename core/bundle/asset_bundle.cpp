@@ -96,6 +96,8 @@ json Stage1Section(const Stage1Params& p, const std::vector<std::string>& light_
         gains.push_back({{"light", l < light_ids.size() ? light_ids[l] : StrCat(l)},
                          {"gain", {p.Gain(l, 0), p.Gain(l, 1), p.Gain(l, 2)}}});
     s["light_gains"] = gains;
+    const Vec3d head = p.HeadAlbedo();
+    s["head_albedo"] = {head.x, head.y, head.z};
     return s;
 }
 
@@ -123,6 +125,10 @@ Status ReadStage1(const fs::path& dir, const json& s1, AssetBundle& b) {
         b.light_ids.push_back(gains[l].at("light"));
         for (size_t c = 0; c < 3; ++c)
             raw[b.stage1.gain_offset() + 3 * l + c] = std::log(double(gains[l].at("gain")[c]));
+    }
+    if (s1.contains("head_albedo")) {  // bundles before the head was fitted have none
+        const json& h = s1.at("head_albedo");
+        b.stage1.SetHeadAlbedo(Vec3d(h.at(0).get<double>(), h.at(1).get<double>(), h.at(2).get<double>()));
     }
     return Status();
 }
@@ -212,6 +218,13 @@ Status AssetBundle::Merge(std::string_view patch_json) {
 std::string AssetBundle::Field(const std::string& key) const {
     json doc = json::parse(document_json, nullptr, false);
     return doc.is_object() && doc.contains(key) ? doc[key].dump() : "null";
+}
+
+int BundleBounces(const AssetBundle& bundle, int fallback) {
+    const json model = json::parse(bundle.Field("model"), nullptr, false);
+    if (!model.is_object() || !model.contains("bounces") || !model["bounces"].is_number_integer()) return fallback;
+    const int bounces = model["bounces"].get<int>();
+    return bounces >= 1 ? bounces : fallback;
 }
 
 AssetBundle Stage1Bundle(const stage1::Stage1Params& params, const capture::Capture& capture) {

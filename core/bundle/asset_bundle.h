@@ -61,6 +61,10 @@ struct AssetBundle {
     std::string Field(const std::string& key) const;
 };
 
+/// The walk's depth the bundle was fitted with (appearance.json /model/bounces), or `fallback`
+/// for bundles that do not record it.
+int BundleBounces(const AssetBundle& bundle, int fallback);
+
 /// A bundle of stage 1 alone, its gains named by the capture's lights.
 AssetBundle Stage1Bundle(const stage1::Stage1Params& params, const capture::Capture& capture);
 

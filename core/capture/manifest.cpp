@@ -407,6 +407,11 @@ void ParseHair(ObjectChecker& root, Capture& capture, const ManifestOptions& opt
         if (!(*r > 0) || *r > 0.01) report.Add("/hair/radius", "must be in (0, 0.01] metres");
         capture.hair.radius = *r;
     }
+    if (auto basis = h.String("curve_basis", false)) {
+        if (*basis != "linear" && *basis != "bspline" && *basis != "catmull_rom")
+            report.Add("/hair/curve_basis", "must be linear, bspline or catmull_rom");
+        capture.hair.curve_basis = *basis;
+    }
     h.RejectUnknownKeys();
 }
 
@@ -533,7 +538,10 @@ std::string CaptureManifestToJson(const Capture& c) {
         frames.push_back(j);
     }
     doc["frames"] = frames;
-    doc["hair"] = {{"strands", c.hair.strands}, {"scale_to_meters", c.hair.scale_to_meters}, {"radius", c.hair.radius}};
+    doc["hair"] = {{"strands", c.hair.strands},
+                   {"scale_to_meters", c.hair.scale_to_meters},
+                   {"radius", c.hair.radius},
+                   {"curve_basis", c.hair.curve_basis}};
     if (c.head) {
         doc["head"] = {{"mesh", c.head->mesh}, {"scale_to_meters", c.head->scale_to_meters}};
         if (c.head->albedo) doc["head"]["albedo"] = {c.head->albedo->x, c.head->albedo->y, c.head->albedo->z};

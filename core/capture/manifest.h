@@ -38,6 +38,9 @@ struct HairReference {
     std::string strands;  ///< relative path of the strand file
     double scale_to_meters = 1.0;
     double radius = kDefaultHairRadius;
+    /// The curve through each strand's points: "linear", "bspline" or "catmull_rom" (through the
+    /// points with smooth tangents, as pbrt scenes converted from polylines are).
+    std::string curve_basis = "catmull_rom";
 };
 
 struct HeadReference {

@@ -4,6 +4,7 @@
 
 #include "core/apply/strand_edits.h"
 #include "core/base/strings.h"
+#include "core/stage1/stage1_fit.h"
 #include "core/stage2/residual_render.h"
 
 namespace groomlight::evaluation {
@@ -21,6 +22,7 @@ size_t Stage1ParameterCount(const stage1::Stage1Params& p, const capture::Captur
     if (p.rotation_size().texels() > 1) n += 3 * p.rotation_size().texels();  // a 1-texel volume is the frozen identity
     if (gains)
         for (size_t l = 0; l < capture.lights.size(); ++l) n += capture.IsTestLight(l) ? 0 : 3;
+    if (stage1::HeadAlbedoIsFitted(capture)) n += 3;
     return n;
 }
 
@@ -29,6 +31,7 @@ StatusOr<FittedBundle> LoadFittedBundle(const std::filesystem::path& dir, const 
     GROOMLIGHT_ASSIGN_OR_RETURN(bundle::AssetBundle assets, bundle::ReadBundle(dir));
     FittedBundle b;
     b.stage1 = assets.stage1;
+    b.bounces = bundle::BundleBounces(assets, b.bounces);
     if (b.stage1.num_lights() != groom.capture.lights.size())
         return absl::InvalidArgumentError(StrCat("bundle '", dir.string(), "': fitted for ", b.stage1.num_lights(),
                                                  " lights, the capture has ", groom.capture.lights.size()));
@@ -51,8 +54,8 @@ StatusOr<std::vector<capture::Image>> RenderBundleFrames(const FittedBundle& bun
                                                          render::RenderStats* stats) {
     const capture::Capture& cap = groom.capture;
     if (frames.empty()) return std::vector<capture::Image>{};
-    render::RenderSettings with_head = settings;  // the head as the capture states it
-    with_head.head_albedo = scene::HeadAlbedo(cap);
+    render::RenderSettings with_head = settings;  // the head as the capture states it, or as fitted
+    with_head.head_albedo = stage1::HeadAlbedoFor(cap, bundle.stage1);
     const size_t camera = cap.frames[frames[0]].camera;
     std::vector<capture::PointLight> lights;
     for (size_t i : frames) {

@@ -25,6 +25,7 @@ struct FittedBundle {
     std::optional<stage2::ResidualModel> residual;
     bool residual_only = false;  ///< no BSDF: the image is the residual (GaussianHair-like)
     size_t parameters = 0;  ///< fitted numbers: stage 1's (unless residual_only) plus the residual's
+    int bounces = 4;  ///< the walk's depth the bundle was fitted with
 };
 
 /// The bundle's material on the capture's groom (scalp-map lookup plus its strand edits).

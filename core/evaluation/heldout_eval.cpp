@@ -100,7 +100,7 @@ StatusOr<EvalReport> EvaluateBundle(const fs::path& capture_dir, const fs::path&
     report.residual = bundle.residual.has_value();
     report.residual_only = bundle.residual_only;
     report.spp = o.spp;
-    report.bounces = o.bounces;
+    report.bounces = o.bounces > 0 ? o.bounces : bundle.bounces;
 
     // The scored frames, grouped by camera (one OLAT pass renders a camera's frames).
     const scene::FrameSplit split(cap);
@@ -123,7 +123,7 @@ StatusOr<EvalReport> EvaluateBundle(const fs::path& capture_dir, const fs::path&
         if (frames.empty()) continue;
         render::RenderSettings rs;
         rs.spp = o.spp;
-        rs.max_bounces = o.bounces;
+        rs.max_bounces = report.bounces;
         rs.rr_depth = o.rr_depth;
         rs.seed = HashCombine(o.seed, HashCombine(c, 1));
         render::RenderStats stats_a, stats_b;

@@ -25,7 +25,9 @@ struct EvalOptions {
     Split split = Split::kTest;
     bool include_back_lit = false;  ///< the fits skip back-lit frames; so does the score by default
     bool with_residual = true;  ///< false: stage 1 alone
-    int spp = 128, bounces = 4, rr_depth = 3;
+    int spp = 128;
+    int bounces = 0;  ///< 0: the bundle's (the depth its fit used)
+    int rr_depth = 3;
     uint64_t seed = 7;
     std::function<void(int done, int total)> progress;  ///< per camera rendered
 };

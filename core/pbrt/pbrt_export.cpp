@@ -169,8 +169,34 @@ void WriteHead(std::string& out, const PbrtSceneInput& in) {
     out += "]\nAttributeEnd\n";
 }
 
-// One curve per strand, grouped by material: each straight segment a cubic Bezier with control
-// points at thirds (exact).
+// The cubic Bezier control points of a strand's curve in `basis`, as one C0 chain (segment k's
+// last point is segment k+1's first): straight segments at thirds, and the uniform B-spline and
+// Catmull-Rom segments over phantom end points 2 p0 - p1 and 2 pn - pn-1 (exact conversions).
+std::vector<Vec3d> BezierChain(const geometry::StrandSet& strands, size_t s, render::CurveBasis basis) {
+    const uint32_t b = strands.offsets[s], n = strands.strand_size(s);
+    auto point = [&](int64_t k) {
+        if (k < 0) return Vec3d(strands.points[b]) * 2.0 - Vec3d(strands.points[b + 1]);
+        if (k >= int64_t(n)) return Vec3d(strands.points[b + n - 1]) * 2.0 - Vec3d(strands.points[b + n - 2]);
+        return Vec3d(strands.points[b + uint32_t(k)]);
+    };
+    std::vector<Vec3d> out;
+    for (int64_t k = 0; k + 1 < int64_t(n); ++k) {
+        const Vec3d p0 = point(k - 1), p1 = point(k), p2 = point(k + 1), p3 = point(k + 2);
+        Vec3d c[4];
+        if (basis == render::CurveBasis::kLinear)
+            c[0] = p1, c[1] = p1 + (p2 - p1) / 3.0, c[2] = p1 + (p2 - p1) * (2.0 / 3), c[3] = p2;
+        else if (basis == render::CurveBasis::kCatmullRom)
+            c[0] = p1, c[1] = p1 + (p2 - p0) / 6.0, c[2] = p2 - (p3 - p1) / 6.0, c[3] = p2;
+        else
+            c[0] = (p0 + p1 * 4.0 + p2) / 6.0, c[1] = (p1 * 2.0 + p2) / 3.0, c[2] = (p1 + p2 * 2.0) / 3.0,
+            c[3] = (p1 + p2 * 4.0 + p3) / 6.0;
+        if (k == 0) out.push_back(c[0]);
+        out.insert(out.end(), {c[1], c[2], c[3]});
+    }
+    return out;
+}
+
+// One curve per strand, grouped by material, in the scene's basis converted to Bezier.
 void WriteStrands(std::string& out, const PbrtSceneInput& in, const AbsorptionGroups& groups,
                   PbrtExportReport& report) {
     const geometry::StrandSet& strands = *in.strands;
@@ -184,20 +210,10 @@ void WriteStrands(std::string& out, const PbrtSceneInput& in, const AbsorptionGr
                 "3 ] \"float width\" [ ";
             Num(out, width);
             out += " ] \"point3 P\" [ ";
-            uint32_t b = strands.offsets[s], e = strands.offsets[s + 1];
-            for (uint32_t p = b; p < e; ++p) {
-                Vec3d a(strands.points[p]);
-                Nums(out, {a.x, a.y, a.z});
+            for (const Vec3d& q : BezierChain(strands, s, in.basis)) {
+                Nums(out, {q.x, q.y, q.z});
                 out += ' ';
                 ++report.control_points;
-                if (p + 1 == e) break;
-                Vec3d d = Vec3d(strands.points[p + 1]) - a;
-                for (double f : {1.0 / 3, 2.0 / 3}) {
-                    Vec3d q = a + d * f;
-                    Nums(out, {q.x, q.y, q.z});
-                    out += ' ';
-                    ++report.control_points;
-                }
             }
             out += "]\n";
             ++report.strands;

@@ -1,5 +1,6 @@
 // Export of the stage-1 appearance to a pbrt-v4 scene (https://pbrt.org/fileformat-v4): every
-// strand as one cubic Bezier "curve" of type cylinder (straight segments written exactly), the
+// strand as one cubic Bezier "curve" of type cylinder (its linear, B-spline or Catmull-Rom curve
+// converted exactly), the
 // fitted Chiang parameters as "hair" materials, and the capture's camera and point lights.
 // pbrt's hair material has one absorption per material, so the per-strand absorption of the
 // volume is kept by grouping strands into at most N materials (k-means in log sigma_a); the
@@ -39,6 +40,7 @@ std::vector<Vec3d> StrandAbsorption(const geometry::StrandSet& strands, const re
 struct PbrtSceneInput {
     const geometry::StrandSet* strands = nullptr;  ///< metres
     double radius = 4e-5;  ///< fibre radius, metres
+    render::CurveBasis basis = render::CurveBasis::kCatmullRom;  ///< the curves through the points
     const render::HairMaterial* material = nullptr;
     const geometry::HeadMesh* head = nullptr;  ///< optional, a diffuse occluder
     Vec3f head_albedo = render::DefaultHeadAlbedo();

@@ -3,7 +3,7 @@ add_library(groomlight::pipeline ALIAS groomlight_pipeline)
 target_link_libraries(groomlight_pipeline
   PUBLIC groomlight::stage1 groomlight::stage2 groomlight::capture
   PRIVATE nlohmann_json::nlohmann_json groomlight_warnings)
-target_link_libraries(groomlight_pipeline PRIVATE groomlight::bundle)
+target_link_libraries(groomlight_pipeline PRIVATE groomlight::bundle groomlight::evaluation)
 
 if(GROOMLIGHT_BUILD_TESTS)
   groomlight_add_gtest(groomlight_pipeline_tests SOURCES fit_config_test.cpp

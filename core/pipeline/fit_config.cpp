@@ -76,6 +76,20 @@ Field<S1> Volume(const char* key, stage1::VolumeSize S1::*member) {
             }};
 }
 
+// An RGB (or xyz) value as [a, b, c].
+template <typename Options>
+Field<Options> Triple(const char* key, Vec3d Options::*member) {
+    return {key,
+            [member](const json& v, Options& o) {
+                if (!v.is_array() || v.size() != 3) return absl::InvalidArgumentError("must be [a, b, c]");
+                for (size_t c = 0; c < 3; ++c) (o.*member)[c] = v.at(c).get<double>();
+                return Status();
+            },
+            [member](const Options& o) {
+                return json{(o.*member).x, (o.*member).y, (o.*member).z};
+            }};
+}
+
 // The variants by the names stage 1 gives them.
 std::vector<std::pair<std::string, stage1::Variant>> VariantChoices() {
     std::vector<std::pair<std::string, stage1::Variant>> out;
@@ -98,6 +112,7 @@ const std::vector<Field<S1>>& Stage1Fields() {
         GROOMLIGHT_FIELD(S1, lr_sigma),
         GROOMLIGHT_FIELD(S1, lr_rotation),
         GROOMLIGHT_FIELD(S1, lr_gains),
+        GROOMLIGHT_FIELD(S1, lr_head_albedo),
         GROOMLIGHT_FIELD(S1, final_lr_fraction),
         GROOMLIGHT_FIELD(S1, smooth_sigma),
         GROOMLIGHT_FIELD(S1, smooth_rotation),
@@ -111,6 +126,17 @@ const std::vector<Field<S1>>& Stage1Fields() {
         GROOMLIGHT_FIELD(S1, seed),
         GROOMLIGHT_FIELD(S1, bounces),
         GROOMLIGHT_FIELD(S1, rr_depth),
+        GROOMLIGHT_FIELD(S1, start_beta_m),
+        GROOMLIGHT_FIELD(S1, start_beta_n),
+        GROOMLIGHT_FIELD(S1, start_alpha),
+        GROOMLIGHT_FIELD(S1, start_eta),
+        Triple<S1>("start_sigma_a", &S1::start_sigma_a),
+        Triple<S1>("start_head_albedo", &S1::start_head_albedo),
+        GROOMLIGHT_FIELD(S1, select_bounces),
+        GROOMLIGHT_FIELD(S1, bounce_candidates),
+        GROOMLIGHT_FIELD(S1, bounce_tolerance),
+        GROOMLIGHT_FIELD(S1, bounce_spp),
+        GROOMLIGHT_FIELD(S1, heldout_spp),
         GROOMLIGHT_FIELD(S1, select_correctives),
         GROOMLIGHT_FIELD(S1, use_back_lit),
         GROOMLIGHT_FIELD(S1, selection_light_every),
@@ -196,6 +222,17 @@ Status CheckRanges(const std::string& path, const S1& o, const S2& o2) {
     if (o.selection_light_every < 2)
         return absl::InvalidArgumentError(
             StrCat("'", path, "': /selection_light_every must be >= 2 (1 would hold back every light)"));
+    for (int b : o.bounce_candidates)
+        if (b < 1 || b > 64)
+            return absl::InvalidArgumentError(
+                StrCat("'", path, "': /bounce_candidates: each must be in 1..64, found ", b));
+    if (o.bounce_spp < 1 || o.heldout_spp < 0)
+        return absl::InvalidArgumentError(StrCat("'", path, "': /bounce_spp must be >= 1 and /heldout_spp >= 0"));
+    if (!(o.bounce_tolerance >= 0 && o.bounce_tolerance < 1))
+        return absl::InvalidArgumentError(StrCat("'", path, "': /bounce_tolerance must be in [0, 1)"));
+    for (double a : {o.start_head_albedo.x, o.start_head_albedo.y, o.start_head_albedo.z})
+        if (!(a > 0 && a < 1))
+            return absl::InvalidArgumentError(StrCat("'", path, "': /start_head_albedo: each value must be in (0, 1)"));
     if (o2.max_iterations < 1 || o2.target_spp < 1 || o2.eval_spp < 1 || o2.model.segments < 1)
         return absl::InvalidArgumentError(
             StrCat("'", path, "': /stage2: max_iterations, target_spp, eval_spp and segments must be >= 1"));

@@ -5,8 +5,43 @@
 #include "core/base/strings.h"
 #include "core/bundle/asset_bundle.h"
 #include "core/bundle/provenance.h"
+#include "core/evaluation/heldout_eval.h"
+#include "core/scene/frame_split.h"
 
 namespace groomlight::pipeline {
+
+namespace {
+
+// The held-out PSNR a fit reports is eval's on the test split with eval's defaults (stage 1
+// alone: fresh renders, linear, in the masks), so the summary and `eval` agree. The fit's own
+// re-weighted validation estimate stays in the bundle under another name.
+Status ScoreHeldOut(const capture::Capture& capture, const std::filesystem::path& out, int spp, bundle::AssetBundle& b,
+                    stage1::Stage1Result& result) {
+    const scene::FrameSplit split(capture);
+    size_t test = 0;
+    for (size_t i = 0; i < capture.frames.size(); ++i) test += split.IsScoredTest(i);
+    nlohmann::json metrics = {{"stage1_validation_psnr_db", result.heldout_psnr_db}};
+    result.heldout_psnr_db = 0;
+    if (test > 0 && spp > 0) {
+        evaluation::EvalOptions eo;
+        eo.with_residual = false;
+        eo.spp = spp;
+        GROOMLIGHT_ASSIGN_OR_RETURN(evaluation::EvalReport report,
+                                    evaluation::EvaluateBundle(capture.directory, out, eo));
+        result.heldout_psnr_db = report.all.linear_psnr_db;
+        result.heldout_frames = size_t(report.all.frames);
+        metrics["stage1_heldout_psnr_db"] = report.all.linear_psnr_db;
+        metrics["stage1_heldout"] = {{"as", "groomlight eval --no-residual (test split, linear PSNR in the masks)"},
+                                     {"frames", report.all.frames},
+                                     {"spp", report.spp},
+                                     {"bounces", report.bounces},
+                                     {"display_psnr_db", report.all.score.psnr_db}};
+    }
+    GROOMLIGHT_RETURN_IF_ERROR(b.Merge(nlohmann::json{{"metrics", metrics}}.dump()));
+    return bundle::WriteBundle(out, b);
+}
+
+}  // namespace
 
 StatusOr<stage1::Stage1Result> RunStage1Job(const capture::Capture& capture, const FitConfig& config,
                                             const std::filesystem::path& out, const std::string& generator,
@@ -23,12 +58,16 @@ StatusOr<stage1::Stage1Result> RunStage1Job(const capture::Capture& capture, con
                               {"iterations", result.iterations_run},
                               {"seed", config.stage1.seed},
                               {"gains_fitted", config.stage1.lr_gains > 0},
+                              {"head_albedo",
+                               !capture.head                             ? "no head"
+                                   : stage1::HeadAlbedoIsFitted(capture) ? "fitted"
+                                                                         : "from the manifest"},
                               {"generator", generator},
                               {"capture_digest", capture_digest},
                               {"software", bundle::SoftwareVersion()},
                               {"fit_config", nlohmann::json::parse(FitConfigToJson(config))}}},
                             {"metrics",
-                             {{"stage1_heldout_psnr_db", result.heldout_psnr_db},
+                             {{"stage1_heldout_psnr_db", nullptr},
                               {"stage1_final_loss", result.final_loss},
                               {"stage1_initial_loss_mean", result.initial_loss_mean},
                               {"stage1_final_loss_mean", result.final_loss_mean},
@@ -44,9 +83,21 @@ StatusOr<stage1::Stage1Result> RunStage1Job(const capture::Capture& capture, con
                                 {"tolerance_db", config.stage1.corrective_tolerance_db},
                                 {"frames", c.frames}};
     }
+    // The walk's depth renders of this bundle use (chosen per scene unless FIT.json fixed it).
+    extra["model"] = {{"bounces", result.bounces_used}};
+    const stage1::BounceChoice& bc = result.bounces;
+    if (bc.tried) {
+        extra["model"]["bounce_selection"] = {
+            {"selected_by", "light missing from each candidate's render against a deeper one, after a short fit"},
+            {"candidates", bc.candidates},
+            {"missing_light_fraction", bc.missing},
+            {"reference_bounces", bc.reference},
+            {"tolerance", config.stage1.bounce_tolerance}};
+    }
     bundle::AssetBundle b = bundle::Stage1Bundle(result.params, capture);
     GROOMLIGHT_RETURN_IF_ERROR(b.Merge(extra.dump()));
     GROOMLIGHT_RETURN_IF_ERROR(bundle::WriteBundle(out, b));
+    GROOMLIGHT_RETURN_IF_ERROR(ScoreHeldOut(capture, out, config.stage1.heldout_spp, b, result));
     return result;
 }
 
@@ -61,7 +112,7 @@ StatusOr<stage2::Stage2Result> RunStage2Job(const capture::Capture& capture, con
                                                  assets->stage1.num_lights(), " lights but the capture has ",
                                                  capture.lights.size(), ": fitted on another capture?"));
     stage2::Stage2Options o = config.stage2;
-    o.bounces = config.stage1.bounces;
+    o.bounces = bundle::BundleBounces(*assets, config.stage1.bounces);
     o.rr_depth = config.stage1.rr_depth;
     if (o.checkpoint.empty()) o.checkpoint = out / "stage2.ckpt";
     GROOMLIGHT_ASSIGN_OR_RETURN(stage2::Stage2Result result, stage2::FitStage2(capture, assets->stage1, o, control));

@@ -12,7 +12,21 @@
 
 namespace groomlight::render {
 
-const char* CurveBasisName(CurveBasis b) { return b == CurveBasis::kLinear ? "linear" : "bspline"; }
+const char* CurveBasisName(CurveBasis b) {
+    switch (b) {
+        case CurveBasis::kLinear: return "linear";
+        case CurveBasis::kBSpline: return "bspline";
+        case CurveBasis::kCatmullRom: return "catmull_rom";
+    }
+    return "linear";
+}
+
+StatusOr<CurveBasis> CurveBasisFromName(const std::string& name) {
+    for (CurveBasis b : {CurveBasis::kLinear, CurveBasis::kBSpline, CurveBasis::kCatmullRom})
+        if (name == CurveBasisName(b)) return b;
+    return absl::InvalidArgumentError(
+        StrCat("curve basis \"", name, "\": expected one of linear, bspline, catmull_rom"));
+}
 
 namespace {
 
@@ -28,18 +42,18 @@ void OnDeviceError(void* user, RTCError code, const char* message) {
     errors->last = StrCat("Embree error ", int(code), ": ", message ? message : "");
 }
 
-// Ray context that carries the strand to skip into the filter callbacks.
+// Ray context that carries the strand a ray leaves into the filter callbacks.
 struct SkipContext {
     RTCIntersectContext base;
     uint32_t skip_strand;
-    const uint32_t* segment_strand;
+    const OwnFibre* own;
 };
 
-SkipContext MakeSkipContext(uint32_t skip_strand, const uint32_t* segment_strand) {
+SkipContext MakeSkipContext(uint32_t skip_strand, const OwnFibre* own) {
     SkipContext ctx;
     rtcInitIntersectContext(&ctx.base);
     ctx.skip_strand = skip_strand;
-    ctx.segment_strand = segment_strand;
+    ctx.own = own;
     return ctx;
 }
 
@@ -60,13 +74,19 @@ RTCRay MakeRay(const Vec3f& org, const Vec3f& dir, float tnear, float tfar) {
     return ray;
 }
 
-void SkipOwnStrand(const RTCFilterFunctionNArguments* args) {
+// A ray that leaves a fibre ignores that fibre where it crosses it (the BSDF holds the path
+// inside), but not the rest of its strand: a curl or a far part of the strand still shadows.
+void SkipOwnFibre(const RTCFilterFunctionNArguments* args) {
     const auto* ctx = reinterpret_cast<const SkipContext*>(args->context);
     if (ctx->skip_strand == kNoStrand) return;
     for (unsigned i = 0; i < args->N; ++i) {
         if (args->valid[i] == 0) continue;
         unsigned prim = RTCHitN_primID(args->hit, args->N, i);
-        if (ctx->segment_strand[prim] == ctx->skip_strand) args->valid[i] = 0;
+        if (ctx->own->segment_strand[prim] != ctx->skip_strand) continue;
+        const Vec3f dir(RTCRayN_dir_x(args->ray, args->N, i), RTCRayN_dir_y(args->ray, args->N, i),
+                        RTCRayN_dir_z(args->ray, args->N, i));
+        const float t = RTCRayN_tfar(args->ray, args->N, i) * Length(dir);  // the hit's distance
+        if (t < ctx->own->CrossingLength(prim, dir)) args->valid[i] = 0;
     }
 }
 
@@ -87,17 +107,21 @@ HairScene::~HairScene() = default;
 Status HairScene::AttachHair() {
     const geometry::StrandSet& strands = strands_;
     Impl& impl = *impl_;
-    const bool bspline = options_.basis == CurveBasis::kBSpline;
+    // Cubic bases get phantom end points (2 p0 - p1 and 2 pn - pn-1): the B-spline then starts
+    // and ends at the strand's end points, and Catmull-Rom has the tangents pbrt's conversion uses.
+    const bool cubic = options_.basis != CurveBasis::kLinear;
     const size_t num_segments = strands.num_points() - strands.num_strands();
-    const size_t num_vertices = bspline ? strands.num_points() + 2 * strands.num_strands() : strands.num_points();
-    RTCGeometry geom = rtcNewGeometry(
-        impl.device, bspline ? RTC_GEOMETRY_TYPE_ROUND_BSPLINE_CURVE : RTC_GEOMETRY_TYPE_ROUND_LINEAR_CURVE);
+    const size_t num_vertices = cubic ? strands.num_points() + 2 * strands.num_strands() : strands.num_points();
+    const RTCGeometryType type = options_.basis == CurveBasis::kBSpline ? RTC_GEOMETRY_TYPE_ROUND_BSPLINE_CURVE
+        : options_.basis == CurveBasis::kCatmullRom                     ? RTC_GEOMETRY_TYPE_ROUND_CATMULL_ROM_CURVE
+                                                                        : RTC_GEOMETRY_TYPE_ROUND_LINEAR_CURVE;
+    RTCGeometry geom = rtcNewGeometry(impl.device, type);
     auto* vertices = static_cast<float*>(
         rtcSetNewGeometryBuffer(geom, RTC_BUFFER_TYPE_VERTEX, 0, RTC_FORMAT_FLOAT4, 4 * sizeof(float), num_vertices));
     auto* indices = static_cast<unsigned*>(
         rtcSetNewGeometryBuffer(geom, RTC_BUFFER_TYPE_INDEX, 0, RTC_FORMAT_UINT, sizeof(unsigned), num_segments));
     uint8_t* flags = nullptr;
-    if (!bspline) {
+    if (!cubic) {
         flags = static_cast<uint8_t*>(
             rtcSetNewGeometryBuffer(geom, RTC_BUFFER_TYPE_FLAGS, 0, RTC_FORMAT_UCHAR, sizeof(uint8_t), num_segments));
     }
@@ -117,15 +141,13 @@ Status HairScene::AttachHair() {
     for (size_t st = 0; st < strands.num_strands(); ++st) {
         uint32_t b = strands.offsets[st], n = strands.strand_size(st);
         size_t first_vertex = vtx;
-        // Phantom end points 2 p0 - p1 and 2 pn - pn-1 make the uniform cubic B-spline start and
-        // end exactly at the strand's end points.
-        if (bspline) put(vtx++, strands.points[b] * 2.f - strands.points[b + 1], radius_of(b));
+        if (cubic) put(vtx++, strands.points[b] * 2.f - strands.points[b + 1], radius_of(b));
         for (uint32_t k = 0; k < n; ++k) {
             put(vtx++, strands.points[b + k], radius_of(b + k));
             bounds_min_ = Min(bounds_min_, strands.points[b + k]);
             bounds_max_ = Max(bounds_max_, strands.points[b + k]);
         }
-        if (bspline) put(vtx++, strands.points[b + n - 1] * 2.f - strands.points[b + n - 2], radius_of(b + n - 1));
+        if (cubic) put(vtx++, strands.points[b + n - 1] * 2.f - strands.points[b + n - 2], radius_of(b + n - 1));
         for (uint32_t k = 0; k + 1 < n; ++k, ++seg) {
             indices[seg] = static_cast<unsigned>(first_vertex + k);
             if (flags)
@@ -135,8 +157,10 @@ Status HairScene::AttachHair() {
             segment_point_[seg] = b + k;
         }
     }
-    rtcSetGeometryIntersectFilterFunction(geom, SkipOwnStrand);
-    rtcSetGeometryOccludedFilterFunction(geom, SkipOwnStrand);
+    rtcSetGeometryIntersectFilterFunction(geom, SkipOwnFibre);
+    rtcSetGeometryOccludedFilterFunction(geom, SkipOwnFibre);
+    own_ = OwnFibre{segment_strand_.data(), segment_point_.data(), strands_.points.data(),
+                    strands_.radius.empty() ? nullptr : strands_.radius.data(), options_.default_radius};
     rtcCommitGeometry(geom);
     hair_geometry_ = rtcAttachGeometry(impl.scene, geom);
     rtcReleaseGeometry(geom);
@@ -196,7 +220,7 @@ StatusOr<std::unique_ptr<HairScene>> HairScene::Create(const geometry::StrandSet
 
 RTCRayHit HairScene::ClosestHit(const Vec3f& org, const Vec3f& dir, float tnear, float tfar,
                                 uint32_t skip_strand) const {
-    SkipContext ctx = MakeSkipContext(skip_strand, segment_strand_.data());
+    SkipContext ctx = MakeSkipContext(skip_strand, &own_);
     RTCRayHit rh;
     rh.ray = MakeRay(org, dir, tnear, tfar);
     rh.hit.geomID = RTC_INVALID_GEOMETRY_ID;
@@ -256,7 +280,7 @@ float HairScene::IntersectDistance(const Vec3f& org, const Vec3f& dir) const {
 }
 
 bool HairScene::Occluded(const Vec3f& org, const Vec3f& dir, float tnear, float tfar, uint32_t skip_strand) const {
-    SkipContext ctx = MakeSkipContext(skip_strand, segment_strand_.data());
+    SkipContext ctx = MakeSkipContext(skip_strand, &own_);
     RTCRay ray = MakeRay(org, dir, tnear, tfar);
     rtcOccluded1(impl_->scene, &ctx.base, &ray);
     return ray.tfar < 0;  // Embree sets tfar = -inf on a hit

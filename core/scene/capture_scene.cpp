@@ -23,6 +23,7 @@ StatusOr<CaptureScene> LoadCaptureScene(const capture::Capture& capture) {
     }
     render::SceneOptions so;
     so.default_radius = float(capture.hair.radius);
+    GROOMLIGHT_ASSIGN_OR_RETURN(so.basis, render::CurveBasisFromName(capture.hair.curve_basis));
     GROOMLIGHT_ASSIGN_OR_RETURN(cs.scene, render::HairScene::Create(cs.strands, cs.head_or_null(), so));
     return cs;
 }

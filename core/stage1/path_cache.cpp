@@ -218,7 +218,7 @@ CameraCache CameraCache::Build(const EngineContext& ctx, const Stage1Params& par
     cache.spp_ = spp;
     cache.words_ = (ctx.lights.size() + 63) / 64;
     const render::HairMaterial material = params.ToMaterial(ctx.point_uvw);
-    const render::WalkSettings walk = ctx.walk();
+    const render::WalkSettings walk = ctx.walk(params);
     size_t npix = size_t(camera.width) * size_t(camera.height);
     size_t blocks = (npix + kBlockPixels - 1) / kBlockPixels;
     struct Block {
@@ -298,6 +298,7 @@ struct BlockOut {
     uint64_t spread_n = 0;
     std::vector<Vec3d> gain_grad;  ///< per group light
     std::array<double, 4> globals{};
+    Vec3d head;  ///< d loss / d head albedo
     std::vector<std::pair<uint32_t, std::array<double, 6>>> vertex_grads;
 };
 
@@ -318,7 +319,8 @@ public:
                    const CameraCache& cache, const std::vector<GroupLight>& lights, LossKind kind, bool want_grad,
                    bool decorrelate)
         : ctx_(ctx), params_(params), pv_(pv), cache_(cache), lights_(lights), kind_(kind), want_grad_(want_grad),
-          split_(decorrelate && cache.spp() >= 2), inv_spp_(1.0 / cache.spp()), lobes_(LobesOf(params)) {}
+          split_(decorrelate && cache.spp() >= 2), inv_spp_(1.0 / cache.spp()), lobes_(LobesOf(params)),
+          head_(Vec3f(params.HeadAlbedo())) {}
 
     void Run(std::vector<BlockOut>& out) const {
         const size_t npix = size_t(cache_.width()) * size_t(cache_.height());
@@ -395,7 +397,7 @@ private:
                 if (v.hair) F = EvalF(*sh, lp.wi);
                 else {
                     double c = std::max(0.0, double(Dot(lp.wi, v.normal))) / kPi;
-                    F = Vec3<D>(D(ctx_.head_albedo.x * c), D(ctx_.head_albedo.y * c), D(ctx_.head_albedo.z * c));
+                    F = Vec3<D>(D(head_.x * c), D(head_.y * c), D(head_.z * c));
                 }
                 for (int c = 0; c < 3; ++c) t.F[c] = F[size_t(c)];
                 t.C = Mul(Mul(beta, Vec3d(F.x.v, F.y.v, F.z.v)), t.light);
@@ -408,7 +410,7 @@ private:
             Vec3<D> w;
             const float rr = v.rr();  // float, as the walk applied it
             if (v.hair) w = EvalF(*sh, v.wi) * (double(rr) / double(v.pdf0));
-            else w = Vec3<D>(D(ctx_.head_albedo.x * rr), D(ctx_.head_albedo.y * rr), D(ctx_.head_albedo.z * rr));
+            else w = Vec3<D>(D(head_.x * rr), D(head_.y * rr), D(head_.z * rr));
             for (int c = 0; c < 3; ++c) st.w[c] = w[size_t(c)];
             beta = Mul(beta, Vec3d(w.x.v, w.y.v, w.z.v));
             const float lum0 = float(bsdf::Luminance(Vec3d(v.weight0)));
@@ -499,6 +501,12 @@ private:
                     for (int j = 0; j < kLocal; ++j) local[size_t(j)] += s * st.w[c].d[size_t(j)];
                 }
             }
+            // The head's terms are linear in its albedo per channel: d/d albedo = term / albedo.
+            if (!st.hair)
+                for (int c = 0; c < 3; ++c)
+                    if (head_[size_t(c)] > 0)
+                        bo.head[size_t(c)] += sc.path_adj[k][size_t(c)] *
+                            (t.C[size_t(c)] + (st.next ? suffix[k][size_t(c)] : 0.0)) / head_[size_t(c)];
             suffix[k] += t.C;
         }
         if (!st.hair) return;
@@ -527,6 +535,7 @@ private:
     const bool want_grad_, split_;
     const double inv_spp_;
     const DualLobes lobes_;
+    const Vec3d head_;  ///< the head's albedo (float, as the walk uses it)
 };
 
 size_t MaskedPixels(const capture::Image& mask) {
@@ -543,6 +552,7 @@ EngineResult EvaluateLoss(const EngineContext& ctx, const Stage1Params& params, 
     PointValues pv = ComputePointValues(ctx, params);
     std::vector<double> grad_point_sigma, grad_point_rot;  // per point, 3 each
     std::array<double, 4> grad_globals{};
+    Vec3d grad_head;
     std::vector<double> grad_gain(3 * ctx.lights.size(), 0.0);
     if (want_grad) {
         grad_point_sigma.assign(3 * ctx.point_uvw.size(), 0.0);
@@ -578,6 +588,7 @@ EngineResult EvaluateLoss(const EngineContext& ctx, const Stage1Params& params, 
                 for (int c = 0; c < 3; ++c)
                     grad_gain[3 * group[k].image->light + size_t(c)] += bo.gain_grad[k][size_t(c)];
             for (int j = 0; j < 4; ++j) grad_globals[size_t(j)] += bo.globals[size_t(j)];
+            grad_head += bo.head;
             for (const auto& [vi, g] : bo.vertex_grads) {
                 const CacheVertex& v = cache->vertices()[vi];
                 for (int c = 0; c < 3; ++c) {
@@ -610,25 +621,28 @@ EngineResult EvaluateLoss(const EngineContext& ctx, const Stage1Params& params, 
     scatter(grad_point_sigma, ctx.sigma_stencils, params.sigma_size(), sig, params.sigma_offset());
     scatter(grad_point_rot, ctx.rotation_stencils, params.rotation_size(), rot, params.rotation_offset());
     for (size_t i = 0; i < grad_gain.size(); ++i) result.grad[params.gain_offset() + i] = grad_gain[i];
+    for (int c = 0; c < 3; ++c)
+        result.grad[params.head_offset() + size_t(c)] = grad_head[size_t(c)] * params.HeadAlbedoJacobian(c);
     return result;
 }
 
 namespace {
 
 // A recorded continuation's weight under theta: the walk's weight scaled by f(theta) / f(theta_0)
-// per channel (exactly the walk's weight at theta_0); the head's does not depend on theta.
+// per channel (exactly the walk's weight at theta_0); the head's by the albedos' ratio.
 Vec3f ReweightedContinuation(const CacheVertex& v, const render::VertexShading& at_theta,
                              const render::VertexShading& at_theta0) {
-    if (!v.hair) return v.weight0;
-    Vec3d f = render::EvalHairProjected(at_theta, v.wi), f0 = render::EvalHairProjected(at_theta0, v.wi);
     auto scaled = [](float w0, double num, double den) { return den > 0 ? float(double(w0) * (num / den)) : 0.f; };
+    Vec3d f, f0;
+    if (v.hair) f = render::EvalHairProjected(at_theta, v.wi), f0 = render::EvalHairProjected(at_theta0, v.wi);
+    else f = Vec3d(at_theta.head_albedo), f0 = Vec3d(at_theta0.head_albedo);
     return Vec3f(scaled(v.weight0.x, f.x, f0.x), scaled(v.weight0.y, f.y, f0.y), scaled(v.weight0.z, f.z, f0.z));
 }
 
 // One recorded path's radiance from `light`, accumulated as the renderer accumulates it.
 Vec3f PathRadiance(const CameraCache& cache, const CachedPath& path, size_t light, const capture::PointLight& lit,
                    const render::HairMaterial& material, const render::HairMaterial& material0,
-                   const render::WalkSettings& walk) {
+                   const render::WalkSettings& walk, const render::WalkSettings& walk0) {
     Vec3f L(0, 0, 0), beta(1, 1, 1);
     for (uint32_t vi = path.first; vi < path.first + path.count; ++vi) {
         const CacheVertex& v = cache.vertices()[vi];
@@ -641,7 +655,7 @@ Vec3f PathRadiance(const CameraCache& cache, const CachedPath& path, size_t ligh
             if (F.x > 0 || F.y > 0 || F.z > 0) L += Mul(Mul(beta, F), Vec3f(lit.intensity)) / lp.d2;
         }
         if (!v.has_next) break;
-        const render::VertexShading sh0 = render::ShadeVertex(hit, v.wo, material0, walk.head_albedo);
+        const render::VertexShading sh0 = render::ShadeVertex(hit, v.wo, material0, walk0.head_albedo);
         beta = Mul(beta, ReweightedContinuation(v, sh, sh0)) / v.rr_probability;
     }
     return L;
@@ -653,7 +667,7 @@ capture::Image EstimateImage(const EngineContext& ctx, const Stage1Params& param
                              size_t light) {
     const render::HairMaterial material = params.ToMaterial(ctx.point_uvw);
     const render::HairMaterial material0 = cache.sampling_params().ToMaterial(ctx.point_uvw);
-    const render::WalkSettings walk = ctx.walk();
+    const render::WalkSettings walk = ctx.walk(params), walk0 = ctx.walk(cache.sampling_params());
     const capture::PointLight lit = params.GainedLight(ctx.lights[light], light);
     capture::Image image(cache.width(), cache.height(), 3);
     const size_t npix = size_t(cache.width()) * size_t(cache.height());
@@ -662,7 +676,7 @@ capture::Image EstimateImage(const EngineContext& ctx, const Stage1Params& param
         for (size_t pixel = r.begin(); pixel < r.end(); ++pixel) {
             Vec3d sum;
             for (uint32_t pi = cache.pixel_begin()[pixel]; pi < cache.pixel_begin()[pixel + 1]; ++pi) {
-                Vec3f L = PathRadiance(cache, cache.paths()[pi], light, lit, material, material0, walk);
+                Vec3f L = PathRadiance(cache, cache.paths()[pi], light, lit, material, material0, walk, walk0);
                 if (IsFinite(L)) sum += Vec3d(L);  // the renderer zeroes what is not finite
             }
             const int x = int(pixel % size_t(cache.width())), y = int(pixel / size_t(cache.width()));

@@ -19,23 +19,24 @@
 
 namespace groomlight::stage1 {
 
-/// What every cache of a fit shares: the scene, lights, per-point (u, v, w) and the head albedo.
+/// What every cache of a fit shares: the scene, lights, per-point (u, v, w) and the walk's depth.
+/// (The head's albedo is a parameter: Stage1Params::HeadAlbedo.)
 struct EngineContext {
     const render::HairScene* scene = nullptr;
     std::vector<capture::PointLight> lights;  ///< as written in the manifest (gains refine them)
     std::vector<Vec3f> point_uvw;  ///< scalp coordinates of every strand point
-    Vec3f head_albedo = render::DefaultHeadAlbedo();
     int max_bounces = 4, rr_depth = 3;
     /// Per-point volume stencils (fixed for a fit: (u, v, w) never change); PrepareStencils
     /// fills them, and they are computed on the fly when absent.
     std::vector<Stencil> sigma_stencils, rotation_stencils;
 
-    /// The walk the caches trace: the renderer's, with this context's bounces and head.
-    render::WalkSettings walk() const {
+    /// The walk the caches trace: the renderer's, with this context's bounces and the head
+    /// albedo of `params`.
+    render::WalkSettings walk(const Stage1Params& params) const {
         render::WalkSettings w;
         w.max_bounces = max_bounces;
         w.rr_depth = rr_depth;
-        w.head_albedo = head_albedo;
+        w.head_albedo = Vec3f(params.HeadAlbedo());
         return w;
     }
 };

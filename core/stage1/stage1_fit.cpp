@@ -1,5 +1,6 @@
 #include "core/stage1/stage1_fit.h"
 
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <cstring>
@@ -55,7 +56,7 @@ StatusOr<HeldOutScore> RenderFrames(const capture::Capture& capture, const Captu
     settings.spp = spp;
     settings.max_bounces = bounces;
     settings.rr_depth = rr_depth;
-    settings.head_albedo = scene::HeadAlbedo(capture);
+    settings.head_albedo = HeadAlbedoFor(capture, params);
     HeldOutScore score;
     double sum = 0;
     for (size_t c = 0; c < capture.cameras.size(); ++c) {
@@ -144,7 +145,6 @@ public:
         ctx_.lights = capture.lights;
         ctx_.point_uvw = in.point_uvw;
         ctx_.max_bounces = o.bounces;
-        ctx_.head_albedo = scene::HeadAlbedo(capture);
         ctx_.rr_depth = o.rr_depth;
         // Parameters of the variant; frozen groups keep their start.
         const VolumeSize one{1, 1, 1};
@@ -152,6 +152,9 @@ public:
         rot_size_ = o.variant == Variant::kFull ? o.rotation_volume : one;
         params_ = Stage1Params(sigma_size_, rot_size_, capture.lights.size(), o.max_rotation_degrees);
         params_.Initialise(o.start_beta_m, o.start_beta_n, o.start_alpha, o.start_eta, o.start_sigma_a);
+        // The head's albedo: the manifest's, fixed, or fitted from the start where it states none.
+        fit_head_ = HeadAlbedoIsFitted(capture);
+        params_.SetHeadAlbedo(fit_head_ ? o.start_head_albedo : Vec3d(scene::HeadAlbedo(capture)));
         PrepareStencils(ctx_, params_);
         AssignFrames(held_back_light);
     }
@@ -304,6 +307,7 @@ private:
             case Group::kSigma: return o_.lr_sigma;
             case Group::kRotation: return o_.lr_rotation;
             case Group::kGain: return o_.lr_gains;
+            case Group::kHead: return fit_head_ ? o_.lr_head_albedo : 0.0;
         }
         return 0.0;
     }
@@ -315,7 +319,7 @@ private:
         double c1 = 1 - std::pow(b1, it + 1), c2 = 1 - std::pow(b2, it + 1);
         for (size_t i = 0; i < params_.size(); ++i) {
             Group g = params_.GroupOf(i);
-            if (g == Group::kRotation && o_.variant != Variant::kFull) continue;
+            if ((g == Group::kRotation && o_.variant != Variant::kFull) || (g == Group::kHead && !fit_head_)) continue;
             state_.m[i] = b1 * state_.m[i] + (1 - b1) * grad[i];
             state_.v[i] = b2 * state_.v[i] + (1 - b2) * grad[i] * grad[i];
             params_.raw()[i] -= LearningRate(g) * decay * (state_.m[i] / c1) / (std::sqrt(state_.v[i] / c2) + eps);
@@ -435,6 +439,7 @@ private:
     std::vector<bool> camera_used_;
     std::vector<std::unique_ptr<CameraCache>> caches_;
     bool have_cache_ = false;
+    bool fit_head_ = false;  // the manifest states no head albedo
     FitState state_;
     Pcg32 rng_;
     double spread_ = 0, loss_ = 0;
@@ -499,12 +504,95 @@ Stage1Control PhaseControl(const Stage1Control& control, int phase, bool resume,
     return c;
 }
 
+// Mean radiance in the masks of `frames` (one camera) rendered at `bounces`.
+StatusOr<double> MaskedRadiance(const capture::Capture& capture, const FitInputs& in, const Stage1Params& params,
+                                const std::vector<size_t>& frames, int bounces, int rr_depth, int spp, uint64_t seed) {
+    render::RenderSettings settings;
+    settings.spp = spp;
+    settings.max_bounces = bounces;
+    settings.rr_depth = rr_depth;  // roulette draws after a vertex: shallow renders stay prefixes
+    settings.seed = seed;
+    settings.head_albedo = HeadAlbedoFor(capture, params);
+    std::vector<capture::PointLight> lights;
+    for (size_t i : frames) {
+        const size_t light = capture.frames[i].light;
+        lights.push_back(params.GainedLight(capture.lights[light], light));
+    }
+    const size_t camera = capture.frames[frames[0]].camera;
+    GROOMLIGHT_ASSIGN_OR_RETURN(auto images,
+                                render::RenderOlat(*in.loaded.scene, params.ToMaterial(in.point_uvw),
+                                                   capture.cameras[camera], lights, settings));
+    double sum = 0;
+    for (size_t k = 0; k < frames.size(); ++k) {
+        const capture::Image& mask = in.frame_data.masks[frames[k]];
+        for (int y = 0; y < mask.height; ++y)
+            for (int x = 0; x < mask.width; ++x)
+                if (mask.at(x, y, 0) > 0.5f)
+                    for (int c = 0; c < 3; ++c) sum += images[k].at(x, y, c);
+    }
+    return sum;
+}
+
+// The fewest candidate bounces whose truncation loses at most the tolerance of the light, at the
+// material of a short fit with the fewest (Stage1Options::select_bounces).
+StatusOr<BounceChoice> ChooseBounces(const capture::Capture& capture, const FitInputs& in, const Stage1Options& o,
+                                     const Stage1Control& control) {
+    BounceChoice choice;
+    choice.tried = true;
+    choice.candidates = o.bounce_candidates;
+    std::sort(choice.candidates.begin(), choice.candidates.end());
+    choice.reference = choice.candidates.back() + 4;
+    Stage1Options so = o;
+    so.variant = Variant::kOrig;
+    so.bounces = choice.candidates.front();
+    so.iterations = std::max(10, o.iterations / 8);  // a rough material is enough to weigh the bounces
+    so.validate_every = so.patience = so.checkpoint_every = 0;
+    so.checkpoint.clear();
+    Stage1Control quiet;
+    quiet.cancel = control.cancel;
+    GetLogger("core.fit")->info("stage 1: choosing the bounces ({} iterations at {})", so.iterations, so.bounces);
+    GROOMLIGHT_ASSIGN_OR_RETURN(Stage1Result probe,
+                                RunFit(capture, in, so, quiet, std::vector<bool>(capture.lights.size(), false)));
+    const FrameSplit split(capture);
+    const std::set<size_t> lights = scene::EveryNth(split.train_lights(), o.selection_light_every);
+    std::vector<double> total(choice.candidates.size() + 1, 0.0);
+    for (size_t cam = 0; cam < capture.cameras.size(); ++cam) {
+        std::vector<size_t> frames;
+        for (size_t i = 0; i < capture.frames.size(); ++i) {
+            const capture::Frame& f = capture.frames[i];
+            if (f.camera == cam && split.IsTrain(i) && !f.back_lit && lights.count(f.light)) frames.push_back(i);
+        }
+        if (frames.empty()) continue;
+        const uint64_t seed = HashCombine(o.seed, HashCombine(0x626f756e, cam));
+        for (size_t k = 0; k <= choice.candidates.size(); ++k) {
+            const int b = k < choice.candidates.size() ? choice.candidates[k] : choice.reference;
+            GROOMLIGHT_ASSIGN_OR_RETURN(
+                double sum, MaskedRadiance(capture, in, probe.params, frames, b, o.rr_depth, o.bounce_spp, seed));
+            total[k] += sum;
+        }
+    }
+    const double ref = total.back();
+    choice.chosen = choice.candidates.back();
+    for (size_t k = 0; k < choice.candidates.size(); ++k) {
+        choice.missing.push_back(ref > 0 ? (ref - total[k]) / ref : 0.0);
+        if (choice.missing.back() <= o.bounce_tolerance && choice.chosen == choice.candidates.back())
+            choice.chosen = std::min(choice.chosen, choice.candidates[k]);
+    }
+    GetLogger("core.fit")
+        ->info("stage 1: {} bounces (light beyond them: {:.4f}; {} bounces the reference)", choice.chosen,
+               choice.missing[0], choice.reference);
+    return choice;
+}
+
+// The fit at the chosen bounces: the corrective selection (when asked) and the final fit.
+StatusOr<Stage1Result> FitWithBounces(const capture::Capture& capture, const FitInputs& in, const Stage1Options& o,
+                                      const Stage1Control& control);
+
 }  // namespace
 
-StatusOr<Stage1Result> FitStage1(const capture::Capture& capture, const Stage1Options& o,
+StatusOr<Stage1Result> FitStage1(const capture::Capture& capture, const Stage1Options& options,
                                  const Stage1Control& control) {
     auto start = std::chrono::steady_clock::now();
-    auto elapsed = [&] { return std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count(); };
     // Read everything once and check it before any long work.
     GROOMLIGHT_ASSIGN_OR_RETURN(FrameData frame_data, scene::ReadFrames(capture));
     GROOMLIGHT_ASSIGN_OR_RETURN(CaptureScene loaded, scene::LoadCaptureScene(capture));
@@ -513,6 +601,28 @@ StatusOr<Stage1Result> FitStage1(const capture::Capture& capture, const Stage1Op
                                 geometry::ScalpMap::Build(loaded.strands, loaded.head_or_null()));
     std::vector<Vec3f> point_uvw = map.MapPoints(loaded.strands);
     FitInputs in{frame_data, loaded, point_uvw};
+    Stage1Options o = options;
+    BounceChoice bounces;
+    if (o.select_bounces && o.bounce_candidates.size() > 1) {
+        GROOMLIGHT_ASSIGN_OR_RETURN(bounces, ChooseBounces(capture, in, o, control));
+        o.bounces = bounces.chosen;
+    }
+    GROOMLIGHT_ASSIGN_OR_RETURN(Stage1Result result, FitWithBounces(capture, in, o, control));
+    result.bounces = bounces;
+    result.bounces_used = o.bounces;
+    result.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+    return result;
+}
+
+namespace {
+
+StatusOr<Stage1Result> FitWithBounces(const capture::Capture& capture, const FitInputs& in, const Stage1Options& o,
+                                      const Stage1Control& control) {
+    auto start = std::chrono::steady_clock::now();
+    auto elapsed = [&] { return std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count(); };
+    const CaptureScene& loaded = in.loaded;
+    const FrameData& frame_data = in.frame_data;
+    const std::vector<Vec3f>& point_uvw = in.point_uvw;
     const std::vector<bool> none(capture.lights.size(), false);
     const HeldBack held_back = HeldBackForSelection(capture, o);
     if (!held_back.any()) return RunFit(capture, in, o, control, none);
@@ -564,8 +674,8 @@ StatusOr<Stage1Result> FitStage1(const capture::Capture& capture, const Stage1Op
     if (resume_phase == 2 && result.resumed_from > 0) resumed_from = 2 * o.iterations + result.resumed_from;
     result.resumed_from = resumed_from;
     result.correctives = choice;
-    result.seconds = elapsed();
     return result;
 }
 
+}  // namespace
 }  // namespace groomlight::stage1

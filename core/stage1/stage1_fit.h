@@ -56,6 +56,8 @@ struct Stage1Options {
     /// stage 1, 0.002 gave 36.71 and frozen gains 36.92; with stage 2 on top, 0.002 is best
     /// (37.02 against 36.75 and 36.92), so stage 2 takes over what the gains no longer overfit.
     double lr_gains = 0.002;
+    /// The head's albedo learns with the globals' rate (only when the manifest states none).
+    double lr_head_albedo = 0.03;
     double final_lr_fraction = 0.1;  ///< exponential decay to this fraction at the last iteration
     double average_from = 0.5;  ///< the result averages the iterates from this fraction of the run on
     LossKind loss = LossKind::kL1;
@@ -72,10 +74,31 @@ struct Stage1Options {
     std::filesystem::path checkpoint;
     uint64_t seed = 1;
     int bounces = 4, rr_depth = 3;
+    /// The bounce count a scene needs is chosen per scene (DESIGN 4.5) from these candidates: a
+    /// short fit at the fewest (an eighth of the iterations), then renders of the selection's frames at each candidate and at
+    /// the most + 4 with common random numbers (a shallow render is a prefix of the deep one); the fewest whose missing light (the mean radiance
+    /// the deeper render adds in the masks) is at most `bounce_tolerance` of the total wins.
+    /// Off, or with one candidate, `bounces` is used as given.
+    bool select_bounces = true;
+    std::vector<int> bounce_candidates{4, 8, 12};
+    double bounce_tolerance = 0.005;
+    int bounce_spp = 8;  ///< of the bounce renders (their sums over many masked pixels are precise)
+    /// A fit job scores its bundle as `eval --no-residual` does at this spp (eval's default 128,
+    /// so that the two agree); 0 skips the score.
+    int heldout_spp = 128;
     // The start (defaults: a middle brown).
     double start_beta_m = 0.25, start_beta_n = 0.35, start_alpha = 2.0, start_eta = 1.5;
     Vec3d start_sigma_a{0.5, 0.8, 1.5};
+    Vec3d start_head_albedo{0.3, 0.3, 0.3};  ///< where the manifest states no albedo
 };
+
+/// Stage 1 fits the head's albedo when the capture has a head whose manifest states none.
+inline bool HeadAlbedoIsFitted(const capture::Capture& capture) { return capture.head && !capture.head->albedo; }
+/// The head's albedo when rendering a fit on `capture`: the manifest's where it states one,
+/// else the fitted one.
+inline Vec3f HeadAlbedoFor(const capture::Capture& capture, const Stage1Params& params) {
+    return capture.head && capture.head->albedo ? Vec3f(*capture.head->albedo) : Vec3f(params.HeadAlbedo());
+}
 
 struct Stage1Progress {
     int iteration = 0, total = 0;
@@ -97,15 +120,30 @@ struct CorrectiveChoice {
     int frames = 0;
 };
 
+/// The outcome of the bounce selection.
+struct BounceChoice {
+    bool tried = false;
+    int chosen = 4;
+    std::vector<int> candidates;
+    std::vector<double> missing;  ///< per candidate: light a deeper render adds, over its total
+    int reference = 0;  ///< the deeper render's bounces
+};
+
 struct Stage1Result {
     Stage1Params params;
     std::vector<Vec3f> point_uvw;
     int iterations_run = 0, cache_refreshes = 0;
     int resumed_from = 0;  ///< the checkpoint's iteration when the run resumed, else 0
-    double final_loss = 0, heldout_psnr_db = 0, seconds = 0;
+    double final_loss = 0, seconds = 0;
+    /// FitStage1: the last re-weighted validation estimate; a fit job replaces it with eval's
+    /// test-split score (pipeline::RunStage1Job), over `heldout_frames` frames.
+    double heldout_psnr_db = 0;
+    size_t heldout_frames = 0;
     double initial_loss_mean = 0, final_loss_mean = 0;  ///< batch loss over this run's first and last 10 iterations
     size_t cache_bytes = 0;
     CorrectiveChoice correctives;
+    BounceChoice bounces;
+    int bounces_used = 4;  ///< the walk's depth of the fit (the chosen count when selected)
 };
 
 /// Held-out score by fresh renders (not re-weighted estimates): every held-out, non-back-lit

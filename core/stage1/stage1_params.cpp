@@ -11,6 +11,7 @@ const char* GroupName(Group g) {
         case Group::kSigma: return "sigma_a volume";
         case Group::kRotation: return "rotation correctives";
         case Group::kGain: return "light gains";
+        case Group::kHead: return "head albedo";
     }
     return "?";
 }
@@ -25,6 +26,7 @@ const ParamInfo& InfoOf(ParamId id) {
         {"sigma_a", Group::kSigma, Reparam::kExp, 0, 0, 0, 3},
         {"rotation", Group::kRotation, Reparam::kTanh, 0, 0, 3, 3},  // bound: the fit's max_rotation_degrees
         {"gain", Group::kGain, Reparam::kExp, 0, 0, -1, 3},
+        {"head_albedo", Group::kHead, Reparam::kSigmoid, P::kAlbedoMin, P::kAlbedoMax, -1, 3},
     };
     return kRegistry[int(id)];
 }
@@ -105,7 +107,15 @@ Stencil VolumeStencil(const VolumeSize& size, const Vec3f& uvw) {
 Stage1Params::Stage1Params(VolumeSize sigma, VolumeSize rotation, size_t lights, double max_rotation_degrees)
     : sigma_size_(sigma), rotation_size_(rotation), lights_(lights),
       max_rotation_(max_rotation_degrees * 3.14159265358979323846 / 180) {
-    raw_.assign(kGlobals + 3 * sigma.texels() + 3 * rotation.texels() + 3 * lights, 0.0);
+    raw_.assign(kGlobals + 3 * sigma.texels() + 3 * rotation.texels() + 3 * lights + 3, 0.0);
+    SetHeadAlbedo(Vec3d(render::DefaultHeadAlbedo()));
+}
+
+void Stage1Params::SetHeadAlbedo(const Vec3d& albedo) {
+    for (int c = 0; c < 3; ++c) {
+        double a = std::clamp(albedo[size_t(c)], 2 * kAlbedoMin, kAlbedoMax - kAlbedoMin);
+        raw_[head_offset() + size_t(c)] = ToRaw(InfoOf(ParamId::kHeadAlbedo), a, 0);
+    }
 }
 
 void Stage1Params::SetGlobals(double beta_m, double beta_n, double alpha_degrees, double eta) {
@@ -118,14 +128,15 @@ void Stage1Params::Initialise(double beta_m, double beta_n, double alpha_degrees
     for (size_t t = 0; t < sigma_size_.texels(); ++t)
         for (int c = 0; c < 3; ++c)
             raw_[sigma_offset() + 3 * t + size_t(c)] = std::log(std::max(1e-6, sigma_a[size_t(c)]));
-    std::fill(raw_.begin() + long(rotation_offset()), raw_.end(), 0.0);
+    std::fill(raw_.begin() + long(rotation_offset()), raw_.begin() + long(head_offset()), 0.0);
 }
 
 Group Stage1Params::GroupOf(size_t i) const {
     if (i < size_t(kGlobals)) return Group::kGlobal;
     if (i < rotation_offset()) return Group::kSigma;
     if (i < gain_offset()) return Group::kRotation;
-    return Group::kGain;
+    if (i < head_offset()) return Group::kGain;
+    return Group::kHead;
 }
 
 Vec3d Stage1Params::SigmaAt(const Stencil& s) const {

@@ -1,6 +1,6 @@
 // Stage-1 parameters (GroomLight section 3.2): global Chiang parameters, the scalp-aligned
-// absorption volume sigma_a(u, v, w), the rotation-corrective volume r(u, v, w) and a gain per
-// light. The optimiser works on unconstrained values; smooth maps keep every physical value in
+// absorption volume sigma_a(u, v, w), the rotation-corrective volume r(u, v, w), a gain per
+// light and the head's Lambertian albedo (fitted when the capture does not state it). The optimiser works on unconstrained values; smooth maps keep every physical value in
 // its range (sigmoids for beta and eta, tanh for alpha and rotations, exp for sigma_a and gains).
 #pragma once
 
@@ -26,7 +26,7 @@ struct ParamGroups {
     bool globals = true, sigma_volume = true, rotations = true, gains = true;
 };
 
-enum class Group { kGlobal, kSigma, kRotation, kGain };
+enum class Group { kGlobal, kSigma, kRotation, kGain, kHead };
 const char* GroupName(Group g);
 
 /// How an unconstrained raw value maps into its physical range.
@@ -37,7 +37,7 @@ enum class Reparam {
 };
 
 /// The stage-1 parameters, in the order of the raw vector.
-enum class ParamId { kBetaM, kBetaN, kAlpha, kEta, kSigmaA, kRotation, kGain };
+enum class ParamId { kBetaM, kBetaN, kAlpha, kEta, kSigmaA, kRotation, kGain, kHeadAlbedo };
 
 /// One entry of the parameter registry: what the optimiser, the gradient engine and the
 /// checkpoints need to know of a parameter.
@@ -71,7 +71,8 @@ public:
     Stage1Params() = default;
     Stage1Params(VolumeSize sigma, VolumeSize rotation, size_t lights, double max_rotation_degrees);
 
-    /// Start: the given globals, a homogeneous sigma_a, no rotation, unit gains.
+    /// Start: the given globals, a homogeneous sigma_a, no rotation, unit gains (the head's
+    /// albedo is kept).
     void Initialise(double beta_m, double beta_n, double alpha_degrees, double eta, const Vec3d& sigma_a);
     /// The four globals alone (each inside its open range: kBetaMin..kBetaMax, |alpha| < kAlphaMax,
     /// kEtaMin..kEtaMax), volumes and gains kept.
@@ -87,6 +88,7 @@ public:
     size_t sigma_offset() const { return kGlobals; }
     size_t rotation_offset() const { return kGlobals + 3 * sigma_size_.texels(); }
     size_t gain_offset() const { return rotation_offset() + 3 * rotation_size_.texels(); }
+    size_t head_offset() const { return gain_offset() + 3 * lights_; }
 
     // Physical values and their derivative with respect to the raw value.
     /// Global i (ParamId 0..3) as its physical value.
@@ -112,6 +114,18 @@ public:
         return l;
     }
 
+    /// The head's linear Lambertian albedo, each channel in (0, 1).
+    Vec3d HeadAlbedo() const {
+        const ParamInfo& info = InfoOf(ParamId::kHeadAlbedo);
+        return {ToPhysical(info, raw_[head_offset()], 0), ToPhysical(info, raw_[head_offset() + 1], 0),
+                ToPhysical(info, raw_[head_offset() + 2], 0)};
+    }
+    double HeadAlbedoJacobian(int c) const {
+        return Jacobian(InfoOf(ParamId::kHeadAlbedo), raw_[head_offset() + size_t(c)], 0);
+    }
+    /// Sets the albedo, each channel clamped into the open range.
+    void SetHeadAlbedo(const Vec3d& albedo);
+
     Vec3d SigmaAt(const Stencil& s) const;
     Vec3d RotationAt(const Stencil& s) const;
 
@@ -120,6 +134,7 @@ public:
     render::HairMaterial ToMaterial(const std::vector<Vec3f>& point_uvw) const;
 
     static constexpr double kBetaMin = 0.02, kBetaMax = 0.98, kAlphaMax = 8.0, kEtaMin = 1.3, kEtaMax = 1.9;
+    static constexpr double kAlbedoMin = 0.001, kAlbedoMax = 0.999;
     double max_rotation_radians() const { return max_rotation_; }
 
 private:

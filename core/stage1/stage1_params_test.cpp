@@ -10,7 +10,7 @@ namespace {
 // Every registry map inverts, stays in its range and has the derivative finite differences give.
 TEST(ParamRegistry, MapsInvertStayInRangeAndDifferentiate) {
     for (ParamId id : {ParamId::kBetaM, ParamId::kBetaN, ParamId::kAlpha, ParamId::kEta, ParamId::kSigmaA,
-                       ParamId::kRotation, ParamId::kGain}) {
+                       ParamId::kRotation, ParamId::kGain, ParamId::kHeadAlbedo}) {
         const ParamInfo& info = InfoOf(id);
         const double bound = id == ParamId::kRotation ? 0.0873 : 0;  // 5 degrees, as a fit passes it
         // tanh saturates beyond a few bounds: raw values in units of the bound there.
@@ -57,11 +57,14 @@ TEST(Stage1Params, GlobalsReadBackAndGroupsFollowTheLayout) {
     EXPECT_NEAR(p.alpha_degrees(), 2.5, 1e-12);
     EXPECT_NEAR(p.eta(), 1.57, 1e-12);
     EXPECT_NEAR(p.SigmaTexel(7, 2), 1.3, 1e-12);
-    EXPECT_EQ(p.size(), 4u + 3 * 24 + 3 * 4 + 3 * 5);
+    EXPECT_EQ(p.size(), 4u + 3 * 24 + 3 * 4 + 3 * 5 + 3);
     EXPECT_EQ(p.GroupOf(3), Group::kGlobal);
     EXPECT_EQ(p.GroupOf(4), Group::kSigma);
     EXPECT_EQ(p.GroupOf(p.rotation_offset()), Group::kRotation);
-    EXPECT_EQ(p.GroupOf(p.size() - 1), Group::kGain);
+    EXPECT_EQ(p.GroupOf(p.head_offset() - 1), Group::kGain);
+    EXPECT_EQ(p.GroupOf(p.size() - 1), Group::kHead);
+    p.SetHeadAlbedo({0.45, 0.32, 0.26});  // set and read back through its sigmoid
+    EXPECT_NEAR(p.HeadAlbedo().y, 0.32, 1e-12);
     for (int i = 0; i < Stage1Params::kGlobals; ++i) {
         Stage1Params a = p, b = p;
         a.raw()[size_t(i)] += 1e-6;

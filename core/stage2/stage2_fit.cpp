@@ -270,7 +270,7 @@ private:
             rs.spp = test ? o_.eval_spp : o_.target_spp;
             rs.max_bounces = o_.bounces;
             rs.rr_depth = o_.rr_depth;
-            rs.head_albedo = scene::HeadAlbedo(capture_);
+            rs.head_albedo = stage1::HeadAlbedoFor(capture_, stage1_);
             rs.seed = HashCombine(o_.seed, HashCombine(f0.camera, test ? 2 : role_[g[0]] == kValidate ? 3 : 1));
             GROOMLIGHT_ASSIGN_OR_RETURN(
                 auto rendered, render::RenderOlat(*scene_.scene, material, capture_.cameras[f0.camera], lights, rs));

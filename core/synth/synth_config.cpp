@@ -1,5 +1,7 @@
 #include "core/synth/synth_config.h"
 
+#include <algorithm>
+
 #include <nlohmann/json.hpp>
 
 #include "core/base/strings.h"
@@ -17,8 +19,9 @@ NLOHMANN_DEFINE_TYPE_NON_INTRUSIVE_WITH_DEFAULT(ImperfectionConfig, tangent_degr
                                                 tangent_coherence, light_position_error, light_intensity_error,
                                                 exposure, photons_per_unit, read_noise)
 NLOHMANN_DEFINE_TYPE_NON_INTRUSIVE_WITH_DEFAULT(RenderBudget, train_spp, truth_spp, bounces, rr_depth)
-NLOHMANN_DEFINE_TYPE_NON_INTRUSIVE_WITH_DEFAULT(SynthConfig, preset, strands, head, scale_to_meters, radius,
-                                                max_strands, seed, rig, appearance, imperfection, render)
+NLOHMANN_DEFINE_TYPE_NON_INTRUSIVE_WITH_DEFAULT(SynthConfig, preset, strands, head, head_albedo, declare_head_albedo,
+                                                scale_to_meters, radius, max_strands, seed, rig, appearance,
+                                                imperfection, render)
 
 namespace {
 
@@ -164,6 +167,9 @@ Status ValidateSynthConfig(const SynthConfig& c) {
         return fail("rig/test_cameras", "must leave at least one training camera");
     if (c.rig.test_lights < 0 || c.rig.test_lights >= c.rig.lights)
         return fail("rig/test_lights", "must leave at least one training light");
+    if (c.head_albedo.size() != 3 ||
+        std::any_of(c.head_albedo.begin(), c.head_albedo.end(), [](double v) { return !(v >= 0 && v <= 1); }))
+        return fail("head_albedo", "must be 3 values in [0, 1] (linear Lambertian)");
     const AppearanceConfig& a = c.appearance;
     if (a.eumelanin < 0 || a.pheomelanin < 0 || a.odd_eumelanin < 0 || a.odd_pheomelanin < 0)
         return fail("appearance", "melanin concentrations must be >= 0");

@@ -188,8 +188,9 @@ private:
         cap_.cameras = rig_.cameras;
         cap_.lights = written_lights_;
         cap_.hair = {"hair.hair", 1.0, config_.radius};
-        // The head's albedo is the one the truth is rendered with.
-        if (head_) cap_.head = capture::HeadReference{"head.obj", 1.0, Vec3d(render::RenderSettings{}.head_albedo)};
+        // The head's albedo is the one the truth is rendered with (or left for stage 1 to fit).
+        if (head_) cap_.head = capture::HeadReference{"head.obj", 1.0, std::nullopt};
+        if (head_ && config_.declare_head_albedo) cap_.head->albedo = HeadAlbedo();
         for (size_t c : rig_.test_cameras) cap_.splits.test_cameras.push_back(rig_.cameras[c].id);
         for (size_t l : rig_.test_lights) cap_.splits.test_lights.push_back(rig_.lights[l].id);
         report_.strands = truth_strands_.num_strands();
@@ -212,8 +213,10 @@ private:
         s.max_bounces = config_.render.bounces;
         s.rr_depth = config_.render.rr_depth;
         s.seed = HashCombine(config_.seed, 100 + 3 * ci + stream);
+        s.head_albedo = Vec3f(HeadAlbedo());
         return s;
     }
+    Vec3d HeadAlbedo() const { return {config_.head_albedo[0], config_.head_albedo[1], config_.head_albedo[2]}; }
 
     // A frame of the capture: the observed image and the noise-free one of the truth folder.
     Status AddFrame(size_t ci, size_t li, const std::string& mask_name, const capture::Image& observed,
