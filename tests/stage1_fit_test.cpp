@@ -81,8 +81,9 @@ TEST(Stage1Fit, RecoversHomogeneousTruthOnACleanCapture) {
     std::cerr << "beta_m " << r->params.beta_m() << " beta_n " << r->params.beta_n() << " eta " << r->params.eta()
               << " alpha " << r->params.alpha_degrees() << " sigma " << got.x << " " << got.y << " " << got.z
               << " truth " << truth.x << " " << truth.y << " " << truth.z << " psnr " << r->heldout_psnr_db << "\n";
-    // The tolerances. Measured: seed 1 beta_m +0.3 %, beta_n -3.8 %, eta +0.007, sigma_a
-    // +0.5 / +0.4 / +2.8 %; seed 2 -0.7 %, -1.2 %, +0.006, +0.0 / +0.1 / +3.2 %.
+    // The tolerances. Measured on straight segments: seed 1 beta_m +0.3 %, beta_n -3.8 %,
+    // eta +0.007, sigma_a +0.5 / +0.4 / +2.8 %; seed 2 -0.7 %, -1.2 %, +0.006, +0.0 / +0.1 / +3.2 %.
+    // On Catmull-Rom curves (the default since): +0.5 %, -4.8 %, +0.008, +0.5 / +0.2 / +1.3 %.
     EXPECT_NEAR(r->params.beta_m(), 0.35, 0.05 * 0.35);
     EXPECT_NEAR(r->params.beta_n(), 0.45, 0.05 * 0.45);
     EXPECT_NEAR(r->params.eta(), 1.55, 0.03);

@@ -230,6 +230,7 @@ TEST(Stage1Engine, GradientMatchesFiniteDifferencesOfFreshRenders) {
         return best;
     };
     std::vector<size_t> check = {0,
+                                 1,
                                  3,
                                  strongest(p.sigma_offset(), p.rotation_offset()),
                                  strongest(p.rotation_offset(), p.gain_offset()),

@@ -26,6 +26,7 @@ TEST(Stage1Table1, VolumeBeatsHomogeneousAndCorrectivesDoNotHurt) {
         o.variant = v;
         o.iterations = 150;
         o.validate_every = 0;
+        o.select_bounces = false;  // the variants compared at one depth, the one scored below
         auto r = FitStage1(*cap, o);
         ASSERT_TRUE(r.ok()) << r.status();
         // 256 spp: a 32-spp render caps the held-out PSNR near 33 dB by its own noise.

@@ -25,6 +25,7 @@ TEST(Stage2Small, ResidualBeatsStage1AndTheWholeImageBaseline) {
     ASSERT_TRUE(cap.ok()) << cap.status();
     stage1::Stage1Options s1o;
     s1o.iterations = 150;
+    s1o.select_bounces = false;  // stage 2 below renders at the default depth
     auto s1 = stage1::FitStage1(*cap, s1o);
     ASSERT_TRUE(s1.ok()) << s1.status();
 

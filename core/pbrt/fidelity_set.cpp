@@ -32,10 +32,12 @@ StatusOr<capture::Camera> ParseCamera(const json& j, const std::string& pointer)
     GROOMLIGHT_ASSIGN_OR_RETURN(cam.height, Field<int>(j, pointer + "/height"));
     GROOMLIGHT_ASSIGN_OR_RETURN(auto K, (Field<std::vector<std::vector<double>>>(j, pointer + "/K")));
     GROOMLIGHT_ASSIGN_OR_RETURN(auto Rt, (Field<std::vector<std::vector<double>>>(j, pointer + "/world_to_camera")));
-    if (K.size() != 3 || Rt.size() != 3) return absl::InvalidArgumentError(StrCat("fidelity.json ", pointer, ": K or world_to_camera is not 3 rows"));
+    if (K.size() != 3 || Rt.size() != 3)
+        return absl::InvalidArgumentError(StrCat("fidelity.json ", pointer, ": K or world_to_camera is not 3 rows"));
     for (int r = 0; r < 3; ++r) {
         if (K[r].size() != 3 || Rt[r].size() != 4)
-            return absl::InvalidArgumentError(StrCat("fidelity.json ", pointer, ": K must be 3x3, world_to_camera 3x4"));
+            return absl::InvalidArgumentError(
+                StrCat("fidelity.json ", pointer, ": K must be 3x3, world_to_camera 3x4"));
         for (int c = 0; c < 3; ++c) cam.R[r][c] = Rt[r][c];
     }
     cam.t = Vec3d(Rt[0][3], Rt[1][3], Rt[2][3]);
@@ -52,7 +54,8 @@ StatusOr<capture::PointLight> ParseLight(const json& j, const std::string& point
     GROOMLIGHT_ASSIGN_OR_RETURN(light.id, Field<std::string>(j, pointer + "/id"));
     GROOMLIGHT_ASSIGN_OR_RETURN(auto p, Field<std::vector<double>>(j, pointer + "/position"));
     GROOMLIGHT_ASSIGN_OR_RETURN(auto i, Field<std::vector<double>>(j, pointer + "/intensity"));
-    if (p.size() != 3 || i.size() != 3) return absl::InvalidArgumentError(StrCat("fidelity.json ", pointer, ": position and intensity need 3 values"));
+    if (p.size() != 3 || i.size() != 3)
+        return absl::InvalidArgumentError(StrCat("fidelity.json ", pointer, ": position and intensity need 3 values"));
     light.position = Vec3d(p[0], p[1], p[2]);
     light.intensity = Vec3d(i[0], i[1], i[2]);
     return light;
@@ -92,8 +95,8 @@ StatusOr<FidelityFrame> ParseFrame(const json& j, const FidelitySet& set, const 
     f.second_image = set.directory / second;
     f.clean_image = set.directory / clean;
     f.mask = set.directory / mask;
-    GROOMLIGHT_ASSIGN_OR_RETURN(
-        f.ceiling_db, Field<double>(j, pointer + "/ceilings/psnr_peak1_mask_two_disjoint_1024spp_renders"));
+    GROOMLIGHT_ASSIGN_OR_RETURN(f.ceiling_db,
+                                Field<double>(j, pointer + "/ceilings/psnr_peak1_mask_two_disjoint_1024spp_renders"));
     f.pbrt_seconds = j.at(json::json_pointer(pointer + "/ceilings")).value("render_s_1024spp_single_thread", 0.0);
     return f;
 }
@@ -111,7 +114,8 @@ StatusOr<json> ReadJson(const std::filesystem::path& file) {
 Status ParseSet(const json& j, FidelitySet& set) {
     GROOMLIGHT_ASSIGN_OR_RETURN(std::string format, Field<std::string>(j, "/format"));
     if (format != "pbrt_lite.fidelity/1")
-        return absl::InvalidArgumentError(StrCat("fidelity.json /format: expected pbrt_lite.fidelity/1, found ", format));
+        return absl::InvalidArgumentError(
+            StrCat("fidelity.json /format: expected pbrt_lite.fidelity/1, found ", format));
     GROOMLIGHT_ASSIGN_OR_RETURN(std::string strands, Field<std::string>(j, "/hair/strands"));
     GROOMLIGHT_ASSIGN_OR_RETURN(double scale, Field<double>(j, "/hair/scale_to_meters"));
     GROOMLIGHT_ASSIGN_OR_RETURN(set.radius, Field<double>(j, "/hair/radius"));
@@ -170,8 +174,9 @@ StatusOr<FidelityScore> ScoreFidelityFrame(const FidelitySet& set, const render:
     render::Lighting lighting;
     lighting.point_lights = {set.lights[frame.light]};
     render::RenderStats stats;
-    GROOMLIGHT_ASSIGN_OR_RETURN(capture::Image ours, render::RenderImage(scene, set.material, set.cameras[frame.camera],
-                                                                         lighting, settings, &stats));
+    GROOMLIGHT_ASSIGN_OR_RETURN(
+        capture::Image ours,
+        render::RenderImage(scene, set.material, set.cameras[frame.camera], lighting, settings, &stats));
     GROOMLIGHT_ASSIGN_OR_RETURN(capture::Image theirs, capture::ReadImage(frame.image));
     GROOMLIGHT_ASSIGN_OR_RETURN(capture::Image clean, capture::ReadImage(frame.clean_image));
     GROOMLIGHT_ASSIGN_OR_RETURN(capture::Image mask, capture::ReadMask(frame.mask));

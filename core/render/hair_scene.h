@@ -3,7 +3,6 @@
 // of hair_bsdf.md section 7.2, and rays that skip the strand they leave.
 #pragma once
 
-#include <algorithm>
 #include <cstdint>
 #include <memory>
 #include <string>
@@ -33,27 +32,6 @@ struct SceneOptions {
 
 inline constexpr uint32_t kNoStrand = 0xffffffffu;
 
-/// What a ray leaving a strand needs to tell its own fibre from the rest of the strand.
-struct OwnFibre {
-    const uint32_t* segment_strand = nullptr;  ///< primID -> strand
-    const uint32_t* segment_point = nullptr;  ///< primID -> first point of the segment
-    const Vec3f* points = nullptr;
-    const float* radius = nullptr;  ///< per point, or null: default_radius
-    float default_radius = 0;
-
-    /// How far a ray in `dir` (unit) may run inside the fibre of segment `prim` after leaving
-    /// it: the chord 2r / sin(angle to the fibre) doubled for the curve's bend, capped at 20 r
-    /// for rays along the fibre.
-    float CrossingLength(unsigned prim, const Vec3f& dir) const {
-        const uint32_t p = segment_point[prim];
-        const Vec3f segment = points[p + 1] - points[p];
-        const float r = radius ? std::max(radius[p], radius[p + 1]) : default_radius;
-        const float length = Length(segment);
-        const float sine = length > 0 ? Length(Cross(segment / length, dir)) : 0.f;
-        return 4.f * r / std::max(sine, 0.2f);
-    }
-};
-
 struct SurfaceHit {
     enum class Kind { kNone, kHair, kHead } kind = Kind::kNone;
     float t = 0;
@@ -77,9 +55,7 @@ public:
     HairScene(const HairScene&) = delete;
     HairScene& operator=(const HairScene&) = delete;
 
-    /// Closest hit along org + t dir for t in (tnear, tfar). A ray leaving strand `skip_strand`
-    /// ignores that strand's fibre where it crosses it (OwnFibre::CrossingLength), not the rest
-    /// of the strand.
+    /// Closest hit along org + t dir for t in (tnear, tfar); hits on `skip_strand` are ignored.
     SurfaceHit Intersect(const Vec3f& org, const Vec3f& dir, float tnear, float tfar,
                          uint32_t skip_strand = kNoStrand) const;
     /// Bare Embree closest-hit query (no shading, no filter context): distance or +inf.
@@ -111,7 +87,6 @@ private:
     SceneOptions options_;
     std::vector<uint32_t> segment_strand_;  ///< primID -> strand
     std::vector<uint32_t> segment_point_;  ///< primID -> first point of the segment
-    OwnFibre own_;  ///< the filter's view of the arrays above
     unsigned hair_geometry_ = kInvalid, head_geometry_ = kInvalid;
     Vec3f bounds_min_, bounds_max_;
 };
