@@ -225,5 +225,24 @@ TEST_F(ManifestTest, HeadAlbedoIsReadCheckedAndWrittenBack) {
     ExpectIssue(Validate(doc), "/head/albedo", "wrong shape");
 }
 
+TEST_F(ManifestTest, CurveBasisDefaultsToCatmullRomAndIsChecked) {
+    ManifestReport report;
+    auto cap = ParseCaptureManifest(doc_.dump(), dir_, {}, report);
+    ASSERT_TRUE(cap.has_value()) << report.ToStatus("manifest");
+    EXPECT_EQ(cap->hair.curve_basis, "catmull_rom");
+    json doc = doc_;
+    doc["hair"]["curve_basis"] = "linear";
+    ManifestReport linear;
+    auto lin = ParseCaptureManifest(doc.dump(), dir_, {}, linear);
+    ASSERT_TRUE(lin.has_value()) << linear.ToStatus("manifest");
+    EXPECT_EQ(lin->hair.curve_basis, "linear");
+    ManifestReport again;  // written back as read
+    auto back = ParseCaptureManifest(CaptureManifestToJson(*lin), dir_, {}, again);
+    ASSERT_TRUE(back.has_value()) << again.ToStatus("written back");
+    EXPECT_EQ(back->hair.curve_basis, "linear");
+    doc["hair"]["curve_basis"] = "bezier";
+    ExpectIssue(Validate(doc), "/hair/curve_basis", "linear, bspline or catmull_rom");
+}
+
 }  // namespace
 }  // namespace groomlight::capture
