@@ -16,7 +16,8 @@ namespace {
 namespace fs = std::filesystem;
 
 // A clean tiny capture with a homogeneous truth the stage-1 model holds exactly.
-fs::path CleanTinyCapture() {
+// Each test makes its own (ctest runs them in parallel; a shared folder would race).
+fs::path CleanTinyCapture(const std::string& name) {
     auto config = synth::Preset("tiny");
     for (const char* o :
          {"render/train_spp=16", "render/truth_spp=64", "appearance/glint_fraction=0", "appearance/haze_strength=0",
@@ -25,7 +26,7 @@ fs::path CleanTinyCapture() {
           "appearance/eumelanin=1.6", "imperfection/tangent_degrees=0", "imperfection/light_position_error=0",
           "imperfection/light_intensity_error=0", "imperfection/photons_per_unit=0", "imperfection/read_noise=0"})
         config = synth::ApplyOverride(*config, o);
-    fs::path dir = fs::path(GROOMLIGHT_TEST_OUTPUT) / "evaluation" / "clean_tiny";
+    fs::path dir = fs::path(GROOMLIGHT_TEST_OUTPUT) / "evaluation" / name;
     synth::SynthControl control;
     control.overwrite = true;
     auto r = synth::Synthesize(*config, dir, GROOMLIGHT_SHARED_DATA, control);
@@ -45,7 +46,7 @@ fs::path HomogeneousBundle(const fs::path& capture_dir, const std::string& name,
 }
 
 TEST(Evaluation, TheTruthScoresAboveItsNoiseFloorAndAWrongColourFarBelow) {
-    const fs::path capture_dir = CleanTinyCapture();
+    const fs::path capture_dir = CleanTinyCapture(::testing::UnitTest::GetInstance()->current_test_info()->name());
     const Vec3d truth = bsdf::SigmaAFromConcentration(1.6, 0.2);
     EvalOptions o;
     o.spp = 64;  // the truth's own budget, and its bounces
@@ -97,7 +98,7 @@ TEST(Evaluation, TheTruthScoresAboveItsNoiseFloorAndAWrongColourFarBelow) {
 
 TEST(Evaluation, ErrorsNameTheBadInput) {
     EXPECT_FALSE(ParseSplit("held").ok());
-    const fs::path capture_dir = CleanTinyCapture();
+    const fs::path capture_dir = CleanTinyCapture(::testing::UnitTest::GetInstance()->current_test_info()->name());
     auto r = EvaluateBundle(capture_dir, fs::path(GROOMLIGHT_TEST_OUTPUT) / "evaluation" / "no_such_bundle");
     ASSERT_FALSE(r.ok());
     EXPECT_NE(r.status().message().find("no_such_bundle"), std::string::npos) << r.status();
