@@ -19,20 +19,13 @@
 
 #include "core/pbrt/fidelity_set.h"
 
+#include "bench/bench_stats.h"
+
 using namespace groomlight;
+using bench::Median;
+using bench::PeakRssMiB;
 
 namespace {
-
-double Median(std::vector<double> v) {
-    std::sort(v.begin(), v.end());
-    return v[v.size() / 2];
-}
-
-double PeakRssMiB() {
-    rusage u{};
-    getrusage(RUSAGE_SELF, &u);
-    return u.ru_maxrss / 1024.0;
-}
 
 struct Options {
     int repeats = 3;

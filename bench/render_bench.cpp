@@ -18,20 +18,15 @@
 #include "core/geometry/strand_io.h"
 #include "core/render/path_tracer.h"
 
+#include "bench/bench_stats.h"
+
 using namespace groomlight;
+using bench::Median;
+using bench::PeakRssMiB;
 
 namespace {
 
 double Now() { return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count(); }
-double Median(std::vector<double> v) {
-    std::sort(v.begin(), v.end());
-    return v[v.size() / 2];
-}
-double PeakRssMiB() {
-    rusage u{};
-    getrusage(RUSAGE_SELF, &u);
-    return u.ru_maxrss / 1024.0;
-}
 
 // Rays per second of bare closest-hit queries, in parallel like the renderer.
 double IntersectionRate(const render::HairScene& scene, const std::vector<Vec3f>& org, const std::vector<Vec3f>& dir) {

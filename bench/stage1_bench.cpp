@@ -26,19 +26,16 @@
 #include "core/pipeline/fit_config.h"
 #include "core/synth/synthesize.h"
 
+#include "bench/bench_stats.h"
+
 using namespace groomlight;
+using bench::PeakRssMiB;
 
 namespace {
 
 stage1::Stage1Options g_options;  // --config, else the defaults
 bool g_table1 = false;
 int g_eval_spp = 256;  // a 32-spp render caps held-out PSNR near 33 dB by its own noise
-
-double PeakRssMiB() {
-    rusage u{};
-    getrusage(RUSAGE_SELF, &u);
-    return double(u.ru_maxrss) / 1024.0;
-}
 
 struct ModeResult {
     double per_iteration_s = 0, total_s = 0, heldout_db = 0, peak_mib = 0;

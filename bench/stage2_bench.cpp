@@ -20,16 +20,13 @@
 #include "core/stage2/stage2_fit.h"
 #include "core/synth/synthesize.h"
 
+#include "bench/bench_stats.h"
+
 using namespace groomlight;
+using bench::PeakRssMiB;
 namespace fs = std::filesystem;
 
 namespace {
-
-double PeakRssMiB() {
-    rusage u{};
-    getrusage(RUSAGE_SELF, &u);
-    return double(u.ru_maxrss) / 1024.0;
-}
 
 constexpr int kMaxHistory = 800;
 struct RunFigures {
