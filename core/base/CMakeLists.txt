@@ -1,4 +1,4 @@
-add_library(groomlight_base log.cpp status.cpp binary_reader.cpp digest.cpp)
+add_library(groomlight_base log.cpp status.cpp binary_reader.cpp digest.cpp json_limits.cpp)
 add_library(groomlight::base ALIAS groomlight_base)
 # The version and `git describe` of the tree, baked in at configure time (provenance, --version).
 find_package(Git QUIET)

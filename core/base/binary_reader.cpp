@@ -1,32 +1,51 @@
 #include "core/base/binary_reader.h"
 
 #include <fcntl.h>
+#include <sys/stat.h>
 #include <unistd.h>
 
 #include <cerrno>
-#include <fstream>
+#include <cstring>
 
 #include "core/base/strings.h"
 
 namespace groomlight {
 
-StatusOr<std::vector<uint8_t>> ReadFileBytes(const std::filesystem::path& path) {
-    std::error_code ec;
-    if (!std::filesystem::exists(path, ec)) {
-        return absl::NotFoundError(StrCat("file '", path.string(), "': not found"));
+StatusOr<std::vector<uint8_t>> ReadFileBytes(const std::filesystem::path& path, uint64_t max_bytes) {
+    const std::string name = path.string();
+    // O_NONBLOCK: opening a FIFO with no writer must not hang; it is refused below.
+    int fd = ::open(path.c_str(), O_RDONLY | O_NONBLOCK | O_CLOEXEC);
+    if (fd < 0) {
+        int err = errno;
+        if (err == ENOENT) return absl::NotFoundError(StrCat("file '", name, "': not found"));
+        return absl::PermissionDeniedError(StrCat("file '", name, "': cannot be opened: ", std::strerror(err)));
     }
-    if (std::filesystem::is_directory(path, ec)) {
-        return absl::InvalidArgumentError(StrCat("file '", path.string(), "': is a directory, expected a file"));
+    struct stat st {};
+    if (::fstat(fd, &st) != 0 || !S_ISREG(st.st_mode)) {
+        bool dir = S_ISDIR(st.st_mode);
+        ::close(fd);
+        return absl::InvalidArgumentError(StrCat("file '", name, "': ", dir ? "is a directory, expected a file"
+                                                                           : "is not a regular file"));
     }
-    std::ifstream in(path, std::ios::binary);
-    if (!in) { return absl::PermissionDeniedError(StrCat("file '", path.string(), "': cannot be opened for reading")); }
-    in.seekg(0, std::ios::end);
-    std::streamoff size = in.tellg();
-    in.seekg(0, std::ios::beg);
-    std::vector<uint8_t> bytes(static_cast<size_t>(size));
-    if (size > 0 && !in.read(reinterpret_cast<char*>(bytes.data()), size)) {
-        return absl::DataLossError(StrCat("file '", path.string(), "': read failed"));
+    if (static_cast<uint64_t>(st.st_size) > max_bytes) {
+        ::close(fd);
+        return absl::ResourceExhaustedError(
+            StrCat("file '", name, "': ", st.st_size, " bytes is over the limit of ", max_bytes, " bytes"));
     }
+    std::vector<uint8_t> bytes(static_cast<size_t>(st.st_size));
+    size_t done = 0;
+    while (done < bytes.size()) {
+        ssize_t n = ::read(fd, bytes.data() + done, bytes.size() - done);
+        if (n < 0 && errno == EINTR) continue;
+        if (n <= 0) {
+            int err = n < 0 ? errno : 0;
+            ::close(fd);
+            return absl::DataLossError(StrCat("file '", name, "': read failed at byte ", done,
+                                              err ? StrCat(": ", std::strerror(err)) : std::string(" (file shrank)")));
+        }
+        done += static_cast<size_t>(n);
+    }
+    ::close(fd);
     return bytes;
 }
 

@@ -16,8 +16,14 @@
 
 namespace groomlight {
 
+/// Files larger than this are refused before any allocation unless a caller allows more.
+inline constexpr uint64_t kMaxReadFileBytes = uint64_t{4} << 30;
+
 /// Reads the whole file; NOT_FOUND when it does not exist, with the path in the message.
-StatusOr<std::vector<uint8_t>> ReadFileBytes(const std::filesystem::path& path);
+/// Only regular files are read (a FIFO or device would block or never end), and only up to
+/// `max_bytes`, so a hostile path bounds its own cost.
+StatusOr<std::vector<uint8_t>> ReadFileBytes(const std::filesystem::path& path,
+                                             uint64_t max_bytes = kMaxReadFileBytes);
 
 /// Writes bytes to `path` through a temporary file, fsync, a rename and an fsync of the
 /// directory, so a failed write or a crash never leaves a half-written file under the final name.
@@ -42,7 +48,16 @@ public:
     size_t offset() const { return offset_; }
     size_t size() const { return bytes_.size(); }
     size_t remaining() const { return bytes_.size() - offset_; }
-    void Seek(size_t offset) { offset_ = offset; }
+
+    /// Moves to `offset`; an offset past the end is an error naming `what` (a header field).
+    Status Seek(size_t offset, std::string_view what) {
+        if (offset > bytes_.size()) {
+            return Error(what, StrCat("offset ", offset, " points past the end of the file (", bytes_.size(),
+                                      " bytes)"));
+        }
+        offset_ = offset;
+        return Status();
+    }
 
     /// Reads one trivially copyable value (memcpy, so unaligned data is fine).
     template <typename T>

@@ -40,6 +40,13 @@ using absl::StatusOr;
 /// Prefixes a status message with context, keeping its code ("capture 'dir': " + message).
 Status Annotate(const Status& status, std::string_view context);
 
+/// The same for a value or its error.
+template <typename T>
+StatusOr<T> Annotate(StatusOr<T> result, std::string_view context) {
+    if (!result.ok()) return Annotate(result.status(), context);
+    return result;
+}
+
 /// Process exit code for a status, used by the command-line tools:
 /// 0 OK, 2 invalid argument, 3 not found, 1 anything else.
 int ExitCodeFor(const Status& status);

@@ -7,6 +7,7 @@
 #include <nlohmann/json.hpp>
 
 #include "core/base/binary_reader.h"
+#include "core/base/json_limits.h"
 #include "core/base/strings.h"
 #include "core/capture/image_io.h"
 
@@ -27,6 +28,8 @@ Status WriteText(const fs::path& path, const std::string& text) {
 
 StatusOr<json> ReadJsonFile(const fs::path& path) {
     GROOMLIGHT_ASSIGN_OR_RETURN(std::vector<uint8_t> bytes, ReadFileBytes(path));
+    GROOMLIGHT_RETURN_IF_ERROR(
+        CheckJsonNesting(std::string_view(reinterpret_cast<const char*>(bytes.data()), bytes.size()), path.string()));
     json j = json::parse(bytes.begin(), bytes.end(), nullptr, false);
     if (!j.is_object()) return absl::InvalidArgumentError(StrCat(path.string(), ": not a JSON object"));
     return j;

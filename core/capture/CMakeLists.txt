@@ -7,5 +7,5 @@ target_link_libraries(groomlight_capture
 if(GROOMLIGHT_BUILD_TESTS)
   groomlight_add_gtest(groomlight_capture_tests
     SOURCES camera_test.cpp image_io_test.cpp manifest_test.cpp
-    LIBS groomlight::capture nlohmann_json::nlohmann_json LABELS unit)
+    LIBS groomlight::capture nlohmann_json::nlohmann_json OpenImageIO::OpenImageIO LABELS unit)
 endif()

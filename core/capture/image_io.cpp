@@ -26,6 +26,18 @@ StatusOr<std::unique_ptr<OIIO::ImageInput>> Open(const std::filesystem::path& pa
     if (!in) {
         return absl::InvalidArgumentError(StrCat("image '", path.string(), "': cannot decode: ", OIIO::geterror()));
     }
+    const OIIO::ImageSpec& spec = in->spec();
+    if (spec.width < 1 || spec.height < 1 || spec.depth > 1 || spec.nchannels < 1 || spec.nchannels > 4) {
+        return absl::InvalidArgumentError(StrCat("image '", path.string(), "': header declares ", spec.width, "x",
+                                                 spec.height, "x", spec.depth, " with ", spec.nchannels,
+                                                 " channels; expected a 2-D image with 1 to 4 channels"));
+    }
+    if (spec.width > kMaxImageSide || spec.height > kMaxImageSide ||
+        int64_t{spec.width} * spec.height > kMaxImagePixels) {
+        return absl::ResourceExhaustedError(StrCat("image '", path.string(), "': header declares ", spec.width, "x",
+                                                   spec.height, " pixels, over the limit of ", kMaxImagePixels,
+                                                   " pixels (", kMaxImageSide, " per side)"));
+    }
     return in;
 }
 

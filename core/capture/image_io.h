@@ -3,12 +3,18 @@
 // thresholded (> 127/255 = hair), never colour-decoded.
 #pragma once
 
+#include <cstdint>
 #include <filesystem>
 #include <vector>
 
 #include "core/base/status.h"
 
 namespace groomlight::capture {
+
+/// The most pixels (width x height) an image may hold: a header may declare any size, and this is
+/// checked before anything is allocated. Cameras are held to the same budget.
+inline constexpr int64_t kMaxImagePixels = int64_t{1} << 26;  // 8192 x 8192
+inline constexpr int kMaxImageSide = 16384;
 
 struct Image {
     int width = 0, height = 0, channels = 0;

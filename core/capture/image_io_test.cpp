@@ -2,6 +2,7 @@
 
 #include <fstream>
 
+#include <OpenImageIO/imageio.h>
 #include <gtest/gtest.h>
 
 namespace groomlight::capture {
@@ -59,6 +60,30 @@ TEST(ImageIo, MaskThresholdAndErrors) {
     auto junk = ReadImage(Dir() / "junk.exr");
     EXPECT_EQ(junk.status().code(), absl::StatusCode::kInvalidArgument);
     EXPECT_NE(junk.status().message().find("junk.exr"), std::string::npos);
+}
+
+// A valid EXR of side x side zeros written a row at a time (a few KiB once compressed): a small
+// upload whose header asks for gigabytes, as a hostile one would.
+void WriteHugeZeroExr(const std::filesystem::path& path, int side) {
+    auto out = OIIO::ImageOutput::create(path.string());
+    ASSERT_TRUE(out);
+    OIIO::ImageSpec spec(side, side, 1, OIIO::TypeDesc::HALF);
+    spec.attribute("compression", "zip");
+    ASSERT_TRUE(out->open(path.string(), spec));
+    std::vector<float> row(size_t(side), 0.f);
+    for (int y = 0; y < side; ++y) ASSERT_TRUE(out->write_scanline(y, 0, OIIO::TypeDesc::FLOAT, row.data()));
+    ASSERT_TRUE(out->close());
+}
+
+TEST(ImageIo, HugeDeclaredSizeRefusedBeforeAllocation) {
+    WriteHugeZeroExr(Dir() / "huge.exr", 8200);  // just over 8192 x 8192
+    ASSERT_LT(std::filesystem::file_size(Dir() / "huge.exr"), 1u << 20);
+    auto info = ReadImageInfo(Dir() / "huge.exr");
+    ASSERT_FALSE(info.ok());
+    EXPECT_EQ(info.status().code(), absl::StatusCode::kResourceExhausted) << info.status();
+    EXPECT_NE(info.status().message().find("8200x8200"), std::string::npos) << info.status();
+    EXPECT_EQ(ReadImage(Dir() / "huge.exr").status().code(), absl::StatusCode::kResourceExhausted);
+    EXPECT_EQ(ReadMask(Dir() / "huge.exr").status().code(), absl::StatusCode::kResourceExhausted);
 }
 
 }  // namespace

@@ -1,18 +1,21 @@
 #include "core/capture/light_stage.h"
 
 #include <cmath>
-#include <fstream>
 
 #include <nlohmann/json.hpp>
 
+#include "core/base/binary_reader.h"
+#include "core/base/json_limits.h"
 #include "core/base/strings.h"
 
 namespace groomlight::capture {
 
 StatusOr<std::vector<Vec3d>> ReadLightStagePositions(const std::filesystem::path& path) {
-    std::ifstream in(path);
-    if (!in) return absl::NotFoundError(StrCat("light stage '", path.string(), "': file not found"));
-    nlohmann::json doc = nlohmann::json::parse(in, nullptr, /*allow_exceptions=*/false);
+    auto bytes = ReadFileBytes(path, uint64_t{64} << 20);
+    if (!bytes.ok()) return Annotate(bytes.status(), "light stage: ");
+    std::string_view text(reinterpret_cast<const char*>(bytes->data()), bytes->size());
+    GROOMLIGHT_RETURN_IF_ERROR(CheckJsonNesting(text, StrCat("light stage '", path.string(), "'")));
+    nlohmann::json doc = nlohmann::json::parse(text, nullptr, /*allow_exceptions=*/false);
     auto error = [&](const std::string& pointer, const std::string& what) {
         return absl::InvalidArgumentError(StrCat("light stage '", path.string(), "': ", pointer, ": ", what));
     };

@@ -8,6 +8,7 @@
 #include <nlohmann/json.hpp>
 
 #include "core/base/binary_reader.h"
+#include "core/base/json_limits.h"
 #include "core/base/strings.h"
 #include "core/capture/image_io.h"
 #include "core/geometry/head_mesh.h"
@@ -272,9 +273,12 @@ Camera ParseCamera(ObjectChecker& cam, size_t index, IdMap& ids, ManifestReport&
         c.id = *id;
     }
     for (auto [value, key] : {std::pair{width, "width"}, std::pair{height, "height"}}) {
-        if (value && (*value < 1 || *value > 65536 || *value != std::floor(*value)))
-            report.Add(Child(cam.pointer(), key), "expected an integer in 1..65536");
+        if (value && (*value < 1 || *value > kMaxImageSide || *value != std::floor(*value)))
+            report.Add(Child(cam.pointer(), key), StrCat("expected an integer in 1..", kMaxImageSide));
     }
+    if (width && height && *width * *height > double(kMaxImagePixels))
+        report.Add(Child(cam.pointer(), "width"),
+                   StrCat(*width, "x", *height, " is over the limit of ", kMaxImagePixels, " pixels"));
     if (width) c.width = int(*width);
     if (height) c.height = int(*height);
     if (K) {
@@ -443,6 +447,10 @@ void ParseHead(ObjectChecker& root, Capture& capture, const ManifestOptions& opt
 std::optional<Capture> ParseCaptureManifest(const std::string& text, const std::filesystem::path& directory,
                                             const ManifestOptions& options, ManifestReport& report) {
     json doc;
+    if (Status nesting = CheckJsonNesting(text, "capture.json"); !nesting.ok()) {
+        report.Add("", std::string(nesting.message()));
+        return std::nullopt;
+    }
     try {
         doc = json::parse(MarkNonFiniteTokens(text));
     } catch (const json::exception& e) {
@@ -556,41 +564,55 @@ Status WriteCaptureManifest(const Capture& capture) {
     return WriteFileBytesAtomically(capture.directory / "capture.json", text.data(), text.size());
 }
 
+namespace {
+
+// What is wrong with an image or mask of this shape for `cam` ("" when nothing): fits and renders
+// index pixels by the camera's size and read three colour channels.
+std::string ShapeProblem(const Camera& cam, std::string_view kind, int width, int height, int channels) {
+    if (width != cam.width || height != cam.height)
+        return StrCat(kind, " is ", width, "x", height, " but camera '", cam.id, "' is ", cam.width, "x", cam.height);
+    if (kind == "image" && channels != 3 && channels != 4)
+        return StrCat("image has ", channels, " channels; expected 3 (RGB) or 4 (RGBA)");
+    return "";
+}
+
+// The mask's problem for frame `i`, read once per distinct mask file.
+void CheckFrameMask(const Capture& capture, size_t i, std::map<std::string, ImageInfo>& cache,
+                    ManifestReport& report) {
+    const Frame& f = capture.frames[i];
+    const std::string ptr = Child(Child("/frames", i), "mask");
+    auto it = cache.find(f.mask);
+    if (it == cache.end()) {
+        auto mask = ReadMask(capture.Resolve(f.mask));
+        ImageInfo mi;
+        if (mask.ok()) mi = {mask->width, mask->height, 1, true};
+        else report.Add(ptr, std::string(mask.status().message()));
+        it = cache.emplace(f.mask, mi).first;
+    }
+    if (!it->second.width) return;
+    std::string problem =
+        ShapeProblem(capture.cameras[f.camera], "mask", it->second.width, it->second.height, it->second.channels);
+    if (!problem.empty()) report.Add(ptr, problem);
+}
+
+}  // namespace
+
 void CheckCaptureFiles(const Capture& capture, ManifestReport& report) {
     std::map<std::string, ImageInfo> mask_cache;
     for (size_t i = 0; i < capture.frames.size(); ++i) {
         const Frame& f = capture.frames[i];
-        const Camera& cam = capture.cameras[f.camera];
-        std::string ptr = Child("/frames", i);
+        const std::string ptr = Child(Child("/frames", i), "image");
         auto info = ReadImageInfo(capture.Resolve(f.image));
-        if (!info.ok()) {
-            report.Add(Child(ptr, "image"), std::string(info.status().message()));
-        } else if (info->width != cam.width || info->height != cam.height) {
-            report.Add(Child(ptr, "image"),
-                       StrCat("image is ", info->width, "x", info->height, " but camera '", cam.id, "' is ", cam.width,
-                              "x", cam.height));
-        } else if (info->channels < 3 && info->channels != 1) {
-            report.Add(Child(ptr, "image"), StrCat("expected 1, 3 or 4 channels, found ", info->channels));
-        } else {
+        std::string problem;
+        if (!info.ok()) problem = std::string(info.status().message());
+        else problem = ShapeProblem(capture.cameras[f.camera], "image", info->width, info->height, info->channels);
+        if (problem.empty()) {
             // Decoding every pixel catches truncated files and NaN values.
             auto image = ReadImage(capture.Resolve(f.image));
-            if (!image.ok()) report.Add(Child(ptr, "image"), std::string(image.status().message()));
+            if (!image.ok()) problem = std::string(image.status().message());
         }
-        if (!f.mask.empty()) {
-            auto it = mask_cache.find(f.mask);
-            if (it == mask_cache.end()) {
-                auto mask = ReadMask(capture.Resolve(f.mask));
-                ImageInfo mi;
-                if (mask.ok()) mi = {mask->width, mask->height, 1, true};
-                else report.Add(Child(ptr, "mask"), std::string(mask.status().message()));
-                it = mask_cache.emplace(f.mask, mi).first;
-            }
-            if (it->second.width && (it->second.width != cam.width || it->second.height != cam.height)) {
-                report.Add(Child(ptr, "mask"),
-                           StrCat("mask is ", it->second.width, "x", it->second.height, " but camera '", cam.id,
-                                  "' is ", cam.width, "x", cam.height));
-            }
-        }
+        if (!problem.empty()) report.Add(ptr, problem);
+        if (!f.mask.empty()) CheckFrameMask(capture, i, mask_cache, report);
     }
     auto strands = geometry::ReadStrands(capture.Resolve(capture.hair.strands));
     if (!strands.ok()) report.Add("/hair/strands", std::string(strands.status().message()));
@@ -598,6 +620,27 @@ void CheckCaptureFiles(const Capture& capture, ManifestReport& report) {
         auto head = geometry::ReadHeadMesh(capture.Resolve(capture.head->mesh));
         if (!head.ok()) report.Add("/head/mesh", std::string(head.status().message()));
     }
+}
+
+StatusOr<Image> ReadFrameImage(const Capture& capture, size_t frame) {
+    const Frame& f = capture.frames.at(frame);
+    const std::string ptr = Child(Child("/frames", frame), "image");
+    GROOMLIGHT_ASSIGN_OR_RETURN(ImageInfo info, Annotate(ReadImageInfo(capture.Resolve(f.image)), ptr + ": "));
+    std::string problem = ShapeProblem(capture.cameras[f.camera], "image", info.width, info.height, info.channels);
+    if (!problem.empty())
+        return absl::InvalidArgumentError(StrCat(ptr, ": '", capture.Resolve(f.image).string(), "': ", problem));
+    return Annotate(ReadImage(capture.Resolve(f.image)), ptr + ": ");
+}
+
+StatusOr<Image> ReadFrameMask(const Capture& capture, size_t frame) {
+    const Frame& f = capture.frames.at(frame);
+    const std::string ptr = Child(Child("/frames", frame), "mask");
+    if (f.mask.empty()) return absl::InvalidArgumentError(StrCat(ptr, ": this frame has no hair mask"));
+    GROOMLIGHT_ASSIGN_OR_RETURN(Image mask, Annotate(ReadMask(capture.Resolve(f.mask)), ptr + ": "));
+    std::string problem = ShapeProblem(capture.cameras[f.camera], "mask", mask.width, mask.height, 1);
+    if (!problem.empty())
+        return absl::InvalidArgumentError(StrCat(ptr, ": '", capture.Resolve(f.mask).string(), "': ", problem));
+    return mask;
 }
 
 }  // namespace groomlight::capture

@@ -13,6 +13,7 @@
 #include "core/base/status.h"
 #include "core/base/vec.h"
 #include "core/capture/camera.h"
+#include "core/capture/image_io.h"
 
 namespace groomlight::capture {
 
@@ -108,5 +109,12 @@ Status WriteCaptureManifest(const Capture& capture);
 /// The files level of scene::ValidateCapture: every image and mask decodes and matches its camera's
 /// size, the strands load and the head mesh loads. Adds issues with JSON pointers to `report`.
 void CheckCaptureFiles(const Capture& capture, ManifestReport& report);
+
+/// A frame's image, checked against its camera before anything reads its pixels: the camera's
+/// size and 3 or 4 channels (RGB, RGBA). Errors name the field ("/frames/3/image") and the file.
+StatusOr<Image> ReadFrameImage(const Capture& capture, size_t frame);
+
+/// A frame's hair mask, checked to have its camera's size; an error when the frame has none.
+StatusOr<Image> ReadFrameMask(const Capture& capture, size_t frame);
 
 }  // namespace groomlight::capture

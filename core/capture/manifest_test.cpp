@@ -194,6 +194,47 @@ TEST_F(ManifestTest, DeepCheckFindsSizeMismatchAndBadImage) {
     ExpectIssue(report, "/frames/1/image", "cannot decode");
 }
 
+TEST_F(ManifestTest, DeepExtraIsRefusedBeforeParsing) {
+    std::string text = doc_.dump();
+    text.insert(text.rfind('}'), R"(, "deep": )" + std::string(200000, '[') + std::string(200000, ']'));
+    ManifestReport report;
+    EXPECT_FALSE(ParseCaptureManifest(text, dir_, {}, report));
+    ExpectIssue(report, "", "nests deeper than 64 levels");
+}
+
+TEST_F(ManifestTest, CameraSizeIsBounded) {
+    json doc = doc_;
+    doc["cameras"][0]["width"] = 65536;
+    ExpectIssue(Validate(doc), "/cameras/0/width", "1..16384");
+    doc["cameras"][0]["width"] = 16384;
+    doc["cameras"][0]["height"] = 16384;
+    ExpectIssue(Validate(doc), "/cameras/0/width", "over the limit of 67108864 pixels");
+}
+
+// The fit reads frames through these: a wrong-size or two-channel image is refused, not indexed.
+TEST_F(ManifestTest, FrameReadersCheckTheCamera) {
+    ASSERT_TRUE(WriteExr(dir_ / "images/cam01_L001.exr", Image(5, 5, 3)).ok());
+    ASSERT_TRUE(WriteExr(dir_ / "images/cam01_L000.exr", Image(8, 6, 2)).ok());
+    ASSERT_TRUE(WritePng(dir_ / "masks/cam01.png", Image(4, 6, 1), true).ok());
+    std::ofstream(dir_ / "capture.json") << doc_.dump();
+    auto capture = LoadCapture(dir_);
+    ASSERT_TRUE(capture.ok()) << capture.status();
+    ASSERT_TRUE(ReadFrameImage(*capture, 0).ok());
+    ASSERT_TRUE(ReadFrameMask(*capture, 0).ok());
+    auto wrong_size = ReadFrameImage(*capture, 3);
+    EXPECT_NE(wrong_size.status().message().find("/frames/3/image: "), std::string::npos) << wrong_size.status();
+    EXPECT_NE(wrong_size.status().message().find("is 5x5 but camera 'cam01' is 8x6"), std::string::npos);
+    auto two_channels = ReadFrameImage(*capture, 2);
+    EXPECT_NE(two_channels.status().message().find("2 channels; expected 3 (RGB) or 4 (RGBA)"), std::string::npos)
+        << two_channels.status();
+    auto mask = ReadFrameMask(*capture, 2);
+    EXPECT_NE(mask.status().message().find("/frames/2/mask: "), std::string::npos) << mask.status();
+    ManifestReport report;
+    CheckCaptureFiles(*capture, report);
+    ExpectIssue(report, "/frames/2/image", "2 channels");
+    ExpectIssue(report, "/frames/3/mask", "mask is 4x6");
+}
+
 TEST_F(ManifestTest, MissingManifest) {
     auto capture = LoadCapture(dir_ / "nowhere");
     EXPECT_EQ(capture.status().code(), absl::StatusCode::kNotFound);

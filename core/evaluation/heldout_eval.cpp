@@ -140,8 +140,8 @@ StatusOr<EvalReport> EvaluateBundle(const fs::path& capture_dir, const fs::path&
             e.novel_view = split.IsNovelView(frames[k]);
             e.novel_light = split.IsNovelLight(frames[k]);
             e.back_lit = f.back_lit;
-            GROOMLIGHT_ASSIGN_OR_RETURN(capture::Image observed, capture::ReadImage(cap.Resolve(f.image)));
-            GROOMLIGHT_ASSIGN_OR_RETURN(capture::Image mask, capture::ReadMask(cap.Resolve(f.mask)));
+            GROOMLIGHT_ASSIGN_OR_RETURN(capture::Image observed, capture::ReadFrameImage(cap, frames[k]));
+            GROOMLIGHT_ASSIGN_OR_RETURN(capture::Image mask, capture::ReadFrameMask(cap, frames[k]));
             auto annotate = [&](const Status& s) {
                 return Annotate(s, StrCat("frame ", frames[k], " (", f.image, ")"));
             };

@@ -4,6 +4,7 @@
 #include <cmath>
 #include <sstream>
 
+#include <assimp/DefaultIOSystem.h>
 #include <assimp/Importer.hpp>
 #include <assimp/postprocess.h>
 #include <assimp/scene.h>
@@ -13,14 +14,61 @@
 
 namespace groomlight::geometry {
 
+namespace {
+
+// Lets Assimp open only regular files inside the mesh's own folder: a mesh's references (an OBJ's
+// mtllib, a glTF's buffers) must not read files elsewhere on the server or block on a FIFO.
+class ConfinedIOSystem : public Assimp::DefaultIOSystem {
+public:
+    explicit ConfinedIOSystem(std::filesystem::path root) : root_(std::move(root)) {}
+
+    bool Exists(const char* file) const override { return Allowed(file) && DefaultIOSystem::Exists(file); }
+    Assimp::IOStream* Open(const char* file, const char* mode) override {
+        if (!Allowed(file) || std::string_view(mode).find_first_of("wa+") != std::string_view::npos) return nullptr;
+        return DefaultIOSystem::Open(file, mode);
+    }
+
+private:
+    bool Allowed(const char* file) const {
+        std::error_code ec;
+        std::filesystem::path p = std::filesystem::weakly_canonical(file, ec);
+        if (ec || !std::filesystem::is_regular_file(p, ec)) return false;
+        auto [root_end, p_it] = std::mismatch(root_.begin(), root_.end(), p.begin(), p.end());
+        return root_end == root_.end();
+    }
+
+    std::filesystem::path root_;
+};
+
+// Face indices are checked here as well as by Assimp's validation: a bad index must never reach
+// the scene builder.
+Status CheckFaces(const aiMesh& am, const std::filesystem::path& path) {
+    for (unsigned f = 0; f < am.mNumFaces; ++f) {
+        const aiFace& face = am.mFaces[f];
+        for (unsigned k = 0; k < face.mNumIndices; ++k) {
+            if (face.mIndices[k] >= am.mNumVertices) {
+                return absl::InvalidArgumentError(StrCat("head mesh '", path.string(), "': face ", f,
+                                                         " references vertex ", face.mIndices[k], " of ",
+                                                         am.mNumVertices));
+            }
+        }
+    }
+    return Status();
+}
+
+}  // namespace
+
 StatusOr<HeadMesh> ReadHeadMesh(const std::filesystem::path& path) {
     std::error_code ec;
     if (!std::filesystem::is_regular_file(path, ec)) {
         return absl::NotFoundError(StrCat("head mesh '", path.string(), "': file not found"));
     }
     Assimp::Importer importer;
+    std::filesystem::path file = std::filesystem::weakly_canonical(path, ec);
+    importer.SetIOHandler(new ConfinedIOSystem(file.parent_path()));  // the importer owns it
     // No vertex joining: it would average UVs across seams.
-    const aiScene* scene = importer.ReadFile(path.string(), aiProcess_Triangulate | aiProcess_SortByPType);
+    const aiScene* scene = importer.ReadFile(
+        file.string(), aiProcess_Triangulate | aiProcess_SortByPType | aiProcess_ValidateDataStructure);
     if (!scene || !scene->mRootNode) {
         return absl::InvalidArgumentError(
             StrCat("head mesh '", path.string(), "': cannot parse: ", importer.GetErrorString()));
@@ -30,6 +78,7 @@ StatusOr<HeadMesh> ReadHeadMesh(const std::filesystem::path& path) {
     for (unsigned m = 0; m < scene->mNumMeshes; ++m) all_have_uvs &= scene->mMeshes[m]->HasTextureCoords(0);
     for (unsigned m = 0; m < scene->mNumMeshes; ++m) {
         const aiMesh* am = scene->mMeshes[m];
+        GROOMLIGHT_RETURN_IF_ERROR(CheckFaces(*am, path));
         auto base = static_cast<uint32_t>(mesh.positions.size());
         for (unsigned v = 0; v < am->mNumVertices; ++v) {
             const aiVector3D& p = am->mVertices[v];

@@ -279,6 +279,9 @@ StatusOr<PlyHeader> ParseHeader(const std::string& header, const BinaryReader& r
 Status ReadElement(PlyElement& e, PlyEncoding encoding, PlyBodyReader& body) {
     // Bound counts by the bytes left (>= 1 byte per row in binary, >= 2 in ASCII) before
     // allocating anything.
+    if (e.properties.empty() && e.count > 0)
+        return body.reader().ErrorAt(body.offset(), StrCat("element '", e.name, "'"),
+                                     StrCat("header says ", e.count, " rows but declares no properties"));
     size_t min_row = 0;
     for (const auto& p : e.properties) min_row += p.is_list ? TypeSize(p.count_type) : TypeSize(p.type);
     if (encoding == PlyEncoding::kAscii) min_row = 2 * std::max<size_t>(e.properties.size(), 1);

@@ -87,13 +87,13 @@ StatusOr<StrandSet> ParseCyHair(const std::vector<uint8_t>& bytes, const std::st
     BinaryReader r(bytes, label);
     GROOMLIGHT_RETURN_IF_ERROR(r.Require(128, "header"));
     if (std::memcmp(bytes.data(), "HAIR", 4) != 0) { return r.Error("signature", "expected the 4 bytes \"HAIR\""); }
-    r.Seek(4);
+    GROOMLIGHT_RETURN_IF_ERROR(r.Seek(4, "header"));
     GROOMLIGHT_ASSIGN_OR_RETURN(uint32_t hair_count, r.Read<uint32_t>("hair_count"));
     GROOMLIGHT_ASSIGN_OR_RETURN(uint32_t point_count, r.Read<uint32_t>("point_count"));
     GROOMLIGHT_ASSIGN_OR_RETURN(uint32_t arrays, r.Read<uint32_t>("arrays"));
     GROOMLIGHT_ASSIGN_OR_RETURN(uint32_t d_segments, r.Read<uint32_t>("d_segments"));
     GROOMLIGHT_ASSIGN_OR_RETURN(float d_thickness, r.Read<float>("d_thickness"));
-    r.Seek(128);
+    GROOMLIGHT_RETURN_IF_ERROR(r.Seek(128, "header"));
     if (!(arrays & kHairPointsBit)) { return r.ErrorAt(12, "arrays", "the points bit (2) must be set"); }
     if (arrays & ~uint32_t{63}) { return r.ErrorAt(12, "arrays", StrCat("unknown flag bits in ", arrays)); }
     StrandSet set;
@@ -256,14 +256,14 @@ StatusOr<StrandSet> ParseTressFx(const std::vector<uint8_t>& bytes, const std::s
                              StrCat("expected >= 160 (after the header), found ", pos_offset));
         }
         uint64_t points = uint64_t{strands} * per_strand;
-        r.Seek(pos_offset);
+        GROOMLIGHT_RETURN_IF_ERROR(r.Seek(pos_offset, "offsetVertexPosition"));
         std::vector<float> xyzw;
         GROOMLIGHT_RETURN_IF_ERROR(r.ReadArray(4 * points, "vertex positions (float4)", xyzw));
         GROOMLIGHT_RETURN_IF_ERROR(CheckFinitePoints(r, xyzw, pos_offset, 4, 3));
         size_t end = r.offset();
         GatherPoints(xyzw, 4, set);
         if (uv_offset) {
-            r.Seek(uv_offset);
+            GROOMLIGHT_RETURN_IF_ERROR(r.Seek(uv_offset, "offsetStrandUV"));
             std::vector<float> uv;
             GROOMLIGHT_RETURN_IF_ERROR(r.ReadArray(2ull * strands, "strand UVs (float2)", uv));
             set.strand_uv.resize(strands);
@@ -275,7 +275,7 @@ StatusOr<StrandSet> ParseTressFx(const std::vector<uint8_t>& bytes, const std::s
             GetLogger("core.geometry")
                 ->warn("{}: ignoring vertex UV / thickness / colour arrays of unverified layout", label);
         } else {
-            r.Seek(end);
+            GROOMLIGHT_RETURN_IF_ERROR(r.Seek(end, "end of data"));
             GROOMLIGHT_RETURN_IF_ERROR(r.ExpectEnd());
         }
         for (uint32_t s = 1; s <= strands; ++s) set.offsets.push_back(s * per_strand);
@@ -286,7 +286,7 @@ StatusOr<StrandSet> ParseTressFx(const std::vector<uint8_t>& bytes, const std::s
         if (per_strand < 2 || per_strand > 1024) {
             return r.ErrorAt(8, "numVerticesPerStrand", StrCat("expected 2..1024, found ", per_strand));
         }
-        r.Seek(144);
+        GROOMLIGHT_RETURN_IF_ERROR(r.Seek(144, "header"));
         GROOMLIGHT_ASSIGN_OR_RETURN(uint32_t vert_offset, r.Read<uint32_t>("verticesOffset"));
         if (vert_offset < 296) {
             return r.ErrorAt(144, "verticesOffset", StrCat("expected >= 296 (after the header), found ", vert_offset));
@@ -294,7 +294,7 @@ StatusOr<StrandSet> ParseTressFx(const std::vector<uint8_t>& bytes, const std::s
         uint32_t other[5];
         for (uint32_t& o : other) { GROOMLIGHT_ASSIGN_OR_RETURN(o, r.Read<uint32_t>("array offset")); }
         uint64_t points = uint64_t{strands} * per_strand;
-        r.Seek(vert_offset);
+        GROOMLIGHT_RETURN_IF_ERROR(r.Seek(vert_offset, "verticesOffset"));
         std::vector<float> xyz;
         GROOMLIGHT_RETURN_IF_ERROR(r.ReadArray(3 * points, "vertices (float3)", xyz));
         GROOMLIGHT_RETURN_IF_ERROR(CheckFinitePoints(r, xyz, vert_offset, 3, 3));

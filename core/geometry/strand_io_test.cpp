@@ -7,6 +7,7 @@
 #include <filesystem>
 
 #include <gtest/gtest.h>
+#include <sys/stat.h>
 
 #include "core/base/binary_reader.h"
 #include "core/geometry/head_mesh.h"
@@ -237,6 +238,58 @@ TEST(StrandIo, CorruptTressFxRejected) {
     ExpectRejectedWithOffset(ParseTressFx(v3h, "h3"), "v3 oversized");
 }
 
+// Offsets that point past the end once made the reader copy from outside the buffer.
+TEST(StrandIo, TressFxOffsetsPastTheEndRejected) {
+    auto bytes = ReadFileBytes(kData / "sintel_lite/sintel_lite_hair.tfx");
+    ASSERT_TRUE(bytes.ok());
+    const std::pair<size_t, const char*> fields[] = {{12, "offsetVertexPosition"}, {16, "offsetStrandUV"}};
+    for (const auto& [at, name] : fields) {
+        for (uint32_t offset : {uint32_t(bytes->size() + 1), 0x7fffffffu, 0xffffffffu}) {
+            auto bad = *bytes;
+            std::memcpy(bad.data() + at, &offset, 4);
+            auto result = ParseTressFx(bad, "past");
+            ExpectRejectedWithOffset(result, name);
+            EXPECT_NE(result.status().message().find(name), std::string::npos) << result.status();
+        }
+    }
+    auto v3 = ReadFileBytes(kData / "ponytail/tail.tfx");
+    ASSERT_TRUE(v3.ok());
+    auto bad = *v3;
+    uint32_t offset = 0xfffffff0u;
+    std::memcpy(bad.data() + 144, &offset, 4);
+    auto result = ParseTressFx(bad, "past3");
+    ExpectRejectedWithOffset(result, "v3 verticesOffset");
+    EXPECT_NE(result.status().message().find("verticesOffset"), std::string::npos) << result.status();
+}
+
+// An element with no properties and a huge count once spun for minutes.
+TEST(StrandIo, PlyElementWithoutPropertiesRejected) {
+    for (const char* format : {"binary_little_endian", "ascii"}) {
+        std::string text = std::string("ply\nformat ") + format +
+                           " 1.0\nelement vertex 4000000000\nelement strand 1\nproperty int nsegs\nend_header\n";
+        auto result = ParsePlyStrands(std::vector<uint8_t>(text.begin(), text.end()), "empty", {});
+        ExpectRejectedWithOffset(result, format);
+        EXPECT_NE(result.status().message().find("element 'vertex'"), std::string::npos) << result.status();
+    }
+}
+
+// Reading a FIFO would block for ever, a device would never end: only regular files are read.
+TEST(StrandIo, OnlyRegularFilesAreRead) {
+    auto fifo = TempDir() / "fifo.hair";
+    std::filesystem::remove(fifo);
+    ASSERT_EQ(::mkfifo(fifo.c_str(), 0600), 0);
+    auto result = ReadStrands(fifo);
+    ASSERT_FALSE(result.ok());
+    EXPECT_NE(result.status().message().find("is not a regular file"), std::string::npos) << result.status();
+    auto device = ReadFileBytes("/dev/zero");
+    EXPECT_NE(device.status().message().find("is not a regular file"), std::string::npos) << device.status();
+    auto small = TempDir() / "small.bin";
+    std::ofstream(small) << "0123456789";
+    auto limited = ReadFileBytes(small, 4);
+    EXPECT_EQ(limited.status().code(), absl::StatusCode::kResourceExhausted) << limited.status();
+    std::filesystem::remove(fifo);
+}
+
 TEST(StrandIo, CorruptPlyRejected) {
     std::vector<uint8_t> good = EncodePlyStrands(Wavy(5, false));
     ASSERT_TRUE(ParsePlyStrands(good, "ok", {}).ok());
@@ -299,6 +352,28 @@ TEST(HeadMeshIo, EveryHeadInSharedData) {
     auto dir = TempDir();
     std::ofstream(dir / "bad.obj") << "v 0 0 0\nthis is not obj\n";
     EXPECT_FALSE(ReadHeadMesh(dir / "bad.obj").ok());
+    std::ofstream(dir / "bad_index.obj") << "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 9\n";
+    EXPECT_FALSE(ReadHeadMesh(dir / "bad_index.obj").ok());
+}
+
+// A mesh's references (an OBJ's material library) are opened only where they are regular files
+// inside the mesh's folder. Both libraries here are FIFOs with no writer: opening either would
+// block this test until its timeout, so returning at all shows neither was opened.
+TEST(HeadMeshIo, ReferencesOutsideTheFolderAreNotOpened) {
+    auto dir = TempDir() / "confined";
+    std::filesystem::remove_all(dir);
+    std::filesystem::create_directories(dir / "mesh");
+    ASSERT_EQ(::mkfifo((dir / "outside.mtl").c_str(), 0600), 0);
+    ASSERT_EQ(::mkfifo((dir / "mesh" / "inside.mtl").c_str(), 0600), 0);
+    const char* tri = "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n";
+    std::ofstream(dir / "mesh" / "out.obj") << "mtllib ../outside.mtl\n" << tri;
+    std::ofstream(dir / "mesh" / "abs.obj") << "mtllib " << (dir / "outside.mtl").string() << "\n" << tri;
+    std::ofstream(dir / "mesh" / "in.obj") << "mtllib inside.mtl\n" << tri;
+    for (const char* name : {"out.obj", "abs.obj", "in.obj"}) {
+        auto mesh = ReadHeadMesh(dir / "mesh" / name);
+        ASSERT_TRUE(mesh.ok()) << name << ": " << mesh.status();  // a missing library is not fatal
+        EXPECT_EQ(mesh->triangles.size(), 1u) << name;
+    }
 }
 
 }  // namespace

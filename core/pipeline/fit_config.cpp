@@ -1,12 +1,12 @@
 #include "core/pipeline/fit_config.h"
 
 #include <algorithm>
-#include <fstream>
 #include <functional>
-#include <sstream>
 
 #include <nlohmann/json.hpp>
 
+#include "core/base/binary_reader.h"
+#include "core/base/json_limits.h"
 #include "core/base/strings.h"
 
 namespace groomlight::pipeline {
@@ -25,20 +25,51 @@ struct Field {
     std::function<json(const Options&)> write;
 };
 
-// A field stored as is; `get` returns the member (for const and mutable options alike).
+// The closed range a number, or each number of a list, must lie in.
+struct Range {
+    double lo, hi;
+};
+
+// Fails unless `v` is a number of T's kind inside `r` (each element, for a list).
+template <typename T>
+Status CheckNumbers(const json& v, Range r) {
+    if constexpr (std::is_same_v<T, bool>) {
+        return Status();  // the type is checked by the read
+    } else if constexpr (std::is_arithmetic_v<T>) {
+        if (!v.is_number()) return absl::InvalidArgumentError("must be a number");
+        if (std::is_integral_v<T> && !v.is_number_integer()) return absl::InvalidArgumentError("must be an integer");
+        const double x = v.get<double>();
+        if (!(x >= r.lo && x <= r.hi))
+            return absl::InvalidArgumentError(StrCat("must be in [", r.lo, ", ", r.hi, "], found ", v.dump()));
+        return Status();
+    } else {
+        if (!v.is_array() || v.empty() || v.size() > 64)
+            return absl::InvalidArgumentError("must be a list of 1 to 64 numbers");
+        for (size_t i = 0; i < v.size(); ++i) {
+            Status s = CheckNumbers<typename T::value_type>(v[i], r);
+            if (!s.ok()) return absl::InvalidArgumentError(StrCat("element ", i, " ", s.message()));
+        }
+        return Status();
+    }
+}
+
+// A field stored as is, after a check of its range; `get` returns the member (for const and
+// mutable options alike).
 template <typename Options, typename Get>
-Field<Options> Plain(const char* key, Get get) {
+Field<Options> Plain(const char* key, Get get, Range range) {
     using T = std::decay_t<decltype(get(std::declval<Options&>()))>;
     return {key,
-            [get](const json& v, Options& o) {
+            [get, range](const json& v, Options& o) {
+                GROOMLIGHT_RETURN_IF_ERROR(CheckNumbers<T>(v, range));
                 get(o) = v.get<T>();
                 return Status();
             },
             [get](const Options& o) { return json(get(o)); }};
 }
-#define GROOMLIGHT_FIELD(Options, name) \
-    Plain<Options>(                     \
-        #name, [](auto& o) -> auto& { return o.name; })
+#define GROOMLIGHT_FIELD(Options, name, lo, hi) \
+    Plain<Options>(                             \
+        #name, [](auto& o) -> auto& { return o.name; }, Range{lo, hi})
+#define GROOMLIGHT_FLAG(Options, name) GROOMLIGHT_FIELD(Options, name, 0, 1)
 
 // A field written as one of a few names.
 template <typename Options, typename E>
@@ -62,13 +93,20 @@ Field<Options> Choice(const char* key, E Options::*member, std::vector<std::pair
     return {key, read, write};
 }
 
-// A volume size as [layers, height, width].
+// A volume size as [layers, height, width], each side and the texel count bounded: the fit
+// allocates per texel per cached path.
 Field<S1> Volume(const char* key, stage1::VolumeSize S1::*member) {
     return {key,
             [member](const json& v, S1& o) {
-                (o.*member).layers = v.at(0);
-                (o.*member).height = v.at(1);
-                (o.*member).width = v.at(2);
+                if (!v.is_array() || v.size() != 3) return absl::InvalidArgumentError("must be [layers, height, width]");
+                GROOMLIGHT_RETURN_IF_ERROR(CheckNumbers<std::vector<int>>(v, Range{1, kMaxVolumeSide}));
+                const double texels = v[0].get<double>() * v[1].get<double>() * v[2].get<double>();
+                if (texels > kMaxVolumeTexels)
+                    return absl::InvalidArgumentError(
+                        StrCat("has ", texels, " texels, over the limit of ", kMaxVolumeTexels));
+                (o.*member).layers = v[0];
+                (o.*member).height = v[1];
+                (o.*member).width = v[2];
                 return Status();
             },
             [member](const S1& o) {
@@ -78,10 +116,11 @@ Field<S1> Volume(const char* key, stage1::VolumeSize S1::*member) {
 
 // An RGB (or xyz) value as [a, b, c].
 template <typename Options>
-Field<Options> Triple(const char* key, Vec3d Options::*member) {
+Field<Options> Triple(const char* key, Vec3d Options::*member, Range range) {
     return {key,
-            [member](const json& v, Options& o) {
+            [member, range](const json& v, Options& o) {
                 if (!v.is_array() || v.size() != 3) return absl::InvalidArgumentError("must be [a, b, c]");
+                GROOMLIGHT_RETURN_IF_ERROR(CheckNumbers<std::vector<double>>(v, range));
                 for (size_t c = 0; c < 3; ++c) (o.*member)[c] = v.at(c).get<double>();
                 return Status();
             },
@@ -97,93 +136,100 @@ std::vector<std::pair<std::string, stage1::Variant>> VariantChoices() {
     return out;
 }
 
+// Every key with its range: wide enough for any sensible fit, narrow enough that no value makes
+// a worker allocate or loop without bound (the admission estimate bounds their products).
 const std::vector<Field<S1>>& Stage1Fields() {
+    using P = stage1::Stage1Params;
+    constexpr double kSeedMax = 1.8e19, kLrMax = 10, kWeightMax = 1e6;
     static const std::vector<Field<S1>> fields = {
         Choice<S1, stage1::Variant>("variant", &S1::variant, VariantChoices()),
-        GROOMLIGHT_FIELD(S1, iterations),
-        GROOMLIGHT_FIELD(S1, batch),
-        GROOMLIGHT_FIELD(S1, batch_cameras),
-        GROOMLIGHT_FIELD(S1, average_from),
+        GROOMLIGHT_FIELD(S1, iterations, 1, 100000),
+        GROOMLIGHT_FIELD(S1, batch, 1, 4096),
+        GROOMLIGHT_FIELD(S1, batch_cameras, 1, 4096),
+        GROOMLIGHT_FIELD(S1, average_from, 0, 1),
         Choice<S1, stage1::LossKind>("loss", &S1::loss, {{"l1", stage1::LossKind::kL1}, {"l2", stage1::LossKind::kL2}}),
         Volume("sigma_volume", &S1::sigma_volume),
         Volume("rotation_volume", &S1::rotation_volume),
-        GROOMLIGHT_FIELD(S1, max_rotation_degrees),
-        GROOMLIGHT_FIELD(S1, lr_globals),
-        GROOMLIGHT_FIELD(S1, lr_sigma),
-        GROOMLIGHT_FIELD(S1, lr_rotation),
-        GROOMLIGHT_FIELD(S1, lr_gains),
-        GROOMLIGHT_FIELD(S1, lr_head_albedo),
-        GROOMLIGHT_FIELD(S1, final_lr_fraction),
-        GROOMLIGHT_FIELD(S1, smooth_sigma),
-        GROOMLIGHT_FIELD(S1, smooth_rotation),
-        GROOMLIGHT_FIELD(S1, cache_spp),
-        GROOMLIGHT_FIELD(S1, refresh_every),
-        GROOMLIGHT_FIELD(S1, refresh_spread),
-        GROOMLIGHT_FIELD(S1, retrace_every_iteration),
-        GROOMLIGHT_FIELD(S1, validate_every),
-        GROOMLIGHT_FIELD(S1, patience),
-        GROOMLIGHT_FIELD(S1, checkpoint_every),
-        GROOMLIGHT_FIELD(S1, seed),
-        GROOMLIGHT_FIELD(S1, bounces),
-        GROOMLIGHT_FIELD(S1, rr_depth),
-        GROOMLIGHT_FIELD(S1, start_beta_m),
-        GROOMLIGHT_FIELD(S1, start_beta_n),
-        GROOMLIGHT_FIELD(S1, start_alpha),
-        GROOMLIGHT_FIELD(S1, start_eta),
-        Triple<S1>("start_sigma_a", &S1::start_sigma_a),
-        Triple<S1>("start_head_albedo", &S1::start_head_albedo),
-        GROOMLIGHT_FIELD(S1, select_bounces),
-        GROOMLIGHT_FIELD(S1, bounce_candidates),
-        GROOMLIGHT_FIELD(S1, bounce_tolerance),
-        GROOMLIGHT_FIELD(S1, bounce_spp),
-        GROOMLIGHT_FIELD(S1, heldout_spp),
-        GROOMLIGHT_FIELD(S1, select_correctives),
-        GROOMLIGHT_FIELD(S1, use_back_lit),
-        GROOMLIGHT_FIELD(S1, selection_light_every),
-        GROOMLIGHT_FIELD(S1, selection_spp),
-        GROOMLIGHT_FIELD(S1, corrective_tolerance_db),
+        GROOMLIGHT_FIELD(S1, max_rotation_degrees, 0, 90),
+        GROOMLIGHT_FIELD(S1, lr_globals, 0, kLrMax),
+        GROOMLIGHT_FIELD(S1, lr_sigma, 0, kLrMax),
+        GROOMLIGHT_FIELD(S1, lr_rotation, 0, kLrMax),
+        GROOMLIGHT_FIELD(S1, lr_gains, 0, kLrMax),
+        GROOMLIGHT_FIELD(S1, lr_head_albedo, 0, kLrMax),
+        GROOMLIGHT_FIELD(S1, final_lr_fraction, 0, 1),
+        GROOMLIGHT_FIELD(S1, smooth_sigma, 0, kWeightMax),
+        GROOMLIGHT_FIELD(S1, smooth_rotation, 0, kWeightMax),
+        GROOMLIGHT_FIELD(S1, cache_spp, 1, kMaxSamplesPerPixel),
+        GROOMLIGHT_FIELD(S1, refresh_every, 0, 100000),
+        GROOMLIGHT_FIELD(S1, refresh_spread, 0, 100),
+        GROOMLIGHT_FLAG(S1, retrace_every_iteration),
+        GROOMLIGHT_FIELD(S1, validate_every, 0, 100000),
+        GROOMLIGHT_FIELD(S1, patience, 0, 100000),
+        GROOMLIGHT_FIELD(S1, checkpoint_every, 0, 100000),
+        GROOMLIGHT_FIELD(S1, seed, 0, kSeedMax),
+        GROOMLIGHT_FIELD(S1, bounces, 1, kMaxBounces),
+        GROOMLIGHT_FIELD(S1, rr_depth, 0, kMaxBounces),
+        // The start must lie inside the parameters' open ranges (their reparameterisations).
+        GROOMLIGHT_FIELD(S1, start_beta_m, P::kBetaMin + 1e-3, P::kBetaMax - 1e-3),
+        GROOMLIGHT_FIELD(S1, start_beta_n, P::kBetaMin + 1e-3, P::kBetaMax - 1e-3),
+        GROOMLIGHT_FIELD(S1, start_alpha, -P::kAlphaMax + 1e-3, P::kAlphaMax - 1e-3),
+        GROOMLIGHT_FIELD(S1, start_eta, P::kEtaMin + 1e-3, P::kEtaMax - 1e-3),
+        Triple<S1>("start_sigma_a", &S1::start_sigma_a, Range{1e-4, 100}),
+        Triple<S1>("start_head_albedo", &S1::start_head_albedo, Range{P::kAlbedoMin + 1e-3, P::kAlbedoMax - 1e-3}),
+        GROOMLIGHT_FLAG(S1, select_bounces),
+        GROOMLIGHT_FIELD(S1, bounce_candidates, 1, kMaxBounces),
+        GROOMLIGHT_FIELD(S1, bounce_tolerance, 0, 0.999),
+        GROOMLIGHT_FIELD(S1, bounce_spp, 1, kMaxSamplesPerPixel),
+        GROOMLIGHT_FIELD(S1, heldout_spp, 0, kMaxSamplesPerPixel),
+        GROOMLIGHT_FLAG(S1, select_correctives),
+        GROOMLIGHT_FLAG(S1, use_back_lit),
+        GROOMLIGHT_FIELD(S1, selection_light_every, 2, 100000),  // 1 would hold back every light
+        GROOMLIGHT_FIELD(S1, selection_spp, 1, kMaxSamplesPerPixel),
+        GROOMLIGHT_FIELD(S1, corrective_tolerance_db, 0, 100),
     };
     return fields;
 }
 
 const std::vector<Field<S2>>& Stage2Fields() {
+    constexpr double kSeedMax = 1.8e19, kMaxAnchors = 64;
     static const std::vector<Field<S2>> fields = {
-        GROOMLIGHT_FIELD(S2, select),
-        GROOMLIGHT_FIELD(S2, view_degrees),
-        GROOMLIGHT_FIELD(S2, light_degrees),
-        GROOMLIGHT_FIELD(S2, anchor_counts),
-        GROOMLIGHT_FIELD(S2, strand_fractions),
+        GROOMLIGHT_FLAG(S2, select),
+        GROOMLIGHT_FIELD(S2, view_degrees, 0, 3),
+        GROOMLIGHT_FIELD(S2, light_degrees, 0, 3),
+        GROOMLIGHT_FIELD(S2, anchor_counts, 1, kMaxAnchors),
+        GROOMLIGHT_FIELD(S2, strand_fractions, 1e-3, 1),
         Plain<S2>(
-            "view_degree", [](auto& o) -> auto& { return o.model.view_degree; }),
+            "view_degree", [](auto& o) -> auto& { return o.model.view_degree; }, Range{0, 3}),
         Plain<S2>(
-            "light_degree", [](auto& o) -> auto& { return o.model.light_degree; }),
+            "light_degree", [](auto& o) -> auto& { return o.model.light_degree; }, Range{0, 3}),
         Plain<S2>(
-            "anchors", [](auto& o) -> auto& { return o.model.anchors; }),
+            "anchors", [](auto& o) -> auto& { return o.model.anchors; }, Range{1, kMaxAnchors}),
         Plain<S2>(
-            "strand_fraction", [](auto& o) -> auto& { return o.model.strand_fraction; }),
+            "strand_fraction", [](auto& o) -> auto& { return o.model.strand_fraction; }, Range{1e-3, 1}),
         Plain<S2>(
-            "segments", [](auto& o) -> auto& { return o.model.segments; }),
-        GROOMLIGHT_FIELD(S2, tolerance_db),
-        GROOMLIGHT_FIELD(S2, min_gain_db),
-        GROOMLIGHT_FIELD(S2, ridge),
-        GROOMLIGHT_FIELD(S2, ridges),
+            "segments", [](auto& o) -> auto& { return o.model.segments; }, Range{1, 64}),
+        GROOMLIGHT_FIELD(S2, tolerance_db, 0, 100),
+        GROOMLIGHT_FIELD(S2, min_gain_db, -100, 100),
+        GROOMLIGHT_FIELD(S2, ridge, 0, 1e9),
+        GROOMLIGHT_FIELD(S2, ridges, 0, 1e9),
         Choice<S2, stage2::Solver>("solver", &S2::solver,
                                    {{"cgls", stage2::Solver::kCgls}, {"adam", stage2::Solver::kAdam}}),
-        GROOMLIGHT_FIELD(S2, block_preconditioner_limit),
-        GROOMLIGHT_FIELD(S2, max_iterations),
-        GROOMLIGHT_FIELD(S2, patience),
-        GROOMLIGHT_FIELD(S2, validation_light_every),
-        GROOMLIGHT_FIELD(S2, validation_camera_every),
-        GROOMLIGHT_FIELD(S2, target_spp),
-        GROOMLIGHT_FIELD(S2, eval_spp),
-        GROOMLIGHT_FIELD(S2, seed),
-        GROOMLIGHT_FIELD(S2, shadowed),
-        GROOMLIGHT_FIELD(S2, whole_image),
-        GROOMLIGHT_FIELD(S2, bounces),
-        GROOMLIGHT_FIELD(S2, rr_depth),
+        GROOMLIGHT_FIELD(S2, block_preconditioner_limit, 0, double(uint64_t{1} << 31)),
+        GROOMLIGHT_FIELD(S2, max_iterations, 1, 100000),
+        GROOMLIGHT_FIELD(S2, patience, 1, 100000),
+        GROOMLIGHT_FIELD(S2, validation_light_every, 2, 100000),
+        GROOMLIGHT_FIELD(S2, validation_camera_every, 0, 100000),
+        GROOMLIGHT_FIELD(S2, target_spp, 1, kMaxSamplesPerPixel),
+        GROOMLIGHT_FIELD(S2, eval_spp, 1, kMaxSamplesPerPixel),
+        GROOMLIGHT_FIELD(S2, seed, 0, kSeedMax),
+        GROOMLIGHT_FLAG(S2, shadowed),
+        GROOMLIGHT_FLAG(S2, whole_image),
+        GROOMLIGHT_FIELD(S2, bounces, 1, kMaxBounces),
+        GROOMLIGHT_FIELD(S2, rr_depth, 0, kMaxBounces),
     };
     return fields;
 }
+#undef GROOMLIGHT_FLAG
 #undef GROOMLIGHT_FIELD
 
 // Every key of `j` through `fields`; `prefix` is the JSON pointer of `j` ("" or "/stage2").
@@ -196,7 +242,7 @@ Status ApplyFields(const std::string& path, const std::string& prefix, const jso
     for (auto it = j.begin(); it != j.end(); ++it) {
         const std::string& k = it.key();
         if (prefix.empty() && k == "stage2") continue;
-        auto f = std::find_if(fields.begin(), fields.end(), [&](const Field<Options>& f) { return k == f.key; });
+        auto f = std::find_if(fields.begin(), fields.end(), [&](const Field<Options>& field) { return k == field.key; });
         if (f == fields.end()) return absl::InvalidArgumentError(StrCat("'", path, "': unknown key ", prefix, "/", k));
         try {
             Status s = f->read(*it, o);
@@ -215,39 +261,16 @@ json WriteFields(const std::vector<Field<Options>>& fields, const Options& o) {
     return j;
 }
 
-Status CheckRanges(const std::string& path, const S1& o, const S2& o2) {
-    if (o.iterations < 1 || o.batch < 1 || o.cache_spp < 1 || o.bounces < 1 || o.selection_spp < 1)
-        return absl::InvalidArgumentError(
-            StrCat("'", path, "': iterations, batch, cache_spp, bounces and selection_spp must be >= 1"));
-    if (o.selection_light_every < 2)
-        return absl::InvalidArgumentError(
-            StrCat("'", path, "': /selection_light_every must be >= 2 (1 would hold back every light)"));
-    for (int b : o.bounce_candidates)
-        if (b < 1 || b > 64)
-            return absl::InvalidArgumentError(
-                StrCat("'", path, "': /bounce_candidates: each must be in 1..64, found ", b));
-    if (o.bounce_spp < 1 || o.heldout_spp < 0)
-        return absl::InvalidArgumentError(StrCat("'", path, "': /bounce_spp must be >= 1 and /heldout_spp >= 0"));
-    if (!(o.bounce_tolerance >= 0 && o.bounce_tolerance < 1))
-        return absl::InvalidArgumentError(StrCat("'", path, "': /bounce_tolerance must be in [0, 1)"));
-    for (double a : {o.start_head_albedo.x, o.start_head_albedo.y, o.start_head_albedo.z})
-        if (!(a > 0 && a < 1))
-            return absl::InvalidArgumentError(StrCat("'", path, "': /start_head_albedo: each value must be in (0, 1)"));
-    if (o2.max_iterations < 1 || o2.target_spp < 1 || o2.eval_spp < 1 || o2.model.segments < 1)
-        return absl::InvalidArgumentError(
-            StrCat("'", path, "': /stage2: max_iterations, target_spp, eval_spp and segments must be >= 1"));
-    return Status();
-}
-
 }  // namespace
 
 Status ApplyFitConfigText(const std::string& text, const std::string& source, FitConfig& config) {
+    GROOMLIGHT_RETURN_IF_ERROR(CheckJsonNesting(text, StrCat("'", source, "'")));
     json j = json::parse(text, nullptr, false);
     if (j.is_discarded()) return absl::InvalidArgumentError(StrCat("'", source, "': not valid JSON"));
     GROOMLIGHT_RETURN_IF_ERROR(ApplyFields(source, "", j, Stage1Fields(), config.stage1));
     if (j.is_object() && j.contains("stage2"))
         GROOMLIGHT_RETURN_IF_ERROR(ApplyFields(source, "/stage2", j["stage2"], Stage2Fields(), config.stage2));
-    return CheckRanges(source, config.stage1, config.stage2);
+    return Status();
 }
 
 std::string FitConfigToJson(const FitConfig& config) {
@@ -257,11 +280,8 @@ std::string FitConfigToJson(const FitConfig& config) {
 }
 
 Status ApplyFitConfigFile(const std::filesystem::path& path, FitConfig& config) {
-    std::ifstream in(path);
-    if (!in) return absl::NotFoundError(StrCat("'", path.string(), "': cannot read"));
-    std::stringstream ss;
-    ss << in.rdbuf();
-    return ApplyFitConfigText(ss.str(), path.string(), config);
+    GROOMLIGHT_ASSIGN_OR_RETURN(std::vector<uint8_t> bytes, ReadFileBytes(path, kMaxFitConfigBytes));
+    return ApplyFitConfigText(std::string(bytes.begin(), bytes.end()), path.string(), config);
 }
 
 }  // namespace groomlight::pipeline

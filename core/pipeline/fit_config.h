@@ -12,6 +12,13 @@
 
 namespace groomlight::pipeline {
 
+/// Limits of FIT.json's values: each field's range is checked with the field named.
+inline constexpr int kMaxVolumeSide = 64;
+inline constexpr double kMaxVolumeTexels = 65536;
+inline constexpr int kMaxBounces = 64;
+inline constexpr int kMaxSamplesPerPixel = 4096;
+inline constexpr uint64_t kMaxFitConfigBytes = uint64_t{1} << 20;
+
 struct FitConfig {
     stage1::Stage1Options stage1;
     stage2::Stage2Options stage2;

@@ -50,5 +50,35 @@ TEST(FitConfig, ErrorsNameTheKey) {
     EXPECT_EQ(MessageOf(R"({})"), "");
 }
 
+// Values that once crashed or hung a worker are refused at parse time, naming the field.
+TEST(FitConfig, EveryFieldIsCheckedByValue) {
+    const std::pair<const char*, const char*> cases[] = {
+        {R"({"sigma_volume": [0, 8, 8]})", "/sigma_volume element 0 must be in [1, 64], found 0"},
+        {R"({"sigma_volume": [-1, 8, 8]})", "/sigma_volume element 0 must be in [1, 64]"},
+        {R"({"sigma_volume": [4096, 4096, 4096]})", "/sigma_volume element 0 must be in [1, 64]"},
+        {R"({"rotation_volume": [64, 64, 64]})", "/rotation_volume has 262144 texels, over the limit of 65536"},
+        {R"({"sigma_volume": [4, 8]})", "/sigma_volume must be [layers, height, width]"},
+        {R"({"cache_spp": 100000})", "/cache_spp must be in [1, 4096], found 100000"},
+        {R"({"iterations": 1.5})", "/iterations must be an integer"},
+        {R"({"iterations": 0})", "/iterations must be in [1, 100000]"},
+        {R"({"seed": -3})", "/seed must be in [0, "},
+        {R"({"start_eta": 2.5})", "/start_eta must be in ["},
+        {R"({"start_sigma_a": [0.5, -1, 1]})", "/start_sigma_a element 1 must be in ["},
+        {R"({"bounce_candidates": []})", "/bounce_candidates must be a list of 1 to 64 numbers"},
+        {R"({"bounce_candidates": [4, 0]})", "/bounce_candidates element 1 must be in [1, 64]"},
+        {R"({"stage2": {"view_degrees": [4]}})", "/stage2/view_degrees element 0 must be in [0, 3]"},
+        {R"({"stage2": {"segments": 1000000}})", "/stage2/segments must be in [1, 64]"},
+        {R"({"stage2": {"strand_fraction": 0}})", "/stage2/strand_fraction must be in ["},
+    };
+    for (const auto& [text, expected] : cases) {
+        EXPECT_NE(MessageOf(text).find(expected), std::string::npos) << text << " -> " << MessageOf(text);
+    }
+}
+
+TEST(FitConfig, DeepNestingIsRefusedBeforeParsing) {
+    std::string deep = R"({"stage2": )" + std::string(200000, '[') + std::string(200000, ']') + "}";
+    EXPECT_NE(MessageOf(deep).find("JSON nests deeper than 64 levels"), std::string::npos);
+}
+
 }  // namespace
 }  // namespace groomlight::pipeline

@@ -41,8 +41,8 @@ StatusOr<FrameData> ReadFrames(const capture::Capture& capture) {
         const capture::Frame& f = capture.frames[i];
         if (f.mask.empty())
             return absl::InvalidArgumentError(StrCat("/frames/", i, "/mask: stage 1 needs a hair mask"));
-        GROOMLIGHT_ASSIGN_OR_RETURN(capture::Image im, capture::ReadImage(capture.Resolve(f.image)));
-        GROOMLIGHT_ASSIGN_OR_RETURN(capture::Image m, capture::ReadMask(capture.Resolve(f.mask)));
+        GROOMLIGHT_ASSIGN_OR_RETURN(capture::Image im, capture::ReadFrameImage(capture, i));
+        GROOMLIGHT_ASSIGN_OR_RETURN(capture::Image m, capture::ReadFrameMask(capture, i));
         d.images.push_back(std::move(im));
         d.masks.push_back(std::move(m));
     }

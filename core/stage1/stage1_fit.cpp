@@ -76,8 +76,8 @@ StatusOr<HeldOutScore> RenderFrames(const capture::Capture& capture, const Captu
             const capture::Frame& f = capture.frames[frames[k]];
             capture::Image read_image, read_mask;  // only when the frames are not in `data`
             if (!data) {
-                GROOMLIGHT_ASSIGN_OR_RETURN(read_image, capture::ReadImage(capture.Resolve(f.image)));
-                GROOMLIGHT_ASSIGN_OR_RETURN(read_mask, capture::ReadMask(capture.Resolve(f.mask)));
+                GROOMLIGHT_ASSIGN_OR_RETURN(read_image, capture::ReadFrameImage(capture, frames[k]));
+                GROOMLIGHT_ASSIGN_OR_RETURN(read_mask, capture::ReadFrameMask(capture, frames[k]));
             }
             const capture::Image& observed = data ? data->images[frames[k]] : read_image;
             const capture::Image& mask = data ? data->masks[frames[k]] : read_mask;

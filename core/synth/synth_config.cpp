@@ -4,6 +4,7 @@
 
 #include <nlohmann/json.hpp>
 
+#include "core/base/json_limits.h"
 #include "core/base/strings.h"
 
 namespace groomlight::synth {
@@ -115,6 +116,7 @@ StatusOr<SynthConfig> Preset(const std::string& name) {
 std::string SynthConfigToJson(const SynthConfig& config) { return json(config).dump(2); }
 
 StatusOr<SynthConfig> SynthConfigFromJson(const std::string& json_text, const SynthConfig& base) {
+    GROOMLIGHT_RETURN_IF_ERROR(CheckJsonNesting(json_text, "synth config"));
     json patch = json::parse(json_text, nullptr, false);
     if (patch.is_discarded() || !patch.is_object())
         return absl::InvalidArgumentError("synth config: not a JSON object");
@@ -134,6 +136,7 @@ StatusOr<SynthConfig> ApplyOverride(const SynthConfig& config, const std::string
     for (char& ch : path)
         if (ch == '.') ch = '/';
     if (path[0] != '/') path = "/" + path;
+    GROOMLIGHT_RETURN_IF_ERROR(CheckJsonNesting(text, StrCat("override '", assignment, "'")));
     json value = json::parse(text, nullptr, false);
     if (value.is_discarded()) value = text;  // a bare string
     json patch;
