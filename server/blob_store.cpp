@@ -1,6 +1,7 @@
 #include "server/blob_store.h"
 
 #include <fcntl.h>
+#include <sys/stat.h>
 #include <unistd.h>
 
 #include <cerrno>
@@ -9,6 +10,7 @@
 #include <vector>
 
 #include "core/base/binary_reader.h"
+#include "core/base/digest.h"
 #include "core/base/strings.h"
 
 namespace groomlight::server {
@@ -71,16 +73,35 @@ Status ParseBlobResource(const std::string& name, ContentDigest& d, std::string*
 
 BlobStore::BlobStore(fs::path root, int64_t max_blob_bytes) : root_(std::move(root)), max_blob_bytes_(max_blob_bytes) {}
 
-Status BlobStore::Init() {
+Status BlobStore::Init(std::chrono::seconds partial_max_age) {
     std::error_code ec;
     fs::create_directories(root_ / "cas", ec);
     fs::create_directories(root_ / "uploads", ec);
     fs::create_directories(root_ / "tmp", ec);
     if (ec) return absl::PermissionDeniedError(StrCat("blob store '", root_.string(), "': ", ec.message()));
-    // Temporaries of an interrupted publish are never valid blobs; partial uploads are kept
-    // (they resume).
+    // Temporaries of an interrupted publish are never valid blobs; recent partial uploads are
+    // kept (they resume), abandoned ones expire.
     for (const auto& e : fs::directory_iterator(root_ / "tmp", ec)) fs::remove(e.path(), ec);
+    ExpirePartials(partial_max_age);
     return Status();
+}
+
+int BlobStore::ExpirePartials(std::chrono::seconds max_age) {
+    std::lock_guard lock(mu_);
+    std::error_code ec;
+    const auto now = fs::file_time_type::clock::now();
+    int removed = 0;
+    for (const auto& e : fs::directory_iterator(root_ / "uploads", ec)) {
+        auto written = fs::last_write_time(e.path(), ec);
+        if (!ec && now - written > max_age && fs::remove(e.path(), ec)) ++removed;
+    }
+    return removed;
+}
+
+std::string UploadKey(const std::string& principal, const std::string& resource_key) {
+    Sha256 h;
+    h.Update(principal);
+    return h.HexDigest().substr(0, 16) + "_" + resource_key;
 }
 
 fs::path BlobStore::PathOf(const ContentDigest& d) const { return root_ / "cas" / d.hash.substr(0, 2) / d.hash; }
@@ -92,6 +113,7 @@ bool BlobStore::Has(const ContentDigest& d) const {
 }
 
 fs::path BlobStore::PartialPath(const std::string& key) const { return root_ / "uploads" / (key + ".partial"); }
+fs::path BlobStore::DonePath(const std::string& key) const { return root_ / "uploads" / (key + ".done"); }
 
 int64_t BlobStore::Committed(const std::string& key) const {
     std::error_code ec;
@@ -99,33 +121,56 @@ int64_t BlobStore::Committed(const std::string& key) const {
     return ec ? 0 : int64_t(size);
 }
 
+namespace {
+
+// Fails unless the file holds `expected` at `offset`: the overlap of two writers of one upload.
+Status CompareStored(const fs::path& p, int64_t offset, std::string_view expected) {
+    int fd = ::open(p.c_str(), O_RDONLY | O_CLOEXEC);
+    std::string stored(expected.size(), '\0');
+    ssize_t n = fd < 0 ? -1 : ::pread(fd, stored.data(), stored.size(), offset);
+    if (fd >= 0) ::close(fd);
+    if (n != ssize_t(expected.size()) || stored != expected)
+        return absl::InvalidArgumentError(
+            StrCat("bytes at write_offset ", offset, " differ from those already uploaded for this digest"));
+    return Status();
+}
+
+}  // namespace
+
 StatusOr<int64_t> BlobStore::Append(const std::string& key, const ContentDigest& d, int64_t offset,
                                     const std::string& data) {
     std::lock_guard lock(mu_);
     if (d.size > max_blob_bytes_)
         return absl::ResourceExhaustedError(
             StrCat("blob of ", d.size, " bytes exceeds the server's limit of ", max_blob_bytes_));
-    int64_t committed = Committed(key);
-    if (offset != committed)
+    const int64_t committed = Committed(key);
+    std::error_code ec;
+    if (committed == 0 && offset > 0 && fs::exists(DonePath(key), ec) && Has(d))
+        return absl::AlreadyExistsError("a concurrent upload under this key has completed the blob");
+    if (offset < 0 || offset > committed)
         return absl::InvalidArgumentError(
             StrCat("write_offset ", offset, " does not continue the upload (committed_size ", committed, ")"));
-    if (committed + int64_t(data.size()) > d.size)
+    if (offset + int64_t(data.size()) > d.size)
         return absl::InvalidArgumentError(StrCat("upload exceeds the digest's size_bytes ", d.size));
     fs::path p = PartialPath(key);
-    int fd = ::open(p.c_str(), O_WRONLY | O_CREAT | O_APPEND | O_CLOEXEC, 0644);
-    if (fd < 0) return absl::InternalError(StrCat("blob store: open '", p.string(), "': ", std::strerror(errno)));
-    Status s = WriteAll(fd, data.data(), data.size(), p);
-    ::close(fd);
+    const size_t skip = size_t(std::min<int64_t>(committed - offset, int64_t(data.size())));
+    if (skip > 0) GROOMLIGHT_RETURN_IF_ERROR(CompareStored(p, offset, std::string_view(data).substr(0, skip)));
+    if (skip == data.size()) return committed;
+    int fd = ::open(p.c_str(), O_WRONLY | O_CREAT | O_APPEND | O_CLOEXEC, 0600);
+    if (fd < 0) return absl::InternalError(StrCat("blob store: cannot open an upload: ", std::strerror(errno)));
+    Status s = WriteAll(fd, data.data() + skip, data.size() - skip, p);
+    if (::close(fd) != 0 && s.ok()) s = absl::DataLossError(StrCat("blob store: close: ", std::strerror(errno)));
     GROOMLIGHT_RETURN_IF_ERROR(s);
-    return committed + int64_t(data.size());
+    return committed + int64_t(data.size() - skip);
 }
 
 Status BlobStore::Publish(const fs::path& tmp, const ContentDigest& d) {
     fs::path dest = PathOf(d);
     std::error_code ec;
     fs::create_directories(dest.parent_path(), ec);
+    // Read-only: a capture's folder links to its blobs, and nothing may write through a link.
     int fd = ::open(tmp.c_str(), O_RDONLY | O_CLOEXEC);
-    if (fd < 0 || ::fsync(fd) != 0) {
+    if (fd < 0 || ::fchmod(fd, 0444) != 0 || ::fsync(fd) != 0) {
         if (fd >= 0) ::close(fd);
         return absl::DataLossError(StrCat("blob store: fsync '", tmp.string(), "'"));
     }
@@ -138,20 +183,32 @@ Status BlobStore::Publish(const fs::path& tmp, const ContentDigest& d) {
 Status BlobStore::Finish(const std::string& key, const ContentDigest& d) {
     std::lock_guard lock(mu_);
     fs::path p = PartialPath(key);
-    if (Has(d)) {
-        std::error_code ec;
-        fs::remove(p, ec);
-        return Status();
+    std::error_code ec;
+    if (!fs::exists(p, ec) && fs::exists(DonePath(key), ec) && Has(d)) return Status();  // a concurrent finish
+    if (!fs::exists(p, ec)) {
+        if (d.size != 0)
+            return absl::NotFoundError(
+                StrCat("blobs/", d.hash, "/", d.size, ": no upload in progress; send its bytes before finish_write"));
+        int fd = ::open(p.c_str(), O_WRONLY | O_CREAT | O_CLOEXEC, 0600);  // the empty blob
+        if (fd < 0 || ::close(fd) != 0) return absl::ResourceExhaustedError("blob store: cannot create an upload");
     }
-    GROOMLIGHT_ASSIGN_OR_RETURN(ContentDigest got, DigestOfFile(p));
-    if (got.size != d.size || got.hash != d.hash) {
-        std::error_code ec;
+    auto got = DigestOfFile(p);
+    if (!got.ok()) return absl::DataLossError("blob store: cannot read the upload back");
+    if (got->size != d.size || got->hash != d.hash) {
         fs::remove(p, ec);
-        return absl::InvalidArgumentError(StrCat("DIGEST_MISMATCH: the uploaded bytes have sha256 ", got.hash,
-                                                 " and size ", got.size, ", not the named ", d.hash, "/", d.size,
+        return absl::InvalidArgumentError(StrCat("DIGEST_MISMATCH: the uploaded bytes have sha256 ", got->hash,
+                                                 " and size ", got->size, ", not the named ", d.hash, "/", d.size,
                                                  "; nothing stored"));
     }
-    return Publish(p, d);
+    if (Has(d)) {
+        fs::remove(p, ec);
+    } else {
+        GROOMLIGHT_RETURN_IF_ERROR(Publish(p, d));
+    }
+    // Writers of this key still streaming learn that it is complete (expires with the partials).
+    int fd = ::open(DonePath(key).c_str(), O_WRONLY | O_CREAT | O_CLOEXEC, 0600);
+    if (fd >= 0) ::close(fd);
+    return Status();
 }
 
 StatusOr<ContentDigest> BlobStore::PutFile(const fs::path& file) {
@@ -176,6 +233,9 @@ Status BlobStore::CopyTo(const ContentDigest& d, const fs::path& dest) const {
     fs::create_directories(dest.parent_path(), ec);
     fs::copy_file(src, tmp, fs::copy_options::overwrite_existing, ec);
     if (ec) return absl::ResourceExhaustedError(StrCat("copy to '", dest.string(), "': ", ec.message()));
+    // The copy is the caller's to change; the blob it came from stays read-only.
+    fs::permissions(
+        tmp, fs::perms::owner_read | fs::perms::owner_write | fs::perms::group_read | fs::perms::others_read, ec);
     fs::rename(tmp, dest, ec);
     if (ec) return absl::InternalError(StrCat("rename to '", dest.string(), "': ", ec.message()));
     return Status();

@@ -351,6 +351,7 @@ void JobRunner::StoreCheckpoint(const Attempt& at, const fs::path& file, int ite
     }
     (void)Mutate(store_, at.id, [&](v1::Job& j, std::vector<v1::JobEvent>& ev) -> Status {
         if (j.attempt() != at.number) return absl::AbortedError("superseded attempt");
+        GROOMLIGHT_RETURN_IF_ERROR(store_.GrantBlobs(j.owner(), {*d}));  // before the job names it
         v1::Checkpoint c;
         c.set_iteration(iteration);
         c.mutable_digest()->set_hash(d->hash);
@@ -405,6 +406,7 @@ Status JobRunner::PublishBundle(v1::Job& job, const Attempt& at) {
     std::sort(artifacts.begin(), artifacts.end(), [](const auto& a, const auto& b) { return a.path() < b.path(); });
     job.clear_artifacts();
     for (auto& a : artifacts) *job.add_artifacts() = a;
+    GROOMLIGHT_RETURN_IF_ERROR(store_.GrantBlobs(job.owner(), JobBlobs(job)));
     job.clear_error();
     (void)Transition(job, v1::SUCCEEDED, "fit finished");
     at.log(StrCat("succeeded: ", artifacts.size(), " artifacts"));

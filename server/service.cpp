@@ -64,6 +64,14 @@ StatusOr<v1::Job> OwnedJob(StateStore& store, const std::string& principal, cons
     return job;
 }
 
+// A blob exists for a principal only when it is stored and the principal uploaded it or its
+// captures and jobs reference it: nobody reads or probes another's blobs by digest.
+bool Visible(const ServiceContext& ctx, const std::string& principal, const ContentDigest& d) {
+    if (!ctx.blobs->Has(d)) return false;
+    auto granted = ctx.store->HasBlobGrant(principal, d);
+    return granted.ok() && *granted;
+}
+
 class BlobsService final : public v1::Blobs::Service {
 public:
     explicit BlobsService(ServiceContext& ctx) : ctx_(ctx) {}
@@ -83,43 +91,47 @@ public:
     grpc::Status FindMissingBlobs(grpc::ServerContext* sc, const v1::FindMissingBlobsRequest* req,
                                   v1::FindMissingBlobsResponse* out) override {
         GL_AUTH(principal);
-        (void)principal;
         if (req->digests_size() > 10000) return ToGrpc(absl::ResourceExhaustedError("digests: at most 10000 per call"));
         for (int i = 0; i < req->digests_size(); ++i) {
             const v1::Digest& d = req->digests(i);
             if (!IsSha256Hex(d.hash()) || d.size_bytes() < 0)
                 return ToGrpc(absl::InvalidArgumentError(
                     StrCat("digests[", i, "]: expected 64 lowercase hex digits and a size >= 0")));
-            if (!ctx_.blobs->Has({d.hash(), d.size_bytes()})) *out->add_missing() = d;
+            if (!Visible(ctx_, principal, {d.hash(), d.size_bytes()})) *out->add_missing() = d;
         }
         return grpc::Status::OK;
     }
 
+    // Uploads are keyed by principal; a blob another principal stored must still be sent in full
+    // (its bytes are verified, then the caller is granted the stored copy).
     grpc::Status Write(grpc::ServerContext* sc, grpc::ServerReader<v1::WriteRequest>* reader,
                        v1::WriteResponse* out) override {
         GL_AUTH(principal);
-        (void)principal;
         v1::WriteRequest req;
         if (!reader->Read(&req)) return ToGrpc(absl::InvalidArgumentError("Write: empty stream"));
         ContentDigest d;
-        std::string key;
-        GL_TRY(ParseBlobResource(req.resource_name(), d, &key));
+        std::string resource_key;
+        GL_TRY(ParseBlobResource(req.resource_name(), d, &resource_key));
+        const std::string key = UploadKey(principal, resource_key);
         if (d.size > ctx_.blobs->max_blob_bytes())
             return ToGrpc(absl::ResourceExhaustedError(
                 StrCat("blob of ", d.size, " bytes exceeds the limit of ", ctx_.blobs->max_blob_bytes())));
-        if (ctx_.blobs->Has(d)) {  // already stored: done at once
-            out->set_committed_size(d.size);
-            return grpc::Status::OK;
-        }
         int64_t committed = ctx_.blobs->Committed(key);
         do {
+            if (Visible(ctx_, principal, d)) {  // stored already, or a concurrent upload just finished it
+                out->set_committed_size(d.size);
+                return grpc::Status::OK;
+            }
+            bool finished = req.finish_write();
             if (!req.data().empty()) {
                 auto c = ctx_.blobs->Append(key, d, req.write_offset(), req.data());
-                if (!c.ok()) return ToGrpc(c.status());
-                committed = *c;
+                finished |= absl::IsAlreadyExists(c.status());  // this principal's bytes, verified
+                if (!c.ok() && !finished) return ToGrpc(c.status());
+                if (c.ok()) committed = *c;
             }
-            if (req.finish_write()) {
+            if (finished) {
                 GL_TRY(ctx_.blobs->Finish(key, d));
+                GL_TRY(ctx_.store->GrantBlobs(principal, {d}));
                 out->set_committed_size(d.size);
                 return grpc::Status::OK;
             }
@@ -131,23 +143,21 @@ public:
     grpc::Status QueryWriteStatus(grpc::ServerContext* sc, const v1::QueryWriteStatusRequest* req,
                                   v1::QueryWriteStatusResponse* out) override {
         GL_AUTH(principal);
-        (void)principal;
         ContentDigest d;
-        std::string key;
-        GL_TRY(ParseBlobResource(req->resource_name(), d, &key));
-        bool complete = ctx_.blobs->Has(d);
+        std::string resource_key;
+        GL_TRY(ParseBlobResource(req->resource_name(), d, &resource_key));
+        bool complete = Visible(ctx_, principal, d);
         out->set_complete(complete);
-        out->set_committed_size(complete ? d.size : ctx_.blobs->Committed(key));
+        out->set_committed_size(complete ? d.size : ctx_.blobs->Committed(UploadKey(principal, resource_key)));
         return grpc::Status::OK;
     }
 
     grpc::Status Read(grpc::ServerContext* sc, const v1::ReadRequest* req,
                       grpc::ServerWriter<v1::ReadResponse>* writer) override {
         GL_AUTH(principal);
-        (void)principal;
         ContentDigest d;
         GL_TRY(ParseBlobResource(req->resource_name(), d, nullptr));
-        if (!ctx_.blobs->Has(d))
+        if (!Visible(ctx_, principal, d))
             return ToGrpc(absl::NotFoundError(StrCat("blob ", req->resource_name(), " not found")));
         if (req->read_offset() < 0 || req->read_offset() > d.size)
             return ToGrpc(absl::OutOfRangeError(
@@ -189,7 +199,7 @@ public:
         std::string missing;
         int n_missing = 0;
         for (const v1::FileEntry& f : m.files())
-            if (!ctx_.blobs->Has({f.digest().hash(), f.digest().size_bytes()})) {
+            if (!Visible(ctx_, principal, {f.digest().hash(), f.digest().size_bytes()})) {
                 if (n_missing++ < 3)
                     missing += StrCat(missing.empty() ? "" : ", ", f.path(), " (blobs/", f.digest().hash(), "/",
                                       f.digest().size_bytes(), ")");

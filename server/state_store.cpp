@@ -97,7 +97,8 @@ StatusOr<std::vector<Msg>> CollectRows(Stmt& st, const char* what) {
     }
 }
 
-constexpr int kSchemaVersion = 1;
+// 2: blob_grants (which principal may read which blob).
+constexpr int kSchemaVersion = 2;
 
 }  // namespace
 
@@ -160,8 +161,67 @@ StatusOr<std::unique_ptr<StateStore>> StateStore::Open(const std::filesystem::pa
         "CREATE UNIQUE INDEX IF NOT EXISTS jobs_request ON jobs(owner, request_id) WHERE request_id IS NOT NULL;"
         "CREATE TABLE IF NOT EXISTS events(job_id INTEGER NOT NULL REFERENCES jobs(id), sequence INTEGER NOT NULL,"
         " event BLOB NOT NULL, PRIMARY KEY(job_id, sequence));"
-        "PRAGMA user_version=1;"));
+        "CREATE TABLE IF NOT EXISTS blob_grants(owner TEXT NOT NULL, hash TEXT NOT NULL, size INTEGER NOT NULL,"
+        " PRIMARY KEY(owner, hash, size)) WITHOUT ROWID;"));
+    if (version < 2) GROOMLIGHT_RETURN_IF_ERROR(s->GrantReferencedBlobs());
+    GROOMLIGHT_RETURN_IF_ERROR(s->Exec(StrCat("PRAGMA user_version=", kSchemaVersion).c_str()));
     return s;
+}
+
+// A store from before grants: each owner gets the blobs its captures and jobs reference.
+Status StateStore::GrantReferencedBlobs() {
+    std::vector<std::pair<std::string, ContentDigest>> grants;
+    {
+        Stmt st(db_, "SELECT capture FROM captures");
+        GROOMLIGHT_RETURN_IF_ERROR(st.ok());
+        GROOMLIGHT_ASSIGN_OR_RETURN(auto captures, CollectRows<v1::Capture>(st, "capture"));
+        for (const v1::Capture& c : captures)
+            for (const v1::FileEntry& f : c.manifest().files())
+                grants.push_back({c.owner(), {f.digest().hash(), f.digest().size_bytes()}});
+    }
+    {
+        Stmt st(db_, "SELECT job FROM jobs");
+        GROOMLIGHT_RETURN_IF_ERROR(st.ok());
+        GROOMLIGHT_ASSIGN_OR_RETURN(auto jobs, CollectRows<v1::Job>(st, "job"));
+        for (const v1::Job& j : jobs)
+            for (const ContentDigest& d : JobBlobs(j)) grants.push_back({j.owner(), d});
+    }
+    std::lock_guard lock(mu_);
+    Transaction tx(db_);
+    GROOMLIGHT_RETURN_IF_ERROR(tx.begun());
+    for (const auto& [owner, d] : grants) GROOMLIGHT_RETURN_IF_ERROR(InsertGrant(owner, d));
+    return tx.Commit();
+}
+
+Status StateStore::InsertGrant(const std::string& owner, const ContentDigest& d) {
+    Stmt st(db_, "INSERT OR IGNORE INTO blob_grants(owner, hash, size) VALUES(?, ?, ?)");
+    GROOMLIGHT_RETURN_IF_ERROR(st.ok());
+    st.Bind(1, owner).Bind(2, d.hash).Bind(3, d.size);
+    return st.Step().status();
+}
+
+Status StateStore::GrantBlobs(const std::string& owner, const std::vector<ContentDigest>& digests) {
+    std::lock_guard lock(mu_);
+    Transaction tx(db_);
+    GROOMLIGHT_RETURN_IF_ERROR(tx.begun());
+    for (const ContentDigest& d : digests) GROOMLIGHT_RETURN_IF_ERROR(InsertGrant(owner, d));
+    return tx.Commit();
+}
+
+StatusOr<bool> StateStore::HasBlobGrant(const std::string& owner, const ContentDigest& d) {
+    std::lock_guard lock(mu_);
+    Stmt st(db_, "SELECT 1 FROM blob_grants WHERE owner = ? AND hash = ? AND size = ?");
+    GROOMLIGHT_RETURN_IF_ERROR(st.ok());
+    st.Bind(1, owner).Bind(2, d.hash).Bind(3, d.size);
+    return st.Step();
+}
+
+std::vector<ContentDigest> JobBlobs(const v1::Job& job) {
+    std::vector<ContentDigest> out;
+    for (const v1::Artifact& a : job.artifacts()) out.push_back({a.digest().hash(), a.digest().size_bytes()});
+    if (job.has_latest_checkpoint())
+        out.push_back({job.latest_checkpoint().digest().hash(), job.latest_checkpoint().digest().size_bytes()});
+    return out;
 }
 
 StateStore::~StateStore() { sqlite3_close(db_); }

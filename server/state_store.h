@@ -10,6 +10,7 @@
 #include <string>
 #include <vector>
 
+#include "core/base/digest.h"
 #include "core/base/status.h"
 #include "groomlight/v1/captures.pb.h"
 #include "groomlight/v1/jobs.pb.h"
@@ -44,10 +45,17 @@ public:
     StatusOr<std::vector<v1::JobEvent>> EventsAfter(int64_t job_id, int64_t after_sequence, int limit);
     StatusOr<int64_t> CountQueued(const std::string& owner);
 
+    /// Blobs a principal may read and probe: those it uploaded and those its captures and jobs
+    /// reference (docs/service.md, "Who sees which blob").
+    Status GrantBlobs(const std::string& owner, const std::vector<ContentDigest>& digests);
+    StatusOr<bool> HasBlobGrant(const std::string& owner, const ContentDigest& d);
+
 private:
     explicit StateStore(sqlite3* db) : db_(db) {}
     Status Exec(const char* sql);
     Status AppendEvents(int64_t job_id, std::vector<v1::JobEvent>& events);
+    Status GrantReferencedBlobs();
+    Status InsertGrant(const std::string& owner, const ContentDigest& d);
 
     sqlite3* db_ = nullptr;
     std::mutex mu_;
@@ -56,6 +64,8 @@ private:
 /// The numeric id in "jobs/{id}"; INVALID_ARGUMENT naming `field` otherwise.
 StatusOr<int64_t> ParseJobName(const std::string& name, const std::string& field);
 bool IsTerminal(v1::State s);
+/// The blobs a job's record references: its artifacts and latest checkpoint.
+std::vector<ContentDigest> JobBlobs(const v1::Job& job);
 int64_t NowUnixMs();
 
 }  // namespace groomlight::server

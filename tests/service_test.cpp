@@ -517,6 +517,131 @@ TEST(Service, TokensAndOwnership) {
     EXPECT_NE(open.log().find("not loopback"), std::string::npos) << open.log();
 }
 
+// Blobs by digest are per principal: Bob neither reads, probes nor disturbs Alice's, and must send
+// the bytes of a file Alice stored before he may use it.
+TEST(Service, BlobsAreScopedToThePrincipalsThatUploadedThem) {
+    fs::path tokens = kOut / "tokens-blobs.txt";
+    { std::ofstream(tokens) << "alice-token-0123456789 alice\nbob-token-0123456789ab bob\n"; }
+    Daemon d(FreshState("blob-scope"), {"--tokens", tokens.string()});
+    ASSERT_TRUE(d.Start()) << d.log();
+    auto alice = d.Client("alice-token-0123456789");
+    auto bob = d.Client("bob-token-0123456789ab");
+    std::string bytes(1 << 20, 'a');
+    fs::path file = kOut / "scoped.bin";
+    { std::ofstream(file, std::ios::binary) << bytes; }
+    ContentDigest dg = DigestOfBytes(bytes);
+    ASSERT_TRUE(alice.UploadBlob(file, dg, nullptr).ok());
+    EXPECT_TRUE(alice.ReadBlob(dg, kOut / "scoped.alice").ok());
+    EXPECT_EQ(bob.ReadBlob(dg, kOut / "scoped.bob").code(), absl::StatusCode::kNotFound);
+    v1::FindMissingBlobsRequest fm;
+    fm.add_digests()->set_hash(dg.hash);
+    fm.mutable_digests(0)->set_size_bytes(dg.size);
+    v1::FindMissingBlobsResponse missing;
+    auto fc = bob.Context();
+    ASSERT_TRUE(bob.blobs().FindMissingBlobs(fc.get(), fm, &missing).ok());
+    EXPECT_EQ(missing.missing_size(), 1) << "Bob can probe Alice's blob";
+    {  // Bob cannot claim it by finishing an upload with no bytes...
+        auto ctx = bob.Context();
+        v1::WriteResponse resp;
+        auto w = bob.blobs().Write(ctx.get(), &resp);
+        v1::WriteRequest r;
+        r.set_resource_name("uploads/r1/blobs/" + dg.hash + "/" + std::to_string(dg.size));
+        r.set_finish_write(true);
+        w->Write(r);
+        w->WritesDone();
+        EXPECT_EQ(w->Finish().error_code(), grpc::StatusCode::NOT_FOUND);
+    }
+    EXPECT_EQ(bob.ReadBlob(dg, kOut / "scoped.bob").code(), absl::StatusCode::kNotFound);
+    // ...but sending them grants him the stored copy.
+    ASSERT_TRUE(bob.UploadBlob(file, dg, nullptr).ok());
+    EXPECT_TRUE(bob.ReadBlob(dg, kOut / "scoped.bob").ok());
+    // Junk Bob writes under the resource name of Alice's upload lands in his own partial upload.
+    std::string other(1 << 20, 'b');
+    ContentDigest og = DigestOfBytes(other);
+    const std::string resource = "uploads/shared/blobs/" + og.hash + "/" + std::to_string(og.size);
+    auto write = [&](client::ServiceClient& c, const std::string& data, int64_t offset, bool finish) {
+        auto ctx = c.Context();
+        v1::WriteResponse resp;
+        auto w = c.blobs().Write(ctx.get(), &resp);
+        v1::WriteRequest r;
+        r.set_resource_name(resource);
+        r.set_write_offset(offset);
+        r.set_data(data);
+        r.set_finish_write(finish);
+        w->Write(r);
+        w->WritesDone();
+        return w->Finish();
+    };
+    ASSERT_TRUE(write(alice, other.substr(0, 1000), 0, false).ok());
+    ASSERT_TRUE(write(bob, std::string(5000, 'x'), 0, false).ok());
+    grpc::Status done = write(alice, other.substr(1000), 1000, true);
+    EXPECT_TRUE(done.ok()) << done.error_message();
+}
+
+// Eight clients of one principal upload the same file at once (one stable upload id): all succeed.
+// An empty file uploads too.
+TEST(Service, ConcurrentUploadsOfOneFileAllSucceed) {
+    Daemon d(FreshState("upload-concurrent"));
+    ASSERT_TRUE(d.Start()) << d.log();
+    std::string bytes(6 << 20, '\0');
+    for (size_t i = 0; i < bytes.size(); ++i) bytes[i] = char((i * 2654435761u) >> 11);
+    fs::path file = kOut / "concurrent.bin";
+    { std::ofstream(file, std::ios::binary) << bytes; }
+    ContentDigest dg = DigestOfBytes(bytes);
+    std::vector<Status> results(8);
+    std::vector<std::thread> threads;
+    for (size_t t = 0; t < results.size(); ++t)
+        threads.emplace_back([&, t] { results[t] = d.Client().UploadBlob(file, dg, nullptr); });
+    for (auto& t : threads) t.join();
+    for (size_t t = 0; t < results.size(); ++t) EXPECT_TRUE(results[t].ok()) << t << ": " << results[t];
+    auto c = d.Client();
+    ASSERT_TRUE(c.ReadBlob(dg, kOut / "concurrent.back").ok());
+    EXPECT_EQ(DigestOfFile(kOut / "concurrent.back")->hash, dg.hash);
+    fs::path empty = kOut / "empty.bin";
+    { std::ofstream{empty}; }
+    ContentDigest eg = DigestOfBytes("");
+    Status e = c.UploadBlob(empty, eg, nullptr);
+    EXPECT_TRUE(e.ok()) << e;
+    EXPECT_TRUE(c.ReadBlob(eg, kOut / "empty.back").ok());
+}
+
+// Manifest paths the store reserves or cannot hold are refused naming the entry; a file named
+// like the server's completion marker no longer reaches the store.
+TEST(Service, ManifestPathsAreCanonicalAndNeverReserved) {
+    Daemon d(FreshState("manifest-paths"));
+    ASSERT_TRUE(d.Start()) << d.log();
+    auto c = d.Client();
+    fs::path file = kOut / "marker.txt";
+    { std::ofstream(file) << "victim bytes\n"; }
+    ContentDigest dg = DigestOfBytes("victim bytes\n");
+    ASSERT_TRUE(c.UploadBlob(file, dg, nullptr).ok());
+    const std::pair<std::vector<std::string>, std::string> cases[] = {
+        {{".complete", "capture.json"}, "names starting with '.' are reserved"},
+        {{"capture.json", "images/.hidden"}, "names starting with '.' are reserved"},
+        {{"a//b", "capture.json"}, "empty components"},
+        {{"a", "a/b", "capture.json"}, "lies under 'a', which is a file"},
+        {{"capture.json", "x/../y"}, "'.' or '..'"},
+        {{"/etc/passwd", "capture.json"}, "must be relative"},
+    };
+    for (const auto& [paths, expected] : cases) {
+        v1::CreateCaptureRequest req;
+        for (const std::string& p : paths) {
+            v1::FileEntry* f = req.mutable_manifest()->add_files();
+            f->set_path(p);
+            f->mutable_digest()->set_hash(dg.hash);
+            f->mutable_digest()->set_size_bytes(dg.size);
+        }
+        v1::Capture out;
+        auto ctx = c.Context();
+        grpc::Status st = c.captures().CreateCapture(ctx.get(), req, &out);
+        EXPECT_EQ(st.error_code(), grpc::StatusCode::INVALID_ARGUMENT) << paths[0];
+        EXPECT_NE(st.error_message().find(expected), std::string::npos) << st.error_message();
+    }
+    fs::path back = kOut / "marker.back";
+    ASSERT_TRUE(c.ReadBlob(dg, back).ok());
+    EXPECT_EQ(ReadText(back), "victim bytes\n");
+}
+
 // A self-signed certificate for 127.0.0.1 (openssl is one of deploy/install_deps.sh's packages).
 void MakeCertificate(const fs::path& dir, const std::string& name) {
     std::string cmd =

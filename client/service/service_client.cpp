@@ -1,7 +1,12 @@
 #include "client/service/service_client.h"
 
+#include <fcntl.h>
+#include <unistd.h>
+
 #include <algorithm>
+#include <cerrno>
 #include <chrono>
+#include <cstring>
 #include <fstream>
 #include <set>
 #include <sstream>
@@ -18,19 +23,29 @@ Status FromGrpc(const grpc::Status& s) {
     return Status(absl::StatusCode(int(s.error_code())), s.error_message());
 }
 
-std::vector<std::pair<std::string, fs::path>> CaptureFiles(const fs::path& dir) {
+// The files a capture folder uploads: regular files (through links that stay inside the folder),
+// except hidden ones and the truth and preview folders; a link leaving the folder is an error.
+StatusOr<std::vector<std::pair<std::string, fs::path>>> CaptureFiles(const fs::path& dir) {
     std::vector<std::pair<std::string, fs::path>> out;
     std::error_code ec;
+    const fs::path root = fs::weakly_canonical(dir, ec);
     for (auto it = fs::recursive_directory_iterator(dir, ec); it != fs::recursive_directory_iterator();
          it.increment(ec)) {
         if (ec) break;
         std::string rel = fs::relative(it->path(), dir).generic_string();
-        if (it->is_directory() && (rel == "truth" || rel == "preview")) {
+        const bool hidden = it->path().filename().string().rfind('.', 0) == 0;
+        if (it->is_directory() && (rel == "truth" || rel == "preview" || hidden)) {
             it.disable_recursion_pending();
             continue;
         }
-        if (it->is_regular_file()) out.emplace_back(rel, it->path());
+        if (hidden || !it->is_regular_file()) continue;
+        fs::path target = fs::weakly_canonical(it->path(), ec);
+        if (ec || std::mismatch(root.begin(), root.end(), target.begin(), target.end()).first != root.end())
+            return absl::InvalidArgumentError(
+                StrCat("capture '", dir.string(), "': '", rel, "' is a link to outside the capture folder"));
+        out.emplace_back(rel, it->path());
     }
+    if (ec) return absl::PermissionDeniedError(StrCat("capture '", dir.string(), "': ", ec.message()));
     std::sort(out.begin(), out.end());
     return out;
 }
@@ -126,7 +141,7 @@ StatusOr<v1::Capture> ServiceClient::UploadCapture(const fs::path& dir,
                                                    const std::function<void(const UploadProgress&)>& progress) {
     if (!fs::exists(dir / "capture.json")) return absl::NotFoundError(StrCat("'", dir.string(), "': no capture.json"));
     auto start = std::chrono::steady_clock::now();
-    auto files = CaptureFiles(dir);
+    GROOMLIGHT_ASSIGN_OR_RETURN(auto files, CaptureFiles(dir));
     UploadProgress p;
     p.files_total = int(files.size());
     v1::CaptureManifest manifest;
@@ -265,6 +280,49 @@ Status ServiceClient::Logs(const std::string& name, int attempt, bool follow,
     return FromGrpc(reader->Finish());
 }
 
+namespace {
+
+// Writes every byte or says why, naming the file: a full disk is an error, never a short file.
+Status WriteChecked(int fd, const std::string& data, const fs::path& path) {
+    size_t done = 0;
+    while (done < data.size()) {
+        ssize_t n = ::write(fd, data.data() + done, data.size() - done);
+        if (n < 0 && errno == EINTR) continue;
+        if (n < 0) {
+            const int err = errno;
+            std::string why = StrCat("'", path.string(), "': write failed: ", std::strerror(err));
+            if (err == ENOSPC || err == EDQUOT || err == EFBIG) return absl::ResourceExhaustedError(why);
+            return absl::DataLossError(why);
+        }
+        done += size_t(n);
+    }
+    return Status();
+}
+
+// Streams a blob into `tmp`, then checks what landed on disk (not just what arrived).
+Status ReceiveBlob(grpc::ClientReaderInterface<v1::ReadResponse>& reader, const ContentDigest& d, const fs::path& tmp) {
+    int fd = ::open(tmp.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0644);
+    if (fd < 0)
+        return absl::PermissionDeniedError(StrCat("'", tmp.string(), "': cannot create: ", std::strerror(errno)));
+    Status status;
+    v1::ReadResponse r;
+    while (status.ok() && reader.Read(&r)) status = WriteChecked(fd, r.data(), tmp);
+    if (status.ok() && ::fsync(fd) != 0)
+        status = absl::ResourceExhaustedError(StrCat("'", tmp.string(), "': fsync failed: ", std::strerror(errno)));
+    if (::close(fd) != 0 && status.ok())
+        status = absl::ResourceExhaustedError(StrCat("'", tmp.string(), "': close failed: ", std::strerror(errno)));
+    Status rpc = FromGrpc(reader.Finish());
+    if (!status.ok()) return status;
+    GROOMLIGHT_RETURN_IF_ERROR(rpc);
+    GROOMLIGHT_ASSIGN_OR_RETURN(ContentDigest got, DigestOfFile(tmp));
+    if (got != d)
+        return absl::DataLossError(StrCat("'", tmp.string(), "': written sha256 ", got.hash, " size ", got.size,
+                                          ", expected ", d.hash, " size ", d.size));
+    return Status();
+}
+
+}  // namespace
+
 Status ServiceClient::ReadBlob(const ContentDigest& d, const fs::path& dest) {
     v1::ReadRequest req;
     req.set_resource_name(StrCat("blobs/", d.hash, "/", d.size));
@@ -274,22 +332,10 @@ Status ServiceClient::ReadBlob(const ContentDigest& d, const fs::path& dest) {
     fs::create_directories(dest.parent_path(), ec);
     fs::path tmp = dest;
     tmp += ".partial";
-    std::ofstream out(tmp, std::ios::binary);
-    Sha256 h;
-    int64_t size = 0;
-    v1::ReadResponse r;
-    while (reader->Read(&r)) {
-        out.write(r.data().data(), std::streamsize(r.data().size()));
-        h.Update(r.data().data(), r.data().size());
-        size += int64_t(r.data().size());
-    }
-    GROOMLIGHT_RETURN_IF_ERROR(FromGrpc(reader->Finish()));
-    out.close();
-    std::string got = h.HexDigest();
-    if (got != d.hash || size != d.size) {
+    Status received = ReceiveBlob(*reader, d, tmp);
+    if (!received.ok()) {
         fs::remove(tmp, ec);
-        return absl::DataLossError(StrCat("download of '", dest.string(), "': sha256 ", got, " size ", size,
-                                          ", expected ", d.hash, " size ", d.size));
+        return Annotate(received, StrCat("download of '", dest.string(), "': "));
     }
     fs::rename(tmp, dest, ec);
     if (ec) return absl::PermissionDeniedError(StrCat("'", dest.string(), "': ", ec.message()));
@@ -300,11 +346,25 @@ Status ServiceClient::Download(const v1::Job& job, const fs::path& out) {
     if (job.state() != v1::SUCCEEDED)
         return absl::FailedPreconditionError(
             StrCat(job.name(), " is ", v1::State_Name(job.state()), ", not SUCCEEDED"));
+    std::set<std::string> paths;
     for (const v1::Artifact& a : job.artifacts()) {
         if (a.path().empty() || a.path()[0] == '/' || a.path().find("..") != std::string::npos)
             return absl::DataLossError(StrCat("artifact path '", a.path(), "' is not a safe relative path"));
-        GROOMLIGHT_RETURN_IF_ERROR(ReadBlob({a.digest().hash(), a.digest().size_bytes()}, out / a.path()));
+        paths.insert(a.path());
     }
+    // Files left from something else would read as part of this bundle: refuse them.
+    std::error_code ec;
+    std::vector<std::string> stale;
+    for (auto it = fs::recursive_directory_iterator(out, ec); !ec && it != fs::recursive_directory_iterator();
+         it.increment(ec))
+        if (!it->is_directory() && !paths.count(fs::relative(it->path(), out).generic_string()))
+            stale.push_back(fs::relative(it->path(), out).generic_string());
+    if (!stale.empty())
+        return absl::FailedPreconditionError(StrCat("'", out.string(), "' holds ", stale.size(),
+                                                    " files that are not this job's (first: '", stale[0],
+                                                    "'); download into an empty or new folder"));
+    for (const v1::Artifact& a : job.artifacts())
+        GROOMLIGHT_RETURN_IF_ERROR(ReadBlob({a.digest().hash(), a.digest().size_bytes()}, out / a.path()));
     return Status();
 }
 

@@ -33,7 +33,7 @@ struct UploadProgress {
 
 /// Files of a capture folder that travel (relative path, absolute path), sorted: everything but
 /// truth/ (evaluation only) and preview/.
-std::vector<std::pair<std::string, std::filesystem::path>> CaptureFiles(const std::filesystem::path& dir);
+StatusOr<std::vector<std::pair<std::string, std::filesystem::path>>> CaptureFiles(const std::filesystem::path& dir);
 
 class ServiceClient {
 public:

@@ -24,8 +24,8 @@ StatusOr<std::vector<uint8_t>> ReadFileBytes(const std::filesystem::path& path, 
     if (::fstat(fd, &st) != 0 || !S_ISREG(st.st_mode)) {
         bool dir = S_ISDIR(st.st_mode);
         ::close(fd);
-        return absl::InvalidArgumentError(StrCat("file '", name, "': ", dir ? "is a directory, expected a file"
-                                                                           : "is not a regular file"));
+        return absl::InvalidArgumentError(
+            StrCat("file '", name, "': ", dir ? "is a directory, expected a file" : "is not a regular file"));
     }
     if (static_cast<uint64_t>(st.st_size) > max_bytes) {
         ::close(fd);

@@ -22,8 +22,7 @@ inline constexpr uint64_t kMaxReadFileBytes = uint64_t{4} << 30;
 /// Reads the whole file; NOT_FOUND when it does not exist, with the path in the message.
 /// Only regular files are read (a FIFO or device would block or never end), and only up to
 /// `max_bytes`, so a hostile path bounds its own cost.
-StatusOr<std::vector<uint8_t>> ReadFileBytes(const std::filesystem::path& path,
-                                             uint64_t max_bytes = kMaxReadFileBytes);
+StatusOr<std::vector<uint8_t>> ReadFileBytes(const std::filesystem::path& path, uint64_t max_bytes = kMaxReadFileBytes);
 
 /// Writes bytes to `path` through a temporary file, fsync, a rename and an fsync of the
 /// directory, so a failed write or a crash never leaves a half-written file under the final name.
@@ -52,8 +51,8 @@ public:
     /// Moves to `offset`; an offset past the end is an error naming `what` (a header field).
     Status Seek(size_t offset, std::string_view what) {
         if (offset > bytes_.size()) {
-            return Error(what, StrCat("offset ", offset, " points past the end of the file (", bytes_.size(),
-                                      " bytes)"));
+            return Error(what,
+                         StrCat("offset ", offset, " points past the end of the file (", bytes_.size(), " bytes)"));
         }
         offset_ = offset;
         return Status();

@@ -18,8 +18,8 @@ Status CheckJsonNesting(std::string_view text, std::string_view label, int max_d
             in_string = true;
         } else if (c == '[' || c == '{') {
             if (++depth > max_depth) {
-                return absl::InvalidArgumentError(StrCat(label, ": byte offset ", i, ": JSON nests deeper than ",
-                                                         max_depth, " levels"));
+                return absl::InvalidArgumentError(
+                    StrCat(label, ": byte offset ", i, ": JSON nests deeper than ", max_depth, " levels"));
             }
         } else if ((c == ']' || c == '}') && depth > 0) {
             --depth;

@@ -191,9 +191,16 @@ void CheckFile(const Capture& capture, const std::string& relative, const std::s
         }
     }
     std::error_code ec;
-    if (options.check_files_exist && !std::filesystem::is_regular_file(capture.Resolve(relative), ec)) {
+    if (!options.check_files_exist) return;
+    if (!std::filesystem::is_regular_file(capture.Resolve(relative), ec)) {
         report.Add(pointer, StrCat("file not found: '", relative, "'"));
+        return;
     }
+    // A symbolic link may point anywhere: what it resolves to must still be inside the capture.
+    auto root = std::filesystem::weakly_canonical(capture.directory, ec);
+    auto target = std::filesystem::weakly_canonical(capture.Resolve(relative), ec);
+    if (ec || std::mismatch(root.begin(), root.end(), target.begin(), target.end()).first != root.end())
+        report.Add(pointer, StrCat("'", relative, "' resolves outside the capture directory (a symbolic link?)"));
 }
 
 // An id array (splits) whose entries must name known ids.
@@ -577,8 +584,7 @@ std::string ShapeProblem(const Camera& cam, std::string_view kind, int width, in
 }
 
 // The mask's problem for frame `i`, read once per distinct mask file.
-void CheckFrameMask(const Capture& capture, size_t i, std::map<std::string, ImageInfo>& cache,
-                    ManifestReport& report) {
+void CheckFrameMask(const Capture& capture, size_t i, std::map<std::string, ImageInfo>& cache, ManifestReport& report) {
     const Frame& f = capture.frames[i];
     const std::string ptr = Child(Child("/frames", i), "mask");
     auto it = cache.find(f.mask);

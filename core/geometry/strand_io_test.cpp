@@ -266,7 +266,7 @@ TEST(StrandIo, TressFxOffsetsPastTheEndRejected) {
 TEST(StrandIo, PlyElementWithoutPropertiesRejected) {
     for (const char* format : {"binary_little_endian", "ascii"}) {
         std::string text = std::string("ply\nformat ") + format +
-                           " 1.0\nelement vertex 4000000000\nelement strand 1\nproperty int nsegs\nend_header\n";
+            " 1.0\nelement vertex 4000000000\nelement strand 1\nproperty int nsegs\nend_header\n";
         auto result = ParsePlyStrands(std::vector<uint8_t>(text.begin(), text.end()), "empty", {});
         ExpectRejectedWithOffset(result, format);
         EXPECT_NE(result.status().message().find("element 'vertex'"), std::string::npos) << result.status();

@@ -98,7 +98,8 @@ Field<Options> Choice(const char* key, E Options::*member, std::vector<std::pair
 Field<S1> Volume(const char* key, stage1::VolumeSize S1::*member) {
     return {key,
             [member](const json& v, S1& o) {
-                if (!v.is_array() || v.size() != 3) return absl::InvalidArgumentError("must be [layers, height, width]");
+                if (!v.is_array() || v.size() != 3)
+                    return absl::InvalidArgumentError("must be [layers, height, width]");
                 GROOMLIGHT_RETURN_IF_ERROR(CheckNumbers<std::vector<int>>(v, Range{1, kMaxVolumeSide}));
                 const double texels = v[0].get<double>() * v[1].get<double>() * v[2].get<double>();
                 if (texels > kMaxVolumeTexels)
@@ -242,7 +243,8 @@ Status ApplyFields(const std::string& path, const std::string& prefix, const jso
     for (auto it = j.begin(); it != j.end(); ++it) {
         const std::string& k = it.key();
         if (prefix.empty() && k == "stage2") continue;
-        auto f = std::find_if(fields.begin(), fields.end(), [&](const Field<Options>& field) { return k == field.key; });
+        auto f =
+            std::find_if(fields.begin(), fields.end(), [&](const Field<Options>& field) { return k == field.key; });
         if (f == fields.end()) return absl::InvalidArgumentError(StrCat("'", path, "': unknown key ", prefix, "/", k));
         try {
             Status s = f->read(*it, o);
