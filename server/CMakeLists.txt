@@ -1,9 +1,11 @@
 # groomlightd: the gRPC daemon around the core (job store, blob store, job queues, services).
-add_library(groomlight_server state_store.cpp blob_store.cpp capture_library.cpp job_runner.cpp service.cpp)
+add_library(groomlight_server state_store.cpp blob_store.cpp capture_library.cpp fit_process.cpp job_runner.cpp
+  service.cpp)
 add_library(groomlight::server ALIAS groomlight_server)
 target_link_libraries(groomlight_server
   PUBLIC groomlight::proto groomlight::base
-  PRIVATE groomlight::pipeline groomlight::bundle groomlight::scene groomlight::capture SQLite::SQLite3 TBB::tbb groomlight_warnings)
+  PRIVATE groomlight::pipeline groomlight::bundle groomlight::scene groomlight::capture SQLite::SQLite3 TBB::tbb
+  nlohmann_json::nlohmann_json groomlight_warnings)
 
 add_executable(groomlightd main.cpp)
 target_link_libraries(groomlightd PRIVATE groomlight::server gRPC::grpc++_reflection CLI11::CLI11 groomlight_warnings)

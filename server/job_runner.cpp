@@ -1,7 +1,5 @@
 #include "server/job_runner.h"
 
-#include <tbb/task_arena.h>
-
 #include <algorithm>
 #include <chrono>
 #include <fstream>
@@ -11,7 +9,8 @@
 #include "core/base/strings.h"
 #include "core/capture/manifest.h"
 #include "core/bundle/asset_bundle.h"
-#include "core/pipeline/fit_job.h"
+#include "core/pipeline/fit_config.h"
+#include "server/fit_process.h"
 
 namespace groomlight::server {
 
@@ -31,19 +30,6 @@ void SetState(v1::Job& job, v1::State to, const std::string& reason, std::vector
     events.push_back(StateEvent(job.state(), to, reason));
     job.set_state(to);
     if (IsTerminal(to)) job.set_end_time_unix_ms(NowUnixMs());
-}
-
-v1::Progress MakeProgress(const std::string& stage, int step, int total, double loss, double psnr, double elapsed,
-                          double eta) {
-    v1::Progress p;
-    p.set_stage(stage);
-    p.set_iteration(step);
-    p.set_total_iterations(total);
-    p.set_loss(loss);
-    p.set_heldout_psnr_db(psnr);
-    p.set_elapsed_s(elapsed);
-    p.set_eta_s(eta);
-    return p;
 }
 
 // Errors that a retry cannot fix fail the job at once.
@@ -261,14 +247,7 @@ void JobRunner::RunJob(v1::Job job, int64_t id) {
     at.log(StrCat(job.name(), " attempt ", at.number, " started (stage ", int(job.spec().stage()), ")"));
     GetLogger("server.jobs")->info("{} attempt {} started", job.name(), at.number);
 
-    Status status;
-    auto run = [&] { status = RunAttempt(job, at); };
-    if (options_.threads_per_job > 0) {
-        tbb::task_arena arena(options_.threads_per_job);
-        arena.execute(run);
-    } else {
-        run();
-    }
+    Status status = RunAttempt(job, at);
     if (status.ok()) status = PublishBundle(job, at);
     if (!status.ok()) FailOrInterrupt(job, at, status);
     {
@@ -301,45 +280,62 @@ std::function<void(const v1::Progress&, bool)> JobRunner::ThrottledProgress(cons
     };
 }
 
-// The job's configuration and capture, then the adapter of its kind.
+// The job's configuration and capture, then the adapter of its kind, whose fit runs in a child
+// process (fit_process.h).
 Status JobRunner::RunAttempt(const v1::Job& job, Attempt& at) {
-    pipeline::FitConfig config;
+    pipeline::FitConfig config;  // checked here too, so that a bad one fails before a process starts
     if (!job.spec().config_json().empty())
         GROOMLIGHT_RETURN_IF_ERROR(pipeline::ApplyFitConfigText(job.spec().config_json(), "spec.config_json", config));
     GROOMLIGHT_ASSIGN_OR_RETURN(v1::Capture cap_row, store_.GetCapture(job.owner(), job.spec().capture()));
     ContentDigest cd{cap_row.manifest_digest().hash(), cap_row.manifest_digest().size_bytes()};
-    GROOMLIGHT_ASSIGN_OR_RETURN(fs::path cap_dir, captures_.Materialise(cap_row.manifest(), cd));
-    GROOMLIGHT_ASSIGN_OR_RETURN(capture::Capture cap, capture::LoadCapture(cap_dir));
+    FitAttemptSpec spec;
+    GROOMLIGHT_ASSIGN_OR_RETURN(spec.capture_dir, captures_.Materialise(cap_row.manifest(), cd));
+    spec.out = at.out;
+    spec.config_json = job.spec().config_json();
+    spec.threads = options_.threads_per_job;
+    spec.memory_limit_mib = options_.fit_memory_mib;
     std::error_code ec;
     fs::remove_all(at.out, ec);
-    return job.spec().stage() == v1::STAGE_1 ? RunStage1(job, cap, config, at) : RunStage2(job, cap, config, at);
+    GROOMLIGHT_RETURN_IF_ERROR(job.spec().stage() == v1::STAGE_1 ? PrepareStage1(job, at, spec)
+                                                                 : PrepareStage2(job, at, spec));
+    FitAttemptEvents events;
+    events.progress = at.progress;
+    events.log = at.log;
+    events.checkpoint = [&](const fs::path& file, int iteration) {
+        StoreCheckpoint(at, file, iteration);
+        fs::remove(file, ec);
+    };
+    return RunFitAttempt(spec, events, at.running->interrupt);
 }
 
-// Stage 1: resumes from the job's latest checkpoint, and stores each new one as a blob.
-Status JobRunner::RunStage1(const v1::Job& job, const capture::Capture& cap, pipeline::FitConfig& config, Attempt& at) {
-    stage1::Stage1Options& o = config.stage1;
-    o.checkpoint = at.job_dir / "stage1.ckpt";
-    if (o.checkpoint_every == 0) o.checkpoint_every = options_.checkpoint_every;
-    stage1::Stage1Control control;
-    control.cancel = &at.running->interrupt;
+// Stage 1: resumes from the job's latest checkpoint; each new one is stored as a blob.
+Status JobRunner::PrepareStage1(const v1::Job& job, const Attempt& at, FitAttemptSpec& spec) {
+    spec.stage = 1;
+    spec.checkpoint = at.job_dir / "stage1.ckpt";
+    spec.checkpoint_every = options_.checkpoint_every;
     std::error_code ec;
-    fs::remove(o.checkpoint, ec);
+    fs::remove(spec.checkpoint, ec);
     if (job.has_latest_checkpoint()) {
         ContentDigest d{job.latest_checkpoint().digest().hash(), job.latest_checkpoint().digest().size_bytes()};
-        Status copied = blobs_.CopyTo(d, o.checkpoint);
-        control.resume = copied.ok();
+        Status copied = blobs_.CopyTo(d, spec.checkpoint);
+        spec.resume = copied.ok();
         at.log(copied.ok() ? StrCat("resuming from the checkpoint of iteration ", job.latest_checkpoint().iteration())
                            : StrCat("checkpoint unusable (", copied.message(), "): starting from iteration 0"));
     }
-    control.progress = [&](const stage1::Stage1Progress& p) {
-        at.progress(MakeProgress("stage 1", p.iteration, p.total, p.loss, p.heldout_psnr_db, p.elapsed_s, p.eta_s),
-                    p.iteration == p.total || p.heldout_psnr_db != 0);
-    };
-    control.checkpointed = [&](int iteration) { StoreCheckpoint(at, o.checkpoint, iteration); };
-    GROOMLIGHT_ASSIGN_OR_RETURN(stage1::Stage1Result r,
-                                pipeline::RunStage1Job(cap, config, at.out, "groomlightd", control));
-    at.log(StrCat("stage 1 done: ", r.iterations_run, " iterations (resumed from ", r.resumed_from, "), held-out ",
-                  r.heldout_psnr_db, " dB, ", r.seconds, " s"));
+    return Status();
+}
+
+// Stage 2: on the bundle of the stage-1 job it depends on; its checkpoint stays in the job folder.
+Status JobRunner::PrepareStage2(const v1::Job& job, const Attempt& at, FitAttemptSpec& spec) {
+    if (job.spec().depends_on_size() != 1)
+        return absl::FailedPreconditionError("spec.depends_on: a stage-2 job needs its stage-1 job");
+    GROOMLIGHT_ASSIGN_OR_RETURN(int64_t dep_id, ParseJobName(job.spec().depends_on(0), "spec.depends_on[0]"));
+    GROOMLIGHT_ASSIGN_OR_RETURN(v1::Job dep, store_.GetJob(dep_id));
+    if (dep.state() != v1::SUCCEEDED) return absl::FailedPreconditionError(StrCat(dep.name(), " has not succeeded"));
+    for (const v1::Artifact& a : dep.artifacts())
+        GROOMLIGHT_RETURN_IF_ERROR(blobs_.CopyTo({a.digest().hash(), a.digest().size_bytes()}, at.out / a.path()));
+    spec.stage = 2;
+    spec.checkpoint = at.job_dir / "stage2.ckpt";
     return Status();
 }
 
@@ -365,30 +361,6 @@ void JobRunner::StoreCheckpoint(const Attempt& at, const fs::path& file, int ite
     });
     Announce();
     at.log(StrCat("checkpoint at iteration ", iteration, " (blob ", d->hash.substr(0, 12), ")"));
-}
-
-// Stage 2: on the bundle of the stage-1 job it depends on.
-Status JobRunner::RunStage2(const v1::Job& job, const capture::Capture& cap, pipeline::FitConfig& config, Attempt& at) {
-    if (job.spec().depends_on_size() != 1)
-        return absl::FailedPreconditionError("spec.depends_on: a stage-2 job needs its stage-1 job");
-    GROOMLIGHT_ASSIGN_OR_RETURN(int64_t dep_id, ParseJobName(job.spec().depends_on(0), "spec.depends_on[0]"));
-    GROOMLIGHT_ASSIGN_OR_RETURN(v1::Job dep, store_.GetJob(dep_id));
-    if (dep.state() != v1::SUCCEEDED) return absl::FailedPreconditionError(StrCat(dep.name(), " has not succeeded"));
-    for (const v1::Artifact& a : dep.artifacts())
-        GROOMLIGHT_RETURN_IF_ERROR(blobs_.CopyTo({a.digest().hash(), a.digest().size_bytes()}, at.out / a.path()));
-    config.stage2.checkpoint = at.job_dir / "stage2.ckpt";
-    stage2::Stage2Control control;
-    control.cancel = &at.running->interrupt;
-    control.resume = true;  // the candidates of an interrupted attempt are not solved again
-    control.progress = [&](const stage2::Stage2Progress& p) {
-        at.progress(
-            MakeProgress("stage 2: " + p.phase, p.step, p.total, p.loss, p.heldout_psnr_db, p.elapsed_s, p.eta_s),
-            p.step == p.total);
-    };
-    GROOMLIGHT_ASSIGN_OR_RETURN(stage2::Stage2Result r, pipeline::RunStage2Job(cap, config, at.out, control));
-    at.log(StrCat("stage 2 done: ", r.model.config().ToString(), ", held-out ", r.heldout_psnr_stage1_db, " -> ",
-                  r.heldout_psnr_db, " dB, ", r.seconds, " s"));
-    return Status();
 }
 
 // The bundle, read back whole, becomes the job's artifacts; then the job has succeeded.

@@ -1,6 +1,6 @@
-// The job queues: one queue per stage, each served by its own worker threads running the real
-// core fits (pipeline::RunStage1Job / RunStage2Job) with progress, cancellation, pause and
-// checkpoints stored as blobs. Every transition goes through the state store first, so a crash
+// The job queues: one queue per stage, each served by its own worker threads, each attempt's fit
+// (pipeline::RunStage1Job / RunStage2Job) in a child process (fit_process.h) with progress,
+// cancellation, pause and checkpoints stored as blobs. Every transition goes through the state store first, so a crash
 // at any point leaves a state that Recover() turns back into queued work.
 #pragma once
 
@@ -19,6 +19,7 @@
 #include "groomlight/v1/jobs.pb.h"
 #include "server/blob_store.h"
 #include "server/capture_library.h"
+#include "server/fit_process.h"
 #include "server/state_store.h"
 
 namespace groomlight::capture {
@@ -34,6 +35,7 @@ struct RunnerOptions {
     std::filesystem::path state_dir;
     int stage1_workers = 1, stage2_workers = 1;
     int threads_per_job = 0;  ///< 0 = every core
+    int64_t fit_memory_mib = 0;  ///< address-space limit of each fit process; 0 = none
     int default_max_attempts = 3;
     int checkpoint_every = 10;  ///< stage-1 iterations between checkpoints (unless the config says)
     double progress_interval_s = 0.25;  ///< progress events are at most this frequent
@@ -76,9 +78,9 @@ private:
     void RunJob(v1::Job job, int64_t id);
     std::function<void(const v1::Progress&, bool)> ThrottledProgress(const Attempt& attempt);
     Status RunAttempt(const v1::Job& job, Attempt& attempt);
-    // One adapter per job kind.
-    Status RunStage1(const v1::Job& job, const capture::Capture& cap, pipeline::FitConfig& config, Attempt& attempt);
-    Status RunStage2(const v1::Job& job, const capture::Capture& cap, pipeline::FitConfig& config, Attempt& attempt);
+    // One adapter per job kind: what its fit process needs.
+    Status PrepareStage1(const v1::Job& job, const Attempt& attempt, FitAttemptSpec& spec);
+    Status PrepareStage2(const v1::Job& job, const Attempt& attempt, FitAttemptSpec& spec);
     void StoreCheckpoint(const Attempt& attempt, const std::filesystem::path& file, int iteration);
     Status PublishBundle(v1::Job& job, const Attempt& attempt);
     void FailOrInterrupt(v1::Job& job, const Attempt& attempt, const Status& status);

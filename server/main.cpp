@@ -67,6 +67,11 @@ void AddFlags(CLI::App& app, DaemonFlags& f) {
                    "Stage-1 iterations between checkpoints (unless the job's config sets it)")
         ->capture_default_str();
     app.add_option("--max-blob-mib", f.max_blob_mib, "Largest blob accepted")->capture_default_str();
+    app.add_option("--fit-memory-mib", f.runner.fit_memory_mib,
+                   "Address-space limit of each fit process in MiB (0 = the machine's physical memory); a fit "
+                   "past it fails its attempt, never the daemon")
+        ->capture_default_str()
+        ->check(CLI::NonNegativeNumber);
     app.add_option("--max-queued-jobs", f.limits.max_queued_jobs_per_principal, "Queued jobs per principal")
         ->capture_default_str();
     app.add_option("--heartbeat-s", f.limits.heartbeat_s, "Seconds between heartbeats on quiet Watch streams")
@@ -173,6 +178,8 @@ int Drain(sigset_t& sigs, std::atomic<bool>& draining, grpc::Server& server, Job
 }  // namespace
 
 int main(int argc, char** argv) {
+    // The daemon runs each fit attempt as `groomlightd fit-process SPEC` (server/fit_process.h).
+    if (argc == 3 && std::string_view(argv[1]) == "fit-process") return FitProcessMain(argv[2]);
     CLI::App app{
         "groomlightd: the GroomLight reconstruction service. Fits stage 1 (physically based hair BSDF) and stage 2 "
         "(light-aware residual) of uploaded light-stage captures in durable job queues and serves them over gRPC "
@@ -186,6 +193,8 @@ int main(int argc, char** argv) {
         return 2;
     }
     auto log = GetLogger("server");
+    if (f.runner.fit_memory_mib == 0)
+        f.runner.fit_memory_mib = int64_t(::sysconf(_SC_PHYS_PAGES)) * ::sysconf(_SC_PAGE_SIZE) >> 20;
 
     fs::path root = fs::absolute(f.state_dir);
     std::error_code ec;

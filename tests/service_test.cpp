@@ -17,6 +17,7 @@
 #include <nlohmann/json.hpp>
 
 #include "client/service/service_client.h"
+#include "core/base/strings.h"
 #include "core/capture/image_io.h"
 #include "core/capture/manifest.h"
 #include "core/pipeline/fit_job.h"
@@ -515,6 +516,69 @@ TEST(Service, TokensAndOwnership) {
     EXPECT_FALSE(open.Start());
     EXPECT_EQ(open.exit_code(), 2);
     EXPECT_NE(open.log().find("not loopback"), std::string::npos) << open.log();
+}
+
+// The daemon's children (its fit processes), from /proc.
+std::vector<pid_t> ChildrenOf(pid_t pid) {
+    std::vector<pid_t> out;
+    for (const auto& task : fs::directory_iterator(StrCat("/proc/", pid, "/task"))) {
+        std::istringstream in(ReadText(task.path() / "children"));
+        for (pid_t child; in >> child;) out.push_back(child);
+    }
+    return out;
+}
+
+// A fit process killed with SIGKILL fails its attempt only: the daemon keeps serving, the log
+// names the signal, and the next attempt resumes from the checkpoint and succeeds.
+TEST(Service, AFitProcessThatDiesFailsOnlyItsAttempt) {
+    Daemon d(FreshState("fit-process-kill"));
+    ASSERT_TRUE(d.Start()) << d.log();
+    auto c = d.Client();
+    auto cap = c.UploadCapture(TinyCapture());
+    ASSERT_TRUE(cap.ok()) << cap.status();
+    const char* config = R"({"iterations": 60, "validate_every": 0, "patience": 0})";
+    auto job = c.CreateJob(Spec(cap->name(), v1::STAGE_1, config), "");
+    ASSERT_TRUE(job.ok()) << job.status();
+    auto mid = WaitFor(
+        c, job->name(), [](const v1::Job& j) { return j.latest_checkpoint().iteration() >= 10; }, 120);
+    ASSERT_TRUE(mid.ok()) << mid.status();
+    std::vector<pid_t> children = ChildrenOf(d.pid());
+    ASSERT_EQ(children.size(), 1u) << "one fit process per running job";
+    ASSERT_EQ(::kill(children[0], SIGKILL), 0);
+    auto done = WaitFor(
+        c, job->name(), [](const v1::Job& j) { return IsTerminalState(j.state()); }, 180);
+    ASSERT_TRUE(done.ok()) << done.status();
+    EXPECT_EQ(done->state(), v1::SUCCEEDED) << done->DebugString();
+    EXPECT_EQ(done->attempt(), 2);
+    EXPECT_GE(done->resumed_from_iteration(), mid->latest_checkpoint().iteration());
+    EXPECT_EQ(::kill(d.pid(), 0), 0) << "the daemon itself is alive";
+    std::string first_log;
+    ASSERT_TRUE(c.Logs(job->name(), 1, false, [&](const std::string& s) { first_log += s; }).ok());
+    EXPECT_NE(first_log.find("killed by signal 9"), std::string::npos) << first_log;
+}
+
+// A fit past the daemon's memory limit fails its job with a message, and the daemon serves on.
+TEST(Service, AFitPastTheMemoryLimitFailsItsJobNotTheDaemon) {
+    Daemon d(FreshState("fit-memory"), {"--fit-memory-mib", "1500"});
+    ASSERT_TRUE(d.Start()) << d.log();
+    auto c = d.Client();
+    auto cap = c.UploadCapture(TinyCapture());
+    ASSERT_TRUE(cap.ok()) << cap.status();
+    // 4096 samples per pixel of every cached path: gigabytes on any capture.
+    v1::JobSpec spec = Spec(cap->name(), v1::STAGE_1, R"({"iterations": 5, "cache_spp": 4096, "batch": 64})");
+    spec.set_max_attempts(1);
+    auto job = c.CreateJob(spec, "");
+    ASSERT_TRUE(job.ok()) << job.status();
+    auto done = WaitFor(
+        c, job->name(), [](const v1::Job& j) { return IsTerminalState(j.state()); }, 120);
+    ASSERT_TRUE(done.ok()) << done.status();
+    EXPECT_EQ(done->state(), v1::FAILED);
+    EXPECT_TRUE(done->error().message().find("memory") != std::string::npos ||
+                done->error().message().find("signal") != std::string::npos)
+        << done->error().message();
+    std::cerr << "over the limit: " << done->error().message() << "\n";
+    EXPECT_EQ(::kill(d.pid(), 0), 0);
+    EXPECT_TRUE(c.GetJob(job->name()).ok()) << "still serving";
 }
 
 // Blobs by digest are per principal: Bob neither reads, probes nor disturbs Alice's, and must send
