@@ -13,6 +13,7 @@ PACKAGES=(
   libgtest-dev libgmock-dev libbenchmark-dev
   python3 python3-matplotlib
   clang-format
+  clang-14 libclang-rt-14-dev
 )
 
 SUDO=""

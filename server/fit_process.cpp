@@ -60,16 +60,19 @@ StatusOr<FitAttemptSpec> SpecFromJson(const json& j) {
         s.checkpoint_every = j.at("checkpoint_every");
         s.threads = j.at("threads");
         s.memory_limit_mib = j.at("memory_limit_mib");
-    } catch (const json::exception& e) {
-        return absl::InvalidArgumentError(StrCat("fit-process spec: ", e.what()));
-    }
+    } catch (const json::exception& e) { return absl::InvalidArgumentError(StrCat("fit-process spec: ", e.what())); }
     return s;
 }
 
 json ProgressToJson(const v1::Progress& p, bool force) {
-    return {{"stage", p.stage()},     {"iteration", p.iteration()}, {"total", p.total_iterations()},
-            {"loss", p.loss()},       {"psnr", p.heldout_psnr_db()}, {"elapsed", p.elapsed_s()},
-            {"eta", p.eta_s()},       {"force", force}};
+    return {{"stage", p.stage()},
+            {"iteration", p.iteration()},
+            {"total", p.total_iterations()},
+            {"loss", p.loss()},
+            {"psnr", p.heldout_psnr_db()},
+            {"elapsed", p.elapsed_s()},
+            {"eta", p.eta_s()},
+            {"force", force}};
 }
 
 // ---- the child ----
@@ -169,10 +172,10 @@ private:
         if (!j.is_object()) return events_.log(StrCat("fit process: unreadable report: ", line.substr(0, 200)));
         if (j.contains("progress")) {
             const json& p = j["progress"];
-            events_.progress(MakeProgress(p.value("stage", ""), p.value("iteration", 0), p.value("total", 0),
-                                          p.value("loss", 0.0), p.value("psnr", 0.0), p.value("elapsed", 0.0),
-                                          p.value("eta", 0.0)),
-                             p.value("force", false));
+            events_.progress(
+                MakeProgress(p.value("stage", ""), p.value("iteration", 0), p.value("total", 0), p.value("loss", 0.0),
+                             p.value("psnr", 0.0), p.value("elapsed", 0.0), p.value("eta", 0.0)),
+                p.value("force", false));
         } else if (j.contains("checkpoint")) {
             const json& c = j["checkpoint"];
             events_.checkpoint(c.value("file", ""), c.value("iteration", 0));
@@ -180,7 +183,8 @@ private:
             events_.log(j["log"].is_string() ? j["log"].get<std::string>() : j["log"].dump());
         } else if (j.contains("error")) {
             const json& e = j["error"];
-            error_ = Status(absl::StatusCode(e.value("code", int(absl::StatusCode::kInternal))), e.value("message", ""));
+            error_ =
+                Status(absl::StatusCode(e.value("code", int(absl::StatusCode::kInternal))), e.value("message", ""));
         }
     }
 
@@ -244,8 +248,8 @@ Status Outcome(int wait_status, bool interrupted, const ChildReports& reports) {
     if (WIFSIGNALED(wait_status)) {
         const int sig = WTERMSIG(wait_status);
         if (interrupted) return absl::CancelledError("interrupted");
-        return absl::InternalError(StrCat("the fit process was killed by signal ", sig, " (", strsignal(sig),
-                                          ")", sig == SIGKILL ? "; out of memory?" : ""));
+        return absl::InternalError(StrCat("the fit process was killed by signal ", sig, " (", strsignal(sig), ")",
+                                          sig == SIGKILL ? "; out of memory?" : ""));
     }
     const int code = WIFEXITED(wait_status) ? WEXITSTATUS(wait_status) : -1;
     if (code == 0) return Status();
@@ -287,8 +291,7 @@ Status RunFitAttempt(const FitAttemptSpec& spec, const FitAttemptEvents& events,
     const bool interrupted = PumpReports(fds[0], *pid, reports, interrupt, grace_s);
     ::close(fds[0]);
     int wait_status = 0;
-    while (::waitpid(*pid, &wait_status, 0) < 0 && errno == EINTR) {
-    }
+    while (::waitpid(*pid, &wait_status, 0) < 0 && errno == EINTR) {}
     return Outcome(wait_status, interrupted, reports);
 }
 

@@ -19,6 +19,7 @@
 #include "groomlight/v1/jobs.pb.h"
 #include "server/blob_store.h"
 #include "server/capture_library.h"
+#include "server/daemon_options.h"
 #include "server/fit_process.h"
 #include "server/state_store.h"
 
@@ -30,16 +31,6 @@ struct FitConfig;
 }
 
 namespace groomlight::server {
-
-struct RunnerOptions {
-    std::filesystem::path state_dir;
-    int stage1_workers = 1, stage2_workers = 1;
-    int threads_per_job = 0;  ///< 0 = every core
-    int64_t fit_memory_mib = 0;  ///< address-space limit of each fit process; 0 = none
-    int default_max_attempts = 3;
-    int checkpoint_every = 10;  ///< stage-1 iterations between checkpoints (unless the config says)
-    double progress_interval_s = 0.25;  ///< progress events are at most this frequent
-};
 
 class JobRunner {
 public:

@@ -19,8 +19,10 @@
 #include <sstream>
 #include <thread>
 
+#include "core/base/binary_reader.h"
 #include "core/base/log.h"
 #include "core/base/strings.h"
+#include "server/daemon_flags.h"
 #include "server/service.h"
 
 using namespace groomlight;
@@ -41,50 +43,6 @@ std::string ReadText(const std::string& path) {
     return ss.str();
 }
 
-// Every flag of the daemon (also read from --config).
-struct DaemonFlags {
-    std::string listen = "127.0.0.1:50151", state_dir, port_file, tokens, tls_cert, tls_key;
-    RunnerOptions runner;
-    Limits limits;
-    int64_t max_blob_mib = 4096;
-    double drain_timeout_s = 30;
-    std::string log_level = "info";
-};
-
-void AddFlags(CLI::App& app, DaemonFlags& f) {
-    app.set_config("--config", "", "TOML or INI file with any of these flags (key = value)");
-    app.add_option("--listen", f.listen, "Address to serve on (host:port; port 0 picks a free one)")
-        ->capture_default_str();
-    app.add_option("--state-dir", f.state_dir, "State directory: jobs.sqlite, cas/, captures/, jobs/ (created)")
-        ->required();
-    app.add_option("--port-file", f.port_file, "Write the bound port here once serving (for --listen HOST:0)");
-    app.add_option("--stage1-workers", f.runner.stage1_workers, "Concurrent stage-1 fits")->capture_default_str();
-    app.add_option("--stage2-workers", f.runner.stage2_workers, "Concurrent stage-2 fits")->capture_default_str();
-    app.add_option("--threads-per-job", f.runner.threads_per_job,
-                   "Threads per fit (0 = all cores; results do not depend on it)")
-        ->capture_default_str();
-    app.add_option("--checkpoint-every", f.runner.checkpoint_every,
-                   "Stage-1 iterations between checkpoints (unless the job's config sets it)")
-        ->capture_default_str();
-    app.add_option("--max-blob-mib", f.max_blob_mib, "Largest blob accepted")->capture_default_str();
-    app.add_option("--fit-memory-mib", f.runner.fit_memory_mib,
-                   "Address-space limit of each fit process in MiB (0 = the machine's physical memory); a fit "
-                   "past it fails its attempt, never the daemon")
-        ->capture_default_str()
-        ->check(CLI::NonNegativeNumber);
-    app.add_option("--max-queued-jobs", f.limits.max_queued_jobs_per_principal, "Queued jobs per principal")
-        ->capture_default_str();
-    app.add_option("--heartbeat-s", f.limits.heartbeat_s, "Seconds between heartbeats on quiet Watch streams")
-        ->capture_default_str();
-    app.add_option("--drain-timeout-s", f.drain_timeout_s, "On SIGTERM, how long running fits get to stop before exit")
-        ->capture_default_str();
-    app.add_option("--tokens", f.tokens,
-                   "Tokens file: 'TOKEN PRINCIPAL' per line. Required unless listening on loopback");
-    app.add_option("--tls-cert", f.tls_cert, "PEM certificate chain (enables TLS, with --tls-key)");
-    app.add_option("--tls-key", f.tls_key, "PEM private key");
-    app.add_option("--log-level", f.log_level, "trace, debug, info, warn, error or off")->capture_default_str();
-}
-
 // One daemon per state directory: the lock's descriptor, or -1 (said why).
 int LockStateDir(const fs::path& root) {
     int lock_fd = ::open((root / "state.lock").c_str(), O_RDWR | O_CREAT | O_CLOEXEC, 0644);
@@ -98,6 +56,14 @@ int LockStateDir(const fs::path& root) {
 StatusOr<Auth> MakeAuth(const DaemonFlags& f) {
     if (f.tls_cert.empty() != f.tls_key.empty())
         return absl::InvalidArgumentError("--tls-cert and --tls-key go together");
+    for (const auto& [flag, path] : {std::pair{"--tls-cert", f.tls_cert}, std::pair{"--tls-key", f.tls_key}}) {
+        if (path.empty()) continue;
+        auto pem = ReadFileBytes(path, uint64_t{1} << 20);
+        if (!pem.ok()) return Status(pem.status().code(), StrCat(flag, ": ", pem.status().message()));
+        if (std::string_view(reinterpret_cast<const char*>(pem->data()), pem->size()).find("-----BEGIN ") ==
+            std::string_view::npos)
+            return absl::InvalidArgumentError(StrCat(flag, ": '", path, "' is not a PEM file"));
+    }
     if (!f.tokens.empty()) return Auth::FromTokensFile(f.tokens);
     if (!IsLoopback(f.listen))
         return absl::InvalidArgumentError(
@@ -177,40 +143,10 @@ int Drain(sigset_t& sigs, std::atomic<bool>& draining, grpc::Server& server, Job
 
 }  // namespace
 
-int main(int argc, char** argv) {
-    // The daemon runs each fit attempt as `groomlightd fit-process SPEC` (server/fit_process.h).
-    if (argc == 3 && std::string_view(argv[1]) == "fit-process") return FitProcessMain(argv[2]);
-    CLI::App app{
-        "groomlightd: the GroomLight reconstruction service. Fits stage 1 (physically based hair BSDF) and stage 2 "
-        "(light-aware residual) of uploaded light-stage captures in durable job queues and serves them over gRPC "
-        "(groomlight.v1: Blobs, Captures, Jobs; health and reflection). Use the `groomlight` client to upload, submit, "
-        "watch and download."};
-    DaemonFlags f;
-    AddFlags(app, f);
-    CLI11_PARSE(app, argc, argv);
-    if (!InitLogging(f.log_level)) {
-        std::cerr << "groomlightd: error: --log-level: unknown level '" << f.log_level << "'\n";
-        return 2;
-    }
+// The stores, the job runner and the services on the locked state directory, until drained.
+int Serve(DaemonFlags& f, const fs::path& root, const Auth& auth) {
     auto log = GetLogger("server");
-    if (f.runner.fit_memory_mib == 0)
-        f.runner.fit_memory_mib = int64_t(::sysconf(_SC_PHYS_PAGES)) * ::sysconf(_SC_PAGE_SIZE) >> 20;
-
-    fs::path root = fs::absolute(f.state_dir);
     std::error_code ec;
-    fs::create_directories(root, ec);
-    if (ec) {
-        std::cerr << "groomlightd: error: --state-dir '" << f.state_dir << "': " << ec.message() << "\n";
-        return 2;
-    }
-    const int lock_fd = LockStateDir(root);
-    if (lock_fd < 0) return 1;
-    auto auth = MakeAuth(f);
-    if (!auth.ok()) {
-        std::cerr << "groomlightd: error: " << auth.status().message() << "\n";
-        return 2;
-    }
-
     auto store = StateStore::Open(root / "jobs.sqlite");
     if (!store.ok()) {
         std::cerr << "groomlightd: error: " << store.status().message() << "\n";
@@ -247,7 +183,7 @@ int main(int argc, char** argv) {
     ctx.blobs = &blobs;
     ctx.captures = &captures;
     ctx.runner = &runner;
-    ctx.auth = *auth;
+    ctx.auth = auth;
     ctx.limits = f.limits;
     ctx.draining = &draining;
     auto blobs_svc = MakeBlobsService(ctx);
@@ -271,7 +207,48 @@ int main(int argc, char** argv) {
     }
     log->info("groomlightd serving on port {} (state {}, {} stage-1 and {} stage-2 workers{})", port, root.string(),
               f.runner.stage1_workers, f.runner.stage2_workers, f.tls_cert.empty() ? "" : ", TLS");
-    const int code = Drain(sigs, draining, *server, runner, f.drain_timeout_s);
+    return Drain(sigs, draining, *server, runner, f.drain_timeout_s);
+}
+
+int main(int argc, char** argv) {
+    // The daemon runs each fit attempt as `groomlightd fit-process SPEC` (server/fit_process.h).
+    if (argc == 3 && std::string_view(argv[1]) == "fit-process") return FitProcessMain(argv[2]);
+    CLI::App app{
+        "groomlightd: the GroomLight reconstruction service. Fits stage 1 (physically based hair BSDF) and stage 2 "
+        "(light-aware residual) of uploaded light-stage captures in durable job queues and serves them over gRPC "
+        "(groomlight.v1: Blobs, Captures, Jobs; health and reflection). Use the `groomlight` client to upload, submit, "
+        "watch and download."};
+    DaemonFlags f;
+    AddDaemonFlags(app, f);
+    try {
+        app.parse(argc, argv);
+    } catch (const CLI::ParseError& e) {
+        return app.exit(e) == 0 ? 0 : 2;  // --help is success; any bad flag is a usage error
+    }
+    if (!InitLogging(f.log_level)) {
+        std::cerr << "groomlightd: error: --log-level: unknown level '" << f.log_level << "'\n";
+        return 2;
+    }
+    auto log = GetLogger("server");
+    if (f.runner.fit_memory_mib == 0)
+        f.runner.fit_memory_mib = int64_t(::sysconf(_SC_PHYS_PAGES)) * ::sysconf(_SC_PAGE_SIZE) >> 20;
+
+    fs::path root = fs::absolute(f.state_dir);
+    std::error_code ec;
+    fs::create_directories(root, ec);
+    if (ec) {
+        std::cerr << "groomlightd: error: --state-dir '" << f.state_dir << "': " << ec.message() << "\n";
+        return 2;
+    }
+    const int lock_fd = LockStateDir(root);
+    if (lock_fd < 0) return 1;
+    auto auth = MakeAuth(f);
+    if (!auth.ok()) {
+        std::cerr << "groomlightd: error: " << auth.status().message() << "\n";
+        return 2;
+    }
+
+    const int code = Serve(f, root, *auth);
     ::close(lock_fd);
     return code;
 }

@@ -15,19 +15,11 @@
 #include "groomlight/v1/jobs.grpc.pb.h"
 #include "server/blob_store.h"
 #include "server/capture_library.h"
+#include "server/daemon_options.h"
 #include "server/job_runner.h"
 #include "server/state_store.h"
 
 namespace groomlight::server {
-
-struct Limits {
-    int64_t max_message_bytes = 8 << 20;
-    int64_t chunk_bytes = 1 << 20;
-    int max_files_per_capture = 100000;
-    int max_queued_jobs_per_principal = 100;
-    int max_page_size = 100;
-    double heartbeat_s = 15;
-};
 
 /// token -> principal; empty map with allow_local = the embedded loopback default.
 struct Auth {

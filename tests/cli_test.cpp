@@ -48,6 +48,19 @@ TEST(Cli, StrandsInfoJson) {
     EXPECT_NEAR(j["mean_length"].get<double>(), 0.103, 0.002);
 }
 
+// A file name that is not UTF-8 is reported in --json output, not an "internal error".
+TEST(Cli, JsonOutputSurvivesANonUtf8FileName) {
+    auto dir = std::filesystem::path(GROOMLIGHT_TEST_OUTPUT) / "cli";
+    std::filesystem::create_directories(dir);
+    const std::string name = (dir / "tail\xff\xfe.tfx").string();
+    std::filesystem::copy_file(kData + "/ponytail/tail.tfx", name, std::filesystem::copy_options::overwrite_existing);
+    Result r = RunCli("strands info --json '" + name + "'");
+    ASSERT_EQ(r.code, 0) << r.out;
+    auto j = nlohmann::json::parse(r.out, nullptr, false);
+    ASSERT_TRUE(j.is_object()) << r.out;
+    EXPECT_EQ(j["strands"], 255);
+}
+
 TEST(Cli, ConvertRoundTrip) {
     auto dir = std::filesystem::path(GROOMLIGHT_TEST_OUTPUT) / "cli";
     std::filesystem::create_directories(dir);

@@ -47,7 +47,7 @@ int RunCheck(const CheckArgs& args) {
             j["strands"] = cap->hair.strands;
             j["head"] = cap->head ? cap->head->mesh : "";
         }
-        std::cout << j.dump(2) << "\n";
+        std::cout << j.dump(2, ' ', false, nlohmann::json::error_handler_t::replace) << "\n";  // any bytes in names
     } else if (report.ok()) {
         std::cout << "capture " << args.dir << " is valid\n"
                   << "  cameras  " << cap->cameras.size() << " (" << cap->cameras[0].width << "x"

@@ -43,7 +43,7 @@ int RunInfo(const InfoArgs& args) {
                             {"has_radius", !set->radius.empty()},
                             {"has_color", !set->color.empty()},
                             {"has_strand_uv", !set->strand_uv.empty()}};
-        std::cout << j.dump(2) << "\n";
+        std::cout << j.dump(2, ' ', false, nlohmann::json::error_handler_t::replace) << "\n";  // any bytes in names
     } else {
         std::cout << args.file << "\n"
                   << "  strands       " << st.strands << "\n"

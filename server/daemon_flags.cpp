@@ -1,0 +1,54 @@
+#include "server/daemon_flags.h"
+
+#include <CLI/CLI.hpp>
+
+namespace groomlight::server {
+
+void AddDaemonFlags(CLI::App& app, DaemonFlags& f) {
+    app.set_config("--config", "", "TOML or INI file with any of these flags (key = value)");
+    app.add_option("--listen", f.listen, "Address to serve on (host:port; port 0 picks a free one)")
+        ->capture_default_str();
+    app.add_option("--state-dir", f.state_dir, "State directory: jobs.sqlite, cas/, captures/, jobs/ (created)")
+        ->required();
+    app.add_option("--port-file", f.port_file, "Write the bound port here once serving (for --listen HOST:0)");
+    app.add_option("--stage1-workers", f.runner.stage1_workers, "Concurrent stage-1 fits")
+        ->capture_default_str()
+        ->check(CLI::Range(0, 256));
+    app.add_option("--stage2-workers", f.runner.stage2_workers, "Concurrent stage-2 fits")
+        ->capture_default_str()
+        ->check(CLI::Range(0, 256));
+    app.add_option("--threads-per-job", f.runner.threads_per_job,
+                   "Threads per fit (0 = all cores; results do not depend on it)")
+        ->capture_default_str()
+        ->check(CLI::Range(0, 1024));
+    app.add_option("--checkpoint-every", f.runner.checkpoint_every,
+                   "Stage-1 iterations between checkpoints (unless the job's config sets it)")
+        ->capture_default_str()
+        ->check(CLI::Range(1, 100000));
+    app.add_option("--max-blob-mib", f.max_blob_mib, "Largest blob accepted")
+        ->capture_default_str()
+        ->check(CLI::Range(int64_t{1}, int64_t{1} << 30));
+    app.add_option("--fit-memory-mib", f.runner.fit_memory_mib,
+                   "Address-space limit of each fit process in MiB (0 = the machine's physical memory); a fit "
+                   "past it fails its attempt, never the daemon")
+        ->capture_default_str()
+        ->check(CLI::Range(int64_t{0}, int64_t{1} << 40));
+    app.add_option("--max-queued-jobs", f.limits.max_queued_jobs_per_principal, "Queued jobs per principal")
+        ->capture_default_str()
+        ->check(CLI::Range(1, 1000000));
+    app.add_option("--heartbeat-s", f.limits.heartbeat_s, "Seconds between heartbeats on quiet Watch streams")
+        ->capture_default_str()
+        ->check(CLI::Range(0.1, 3600.0));
+    app.add_option("--drain-timeout-s", f.drain_timeout_s, "On SIGTERM, how long running fits get to stop before exit")
+        ->capture_default_str()
+        ->check(CLI::Range(0.0, 86400.0));
+    app.add_option("--tokens", f.tokens,
+                   "Tokens file: 'TOKEN PRINCIPAL' per line. Required unless listening on loopback");
+    app.add_option("--tls-cert", f.tls_cert, "PEM certificate chain (enables TLS, with --tls-key)");
+    app.add_option("--tls-key", f.tls_key, "PEM private key");
+    app.add_option("--log-level", f.log_level, "trace, debug, info, warn, error or off")
+        ->capture_default_str()
+        ->check(CLI::IsMember({"trace", "debug", "info", "warn", "error", "critical", "off"}));
+}
+
+}  // namespace groomlight::server

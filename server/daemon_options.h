@@ -1,0 +1,29 @@
+// The daemon's settings that its parts read: the job runner's and the services' limits. Kept
+// apart from them so that the flags (daemon_flags.h) compile without gRPC.
+#pragma once
+
+#include <cstdint>
+#include <filesystem>
+
+namespace groomlight::server {
+
+struct RunnerOptions {
+    std::filesystem::path state_dir;
+    int stage1_workers = 1, stage2_workers = 1;
+    int threads_per_job = 0;  ///< 0 = every core
+    int64_t fit_memory_mib = 0;  ///< address-space limit of each fit process; 0 = none
+    int default_max_attempts = 3;
+    int checkpoint_every = 10;  ///< stage-1 iterations between checkpoints (unless the config says)
+    double progress_interval_s = 0.25;  ///< progress events are at most this frequent
+};
+
+struct Limits {
+    int64_t max_message_bytes = 8 << 20;
+    int64_t chunk_bytes = 1 << 20;
+    int max_files_per_capture = 100000;
+    int max_queued_jobs_per_principal = 100;
+    int max_page_size = 100;
+    double heartbeat_s = 15;
+};
+
+}  // namespace groomlight::server
