@@ -15,7 +15,6 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
     groomlight::server::AddDaemonFlags(app, flags);
     try {
         app.parse_from_stream(in);
-    } catch (const CLI::Error&) {
-    }
+    } catch (const CLI::Error&) {}
     return 0;
 }

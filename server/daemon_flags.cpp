@@ -42,6 +42,11 @@ void AddDaemonFlags(CLI::App& app, DaemonFlags& f) {
     app.add_option("--drain-timeout-s", f.drain_timeout_s, "On SIGTERM, how long running fits get to stop before exit")
         ->capture_default_str()
         ->check(CLI::Range(0.0, 86400.0));
+    app.add_option("--min-free-mib", f.min_free_mib,
+                   "Free space the state disk needs at start; with less the daemon serves read-only (reads, "
+                   "watches, downloads) and says so")
+        ->capture_default_str()
+        ->check(CLI::Range(int64_t{0}, int64_t{1} << 30));
     app.add_option("--tokens", f.tokens,
                    "Tokens file: 'TOKEN PRINCIPAL' per line. Required unless listening on loopback");
     app.add_option("--tls-cert", f.tls_cert, "PEM certificate chain (enables TLS, with --tls-key)");

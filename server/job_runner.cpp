@@ -1,9 +1,13 @@
 #include "server/job_runner.h"
 
+#include <signal.h>
+#include <unistd.h>
+
 #include <algorithm>
 #include <chrono>
 #include <fstream>
 #include <functional>
+#include <thread>
 
 #include "core/base/log.h"
 #include "core/base/strings.h"
@@ -110,19 +114,37 @@ Status JobRunner::Transition(v1::Job& job, v1::State to, const std::string& reas
     const v1::JobError error = job.error();
     const bool has_error = job.has_error();
     const auto artifacts = job.artifacts();
-    auto r = Mutate(store_, id, [&](v1::Job& j, std::vector<v1::JobEvent>& ev) -> Status {
+    auto change = [&](v1::Job& j, std::vector<v1::JobEvent>& ev) -> Status {
         // Ownership fence: only the current attempt may move its job.
         if (j.attempt() != attempt) return absl::AbortedError("superseded attempt");
         if (has_error) *j.mutable_error() = error;
         else j.clear_error();
         *j.mutable_artifacts() = artifacts;
         SetState(j, to, reason, ev);
-        for (auto& e : extra) ev.push_back(std::move(e));
+        for (const auto& e : extra) ev.push_back(e);
         return Status();
-    });
+    };
+    // A transition that cannot be stored (a full disk, an I/O error) is retried; one that still
+    // fails stops the daemon, so that a restart's recovery, not a job stuck RUNNING, follows.
+    auto r = Mutate(store_, id, change);
+    for (int retry = 0; !r.ok() && !absl::IsAborted(r.status()) && retry < kTransitionRetries; ++retry) {
+        std::this_thread::sleep_for(std::chrono::milliseconds(500));
+        r = Mutate(store_, id, change);
+    }
+    if (!r.ok() && !absl::IsAborted(r.status())) StoreFailed(r.status());
     if (r.ok()) job = *r;
     Announce();
     return r.status();
+}
+
+void JobRunner::StoreFailed(const Status& status) {
+    if (fatal_.exchange(true)) return;
+    GetLogger("server.jobs")
+        ->critical(
+            "the job store cannot record a transition ({}); stopping so that a restart "
+            "recovers every job",
+            status.ToString());
+    ::kill(::getpid(), SIGTERM);  // the signal thread drains and exits
 }
 
 StatusOr<int> JobRunner::Recover() {

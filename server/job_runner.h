@@ -39,6 +39,8 @@ public:
 
     /// Before serving: RUNNING/PAUSING -> QUEUED (attempt counted; past max_attempts -> FAILED,
     /// the crash-loop guard), CANCELLING -> CANCELLED. Returns the jobs re-queued.
+    /// True once a job transition could not be stored: the daemon stops and exits non-zero.
+    bool fatal() const { return fatal_; }
     StatusOr<int> Recover();
     void Start();
     /// Stops the workers: running fits are interrupted and go back to QUEUED (they resume from
@@ -79,6 +81,9 @@ private:
     void ReconcileDependencies();
     Status Transition(v1::Job& job, v1::State to, const std::string& reason, std::vector<v1::JobEvent> extra = {});
     void Announce();
+    /// A transition could not be stored even after retries: stop the daemon (SIGTERM to itself).
+    void StoreFailed(const Status& status);
+    static constexpr int kTransitionRetries = 6;
 
     StateStore& store_;
     BlobStore& blobs_;
@@ -86,6 +91,7 @@ private:
     RunnerOptions options_;
     std::vector<std::thread> workers_;
     std::atomic<bool> stopping_{false};
+    std::atomic<bool> fatal_{false};
     std::mutex claim_mu_;  // one claim at a time
     std::mutex mu_;  // the running map and the condition variables (never held while taking a job row)
     std::condition_variable work_cv_, event_cv_;

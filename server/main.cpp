@@ -4,6 +4,7 @@
 #include <fcntl.h>
 #include <signal.h>
 #include <sys/file.h>
+#include <sys/statvfs.h>
 #include <unistd.h>
 
 #include <CLI/CLI.hpp>
@@ -143,11 +144,24 @@ int Drain(sigset_t& sigs, std::atomic<bool>& draining, grpc::Server& server, Job
 
 }  // namespace
 
+// Why the daemon must serve read-only ("" when it need not): too little free space on the state
+// disk to record anything, and it would fail every change half-way.
+std::string ReadOnlyReason(const fs::path& root, int64_t min_free_mib) {
+    struct statvfs vfs {};
+    if (::statvfs(root.c_str(), &vfs) != 0) return "";
+    const int64_t free_mib = int64_t(vfs.f_bavail) * int64_t(vfs.f_frsize) >> 20;
+    if (free_mib >= min_free_mib) return "";
+    return StrCat("the state disk has ", free_mib, " MiB free, under --min-free-mib ", min_free_mib,
+                  "; free space and restart groomlightd");
+}
+
 // The stores, the job runner and the services on the locked state directory, until drained.
 int Serve(DaemonFlags& f, const fs::path& root, const Auth& auth) {
     auto log = GetLogger("server");
     std::error_code ec;
-    auto store = StateStore::Open(root / "jobs.sqlite");
+    const std::string read_only = ReadOnlyReason(root, f.min_free_mib);
+    if (!read_only.empty()) log->warn("serving read-only: {}", read_only);
+    auto store = StateStore::Open(root / "jobs.sqlite", !read_only.empty());
     if (!store.ok()) {
         std::cerr << "groomlightd: error: " << store.status().message() << "\n";
         return 1;
@@ -162,7 +176,7 @@ int Serve(DaemonFlags& f, const fs::path& root, const Auth& auth) {
     f.runner.state_dir = root;
     JobRunner runner(**store, blobs, captures, f.runner);
     // Transitional states are fixed before anything is served.
-    auto requeued = runner.Recover();
+    auto requeued = read_only.empty() ? runner.Recover() : StatusOr<int>(0);
     if (!requeued.ok()) {
         std::cerr << "groomlightd: error: recovery: " << requeued.status().message() << "\n";
         return 1;
@@ -186,6 +200,7 @@ int Serve(DaemonFlags& f, const fs::path& root, const Auth& auth) {
     ctx.auth = auth;
     ctx.limits = f.limits;
     ctx.draining = &draining;
+    ctx.read_only = read_only;
     auto blobs_svc = MakeBlobsService(ctx);
     auto captures_svc = MakeCapturesService(ctx);
     auto jobs_svc = MakeJobsService(ctx);
@@ -199,7 +214,7 @@ int Serve(DaemonFlags& f, const fs::path& root, const Auth& auth) {
     }
     for (const char* name : {"", "groomlight.v1.Blobs", "groomlight.v1.Captures", "groomlight.v1.Jobs"})
         server->GetHealthCheckService()->SetServingStatus(name, true);
-    runner.Start();
+    if (read_only.empty()) runner.Start();
     if (!f.port_file.empty()) {
         std::string tmp = f.port_file + ".tmp";
         { std::ofstream(tmp) << port << "\n"; }
@@ -207,7 +222,8 @@ int Serve(DaemonFlags& f, const fs::path& root, const Auth& auth) {
     }
     log->info("groomlightd serving on port {} (state {}, {} stage-1 and {} stage-2 workers{})", port, root.string(),
               f.runner.stage1_workers, f.runner.stage2_workers, f.tls_cert.empty() ? "" : ", TLS");
-    return Drain(sigs, draining, *server, runner, f.drain_timeout_s);
+    const int code = Drain(sigs, draining, *server, runner, f.drain_timeout_s);
+    return runner.fatal() ? 1 : code;
 }
 
 int main(int argc, char** argv) {

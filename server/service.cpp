@@ -40,6 +40,11 @@ StatusOr<std::string> PrincipalOf(const ServiceContext& ctx, grpc::ServerContext
     if (!principal##_or.ok()) return ToGrpc(principal##_or.status()); \
     const std::string& principal = *principal##_or
 
+// Changes are refused while the daemon serves read-only (a full state disk).
+#define GL_WRITABLE()            \
+    if (!ctx_.read_only.empty()) \
+    return ToGrpc(absl::UnavailableError(StrCat("groomlightd is serving read-only: ", ctx_.read_only)))
+
 #define GL_TRY(expr)                     \
     do {                                 \
         Status _s = (expr);              \
@@ -107,6 +112,7 @@ public:
     grpc::Status Write(grpc::ServerContext* sc, grpc::ServerReader<v1::WriteRequest>* reader,
                        v1::WriteResponse* out) override {
         GL_AUTH(principal);
+        GL_WRITABLE();
         v1::WriteRequest req;
         if (!reader->Read(&req)) return ToGrpc(absl::InvalidArgumentError("Write: empty stream"));
         ContentDigest d;
@@ -191,6 +197,7 @@ public:
     grpc::Status CreateCapture(grpc::ServerContext* sc, const v1::CreateCaptureRequest* req,
                                v1::Capture* out) override {
         GL_AUTH(principal);
+        GL_WRITABLE();
         const v1::CaptureManifest& m = req->manifest();
         if (m.files_size() > ctx_.limits.max_files_per_capture)
             return ToGrpc(absl::ResourceExhaustedError(StrCat(
@@ -259,6 +266,7 @@ public:
     grpc::Status DeleteCapture(grpc::ServerContext* sc, const v1::DeleteCaptureRequest* req,
                                v1::DeleteCaptureResponse*) override {
         GL_AUTH(principal);
+        GL_WRITABLE();
         auto c = ctx_.store->GetCapture(principal, req->name());
         if (!c.ok()) return ToGrpc(c.status());
         auto active = ctx_.store->ActiveJobsOnCapture(principal, req->name());
@@ -319,6 +327,7 @@ public:
 
     grpc::Status CreateJob(grpc::ServerContext* sc, const v1::CreateJobRequest* req, v1::Job* out) override {
         GL_AUTH(principal);
+        GL_WRITABLE();
         if (ctx_.draining && ctx_.draining->load())
             return ToGrpc(absl::UnavailableError("server is shutting down; retry later"));
         const v1::JobSpec& spec = req->spec();
@@ -490,6 +499,7 @@ private:
     grpc::Status Control(grpc::ServerContext* sc, const v1::JobNameRequest* req, v1::Job* out,
                          StatusOr<v1::Job> (JobRunner::*op)(int64_t)) {
         GL_AUTH(principal);
+        GL_WRITABLE();
         auto job = OwnedJob(*ctx_.store, principal, req->name(), "name");
         if (!job.ok()) return ToGrpc(job.status());
         auto r = (ctx_.runner->*op)(*ParseJobName(req->name(), "name"));

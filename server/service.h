@@ -37,6 +37,8 @@ struct ServiceContext {
     Auth auth;
     Limits limits;
     std::atomic<bool>* draining = nullptr;  ///< set on SIGTERM: new jobs are UNAVAILABLE, streams end
+    /// Why the daemon serves read-only ("" when it does not): every change is UNAVAILABLE.
+    std::string read_only;
     std::string version = "0.1.0";
 };
 

@@ -122,16 +122,17 @@ StatusOr<int64_t> ParseJobName(const std::string& name, const std::string& field
     return id;
 }
 
-StatusOr<std::unique_ptr<StateStore>> StateStore::Open(const std::filesystem::path& file) {
+StatusOr<std::unique_ptr<StateStore>> StateStore::Open(const std::filesystem::path& file, bool read_only) {
     sqlite3* db = nullptr;
-    if (sqlite3_open_v2(file.c_str(), &db, SQLITE_OPEN_READWRITE | SQLITE_OPEN_CREATE | SQLITE_OPEN_FULLMUTEX,
-                        nullptr) != SQLITE_OK) {
+    const int mode = read_only ? SQLITE_OPEN_READONLY : SQLITE_OPEN_READWRITE | SQLITE_OPEN_CREATE;
+    if (sqlite3_open_v2(file.c_str(), &db, mode | SQLITE_OPEN_FULLMUTEX, nullptr) != SQLITE_OK) {
         std::string msg = db ? sqlite3_errmsg(db) : "out of memory";
         sqlite3_close(db);
         return absl::UnavailableError(StrCat("job store '", file.string(), "': ", msg));
     }
     std::unique_ptr<StateStore> s(new StateStore(db));
     sqlite3_busy_timeout(db, 5000);
+    if (read_only) return s;  // as it is: nothing is written, the schema included
     // WAL with FULL: each commit fsyncs the WAL, so a committed transition survives power loss.
     GROOMLIGHT_RETURN_IF_ERROR(s->Exec("PRAGMA journal_mode=WAL"));
     GROOMLIGHT_RETURN_IF_ERROR(s->Exec("PRAGMA synchronous=FULL"));

@@ -21,7 +21,8 @@ namespace groomlight::server {
 
 class StateStore {
 public:
-    static StatusOr<std::unique_ptr<StateStore>> Open(const std::filesystem::path& file);
+    /// Opens (creating and upgrading unless `read_only`) and checks the store.
+    static StatusOr<std::unique_ptr<StateStore>> Open(const std::filesystem::path& file, bool read_only = false);
     ~StateStore();
 
     // Captures, keyed by (owner, name).

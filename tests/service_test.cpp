@@ -581,6 +581,152 @@ TEST(Service, AFitPastTheMemoryLimitFailsItsJobNotTheDaemon) {
     EXPECT_TRUE(c.GetJob(job->name()).ok()) << "still serving";
 }
 
+// A size-limited tmpfs mounted for one test (needs root; the test skips without it).
+class SmallDisk {
+public:
+    SmallDisk(fs::path dir, int mib) : dir_(std::move(dir)) {
+        (void)std::system(("umount -l '" + dir_.string() + "' 2>/dev/null").c_str());  // a killed run's
+        fs::create_directories(dir_);
+        std::string cmd = StrCat("mount -t tmpfs -o size=", mib, "m tmpfs '", dir_.string(), "' 2>/dev/null");
+        mounted_ = ::geteuid() == 0 && std::system(cmd.c_str()) == 0;
+    }
+    ~SmallDisk() {
+        if (mounted_) (void)std::system(("umount -l '" + dir_.string() + "'").c_str());
+    }
+    bool mounted() const { return mounted_; }
+    // Writes zeros until the disk is full; returns the filler's path.
+    fs::path Fill() const {
+        fs::path filler = dir_ / "filler";
+        int fd = ::open(filler.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
+        std::string zeros(1 << 16, '\0');
+        while (::write(fd, zeros.data(), zeros.size()) > 0) {}
+        ::close(fd);
+        return filler;
+    }
+
+private:
+    fs::path dir_;
+    bool mounted_ = false;
+};
+
+// A full state disk or download target: clean errors, nothing reported done that is not, a
+// read-only start that says why, and normal service once space returns.
+TEST(Service, AFullDiskIsAnErrorNeverLostData) {
+    SmallDisk state_disk(kOut / "full-state-disk", 40);
+    if (!state_disk.mounted()) GTEST_SKIP() << "needs root to mount a small tmpfs";
+    const fs::path state = kOut / "full-state-disk" / "state";
+    const std::vector<std::string> flags = {"--min-free-mib", "4"};
+    auto d = std::make_unique<Daemon>(state, flags);
+    ASSERT_TRUE(d->Start()) << d->log();
+    auto c = d->Client();
+    auto cap = c.UploadCapture(TinyCapture());
+    ASSERT_TRUE(cap.ok()) << cap.status();
+    std::string bytes(6 << 20, '\0');
+    for (size_t i = 0; i < bytes.size(); ++i) bytes[i] = char((i * 2654435761u) >> 9);
+    fs::path file = kOut / "full.bin";
+    { std::ofstream(file, std::ios::binary) << bytes; }
+    ContentDigest dg = DigestOfBytes(bytes);
+    fs::path filler = state_disk.Fill();
+    Status full = c.UploadBlob(file, dg, nullptr);
+    EXPECT_EQ(full.code(), absl::StatusCode::kResourceExhausted) << full;
+    EXPECT_EQ(c.ReadBlob(dg, kOut / "full.back").code(), absl::StatusCode::kNotFound) << "nothing half stored";
+    // Restarted on the full disk: read-only, and it says so; what was stored still reads back.
+    d->Terminate(30);
+    d = std::make_unique<Daemon>(state, flags);
+    ASSERT_TRUE(d->Start()) << d->log();
+    EXPECT_NE(d->log().find("serving read-only"), std::string::npos) << d->log();
+    auto ro = d->Client();
+    {
+        v1::GetCaptureRequest req;
+        req.set_name(cap->name());
+        v1::Capture got;
+        auto ctx = ro.Context();
+        EXPECT_TRUE(ro.captures().GetCapture(ctx.get(), req, &got).ok());
+    }
+    EXPECT_TRUE(ro.ReadBlob(DigestOfBytes(ReadText(TinyCapture() / "capture.json")), kOut / "ro.json").ok());
+    auto refused = ro.CreateJob(Spec(cap->name(), v1::STAGE_1, kQuickConfig), "");
+    EXPECT_EQ(refused.status().code(), absl::StatusCode::kUnavailable) << refused.status();
+    EXPECT_NE(refused.status().message().find("read-only"), std::string::npos);
+    // Space returns: a restart serves writes again and the upload completes.
+    fs::remove(filler);
+    d->Terminate(30);
+    d = std::make_unique<Daemon>(state, flags);
+    ASSERT_TRUE(d->Start()) << d->log();
+    auto again = d->Client();
+    EXPECT_TRUE(again.UploadBlob(file, dg, nullptr).ok());
+    // A download target that fills up: an error naming the file, and no file left behind.
+    SmallDisk target(kOut / "full-download", 2);
+    ASSERT_TRUE(target.mounted());
+    fs::path dest = kOut / "full-download" / "full.bin";
+    Status short_write = again.ReadBlob(dg, dest);
+    EXPECT_EQ(short_write.code(), absl::StatusCode::kResourceExhausted) << short_write;
+    EXPECT_NE(short_write.message().find("full.bin"), std::string::npos) << short_write;
+    EXPECT_FALSE(fs::exists(dest));
+    EXPECT_FALSE(fs::exists(dest.string() + ".partial"));
+}
+
+// Load, then a fault: 16 clients upload one capture at once (sharing every file) while jobs run
+// and 8 watchers follow them; then kill -9 during concurrent uploads and fits, a restart on the
+// same port, and every upload, job and digest completes.
+TEST(Service, SixteenClientsThenKill9DuringUploadsAndFits) {
+    const fs::path state = FreshState("load");
+    const std::vector<std::string> flags = {"--stage1-workers", "2", "--threads-per-job", "1"};
+    auto d = std::make_unique<Daemon>(state, flags);
+    ASSERT_TRUE(d->Start()) << d->log();
+    const std::string address = d->address();
+    auto t0 = Clock::now();
+    std::vector<StatusOr<v1::Capture>> caps(16, absl::UnknownError("not run"));
+    std::vector<std::thread> threads;
+    for (size_t i = 0; i < caps.size(); ++i)
+        threads.emplace_back([&, i] { caps[i] = d->Client().UploadCapture(TinyCapture()); });
+    for (auto& t : threads) t.join();
+    threads.clear();
+    for (const auto& cap : caps) ASSERT_TRUE(cap.ok()) << cap.status();
+    const double upload_s = std::chrono::duration<double>(Clock::now() - t0).count();
+    const char* config = R"({"iterations": 30, "validate_every": 0, "patience": 0})";
+    std::vector<std::string> jobs;
+    auto c = d->Client();
+    for (int i = 0; i < 4; ++i) {
+        auto job = c.CreateJob(Spec(caps[0]->name(), v1::STAGE_1, config), StrCat("load-", i));
+        ASSERT_TRUE(job.ok()) << job.status();
+        jobs.push_back(job->name());
+    }
+    std::vector<StatusOr<v1::Job>> watched(8, absl::UnknownError("not run"));
+    for (size_t w = 0; w < watched.size(); ++w)
+        threads.emplace_back(
+            [&, w] { watched[w] = d->Client().Watch(jobs[w % jobs.size()], [](const v1::JobEvent&) {}); });
+    // While they run: kill -9 in the middle of a second round of concurrent uploads.
+    auto mid = WaitFor(
+        c, jobs[0], [](const v1::Job& j) { return j.latest_checkpoint().iteration() >= 10; }, 120);
+    ASSERT_TRUE(mid.ok()) << mid.status();
+    std::string bytes(8 << 20, '\0');
+    for (size_t i = 0; i < bytes.size(); ++i) bytes[i] = char((i * 2654435761u) >> 7);
+    fs::path big = kOut / "load.bin";
+    { std::ofstream(big, std::ios::binary) << bytes; }
+    ContentDigest dg = DigestOfBytes(bytes);
+    std::vector<std::thread> uploads;
+    for (int u = 0; u < 4; ++u) uploads.emplace_back([&] { (void)d->Client().UploadBlob(big, dg, nullptr); });
+    std::this_thread::sleep_for(std::chrono::milliseconds(30));
+    d->Kill(SIGKILL);
+    for (auto& t : uploads) t.join();
+    for (auto& t : threads) t.join();  // the watchers end when their server goes
+    d = std::make_unique<Daemon>(state, flags, address);
+    ASSERT_TRUE(d->Start()) << d->log();
+    auto c2 = d->Client();
+    ASSERT_TRUE(c2.UploadBlob(big, dg, nullptr).ok()) << "the upload resumes";
+    ASSERT_TRUE(c2.ReadBlob(dg, kOut / "load.back").ok());
+    EXPECT_EQ(DigestOfFile(kOut / "load.back")->hash, dg.hash);
+    for (const std::string& name : jobs) {
+        auto done = WaitFor(
+            c2, name, [](const v1::Job& j) { return IsTerminalState(j.state()); }, 240);
+        ASSERT_TRUE(done.ok()) << done.status();
+        EXPECT_EQ(done->state(), v1::SUCCEEDED) << done->DebugString();
+        DownloadTo(c2, *done, kOut / ("load-" + name.substr(5)));  // every artifact's digest checked
+    }
+    EXPECT_EQ(c2.ListJobs(100, "", v1::STATE_UNSPECIFIED)->jobs_size(), 4) << "no job lost or doubled";
+    std::cerr << "16 concurrent uploads of tiny in " << upload_s << " s; 4 jobs resumed after kill -9\n";
+}
+
 // Blobs by digest are per principal: Bob neither reads, probes nor disturbs Alice's, and must send
 // the bytes of a file Alice stored before he may use it.
 TEST(Service, BlobsAreScopedToThePrincipalsThatUploadedThem) {

@@ -300,7 +300,8 @@ Status WriteChecked(int fd, const std::string& data, const fs::path& path) {
 }
 
 // Streams a blob into `tmp`, then checks what landed on disk (not just what arrived).
-Status ReceiveBlob(grpc::ClientReaderInterface<v1::ReadResponse>& reader, const ContentDigest& d, const fs::path& tmp) {
+Status ReceiveBlob(grpc::ClientContext& context, grpc::ClientReaderInterface<v1::ReadResponse>& reader,
+                   const ContentDigest& d, const fs::path& tmp) {
     int fd = ::open(tmp.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0644);
     if (fd < 0)
         return absl::PermissionDeniedError(StrCat("'", tmp.string(), "': cannot create: ", std::strerror(errno)));
@@ -311,6 +312,7 @@ Status ReceiveBlob(grpc::ClientReaderInterface<v1::ReadResponse>& reader, const 
         status = absl::ResourceExhaustedError(StrCat("'", tmp.string(), "': fsync failed: ", std::strerror(errno)));
     if (::close(fd) != 0 && status.ok())
         status = absl::ResourceExhaustedError(StrCat("'", tmp.string(), "': close failed: ", std::strerror(errno)));
+    if (!status.ok()) context.TryCancel();  // unread messages would hold Finish until the deadline
     Status rpc = FromGrpc(reader.Finish());
     if (!status.ok()) return status;
     GROOMLIGHT_RETURN_IF_ERROR(rpc);
@@ -332,7 +334,7 @@ Status ServiceClient::ReadBlob(const ContentDigest& d, const fs::path& dest) {
     fs::create_directories(dest.parent_path(), ec);
     fs::path tmp = dest;
     tmp += ".partial";
-    Status received = ReceiveBlob(*reader, d, tmp);
+    Status received = ReceiveBlob(*c, *reader, d, tmp);
     if (!received.ok()) {
         fs::remove(tmp, ec);
         return Annotate(received, StrCat("download of '", dest.string(), "': "));
