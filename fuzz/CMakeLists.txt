@@ -36,8 +36,10 @@ groomlight_add_fuzzer(strand_ply SOURCES strand_fuzzers.cpp LIBS groomlight::geo
   DEFINES GROOMLIGHT_STRAND_FORMAT=3 INPUTS "${seeds}/strand_ply")
 groomlight_add_fuzzer(capture_manifest SOURCES capture_manifest_fuzzer.cpp LIBS groomlight::capture
   INPUTS "${data}/pbrt_lite/capture.json" "${seeds}/capture_manifest")
-groomlight_add_fuzzer(fit_config SOURCES fit_config_fuzzer.cpp LIBS groomlight::pipeline
-  INPUTS "${CMAKE_CURRENT_SOURCE_DIR}/seeds/fit_config")
+# FIT.json's reader alone: its options are header-only, so the target needs no fit code.
+groomlight_add_fuzzer(fit_config
+  SOURCES fit_config_fuzzer.cpp ${PROJECT_SOURCE_DIR}/core/pipeline/fit_config.cpp
+  LIBS groomlight::base nlohmann_json::nlohmann_json INPUTS "${CMAKE_CURRENT_SOURCE_DIR}/seeds/fit_config")
 groomlight_add_fuzzer(daemon_config SOURCES daemon_config_fuzzer.cpp LIBS groomlight_daemon_flags
   INPUTS "${CMAKE_CURRENT_SOURCE_DIR}/seeds/daemon_config")
 

@@ -3,6 +3,7 @@
 #include <fstream>
 #include <sstream>
 
+#include "core/base/binary_reader.h"
 #include "core/base/log.h"
 #include "core/base/strings.h"
 #include "core/pipeline/fit_config.h"
@@ -514,8 +515,9 @@ private:
 }  // namespace
 
 StatusOr<Auth> Auth::FromTokensFile(const fs::path& path) {
-    std::ifstream in(path);
-    if (!in) return absl::NotFoundError(StrCat("--tokens '", path.string(), "': cannot read"));
+    auto bytes = ReadFileBytes(path, uint64_t{16} << 20);
+    if (!bytes.ok()) return Annotate(bytes.status(), "--tokens: ");
+    std::istringstream in(std::string(bytes->begin(), bytes->end()));
     Auth a;
     std::string line;
     int n = 0;
@@ -531,7 +533,9 @@ StatusOr<Auth> Auth::FromTokensFile(const fs::path& path) {
         if (token.size() < 16)
             return absl::InvalidArgumentError(
                 StrCat("--tokens '", path.string(), "' line ", n, ": tokens must have at least 16 characters"));
-        a.principals[token] = principal;
+        if (!a.principals.emplace(token, principal).second)
+            return absl::InvalidArgumentError(
+                StrCat("--tokens '", path.string(), "' line ", n, ": this token appears on an earlier line"));
     }
     if (a.principals.empty()) return absl::InvalidArgumentError(StrCat("--tokens '", path.string(), "': no tokens"));
     return a;

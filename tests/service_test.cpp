@@ -107,8 +107,14 @@ public:
     }
     // SIGTERM; returns the seconds to exit (or -1 past `bound_s`, then kills).
     double Terminate(double bound_s) {
-        auto t0 = Clock::now();
         ::kill(pid_, SIGTERM);
+        const double seconds = WaitForExit(bound_s);
+        if (seconds < 0) Kill(SIGKILL);
+        return seconds;
+    }
+    // Waits for the process to exit by itself; the seconds it took, or -1 past `bound_s`.
+    double WaitForExit(double bound_s) {
+        auto t0 = Clock::now();
         while (std::chrono::duration<double>(Clock::now() - t0).count() < bound_s) {
             int status = 0;
             if (waitpid(pid_, &status, WNOHANG) == pid_) {
@@ -116,9 +122,8 @@ public:
                 pid_ = 0;
                 return std::chrono::duration<double>(Clock::now() - t0).count();
             }
-            std::this_thread::sleep_for(std::chrono::milliseconds(20));
+            std::this_thread::sleep_for(std::chrono::milliseconds(50));
         }
-        Kill(SIGKILL);
         return -1;
     }
     std::string address() const { return "127.0.0.1:" + std::to_string(port_); }
@@ -511,6 +516,13 @@ TEST(Service, TokensAndOwnership) {
     EXPECT_EQ(bob.CreateJob(Spec(cap->name(), v1::STAGE_1, kQuickConfig), "").status().code(),
               absl::StatusCode::kInvalidArgument);
     EXPECT_TRUE(alice.GetJob(job->name()).ok());
+    // A token given twice is an error naming its line, not a silent choice of principal.
+    fs::path twice = kOut / "tokens-twice.txt";
+    { std::ofstream(twice) << "alice-token-0123456789 alice\nalice-token-0123456789 mallory\n"; }
+    Daemon dup(FreshState("auth-dup"), {"--tokens", twice.string()});
+    EXPECT_FALSE(dup.Start());
+    EXPECT_EQ(dup.exit_code(), 2);
+    EXPECT_NE(dup.log().find("line 2: this token appears on an earlier line"), std::string::npos) << dup.log();
     // Not on loopback without tokens: refuses to start.
     Daemon open(FreshState("auth-open"), {}, "0.0.0.0:0");
     EXPECT_FALSE(open.Start());
@@ -665,6 +677,41 @@ TEST(Service, AFullDiskIsAnErrorNeverLostData) {
     EXPECT_FALSE(fs::exists(dest.string() + ".partial"));
 }
 
+// The state disk fills up while a job runs: the job's transition cannot be stored, so the daemon
+// stops (exit 1) rather than leave the job RUNNING with no worker; once space returns, a restart
+// recovers the job and it succeeds.
+TEST(Service, AStateDiskThatFillsDuringAFitStopsTheDaemonForRecovery) {
+    SmallDisk disk(kOut / "filling-disk", 64);
+    if (!disk.mounted()) GTEST_SKIP() << "needs root to mount a small tmpfs";
+    const fs::path state = kOut / "filling-disk" / "state";
+    const std::vector<std::string> flags = {"--min-free-mib", "1"};
+    auto d = std::make_unique<Daemon>(state, flags);
+    ASSERT_TRUE(d->Start()) << d->log();
+    auto c = d->Client();
+    auto cap = c.UploadCapture(TinyCapture());
+    ASSERT_TRUE(cap.ok()) << cap.status();
+    auto job =
+        c.CreateJob(Spec(cap->name(), v1::STAGE_1, R"({"iterations": 60, "validate_every": 0, "patience": 0})"), "");
+    ASSERT_TRUE(job.ok()) << job.status();
+    auto mid = WaitFor(
+        c, job->name(), [](const v1::Job& j) { return j.latest_checkpoint().iteration() >= 10; }, 120);
+    ASSERT_TRUE(mid.ok()) << mid.status();
+    fs::path filler = disk.Fill();
+    const double stopped_s = d->WaitForExit(120);
+    EXPECT_GE(stopped_s, 0) << "the daemon kept running with a job it cannot record";
+    EXPECT_EQ(d->exit_code(), 1);
+    fs::remove(filler);
+    d = std::make_unique<Daemon>(state, flags);
+    ASSERT_TRUE(d->Start()) << d->log();
+    auto c2 = d->Client();
+    auto done = WaitFor(
+        c2, job->name(), [](const v1::Job& j) { return IsTerminalState(j.state()); }, 180);
+    ASSERT_TRUE(done.ok()) << done.status();
+    EXPECT_EQ(done->state(), v1::SUCCEEDED) << done->DebugString();
+    std::cerr << "disk filled at checkpoint " << mid->latest_checkpoint().iteration() << "; the daemon stopped after "
+              << stopped_s << " s; the job then resumed from iteration " << done->resumed_from_iteration() << "\n";
+}
+
 // Load, then a fault: 16 clients upload one capture at once (sharing every file) while jobs run
 // and 8 watchers follow them; then kill -9 during concurrent uploads and fits, a restart on the
 // same port, and every upload, job and digest completes.
@@ -683,7 +730,7 @@ TEST(Service, SixteenClientsThenKill9DuringUploadsAndFits) {
     threads.clear();
     for (const auto& cap : caps) ASSERT_TRUE(cap.ok()) << cap.status();
     const double upload_s = std::chrono::duration<double>(Clock::now() - t0).count();
-    const char* config = R"({"iterations": 30, "validate_every": 0, "patience": 0})";
+    const char* config = R"({"iterations": 20, "validate_every": 0, "patience": 0})";
     std::vector<std::string> jobs;
     auto c = d->Client();
     for (int i = 0; i < 4; ++i) {

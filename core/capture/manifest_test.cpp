@@ -235,6 +235,19 @@ TEST_F(ManifestTest, FrameReadersCheckTheCamera) {
     ExpectIssue(report, "/frames/3/mask", "mask is 4x6");
 }
 
+// A symbolic link inside the capture may not lead outside it: the bytes would be another file's.
+TEST_F(ManifestTest, LinksLeavingTheCaptureAreRefused) {
+    const auto outside = dir_.parent_path() / (dir_.filename().string() + "-outside.exr");
+    ASSERT_TRUE(WriteExr(outside, Image(8, 6, 3)).ok());
+    std::filesystem::remove(dir_ / "images/cam00_L001.exr");
+    std::filesystem::create_symlink(outside, dir_ / "images/cam00_L001.exr");
+    std::filesystem::remove(dir_ / "images/cam01_L001.exr");
+    std::filesystem::create_symlink("cam01_L000.exr", dir_ / "images/cam01_L001.exr");  // inside: fine
+    ManifestReport report = Validate(doc_);
+    ExpectIssue(report, "/frames/1/image", "resolves outside the capture directory");
+    EXPECT_EQ(report.issues.size(), 1u);
+}
+
 TEST_F(ManifestTest, MissingManifest) {
     auto capture = LoadCapture(dir_ / "nowhere");
     EXPECT_EQ(capture.status().code(), absl::StatusCode::kNotFound);

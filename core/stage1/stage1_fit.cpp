@@ -106,15 +106,6 @@ StatusOr<HeldOutScore> RenderHeldOut(const capture::Capture& capture, const Capt
     return RenderFrames(capture, cs, params, point_uvw, held, spp, bounces, rr_depth, seed);
 }
 
-const char* VariantName(Variant variant) {
-    switch (variant) {
-        case Variant::kOrig: return "orig";
-        case Variant::kNoCorr: return "nocorr";
-        case Variant::kFull: return "full";
-    }
-    return "?";
-}
-
 StatusOr<Variant> ParseVariant(const std::string& name) {
     for (Variant v : kVariants)
         if (name == VariantName(v)) return v;

@@ -26,8 +26,16 @@ namespace groomlight::stage1 {
 
 enum class Variant { kOrig, kNoCorr, kFull };
 inline constexpr Variant kVariants[] = {Variant::kOrig, Variant::kNoCorr, Variant::kFull};
-/// "orig", "nocorr" or "full": the name FIT.json, the CLI and the bundle use.
-const char* VariantName(Variant variant);
+/// "orig", "nocorr" or "full": the name FIT.json, the CLI and the bundle use. Inline, so that
+/// reading FIT.json needs no fit code (the fit_config fuzz target links only base).
+constexpr const char* VariantName(Variant variant) {
+    switch (variant) {
+        case Variant::kOrig: return "orig";
+        case Variant::kNoCorr: return "nocorr";
+        case Variant::kFull: return "full";
+    }
+    return "?";
+}
 StatusOr<Variant> ParseVariant(const std::string& name);
 
 struct Stage1Options {
