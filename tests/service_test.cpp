@@ -57,6 +57,14 @@ std::string ReadText(const fs::path& p) {
     return ss.str();
 }
 
+// Writes `size` bytes of a fixed pseudo-random pattern (`shift` picks which) to `file`; returns them.
+std::string WritePatternFile(const fs::path& file, size_t size, int shift) {
+    std::string bytes(size, '\0');
+    for (size_t i = 0; i < bytes.size(); ++i) bytes[i] = char((i * 2654435761u) >> shift);
+    std::ofstream(file, std::ios::binary) << bytes;
+    return bytes;
+}
+
 // One groomlightd process on a state directory.
 class Daemon {
 public:
@@ -283,10 +291,8 @@ TEST(Service, InterruptedUploadResumesAndBadDigestsAreRejected) {
     Daemon d(FreshState("upload"));
     ASSERT_TRUE(d.Start()) << d.log();
     auto c = d.Client();
-    std::string bytes(3 << 20, '\0');
-    for (size_t i = 0; i < bytes.size(); ++i) bytes[i] = char((i * 2654435761u) >> 13);
     fs::path file = kOut / "upload.bin";
-    { std::ofstream(file, std::ios::binary) << bytes; }
+    const std::string bytes = WritePatternFile(file, 3 << 20, 13);
     ContentDigest dg = DigestOfBytes(bytes);
     std::string resource = "uploads/abc-1/blobs/" + dg.hash + "/" + std::to_string(dg.size);
     {  // 1.5 MiB, then the stream ends without finish_write (as a dropped connection would).
@@ -633,11 +639,8 @@ TEST(Service, AFullDiskIsAnErrorNeverLostData) {
     auto c = d->Client();
     auto cap = c.UploadCapture(TinyCapture());
     ASSERT_TRUE(cap.ok()) << cap.status();
-    std::string bytes(6 << 20, '\0');
-    for (size_t i = 0; i < bytes.size(); ++i) bytes[i] = char((i * 2654435761u) >> 9);
     fs::path file = kOut / "full.bin";
-    { std::ofstream(file, std::ios::binary) << bytes; }
-    ContentDigest dg = DigestOfBytes(bytes);
+    ContentDigest dg = DigestOfBytes(WritePatternFile(file, 6 << 20, 9));
     fs::path filler = state_disk.Fill();
     Status full = c.UploadBlob(file, dg, nullptr);
     EXPECT_EQ(full.code(), absl::StatusCode::kResourceExhausted) << full;
@@ -746,11 +749,8 @@ TEST(Service, SixteenClientsThenKill9DuringUploadsAndFits) {
     auto mid = WaitFor(
         c, jobs[0], [](const v1::Job& j) { return j.latest_checkpoint().iteration() >= 10; }, 120);
     ASSERT_TRUE(mid.ok()) << mid.status();
-    std::string bytes(8 << 20, '\0');
-    for (size_t i = 0; i < bytes.size(); ++i) bytes[i] = char((i * 2654435761u) >> 7);
     fs::path big = kOut / "load.bin";
-    { std::ofstream(big, std::ios::binary) << bytes; }
-    ContentDigest dg = DigestOfBytes(bytes);
+    ContentDigest dg = DigestOfBytes(WritePatternFile(big, 8 << 20, 7));
     std::vector<std::thread> uploads;
     for (int u = 0; u < 4; ++u) uploads.emplace_back([&] { (void)d->Client().UploadBlob(big, dg, nullptr); });
     std::this_thread::sleep_for(std::chrono::milliseconds(30));
@@ -840,11 +840,8 @@ TEST(Service, BlobsAreScopedToThePrincipalsThatUploadedThem) {
 TEST(Service, ConcurrentUploadsOfOneFileAllSucceed) {
     Daemon d(FreshState("upload-concurrent"));
     ASSERT_TRUE(d.Start()) << d.log();
-    std::string bytes(6 << 20, '\0');
-    for (size_t i = 0; i < bytes.size(); ++i) bytes[i] = char((i * 2654435761u) >> 11);
     fs::path file = kOut / "concurrent.bin";
-    { std::ofstream(file, std::ios::binary) << bytes; }
-    ContentDigest dg = DigestOfBytes(bytes);
+    ContentDigest dg = DigestOfBytes(WritePatternFile(file, 6 << 20, 11));
     std::vector<Status> results(8);
     std::vector<std::thread> threads;
     for (size_t t = 0; t < results.size(); ++t)

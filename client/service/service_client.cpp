@@ -12,6 +12,7 @@
 #include <sstream>
 #include <thread>
 
+#include "core/base/binary_reader.h"
 #include "core/base/strings.h"
 
 namespace groomlight::client {
@@ -28,7 +29,6 @@ Status FromGrpc(const grpc::Status& s) {
 StatusOr<std::vector<std::pair<std::string, fs::path>>> CaptureFiles(const fs::path& dir) {
     std::vector<std::pair<std::string, fs::path>> out;
     std::error_code ec;
-    const fs::path root = fs::weakly_canonical(dir, ec);
     for (auto it = fs::recursive_directory_iterator(dir, ec); it != fs::recursive_directory_iterator();
          it.increment(ec)) {
         if (ec) break;
@@ -39,8 +39,7 @@ StatusOr<std::vector<std::pair<std::string, fs::path>>> CaptureFiles(const fs::p
             continue;
         }
         if (hidden || !it->is_regular_file()) continue;
-        fs::path target = fs::weakly_canonical(it->path(), ec);
-        if (ec || std::mismatch(root.begin(), root.end(), target.begin(), target.end()).first != root.end())
+        if (!PathIsInside(dir, it->path()))
             return absl::InvalidArgumentError(
                 StrCat("capture '", dir.string(), "': '", rel, "' is a link to outside the capture folder"));
         out.emplace_back(rel, it->path());

@@ -4,6 +4,7 @@
 #include <sys/stat.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <cerrno>
 #include <cstring>
 
@@ -47,6 +48,15 @@ StatusOr<std::vector<uint8_t>> ReadFileBytes(const std::filesystem::path& path, 
     }
     ::close(fd);
     return bytes;
+}
+
+bool PathIsInside(const std::filesystem::path& root, const std::filesystem::path& path) {
+    std::error_code ec;
+    const std::filesystem::path r = std::filesystem::weakly_canonical(root, ec);
+    if (ec) return false;
+    const std::filesystem::path p = std::filesystem::weakly_canonical(path, ec);
+    if (ec) return false;
+    return std::mismatch(r.begin(), r.end(), p.begin(), p.end()).first == r.end();
 }
 
 Status WriteFileBytesAtomically(const std::filesystem::path& path, const void* data, size_t size) {

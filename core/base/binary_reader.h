@@ -24,6 +24,10 @@ inline constexpr uint64_t kMaxReadFileBytes = uint64_t{4} << 30;
 /// `max_bytes`, so a hostile path bounds its own cost.
 StatusOr<std::vector<uint8_t>> ReadFileBytes(const std::filesystem::path& path, uint64_t max_bytes = kMaxReadFileBytes);
 
+/// Whether `path`, links resolved, lies inside the folder `root` (links resolved too): a link
+/// inside a capture may point anywhere, and what it reaches is what would be read.
+bool PathIsInside(const std::filesystem::path& root, const std::filesystem::path& path);
+
 /// Writes bytes to `path` through a temporary file, fsync, a rename and an fsync of the
 /// directory, so a failed write or a crash never leaves a half-written file under the final name.
 Status WriteFileBytesAtomically(const std::filesystem::path& path, const void* data, size_t size);

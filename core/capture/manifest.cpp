@@ -197,9 +197,7 @@ void CheckFile(const Capture& capture, const std::string& relative, const std::s
         return;
     }
     // A symbolic link may point anywhere: what it resolves to must still be inside the capture.
-    auto root = std::filesystem::weakly_canonical(capture.directory, ec);
-    auto target = std::filesystem::weakly_canonical(capture.Resolve(relative), ec);
-    if (ec || std::mismatch(root.begin(), root.end(), target.begin(), target.end()).first != root.end())
+    if (!PathIsInside(capture.directory, capture.Resolve(relative)))
         report.Add(pointer, StrCat("'", relative, "' resolves outside the capture directory (a symbolic link?)"));
 }
 
@@ -631,11 +629,12 @@ void CheckCaptureFiles(const Capture& capture, ManifestReport& report) {
 StatusOr<Image> ReadFrameImage(const Capture& capture, size_t frame) {
     const Frame& f = capture.frames.at(frame);
     const std::string ptr = Child(Child("/frames", frame), "image");
-    GROOMLIGHT_ASSIGN_OR_RETURN(ImageInfo info, Annotate(ReadImageInfo(capture.Resolve(f.image)), ptr + ": "));
-    std::string problem = ShapeProblem(capture.cameras[f.camera], "image", info.width, info.height, info.channels);
+    // One read: the header's pixel budget is checked before decoding, the shape right after.
+    GROOMLIGHT_ASSIGN_OR_RETURN(Image image, Annotate(ReadImage(capture.Resolve(f.image)), ptr + ": "));
+    std::string problem = ShapeProblem(capture.cameras[f.camera], "image", image.width, image.height, image.channels);
     if (!problem.empty())
         return absl::InvalidArgumentError(StrCat(ptr, ": '", capture.Resolve(f.image).string(), "': ", problem));
-    return Annotate(ReadImage(capture.Resolve(f.image)), ptr + ": ");
+    return image;
 }
 
 StatusOr<Image> ReadFrameMask(const Capture& capture, size_t frame) {

@@ -31,10 +31,7 @@ public:
 private:
     bool Allowed(const char* file) const {
         std::error_code ec;
-        std::filesystem::path p = std::filesystem::weakly_canonical(file, ec);
-        if (ec || !std::filesystem::is_regular_file(p, ec)) return false;
-        auto [root_end, p_it] = std::mismatch(root_.begin(), root_.end(), p.begin(), p.end());
-        return root_end == root_.end();
+        return std::filesystem::is_regular_file(file, ec) && PathIsInside(root_, file);
     }
 
     std::filesystem::path root_;

@@ -137,11 +137,13 @@ std::vector<std::pair<std::string, stage1::Variant>> VariantChoices() {
     return out;
 }
 
+constexpr double kSeedMax = 1.8e19;  // any uint64 seed
+
 // Every key with its range: wide enough for any sensible fit, narrow enough that no value makes
 // a worker allocate or loop without bound (the admission estimate bounds their products).
 const std::vector<Field<S1>>& Stage1Fields() {
     using P = stage1::Stage1Params;
-    constexpr double kSeedMax = 1.8e19, kLrMax = 10, kWeightMax = 1e6;
+    constexpr double kLrMax = 10, kWeightMax = 1e6;
     static const std::vector<Field<S1>> fields = {
         Choice<S1, stage1::Variant>("variant", &S1::variant, VariantChoices()),
         GROOMLIGHT_FIELD(S1, iterations, 1, 100000),
@@ -192,7 +194,7 @@ const std::vector<Field<S1>>& Stage1Fields() {
 }
 
 const std::vector<Field<S2>>& Stage2Fields() {
-    constexpr double kSeedMax = 1.8e19, kMaxAnchors = 64;
+    constexpr double kMaxAnchors = 64;
     static const std::vector<Field<S2>> fields = {
         GROOMLIGHT_FLAG(S2, select),
         GROOMLIGHT_FIELD(S2, view_degrees, 0, 3),
