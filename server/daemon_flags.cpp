@@ -33,6 +33,15 @@ void AddDaemonFlags(CLI::App& app, DaemonFlags& f) {
                    "past it fails its attempt, never the daemon")
         ->capture_default_str()
         ->check(CLI::Range(int64_t{0}, int64_t{1} << 40));
+    app.add_option("--max-job-memory-mib", f.limits.max_job_memory_mib,
+                   "Refuse a job (RESOURCE_EXHAUSTED, with the estimate) whose estimated peak memory passes this "
+                   "(0 = the --fit-memory-mib limit)")
+        ->capture_default_str()
+        ->check(CLI::Range(int64_t{0}, int64_t{1} << 40));
+    app.add_option("--max-job-core-hours", f.limits.max_job_core_hours,
+                   "Refuse a job whose estimated time on one core passes this many hours (0 = no limit)")
+        ->capture_default_str()
+        ->check(CLI::Range(0.0, 1e6));
     app.add_option("--max-queued-jobs", f.limits.max_queued_jobs_per_principal, "Queued jobs per principal")
         ->capture_default_str()
         ->check(CLI::Range(1, 1000000));

@@ -24,6 +24,10 @@ struct Limits {
     int max_queued_jobs_per_principal = 100;
     int max_page_size = 100;
     double heartbeat_s = 15;
+    /// Admission: a job whose estimated peak memory (fit_estimate.h) passes this is refused.
+    int64_t max_job_memory_mib = 0;  ///< 0 = the fit-process memory limit
+    double max_job_core_hours = 240;  ///< estimated core time of one job; 0 = no limit
+    int threads_per_job = 0;  ///< the runner's, to turn core time into wall time in messages
 };
 
 }  // namespace groomlight::server

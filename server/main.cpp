@@ -248,6 +248,8 @@ int main(int argc, char** argv) {
     auto log = GetLogger("server");
     if (f.runner.fit_memory_mib == 0)
         f.runner.fit_memory_mib = int64_t(::sysconf(_SC_PHYS_PAGES)) * ::sysconf(_SC_PAGE_SIZE) >> 20;
+    if (f.limits.max_job_memory_mib == 0) f.limits.max_job_memory_mib = f.runner.fit_memory_mib;
+    f.limits.threads_per_job = f.runner.threads_per_job;
 
     fs::path root = fs::absolute(f.state_dir);
     std::error_code ec;

@@ -7,6 +7,7 @@
 #include "core/base/log.h"
 #include "core/base/strings.h"
 #include "core/pipeline/fit_config.h"
+#include "core/pipeline/fit_estimate.h"
 
 namespace groomlight::server {
 
@@ -283,6 +284,31 @@ private:
     ServiceContext& ctx_;
 };
 
+// The job's estimated cost (fit_estimate.h) against the daemon's limits: RESOURCE_EXHAUSTED
+// with the estimate and the limit, so that a job which cannot fit never holds a worker.
+Status CheckJobCost(ServiceContext& ctx, const v1::Capture& capture_row, const pipeline::FitConfig& config,
+                    int stage) {
+    if (!ctx.captures) return Status();
+    ContentDigest digest{capture_row.manifest_digest().hash(), capture_row.manifest_digest().size_bytes()};
+    GROOMLIGHT_ASSIGN_OR_RETURN(std::filesystem::path dir, ctx.captures->Materialise(capture_row.manifest(), digest));
+    GROOMLIGHT_ASSIGN_OR_RETURN(capture::Capture capture, capture::LoadCapture(dir));
+    GROOMLIGHT_ASSIGN_OR_RETURN(pipeline::SceneExtent extent, pipeline::MeasureSceneExtent(capture));
+    const pipeline::FitEstimate e = pipeline::EstimateJob(capture, extent, config, stage);
+    const Limits& l = ctx.limits;
+    const double limit_bytes = double(l.max_job_memory_mib) * (1 << 20);
+    if (l.max_job_memory_mib > 0 && e.peak_bytes() > limit_bytes)
+        return absl::ResourceExhaustedError(
+            StrCat("spec.config_json: stage ", stage, " is estimated to need ", e.Describe(), "; the daemon's limit is ",
+                   pipeline::FormatBytes(limit_bytes), " (--max-job-memory-mib). Lower cache_spp, the volume sizes "
+                   "or the stage-2 degrees, or use fewer frames"));
+    if (l.max_job_core_hours > 0 && e.core_seconds > l.max_job_core_hours * 3600)
+        return absl::ResourceExhaustedError(
+            StrCat("spec.config_json: stage ", stage, " is estimated to need ", e.Describe(), "; the daemon's limit is ",
+                   l.max_job_core_hours, " core-hours (--max-job-core-hours). Lower iterations, cache_spp or the "
+                   "render spp"));
+    return Status();
+}
+
 // The one admission check of a job: its spec, its configuration (parsed as the worker will),
 // its capture and dependency, and the principal's queue limit. Returns the state it starts in.
 StatusOr<v1::State> AdmitJob(ServiceContext& ctx, const std::string& principal, const v1::JobSpec& spec) {
@@ -291,12 +317,14 @@ StatusOr<v1::State> AdmitJob(ServiceContext& ctx, const std::string& principal, 
     if (spec.max_attempts() < 0 || spec.max_attempts() > 100)
         return absl::InvalidArgumentError("spec.max_attempts: 0 (default) to 100");
     if (spec.config_json().size() > 65536) return absl::ResourceExhaustedError("spec.config_json: at most 64 KiB");
-    if (!ctx.store->GetCapture(principal, spec.capture()).ok())
+    auto capture_row = ctx.store->GetCapture(principal, spec.capture());
+    if (!capture_row.ok())
         return absl::InvalidArgumentError(
             StrCat("spec.capture: '", spec.capture(), "' not found (create it with CreateCapture)"));
     pipeline::FitConfig config;
     if (!spec.config_json().empty())
         GROOMLIGHT_RETURN_IF_ERROR(pipeline::ApplyFitConfigText(spec.config_json(), "spec.config_json", config));
+    GROOMLIGHT_RETURN_IF_ERROR(CheckJobCost(ctx, *capture_row, config, spec.stage() == v1::STAGE_1 ? 1 : 2));
     v1::State initial = v1::QUEUED;
     if (spec.stage() == v1::STAGE_2) {
         if (spec.depends_on_size() != 1)

@@ -467,11 +467,22 @@ TEST(Service, CancelInEveryState) {
 }
 
 TEST(Service, LimitsAnswerResourceExhausted) {
-    Daemon d(FreshState("limits"), {"--max-queued-jobs", "1", "--max-blob-mib", "1"});
+    Daemon d(FreshState("limits"), {"--max-queued-jobs", "1", "--max-blob-mib", "1", "--max-job-memory-mib", "1024",
+                                    "--max-job-core-hours", "1"});
     ASSERT_TRUE(d.Start()) << d.log();
     auto c = d.Client();
     auto cap = c.UploadCapture(TinyCapture());
     ASSERT_TRUE(cap.ok()) << cap.status();
+    // A job estimated past the daemon's memory or core-time limit is refused, with the estimate.
+    auto hungry = c.CreateJob(Spec(cap->name(), v1::STAGE_1, R"({"cache_spp": 256})"), "");
+    ASSERT_FALSE(hungry.ok());
+    EXPECT_EQ(hungry.status().code(), absl::StatusCode::kResourceExhausted) << hungry.status();
+    for (const char* part : {"spec.config_json", "path caches", "GiB", "--max-job-memory-mib"})
+        EXPECT_NE(std::string(hungry.status().message()).find(part), std::string::npos) << hungry.status();
+    auto slow = c.CreateJob(Spec(cap->name(), v1::STAGE_1, R"({"iterations": 100000})"), "", true);
+    ASSERT_FALSE(slow.ok());
+    EXPECT_EQ(slow.status().code(), absl::StatusCode::kResourceExhausted) << slow.status();
+    EXPECT_NE(std::string(slow.status().message()).find("--max-job-core-hours"), std::string::npos) << slow.status();
     auto a = c.CreateJob(Spec(cap->name(), v1::STAGE_1, kLongConfig), "");
     ASSERT_TRUE(a.ok());
     ASSERT_TRUE(WaitFor(c, a->name(), [](const v1::Job& j) { return j.state() == v1::RUNNING; }).ok());

@@ -8,6 +8,7 @@
 #include "client/commands/progress.h"
 #include "core/base/strings.h"
 #include "core/capture/manifest.h"
+#include "core/pipeline/fit_estimate.h"
 #include "core/pipeline/fit_job.h"
 
 namespace groomlight::cli {
@@ -16,19 +17,37 @@ namespace {
 struct FitArgs {
     std::string capture, out, config, variant, checkpoint, stage = "both";
     std::optional<int> iterations;
-    bool resume = false, quiet = false;
+    bool resume = false, quiet = false, estimate_only = false;
 };
 
 std::string Db(double v) { return StrCat(std::round(v * 100) / 100, " dB"); }
 
+// --variant and --iterations over the configuration.
+Status ApplyOverrides(const FitArgs& a, stage1::Stage1Options& o) {
+    if (!a.variant.empty()) {
+        GROOMLIGHT_ASSIGN_OR_RETURN(o.variant, stage1::ParseVariant(a.variant));
+    }
+    if (a.iterations) {
+        if (*a.iterations < 1 || *a.iterations > 1000000)
+            return absl::InvalidArgumentError(StrCat("--iterations ", *a.iterations, ": 1 to 1000000"));
+        o.iterations = *a.iterations;
+    }
+    return Status();
+}
+
+// What each stage to run will cost at most (fit_estimate.h), as the daemon checks it at admission.
+Status PrintEstimate(const FitArgs& a, const capture::Capture& cap, const pipeline::FitConfig& config) {
+    GROOMLIGHT_ASSIGN_OR_RETURN(pipeline::SceneExtent extent, pipeline::MeasureSceneExtent(cap));
+    for (int stage : {1, 2}) {
+        if ((stage == 1 && a.stage == "2") || (stage == 2 && a.stage == "1")) continue;
+        pipeline::FitEstimate e = pipeline::EstimateJob(cap, extent, config, stage);
+        std::cout << "stage " << stage << " estimate: " << e.Describe() << "\n";
+    }
+    return Status();
+}
+
 int RunStage1(const FitArgs& a, const capture::Capture& cap, pipeline::FitConfig& config) {
     stage1::Stage1Options& o = config.stage1;
-    if (!a.variant.empty()) {
-        auto variant = stage1::ParseVariant(a.variant);
-        if (!variant.ok()) return ReportError(variant.status());
-        o.variant = *variant;
-    }
-    if (a.iterations) o.iterations = *a.iterations;
     o.checkpoint =
         a.checkpoint.empty() ? std::filesystem::path(a.out) / "stage1.ckpt" : std::filesystem::path(a.checkpoint);
     if (o.checkpoint_every == 0) o.checkpoint_every = 25;
@@ -114,6 +133,13 @@ int RunFit(const FitArgs& a) {
         Status s = pipeline::ApplyFitConfigFile(a.config, config);
         if (!s.ok()) return ReportError(Status(s.code(), StrCat("--config ", s.message())));
     }
+    if (Status s = ApplyOverrides(a, config.stage1); !s.ok()) return ReportError(s);
+    if (a.out.empty() && !a.estimate_only)
+        return ReportError(absl::InvalidArgumentError("-o/--out: the bundle directory is required"));
+    if (a.estimate_only || !a.quiet) {
+        if (Status s = PrintEstimate(a, *cap, config); !s.ok()) return ReportError(s);
+        if (a.estimate_only) return 0;
+    }
     std::error_code ec;
     std::filesystem::create_directories(a.out, ec);
     if (ec) return ReportError(absl::PermissionDeniedError(StrCat("-o '", a.out, "': ", ec.message())));
@@ -136,7 +162,7 @@ void AddFitCommands(CLI::App& app, Runner& run) {
         "and a held-back camera, dropped when it gains nothing there); "
         "writes the asset bundle.");
     cmd->add_option("--local", args->capture, "Capture directory to fit on this machine")->required();
-    cmd->add_option("-o,--out", args->out, "Asset bundle directory to write")->required();
+    cmd->add_option("-o,--out", args->out, "Asset bundle directory to write (required unless --estimate)");
     cmd->add_option("--stage", args->stage,
                     "1 (physically based fit), 2 (light-aware residual on the stage-1 bundle in -o) or both")
         ->capture_default_str();
@@ -150,7 +176,10 @@ void AddFitCommands(CLI::App& app, Runner& run) {
     cmd->add_option("--iterations", args->iterations, "Iterations (overrides --config)");
     cmd->add_option("--checkpoint", args->checkpoint, "Checkpoint file (default OUT/stage1.ckpt, every 25 iterations)");
     cmd->add_flag("--resume", args->resume, "Continue from the checkpoint when it exists");
-    cmd->add_flag("--quiet", args->quiet, "No progress bar");
+    cmd->add_flag("--quiet", args->quiet, "No progress bar and no estimate");
+    cmd->add_flag("--estimate", args->estimate_only,
+                  "Only print what each stage will cost at most (memory, core time), as the server checks at "
+                  "admission, and exit");
     cmd->callback([args, &run] { run = [args] { return RunFit(*args); }; });
 }
 
