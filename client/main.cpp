@@ -3,6 +3,7 @@
 
 #include "client/commands/commands.h"
 #include "core/base/log.h"
+#include "core/base/strings.h"
 
 namespace groomlight::cli {
 
@@ -54,7 +55,11 @@ int main(int argc, char** argv) {
     try {
         return run();
     } catch (const std::bad_alloc&) {
-        std::cerr << "groomlight: error: out of memory\n";
+        // The command line names the inputs: one of them declares more data than memory holds.
+        std::string command;
+        for (int i = 1; i < argc; ++i) command += StrCat(i > 1 ? " " : "", argv[i]);
+        std::cerr << "groomlight: error: out of memory running '" << command
+                  << "': an input declares more data than this machine can hold\n";
         return 1;
     } catch (const std::exception& e) {
         std::cerr << "groomlight: internal error: " << e.what() << "\n";

@@ -45,12 +45,21 @@ void AddDaemonFlags(CLI::App& app, DaemonFlags& f) {
     app.add_option("--max-queued-jobs", f.limits.max_queued_jobs_per_principal, "Queued jobs per principal")
         ->capture_default_str()
         ->check(CLI::Range(1, 1000000));
+    app.add_option("--max-streams", f.limits.max_streams,
+                   "Open watch and log streams at once (each holds one of the 256 server threads); past it they "
+                   "are RESOURCE_EXHAUSTED")
+        ->capture_default_str()
+        ->check(CLI::Range(1, 240));
     app.add_option("--heartbeat-s", f.limits.heartbeat_s, "Seconds between heartbeats on quiet Watch streams")
         ->capture_default_str()
         ->check(CLI::Range(0.1, 3600.0));
     app.add_option("--drain-timeout-s", f.drain_timeout_s, "On SIGTERM, how long running fits get to stop before exit")
         ->capture_default_str()
         ->check(CLI::Range(0.0, 86400.0));
+    app.add_option("--partial-upload-max-age-s", f.partial_upload_max_age_s,
+                   "An unfinished upload untouched this long is removed (at start and while serving)")
+        ->capture_default_str()
+        ->check(CLI::Range(1.0, 1e8));
     app.add_option("--min-free-mib", f.min_free_mib,
                    "Free space the state disk needs at start; with less the daemon serves read-only (reads, "
                    "watches, downloads) and says so")

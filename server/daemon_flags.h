@@ -19,6 +19,7 @@ struct DaemonFlags {
     Limits limits;
     int64_t max_blob_mib = 4096;
     double drain_timeout_s = 30;
+    double partial_upload_max_age_s = 86400;  ///< untouched partial uploads are removed after this
     int64_t min_free_mib = 64;  ///< below this free on the state disk the daemon serves read-only
     std::string log_level = "info";
 };

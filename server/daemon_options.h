@@ -24,6 +24,9 @@ struct Limits {
     int max_queued_jobs_per_principal = 100;
     int max_page_size = 100;
     double heartbeat_s = 15;
+    /// Open WatchJob and StreamJobLog streams: each holds a server thread, and the pool of 256
+    /// must keep room for everything else; past this they are RESOURCE_EXHAUSTED.
+    int max_streams = 192;
     /// Admission: a job whose estimated peak memory (fit_estimate.h) passes this is refused.
     int64_t max_job_memory_mib = 0;  ///< 0 = the fit-process memory limit
     double max_job_core_hours = 240;  ///< estimated core time of one job; 0 = no limit

@@ -13,10 +13,14 @@
 #include <grpcpp/health_check_service_interface.h>
 #include <grpcpp/security/server_credentials.h>
 
+#include <algorithm>
 #include <atomic>
 #include <chrono>
+#include <condition_variable>
 #include <fstream>
 #include <iostream>
+#include <mutex>
+#include <optional>
 #include <sstream>
 #include <thread>
 
@@ -144,6 +148,41 @@ int Drain(sigset_t& sigs, std::atomic<bool>& draining, grpc::Server& server, Job
 
 }  // namespace
 
+// Removes partial uploads left untouched for `max_age` while the daemon serves (Init removes
+// those of before the start), checking a few times per max_age and at least hourly.
+class UploadJanitor {
+public:
+    UploadJanitor(BlobStore& blobs, std::chrono::seconds max_age)
+        : blobs_(blobs), max_age_(max_age), thread_([this] { Run(); }) {}
+    ~UploadJanitor() {
+        {
+            std::lock_guard lock(mu_);
+            stop_ = true;
+        }
+        cv_.notify_all();
+        thread_.join();
+    }
+
+private:
+    void Run() {
+        const auto period = std::clamp<std::chrono::seconds>(max_age_ / 4, std::chrono::seconds(1), std::chrono::hours(1));
+        std::unique_lock lock(mu_);
+        while (!cv_.wait_for(lock, period, [this] { return stop_; })) {
+            lock.unlock();
+            if (int n = blobs_.ExpirePartials(max_age_); n > 0)
+                GetLogger("server")->info("removed {} partial uploads untouched for {} s", n, max_age_.count());
+            lock.lock();
+        }
+    }
+
+    BlobStore& blobs_;
+    const std::chrono::seconds max_age_;
+    std::mutex mu_;
+    std::condition_variable cv_;
+    bool stop_ = false;
+    std::thread thread_;  // last: it starts once the rest is built
+};
+
 // Why the daemon must serve read-only ("" when it need not): too little free space on the state
 // disk to record anything, and it would fail every change half-way.
 std::string ReadOnlyReason(const fs::path& root, int64_t min_free_mib) {
@@ -167,7 +206,8 @@ int Serve(DaemonFlags& f, const fs::path& root, const Auth& auth) {
         return 1;
     }
     BlobStore blobs(root, f.max_blob_mib << 20);
-    if (Status s = blobs.Init(); !s.ok()) {
+    const auto partial_max_age = std::chrono::seconds(int64_t(f.partial_upload_max_age_s));
+    if (Status s = blobs.Init(partial_max_age); !s.ok()) {
         std::cerr << "groomlightd: error: " << s.message() << "\n";
         return 1;
     }
@@ -215,6 +255,8 @@ int Serve(DaemonFlags& f, const fs::path& root, const Auth& auth) {
     for (const char* name : {"", "groomlight.v1.Blobs", "groomlight.v1.Captures", "groomlight.v1.Jobs"})
         server->GetHealthCheckService()->SetServingStatus(name, true);
     if (read_only.empty()) runner.Start();
+    std::optional<UploadJanitor> janitor;
+    if (read_only.empty()) janitor.emplace(blobs, partial_max_age);
     if (!f.port_file.empty()) {
         std::string tmp = f.port_file + ".tmp";
         { std::ofstream(tmp) << port << "\n"; }

@@ -350,6 +350,24 @@ StatusOr<v1::State> AdmitJob(ServiceContext& ctx, const std::string& principal, 
     return initial;
 }
 
+// Holds one of the daemon's stream slots for as long as a long-lived stream lasts.
+class StreamSlot {
+public:
+    explicit StreamSlot(ServiceContext& ctx) : ctx_(ctx), count_(++ctx.open_streams) {}
+    ~StreamSlot() { --ctx_.open_streams; }
+    StreamSlot(const StreamSlot&) = delete;
+    StreamSlot& operator=(const StreamSlot&) = delete;
+    Status Check() const {
+        if (count_ <= ctx_.limits.max_streams) return Status();
+        return absl::ResourceExhaustedError(StrCat(count_ - 1, " watch and log streams are open; the limit is ",
+                                                   ctx_.limits.max_streams, " (--max-streams): retry later"));
+    }
+
+private:
+    ServiceContext& ctx_;
+    int count_;
+};
+
 class JobsService final : public v1::Jobs::Service {
 public:
     explicit JobsService(ServiceContext& ctx) : ctx_(ctx) {}
@@ -443,6 +461,8 @@ public:
     grpc::Status WatchJob(grpc::ServerContext* sc, const v1::WatchJobRequest* req,
                           grpc::ServerWriter<v1::JobEvent>* writer) override {
         GL_AUTH(principal);
+        StreamSlot slot(ctx_);
+        GL_TRY(slot.Check());
         auto job = OwnedJob(*ctx_.store, principal, req->name(), "name");
         if (!job.ok()) return ToGrpc(job.status());
         const int64_t id = *ParseJobName(req->name(), "name");
@@ -488,6 +508,8 @@ public:
     grpc::Status StreamJobLog(grpc::ServerContext* sc, const v1::StreamJobLogRequest* req,
                               grpc::ServerWriter<v1::LogChunk>* writer) override {
         GL_AUTH(principal);
+        StreamSlot slot(ctx_);
+        GL_TRY(slot.Check());
         auto job = OwnedJob(*ctx_.store, principal, req->name(), "name");
         if (!job.ok()) return ToGrpc(job.status());
         const int64_t id = *ParseJobName(req->name(), "name");

@@ -36,6 +36,7 @@ struct ServiceContext {
     JobRunner* runner = nullptr;
     Auth auth;
     Limits limits;
+    std::atomic<int> open_streams{0};  ///< WatchJob and StreamJobLog in progress
     std::atomic<bool>* draining = nullptr;  ///< set on SIGTERM: new jobs are UNAVAILABLE, streams end
     /// Why the daemon serves read-only ("" when it does not): every change is UNAVAILABLE.
     std::string read_only;

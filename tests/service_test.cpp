@@ -287,6 +287,41 @@ TEST(Service, UploadFitWatchDownloadMatchesALocalFit) {
     EXPECT_EQ(skipped, cap->total_bytes());
 }
 
+// An upload abandoned half-way is removed while the daemon serves, not only at its next start.
+TEST(Service, AnAbandonedUploadExpiresWhileServing) {
+    Daemon d(FreshState("expire"), {"--partial-upload-max-age-s", "2"});
+    ASSERT_TRUE(d.Start()) << d.log();
+    auto c = d.Client();
+    const std::string bytes = WritePatternFile(kOut / "abandoned.bin", 1 << 20, 9);
+    ContentDigest dg = DigestOfBytes(bytes);
+    const std::string resource = "uploads/gone-1/blobs/" + dg.hash + "/" + std::to_string(dg.size);
+    {
+        auto ctx = c.Context();
+        v1::WriteResponse resp;
+        auto w = c.blobs().Write(ctx.get(), &resp);
+        v1::WriteRequest r;
+        r.set_resource_name(resource);
+        r.set_data(bytes.substr(0, 1 << 19));
+        ASSERT_TRUE(w->Write(r));
+        w->WritesDone();
+        ASSERT_TRUE(w->Finish().ok());
+    }
+    auto committed = [&] {
+        v1::QueryWriteStatusRequest q;
+        q.set_resource_name(resource);
+        v1::QueryWriteStatusResponse qs;
+        auto qc = c.Context();
+        return c.blobs().QueryWriteStatus(qc.get(), q, &qs).ok() ? qs.committed_size() : -1;
+    };
+    EXPECT_EQ(committed(), 1 << 19);
+    int64_t now = committed();
+    for (int i = 0; i < 100 && now != 0; ++i) {
+        std::this_thread::sleep_for(std::chrono::milliseconds(100));
+        now = committed();
+    }
+    EXPECT_EQ(now, 0) << "still there after 10 s";
+}
+
 TEST(Service, InterruptedUploadResumesAndBadDigestsAreRejected) {
     Daemon d(FreshState("upload"));
     ASSERT_TRUE(d.Start()) << d.log();
@@ -468,7 +503,7 @@ TEST(Service, CancelInEveryState) {
 
 TEST(Service, LimitsAnswerResourceExhausted) {
     Daemon d(FreshState("limits"), {"--max-queued-jobs", "1", "--max-blob-mib", "1", "--max-job-memory-mib", "1024",
-                                    "--max-job-core-hours", "1"});
+                                    "--max-job-core-hours", "1", "--max-streams", "2"});
     ASSERT_TRUE(d.Start()) << d.log();
     auto c = d.Client();
     auto cap = c.UploadCapture(TinyCapture());
@@ -486,6 +521,39 @@ TEST(Service, LimitsAnswerResourceExhausted) {
     auto a = c.CreateJob(Spec(cap->name(), v1::STAGE_1, kLongConfig), "");
     ASSERT_TRUE(a.ok());
     ASSERT_TRUE(WaitFor(c, a->name(), [](const v1::Job& j) { return j.state() == v1::RUNNING; }).ok());
+    // Streams past --max-streams are RESOURCE_EXHAUSTED, and a closed one frees its slot.
+    auto open_watch = [&](std::unique_ptr<grpc::ClientContext>& ctx, v1::JobEvent& first) {
+        ctx = c.Context();
+        v1::WatchJobRequest req;
+        req.set_name(a->name());
+        auto reader = c.jobs().WatchJob(ctx.get(), req);
+        bool got = reader->Read(&first);
+        return std::make_pair(std::move(reader), got);
+    };
+    std::unique_ptr<grpc::ClientContext> ctx1, ctx2, ctx3;
+    v1::JobEvent first;
+    auto w1 = open_watch(ctx1, first);
+    auto w2 = open_watch(ctx2, first);
+    ASSERT_TRUE(w1.second && w2.second);
+    auto w3 = open_watch(ctx3, first);
+    EXPECT_FALSE(w3.second);
+    grpc::Status refused = w3.first->Finish();
+    EXPECT_EQ(refused.error_code(), grpc::StatusCode::RESOURCE_EXHAUSTED) << refused.error_message();
+    EXPECT_NE(refused.error_message().find("--max-streams"), std::string::npos) << refused.error_message();
+    ctx1->TryCancel();
+    (void)w1.first->Finish();
+    bool freed = false;
+    for (int i = 0; i < 50 && !freed; ++i) {  // the server notices the cancel within its 100 ms slice
+        std::unique_ptr<grpc::ClientContext> ctx4;
+        auto w4 = open_watch(ctx4, first);
+        freed = w4.second;
+        ctx4->TryCancel();
+        (void)w4.first->Finish();
+        if (!freed) std::this_thread::sleep_for(std::chrono::milliseconds(100));
+    }
+    EXPECT_TRUE(freed);
+    ctx2->TryCancel();
+    (void)w2.first->Finish();
     auto b = c.CreateJob(Spec(cap->name(), v1::STAGE_1, kLongConfig), "");
     ASSERT_TRUE(b.ok()) << b.status();  // one queued job is within the limit
     auto over = c.CreateJob(Spec(cap->name(), v1::STAGE_1, kLongConfig), "");
