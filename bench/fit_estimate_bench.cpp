@@ -43,7 +43,8 @@ Measured RunTool(const std::vector<std::string>& args) {
     wait4(pid, &status, 0, &u);
     Measured m;
     m.ok = WIFEXITED(status) && WEXITSTATUS(status) == 0;
-    m.core_seconds = double(u.ru_utime.tv_sec + u.ru_stime.tv_sec) + 1e-6 * double(u.ru_utime.tv_usec + u.ru_stime.tv_usec);
+    m.core_seconds =
+        double(u.ru_utime.tv_sec + u.ru_stime.tv_sec) + 1e-6 * double(u.ru_utime.tv_usec + u.ru_stime.tv_usec);
     m.peak_bytes = double(u.ru_maxrss) * 1024.0;
     return m;
 }
@@ -75,8 +76,8 @@ int main(int argc, char** argv) {
         for (int r = 0; r < repeats; ++r) {
             fs::remove_all(out);
             for (int stage = 1; stage <= 2; ++stage) {
-                Measured m = RunTool({tool, "fit", "--local", dir, "-o", out.string(), "--stage",
-                                      std::to_string(stage), "--quiet"});
+                Measured m = RunTool(
+                    {tool, "fit", "--local", dir, "-o", out.string(), "--stage", std::to_string(stage), "--quiet"});
                 if (!m.ok) return std::fprintf(stderr, "fit of %s stage %d failed\n", dir.c_str(), stage), 1;
                 seconds[stage - 1].push_back(m.core_seconds);
                 bytes[stage - 1].push_back(m.peak_bytes);

@@ -165,7 +165,8 @@ public:
 
 private:
     void Run() {
-        const auto period = std::clamp<std::chrono::seconds>(max_age_ / 4, std::chrono::seconds(1), std::chrono::hours(1));
+        const auto period =
+            std::clamp<std::chrono::seconds>(max_age_ / 4, std::chrono::seconds(1), std::chrono::hours(1));
         std::unique_lock lock(mu_);
         while (!cv_.wait_for(lock, period, [this] { return stop_; })) {
             lock.unlock();

@@ -286,8 +286,7 @@ private:
 
 // The job's estimated cost (fit_estimate.h) against the daemon's limits: RESOURCE_EXHAUSTED
 // with the estimate and the limit, so that a job which cannot fit never holds a worker.
-Status CheckJobCost(ServiceContext& ctx, const v1::Capture& capture_row, const pipeline::FitConfig& config,
-                    int stage) {
+Status CheckJobCost(ServiceContext& ctx, const v1::Capture& capture_row, const pipeline::FitConfig& config, int stage) {
     if (!ctx.captures) return Status();
     ContentDigest digest{capture_row.manifest_digest().hash(), capture_row.manifest_digest().size_bytes()};
     GROOMLIGHT_ASSIGN_OR_RETURN(std::filesystem::path dir, ctx.captures->Materialise(capture_row.manifest(), digest));
@@ -297,14 +296,16 @@ Status CheckJobCost(ServiceContext& ctx, const v1::Capture& capture_row, const p
     const Limits& l = ctx.limits;
     const double limit_bytes = double(l.max_job_memory_mib) * (1 << 20);
     if (l.max_job_memory_mib > 0 && e.peak_bytes() > limit_bytes)
-        return absl::ResourceExhaustedError(
-            StrCat("spec.config_json: stage ", stage, " is estimated to need ", e.Describe(), "; the daemon's limit is ",
-                   pipeline::FormatBytes(limit_bytes), " (--max-job-memory-mib). Lower cache_spp, the volume sizes "
-                   "or the stage-2 degrees, or use fewer frames"));
+        return absl::ResourceExhaustedError(StrCat("spec.config_json: stage ", stage, " is estimated to need ",
+                                                   e.Describe(), "; the daemon's limit is ",
+                                                   pipeline::FormatBytes(limit_bytes),
+                                                   " (--max-job-memory-mib). Lower cache_spp, the volume sizes "
+                                                   "or the stage-2 degrees, or use fewer frames"));
     if (l.max_job_core_hours > 0 && e.core_seconds > l.max_job_core_hours * 3600)
         return absl::ResourceExhaustedError(
-            StrCat("spec.config_json: stage ", stage, " is estimated to need ", e.Describe(), "; the daemon's limit is ",
-                   l.max_job_core_hours, " core-hours (--max-job-core-hours). Lower iterations, cache_spp or the "
+            StrCat("spec.config_json: stage ", stage, " is estimated to need ", e.Describe(),
+                   "; the daemon's limit is ", l.max_job_core_hours,
+                   " core-hours (--max-job-core-hours). Lower iterations, cache_spp or the "
                    "render spp"));
     return Status();
 }

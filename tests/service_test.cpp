@@ -502,8 +502,9 @@ TEST(Service, CancelInEveryState) {
 }
 
 TEST(Service, LimitsAnswerResourceExhausted) {
-    Daemon d(FreshState("limits"), {"--max-queued-jobs", "1", "--max-blob-mib", "1", "--max-job-memory-mib", "1024",
-                                    "--max-job-core-hours", "1", "--max-streams", "2"});
+    Daemon d(FreshState("limits"),
+             {"--max-queued-jobs", "1", "--max-blob-mib", "1", "--max-job-memory-mib", "1024", "--max-job-core-hours",
+              "1", "--max-streams", "2"});
     ASSERT_TRUE(d.Start()) << d.log();
     auto c = d.Client();
     auto cap = c.UploadCapture(TinyCapture());

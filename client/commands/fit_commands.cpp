@@ -24,9 +24,7 @@ std::string Db(double v) { return StrCat(std::round(v * 100) / 100, " dB"); }
 
 // --variant and --iterations over the configuration.
 Status ApplyOverrides(const FitArgs& a, stage1::Stage1Options& o) {
-    if (!a.variant.empty()) {
-        GROOMLIGHT_ASSIGN_OR_RETURN(o.variant, stage1::ParseVariant(a.variant));
-    }
+    if (!a.variant.empty()) { GROOMLIGHT_ASSIGN_OR_RETURN(o.variant, stage1::ParseVariant(a.variant)); }
     if (a.iterations) {
         if (*a.iterations < 1 || *a.iterations > 1000000)
             return absl::InvalidArgumentError(StrCat("--iterations ", *a.iterations, ": 1 to 1000000"));

@@ -103,7 +103,8 @@ StatusOr<SceneExtent> MeasureSceneExtent(const capture::Capture& capture) {
     };
     for (const Vec3f& p : strands.points) grow(p);
     if (capture.head) {
-        GROOMLIGHT_ASSIGN_OR_RETURN(geometry::HeadMesh head, geometry::ReadHeadMesh(capture.Resolve(capture.head->mesh)));
+        GROOMLIGHT_ASSIGN_OR_RETURN(geometry::HeadMesh head,
+                                    geometry::ReadHeadMesh(capture.Resolve(capture.head->mesh)));
         head.Scale(float(capture.head->scale_to_meters));
         e.head_triangles = head.triangles.size();
         for (const Vec3f& p : head.positions) grow(p);
@@ -123,15 +124,14 @@ StatusOr<SceneExtent> MeasureSceneExtent(const capture::Capture& capture) {
     return e;
 }
 
-FitEstimate EstimateStage1(const capture::Capture& capture, const SceneExtent& extent,
-                           const stage1::Stage1Options& o) {
+FitEstimate EstimateStage1(const capture::Capture& capture, const SceneExtent& extent, const stage1::Stage1Options& o) {
     FitEstimate est;
     const std::vector<CameraFrames> cams = FramesPerCamera(capture, o.use_back_lit);
     int depth = o.bounces;
     for (int b : o.bounce_candidates) depth = std::max(depth, o.select_bounces ? b : o.bounces);
     const size_t words = (capture.lights.size() + 63) / 64;
-    const double per_path = double(depth) * double(sizeof(stage1::CacheVertex) + 8 * words) +
-                            double(sizeof(stage1::CachedPath));
+    const double per_path =
+        double(depth) * double(sizeof(stage1::CacheVertex) + 8 * words) + double(sizeof(stage1::CachedPath));
     double caches = 0, largest = 0, vertices = 0, traced = 0, cameras_used = 0;
     for (size_t c = 0; c < cams.size(); ++c) {
         if (cams[c].train.empty()) continue;
@@ -151,9 +151,8 @@ FitEstimate EstimateStage1(const capture::Capture& capture, const SceneExtent& e
                   {"geometry", double(extent.points) * 128 + double(extent.head_triangles) * 96}};
     // Fits: the bounce probe (an eighth of the iterations), the two corrective fits and the final.
     const int refreshes = 1 + (o.refresh_every > 0 ? (o.iterations - 1) / o.refresh_every : o.iterations);
-    const double fit_seconds = refreshes * traced + double(o.iterations) * o.batch *
-                                                         (cameras_used > 0 ? vertices / cameras_used : 0) *
-                                                         kSecondsPerLossVertex;
+    const double fit_seconds = refreshes * traced +
+        double(o.iterations) * o.batch * (cameras_used > 0 ? vertices / cameras_used : 0) * kSecondsPerLossVertex;
     double fits = 1;
     if (o.select_correctives && o.variant == stage1::Variant::kFull) fits += 2;
     if (o.select_bounces && o.bounce_candidates.size() > 1) fits += 1.0 / 8;
@@ -168,8 +167,7 @@ FitEstimate EstimateStage1(const capture::Capture& capture, const SceneExtent& e
     return est;
 }
 
-FitEstimate EstimateStage2(const capture::Capture& capture, const SceneExtent& extent,
-                           const stage2::Stage2Options& o) {
+FitEstimate EstimateStage2(const capture::Capture& capture, const SceneExtent& extent, const stage2::Stage2Options& o) {
     FitEstimate est;
     const std::vector<CameraFrames> cams = FramesPerCamera(capture, false);
     // The largest candidate the selection may try.
@@ -181,8 +179,8 @@ FitEstimate EstimateStage2(const capture::Capture& capture, const SceneExtent& e
         for (int l : o.light_degrees) light = std::max(light, l);
         for (int k : o.anchor_counts) anchors = std::max(anchors, k);
         for (double f : o.strand_fractions) fraction = std::max(fraction, f);
-        candidates = double(o.view_degrees.size() + o.light_degrees.size() + o.anchor_counts.size() +
-                            o.ridges.size() + o.strand_fractions.size());
+        candidates = double(o.view_degrees.size() + o.light_degrees.size() + o.anchor_counts.size() + o.ridges.size() +
+                            o.strand_fractions.size());
     }
     const double nvl = double(splat::ShCount(view)) * splat::ShCount(light);
     const double gaussians = double(extent.strands) * fraction * o.model.segments;
@@ -198,7 +196,8 @@ FitEstimate EstimateStage2(const capture::Capture& capture, const SceneExtent& e
         rows += n * double(extent.covered_pixels[c]) * 3;
         pass += n * extent.splat_footprint[c] * scale * kSecondsPerSplatEntry;
         largest_pixels = std::max(largest_pixels, pixels);
-        est.core_seconds += RenderSeconds(extent.covered_pixels[c], o.target_spp, o.bounces, cams[c].train_lights.size());
+        est.core_seconds +=
+            RenderSeconds(extent.covered_pixels[c], o.target_spp, o.bounces, cams[c].train_lights.size());
         est.core_seconds += RenderSeconds(extent.covered_pixels[c], o.eval_spp, o.bounces, cams[c].test.size());
     }
     const double lights = double(capture.lights.size());
@@ -212,8 +211,8 @@ FitEstimate EstimateStage2(const capture::Capture& capture, const SceneExtent& e
                   {"preconditioner", std::max(preconditioner, cols) * sizeof(double)},
                   {"geometry", double(extent.points) * 128 + double(extent.head_triangles) * 96}};
     pass += double(capture.frames.size()) * cols * kSecondsPerCoefficient;
-    est.core_seconds += candidates * o.max_iterations * 2 * pass +
-                        lights * gaussians * (kSecondsPerVertex + kSecondsPerLightAtVertex);
+    est.core_seconds +=
+        candidates * o.max_iterations * 2 * pass + lights * gaussians * (kSecondsPerVertex + kSecondsPerLightAtVertex);
     return est;
 }
 

@@ -55,8 +55,7 @@ FitEstimate EstimateStage2(const capture::Capture& capture, const SceneExtent& e
 
 /// The job of `stage` (1 or 2) under `config`. A stage-2 job renders at the depth its stage-1 job
 /// chooses, so it is estimated at the deepest candidate.
-FitEstimate EstimateJob(const capture::Capture& capture, const SceneExtent& extent, const FitConfig& config,
-                        int stage);
+FitEstimate EstimateJob(const capture::Capture& capture, const SceneExtent& extent, const FitConfig& config, int stage);
 
 /// "1.5 GiB", "320 MiB", "12 KiB".
 std::string FormatBytes(double bytes);
