@@ -657,7 +657,9 @@ TEST(Service, AFitProcessThatDiesFailsOnlyItsAttempt) {
 
 // A fit past the daemon's memory limit fails its job with a message, and the daemon serves on.
 TEST(Service, AFitPastTheMemoryLimitFailsItsJobNotTheDaemon) {
-    Daemon d(FreshState("fit-memory"), {"--fit-memory-mib", "1500"});
+    // The admission estimate would refuse this job; switched off, the process limit must hold.
+    Daemon d(FreshState("fit-memory"),
+             {"--fit-memory-mib", "1500", "--max-job-memory-mib", "1000000", "--max-job-core-hours", "0"});
     ASSERT_TRUE(d.Start()) << d.log();
     auto c = d.Client();
     auto cap = c.UploadCapture(TinyCapture());
