@@ -4,6 +4,7 @@
 #include "client/commands/commands.h"
 #include "core/base/log.h"
 #include "core/base/strings.h"
+#include "core/base/version.h"
 
 namespace groomlight::cli {
 
@@ -23,6 +24,7 @@ int main(int argc, char** argv) {
         "watch, "
         "download, or run for all of it)."};
     app.require_subcommand(1);
+    app.set_version_flag("--version", StrCat("groomlight ", kVersion, " (git ", kGitDescribe, ")"));
     std::string log_level = "warn";
     app.add_option("--log-level", log_level, "trace, debug, info, warn, error or off")->capture_default_str();
     cli::Runner run;
@@ -41,8 +43,8 @@ int main(int argc, char** argv) {
     } catch (const CLI::CallForHelp& e) { return app.exit(e); } catch (const CLI::CallForAllHelp& e) {
         return app.exit(e);
     } catch (const CLI::ParseError& e) {
-        app.exit(e);  // prints the message and a pointer to --help
-        return 2;
+        // Prints the message and a pointer to --help; --version is a success.
+        return app.exit(e) == 0 ? 0 : 2;
     }
     if (!InitLogging(log_level)) {
         std::cerr << "groomlight: error: --log-level: unknown level '" << log_level << "'\n";

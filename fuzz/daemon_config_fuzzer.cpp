@@ -13,6 +13,8 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
     CLI::App app;
     groomlight::server::DaemonFlags flags;
     groomlight::server::AddDaemonFlags(app, flags);
+    std::istringstream keys(in.str());
+    if (!groomlight::server::CheckConfigKeys(app, keys, "fuzz input").ok()) return 0;
     try {
         app.parse_from_stream(in);
     } catch (const CLI::Error&) {}

@@ -10,7 +10,7 @@ target_link_libraries(groomlight_server
 # The flags alone (CLI11, no gRPC): what the daemon.ini fuzzer needs.
 add_library(groomlight_daemon_flags daemon_flags.cpp)
 target_include_directories(groomlight_daemon_flags PUBLIC ${PROJECT_SOURCE_DIR})
-target_link_libraries(groomlight_daemon_flags PUBLIC CLI11::CLI11 PRIVATE groomlight_warnings)
+target_link_libraries(groomlight_daemon_flags PUBLIC CLI11::CLI11 groomlight::base PRIVATE groomlight_warnings)
 
 add_executable(groomlightd main.cpp)
 target_link_libraries(groomlightd PRIVATE groomlight::server groomlight_daemon_flags gRPC::grpc++_reflection CLI11::CLI11

@@ -2,6 +2,11 @@
 
 #include <CLI/CLI.hpp>
 
+#include <algorithm>
+#include <vector>
+
+#include "core/base/strings.h"
+
 namespace groomlight::server {
 
 void AddDaemonFlags(CLI::App& app, DaemonFlags& f) {
@@ -72,6 +77,65 @@ void AddDaemonFlags(CLI::App& app, DaemonFlags& f) {
     app.add_option("--log-level", f.log_level, "trace, debug, info, warn, error or off")
         ->capture_default_str()
         ->check(CLI::IsMember({"trace", "debug", "info", "warn", "error", "critical", "off"}));
+}
+
+namespace {
+
+size_t EditDistance(const std::string& a, const std::string& b) {
+    std::vector<size_t> row(b.size() + 1);
+    for (size_t j = 0; j <= b.size(); ++j) row[j] = j;
+    for (size_t i = 1; i <= a.size(); ++i) {
+        size_t diagonal = row[0];
+        row[0] = i;
+        for (size_t j = 1; j <= b.size(); ++j) {
+            const size_t up = row[j];
+            row[j] = std::min({row[j] + 1, row[j - 1] + 1, diagonal + (a[i - 1] == b[j - 1] ? 0 : 1)});
+            diagonal = up;
+        }
+    }
+    return row[b.size()];
+}
+
+std::string Trim(const std::string& s) {
+    const size_t b = s.find_first_not_of(" \t\r"), e = s.find_last_not_of(" \t\r");
+    return b == std::string::npos ? "" : s.substr(b, e - b + 1);
+}
+
+}  // namespace
+
+Status CheckConfigKeys(const CLI::App& app, std::istream& text, const std::string& name) {
+    std::vector<std::string> keys;
+    for (const CLI::Option* o : app.get_options())
+        for (const std::string& l : o->get_lnames()) keys.push_back(l);
+    std::string line;
+    for (int n = 1; std::getline(text, line); ++n) {
+        line = Trim(line);
+        if (line.empty() || line[0] == '#' || line[0] == ';' || line[0] == '[') continue;
+        const size_t eq = line.find('=');
+        if (eq == std::string::npos)
+            return absl::InvalidArgumentError(StrCat(name, " line ", n, ": expected 'key = value', got '", line, "'"));
+        const std::string key = Trim(line.substr(0, eq));
+        if (std::find(keys.begin(), keys.end(), key) != keys.end()) continue;
+        std::string nearest;
+        size_t best = 3;  // suggest only what is a typo or two away (or differs in '_' for '-')
+        std::string dashed = key;
+        std::replace(dashed.begin(), dashed.end(), '_', '-');
+        for (const std::string& k : keys)
+            if (size_t d = k == dashed ? 0 : EditDistance(key, k); d < best) best = d, nearest = k;
+        return absl::InvalidArgumentError(StrCat(name, " line ", n, ": unknown key '", key, "'",
+                                                 nearest.empty() ? "" : StrCat(" (did you mean '", nearest, "'?)"),
+                                                 "; groomlightd --help lists the keys, without their dashes"));
+    }
+    return Status();
+}
+
+std::string ConfigFileArgument(int argc, const char* const* argv) {
+    for (int i = 1; i < argc; ++i) {
+        const std::string a = argv[i];
+        if (a == "--config" && i + 1 < argc) return argv[i + 1];
+        if (a.rfind("--config=", 0) == 0) return a.substr(9);
+    }
+    return "";
 }
 
 }  // namespace groomlight::server

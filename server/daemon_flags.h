@@ -3,7 +3,10 @@
 #pragma once
 
 #include <cstdint>
+#include <istream>
 #include <string>
+
+#include "core/base/status.h"
 
 #include "server/daemon_options.h"
 
@@ -25,5 +28,13 @@ struct DaemonFlags {
 };
 
 void AddDaemonFlags(CLI::App& app, DaemonFlags& flags);
+
+/// Every key of a --config file (`key = value` lines; `#` and `;` comments, `[sections]`) must
+/// be one of `app`'s long flags without the dashes: an unknown or misspelt key is an error
+/// naming `name`, the line and the key, with the nearest flag as a suggestion.
+Status CheckConfigKeys(const CLI::App& app, std::istream& text, const std::string& name);
+
+/// The value of --config FILE / --config=FILE in argv, or "".
+std::string ConfigFileArgument(int argc, const char* const* argv);
 
 }  // namespace groomlight::server

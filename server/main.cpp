@@ -18,6 +18,7 @@
 #include <chrono>
 #include <condition_variable>
 #include <fstream>
+#include <functional>
 #include <iostream>
 #include <mutex>
 #include <optional>
@@ -27,6 +28,7 @@
 #include "core/base/binary_reader.h"
 #include "core/base/log.h"
 #include "core/base/strings.h"
+#include "core/base/version.h"
 #include "server/daemon_flags.h"
 #include "server/service.h"
 
@@ -108,11 +110,16 @@ std::unique_ptr<grpc::Server> BuildServer(const DaemonFlags& f, const std::vecto
 
 // SIGTERM or SIGINT drains: health NOT_SERVING, new jobs refused, running fits stop at their
 // next iteration (bounded by --drain-timeout-s), streams end.
-int Drain(sigset_t& sigs, std::atomic<bool>& draining, grpc::Server& server, JobRunner& runner,
+// Waits for SIGTERM or SIGINT; each SIGHUP on the way calls `hangup` (the tokens reload).
+int WaitForStop(sigset_t& sigs, const std::function<void()>& hangup) {
+    int sig = 0;
+    while (sigwait(&sigs, &sig) == 0 && sig == SIGHUP) hangup();
+    return sig;
+}
+
+int Drain(int sig, sigset_t& sigs, std::atomic<bool>& draining, grpc::Server& server, JobRunner& runner,
           double drain_timeout_s) {
     auto log = GetLogger("server");
-    int sig = 0;
-    sigwait(&sigs, &sig);
     log->info("signal {}: draining (health NOT_SERVING, new jobs refused, running fits stop at their next iteration)",
               sig);
     auto t0 = std::chrono::steady_clock::now();
@@ -122,7 +129,7 @@ int Drain(sigset_t& sigs, std::atomic<bool>& draining, grpc::Server& server, Job
     // transition is one transaction) and the next start recovers.
     std::thread second([&sigs, log] {
         int s2 = 0;
-        sigwait(&sigs, &s2);
+        while (sigwait(&sigs, &s2) == 0 && s2 == SIGHUP) {}
         log->warn("second signal {}: exiting now", s2);
         std::_Exit(1);
     });
@@ -230,6 +237,7 @@ int Serve(DaemonFlags& f, const fs::path& root, const Auth& auth) {
     sigemptyset(&sigs);
     sigaddset(&sigs, SIGTERM);
     sigaddset(&sigs, SIGINT);
+    sigaddset(&sigs, SIGHUP);
     pthread_sigmask(SIG_BLOCK, &sigs, nullptr);
 
     std::atomic<bool> draining{false};
@@ -265,7 +273,18 @@ int Serve(DaemonFlags& f, const fs::path& root, const Auth& auth) {
     }
     log->info("groomlightd serving on port {} (state {}, {} stage-1 and {} stage-2 workers{})", port, root.string(),
               f.runner.stage1_workers, f.runner.stage2_workers, f.tls_cert.empty() ? "" : ", TLS");
-    const int code = Drain(sigs, draining, *server, runner, f.drain_timeout_s);
+    auto reload_tokens = [&] {
+        if (f.tokens.empty()) return log->warn("SIGHUP: there is no --tokens file to reload");
+        auto fresh = Auth::FromTokensFile(f.tokens);
+        if (!fresh.ok())
+            return log->error("SIGHUP: tokens not reloaded, the previous ones stay: {}",
+                              std::string(fresh.status().message()));
+        std::lock_guard lock(ctx.auth_mu);
+        ctx.auth = *fresh;
+        log->info("SIGHUP: {} tokens reloaded from {}", ctx.auth.principals.size(), f.tokens);
+    };
+    const int sig = WaitForStop(sigs, reload_tokens);
+    const int code = Drain(sig, sigs, draining, *server, runner, f.drain_timeout_s);
     return runner.fatal() ? 1 : code;
 }
 
@@ -279,6 +298,19 @@ int main(int argc, char** argv) {
         "watch and download."};
     DaemonFlags f;
     AddDaemonFlags(app, f);
+    app.set_version_flag("--version", StrCat("groomlightd ", kVersion, " (git ", kGitDescribe, ")"));
+    // CLI11 skips keys it does not know; a misspelt key must stop the start, naming its line.
+    if (const std::string config = ConfigFileArgument(argc, argv); !config.empty()) {
+        std::ifstream in(config);
+        if (!in) {
+            std::cerr << "groomlightd: error: --config '" << config << "': cannot be read\n";
+            return 2;
+        }
+        if (Status s = CheckConfigKeys(app, in, StrCat("--config '", config, "'")); !s.ok()) {
+            std::cerr << "groomlightd: error: " << s.message() << "\n";
+            return 2;
+        }
+    }
     try {
         app.parse(argc, argv);
     } catch (const CLI::ParseError& e) {

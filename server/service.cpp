@@ -23,6 +23,7 @@ grpc::Status ToGrpc(const Status& s) {
 StatusOr<std::string> PrincipalOf(const ServiceContext& ctx, grpc::ServerContext* sc) {
     const auto& md = sc->client_metadata();
     auto it = md.find("authorization");
+    std::lock_guard lock(ctx.auth_mu);
     if (ctx.auth.principals.empty()) {
         if (ctx.auth.allow_local) return std::string("local");
         return absl::UnauthenticatedError("this server has no tokens configured and is not on loopback");

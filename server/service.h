@@ -5,6 +5,7 @@
 #pragma once
 
 #include <atomic>
+#include <mutex>
 #include <filesystem>
 #include <map>
 #include <memory>
@@ -34,7 +35,8 @@ struct ServiceContext {
     BlobStore* blobs = nullptr;
     CaptureLibrary* captures = nullptr;
     JobRunner* runner = nullptr;
-    Auth auth;
+    Auth auth;  ///< read and replaced (SIGHUP reloads the tokens file) under auth_mu
+    mutable std::mutex auth_mu;
     Limits limits;
     std::atomic<int> open_streams{0};  ///< WatchJob and StreamJobLog in progress
     std::atomic<bool>* draining = nullptr;  ///< set on SIGTERM: new jobs are UNAVAILABLE, streams end

@@ -602,6 +602,23 @@ TEST(Service, TokensAndOwnership) {
     EXPECT_EQ(bob.CreateJob(Spec(cap->name(), v1::STAGE_1, kQuickConfig), "").status().code(),
               absl::StatusCode::kInvalidArgument);
     EXPECT_TRUE(alice.GetJob(job->name()).ok());
+    // SIGHUP reloads the tokens file: a new token works, a removed one stops working.
+    { std::ofstream(tokens) << "alice-token-0123456789 alice\ndave-token-0123456789ab dave\n"; }
+    ::kill(d.pid(), SIGHUP);
+    auto dave = d.Client("dave-token-0123456789ab");
+    bool reloaded = false;
+    for (int i = 0; i < 50 && !reloaded; ++i) {
+        reloaded = dave.ListJobs(10, "", v1::STATE_UNSPECIFIED).ok();
+        if (!reloaded) std::this_thread::sleep_for(std::chrono::milliseconds(100));
+    }
+    EXPECT_TRUE(reloaded);
+    EXPECT_EQ(bob.ListJobs(10, "", v1::STATE_UNSPECIFIED).status().code(), absl::StatusCode::kUnauthenticated);
+    EXPECT_TRUE(alice.GetJob(job->name()).ok());
+    // A broken file on SIGHUP keeps the tokens in force.
+    { std::ofstream(tokens) << "alice-token-0123456789 alice\nalice-token-0123456789 eve\n"; }
+    ::kill(d.pid(), SIGHUP);
+    std::this_thread::sleep_for(std::chrono::milliseconds(300));
+    EXPECT_TRUE(dave.ListJobs(10, "", v1::STATE_UNSPECIFIED).ok());
     // A token given twice is an error naming its line, not a silent choice of principal.
     fs::path twice = kOut / "tokens-twice.txt";
     { std::ofstream(twice) << "alice-token-0123456789 alice\nalice-token-0123456789 mallory\n"; }
@@ -614,6 +631,15 @@ TEST(Service, TokensAndOwnership) {
     EXPECT_FALSE(open.Start());
     EXPECT_EQ(open.exit_code(), 2);
     EXPECT_NE(open.log().find("not loopback"), std::string::npos) << open.log();
+    // A misspelt key of the config file stops the start, naming the line and the key.
+    fs::path ini = kOut / "daemon-typo.ini";
+    { std::ofstream(ini) << "# groomlightd\nlog-level = warn\nmax_queued_jobs = 3\n"; }
+    Daemon typo(FreshState("auth-typo"), {"--config", ini.string()});
+    EXPECT_FALSE(typo.Start());
+    EXPECT_EQ(typo.exit_code(), 2);
+    EXPECT_NE(typo.log().find("line 3: unknown key 'max_queued_jobs' (did you mean 'max-queued-jobs'?)"),
+              std::string::npos)
+        << typo.log();
 }
 
 // The daemon's children (its fit processes), from /proc.
@@ -1017,6 +1043,16 @@ TEST(Service, TlsWithTokens) {
     auto plain = connect("", "carol-token-0123456789");
     auto r2 = plain.ListJobs(10, "", v1::STATE_UNSPECIFIED);
     EXPECT_EQ(r2.status().code(), absl::StatusCode::kUnavailable) << r2.status();
+    // Each is one sentence with the next step, not gRPC's internals.
+    EXPECT_NE(std::string(r1.status().message()).find("TLS handshake"), std::string::npos) << r1.status();
+    EXPECT_NE(std::string(r1.status().message()).find("other.crt"), std::string::npos) << r1.status();
+    EXPECT_NE(std::string(r2.status().message()).find("--tls-ca"), std::string::npos) << r2.status();
+    std::string no_token_message(no_token.ListJobs(10, "", v1::STATE_UNSPECIFIED).status().message());
+    EXPECT_NE(no_token_message.find("GROOMLIGHT_TOKEN"), std::string::npos) << no_token_message;
+    d.Kill(SIGTERM);
+    auto gone = good.ListJobs(10, "", v1::STATE_UNSPECIFIED);
+    EXPECT_NE(std::string(gone.status().message()).find("no groomlightd answers at " + d.address()), std::string::npos)
+        << gone.status();
 }
 
 TEST(Service, Kill9DuringStage1ResumesFromItsCheckpoint) {

@@ -4,6 +4,7 @@
 #include <unistd.h>
 
 #include <algorithm>
+#include <cctype>
 #include <cerrno>
 #include <chrono>
 #include <cstring>
@@ -13,6 +14,7 @@
 #include <thread>
 
 #include "core/base/binary_reader.h"
+#include "core/base/log.h"
 #include "core/base/strings.h"
 
 namespace groomlight::client {
@@ -22,6 +24,50 @@ namespace fs = std::filesystem;
 Status FromGrpc(const grpc::Status& s) {
     if (s.ok()) return Status();
     return Status(absl::StatusCode(int(s.error_code())), s.error_message());
+}
+
+namespace {
+
+bool Mentions(std::string text, std::string_view what) {
+    std::transform(text.begin(), text.end(), text.begin(), [](unsigned char c) { return char(std::tolower(c)); });
+    return text.find(what) != std::string::npos;
+}
+
+}  // namespace
+
+Status ExplainRpcError(const grpc::Status& s, const ConnectOptions& options) {
+    if (s.ok()) return Status();
+    GetLogger("client")->debug("{}: gRPC status {}: {}", options.server, int(s.error_code()), s.error_message());
+    const std::string& m = s.error_message();
+    const std::string& at = options.server;
+    switch (s.error_code()) {
+        case grpc::StatusCode::UNAVAILABLE:
+            if (Mentions(m, "ssl") || Mentions(m, "handshake") || Mentions(m, "certificate"))
+                return absl::UnavailableError(
+                    StrCat("the TLS handshake with ", at, " failed: ",
+                           options.tls_ca.empty()
+                               ? "the server uses TLS; pass --tls-ca with the CA that signed its certificate"
+                               : StrCat("the server's certificate is not signed by --tls-ca ", options.tls_ca,
+                                        ", or the server does not use TLS"),
+                           " (--log-level debug shows gRPC's message)"));
+            if (Mentions(m, "socket closed") || Mentions(m, "connection reset") || Mentions(m, "end of tcp stream"))
+                return absl::UnavailableError(
+                    StrCat("the connection to ", at, " was closed",
+                           options.tls_ca.empty() ? " (does the server use TLS? pass --tls-ca)" : "",
+                           "; --log-level debug shows gRPC's message"));
+            if (Mentions(m, "failed to connect") || Mentions(m, "connection refused") || Mentions(m, "dns resolution"))
+                return absl::UnavailableError(StrCat("no groomlightd answers at ", at,
+                                                     ": start one with `groomlightd --state-dir DIR --listen ", at,
+                                                     "`, or pass --server HOST:PORT"));
+            return absl::UnavailableError(StrCat("groomlightd at ", at, " is unavailable: ", m));
+        case grpc::StatusCode::UNAUTHENTICATED:
+            return absl::UnauthenticatedError(StrCat(at, " refused the credentials (", m,
+                                                     "): pass --token or set GROOMLIGHT_TOKEN to a token of the "
+                                                     "daemon's --tokens file"));
+        case grpc::StatusCode::DEADLINE_EXCEEDED:
+            return absl::DeadlineExceededError(StrCat("groomlightd at ", at, " did not answer in time: ", m));
+        default: return FromGrpc(s);
+    }
 }
 
 // The files a capture folder uploads: regular files (through links that stay inside the folder),

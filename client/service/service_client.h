@@ -35,6 +35,11 @@ struct UploadProgress {
 /// truth/ (evaluation only) and preview/.
 StatusOr<std::vector<std::pair<std::string, std::filesystem::path>>> CaptureFiles(const std::filesystem::path& dir);
 
+Status FromGrpc(const grpc::Status& s);
+/// A failed call as one sentence with the next step (no daemon at the address, a TLS mismatch,
+/// a refused token); gRPC's own text goes to the debug log.
+Status ExplainRpcError(const grpc::Status& s, const ConnectOptions& options);
+
 class ServiceClient {
 public:
     explicit ServiceClient(const ConnectOptions& options);
@@ -71,13 +76,13 @@ public:
     std::unique_ptr<grpc::ClientContext> Context(double deadline_s = 0) const;
 
 private:
+    Status FromGrpc(const grpc::Status& s) const { return ExplainRpcError(s, options_); }
+
     ConnectOptions options_;
     std::shared_ptr<grpc::Channel> channel_;
     std::unique_ptr<v1::Blobs::Stub> blobs_;
     std::unique_ptr<v1::Captures::Stub> captures_;
     std::unique_ptr<v1::Jobs::Stub> jobs_;
 };
-
-Status FromGrpc(const grpc::Status& s);
 
 }  // namespace groomlight::client
