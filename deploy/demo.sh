@@ -12,7 +12,7 @@ out=${1:-$root/out/demo}
 data=${GROOMLIGHT_DATA:-$root/../shared/data}
 bash deploy/install_deps.sh
 cmake -S . -B build -G Ninja -DCMAKE_BUILD_TYPE=Release -DGROOMLIGHT_SHARED_DATA="$data"
-cmake --build build
+cmake --build build --target groomlight groomlightd  # only what the demo runs; deploy/test.sh builds the rest
 gl=$root/build/bin/groomlight
 mkdir -p "$out"
 start=$(date +%s)

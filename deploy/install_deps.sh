@@ -14,6 +14,7 @@ PACKAGES=(
   python3 python3-matplotlib
   clang-format
   clang-14 libclang-rt-14-dev
+  systemd
 )
 
 SUDO=""

@@ -15,3 +15,13 @@ target_link_libraries(groomlight_daemon_flags PUBLIC CLI11::CLI11 groomlight::ba
 add_executable(groomlightd main.cpp)
 target_link_libraries(groomlightd PRIVATE groomlight::server groomlight_daemon_flags gRPC::grpc++_reflection CLI11::CLI11
   groomlight_warnings)
+
+if(GROOMLIGHT_BUILD_TESTS)
+  groomlight_add_gtest(groomlight_daemon_flags_tests SOURCES daemon_flags_test.cpp LIBS groomlight_daemon_flags
+    LABELS unit)
+  target_compile_definitions(groomlight_daemon_flags_tests PRIVATE GROOMLIGHT_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+  # The systemd unit, checked by systemd itself against the binary it starts.
+  add_test(NAME deploy_systemd_unit COMMAND bash ${PROJECT_SOURCE_DIR}/deploy/check_unit.sh
+    ${PROJECT_SOURCE_DIR}/deploy/groomlightd.service $<TARGET_FILE:groomlightd>)
+  set_tests_properties(deploy_systemd_unit PROPERTIES LABELS unit)
+endif()
