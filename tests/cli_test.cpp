@@ -151,6 +151,44 @@ TEST(Cli, RenderWritesExrWithAlphaAndPng) {
     EXPECT_NE(help.out.find("--env-rotation"), std::string::npos);
 }
 
+// Alpha-weighted centroid of an RGBA image, in pixel coordinates (centres at integers).
+std::array<double, 2> AlphaCentroid(const groomlight::capture::Image& im) {
+    double sx = 0, sy = 0, sw = 0;
+    for (int y = 0; y < im.height; ++y)
+        for (int x = 0; x < im.width; ++x) {
+            const double w = im.at(x, y, 3);
+            sx += w * x, sy += w * y, sw += w;
+        }
+    return {sx / sw, sy / sw};
+}
+
+// --width/--height with --camera rescale the camera: the hair lands where the full-size view
+// puts it, scaled; a size of another aspect ratio is refused; -o must be an EXR.
+TEST(Cli, RenderRescalesACaptureCameraAndWritesPicturesOnlyThroughPng) {
+    auto dir = std::filesystem::path(GROOMLIGHT_TEST_OUTPUT) / "cli" / "resize";
+    std::filesystem::create_directories(dir);
+    const std::string base = "render --quiet --capture " + kData + "/pbrt_lite --camera cam00 --spp 256 --bounces 1 ";
+    Result full = RunCli(base + "-o " + (dir / "full.exr").string());
+    Result half = RunCli(base + "--width 40 -o " + (dir / "half.exr").string());
+    ASSERT_EQ(full.code, 0) << full.out;
+    ASSERT_EQ(half.code, 0) << half.out;
+    auto a = groomlight::capture::ReadImage(dir / "full.exr"), b = groomlight::capture::ReadImage(dir / "half.exr");
+    ASSERT_TRUE(a.ok() && b.ok());
+    EXPECT_EQ(a->width, 80);
+    EXPECT_EQ(b->width, 40);
+    EXPECT_EQ(b->height, 40) << "one size flag keeps the aspect ratio";
+    auto ca = AlphaCentroid(*a), cb = AlphaCentroid(*b);
+    for (int k = 0; k < 2; ++k)
+        EXPECT_NEAR((ca[size_t(k)] + 0.5) * 0.5 - 0.5, cb[size_t(k)], 0.15) << k;  // cx * 0.5 would be 0.25 off
+    Result skewed = RunCli(base + "--width 40 --height 30 -o " + (dir / "bad.exr").string());
+    EXPECT_EQ(skewed.code, 2);
+    EXPECT_NE(skewed.out.find("same aspect ratio"), std::string::npos) << skewed.out;
+    Result png = RunCli(base + "-o " + (dir / "x.png").string());
+    EXPECT_EQ(png.code, 2);
+    EXPECT_NE(png.out.find("--png FILE.png (sRGB)"), std::string::npos) << png.out;
+    EXPECT_FALSE(std::filesystem::exists(dir / "x.png"));
+}
+
 // Light adds linearly: with the same seed the camera paths are the same, so an image under two
 // lights is the sum of the images under each. A turntable's first frame is the plain image.
 TEST(Cli, RenderSumsItsLightsAndTurnsATurntable) {

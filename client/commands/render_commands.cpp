@@ -39,6 +39,7 @@ struct RenderArgs {
     uint64_t seed = 1;
     size_t subsample = 0;
     bool quiet = false, no_residual = false;
+    bool width_given = false, height_given = false;  ///< on the command line (they rescale --camera)
 };
 
 Vec3d ToVec(const std::vector<double>& v) { return {v[0], v[1], v[2]}; }
@@ -213,6 +214,26 @@ Status Subsample(const RenderArgs& a, RenderInputs& in) {
     return Status();
 }
 
+// The camera's view at another image size: the intrinsics scale with it (pixel centres sit at
+// integers, so a pixel's edge, u + 0.5, is what scales). The aspect ratio must be kept.
+StatusOr<capture::Camera> ResizedCamera(const capture::Camera& cam, int width, int height) {
+    const double sx = double(width) / cam.width, sy = double(height) / cam.height;
+    if (std::abs(sx - sy) > 0.5 / std::min(cam.width, cam.height))
+        return absl::InvalidArgumentError(StrCat("--width ", width, " --height ", height, ": camera '", cam.id, "' is ",
+                                                 cam.width, "x", cam.height,
+                                                 "; give a size of the same aspect ratio (or one of the two "
+                                                 "flags with the other scaled to match)"));
+    capture::Camera out = cam;
+    out.width = width;
+    out.height = height;
+    out.fx *= sx;
+    out.fy *= sy;
+    out.skew *= sx;
+    out.cx = (cam.cx + 0.5) * sx - 0.5;
+    out.cy = (cam.cy + 0.5) * sy - 0.5;
+    return out;
+}
+
 // From the capture by id, or look-at flags (default: framing the hair's bounds).
 StatusOr<capture::Camera> ChooseCamera(const RenderArgs& a, const RenderInputs& in) {
     if (in.cap && !a.camera_id.empty()) {
@@ -220,7 +241,11 @@ StatusOr<capture::Camera> ChooseCamera(const RenderArgs& a, const RenderInputs& 
                                [&](const auto& c) { return c.id == a.camera_id; });
         if (it == in.cap->cameras.end())
             return absl::NotFoundError(StrCat("--camera: no camera '", a.camera_id, "' in the capture"));
-        return *it;
+        if (!a.width_given && !a.height_given) return *it;
+        // One of the two alone keeps the camera's aspect ratio.
+        const int w = a.width_given ? a.width : int(std::lround(double(a.height) * it->width / it->height));
+        const int h = a.height_given ? a.height : int(std::lround(double(a.width) * it->height / it->width));
+        return ResizedCamera(*it, w, h);
     }
     Vec3d lo(in.scene->bounds_min()), hi(in.scene->bounds_max());
     Vec3d centre = (lo + hi) * 0.5;
@@ -381,6 +406,11 @@ Status PrepareRender(const RenderArgs& a, RenderInputs& in) {
 
 int RunRender(const RenderArgs& a) {
     if (!a.mp4.empty() && a.turntable <= 0) return ReportError(absl::InvalidArgumentError("--mp4 needs --turntable N"));
+    if (std::filesystem::path(a.out_exr).extension() != ".exr")
+        return ReportError(absl::InvalidArgumentError(
+            StrCat("-o '", a.out_exr,
+                   "': the render is linear HDR radiance, written as OpenEXR (.exr); for a picture "
+                   "to look at, add --png FILE.png (sRGB)")));
     if (a.strands.find('%') != std::string::npos) return RenderSequence(a);
     RenderInputs in;
     if (Status s = PrepareRender(a, in); !s.ok()) return ReportError(s);
@@ -443,8 +473,12 @@ void AddRenderCommands(CLI::App& app, Runner& run) {
     cam->add_option("--target", a->target, "Look-at point x y z (default: centre of the hair)")->expected(3);
     cam->add_option("--up", a->up, "Up vector")->expected(3)->capture_default_str();
     cam->add_option("--fov", a->fov, "Vertical field of view, degrees")->capture_default_str();
-    cam->add_option("--width", a->width, "Image width")->check(CLI::Range(1, 16384))->capture_default_str();
-    cam->add_option("--height", a->height, "Image height")->check(CLI::Range(1, 16384))->capture_default_str();
+    auto* width = cam->add_option("--width", a->width, "Image width (with --camera: the camera rescaled to it)")
+                      ->check(CLI::Range(1, 16384))
+                      ->capture_default_str();
+    auto* height = cam->add_option("--height", a->height, "Image height (with --camera: the camera rescaled to it)")
+                       ->check(CLI::Range(1, 16384))
+                       ->capture_default_str();
     auto* light = r->add_option_group("lighting", "point light and/or environment");
     light
         ->add_option("--light", a->lights,
@@ -496,7 +530,11 @@ void AddRenderCommands(CLI::App& app, Runner& run) {
         ->capture_default_str();
     turn->add_option("--mp4", a->mp4, "Also encode the frames as an MP4 (needs ffmpeg: apt-get install ffmpeg)");
     r->add_flag("--quiet", a->quiet, "No progress bar");
-    r->callback([a, &run] { run = [a] { return RunRender(*a); }; });
+    r->callback([a, &run, width, height] {
+        a->height_given = height->count() > 0;
+        a->width_given = width->count() > 0;
+        run = [a] { return RunRender(*a); };
+    });
 }
 
 }  // namespace groomlight::cli
