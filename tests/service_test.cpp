@@ -455,6 +455,11 @@ TEST(Service, CaptureValidationNamesTheFileAndIdempotentCreateMakesOneJob) {
     auto list = c.ListJobs(100, "", v1::STATE_UNSPECIFIED);
     ASSERT_TRUE(list.ok());
     EXPECT_EQ(list->jobs_size(), 1);
+    auto captures = c.ListCaptures(10, "");
+    ASSERT_TRUE(captures.ok()) << captures.status();
+    ASSERT_EQ(captures->captures_size(), 1) << "the broken one was never created";
+    EXPECT_EQ(captures->captures(0).name(), cap->name());
+    EXPECT_EQ(c.DeleteCapture("captures/none").code(), absl::StatusCode::kNotFound);
     // A bad configuration is refused at the edge, naming the key.
     auto badcfg = c.CreateJob(Spec(cap->name(), v1::STAGE_1, R"({"iterationz": 3})"), "");
     ASSERT_FALSE(badcfg.ok());

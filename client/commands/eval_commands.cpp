@@ -118,6 +118,7 @@ void AddEvalCommands(CLI::App& app, Runner& run) {
     cmd->add_option("--capture", a->capture, "Capture directory")->required();
     cmd->add_option("--assets", a->assets, "Asset bundle (groomlight fit / download)")->required();
     cmd->add_option("--split", a->split, "test (held-out: test cameras or test lights), train, or all")
+        ->check(CLI::IsMember({"test", "train", "all"}))
         ->capture_default_str();
     cmd->add_option("--spp", a->spp, "Samples per pixel of each render")->capture_default_str();
     cmd->add_option("--bounces", a->bounces,

@@ -163,11 +163,13 @@ void AddFitCommands(CLI::App& app, Runner& run) {
     cmd->add_option("-o,--out", args->out, "Asset bundle directory to write (required unless --estimate)");
     cmd->add_option("--stage", args->stage,
                     "1 (physically based fit), 2 (light-aware residual on the stage-1 bundle in -o) or both")
+        ->check(CLI::IsMember({"1", "2", "both"}))
         ->capture_default_str();
-    cmd->add_option(
-        "--variant", args->variant,
-        "orig (homogeneous sigma_a), nocorr (volume), full (the default: volume, plus the rotation correctives if they "
-        "gain on held-back training lights; three fits, see select_correctives in FIT.json)");
+    cmd->add_option("--variant", args->variant,
+                    "orig (homogeneous sigma_a), nocorr (volume), full (the default: volume, plus the rotation "
+                    "correctives if they "
+                    "gain on held-back training lights; three fits, see select_correctives in FIT.json)")
+        ->check(CLI::IsMember({"orig", "nocorr", "full"}));
     cmd->add_option(
         "--config", args->config,
         "JSON fit configuration (iterations, batch, loss, volumes, rates, ...; stage-2 keys under \"stage2\")");

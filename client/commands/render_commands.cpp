@@ -466,6 +466,7 @@ void AddRenderCommands(CLI::App& app, Runner& run) {
                     "Curve through each strand's points: linear, bspline (near them) or catmull_rom (through "
                     "them, as pbrt scenes converted from polylines); default: the capture's "
                     "hair.curve_basis, else catmull_rom")
+        ->check(CLI::IsMember({"linear", "bspline", "catmull_rom"}))
         ->check(CLI::IsMember({"linear", "bspline", "catmull_rom"}));
     auto* cam = r->add_option_group("camera", "capture camera or look-at");
     cam->add_option("--camera", a->camera_id, "Camera id in --capture");

@@ -219,7 +219,9 @@ void AddSubmitCommand(CLI::App& app, Runner& run, const std::shared_ptr<ConnectA
     CLI::App* cmd =
         app.add_subcommand("submit", "Queue fits of an uploaded capture: stage 1, stage 2 (on a stage-1 job) or both.");
     cmd->add_option("CAPTURE", s->capture, "Capture name (captures/...) from `groomlight upload`")->required();
-    cmd->add_option("--stage", s->stage, "1, 2 or both")->capture_default_str();
+    cmd->add_option("--stage", s->stage, "1, 2 or both")
+        ->check(CLI::IsMember({"1", "2", "both"}))
+        ->capture_default_str();
     cmd->add_option("--config", s->config, "FIT.json, as for `groomlight fit --config`");
     cmd->add_option("--depends", s->depends, "The stage-1 job of a --stage 2 job");
     cmd->add_option("--priority", s->priority, "Higher runs first")->capture_default_str();
@@ -255,33 +257,6 @@ void AddWatchCommand(CLI::App& app, Runner& run, const std::shared_ptr<ConnectAr
     });
 }
 
-// groomlight jobs list
-void AddJobsCommand(CLI::App& app, Runner& run, const std::shared_ptr<ConnectArgs>& conn,
-                    const ClientFactory& client_of) {
-    CLI::App* jobs = app.add_subcommand("jobs", "List jobs");
-    jobs->require_subcommand(1);
-    auto state = std::make_shared<std::string>();
-    CLI::App* cmd = jobs->add_subcommand("list", "Your jobs, oldest first");
-    cmd->add_option("--state", *state, "Only jobs in this state (QUEUED, RUNNING, SUCCEEDED, ...)");
-    AddConnectOptions(cmd, *conn);
-    cmd->callback([=, &run] {
-        run = [=] {
-            v1::State st = v1::STATE_UNSPECIFIED;
-            if (!state->empty() && !v1::State_Parse(*state, &st))
-                return ReportError(absl::InvalidArgumentError(StrCat("--state '", *state, "': not a job state")));
-            auto c = client_of();
-            std::string token;
-            do {
-                auto page = c->ListJobs(100, token, st);
-                if (!page.ok()) return ReportError(page.status());
-                for (const auto& j : page->jobs()) PrintJob(j, conn->json);
-                token = page->next_page_token();
-            } while (!token.empty());
-            return 0;
-        };
-    });
-}
-
 // groomlight cancel, pause, resume and retry JOB
 void AddControlCommand(CLI::App& app, Runner& run, const std::shared_ptr<ConnectArgs>& conn,
                        const ClientFactory& client_of) {
@@ -305,6 +280,77 @@ void AddControlCommand(CLI::App& app, Runner& run, const std::shared_ptr<Connect
             };
         });
     }
+}
+
+// groomlight captures list | delete NAME
+void AddCapturesCommand(CLI::App& app, Runner& run, const std::shared_ptr<ConnectArgs>& conn,
+                        const ClientFactory& client_of) {
+    CLI::App* captures = app.add_subcommand("captures", "List or delete your captures on the server");
+    captures->require_subcommand(1);
+    CLI::App* list = captures->add_subcommand("list", "Your captures: name, files, bytes, labels");
+    AddConnectOptions(list, *conn);
+    list->callback([=, &run] {
+        run = [=] {
+            auto c = client_of();
+            std::string token;
+            do {
+                auto page = c->ListCaptures(100, token);
+                if (!page.ok()) return ReportError(page.status());
+                for (const v1::Capture& cap : page->captures()) {
+                    if (conn->json) std::cout << Json(cap) << "\n";
+                    else
+                        std::cout << cap.name() << "  " << cap.file_count() << " files  " << cap.total_bytes()
+                                  << " bytes\n";
+                }
+                token = page->next_page_token();
+            } while (!token.empty());
+            return 0;
+        };
+    });
+    auto name = std::make_shared<std::string>();
+    CLI::App* del = captures->add_subcommand(
+        "delete", "Delete a capture (refused while an unfinished job uses it); its blobs stay for other captures");
+    del->add_option("CAPTURE", *name, "Capture name (captures/HASH)")->required();
+    AddConnectOptions(del, *conn);
+    del->callback([=, &run] {
+        run = [=] {
+            Status s = client_of()->DeleteCapture(*name);
+            if (!s.ok()) return ReportError(s);
+            if (conn->json) std::cout << "{\"deleted\":\"" << *name << "\"}\n";
+            else std::cout << "deleted " << *name << "\n";
+            return 0;
+        };
+    });
+}
+
+// groomlight jobs list (and jobs cancel|pause|resume|retry JOB, as the top-level commands)
+void AddJobsCommand(CLI::App& app, Runner& run, const std::shared_ptr<ConnectArgs>& conn,
+                    const ClientFactory& client_of) {
+    CLI::App* jobs = app.add_subcommand("jobs", "List and control jobs");
+    jobs->require_subcommand(1);
+    AddControlCommand(*jobs, run, conn, client_of);
+    auto state = std::make_shared<std::string>();
+    CLI::App* cmd = jobs->add_subcommand("list", "Your jobs, oldest first");
+    cmd->add_option("--state", *state, "Only jobs in this state")
+        ->check(CLI::IsMember({"QUEUED", "WAITING_DEPENDENCY", "RUNNING", "PAUSING", "PAUSED", "CANCELLING",
+                               "SUCCEEDED", "FAILED", "CANCELLED"}));
+    AddConnectOptions(cmd, *conn);
+    cmd->callback([=, &run] {
+        run = [=] {
+            v1::State st = v1::STATE_UNSPECIFIED;
+            if (!state->empty() && !v1::State_Parse(*state, &st))
+                return ReportError(absl::InvalidArgumentError(StrCat("--state '", *state, "': not a job state")));
+            auto c = client_of();
+            std::string token;
+            do {
+                auto page = c->ListJobs(100, token, st);
+                if (!page.ok()) return ReportError(page.status());
+                for (const auto& j : page->jobs()) PrintJob(j, conn->json);
+                token = page->next_page_token();
+            } while (!token.empty());
+            return 0;
+        };
+    });
 }
 
 // groomlight logs JOB
@@ -361,7 +407,9 @@ void AddRunCommand(CLI::App& app, Runner& run, const std::shared_ptr<ConnectArgs
                            "and download the asset bundle: all in one go.");
     cmd->add_option("DIR", *dir, "Capture folder")->required();
     cmd->add_option("-o,--out", *out, "Folder for the asset bundle")->required();
-    cmd->add_option("--stage", s->stage, "1, 2 or both")->capture_default_str();
+    cmd->add_option("--stage", s->stage, "1, 2 or both")
+        ->check(CLI::IsMember({"1", "2", "both"}))
+        ->capture_default_str();
     cmd->add_option("--config", s->config, "FIT.json, as for `groomlight fit --config`");
     cmd->add_option("--priority", s->priority, "Higher runs first")->capture_default_str();
     AddConnectOptions(cmd, *conn);
@@ -404,6 +452,7 @@ void AddServiceCommands(CLI::App& app, Runner& run) {
     AddUploadCommand(app, run, conn, client_of);
     AddSubmitCommand(app, run, conn, client_of);
     AddWatchCommand(app, run, conn, client_of);
+    AddCapturesCommand(app, run, conn, client_of);
     AddJobsCommand(app, run, conn, client_of);
     AddControlCommand(app, run, conn, client_of);
     AddLogsCommand(app, run, conn, client_of);

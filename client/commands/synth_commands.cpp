@@ -95,7 +95,9 @@ void AddSynthCommands(CLI::App& app, Runner& run) {
         "Presets: tiny (seconds, for tests), small, demo, blond, dark. Any configuration field can be set "
         "with --set PATH=VALUE, e.g. --set imperfection/tangent_degrees=0 --set rig/lights=12; "
         "--print-config shows them all.");
-    cmd->add_option("--preset", args->preset, "tiny, small, demo, blond or dark")->capture_default_str();
+    cmd->add_option("--preset", args->preset, "tiny, small, demo, blond or dark")
+        ->check(CLI::IsMember({"tiny", "small", "demo", "blond", "dark"}))
+        ->capture_default_str();
     cmd->add_option("--out", args->out, "Output capture directory (must be empty or absent unless --overwrite)");
     cmd->add_option("--strands", args->strands,
                     "Strand file instead of the preset's (relative to the data folder or absolute)");

@@ -250,6 +250,24 @@ StatusOr<v1::Job> ServiceClient::CreateJob(const v1::JobSpec& spec, const std::s
     }
 }
 
+StatusOr<v1::ListCapturesResponse> ServiceClient::ListCaptures(int page_size, const std::string& page_token) {
+    v1::ListCapturesRequest req;
+    req.set_page_size(page_size);
+    req.set_page_token(page_token);
+    v1::ListCapturesResponse resp;
+    auto c = Context(30);
+    GROOMLIGHT_RETURN_IF_ERROR(FromGrpc(captures_->ListCaptures(c.get(), req, &resp)));
+    return resp;
+}
+
+Status ServiceClient::DeleteCapture(const std::string& name) {
+    v1::DeleteCaptureRequest req;
+    req.set_name(name);
+    v1::DeleteCaptureResponse resp;
+    auto c = Context(30);
+    return FromGrpc(captures_->DeleteCapture(c.get(), req, &resp));
+}
+
 StatusOr<v1::Job> ServiceClient::GetJob(const std::string& name) {
     v1::GetJobRequest req;
     req.set_name(name);

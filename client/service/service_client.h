@@ -51,6 +51,9 @@ public:
     Status UploadBlob(const std::filesystem::path& file, const ContentDigest& d,
                       const std::function<void(int64_t)>& sent = {});
 
+    StatusOr<v1::ListCapturesResponse> ListCaptures(int page_size, const std::string& page_token);
+    Status DeleteCapture(const std::string& name);
+
     StatusOr<v1::Job> CreateJob(const v1::JobSpec& spec, const std::string& request_id, bool validate_only = false);
     StatusOr<v1::Job> GetJob(const std::string& name);
     StatusOr<v1::ListJobsResponse> ListJobs(int page_size, const std::string& page_token, v1::State state);
