@@ -109,7 +109,8 @@ Status RunStage1InChild(const FitAttemptSpec& spec, const capture::Capture& cap,
     control.cancel = &g_interrupt;
     control.resume = spec.resume;
     control.progress = [&](const stage1::Stage1Progress& p) {
-        v1::Progress m = MakeProgress("stage 1", p.iteration, p.total, p.loss, p.heldout_psnr_db, p.elapsed_s, p.eta_s);
+        v1::Progress m = MakeProgress(p.phase.empty() ? "stage 1" : StrCat("stage 1, ", p.phase), p.iteration, p.total,
+                                      p.loss, p.heldout_psnr_db, p.elapsed_s, p.eta_s);
         pipe.Send({{"progress", ProgressToJson(m, p.iteration == p.total || p.heldout_psnr_db != 0)}});
     };
     // A copy per checkpoint: the fit overwrites its file while the parent stores the last one.

@@ -53,12 +53,15 @@ int RunStage1(const FitArgs& a, const capture::Capture& cap, pipeline::FitConfig
     control.resume = a.resume;
     if (!a.quiet) {
         bool tty = isatty(STDERR_FILENO) != 0;
-        control.progress = [tty](const stage1::Stage1Progress& p) {
+        control.progress = [tty, last = std::string()](const stage1::Stage1Progress& p) mutable {
+            if (tty && p.phase != last && !last.empty()) std::cerr << "\n";  // a new bar per phase
+            last = p.phase;
             if (!tty && p.iteration != p.total && (p.iteration * 10) / p.total == ((p.iteration - 1) * 10) / p.total)
                 return;
             std::string detail = StrCat("loss ", p.loss);
-            if (p.heldout_psnr_db != 0) detail += StrCat(" held-out ", Db(p.heldout_psnr_db));
-            DrawBar(tty, "stage 1", p.iteration, p.total, detail, p.elapsed_s, p.eta_s);
+            if (p.heldout_psnr_db != 0) detail += StrCat(", held-back frames ", Db(p.heldout_psnr_db));
+            DrawBar(tty, p.phase.empty() ? "stage 1" : StrCat("stage 1, ", p.phase), p.iteration, p.total, detail,
+                    p.elapsed_s, p.eta_s);
         };
     }
     auto result = pipeline::RunStage1Job(cap, config, a.out, "groomlight fit --local", control);

@@ -10,6 +10,7 @@
 #include <sstream>
 
 #include <google/protobuf/util/json_util.h>
+#include <nlohmann/json.hpp>
 
 #include "client/commands/commands.h"
 #include "client/commands/progress.h"
@@ -121,7 +122,7 @@ int WatchToEnd(client::ServiceClient& c, const ConnectArgs& a, const std::string
             last_tenth = tenth;
             std::string detail = StrCat("loss ", p.loss());
             if (p.heldout_psnr_db() != 0)
-                detail += StrCat(", held-out ", std::round(p.heldout_psnr_db() * 100) / 100, " dB");
+                detail += StrCat(", held-back frames ", std::round(p.heldout_psnr_db() * 100) / 100, " dB");
             DrawBar(tty, p.stage(), p.iteration(), p.total_iterations(), detail, p.elapsed_s(), p.eta_s());
         } else if (e.has_checkpoint() && !tty) {
             std::cerr << name << ": checkpoint at iteration " << e.checkpoint().iteration() << "\n";
@@ -367,7 +368,16 @@ void AddLogsCommand(CLI::App& app, Runner& run, const std::shared_ptr<ConnectArg
     cmd->callback([=, &run] {
         run = [=] {
             auto c = client_of();
-            Status s = c->Logs(*name, *attempt, *follow, [](const std::string& d) { std::cout << d << std::flush; });
+            // --json: one {"log": TEXT} object per chunk received.
+            const bool json = conn->json;
+            Status s = c->Logs(*name, *attempt, *follow, [json](const std::string& d) {
+                if (json)
+                    std::cout << nlohmann::json{{"log", d}}.dump(-1, ' ', false,
+                                                                 nlohmann::json::error_handler_t::replace)
+                              << "\n";
+                else std::cout << d;
+                std::cout << std::flush;
+            });
             return s.ok() ? 0 : ReportError(s);
         };
     });
@@ -389,10 +399,53 @@ void AddDownloadCommand(CLI::App& app, Runner& run, const std::shared_ptr<Connec
             if (!j.ok()) return ReportError(j.status());
             Status s = c->Download(*j, *out);
             if (!s.ok()) return ReportError(s);
+            if (conn->json) {
+                nlohmann::json files = nlohmann::json::array();
+                for (const v1::Artifact& art : j->artifacts())
+                    files.push_back({{"path", art.path()},
+                                     {"sha256", art.digest().hash()},
+                                     {"size_bytes", art.digest().size_bytes()}});
+                std::cout << nlohmann::json{{"job", j->name()}, {"out", *out}, {"verified", true}, {"files", files}}
+                                 .dump(-1, ' ', false, nlohmann::json::error_handler_t::replace)
+                          << "\n";
+                return 0;
+            }
             std::cout << *out << ": " << j->artifacts_size() << " files from " << j->name() << " (digests verified)\n";
             return 0;
         };
     });
+}
+
+// After `run`: the bundle's held-out quality, labelled with what it measures, and what to try.
+void PrintRunSummary(const std::string& capture_dir, const std::string& out) {
+    std::ifstream in(std::filesystem::path(out) / "appearance.json");
+    const nlohmann::json a = nlohmann::json::parse(in, nullptr, false);
+    if (a.is_discarded() || !a.is_object()) return;
+    auto db = [](double v) { return StrCat(std::round(v * 100) / 100, " dB"); };
+    const nlohmann::json metrics = a.value("metrics", nlohmann::json::object());
+    std::cout << "held-out quality (linear PSNR in the hair masks, on the test frames: cameras or lights the fit "
+                 "never saw)\n";
+    if (metrics.contains("stage1_heldout_psnr_db"))
+        std::cout << "  stage 1            " << db(metrics.value("stage1_heldout_psnr_db", 0.0)) << "\n";
+    if (a.contains("residual") && a["residual"].is_object()) {
+        const nlohmann::json& r = a["residual"];
+        if (r.value("dropped", false))
+            std::cout << "  stage 2 residual   dropped: " << r.value("reason", std::string("it gained nothing"))
+                      << "\n";
+        else if (r.contains("metrics") && r["metrics"].is_object())
+            std::cout << "  stage 1 + residual " << db(r["metrics"].value("heldout_psnr_db", 0.0)) << "\n";
+    }
+    const std::string& cd = capture_dir;
+    const std::string& o = out;
+    std::cout << "next:\n"
+              << "  groomlight eval --capture " << cd << " --assets " << o
+              << "    every score per frame, beside the noise floors\n"
+              << "  groomlight render --capture " << cd << " --assets " << o
+              << " --light 0.9 2.0 1.0 -o relit.exr --png relit.png    a light the capture never had\n"
+              << "  groomlight render --capture " << cd << " --assets " << o
+              << " --env SKY.exr -o env.exr --png env.png    an environment map\n"
+              << "  groomlight edit --assets " << o
+              << " -o edited --rgb 0.55 0.35 0.2    another colour, a new bundle\n";
 }
 
 // groomlight run DIR -o OUT: upload, submit, watch, download
@@ -437,8 +490,13 @@ void AddRunCommand(CLI::App& app, Runner& run, const std::shared_ptr<ConnectArgs
             if (!last.ok()) return ReportError(last.status());
             Status d = c->Download(*last, *out);
             if (!d.ok()) return ReportError(d);
+            if (conn->json) {  // --json: the final job, as JSON, and nothing else
+                std::cout << Json(*last) << "\n";
+                return 0;
+            }
             std::cout << "assets   " << *out << " (" << last->artifacts_size() << " files from " << last->name()
                       << ", digests verified)\n";
+            PrintRunSummary(*dir, *out);
             return 0;
         };
     });

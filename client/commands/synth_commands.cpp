@@ -1,4 +1,7 @@
 // groomlight synth: write a synthetic OLAT capture with known truth from real strand geometry.
+#include <unistd.h>
+
+#include <chrono>
 #include <cmath>
 #include <cstdlib>
 #include <fstream>
@@ -6,6 +9,7 @@
 #include <sstream>
 
 #include "client/commands/commands.h"
+#include "client/commands/progress.h"
 #include "core/base/strings.h"
 #include "core/synth/synthesize.h"
 
@@ -60,7 +64,21 @@ int RunSynth(const SynthArgs& a) {
     if (a.out.empty()) return ReportError(absl::InvalidArgumentError("--out DIR is required"));
     synth::SynthControl control;
     control.overwrite = a.overwrite;
-    if (!a.quiet) control.progress = [](const std::string& m) { std::cerr << "[synth] " << m << "\n"; };
+    if (!a.quiet) {
+        // On a terminal a bar over the rendering, with each camera's line printed above it.
+        const bool tty = isatty(STDERR_FILENO) != 0;
+        control.progress = [tty](const std::string& m) {
+            std::cerr << (tty ? "\r\033[K" : "") << "[synth] " << m << "\n";
+        };
+        if (tty)
+            control.fraction = [start = std::chrono::steady_clock::now(), drawn = -1.0](double f) mutable {
+                const double elapsed = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+                if (elapsed - drawn < 0.2 && f < 1) return;  // five redraws a second are enough
+                drawn = elapsed;
+                DrawBar(true, "synth: rendering", int(f * 1000), 1000, StrCat(int(f * 100), " %"), elapsed,
+                        f > 0 ? elapsed / f * (1 - f) : 0);
+            };
+    }
     std::string data = a.data_dir.empty() ? DefaultDataDir() : a.data_dir;
     if (!a.quiet)
         std::cerr << "[synth] preset " << config->preset << ": " << config->rig.cameras << " cameras x "

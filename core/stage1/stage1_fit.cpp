@@ -378,7 +378,7 @@ private:
         log_->debug("stage 1: iteration {} loss {:.6g} beta_m {:.4f} beta_n {:.4f} eta {:.4f} spread {:.3f}", it,
                     r.loss, params_.beta_m(), params_.beta_n(), params_.eta(), spread_);
         AdamStep(r.grad, it);
-        Stage1Progress prog{it + 1, o_.iterations, loss_, 0, 0, 0};
+        Stage1Progress prog{"", it + 1, o_.iterations, loss_, 0, 0, 0};
         const bool last = it + 1 == o_.iterations;
         if (o_.validate_every > 0 && ((it + 1) % o_.validate_every == 0 || last)) {
             prog.heldout_psnr_db = result_.heldout_psnr_db = Validate();
@@ -482,8 +482,12 @@ Stage1Control PhaseControl(const Stage1Control& control, int phase, bool resume,
     c.resume = resume;
     const int offset = phase * iterations, total = 3 * iterations;
     if (control.progress)
-        c.progress = [&control, offset, total, before](const Stage1Progress& p) {
+        c.progress = [&control, offset, total, before, phase](const Stage1Progress& p) {
+            static const char* kPhases[] = {"corrective selection: fit 1 of 3 (without correctives)",
+                                            "corrective selection: fit 2 of 3 (with correctives)",
+                                            "fit 3 of 3 (the chosen variant, on every training frame)"};
             Stage1Progress q = p;
+            q.phase = kPhases[std::clamp(phase, 0, 2)];
             q.iteration = p.iteration + offset;
             q.total = total;
             q.elapsed_s = before + p.elapsed_s;

@@ -109,6 +109,8 @@ inline Vec3f HeadAlbedoFor(const capture::Capture& capture, const Stage1Params& 
 }
 
 struct Stage1Progress {
+    /// What runs, when the job is several fits: "corrective selection: fit 1 of 3 (no correctives)".
+    std::string phase;
     int iteration = 0, total = 0;
     double loss = 0, heldout_psnr_db = 0, elapsed_s = 0, eta_s = 0;
 };

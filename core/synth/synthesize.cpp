@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <mutex>
 
 #include <nlohmann/json.hpp>
 
@@ -269,6 +270,16 @@ private:
             (test_camera || cap_.IsTestLight(li) ? held : train).push_back(li);
         render::RenderControl rcontrol;
         rcontrol.cancel = control_.cancel;
+        // Rows of this camera's renders (one for training, two for held-out truth) as a share of all.
+        const double renders = double(!train.empty()) + 2.0 * double(!held.empty());
+        int pass = 0;
+        std::mutex fraction_mu;
+        if (control_.fraction)
+            rcontrol.progress = [&](int rows_done, int rows_total) {
+                std::lock_guard lock(fraction_mu);
+                const double in_camera = (pass + double(rows_done) / std::max(1, rows_total)) / renders;
+                control_.fraction((double(ci) + in_camera) / double(rig_.cameras.size()));
+            };
         auto cam_start = std::chrono::steady_clock::now();
         std::vector<capture::Image> train_images, held_a, held_b;
         if (!train.empty()) {
@@ -276,12 +287,14 @@ private:
                 train_images,
                 render::RenderOlat(*scene_, truth_material_, cam, LightsOf(train),
                                    Settings(ci, config_.render.train_spp, 0), nullptr, rcontrol));
+            ++pass;
         }
         if (!held.empty()) {
             GROOMLIGHT_ASSIGN_OR_RETURN(
                 held_a,
                 render::RenderOlat(*scene_, truth_material_, cam, LightsOf(held),
                                    Settings(ci, config_.render.truth_spp, 1), nullptr, rcontrol));
+            ++pass;
             GROOMLIGHT_ASSIGN_OR_RETURN(
                 held_b,
                 render::RenderOlat(*scene_, truth_material_, cam, LightsOf(held),

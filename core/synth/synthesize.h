@@ -44,6 +44,8 @@ struct SynthReport {
 
 struct SynthControl {
     std::function<void(const std::string& message)> progress;
+    /// The rendering's share done, 0 to 1, as rows finish (from worker threads, serialised here).
+    std::function<void(double fraction)> fraction;
     const std::atomic<bool>* cancel = nullptr;
     bool overwrite = false;  ///< replace an existing non-empty output directory
 };
