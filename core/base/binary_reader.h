@@ -49,6 +49,7 @@ public:
         : bytes_(bytes), label_(std::move(file_label)) {}
 
     size_t offset() const { return offset_; }
+    const std::string& label() const { return label_; }
     size_t size() const { return bytes_.size(); }
     size_t remaining() const { return bytes_.size() - offset_; }
 
