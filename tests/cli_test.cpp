@@ -189,6 +189,58 @@ TEST(Cli, RenderRescalesACaptureCameraAndWritesPicturesOnlyThroughPng) {
     EXPECT_FALSE(std::filesystem::exists(dir / "x.png"));
 }
 
+// pbrt_lite's cameras and lights out to each lab format and back in through `capture import`:
+// the same cameras to 1e-9, the same frames, and a render through the import equals the original's.
+TEST(Cli, CaptureImportFromEachFormatRendersAsTheOriginal) {
+    const auto dir = std::filesystem::path(GROOMLIGHT_TEST_OUTPUT) / "cli" / "import";
+    std::filesystem::remove_all(dir);
+    std::filesystem::create_directories(dir);
+    const std::string src = kData + "/pbrt_lite";
+    const auto original = nlohmann::json::parse(std::ifstream(src + "/capture.json"));
+    const std::string render = " --quiet --camera cam02 --spp 4 --bounces 2 --seed 5 -o ";
+    ASSERT_EQ(RunCli("render --capture " + src + render + (dir / "original.exr").string()).code, 0);
+    auto reference = groomlight::capture::ReadImage(dir / "original.exr");
+    ASSERT_TRUE(reference.ok());
+    for (const std::string format : {"nerfstudio", "colmap-text", "colmap-bin"}) {
+        const std::string cams = (dir / (format == "nerfstudio" ? "transforms.json" : format)).string();
+        Result ex = RunCli("capture export " + src + " --format " + format + " -o " + cams + " --lights " +
+                           (dir / "lights.json").string());
+        ASSERT_EQ(ex.code, 0) << ex.out;
+        const auto cap = dir / ("cap_" + format);
+        Result im = RunCli("capture import --cameras " + cams + " --lights " + (dir / "lights.json").string() +
+                           " --frames '" + src + "/images/{camera}_{light}.exr' --masks '" + src +
+                           "/masks/{camera}.png' --strands " + src + "/hair.tfx --head " + src +
+                           "/head.obj --scale 0.01 --radius 6e-05 --head-albedo 0.45 0.32 0.26 "
+                           "--test-cameras cam01,cam04 --test-lights L000,L009,L011,L015 -o " +
+                           cap.string());
+        ASSERT_EQ(im.code, 0) << im.out;
+        EXPECT_NE(im.out.find("is valid"), std::string::npos) << im.out;
+        const auto imported = nlohmann::json::parse(std::ifstream(cap / "capture.json"));
+        ASSERT_EQ(imported["frames"].size(), original["frames"].size()) << format;
+        ASSERT_EQ(imported["cameras"].size(), original["cameras"].size());
+        for (size_t c = 0; c < original["cameras"].size(); ++c)
+            for (const char* key : {"K", "world_to_camera"})
+                for (size_t r = 0; r < 3; ++r)
+                    for (size_t k = 0; k < original["cameras"][c][key][r].size(); ++k)
+                        EXPECT_NEAR(imported["cameras"][c][key][r][k].get<double>(),
+                                    original["cameras"][c][key][r][k].get<double>(), 1e-9)
+                            << format << " camera " << c << " " << key;
+        ASSERT_EQ(RunCli("render --capture " + cap.string() + render + (dir / (format + ".exr")).string()).code, 0);
+        auto image = groomlight::capture::ReadImage(dir / (format + ".exr"));
+        ASSERT_TRUE(image.ok());
+        ASSERT_EQ(image->pixels.size(), reference->pixels.size());
+        double worst = 0;
+        for (size_t i = 0; i < image->pixels.size(); ++i)
+            worst = std::max(worst, double(std::abs(image->pixels[i] - reference->pixels[i])));
+        EXPECT_LE(worst, 1e-5) << format;
+    }
+    Result no_pattern = RunCli("capture import --cameras " + (dir / "transforms.json").string() + " --lights " +
+                               (dir / "lights.json").string() + " --frames x.exr --strands " + src + "/hair.tfx -o " +
+                               (dir / "bad").string());
+    EXPECT_EQ(no_pattern.code, 2);
+    EXPECT_NE(no_pattern.out.find("needs both {camera} and {light}"), std::string::npos) << no_pattern.out;
+}
+
 // Light adds linearly: with the same seed the camera paths are the same, so an image under two
 // lights is the sum of the images under each. A turntable's first frame is the plain image.
 TEST(Cli, RenderSumsItsLightsAndTurnsATurntable) {

@@ -4,6 +4,9 @@
 #include <nlohmann/json.hpp>
 
 #include "client/commands/commands.h"
+#include "core/base/strings.h"
+#include "core/capture/camera_formats.h"
+#include "core/capture/capture_import.h"
 #include "core/capture/manifest.h"
 #include "core/scene/capture_validation.h"
 #include "core/scene/frame_split.h"
@@ -64,6 +67,99 @@ int RunCheck(const CheckArgs& args) {
     return report.ok() ? 0 : 2;
 }
 
+struct ImportArgs {
+    capture::ImportOptions options;
+    std::string out;
+    std::vector<double> head_albedo, intensity;
+    std::string test_cameras, test_lights;
+};
+
+std::vector<std::string> SplitList(const std::string& text) {
+    std::vector<std::string> out;
+    for (std::string_view v : SplitAny(text, ", ")) out.emplace_back(v);
+    return out;
+}
+
+// Imports, then checks the result as `capture check` does (exit 2 with the problems if invalid).
+int RunImport(ImportArgs a) {
+    if (a.head_albedo.size() == 3) a.options.head_albedo = Vec3d(a.head_albedo[0], a.head_albedo[1], a.head_albedo[2]);
+    if (a.intensity.size() == 3) a.options.default_intensity = Vec3d(a.intensity[0], a.intensity[1], a.intensity[2]);
+    a.options.test_cameras = SplitList(a.test_cameras);
+    a.options.test_lights = SplitList(a.test_lights);
+    auto report = capture::ImportCapture(a.options, a.out);
+    if (!report.ok()) return ReportError(report.status());
+    std::cout << "imported " << a.out << ": " << report->cameras << " cameras, " << report->lights << " lights, "
+              << report->frames << " frames (" << report->missing << " camera-light pairs have no image)\n";
+    CheckArgs check;
+    check.dir = a.out;
+    return RunCheck(check);
+}
+
+struct ExportArgs {
+    std::string dir, format, out, lights;
+};
+
+// The capture's cameras (and lights) in a lab's formats.
+int RunExport(const ExportArgs& a) {
+    auto cap = capture::LoadCapture(a.dir);
+    if (!cap.ok()) return ReportError(cap.status());
+    Status s = a.format == "nerfstudio" ? capture::WriteNerfstudio(cap->cameras, a.out)
+        : a.format == "colmap-text"     ? capture::WriteColmapText(cap->cameras, a.out)
+                                        : capture::WriteColmapBinary(cap->cameras, a.out);
+    if (s.ok() && !a.lights.empty()) s = capture::WriteLightTableJson(cap->lights, a.lights);
+    if (!s.ok()) return ReportError(s);
+    std::cout << "wrote " << cap->cameras.size() << " cameras (" << a.format << ") to " << a.out
+              << (a.lights.empty() ? "" : StrCat(" and ", cap->lights.size(), " lights to ", a.lights)) << "\n";
+    return 0;
+}
+
+void AddImportCommand(CLI::App& capture, Runner& run) {
+    auto a = std::make_shared<ImportArgs>();
+    CLI::App* cmd = capture.add_subcommand(
+        "import",
+        "Make a capture folder from a lab's files: cameras (nerfstudio transforms.json or a COLMAP model, text or "
+        "binary), a light table, OLAT images named by a pattern, the strands and the head. Files are hard-linked "
+        "(copied across file systems); the result is then checked as `capture check` does");
+    capture::ImportOptions& o = a->options;
+    cmd->add_option("--cameras", o.cameras, "transforms.json (nerfstudio) or a COLMAP sparse model folder")->required();
+    cmd->add_option("--lights", o.lights,
+                    "Light table: .json ({\"lights\": [{id, position, intensity}]} or a light-stage "
+                    "{\"positions\": [...]}) or .csv (id,x,y,z[,r,g,b])")
+        ->required();
+    cmd->add_option("--frames", o.frames,
+                    "Image of each camera under each light, with {camera} and {light} replaced by their ids, e.g. "
+                    "'olat/{camera}/{light}.exr'; pairs without a file are not frames")
+        ->required();
+    cmd->add_option("--masks", o.masks, "Hair mask of each camera, with {camera} replaced (optional)");
+    cmd->add_option("--strands", o.strands, "Strand file (.hair, .data, .tfx, .ply)")->required();
+    cmd->add_option("--head", o.head, "Head mesh (optional)");
+    cmd->add_option("--head-albedo", a->head_albedo, "The head's linear albedo R G B (else stage 1 fits it)")
+        ->expected(3);
+    cmd->add_option("--scale", o.scale_to_meters, "Metres per unit of the strand and head files")
+        ->capture_default_str();
+    cmd->add_option("--radius", o.radius, "Fibre radius in metres")->capture_default_str();
+    cmd->add_option("--basis", o.curve_basis, "Curve through each strand's points")
+        ->check(CLI::IsMember({"linear", "bspline", "catmull_rom"}))
+        ->capture_default_str();
+    cmd->add_option("--intensity", a->intensity, "R G B intensity of lights the table gives none (default 1 1 1)")
+        ->expected(3);
+    cmd->add_option("--test-cameras", a->test_cameras, "Held-out camera ids, comma-separated");
+    cmd->add_option("--test-lights", a->test_lights, "Held-out light ids, comma-separated");
+    cmd->add_flag("--copy", o.copy, "Copy every file instead of hard-linking it");
+    cmd->add_option("-o,--out", a->out, "Capture folder to write (absent or empty)")->required();
+    cmd->callback([a, &run] { run = [a] { return RunImport(*a); }; });
+
+    auto e = std::make_shared<ExportArgs>();
+    CLI::App* ex = capture.add_subcommand("export", "Write a capture's cameras (and lights) in a lab's formats");
+    ex->add_option("DIR", e->dir, "Capture directory")->required();
+    ex->add_option("--format", e->format, "nerfstudio (a transforms.json), colmap-text or colmap-bin (a folder)")
+        ->check(CLI::IsMember({"nerfstudio", "colmap-text", "colmap-bin"}))
+        ->required();
+    ex->add_option("-o,--out", e->out, "transforms.json path, or the COLMAP model folder")->required();
+    ex->add_option("--lights", e->lights, "Also write the lights as a JSON light table here");
+    ex->callback([e, &run] { run = [e] { return RunExport(*e); }; });
+}
+
 }  // namespace
 
 void AddCaptureCommands(CLI::App& app, Runner& run) {
@@ -80,6 +176,7 @@ void AddCaptureCommands(CLI::App& app, Runner& run) {
                   "Check the manifest and that its files exist, nothing more (default: also decode every image, mask, "
                   "strand and head file, and run the fit's prechecks)");
     cmd->callback([check, &run] { run = [check] { return RunCheck(*check); }; });
+    AddImportCommand(*capture, run);
 }
 
 }  // namespace groomlight::cli

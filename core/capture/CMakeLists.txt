@@ -1,4 +1,4 @@
-add_library(groomlight_capture camera.cpp camera_formats.cpp image_io.cpp manifest.cpp light_stage.cpp)
+add_library(groomlight_capture camera.cpp camera_formats.cpp capture_import.cpp image_io.cpp manifest.cpp light_stage.cpp)
 add_library(groomlight::capture ALIAS groomlight_capture)
 target_link_libraries(groomlight_capture
   PUBLIC groomlight::base groomlight::geometry

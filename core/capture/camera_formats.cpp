@@ -43,7 +43,8 @@ std::array<double, 4> QuaternionOf(const Mat3d& R) {  // w, x, y, z; the largest
 
 StatusOr<Mat3d> RotationOf(std::array<double, 4> q, const std::string& where) {
     const double n = std::sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3]);
-    if (!(n > 1e-12) || !std::isfinite(n)) return absl::InvalidArgumentError(StrCat(where, ": not a rotation quaternion"));
+    if (!(n > 1e-12) || !std::isfinite(n))
+        return absl::InvalidArgumentError(StrCat(where, ": not a rotation quaternion"));
     for (double& v : q) v /= n;
     const auto [w, x, y, z] = q;
     return Mat3d{{{1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)},
@@ -149,7 +150,8 @@ StatusOr<std::vector<Camera>> ReadColmapText(const fs::path& dir) {
         GROOMLIGHT_ASSIGN_OR_RETURN(ColmapModel m, ColmapModelNamed(model, -1, where));
         std::vector<double> p(m.params);
         for (double& v : p)
-            if (!(row >> v)) return absl::InvalidArgumentError(StrCat(where, ": ", model, " has ", m.params, " parameters"));
+            if (!(row >> v))
+                return absl::InvalidArgumentError(StrCat(where, ": ", model, " has ", m.params, " parameters"));
         intrinsics[id] = IntrinsicsFromColmap(m, p, w, h);
         GROOMLIGHT_RETURN_IF_ERROR(CheckIntrinsics(intrinsics[id], where));
     }
@@ -188,7 +190,8 @@ StatusOr<std::vector<Camera>> ReadColmapBinary(const fs::path& dir) {
         GROOMLIGHT_ASSIGN_OR_RETURN(ColmapModel m, ColmapModelNamed("", model_id, where));
         std::vector<double> p;
         GROOMLIGHT_RETURN_IF_ERROR(cr.ReadArray(m.params, "params", p));
-        intrinsics[id] = IntrinsicsFromColmap(m, p, int(std::min<uint64_t>(w, 1 << 30)), int(std::min<uint64_t>(h, 1 << 30)));
+        intrinsics[id] =
+            IntrinsicsFromColmap(m, p, int(std::min<uint64_t>(w, 1 << 30)), int(std::min<uint64_t>(h, 1 << 30)));
         GROOMLIGHT_RETURN_IF_ERROR(CheckIntrinsics(intrinsics[id], where));
     }
     GROOMLIGHT_ASSIGN_OR_RETURN(std::vector<uint8_t> img_bytes, ReadFileBytes(dir / "images.bin", uint64_t{1} << 32));
@@ -210,8 +213,9 @@ StatusOr<std::vector<Camera>> ReadColmapBinary(const fs::path& dir) {
         if (points > ir.remaining() / 24) return ir.Error("num_points2D", "more points than the file holds");
         GROOMLIGHT_RETURN_IF_ERROR(ir.Seek(ir.offset() + size_t(points) * 24, "points2D"));
         const std::string where = StrCat(ir.label(), ": image ", image_id);
-        GROOMLIGHT_ASSIGN_OR_RETURN(Camera c, PosedCamera(intrinsics, camera_id, {qt[0], qt[1], qt[2], qt[3]},
-                                                          Vec3d(qt[4], qt[5], qt[6]), name, where));
+        GROOMLIGHT_ASSIGN_OR_RETURN(
+            Camera c,
+            PosedCamera(intrinsics, camera_id, {qt[0], qt[1], qt[2], qt[3]}, Vec3d(qt[4], qt[5], qt[6]), name, where));
         out.push_back(std::move(c));
     }
     return out;
@@ -224,7 +228,8 @@ Camera NerfstudioPose(Camera c, const json& m) {
     Mat3d c2w{};
     Vec3d centre(m[0][3].get<double>(), m[1][3].get<double>(), m[2][3].get<double>());
     for (int r = 0; r < 3; ++r)
-        for (int k = 0; k < 3; ++k) c2w[size_t(r)][size_t(k)] = m[size_t(r)][size_t(k)].get<double>() * (k == 0 ? 1 : -1);
+        for (int k = 0; k < 3; ++k)
+            c2w[size_t(r)][size_t(k)] = m[size_t(r)][size_t(k)].get<double>() * (k == 0 ? 1 : -1);
     for (int r = 0; r < 3; ++r)
         for (int k = 0; k < 3; ++k) c.R[size_t(r)][size_t(k)] = c2w[size_t(k)][size_t(r)];
     c.t = Vec3d(-(c.R[0][0] * centre.x + c.R[0][1] * centre.y + c.R[0][2] * centre.z),
@@ -293,10 +298,20 @@ Status WriteNerfstudio(const std::vector<Camera>& cameras, const fs::path& path)
             m.push_back({c.R[0][size_t(r)], -c.R[1][size_t(r)], -c.R[2][size_t(r)], centre[size_t(r)]});
         }
         m.push_back({0.0, 0.0, 0.0, 1.0});
-        frames.push_back({{"file_path", "images/" + c.id + ".png"}, {"transform_matrix", m}, {"camera_model", "OPENCV"},
-                          {"w", c.width}, {"h", c.height}, {"fl_x", c.fx}, {"fl_y", c.fy}, {"cx", c.cx + 0.5},
-                          {"cy", c.cy + 0.5}, {"k1", c.distortion[0]}, {"k2", c.distortion[1]},
-                          {"p1", c.distortion[2]}, {"p2", c.distortion[3]}, {"k3", c.distortion[4]}});
+        frames.push_back({{"file_path", "images/" + c.id + ".png"},
+                          {"transform_matrix", m},
+                          {"camera_model", "OPENCV"},
+                          {"w", c.width},
+                          {"h", c.height},
+                          {"fl_x", c.fx},
+                          {"fl_y", c.fy},
+                          {"cx", c.cx + 0.5},
+                          {"cy", c.cy + 0.5},
+                          {"k1", c.distortion[0]},
+                          {"k2", c.distortion[1]},
+                          {"p1", c.distortion[2]},
+                          {"p2", c.distortion[3]},
+                          {"k3", c.distortion[4]}});
     }
     const std::string text = json{{"frames", frames}}.dump(1, ' ');
     return WriteFileBytesAtomically(path, text.data(), text.size());
@@ -383,11 +398,13 @@ StatusOr<std::vector<PointLight>> ReadLightCsv(const fs::path& path, const Vec3d
         std::istringstream row(line);
         PointLight l;
         if (!(row >> l.id >> l.position.x >> l.position.y >> l.position.z))
-            return absl::InvalidArgumentError(StrCat("'", path.string(), "' line ", n + 1, ": expected id,x,y,z[,r,g,b]"));
+            return absl::InvalidArgumentError(
+                StrCat("'", path.string(), "' line ", n + 1, ": expected id,x,y,z[,r,g,b]"));
         l.intensity = default_intensity;
         if (Vec3d i; row >> i.x) {
             if (!(row >> i.y >> i.z))
-                return absl::InvalidArgumentError(StrCat("'", path.string(), "' line ", n + 1, ": r,g,b: three values"));
+                return absl::InvalidArgumentError(
+                    StrCat("'", path.string(), "' line ", n + 1, ": r,g,b: three values"));
             l.intensity = i;
         }
         out.push_back(l);
@@ -430,8 +447,9 @@ StatusOr<std::vector<PointLight>> ReadLightJson(const fs::path& path, const Vec3
 
 StatusOr<std::vector<PointLight>> ReadLightTable(const fs::path& path, const Vec3d& default_intensity) {
     const std::string ext = path.extension().string();
-    GROOMLIGHT_ASSIGN_OR_RETURN(std::vector<PointLight> lights,
-                                ext == ".csv" ? ReadLightCsv(path, default_intensity) : ReadLightJson(path, default_intensity));
+    GROOMLIGHT_ASSIGN_OR_RETURN(
+        std::vector<PointLight> lights,
+        ext == ".csv" ? ReadLightCsv(path, default_intensity) : ReadLightJson(path, default_intensity));
     if (lights.empty()) return absl::InvalidArgumentError(StrCat("'", path.string(), "': no lights"));
     for (const PointLight& l : lights)
         for (double v : {l.position.x, l.position.y, l.position.z, l.intensity.x, l.intensity.y, l.intensity.z})

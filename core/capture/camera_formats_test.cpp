@@ -99,8 +99,7 @@ TEST(CameraFormats, ConventionsOfEachFormat) {
     std::ofstream(dir / "images.txt") << "1 1 0 0\n\n";
     std::ofstream(dir / "cameras.txt") << "1 PINHOLE 640 480 500 500 320 240\n";
     auto short_line = ReadColmap(dir);
-    EXPECT_NE(short_line.status().message().find("images.txt image line 1"), std::string::npos)
-        << short_line.status();
+    EXPECT_NE(short_line.status().message().find("images.txt image line 1"), std::string::npos) << short_line.status();
 }
 
 TEST(CameraFormats, LightTablesInEachForm) {
