@@ -72,10 +72,9 @@ StatusOr<size_t> PlaceFrames(const ImportOptions& o, const fs::path& out, Captur
         }
     }
     if (cap.frames.empty())
-        return absl::NotFoundError(StrCat("--frames '", o.frames, "': no image for any camera and light (e.g. '",
-                                          Substitute(Substitute(o.frames, "{camera}", cap.cameras[0].id), "{light}",
-                                                     cap.lights[0].id),
-                                          "')"));
+        return absl::NotFoundError(
+            StrCat("--frames '", o.frames, "': no image for any camera and light (e.g. '",
+                   Substitute(Substitute(o.frames, "{camera}", cap.cameras[0].id), "{light}", cap.lights[0].id), "')"));
     return missing;
 }
 
