@@ -13,6 +13,10 @@ int ReportError(const absl::Status& status) {
     return ExitCodeFor(status);
 }
 
+void PrintJsonLine(const nlohmann::json& value) {
+    std::cout << value.dump(-1, ' ', false, nlohmann::json::error_handler_t::replace) << "\n" << std::flush;
+}
+
 }  // namespace groomlight::cli
 
 int main(int argc, char** argv) {

@@ -5,10 +5,10 @@
 add_test(NAME synth_small_capture
   COMMAND groomlight synth --preset small --overwrite --quiet --data ${GROOMLIGHT_SHARED_DATA}
           --out ${CMAKE_BINARY_DIR}/test-output/small)
-set_tests_properties(synth_small_capture PROPERTIES FIXTURES_SETUP small_capture LABELS slow TIMEOUT 600)
+set_tests_properties(synth_small_capture PROPERTIES FIXTURES_SETUP small_capture LABELS slow TIMEOUT 600 COST 1000)
 groomlight_add_gtest(groomlight_cli_tests SOURCES cli_test.cpp
   LIBS groomlight::geometry groomlight::capture nlohmann_json::nlohmann_json LABELS integration)
-add_dependencies(groomlight_cli_tests groomlight)
+add_dependencies(groomlight_cli_tests groomlight groomlightd)
 
 # The service end to end: the real groomlightd on 127.0.0.1 port 0.
 groomlight_add_gtest(groomlight_service_tests SOURCES service_test.cpp
@@ -19,17 +19,17 @@ target_compile_definitions(groomlight_service_tests PRIVATE GROOMLIGHTD="$<TARGE
 
 # The stability suite's cases, one seed each (bench_stability runs 5).
 groomlight_add_gtest(groomlight_stability_tests SOURCES stability_test.cpp
-  LIBS groomlight::evaluation groomlight::pipeline groomlight::synth LABELS slow)
+  LIBS groomlight::evaluation groomlight::pipeline groomlight::synth LABELS slow COST 60)
 
 # The stages on synthetic captures (core/stage1 and core/stage2 know nothing of core/synth).
 groomlight_add_gtest(groomlight_stage1_tests SOURCES stage1_path_cache_test.cpp stage1_fit_test.cpp
-  LIBS groomlight::stage1 groomlight::synth groomlight::metrics LABELS unit)
+  LIBS groomlight::stage1 groomlight::synth groomlight::metrics LABELS unit COST 250)
 # Slow (about two minutes on two cores), but part of CI.
 groomlight_add_gtest(groomlight_stage1_table1_tests SOURCES stage1_table1_test.cpp
-  LIBS groomlight::stage1 groomlight::synth LABELS slow FIXTURES small_capture)
+  LIBS groomlight::stage1 groomlight::synth LABELS slow FIXTURES small_capture COST 900)
 # Slow (a few minutes on two cores), but part of CI.
 groomlight_add_gtest(groomlight_stage2_small_tests SOURCES stage2_small_test.cpp
-  LIBS groomlight::stage2 groomlight::synth groomlight::stage1 LABELS slow FIXTURES small_capture)
+  LIBS groomlight::stage2 groomlight::synth groomlight::stage1 LABELS slow FIXTURES small_capture COST 800)
 
 # Every include between core modules is one docs/architecture.md allows.
 add_test(NAME groomlight_architecture COMMAND python3 ${CMAKE_SOURCE_DIR}/tests/check_architecture.py ${CMAKE_SOURCE_DIR})

@@ -8,6 +8,7 @@
 #include <fstream>
 #include <sstream>
 #include <string>
+#include <vector>
 
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
@@ -34,6 +35,65 @@ Result RunCli(const std::string& args) {
     while ((n = fread(buf.data(), 1, buf.size(), pipe)) > 0) out.append(buf.data(), n);
     int status = pclose(pipe);
     return {WIFEXITED(status) ? WEXITSTATUS(status) : -1, out};
+}
+
+// Stdout alone (progress on stderr is dropped): what a script reads.
+Result RunCliStdout(const std::string& args) {
+    FILE* pipe = popen((kBin + " " + args + " 2>/dev/null").c_str(), "r");
+    std::string out;
+    std::array<char, 4096> buf;
+    size_t n;
+    while ((n = fread(buf.data(), 1, buf.size(), pipe)) > 0) out.append(buf.data(), n);
+    int status = pclose(pipe);
+    return {WIFEXITED(status) ? WEXITSTATUS(status) : -1, out};
+}
+
+// Every stdout line of `out` is a JSON object; returns them.
+std::vector<nlohmann::json> JsonLines(const std::string& out) {
+    std::vector<nlohmann::json> lines;
+    std::istringstream in(out);
+    for (std::string line; std::getline(in, line);) {
+        auto j = nlohmann::json::parse(line, nullptr, false);
+        EXPECT_FALSE(j.is_discarded()) << "not JSON: " << line;
+        if (!j.is_discarded()) lines.push_back(j);
+    }
+    return lines;
+}
+
+// With --json, synth, render and fit --local print only JSON on stdout.
+TEST(Cli, JsonOutputIsOnlyJson) {
+    const auto dir = std::filesystem::path(GROOMLIGHT_TEST_OUTPUT) / "cli" / "json";
+    std::filesystem::create_directories(dir);
+    Result synth = RunCliStdout("synth --preset tiny --overwrite --json --out " + (dir / "tiny").string());
+    ASSERT_EQ(synth.code, 0) << synth.out;
+    auto s = JsonLines(synth.out);
+    ASSERT_EQ(s.size(), 1u) << synth.out;
+    EXPECT_EQ(s[0]["frames"], 32);
+    EXPECT_EQ(s[0]["capture"], (dir / "tiny").string());
+    Result render = RunCliStdout("render --capture " + (dir / "tiny").string() +
+                                 " --camera cam00 --spp 2 --bounces 1 --json -o " + (dir / "r.exr").string());
+    ASSERT_EQ(render.code, 0) << render.out;
+    auto r = JsonLines(render.out);
+    ASSERT_EQ(r.size(), 1u) << render.out;
+    EXPECT_EQ(r[0]["width"], 64);
+    EXPECT_EQ(r[0]["exr"], (dir / "r.exr").string());
+    Result estimate = RunCliStdout("fit --local " + kData + "/pbrt_lite --estimate --json");
+    ASSERT_EQ(estimate.code, 0) << estimate.out;
+    auto e = JsonLines(estimate.out);
+    ASSERT_EQ(e.size(), 2u) << estimate.out;
+    EXPECT_EQ(e[1]["stage"], 2);
+    EXPECT_GT(e[0]["estimate"]["peak_bytes"].get<double>(), e[0]["estimate"]["memory"]["path caches"].get<double>());
+}
+
+TEST(Cli, VersionOnBothBinaries) {
+    for (const std::string bin : {"groomlight", "groomlightd"}) {
+        FILE* pipe = popen((std::string(GROOMLIGHT_BIN_DIR) + "/" + bin + " --version 2>&1").c_str(), "r");
+        std::array<char, 256> buf{};
+        std::string out(buf.data(), fread(buf.data(), 1, buf.size() - 1, pipe));
+        EXPECT_EQ(pclose(pipe), 0) << bin;
+        EXPECT_EQ(out.rfind(bin + " 0.", 0), 0u) << out;
+        EXPECT_NE(out.find("(git "), std::string::npos) << out;
+    }
 }
 
 TEST(Cli, StrandsInfoJson) {
@@ -468,7 +528,7 @@ TEST(Cli, FitLocalThenRenderWithTheAssets) {
     EXPECT_EQ(RunCli("eval --capture " + cap.string() + " --assets " + assets.string() + " --split held").code, 2);
     Result bad = RunCli("fit --local " + cap.string() + " -o " + assets.string() + " --variant best");
     EXPECT_EQ(bad.code, 2) << bad.out;
-    EXPECT_NE(bad.out.find("orig, nocorr or full"), std::string::npos) << bad.out;
+    EXPECT_NE(bad.out.find("--variant: best not in {orig,nocorr,full}"), std::string::npos) << bad.out;
 }
 
 }  // namespace

@@ -6,6 +6,7 @@
 #include <functional>
 
 #include <CLI/CLI.hpp>
+#include <nlohmann/json.hpp>
 
 #include "core/base/status.h"
 
@@ -29,5 +30,8 @@ void AddServiceCommands(CLI::App& app, Runner& run);
 
 /// Prints a status to stderr as "groomlight: error: ..." and returns its exit code.
 int ReportError(const absl::Status& status);
+
+/// One line of JSON on stdout (--json output): invalid UTF-8 in names is replaced, never fatal.
+void PrintJsonLine(const nlohmann::json& value);
 
 }  // namespace groomlight::cli

@@ -17,7 +17,7 @@ namespace {
 struct FitArgs {
     std::string capture, out, config, variant, checkpoint, stage = "both";
     std::optional<int> iterations;
-    bool resume = false, quiet = false, estimate_only = false;
+    bool resume = false, quiet = false, estimate_only = false, json = false;
 };
 
 std::string Db(double v) { return StrCat(std::round(v * 100) / 100, " dB"); }
@@ -39,7 +39,15 @@ Status PrintEstimate(const FitArgs& a, const capture::Capture& cap, const pipeli
     for (int stage : {1, 2}) {
         if ((stage == 1 && a.stage == "2") || (stage == 2 && a.stage == "1")) continue;
         pipeline::FitEstimate e = pipeline::EstimateJob(cap, extent, config, stage);
-        std::cout << "stage " << stage << " estimate: " << e.Describe() << "\n";
+        if (a.json) {
+            nlohmann::json terms = nlohmann::json::object();
+            for (const pipeline::CostTerm& t : e.memory) terms[t.what] = t.bytes;
+            PrintJsonLine(
+                {{"stage", stage},
+                 {"estimate", {{"peak_bytes", e.peak_bytes()}, {"core_seconds", e.core_seconds}, {"memory", terms}}}});
+        } else {
+            std::cout << "stage " << stage << " estimate: " << e.Describe() << "\n";
+        }
     }
     return Status();
 }
@@ -67,6 +75,24 @@ int RunStage1(const FitArgs& a, const capture::Capture& cap, pipeline::FitConfig
     auto result = pipeline::RunStage1Job(cap, config, a.out, "groomlight fit --local", control);
     if (!a.quiet) std::cerr << "\n";
     if (!result.ok()) return ReportError(result.status());
+    if (a.json) {
+        const stage1::Stage1Params& q = result->params;
+        PrintJsonLine(
+            {{"stage", 1},
+             {"iterations", result->iterations_run},
+             {"seconds", result->seconds},
+             {"heldout_psnr_db", result->heldout_psnr_db},
+             {"heldout_frames", result->heldout_frames},
+             {"heldout", "linear PSNR in the masks on the test frames, as eval --no-residual"},
+             {"beta_m", q.beta_m()},
+             {"beta_n", q.beta_n()},
+             {"alpha_degrees", q.alpha_degrees()},
+             {"eta", q.eta()},
+             {"bounces", result->bounces_used},
+             {"correctives", result->correctives.tried ? (result->correctives.kept ? "kept" : "dropped") : "not tried"},
+             {"assets", a.out}});
+        return 0;
+    }
     std::cout << "stage 1: " << result->iterations_run << " iterations in " << std::round(result->seconds * 10) / 10
               << " s, held-out PSNR " << Db(result->heldout_psnr_db) << " (linear, in the masks, "
               << result->heldout_frames << " test frames, as eval --no-residual reports)\n"
@@ -103,6 +129,19 @@ int RunStage2(const FitArgs& a, const capture::Capture& cap, const pipeline::Fit
     if (!a.quiet) std::cerr << "\n";
     if (!result.ok()) return ReportError(result.status());
     const stage2::Candidate& c = result->candidates[result->chosen];
+    if (a.json) {
+        PrintJsonLine({{"stage", 2},
+                       {"models_tried", result->candidates.size()},
+                       {"seconds", result->seconds},
+                       {"chosen", c.config.ToString()},
+                       {"coefficients", c.coefficients},
+                       {"dropped", result->dropped},
+                       {"heldout_psnr_stage1_db", result->heldout_psnr_stage1_db},
+                       {"heldout_psnr_db", result->heldout_psnr_db},
+                       {"heldout_frames", result->heldout_frames},
+                       {"assets", a.out}});
+        return 0;
+    }
     std::cout << "stage 2: " << result->candidates.size() << " models tried in "
               << std::round(result->seconds * 10) / 10 << " s (" << result->passes << " passes); chose "
               << c.config.ToString() << ", ridge " << c.ridge << ", " << c.coefficients
@@ -180,6 +219,8 @@ void AddFitCommands(CLI::App& app, Runner& run) {
     cmd->add_option("--checkpoint", args->checkpoint, "Checkpoint file (default OUT/stage1.ckpt, every 25 iterations)");
     cmd->add_flag("--resume", args->resume, "Continue from the checkpoint when it exists");
     cmd->add_flag("--quiet", args->quiet, "No progress bar and no estimate");
+    cmd->add_flag("--json", args->json,
+                  "Print one JSON object per stage (its estimate first, then its result) and nothing else on stdout");
     cmd->add_flag("--estimate", args->estimate_only,
                   "Only print what each stage will cost at most (memory, core time), as the server checks at "
                   "admission, and exit");

@@ -38,7 +38,7 @@ struct RenderArgs {
     int width = 256, height = 256, spp = 16, bounces = 0, rr_depth = 5;
     uint64_t seed = 1;
     size_t subsample = 0;
-    bool quiet = false, no_residual = false;
+    bool quiet = false, no_residual = false, json = false;
     bool width_given = false, height_given = false;  ///< on the command line (they rescale --camera)
 };
 
@@ -87,14 +87,14 @@ std::string FramePath(const std::string& path, int k, int n) {
 // The PNG frames (printf `pattern`) as an H.264 MP4 through Debian's ffmpeg, when it is installed.
 int WriteMp4(const std::string& mp4, const std::string& pattern, int frames, const std::vector<std::string>& pngs) {
     if (std::system("command -v ffmpeg > /dev/null 2>&1") != 0) {
-        std::cout << "ffmpeg is not installed (apt-get install ffmpeg): wrote the " << pngs.size() << " PNG frames, no "
+        std::cerr << "ffmpeg is not installed (apt-get install ffmpeg): wrote the " << pngs.size() << " PNG frames, no "
                   << mp4 << "\n";
         return 0;
     }
     std::string cmd = "ffmpeg -loglevel error -y -framerate 24 -i '" + pattern +
         "' -vf 'pad=ceil(iw/2)*2:ceil(ih/2)*2' -pix_fmt yuv420p -c:v libx264 '" + mp4 + "'";
     if (std::system(cmd.c_str()) != 0) return ReportError(absl::InternalError(StrCat("ffmpeg failed: ", cmd)));
-    std::cout << "wrote " << mp4 << " (" << frames << " frames at 24 fps)\n";
+    std::cerr << "wrote " << mp4 << " (" << frames << " frames at 24 fps)\n";
     return 0;
 }
 
@@ -374,6 +374,21 @@ StatusOr<std::string> RenderFrame(const RenderArgs& a, const RenderInputs& in, c
             for (size_t c = 0; c < 3; ++c) rgb.pixels[3 * i + c] = image.pixels[4 * i + c];
         GROOMLIGHT_RETURN_IF_ERROR(capture::WritePng(png, rgb));
     }
+    if (a.json) {
+        PrintJsonLine({{"exr", exr},
+                       {"png", png},
+                       {"width", frame_camera.width},
+                       {"height", frame_camera.height},
+                       {"spp", a.spp},
+                       {"bounces", settings.max_bounces},
+                       {"strands", in.strands.num_strands()},
+                       {"point_lights", frame_lighting.point_lights.size()},
+                       {"environment", frame_lighting.environment != nullptr},
+                       {"residual", in.residual.has_value()},
+                       {"seconds", stats.seconds},
+                       {"nonfinite_samples", stats.nonfinite_samples}});
+        return png;
+    }
     std::cout << "rendered " << frame_camera.width << "x" << frame_camera.height << " at " << a.spp << " spp, "
               << settings.max_bounces << " bounces, " << in.strands.num_strands() << " strands, "
               << frame_lighting.point_lights.size() << " point light(s)"
@@ -531,6 +546,7 @@ void AddRenderCommands(CLI::App& app, Runner& run) {
         ->capture_default_str();
     turn->add_option("--mp4", a->mp4, "Also encode the frames as an MP4 (needs ffmpeg: apt-get install ffmpeg)");
     r->add_flag("--quiet", a->quiet, "No progress bar");
+    r->add_flag("--json", a->json, "Print one JSON object per image written (and nothing else on stdout)");
     r->callback([a, &run, width, height] {
         a->height_given = height->count() > 0;
         a->width_given = width->count() > 0;

@@ -21,7 +21,7 @@ struct SynthArgs {
     std::vector<std::string> overrides;
     std::optional<uint64_t> seed;
     std::optional<double> scale;
-    bool overwrite = false, quiet = false, print_config = false;
+    bool overwrite = false, quiet = false, print_config = false, json = false;
 };
 
 std::string DefaultDataDir() {
@@ -87,6 +87,24 @@ int RunSynth(const SynthArgs& a) {
     auto report = synth::Synthesize(*config, a.out, data, control);
     if (!report.ok()) return ReportError(report.status());
     const synth::SynthReport& r = *report;
+    if (a.json) {
+        PrintJsonLine({{"capture", a.out},
+                       {"preset", config->preset},
+                       {"seconds", r.seconds},
+                       {"render_seconds", r.render_seconds},
+                       {"bytes", r.bytes},
+                       {"strands", r.strands},
+                       {"points", r.points},
+                       {"cameras", r.cameras},
+                       {"lights", r.lights},
+                       {"frames", r.frames},
+                       {"test_frames", r.test_frames},
+                       {"back_lit_frames", r.back_lit_frames},
+                       {"tangent_error_degrees", r.tangent_degrees_measured},
+                       {"noise_floor_median_db", r.floor_median_db},
+                       {"noise_floor_min_db", r.floor_min_db}});
+        return 0;
+    }
     std::cout << "synth: wrote " << a.out << " (preset " << config->preset << ") in " << std::round(r.seconds * 10) / 10
               << " s (rendering " << std::round(r.render_seconds * 10) / 10 << " s), " << HumanBytes(r.bytes) << "\n"
               << "  strands     " << r.strands << " (" << r.points << " points)\n"
@@ -129,6 +147,7 @@ void AddSynthCommands(CLI::App& app, Runner& run) {
     cmd->add_flag("--overwrite", args->overwrite, "Replace a non-empty output directory");
     cmd->add_flag("--print-config", args->print_config, "Print the resolved configuration as JSON and exit");
     cmd->add_flag("--quiet", args->quiet, "No progress on stderr");
+    cmd->add_flag("--json", args->json, "Print the summary as one JSON object (and nothing else on stdout)");
     cmd->callback([args, &run] { run = [args] { return RunSynth(*args); }; });
 }
 
