@@ -26,8 +26,8 @@ struct Result {
     std::string out;
 };
 
-Result RunCli(const std::string& args) {
-    std::string cmd = kBin + " " + args + " 2>&1";
+// Runs a shell command line; what it prints on stdout, and its exit code.
+Result RunShell(const std::string& cmd) {
     FILE* pipe = popen(cmd.c_str(), "r");
     std::string out;
     std::array<char, 4096> buf;
@@ -37,16 +37,11 @@ Result RunCli(const std::string& args) {
     return {WIFEXITED(status) ? WEXITSTATUS(status) : -1, out};
 }
 
+// The tool with `args`, stdout and stderr together.
+Result RunCli(const std::string& args) { return RunShell(kBin + " " + args + " 2>&1"); }
+
 // Stdout alone (progress on stderr is dropped): what a script reads.
-Result RunCliStdout(const std::string& args) {
-    FILE* pipe = popen((kBin + " " + args + " 2>/dev/null").c_str(), "r");
-    std::string out;
-    std::array<char, 4096> buf;
-    size_t n;
-    while ((n = fread(buf.data(), 1, buf.size(), pipe)) > 0) out.append(buf.data(), n);
-    int status = pclose(pipe);
-    return {WIFEXITED(status) ? WEXITSTATUS(status) : -1, out};
-}
+Result RunCliStdout(const std::string& args) { return RunShell(kBin + " " + args + " 2>/dev/null"); }
 
 // Every stdout line of `out` is a JSON object; returns them.
 std::vector<nlohmann::json> JsonLines(const std::string& out) {
@@ -87,12 +82,10 @@ TEST(Cli, JsonOutputIsOnlyJson) {
 
 TEST(Cli, VersionOnBothBinaries) {
     for (const std::string bin : {"groomlight", "groomlightd"}) {
-        FILE* pipe = popen((std::string(GROOMLIGHT_BIN_DIR) + "/" + bin + " --version 2>&1").c_str(), "r");
-        std::array<char, 256> buf{};
-        std::string out(buf.data(), fread(buf.data(), 1, buf.size() - 1, pipe));
-        EXPECT_EQ(pclose(pipe), 0) << bin;
-        EXPECT_EQ(out.rfind(bin + " 0.", 0), 0u) << out;
-        EXPECT_NE(out.find("(git "), std::string::npos) << out;
+        Result r = RunShell(std::string(GROOMLIGHT_BIN_DIR) + "/" + bin + " --version 2>&1");
+        EXPECT_EQ(r.code, 0) << bin;
+        EXPECT_EQ(r.out.rfind(bin + " 0.", 0), 0u) << r.out;
+        EXPECT_NE(r.out.find("(git "), std::string::npos) << r.out;
     }
 }
 
