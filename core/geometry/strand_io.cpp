@@ -107,9 +107,12 @@ StatusOr<StrandSet> ParseCyHair(const std::vector<uint8_t>& bytes, const std::st
             set.offsets.push_back(static_cast<uint32_t>(std::min<uint64_t>(sum, UINT32_MAX)));
         }
     } else {
-        // Every strand has d_segments segments; the product must match point_count exactly.
+        // Every strand has d_segments segments; the product must match point_count exactly, and
+        // the file must hold those points before a strand is listed (the header may claim 2^32).
         sum = uint64_t{hair_count} * (uint64_t{d_segments} + 1);
         if (sum == point_count) {
+            GROOMLIGHT_RETURN_IF_ERROR(
+                r.Require(size_t(std::min<uint64_t>(point_count, SIZE_MAX / 12)) * 12, "points"));
             for (uint32_t i = 1; i <= hair_count; ++i) set.offsets.push_back(i * (d_segments + 1));
         }
     }

@@ -238,6 +238,20 @@ TEST(StrandIo, CorruptTressFxRejected) {
     ExpectRejectedWithOffset(ParseTressFx(v3h, "h3"), "v3 oversized");
 }
 
+// A 128-byte header claiming 2^32 - 1 strands of default segments once made the reader list
+// every strand (minutes, then out of memory) before it found the file holds no points.
+TEST(StrandIo, CyHairDefaultSegmentsPastTheFileRejectedAtOnce) {
+    std::vector<uint8_t> bytes(128, 0);
+    std::memcpy(bytes.data(), "HAIR", 4);
+    const uint32_t huge = 0xffffffffu, arrays = 2;  // the points bit alone: every strand has d_segments
+    std::memcpy(bytes.data() + 4, &huge, 4);
+    std::memcpy(bytes.data() + 8, &huge, 4);
+    std::memcpy(bytes.data() + 12, &arrays, 4);
+    auto result = ParseCyHair(bytes, "huge");
+    ExpectRejectedWithOffset(result, "points");
+    EXPECT_NE(result.status().message().find("points"), std::string::npos) << result.status();
+}
+
 // Offsets that point past the end once made the reader copy from outside the buffer.
 TEST(StrandIo, TressFxOffsetsPastTheEndRejected) {
     auto bytes = ReadFileBytes(kData / "sintel_lite/sintel_lite_hair.tfx");
