@@ -20,8 +20,6 @@ struct FitArgs {
     bool resume = false, quiet = false, estimate_only = false, json = false;
 };
 
-std::string Db(double v) { return StrCat(std::round(v * 100) / 100, " dB"); }
-
 // --variant and --iterations over the configuration.
 Status ApplyOverrides(const FitArgs& a, stage1::Stage1Options& o) {
     if (!a.variant.empty()) { GROOMLIGHT_ASSIGN_OR_RETURN(o.variant, stage1::ParseVariant(a.variant)); }

@@ -1,9 +1,14 @@
 #include "client/commands/progress.h"
 
 #include <algorithm>
+#include <cmath>
 #include <iostream>
 
+#include "core/base/strings.h"
+
 namespace groomlight::cli {
+
+std::string Db(double v) { return StrCat(std::round(v * 100) / 100, " dB"); }
 
 // A redrawn bar on a terminal; one line per tenth of the work in a log file.
 void DrawBar(bool tty, const std::string& label, int step, int total, const std::string& detail, double elapsed_s,

@@ -6,6 +6,9 @@
 
 namespace groomlight::cli {
 
+/// A PSNR as the CLI prints it: "31.25 dB" (two decimals).
+std::string Db(double v);
+
 void DrawBar(bool tty, const std::string& label, int step, int total, const std::string& detail, double elapsed_s,
              double eta_s);
 

@@ -121,8 +121,7 @@ int WatchToEnd(client::ServiceClient& c, const ConnectArgs& a, const std::string
             if (!tty && tenth == last_tenth) return;
             last_tenth = tenth;
             std::string detail = StrCat("loss ", p.loss());
-            if (p.heldout_psnr_db() != 0)
-                detail += StrCat(", held-back frames ", std::round(p.heldout_psnr_db() * 100) / 100, " dB");
+            if (p.heldout_psnr_db() != 0) detail += StrCat(", held-back frames ", Db(p.heldout_psnr_db()));
             DrawBar(tty, p.stage(), p.iteration(), p.total_iterations(), detail, p.elapsed_s(), p.eta_s());
         } else if (e.has_checkpoint() && !tty) {
             std::cerr << name << ": checkpoint at iteration " << e.checkpoint().iteration() << "\n";
@@ -421,19 +420,18 @@ void PrintRunSummary(const std::string& capture_dir, const std::string& out) {
     std::ifstream in(std::filesystem::path(out) / "appearance.json");
     const nlohmann::json a = nlohmann::json::parse(in, nullptr, false);
     if (a.is_discarded() || !a.is_object()) return;
-    auto db = [](double v) { return StrCat(std::round(v * 100) / 100, " dB"); };
     const nlohmann::json metrics = a.value("metrics", nlohmann::json::object());
     std::cout << "held-out quality (linear PSNR in the hair masks, on the test frames: cameras or lights the fit "
                  "never saw)\n";
     if (metrics.contains("stage1_heldout_psnr_db"))
-        std::cout << "  stage 1            " << db(metrics.value("stage1_heldout_psnr_db", 0.0)) << "\n";
+        std::cout << "  stage 1            " << Db(metrics.value("stage1_heldout_psnr_db", 0.0)) << "\n";
     if (a.contains("residual") && a["residual"].is_object()) {
         const nlohmann::json& r = a["residual"];
         if (r.value("dropped", false))
             std::cout << "  stage 2 residual   dropped: " << r.value("reason", std::string("it gained nothing"))
                       << "\n";
         else if (r.contains("metrics") && r["metrics"].is_object())
-            std::cout << "  stage 1 + residual " << db(r["metrics"].value("heldout_psnr_db", 0.0)) << "\n";
+            std::cout << "  stage 1 + residual " << Db(r["metrics"].value("heldout_psnr_db", 0.0)) << "\n";
     }
     const std::string& cd = capture_dir;
     const std::string& o = out;
