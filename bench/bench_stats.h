@@ -1,10 +1,10 @@
 // The figures every benchmark prints: medians of repeated runs and the process's peak memory.
 #pragma once
 
-#include <sys/resource.h>
-
 #include <algorithm>
 #include <vector>
+
+#include "core/base/process_memory.h"
 
 namespace groomlight::bench {
 
@@ -13,11 +13,6 @@ inline double Median(std::vector<double> v) {
     return v[v.size() / 2];
 }
 
-/// Peak resident memory of this process so far, in MiB.
-inline double PeakRssMiB() {
-    rusage u{};
-    getrusage(RUSAGE_SELF, &u);
-    return double(u.ru_maxrss) / 1024.0;
-}
+using groomlight::PeakRssMiB;
 
 }  // namespace groomlight::bench

@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # Installs every Debian 12 package GroomLight needs to build, test and run.
-# Idempotent and non-interactive; run as root (or through sudo).
+# Idempotent and non-interactive; run as root (or through sudo). chromium is for the test that
+# opens `groomlight report`'s page in a real browser (headless).
 set -euo pipefail
 
 PACKAGES=(
@@ -15,6 +16,7 @@ PACKAGES=(
   clang-format
   clang-14 libclang-rt-14-dev
   systemd
+  chromium
 )
 
 SUDO=""

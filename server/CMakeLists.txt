@@ -1,5 +1,5 @@
 # groomlightd: the gRPC daemon around the core (job store, blob store, job queues, services).
-add_library(groomlight_server state_store.cpp blob_store.cpp capture_library.cpp fit_process.cpp job_runner.cpp
+add_library(groomlight_server state_store.cpp blob_store.cpp capture_library.cpp fit_process.cpp job_runner.cpp garbage_collector.cpp
   service.cpp)
 add_library(groomlight::server ALIAS groomlight_server)
 target_link_libraries(groomlight_server

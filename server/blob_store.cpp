@@ -98,6 +98,39 @@ int BlobStore::ExpirePartials(std::chrono::seconds max_age) {
     return removed;
 }
 
+void BlobStore::Touch(const ContentDigest& d) {
+    std::lock_guard lock(mu_);
+    ::utimensat(AT_FDCWD, PathOf(d).c_str(), nullptr, 0);  // a missing blob stays missing
+}
+
+BlobStore::Sweep BlobStore::SweepUnreferenced(const std::set<std::string>& keep, std::chrono::seconds min_age,
+                                              bool dry_run) {
+    // Under the store's lock: an upload of the same content cannot publish between the age
+    // check and the removal.
+    std::lock_guard lock(mu_);
+    Sweep sweep;
+    std::error_code ec;
+    const auto now = fs::file_time_type::clock::now();
+    for (const auto& shard : fs::directory_iterator(root_ / "cas", ec))
+        for (const auto& e : fs::directory_iterator(shard.path(), ec)) {
+            const std::string hash = e.path().filename().string();
+            const auto written = fs::last_write_time(e.path(), ec);
+            if (ec || keep.count(hash) || now - written <= min_age) {
+                ++sweep.kept;
+                continue;
+            }
+            const auto size = int64_t(fs::file_size(e.path(), ec));
+            if (!dry_run && !fs::remove(e.path(), ec)) {
+                ++sweep.kept;
+                continue;
+            }
+            ++sweep.removed;
+            sweep.bytes += ec ? 0 : size;
+            sweep.removed_hashes.push_back(hash);
+        }
+    return sweep;
+}
+
 std::string UploadKey(const std::string& principal, const std::string& resource_key) {
     Sha256 h;
     h.Update(principal);
@@ -214,7 +247,10 @@ Status BlobStore::Finish(const std::string& key, const ContentDigest& d) {
 StatusOr<ContentDigest> BlobStore::PutFile(const fs::path& file) {
     GROOMLIGHT_ASSIGN_OR_RETURN(ContentDigest d, DigestOfFile(file));
     std::lock_guard lock(mu_);
-    if (Has(d)) return d;
+    if (Has(d)) {
+        ::utimensat(AT_FDCWD, PathOf(d).c_str(), nullptr, 0);  // used again: its age starts again
+        return d;
+    }
     fs::path tmp = root_ / "tmp" / (d.hash + ".put");
     std::error_code ec;
     fs::copy_file(file, tmp, fs::copy_options::overwrite_existing, ec);

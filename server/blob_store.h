@@ -7,7 +7,9 @@
 #include <cstdint>
 #include <filesystem>
 #include <mutex>
+#include <set>
 #include <string>
+#include <vector>
 
 #include "core/base/digest.h"
 #include "core/base/status.h"
@@ -46,6 +48,17 @@ public:
     Status CopyTo(const ContentDigest& d, const std::filesystem::path& dest) const;
 
     int64_t max_blob_bytes() const { return max_blob_bytes_; }
+
+    /// Marks a stored blob as just used (its age for garbage collection starts again): a client
+    /// told that a blob is present skips sending it, so it must outlive the upload that follows.
+    void Touch(const ContentDigest& d);
+    struct Sweep {
+        int64_t removed = 0, bytes = 0, kept = 0;
+        std::vector<std::string> removed_hashes;
+    };
+    /// Removes (unless `dry_run`) the blobs whose hash is not in `keep` and that were last
+    /// written or touched more than `min_age` ago.
+    Sweep SweepUnreferenced(const std::set<std::string>& keep, std::chrono::seconds min_age, bool dry_run);
 
 private:
     std::filesystem::path PartialPath(const std::string& key) const;

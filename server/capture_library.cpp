@@ -117,6 +117,23 @@ StatusOr<fs::path> CaptureLibrary::Materialise(const v1::CaptureManifest& m, con
     return dir;
 }
 
+int CaptureLibrary::RemoveUnreferenced(const std::set<std::string>& keep, bool dry_run) {
+    std::lock_guard lock(g_materialise_mu);
+    std::error_code ec;
+    int removed = 0;
+    std::vector<fs::path> doomed;
+    for (const auto& e : fs::directory_iterator(root_, ec)) {
+        const std::string name = e.path().filename().string();
+        const std::string hash = name.substr(0, name.find('.'));  // <hash>, <hash>.complete, <hash>.partial
+        if (!IsSha256Hex(hash) || keep.count(hash)) continue;
+        doomed.push_back(e.path());
+        removed += e.is_directory(ec) && name == hash;
+    }
+    if (!dry_run)
+        for (const fs::path& p : doomed) fs::remove_all(p, ec);
+    return removed;
+}
+
 Status CaptureLibrary::Validate(const fs::path& dir) {
     // The checks `capture check` and the fit run: every image and mask decodes at its camera's
     // size, strands load and project onto the masks, images are not black, lights see hair.

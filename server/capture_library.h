@@ -6,6 +6,7 @@
 #pragma once
 
 #include <filesystem>
+#include <set>
 #include <string>
 
 #include "core/base/digest.h"
@@ -26,6 +27,9 @@ public:
     CaptureLibrary(std::filesystem::path root, BlobStore& blobs) : root_(std::move(root)), blobs_(blobs) {}
     /// The folder of a capture (materialised on first use); errors name the file and field.
     StatusOr<std::filesystem::path> Materialise(const v1::CaptureManifest& manifest, const ContentDigest& digest);
+    /// Removes (unless `dry_run`) the materialised folders, markers and leftovers of captures
+    /// whose manifest hash is not in `keep`; returns how many captures' folders went.
+    int RemoveUnreferenced(const std::set<std::string>& keep, bool dry_run);
     /// Deep validation of a materialised capture.
     static Status Validate(const std::filesystem::path& dir);
 

@@ -65,6 +65,15 @@ void AddDaemonFlags(CLI::App& app, DaemonFlags& f) {
                    "An unfinished upload untouched this long is removed (at start and while serving)")
         ->capture_default_str()
         ->check(CLI::Range(1.0, 1e8));
+    app.add_option("--blob-gc-min-age-s", f.blob_gc_min_age_s,
+                   "Garbage collection removes blobs no capture or job references once untouched this long "
+                   "(longer than your slowest upload: a capture's blobs are unreferenced until it is created)")
+        ->capture_default_str()
+        ->check(CLI::Range(0.0, 1e9));
+    app.add_option("--blob-gc-every-s", f.blob_gc_every_s,
+                   "Seconds between garbage collections while serving (0: only on demand, `groomlight gc`)")
+        ->capture_default_str()
+        ->check(CLI::Range(0.0, 1e9));
     app.add_option("--min-free-mib", f.min_free_mib,
                    "Free space the state disk needs at start; with less the daemon serves read-only (reads, "
                    "watches, downloads) and says so")

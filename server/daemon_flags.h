@@ -23,6 +23,8 @@ struct DaemonFlags {
     int64_t max_blob_mib = 4096;
     double drain_timeout_s = 30;
     double partial_upload_max_age_s = 86400;  ///< untouched partial uploads are removed after this
+    /// Unreferenced blobs untouched this long are garbage; collections run this often (0 = only on demand).
+    double blob_gc_min_age_s = 86400, blob_gc_every_s = 3600;
     int64_t min_free_mib = 64;  ///< below this free on the state disk the daemon serves read-only
     std::string log_level = "info";
 };

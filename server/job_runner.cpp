@@ -80,6 +80,12 @@ JobRunner::JobRunner(StateStore& store, BlobStore& blobs, CaptureLibrary& captur
 
 JobRunner::~JobRunner() { Stop(); }
 
+void JobRunner::ForgetJob(int64_t id) {
+    std::error_code ec;
+    fs::remove_all(options_.state_dir / "jobs" / std::to_string(id), ec);
+    if (ec) GetLogger("server")->warn("jobs/{}: its folder was not removed: {}", id, ec.message());
+}
+
 fs::path JobRunner::LogPath(int64_t id, int attempt) const {
     return options_.state_dir / "jobs" / std::to_string(id) / "attempts" / std::to_string(attempt) / "log";
 }

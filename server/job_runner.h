@@ -53,6 +53,8 @@ public:
     StatusOr<v1::Job> Pause(int64_t id);
     StatusOr<v1::Job> Resume(int64_t id);
     StatusOr<v1::Job> Retry(int64_t id);
+    /// Removes a deleted (finished) job's folder: its attempts' logs and working copies.
+    void ForgetJob(int64_t id);
 
     /// Blocks until any job gets an event, or the timeout, or Stop (callers re-read the store).
     void WaitForEvent(double timeout_s);

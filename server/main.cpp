@@ -155,13 +155,14 @@ int Drain(int sig, sigset_t& sigs, std::atomic<bool>& draining, grpc::Server& se
 
 }  // namespace
 
-// Removes partial uploads left untouched for `max_age` while the daemon serves (Init removes
-// those of before the start), checking a few times per max_age and at least hourly.
-class UploadJanitor {
+// The state directory's housekeeping while the daemon serves: partial uploads left untouched
+// for `max_age` (Init removes those of before the start), checked a few times per max_age and
+// at least hourly, and a garbage collection every `gc_every` (0: never).
+class Janitor {
 public:
-    UploadJanitor(BlobStore& blobs, std::chrono::seconds max_age)
-        : blobs_(blobs), max_age_(max_age), thread_([this] { Run(); }) {}
-    ~UploadJanitor() {
+    Janitor(BlobStore& blobs, std::chrono::seconds max_age, GarbageCollector& gc, std::chrono::seconds gc_every)
+        : blobs_(blobs), max_age_(max_age), gc_(gc), gc_every_(gc_every), thread_([this] { Run(); }) {}
+    ~Janitor() {
         {
             std::lock_guard lock(mu_);
             stop_ = true;
@@ -172,19 +173,27 @@ public:
 
 private:
     void Run() {
-        const auto period =
-            std::clamp<std::chrono::seconds>(max_age_ / 4, std::chrono::seconds(1), std::chrono::hours(1));
+        auto period = std::clamp<std::chrono::seconds>(max_age_ / 4, std::chrono::seconds(1), std::chrono::hours(1));
+        if (gc_every_.count() > 0) period = std::min(period, gc_every_);
+        auto next_gc = std::chrono::steady_clock::now() + gc_every_;
         std::unique_lock lock(mu_);
         while (!cv_.wait_for(lock, period, [this] { return stop_; })) {
             lock.unlock();
             if (int n = blobs_.ExpirePartials(max_age_); n > 0)
                 GetLogger("server")->info("removed {} partial uploads untouched for {} s", n, max_age_.count());
+            if (gc_every_.count() > 0 && std::chrono::steady_clock::now() >= next_gc) {
+                if (auto r = gc_.Collect(false); !r.ok())
+                    GetLogger("server")->error("garbage collection: {}", std::string(r.status().message()));
+                next_gc = std::chrono::steady_clock::now() + gc_every_;
+            }
             lock.lock();
         }
     }
 
     BlobStore& blobs_;
     const std::chrono::seconds max_age_;
+    GarbageCollector& gc_;
+    const std::chrono::seconds gc_every_;
     std::mutex mu_;
     std::condition_variable cv_;
     bool stop_ = false;
@@ -223,6 +232,7 @@ int Serve(DaemonFlags& f, const fs::path& root, const Auth& auth) {
     CaptureLibrary captures(root / "captures", blobs);
     f.runner.state_dir = root;
     JobRunner runner(**store, blobs, captures, f.runner);
+    GarbageCollector gc(**store, blobs, captures, std::chrono::seconds(int64_t(f.blob_gc_min_age_s)));
     // Transitional states are fixed before anything is served.
     auto requeued = read_only.empty() ? runner.Recover() : StatusOr<int>(0);
     if (!requeued.ok()) {
@@ -246,6 +256,7 @@ int Serve(DaemonFlags& f, const fs::path& root, const Auth& auth) {
     ctx.blobs = &blobs;
     ctx.captures = &captures;
     ctx.runner = &runner;
+    ctx.gc = &gc;
     ctx.auth = auth;
     ctx.limits = f.limits;
     ctx.draining = &draining;
@@ -264,8 +275,9 @@ int Serve(DaemonFlags& f, const fs::path& root, const Auth& auth) {
     for (const char* name : {"", "groomlight.v1.Blobs", "groomlight.v1.Captures", "groomlight.v1.Jobs"})
         server->GetHealthCheckService()->SetServingStatus(name, true);
     if (read_only.empty()) runner.Start();
-    std::optional<UploadJanitor> janitor;
-    if (read_only.empty()) janitor.emplace(blobs, partial_max_age);
+    std::optional<Janitor> janitor;
+    if (read_only.empty())
+        janitor.emplace(blobs, partial_max_age, gc, std::chrono::seconds(int64_t(f.blob_gc_every_s)));
     if (!f.port_file.empty()) {
         std::string tmp = f.port_file + ".tmp";
         { std::ofstream(tmp) << port << "\n"; }

@@ -54,6 +54,11 @@ StatusOr<std::string> PrincipalOf(const ServiceContext& ctx, grpc::ServerContext
         if (!_s.ok()) return ToGrpc(_s); \
     } while (0)
 
+// Held while a request makes stored blobs referenced, so that garbage collection waits for it.
+std::shared_lock<std::shared_mutex> ReferenceGuard(ServiceContext& ctx) {
+    return ctx.gc ? ctx.gc->ReferenceGuard() : std::shared_lock<std::shared_mutex>();
+}
+
 int PageSize(int requested, int max, Status& error) {
     if (requested < 0) {
         error = absl::InvalidArgumentError("page_size: must be >= 0");
@@ -106,7 +111,25 @@ public:
                 return ToGrpc(absl::InvalidArgumentError(
                     StrCat("digests[", i, "]: expected 64 lowercase hex digits and a size >= 0")));
             if (!Visible(ctx_, principal, {d.hash(), d.size_bytes()})) *out->add_missing() = d;
+            else ctx_.blobs->Touch({d.hash(), d.size_bytes()});  // the client will not send it: keep it
         }
+        return grpc::Status::OK;
+    }
+
+    grpc::Status CollectGarbage(grpc::ServerContext* sc, const v1::CollectGarbageRequest* req,
+                                v1::CollectGarbageResponse* out) override {
+        GL_AUTH(principal);
+        GL_WRITABLE();
+        if (!ctx_.gc) return ToGrpc(absl::UnimplementedError("this groomlightd runs no garbage collector"));
+        auto r = ctx_.gc->Collect(req->dry_run());
+        if (!r.ok()) return ToGrpc(r.status());
+        GetLogger("server")->info("garbage collection asked by {}", principal);
+        out->set_blobs_removed(r->blobs_removed);
+        out->set_bytes_removed(r->bytes_removed);
+        out->set_blobs_kept(r->blobs_kept);
+        out->set_capture_folders_removed(r->capture_folders_removed);
+        out->set_min_age_s(ctx_.gc->min_age().count());
+        out->set_dry_run(r->dry_run);
         return grpc::Status::OK;
     }
 
@@ -201,6 +224,7 @@ public:
                                v1::Capture* out) override {
         GL_AUTH(principal);
         GL_WRITABLE();
+        auto referencing = ReferenceGuard(ctx_);
         const v1::CaptureManifest& m = req->manifest();
         if (m.files_size() > ctx_.limits.max_files_per_capture)
             return ToGrpc(absl::ResourceExhaustedError(StrCat(
@@ -379,6 +403,7 @@ public:
         GL_WRITABLE();
         if (ctx_.draining && ctx_.draining->load())
             return ToGrpc(absl::UnavailableError("server is shutting down; retry later"));
+        auto referencing = ReferenceGuard(ctx_);
         const v1::JobSpec& spec = req->spec();
         auto initial = AdmitJob(ctx_, principal, spec);
         if (!initial.ok()) return ToGrpc(initial.status());
@@ -441,6 +466,26 @@ public:
     }
     grpc::Status RetryJob(grpc::ServerContext* sc, const v1::JobNameRequest* req, v1::Job* out) override {
         return Control(sc, req, out, &JobRunner::Retry);
+    }
+
+    grpc::Status DeleteJob(grpc::ServerContext* sc, const v1::JobNameRequest* req, v1::DeleteJobResponse*) override {
+        GL_AUTH(principal);
+        GL_WRITABLE();
+        auto job = OwnedJob(*ctx_.store, principal, req->name(), "name");
+        if (!job.ok()) return ToGrpc(job.status());
+        if (!IsTerminal(job->state()))
+            return ToGrpc(
+                absl::FailedPreconditionError(StrCat(req->name(), " is ", v1::State_Name(job->state()),
+                                                     "; cancel it first (groomlight jobs cancel ", req->name(), ")")));
+        auto dependents = ctx_.store->ActiveDependents(principal, req->name());
+        if (!dependents.ok()) return ToGrpc(dependents.status());
+        if (*dependents > 0)
+            return ToGrpc(absl::FailedPreconditionError(StrCat(req->name(), " is the input of ", *dependents,
+                                                               " unfinished jobs; delete or cancel them first")));
+        const int64_t id = *ParseJobName(req->name(), "name");
+        GL_TRY(ctx_.store->DeleteJob(id));
+        ctx_.runner->ForgetJob(id);
+        return grpc::Status::OK;
     }
 
     grpc::Status WaitJob(grpc::ServerContext* sc, const v1::WaitJobRequest* req, v1::Job* out) override {

@@ -17,6 +17,7 @@
 #include "server/blob_store.h"
 #include "server/capture_library.h"
 #include "server/daemon_options.h"
+#include "server/garbage_collector.h"
 #include "server/job_runner.h"
 #include "server/state_store.h"
 
@@ -35,6 +36,7 @@ struct ServiceContext {
     BlobStore* blobs = nullptr;
     CaptureLibrary* captures = nullptr;
     JobRunner* runner = nullptr;
+    GarbageCollector* gc = nullptr;  ///< none: CollectGarbage is UNIMPLEMENTED
     Auth auth;  ///< read and replaced (SIGHUP reloads the tokens file) under auth_mu
     mutable std::mutex auth_mu;
     Limits limits;

@@ -272,6 +272,62 @@ Status StateStore::DeleteCapture(const std::string& owner, const std::string& na
     return st.Step().status();
 }
 
+Status StateStore::DeleteJob(int64_t id) {
+    std::lock_guard lock(mu_);
+    Transaction tx(db_);
+    GROOMLIGHT_RETURN_IF_ERROR(tx.begun());
+    for (const char* sql : {"DELETE FROM events WHERE job_id = ?", "DELETE FROM jobs WHERE id = ?"}) {
+        Stmt st(db_, sql);
+        GROOMLIGHT_RETURN_IF_ERROR(st.ok());
+        st.Bind(1, id);
+        GROOMLIGHT_RETURN_IF_ERROR(st.Step().status());
+    }
+    return tx.Commit();
+}
+
+StatusOr<int> StateStore::ActiveDependents(const std::string& owner, const std::string& job_name) {
+    std::lock_guard lock(mu_);
+    Stmt st(db_, "SELECT job FROM jobs WHERE owner = ? AND state NOT IN (?, ?, ?)");
+    GROOMLIGHT_RETURN_IF_ERROR(st.ok());
+    st.Bind(1, owner).Bind(2, int64_t(v1::SUCCEEDED)).Bind(3, int64_t(v1::FAILED)).Bind(4, int64_t(v1::CANCELLED));
+    GROOMLIGHT_ASSIGN_OR_RETURN(auto jobs, CollectRows<v1::Job>(st, "job"));
+    int n = 0;
+    for (const v1::Job& j : jobs)
+        for (const std::string& dep : j.spec().depends_on()) n += dep == job_name;
+    return n;
+}
+
+StatusOr<StateStore::References> StateStore::ReferencedBlobs() {
+    std::lock_guard lock(mu_);
+    References refs;
+    Stmt captures(db_, "SELECT capture FROM captures");
+    GROOMLIGHT_RETURN_IF_ERROR(captures.ok());
+    GROOMLIGHT_ASSIGN_OR_RETURN(auto rows, CollectRows<v1::Capture>(captures, "capture"));
+    for (const v1::Capture& c : rows) {
+        refs.manifests.insert(c.manifest_digest().hash());
+        for (const v1::FileEntry& f : c.manifest().files()) refs.blobs.insert(f.digest().hash());
+    }
+    Stmt jobs(db_, "SELECT job FROM jobs");
+    GROOMLIGHT_RETURN_IF_ERROR(jobs.ok());
+    GROOMLIGHT_ASSIGN_OR_RETURN(auto job_rows, CollectRows<v1::Job>(jobs, "job"));
+    for (const v1::Job& j : job_rows)
+        for (const ContentDigest& d : JobBlobs(j)) refs.blobs.insert(d.hash);
+    return refs;
+}
+
+Status StateStore::DropGrants(const std::vector<std::string>& hashes) {
+    std::lock_guard lock(mu_);
+    Transaction tx(db_);
+    GROOMLIGHT_RETURN_IF_ERROR(tx.begun());
+    for (const std::string& h : hashes) {
+        Stmt st(db_, "DELETE FROM blob_grants WHERE hash = ?");
+        GROOMLIGHT_RETURN_IF_ERROR(st.ok());
+        st.Bind(1, h);
+        GROOMLIGHT_RETURN_IF_ERROR(st.Step().status());
+    }
+    return tx.Commit();
+}
+
 StatusOr<int> StateStore::ActiveJobsOnCapture(const std::string& owner, const std::string& name) {
     std::lock_guard lock(mu_);
     Stmt st(db_, "SELECT COUNT(*) FROM jobs WHERE owner = ? AND capture = ? AND state NOT IN (?, ?, ?)");

@@ -7,6 +7,7 @@
 #include <filesystem>
 #include <mutex>
 #include <optional>
+#include <set>
 #include <string>
 #include <vector>
 
@@ -50,6 +51,19 @@ public:
     /// reference (docs/service.md, "Who sees which blob").
     Status GrantBlobs(const std::string& owner, const std::vector<ContentDigest>& digests);
     StatusOr<bool> HasBlobGrant(const std::string& owner, const ContentDigest& d);
+
+    /// Removes a job's row and events (the caller checked that it is finished).
+    Status DeleteJob(int64_t id);
+    /// Unfinished jobs of `owner` that depend on `job_name`.
+    StatusOr<int> ActiveDependents(const std::string& owner, const std::string& job_name);
+    /// What garbage collection keeps: the hashes of every blob a capture or a job of anyone
+    /// references, and of every capture's manifest (its materialised folder).
+    struct References {
+        std::set<std::string> blobs, manifests;
+    };
+    StatusOr<References> ReferencedBlobs();
+    /// Forgets every grant of the given blob hashes (the blobs were removed).
+    Status DropGrants(const std::vector<std::string>& hashes);
 
 private:
     explicit StateStore(sqlite3* db) : db_(db) {}

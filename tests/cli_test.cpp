@@ -1,11 +1,13 @@
 // Runs the real groomlight binary as a user would and checks its output and exit codes.
 #include <sys/wait.h>
 
+#include <algorithm>
 #include <array>
 #include <cstdio>
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
+#include <regex>
 #include <sstream>
 #include <string>
 #include <vector>
@@ -390,6 +392,77 @@ TEST(Cli, SynthTinyThenCaptureCheck) {
 
 namespace {
 
+// The page in a real browser (chromium, headless; deploy/install_deps.sh installs it): it loads
+// without a console or network error, its DOM holds every image and chart, and its screenshot
+// is not blank.
+void ExpectPageRendersInChromium(const std::filesystem::path& html, size_t images) {
+    ASSERT_EQ(RunShell("command -v chromium >/dev/null").code, 0)
+        << "chromium is not installed: deploy/install_deps.sh";
+    const std::filesystem::path shot = html.parent_path() / "screenshot.png";
+    const std::string browser =
+        "chromium --headless --no-sandbox --disable-gpu --hide-scrollbars "
+        "--enable-logging=stderr --window-size=1280,2400 ";
+    Result dom = RunShell(browser + "--dump-dom file://" + std::filesystem::absolute(html).string() + " 2>&1");
+    ASSERT_EQ(dom.code, 0) << dom.out;
+    for (const char* error : {"net::ERR_", "Uncaught", "Not allowed to load", "CONSOLE"})
+        EXPECT_EQ(dom.out.find(error), std::string::npos) << error << " in: " << dom.out.substr(0, 2000);
+    size_t imgs = 0, svgs = 0;
+    for (size_t at = dom.out.find("<img"); at != std::string::npos; at = dom.out.find("<img", at + 1)) ++imgs;
+    for (size_t at = dom.out.find("<svg"); at != std::string::npos; at = dom.out.find("<svg", at + 1)) ++svgs;
+    EXPECT_EQ(imgs, images);
+    EXPECT_GE(svgs, 4u) << "loss, validation, stage-2 solve and speed/accuracy charts";
+    Result png = RunShell(browser + "--screenshot=" + shot.string() + " file://" +
+                          std::filesystem::absolute(html).string() + " 2>&1");
+    ASSERT_EQ(png.code, 0) << png.out;
+    auto image = groomlight::capture::ReadImage(shot);
+    ASSERT_TRUE(image.ok()) << image.status();
+    EXPECT_EQ(image->width, 1280);
+    const auto [lo, hi] = std::minmax_element(image->pixels.begin(), image->pixels.end());
+    EXPECT_GT(*hi - *lo, 0.5f) << "a blank screenshot";
+}
+
+// `report` on a fitted bundle: its page holds eval's numbers (each cell tagged with its JSON
+// pointer in `eval --json` and its exact value), its images decode, and it records the fit's
+// curves.
+void ExpectReportAgreesWithEval(const std::filesystem::path& cap, const std::filesystem::path& assets,
+                                const std::filesystem::path& out, const nlohmann::json& eval) {
+    std::filesystem::remove_all(out);
+    Result r = RunCliStdout("report --capture " + cap.string() + " --assets " + assets.string() +
+                            " --spp 4 --quiet --sheet-frames 3 --json -o " + out.string());
+    ASSERT_EQ(r.code, 0) << r.out;
+    const std::vector<nlohmann::json> lines = JsonLines(r.out);
+    ASSERT_EQ(lines.size(), 1u) << r.out;
+    nlohmann::json scored = lines[0]["eval"], expected = eval;
+    scored.erase("seconds");
+    expected.erase("seconds");
+    EXPECT_EQ(scored, expected) << "report scores as eval does";
+    ASSERT_EQ(lines[0]["images"].size(), 9u);
+    for (const auto& png : lines[0]["images"]) {
+        auto image = groomlight::capture::ReadImage(png.get<std::string>());
+        EXPECT_TRUE(image.ok()) << png;
+    }
+    std::ifstream in(out / "report.html");
+    const std::string page((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+    const std::regex cell("data-eval='([^']+)' data-value='([^']+)'");
+    int checked = 0;
+    for (auto it = std::sregex_iterator(page.begin(), page.end(), cell); it != std::sregex_iterator(); ++it) {
+        const nlohmann::json& want = eval.at(nlohmann::json::json_pointer((*it)[1].str()));
+        const std::string value = (*it)[2].str();
+        if (want.is_null()) EXPECT_EQ(value, "null") << (*it)[1];
+        else EXPECT_EQ(std::stod(value), want.get<double>()) << (*it)[1];
+        ++checked;
+    }
+    EXPECT_GE(checked, 9 + 5 * int(eval["frames"].size())) << "the means and every frame's scores";
+    EXPECT_EQ(page.find("src='images/"), std::string::npos) << "every image inlined";
+    EXPECT_NE(page.find("data:image/png;base64,"), std::string::npos);
+    EXPECT_NE(page.find("stage 1: batch loss"), std::string::npos);
+    EXPECT_EQ(page.find("records no curves"), std::string::npos);
+    EXPECT_NE(page.find("stage 2: the chosen residual"), std::string::npos);
+    const auto doc = nlohmann::json::parse(std::ifstream(assets / "appearance.json"));
+    EXPECT_EQ(doc["curves"]["stage1"]["batch_loss"]["values"].size(), doc["provenance"]["iterations"].get<size_t>());
+    ExpectPageRendersInChromium(out / "report.html", 9);
+}
+
 // The local fitting path end to end: synth -> fit --local -> render --assets.
 TEST(Cli, FitLocalThenRenderWithTheAssets) {
     auto root = std::filesystem::path(GROOMLIGHT_TEST_OUTPUT) / "cli";
@@ -490,6 +563,16 @@ TEST(Cli, FitLocalThenRenderWithTheAssets) {
                      " --strand-ids 0-5 --capture " + cap.string())
                   .code,
               2);
+    Result edit_json = RunCliStdout("edit --assets " + assets.string() + " -o " + (root / "edit_json").string() +
+                                    " --scale beta_n=1.1 --json");
+    ASSERT_EQ(edit_json.code, 0) << edit_json.out;
+    ASSERT_EQ(JsonLines(edit_json.out).size(), 1u) << edit_json.out;
+    EXPECT_NEAR(JsonLines(edit_json.out)[0]["beta_n"].get<double>(), 1.1 * double(orig["stage1"]["beta_n"]), 1e-9);
+    Result export_json = RunCliStdout("export pbrt --assets " + assets.string() + " --capture " + cap.string() +
+                                      " --json -o " + (root / "pbrt_json" / "tiny.pbrt").string());
+    ASSERT_EQ(export_json.code, 0) << export_json.out;
+    ASSERT_EQ(JsonLines(export_json.out).size(), 1u) << export_json.out;
+    EXPECT_EQ(JsonLines(export_json.out)[0]["files"].size(), 3u);
     // pbrt-v4 export of the fit (its grammar is tested in core/pbrt): one curve per strand.
     Result e = RunCli("export pbrt --assets " + assets.string() + " --capture " + cap.string() + " --materials 3 -o " +
                       (root / "pbrt" / "tiny.pbrt").string());
@@ -514,6 +597,7 @@ TEST(Cli, FitLocalThenRenderWithTheAssets) {
     EXPECT_GT(report["frames"].size(), 0u);
     EXPECT_TRUE(report["frames"][0].contains("truth_floor"));
     EXPECT_GT(double(report["mean"]["score"]["psnr_db"]), 10.0);
+    ExpectReportAgreesWithEval(cap, assets, root / "report", report);
     Result table =
         RunCli("eval --capture " + cap.string() + " --assets " + (root / "edit_bm").string() + " --spp 4 --quiet");
     ASSERT_EQ(table.code, 0) << table.out;

@@ -89,7 +89,8 @@ int RunImport(ImportArgs a) {
     auto report = capture::ImportCapture(a.options, a.out);
     if (!report.ok()) return ReportError(report.status());
     std::cout << "imported " << a.out << ": " << report->cameras << " cameras, " << report->lights << " lights, "
-              << report->frames << " frames (" << report->missing << " camera-light pairs have no image)\n";
+              << report->frames << " frames (" << report->missing << " camera-light pairs have no image; "
+              << report->back_lit << " back-lit, which the fits skip)\n";
     CheckArgs check;
     check.dir = a.out;
     return RunCheck(check);
@@ -126,6 +127,11 @@ void AddImportCommand(CLI::App& capture, Runner& run) {
                     "Light table: .json ({\"lights\": [{id, position, intensity}]} or a light-stage "
                     "{\"positions\": [...]}) or .csv (id,x,y,z[,r,g,b])")
         ->required();
+    cmd->add_option("--back-lit-degrees", o.back_lit_degrees,
+                    "Mark a frame back-lit (the fits skip it) when its camera and light make more than this angle at "
+                    "the hair's centre; 180 marks none")
+        ->check(CLI::Range(0.0, 180.0))
+        ->capture_default_str();
     cmd->add_option("--frames", o.frames,
                     "Image of each camera under each light, with {camera} and {light} replaced by their ids, e.g. "
                     "'olat/{camera}/{light}.exr'; pairs without a file are not frames")

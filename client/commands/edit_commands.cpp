@@ -29,11 +29,18 @@ struct EditArgs {
     std::vector<std::string> sets, scales;
     std::vector<double> melanin, rgb, box;
     int png_scale = 32;
+    bool json = false;
 };
 
 int ExportScalpPng(const EditArgs& a, const stage1::Stage1Params& params) {
     Status w = capture::WritePng(a.export_png, apply::ScalpAbsorptionImage(params, a.png_scale));
     if (!w.ok()) return ReportError(w);
+    if (a.json) {
+        PrintJsonLine({{"wrote", a.export_png},
+                       {"texels", {params.sigma_size().width, params.sigma_size().height}},
+                       {"pixels_per_texel", a.png_scale}});
+        return 0;
+    }
     std::cout << "wrote " << a.export_png << ": exp(-sigma_a) over the scalp (x = u, y = v), "
               << params.sigma_size().width << " x " << params.sigma_size().height << " texels of " << a.png_scale
               << " pixels; paint white where an edit applies and "
@@ -128,7 +135,7 @@ StatusOr<size_t> ApplyStrandSelection(const EditArgs& a, apply::MaterialEdit& co
     }
     colour.sigma_a.reset();
     colour.residual_scale = 1;  // done here, for the selection alone
-    std::cout << ids.size() << " strands selected (" << scaled << " of them carry the residual)\n";
+    if (!a.json) std::cout << ids.size() << " strands selected (" << scaled << " of them carry the residual)\n";
     return scaled;
 }
 
@@ -198,14 +205,23 @@ int RunEdit(const EditArgs& a) {
     if (w.ok()) w = bundle::WriteBundle(a.out, b);
     if (!w.ok()) return ReportError(w);
     const stage1::Stage1Params& params = b.stage1;
+    const std::string residual_state = !residual ? "none"
+        : whole_residual_dropped
+        ? "dropped"
+        : StrCat(report->residual_strands_scaled + residual_selected, " carrying strands scaled");
+    if (a.json) {
+        PrintJsonLine({{"wrote", a.out},
+                       {"beta_m", params.beta_m()},
+                       {"beta_n", params.beta_n()},
+                       {"alpha_degrees", params.alpha_degrees()},
+                       {"eta", params.eta()},
+                       {"residual", residual_state},
+                       {"edit", record}});
+        return 0;
+    }
     std::cout << "wrote " << a.out << ": beta_m " << params.beta_m() << ", beta_n " << params.beta_n() << ", alpha "
               << params.alpha_degrees() << ", eta " << params.eta() << "; " << report->texels_changed
-              << " absorption texels recoloured; residual "
-              << (!residual ? "none"
-                      : whole_residual_dropped
-                      ? "dropped"
-                      : StrCat(report->residual_strands_scaled + residual_selected, " carrying strands scaled"))
-              << "\n";
+              << " absorption texels recoloured; residual " << residual_state << "\n";
     return 0;
 }
 
@@ -237,6 +253,7 @@ void AddEditCommands(CLI::App& app, Runner& run) {
     e->add_option("--residual", a->residual, "The residual where the edit applies: keep, drop, or a scale factor")
         ->capture_default_str();
     e->add_option("--capture", a->capture, "The capture the bundle was fitted on (needed for --residual with --mask)");
+    e->add_flag("--json", a->json, "Print one JSON line (what was written, the edited values) instead of text");
     e->add_option("--export-scalp-png", a->export_png,
                   "Write the scalp-space absorption as a PNG to paint a mask on, and stop");
     e->add_option("--png-scale", a->png_scale, "Pixels per texel in --export-scalp-png")

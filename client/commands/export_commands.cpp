@@ -21,7 +21,7 @@ namespace fs = std::filesystem;
 struct ExportArgs {
     std::string assets, capture, out, camera_id;
     int materials = 8, spp = 64, max_depth = 8;
-    bool volumes = true;
+    bool volumes = true, json = false;
 };
 
 int RunExportPbrt(const ExportArgs& a) {
@@ -65,10 +65,12 @@ int RunExportPbrt(const ExportArgs& a) {
     if (!fs::path(a.out).parent_path().empty()) fs::create_directories(fs::path(a.out).parent_path());
     auto report = pbrt::WritePbrtScene(a.out, in, a.materials);
     if (!report.ok()) return ReportError(report.status());
-    std::cout << "wrote " << a.out << ": " << report->strands << " strands (" << report->control_points
-              << " control points), " << report->materials
-              << " hair materials; the largest relative difference of a strand's absorption from its "
-              << "material's is " << report->max_sigma_a_error << "\n";
+    nlohmann::json written = {a.out};
+    if (!a.json)
+        std::cout << "wrote " << a.out << ": " << report->strands << " strands (" << report->control_points
+                  << " control points), " << report->materials
+                  << " hair materials; the largest relative difference of a strand's absorption from its "
+                  << "material's is " << report->max_sigma_a_error << "\n";
     if (a.volumes) {
         fs::path dir = fs::path(a.out).parent_path();
         for (const char* name : {bundle::kSigmaFile, bundle::kRotationFile}) {
@@ -78,9 +80,16 @@ int RunExportPbrt(const ExportArgs& a) {
             if (ec)
                 return ReportError(absl::NotFoundError(
                     StrCat("cannot copy '", from.string(), "' to '", to.string(), "': ", ec.message())));
-            std::cout << "wrote " << to.string() << "\n";
+            written.push_back(to.string());
+            if (!a.json) std::cout << "wrote " << to.string() << "\n";
         }
     }
+    if (a.json)
+        PrintJsonLine({{"files", written},
+                       {"strands", report->strands},
+                       {"control_points", report->control_points},
+                       {"materials", report->materials},
+                       {"max_sigma_a_error", report->max_sigma_a_error}});
     return 0;
 }
 
@@ -109,6 +118,7 @@ void AddExportCommands(CLI::App& app, Runner& run) {
         ->check(CLI::Range(1, 1024))
         ->capture_default_str();
     p->add_flag("!--no-volumes", a->volumes, "Do not copy the volume EXRs");
+    p->add_flag("--json", a->json, "Print one JSON line (the files written and the scene's figures) instead of text");
     p->callback([a, &run] { run = [a] { return RunExportPbrt(*a); }; });
 }
 

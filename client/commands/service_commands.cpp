@@ -1,5 +1,5 @@
-// Service commands: upload, submit, watch, jobs list, cancel/pause/resume/retry, logs, download
-// and run (all of them in one go), talking to groomlightd over gRPC.
+// Service commands: upload, submit, watch, jobs list|delete, cancel/pause/resume/retry, captures, logs, gc,
+// download and run (all of them in one go), talking to groomlightd over gRPC.
 #include <unistd.h>
 
 #include <cmath>
@@ -316,7 +316,7 @@ void AddCapturesCommand(CLI::App& app, Runner& run, const std::shared_ptr<Connec
         run = [=] {
             Status s = client_of()->DeleteCapture(*name);
             if (!s.ok()) return ReportError(s);
-            if (conn->json) std::cout << "{\"deleted\":\"" << *name << "\"}\n";
+            if (conn->json) PrintJsonLine({{"deleted", *name}});
             else std::cout << "deleted " << *name << "\n";
             return 0;
         };
@@ -329,6 +329,22 @@ void AddJobsCommand(CLI::App& app, Runner& run, const std::shared_ptr<ConnectArg
     CLI::App* jobs = app.add_subcommand("jobs", "List and control jobs");
     jobs->require_subcommand(1);
     AddControlCommand(*jobs, run, conn, client_of);
+    auto doomed = std::make_shared<std::string>();
+    CLI::App* del = jobs->add_subcommand(
+        "delete",
+        "Delete a finished job (succeeded, failed or cancelled) that no unfinished job depends on: its record, "
+        "events and logs go now, its bundle and checkpoints at the next garbage collection (groomlight gc)");
+    del->add_option("JOB", *doomed, "Job name (jobs/N)")->required();
+    AddConnectOptions(del, *conn);
+    del->callback([=, &run] {
+        run = [=] {
+            Status s = client_of()->DeleteJob(*doomed);
+            if (!s.ok()) return ReportError(s);
+            if (conn->json) PrintJsonLine({{"deleted", *doomed}});
+            else std::cout << "deleted " << *doomed << "\n";
+            return 0;
+        };
+    });
     auto state = std::make_shared<std::string>();
     CLI::App* cmd = jobs->add_subcommand("list", "Your jobs, oldest first");
     cmd->add_option("--state", *state, "Only jobs in this state")
@@ -348,6 +364,31 @@ void AddJobsCommand(CLI::App& app, Runner& run, const std::shared_ptr<ConnectArg
                 for (const auto& j : page->jobs()) PrintJob(j, conn->json);
                 token = page->next_page_token();
             } while (!token.empty());
+            return 0;
+        };
+    });
+}
+
+// groomlight gc [--dry-run]
+void AddGcCommand(CLI::App& app, Runner& run, const std::shared_ptr<ConnectArgs>& conn,
+                  const ClientFactory& client_of) {
+    auto dry_run = std::make_shared<bool>(false);
+    CLI::App* cmd = app.add_subcommand(
+        "gc",
+        "Collect the server's garbage now: blobs that no capture and no job of anyone references and that were "
+        "untouched for the daemon's --blob-gc-min-age-s, and the folders of deleted captures. Nothing in use goes.");
+    cmd->add_flag("--dry-run", *dry_run, "Count what would go; remove nothing");
+    AddConnectOptions(cmd, *conn);
+    cmd->callback([=, &run] {
+        run = [=] {
+            auto r = client_of()->CollectGarbage(*dry_run);
+            if (!r.ok()) return ReportError(r.status());
+            if (conn->json) std::cout << Json(*r) << "\n";
+            else
+                std::cout << (r->dry_run() ? "would remove " : "removed ") << r->blobs_removed() << " blobs ("
+                          << r->bytes_removed() << " bytes) and " << r->capture_folders_removed()
+                          << " capture folders; kept " << r->blobs_kept() << " blobs (referenced, or touched in the "
+                          << "last " << r->min_age_s() << " s)\n";
             return 0;
         };
     });
@@ -512,6 +553,7 @@ void AddServiceCommands(CLI::App& app, Runner& run) {
     AddJobsCommand(app, run, conn, client_of);
     AddControlCommand(app, run, conn, client_of);
     AddLogsCommand(app, run, conn, client_of);
+    AddGcCommand(app, run, conn, client_of);
     AddDownloadCommand(app, run, conn, client_of);
     AddRunCommand(app, run, conn, client_of);
 }

@@ -268,6 +268,23 @@ Status ServiceClient::DeleteCapture(const std::string& name) {
     return FromGrpc(captures_->DeleteCapture(c.get(), req, &resp));
 }
 
+Status ServiceClient::DeleteJob(const std::string& name) {
+    v1::JobNameRequest req;
+    req.set_name(name);
+    v1::DeleteJobResponse resp;
+    auto c = Context(30);
+    return FromGrpc(jobs_->DeleteJob(c.get(), req, &resp));
+}
+
+StatusOr<v1::CollectGarbageResponse> ServiceClient::CollectGarbage(bool dry_run) {
+    v1::CollectGarbageRequest req;
+    req.set_dry_run(dry_run);
+    v1::CollectGarbageResponse resp;
+    auto c = Context(600);
+    GROOMLIGHT_RETURN_IF_ERROR(FromGrpc(blobs_->CollectGarbage(c.get(), req, &resp)));
+    return resp;
+}
+
 StatusOr<v1::Job> ServiceClient::GetJob(const std::string& name) {
     v1::GetJobRequest req;
     req.set_name(name);

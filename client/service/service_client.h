@@ -53,6 +53,8 @@ public:
 
     StatusOr<v1::ListCapturesResponse> ListCaptures(int page_size, const std::string& page_token);
     Status DeleteCapture(const std::string& name);
+    Status DeleteJob(const std::string& name);
+    StatusOr<v1::CollectGarbageResponse> CollectGarbage(bool dry_run);
 
     StatusOr<v1::Job> CreateJob(const v1::JobSpec& spec, const std::string& request_id, bool validate_only = false);
     StatusOr<v1::Job> GetJob(const std::string& name);

@@ -1,9 +1,11 @@
 #include "core/capture/capture_import.h"
 
+#include <cmath>
 #include <set>
 
 #include "core/base/strings.h"
 #include "core/capture/camera_formats.h"
+#include "core/geometry/strand_io.h"
 
 namespace groomlight::capture {
 namespace fs = std::filesystem;
@@ -80,6 +82,28 @@ StatusOr<size_t> PlaceFrames(const ImportOptions& o, const fs::path& out, Captur
 
 }  // namespace
 
+namespace {
+
+// Marks the frames lit from behind the hair (ImportOptions::back_lit_degrees); returns how many.
+StatusOr<size_t> MarkBackLit(Capture& cap, const ImportOptions& o) {
+    if (o.back_lit_degrees >= 180) return size_t{0};
+    auto strands = geometry::ReadStrandsInMeters(o.strands, o.scale_to_meters);
+    if (!strands.ok()) return Status(strands.status().code(), StrCat("--strands: ", strands.status().message()));
+    Vec3d centre{0, 0, 0};
+    for (const Vec3f& p : strands->points) centre = centre + Vec3d(p) / double(strands->points.size());
+    const double limit = std::cos(o.back_lit_degrees * M_PI / 180);
+    size_t marked = 0;
+    for (Frame& f : cap.frames) {
+        const Vec3d to_camera = Normalize(cap.cameras[f.camera].Position() - centre);
+        const Vec3d to_light = Normalize(cap.lights[f.light].position - centre);
+        f.back_lit = Dot(to_camera, to_light) < limit;
+        marked += f.back_lit;
+    }
+    return marked;
+}
+
+}  // namespace
+
 StatusOr<ImportReport> ImportCapture(const ImportOptions& o, const fs::path& out) {
     if (o.frames.find("{camera}") == std::string::npos || o.frames.find("{light}") == std::string::npos)
         return absl::InvalidArgumentError(StrCat("--frames '", o.frames, "': needs both {camera} and {light}"));
@@ -115,8 +139,9 @@ StatusOr<ImportReport> ImportCapture(const ImportOptions& o, const fs::path& out
     }
     cap.splits.test_cameras = o.test_cameras;
     cap.splits.test_lights = o.test_lights;
+    GROOMLIGHT_ASSIGN_OR_RETURN(size_t back_lit, MarkBackLit(cap, o));
     GROOMLIGHT_RETURN_IF_ERROR(WriteCaptureManifest(cap));
-    return ImportReport{cap.cameras.size(), cap.lights.size(), cap.frames.size(), missing};
+    return ImportReport{cap.cameras.size(), cap.lights.size(), cap.frames.size(), missing, back_lit};
 }
 
 }  // namespace groomlight::capture

@@ -29,10 +29,15 @@ struct ImportOptions {
     Vec3d default_intensity{1, 1, 1};  ///< for lights the table gives none
     std::vector<std::string> test_cameras, test_lights;
     bool copy = false;  ///< copy every file rather than hard-link it
+    /// A frame whose camera and light make more than this angle at the hair's centre (the mean
+    /// of the strands' points) is marked back-lit, as synthetic captures mark theirs; the fits
+    /// skip such frames. 180 marks none.
+    double back_lit_degrees = 150;
 };
 
 struct ImportReport {
     size_t cameras = 0, lights = 0, frames = 0, missing = 0;  ///< missing: (camera, light) pairs without a file
+    size_t back_lit = 0;  ///< frames marked back-lit
 };
 
 /// Writes the capture into `out` (absent or empty); errors name the option and the file.

@@ -90,7 +90,18 @@ ScoreMeans MeanScores(const std::vector<FrameEval>& frames, const std::function<
     return m;
 }
 
-StatusOr<EvalReport> EvaluateBundle(const fs::path& capture_dir, const fs::path& bundle_dir, const EvalOptions& o) {
+std::vector<size_t> ScoredFrames(const capture::Capture& cap, const EvalOptions& o) {
+    const scene::FrameSplit split(cap);
+    std::vector<size_t> scored;
+    for (size_t i = 0; i < cap.frames.size(); ++i) {
+        bool in_split = o.split == Split::kAll || (o.split == Split::kTest) == split.IsTest(i);
+        if (in_split && (!split.IsBackLit(i) || o.include_back_lit)) scored.push_back(i);
+    }
+    return scored;
+}
+
+StatusOr<EvalReport> EvaluateBundle(const fs::path& capture_dir, const fs::path& bundle_dir, const EvalOptions& o,
+                                    const FrameImagesSink& images) {
     const auto start = std::chrono::steady_clock::now();
     GROOMLIGHT_ASSIGN_OR_RETURN(scene::CaptureGroom groom, scene::LoadCaptureGroom(capture_dir));
     GROOMLIGHT_ASSIGN_OR_RETURN(FittedBundle bundle, LoadFittedBundle(bundle_dir, groom, o.with_residual));
@@ -105,15 +116,9 @@ StatusOr<EvalReport> EvaluateBundle(const fs::path& capture_dir, const fs::path&
     // The scored frames, grouped by camera (one OLAT pass renders a camera's frames).
     const scene::FrameSplit split(cap);
     std::vector<std::vector<size_t>> by_camera(cap.cameras.size());
-    size_t scored = 0;
-    for (size_t i = 0; i < cap.frames.size(); ++i) {
-        const capture::Frame& f = cap.frames[i];
-        bool in_split = o.split == Split::kAll || (o.split == Split::kTest) == split.IsTest(i);
-        if (!in_split || (split.IsBackLit(i) && !o.include_back_lit)) continue;
-        by_camera[f.camera].push_back(i);
-        ++scored;
-    }
-    if (scored == 0)
+    const std::vector<size_t> scored = ScoredFrames(cap, o);
+    for (size_t i : scored) by_camera[cap.frames[i].camera].push_back(i);
+    if (scored.empty())
         return absl::InvalidArgumentError(StrCat("capture '", capture_dir.string(), "': no frames in the split"));
 
     int done = 0, total = 0;
@@ -145,10 +150,11 @@ StatusOr<EvalReport> EvaluateBundle(const fs::path& capture_dir, const fs::path&
             auto annotate = [&](const Status& s) {
                 return Annotate(s, StrCat("frame ", frames[k], " (", f.image, ")"));
             };
-            auto score = metrics::CompareDisplay(observed, MeanImage(first[k], second[k]), mask, &report.non_finite);
+            const capture::Image prediction = MeanImage(first[k], second[k]);
+            auto score = metrics::CompareDisplay(observed, prediction, mask, &report.non_finite);
             if (!score.ok()) return annotate(score.status());
             e.score = *score;
-            auto linear = metrics::CompareMasked(observed, MeanImage(first[k], second[k]), mask);
+            auto linear = metrics::CompareMasked(observed, prediction, mask);
             if (!linear.ok()) return annotate(linear.status());
             e.linear_psnr_db = linear->psnr_db;
             auto pred = metrics::CompareDisplay(first[k], second[k], mask, &report.non_finite);
@@ -163,6 +169,7 @@ StatusOr<EvalReport> EvaluateBundle(const fs::path& capture_dir, const fs::path&
                 if (!truth.ok()) return annotate(truth.status());
                 e.truth_floor = *truth;
             }
+            if (images) images(e, FrameImages{observed, prediction, mask});
             report.frames.push_back(e);
         }
         if (o.progress) o.progress(++done, total);

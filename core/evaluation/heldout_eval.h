@@ -14,6 +14,7 @@
 #include <vector>
 
 #include "core/base/status.h"
+#include "core/capture/manifest.h"
 #include "core/metrics/metrics.h"
 
 namespace groomlight::evaluation {
@@ -31,6 +32,14 @@ struct EvalOptions {
     uint64_t seed = 7;
     std::function<void(int done, int total)> progress;  ///< per camera rendered
 };
+
+struct FrameEval;
+/// What a scored frame was scored on: the capture's image, the prediction (the mean of the two
+/// renders, exposed as the capture is) and the mask. Linear.
+struct FrameImages {
+    const capture::Image &observed, &prediction, &mask;
+};
+using FrameImagesSink = std::function<void(const FrameEval&, const FrameImages&)>;
 
 struct FrameEval {
     size_t frame = 0;  ///< index into the capture's frames
@@ -62,8 +71,12 @@ struct EvalReport {
 /// selected by `keep`. Infinite floors (identical renders) are left out of the floor means.
 ScoreMeans MeanScores(const std::vector<FrameEval>& frames, const std::function<bool(const FrameEval&)>& keep);
 
+/// The frames EvaluateBundle scores under `options` (split, back-lit), in frame order.
+std::vector<size_t> ScoredFrames(const capture::Capture& capture, const EvalOptions& options);
+
+/// `images`, when given, sees every scored frame's images (for the report's contact sheet).
 StatusOr<EvalReport> EvaluateBundle(const std::filesystem::path& capture_dir, const std::filesystem::path& bundle_dir,
-                                    const EvalOptions& options = {});
+                                    const EvalOptions& options = {}, const FrameImagesSink& images = {});
 
 /// The report as JSON (non-finite numbers as null).
 std::string EvalReportJson(const EvalReport& report);

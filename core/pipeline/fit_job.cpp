@@ -2,6 +2,7 @@
 
 #include <nlohmann/json.hpp>
 
+#include "core/base/process_memory.h"
 #include "core/base/strings.h"
 #include "core/bundle/asset_bundle.h"
 #include "core/bundle/provenance.h"
@@ -41,6 +42,20 @@ Status ScoreHeldOut(const capture::Capture& capture, const std::filesystem::path
     return bundle::WriteBundle(out, b);
 }
 
+// The final fit's curves, for `groomlight report`.
+nlohmann::json CurvesJson(const stage1::FitCurves& c, const stage1::Stage1Options& o) {
+    return {{"of", "the final fit (the chosen variant on every training frame)"},
+            {"batch_loss",
+             {{"what",
+               StrCat(o.loss == stage1::LossKind::kL1 ? "L1" : "L2",
+                      " in the masks over each iteration's batch, plus the smoothness terms")},
+              {"values", c.batch_loss}}},
+            {"validation",
+             {{"what", "mean PSNR of re-weighted estimates of the held-out frames (linear, in the masks)"},
+              {"iterations", c.validated_at},
+              {"psnr_db", c.validation_psnr_db}}}};
+}
+
 }  // namespace
 
 StatusOr<stage1::Stage1Result> RunStage1Job(const capture::Capture& capture, const FitConfig& config,
@@ -71,7 +86,9 @@ StatusOr<stage1::Stage1Result> RunStage1Job(const capture::Capture& capture, con
                               {"stage1_initial_loss_mean", result.initial_loss_mean},
                               {"stage1_final_loss_mean", result.final_loss_mean},
                               {"stage1_seconds", result.seconds},
-                              {"stage1_cache_refreshes", result.cache_refreshes}}}};
+                              {"stage1_peak_rss_mib", PeakRssMiB()},
+                              {"stage1_cache_refreshes", result.cache_refreshes}}},
+                            {"curves", {{"stage1", CurvesJson(result.curves, config.stage1)}}}};
     const stage1::CorrectiveChoice& c = result.correctives;
     if (c.tried) {
         // Model economy: whether the correctives paid on this scene, and by how much.
@@ -120,6 +137,8 @@ StatusOr<stage2::Stage2Result> RunStage2Job(const capture::Capture& capture, con
     residual.whole_image = result.whole_image;
     residual.section_json = stage2::ResidualSectionJson(result);
     assets->residual = std::move(residual);
+    GROOMLIGHT_RETURN_IF_ERROR(
+        assets->Merge(nlohmann::json{{"metrics", {{"stage2_peak_rss_mib", PeakRssMiB()}}}}.dump()));
     GROOMLIGHT_RETURN_IF_ERROR(bundle::WriteBundle(out, *assets));
     return result;
 }

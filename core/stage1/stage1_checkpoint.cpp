@@ -1,17 +1,25 @@
 #include "core/stage1/stage1_checkpoint.h"
 
+#include <algorithm>
+
 #include "core/base/binary_reader.h"
 #include "core/base/strings.h"
 
 namespace groomlight::stage1 {
 namespace {
 
-constexpr char kCheckpointMagic[8] = {'G', 'L', 'S', '1', 'C', 'K', 'P', '2'};
+// Version 3 adds the curves; a version-2 checkpoint (no curves) still resumes.
+constexpr char kCheckpointMagic[8] = {'G', 'L', 'S', '1', 'C', 'K', 'P', '3'};
+constexpr char kCheckpointMagicV2[8] = {'G', 'L', 'S', '1', 'C', 'K', 'P', '2'};
+
+bool IsVersion2(const std::vector<uint8_t>& bytes) {
+    return bytes.size() >= 8 && std::equal(bytes.begin(), bytes.begin() + 8, kCheckpointMagicV2);
+}
 
 // The selection part, read first.
-StatusOr<SelectionState> ReadCheckpointSelection(BinaryReader& r, const std::filesystem::path& path) {
-    GROOMLIGHT_RETURN_IF_ERROR(
-        r.ExpectMagic(std::string_view(kCheckpointMagic, 8), "a stage-1 checkpoint (version 2)"));
+StatusOr<SelectionState> ReadCheckpointSelection(BinaryReader& r, const std::filesystem::path& path, bool v2) {
+    GROOMLIGHT_RETURN_IF_ERROR(r.ExpectMagic(std::string_view(v2 ? kCheckpointMagicV2 : kCheckpointMagic, 8),
+                                             "a stage-1 checkpoint (version 3)"));
     SelectionState sel;
     GROOMLIGHT_ASSIGN_OR_RETURN(int64_t phase, r.Read<int64_t>("selection phase"));
     if (phase < 0 || phase > 2)
@@ -22,6 +30,26 @@ StatusOr<SelectionState> ReadCheckpointSelection(BinaryReader& r, const std::fil
     GROOMLIGHT_ASSIGN_OR_RETURN(uint8_t kept, r.Read<uint8_t>("correctives kept"));
     sel.choice.kept = kept != 0;
     return sel;
+}
+
+// The curves: at most one point per iteration done.
+Status ReadCurves(BinaryReader& r, const std::filesystem::path& path, FitState& s) {
+    GROOMLIGHT_ASSIGN_OR_RETURN(uint64_t losses, r.Read<uint64_t>("loss count"));
+    if (losses > uint64_t(s.iteration))
+        return absl::InvalidArgumentError(
+            StrCat(path.string(), ": ", losses, " losses for ", s.iteration, " iterations"));
+    GROOMLIGHT_RETURN_IF_ERROR(r.ReadArray(losses, "losses", s.losses));
+    GROOMLIGHT_ASSIGN_OR_RETURN(uint64_t points, r.Read<uint64_t>("validation count"));
+    if (points > uint64_t(s.iteration))
+        return absl::InvalidArgumentError(
+            StrCat(path.string(), ": ", points, " validations for ", s.iteration, " iterations"));
+    for (uint64_t i = 0; i < points; ++i) {
+        GROOMLIGHT_ASSIGN_OR_RETURN(int64_t at, r.Read<int64_t>("validation iteration"));
+        GROOMLIGHT_ASSIGN_OR_RETURN(double psnr, r.Read<double>("validation PSNR"));
+        s.validated_at.push_back(int(at));
+        s.validation_psnr_db.push_back(psnr);
+    }
+    return Status();
 }
 
 }  // namespace
@@ -42,19 +70,27 @@ Status WriteCheckpoint(const std::filesystem::path& path, const SelectionState& 
     AppendBytes(bytes, uint64_t(s.raw.size()));
     for (const auto* vec : {&s.raw, &s.m, &s.v, &s.cache_raw, &s.average})
         for (double x : *vec) AppendBytes(bytes, x);
+    AppendBytes(bytes, uint64_t(s.losses.size()));
+    for (double x : s.losses) AppendBytes(bytes, x);
+    AppendBytes(bytes, uint64_t(s.validated_at.size()));
+    for (size_t i = 0; i < s.validated_at.size(); ++i) {
+        AppendBytes(bytes, int64_t(s.validated_at[i]));
+        AppendBytes(bytes, s.validation_psnr_db[i]);
+    }
     return WriteFileBytesAtomically(path, bytes.data(), bytes.size());
 }
 
 StatusOr<SelectionState> PeekCheckpointSelection(const std::filesystem::path& path) {
     GROOMLIGHT_ASSIGN_OR_RETURN(std::vector<uint8_t> bytes, ReadFileBytes(path));
     BinaryReader r(bytes, path.string());
-    return ReadCheckpointSelection(r, path);
+    return ReadCheckpointSelection(r, path, IsVersion2(bytes));
 }
 
 StatusOr<FitState> ReadCheckpoint(const std::filesystem::path& path, size_t expected) {
     GROOMLIGHT_ASSIGN_OR_RETURN(std::vector<uint8_t> bytes, ReadFileBytes(path));
     BinaryReader r(bytes, path.string());
-    GROOMLIGHT_RETURN_IF_ERROR(ReadCheckpointSelection(r, path).status());
+    const bool v2 = IsVersion2(bytes);
+    GROOMLIGHT_RETURN_IF_ERROR(ReadCheckpointSelection(r, path, v2).status());
     FitState s;
     GROOMLIGHT_ASSIGN_OR_RETURN(int64_t it, r.Read<int64_t>("iteration"));
     GROOMLIGHT_ASSIGN_OR_RETURN(int64_t refreshes, r.Read<int64_t>("refreshes"));
@@ -72,6 +108,7 @@ StatusOr<FitState> ReadCheckpoint(const std::filesystem::path& path, size_t expe
     s.averaged = int(averaged);
     for (auto* vec : {&s.raw, &s.m, &s.v, &s.cache_raw, &s.average})
         GROOMLIGHT_RETURN_IF_ERROR(r.ReadArray(n, "parameters", *vec));
+    if (!v2) GROOMLIGHT_RETURN_IF_ERROR(ReadCurves(r, path, s));
     GROOMLIGHT_RETURN_IF_ERROR(r.ExpectEnd());
     return s;
 }

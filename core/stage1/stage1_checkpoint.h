@@ -27,6 +27,10 @@ struct FitState {
     std::vector<double> raw, m, v, cache_raw, average;  ///< average: of the iterates in the tail
     int averaged = 0;
     uint64_t rng_state = 0, rng_inc = 0;
+    /// The run's curves so far (FitCurves), carried so that a resumed fit reports the whole run.
+    std::vector<double> losses;
+    std::vector<int> validated_at;
+    std::vector<double> validation_psnr_db;
 };
 
 Status WriteCheckpoint(const std::filesystem::path& path, const SelectionState& selection, const FitState& state);

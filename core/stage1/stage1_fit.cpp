@@ -373,7 +373,7 @@ private:
         }
         GROOMLIGHT_ASSIGN_OR_RETURN(EngineResult r, BatchLoss(chosen, it));
         loss_ = r.loss;
-        run_losses_.push_back(loss_);
+        state_.losses.push_back(loss_);
         spread_ = r.log_weight_spread;
         log_->debug("stage 1: iteration {} loss {:.6g} beta_m {:.4f} beta_n {:.4f} eta {:.4f} spread {:.3f}", it,
                     r.loss, params_.beta_m(), params_.beta_n(), params_.eta(), spread_);
@@ -382,6 +382,8 @@ private:
         const bool last = it + 1 == o_.iterations;
         if (o_.validate_every > 0 && ((it + 1) % o_.validate_every == 0 || last)) {
             prog.heldout_psnr_db = result_.heldout_psnr_db = Validate();
+            state_.validated_at.push_back(it + 1);
+            state_.validation_psnr_db.push_back(prog.heldout_psnr_db);
             if (prog.heldout_psnr_db > state_.best_psnr + 0.01) {
                 state_.best_psnr = prog.heldout_psnr_db;
                 state_.stale = 0;
@@ -406,11 +408,13 @@ private:
         result_.iterations_run = state_.iteration;
         result_.final_loss = loss_;
         // Divergence shows as a batch loss that ends higher than it began (means of 10, for the noise).
-        const size_t n = std::min<size_t>(10, run_losses_.size());
+        const std::vector<double>& losses = state_.losses;
+        const size_t n = std::min<size_t>(10, losses.size());
         for (size_t i = 0; i < n; ++i) {
-            result_.initial_loss_mean += run_losses_[i] / double(n);
-            result_.final_loss_mean += run_losses_[run_losses_.size() - n + i] / double(n);
+            result_.initial_loss_mean += losses[i] / double(n);
+            result_.final_loss_mean += losses[losses.size() - n + i] / double(n);
         }
+        result_.curves = {state_.losses, state_.validated_at, state_.validation_psnr_db};
         result_.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start_).count();
         return std::move(result_);
     }
@@ -434,7 +438,6 @@ private:
     FitState state_;
     Pcg32 rng_;
     double spread_ = 0, loss_ = 0;
-    std::vector<double> run_losses_;  // this run's batch losses (for the divergence check)
     Stage1Result result_;
 };
 

@@ -139,8 +139,17 @@ struct BounceChoice {
     int reference = 0;  ///< the deeper render's bounces
 };
 
+/// A run's curves over its iterations: the batch loss (data term plus smoothness) after each,
+/// and the validation PSNR (re-weighted estimates of the held-out frames) where it was taken.
+struct FitCurves {
+    std::vector<double> batch_loss;  ///< [i]: iteration i + 1
+    std::vector<int> validated_at;  ///< iterations done at each validation
+    std::vector<double> validation_psnr_db;
+};
+
 struct Stage1Result {
     Stage1Params params;
+    FitCurves curves;  ///< of the final fit (the chosen variant on every training frame)
     std::vector<Vec3f> point_uvw;
     int iterations_run = 0, cache_refreshes = 0;
     int resumed_from = 0;  ///< the checkpoint's iteration when the run resumed, else 0

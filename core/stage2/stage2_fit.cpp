@@ -670,6 +670,16 @@ std::string ResidualSectionJson(const Stage2Result& r) {
                           {"psnr_stage1_db", h.psnr_stage1_db},
                           {"psnr_db", h.psnr_db}});
     metrics["frames"] = frames;
+    json solve = {{"what", "the chosen model's CGLS solve: ||A x - b||^2 per row, training and held-back frames"},
+                  {"iterations", json::array()},
+                  {"train_loss", json::array()},
+                  {"heldout_loss", json::array()}};
+    for (const SolveStep& step : r.final_history) {
+        solve["iterations"].push_back(step.iteration);
+        solve["train_loss"].push_back(step.train_loss);
+        solve["heldout_loss"].push_back(step.heldout_loss);
+    }
+    metrics["solve_history"] = solve;
     json selection = json::array();
     for (const Candidate& cand : r.candidates) selection.push_back(CandidateJson(cand));
     if (r.dropped) {
