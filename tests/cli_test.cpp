@@ -272,6 +272,14 @@ TEST(Cli, CaptureImportFromEachFormatRendersAsTheOriginal) {
         EXPECT_NE(im.out.find("is valid"), std::string::npos) << im.out;
         const auto imported = nlohmann::json::parse(std::ifstream(cap / "capture.json"));
         ASSERT_EQ(imported["frames"].size(), original["frames"].size()) << format;
+        // Back-lit as pbrt_lite's README labels its frames: cam01_L015 back-lit (TT), cam01_L011
+        // front-lit, cam04_L000 lit from the top.
+        for (const auto& f : imported["frames"]) {
+            const std::string name = f["camera"].get<std::string>() + "_" + f["light"].get<std::string>();
+            const bool back_lit = f.contains("extra") && f["extra"].value("back_lit", false);
+            if (name == "cam01_L015") EXPECT_TRUE(back_lit) << name;
+            if (name == "cam01_L011" || name == "cam04_L000") EXPECT_FALSE(back_lit) << name;
+        }
         ASSERT_EQ(imported["cameras"].size(), original["cameras"].size());
         for (size_t c = 0; c < original["cameras"].size(); ++c)
             for (const char* key : {"K", "world_to_camera"})

@@ -193,7 +193,8 @@ nlohmann::json WithoutTimings(nlohmann::json j) {
     if (j.is_object()) {
         nlohmann::json out = nlohmann::json::object();
         for (auto it = j.begin(); it != j.end(); ++it)
-            if (it.key().find("seconds") == std::string::npos && it.key() != "stage1_cache_refreshes")
+            if (it.key().find("seconds") == std::string::npos && it.key().find("peak_rss") == std::string::npos &&
+                it.key() != "stage1_cache_refreshes")
                 out[it.key()] = WithoutTimings(it.value());
         return out;
     }
@@ -206,8 +207,9 @@ nlohmann::json WithoutTimings(nlohmann::json j) {
 }
 
 // Same fitted content: the volumes' pixels bit for bit (the EXR headers carry a write time),
-// residual.bin byte for byte, appearance.json up to timings and the cache-refresh count (a
-// resumed run rebuilds its cache once more, from the same sampling parameters).
+// residual.bin byte for byte, appearance.json (the curves included) up to timings, peak memory
+// and the cache-refresh count (a resumed run rebuilds its cache once more, from the same
+// sampling parameters).
 // A stage-1 fit of tiny here, as the daemon runs it (same configuration, checkpoints every 10).
 void LocalStage1(const char* config_json, const fs::path& out, pipeline::FitConfig& config) {
     ASSERT_TRUE(pipeline::ApplyFitConfigText(config_json, "test", config).ok());
@@ -504,6 +506,90 @@ TEST(Service, CancelInEveryState) {
     auto late = c.Control("cancel", quick->name());
     ASSERT_FALSE(late.ok());
     EXPECT_EQ(late.status().code(), absl::StatusCode::kFailedPrecondition);
+}
+
+// The blob files of the state directory's content store.
+std::set<std::string> StoredBlobs(const fs::path& state) {
+    std::set<std::string> hashes;
+    for (const auto& e : fs::recursive_directory_iterator(state / "cas"))
+        if (e.is_regular_file()) hashes.insert(e.path().filename().string());
+    return hashes;
+}
+
+// A copy of the tiny capture with one file of its own (a blob no other capture has).
+fs::path TinyCaptureWithNotes(const std::string& name) {
+    fs::path dir = kOut / name;
+    fs::remove_all(dir);
+    fs::copy(TinyCapture(), dir, fs::copy_options::recursive);
+    std::ofstream(dir / "notes.txt") << "session " << name << "\n";
+    return dir;
+}
+
+// jobs delete takes only finished jobs; garbage collection removes what nothing references (a
+// deleted capture's own blob and folder, a deleted job's bundle, superseded checkpoints) and
+// keeps what a capture or a job, finished or running, uses; the minimum age keeps fresh blobs.
+TEST(Service, JobsDeleteAndGarbageCollectionKeepWhatIsInUse) {
+    const fs::path state = FreshState("gc");
+    Daemon d(state, {"--blob-gc-min-age-s", "1", "--blob-gc-every-s", "0"});
+    ASSERT_TRUE(d.Start()) << d.log();
+    auto c = d.Client();
+    auto cap = c.UploadCapture(TinyCapture());
+    ASSERT_TRUE(cap.ok()) << cap.status();
+    auto quick = c.CreateJob(Spec(cap->name(), v1::STAGE_1, kQuickConfig), "");
+    ASSERT_TRUE(quick.ok());
+    auto finished = WaitFor(c, quick->name(), [](const v1::Job& j) { return j.state() == v1::SUCCEEDED; });
+    ASSERT_TRUE(finished.ok()) << finished.status();
+    auto running = c.CreateJob(Spec(cap->name(), v1::STAGE_1, kLongConfig), "");
+    ASSERT_TRUE(running.ok());
+    ASSERT_TRUE(WaitFor(c, running->name(), [](const v1::Job& j) { return j.state() == v1::RUNNING; }).ok());
+    auto refused = c.DeleteJob(running->name());
+    EXPECT_EQ(refused.code(), absl::StatusCode::kFailedPrecondition) << refused;
+    EXPECT_NE(std::string(refused.message()).find("cancel it first"), std::string::npos) << refused;
+
+    // A second capture with a blob of its own, deleted: that blob and its folder are garbage
+    // once older than the minimum age.
+    auto other = c.UploadCapture(TinyCaptureWithNotes("gc-notes"));
+    ASSERT_TRUE(other.ok()) << other.status();
+    std::string notes;
+    for (const auto& f : other->manifest().files())
+        if (f.path() == "notes.txt") notes = f.digest().hash();
+    ASSERT_TRUE(c.DeleteCapture(other->name()).ok());
+    auto young = c.CollectGarbage(false);
+    ASSERT_TRUE(young.ok()) << young.status();
+    EXPECT_TRUE(StoredBlobs(state).count(notes)) << "younger than --blob-gc-min-age-s";
+    EXPECT_EQ(young->capture_folders_removed(), 1) << "a deleted capture's folder goes at once";
+    EXPECT_FALSE(fs::exists(state / "captures" / other->manifest_digest().hash()));
+    std::this_thread::sleep_for(std::chrono::milliseconds(1500));
+    auto dry = c.CollectGarbage(true);
+    ASSERT_TRUE(dry.ok()) << dry.status();
+    EXPECT_GE(dry->blobs_removed(), 1);
+    EXPECT_TRUE(StoredBlobs(state).count(notes)) << "a dry run removes nothing";
+    auto gc = c.CollectGarbage(false);
+    ASSERT_TRUE(gc.ok()) << gc.status();
+    std::set<std::string> stored = StoredBlobs(state);
+    EXPECT_FALSE(stored.count(notes));
+    // What is in use stayed: the capture's blobs, the finished job's bundle, the running job's checkpoint.
+    for (const auto& f : cap->manifest().files()) EXPECT_TRUE(stored.count(f.digest().hash())) << f.path();
+    for (const auto& a : finished->artifacts()) EXPECT_TRUE(stored.count(a.digest().hash())) << a.path();
+    DownloadTo(c, *finished, kOut / "gc-quick");
+    auto live = c.GetJob(running->name());
+    ASSERT_TRUE(live.ok() && live->has_latest_checkpoint());
+    EXPECT_TRUE(StoredBlobs(state).count(live->latest_checkpoint().digest().hash()));
+
+    // The finished job deleted: gone from the store, its folder removed, its bundle then garbage.
+    ASSERT_TRUE(c.DeleteJob(quick->name()).ok());
+    EXPECT_EQ(c.GetJob(quick->name()).status().code(), absl::StatusCode::kNotFound);
+    EXPECT_FALSE(fs::exists(state / "jobs" / quick->name().substr(5)));
+    ASSERT_TRUE(c.CollectGarbage(false).ok());
+    stored = StoredBlobs(state);
+    for (const auto& a : finished->artifacts()) EXPECT_FALSE(stored.count(a.digest().hash())) << a.path();
+    auto progressed = WaitFor(c, running->name(), [](const v1::Job& j) { return j.progress().iteration() > 30; });
+    ASSERT_TRUE(progressed.ok()) << progressed.status();
+    EXPECT_EQ(progressed->state(), v1::RUNNING) << "the running job's inputs were kept";
+    ASSERT_TRUE(c.Control("cancel", running->name()).ok());
+    ASSERT_TRUE(WaitFor(c, running->name(), [](const v1::Job& j) { return j.state() == v1::CANCELLED; }).ok());
+    EXPECT_TRUE(c.DeleteJob(running->name()).ok());
+    EXPECT_EQ(d.Client().DeleteJob("jobs/999").code(), absl::StatusCode::kNotFound);
 }
 
 TEST(Service, LimitsAnswerResourceExhausted) {

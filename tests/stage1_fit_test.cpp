@@ -131,6 +131,7 @@ TEST(Stage1Fit, ResumeFromACheckpointGivesTheSameParameters) {
     o.refresh_every = 5;
     o.sigma_volume = {2, 3, 3};
     o.rotation_volume = {2, 3, 3};
+    o.validate_every = 4;  // the final fit's validation curve, carried by the checkpoint too
     auto full = FitStage1(cap, o);
     ASSERT_TRUE(full.ok()) << full.status();
     ASSERT_TRUE(full->correctives.tried);  // `full` runs the corrective selection first: three fits
@@ -170,6 +171,13 @@ TEST(Stage1Fit, ResumeFromACheckpointGivesTheSameParameters) {
     EXPECT_EQ(resumed->correctives.kept, full->correctives.kept);
     EXPECT_EQ(resumed->correctives.full_db, full->correctives.full_db);
     EXPECT_EQ(resumed->correctives.nocorr_db, full->correctives.nocorr_db);
+    // The curves came through the checkpoint: the whole final fit's, as if never stopped.
+    EXPECT_EQ(resumed->curves.batch_loss.size(), size_t(o.iterations));
+    EXPECT_EQ(resumed->curves.batch_loss, full->curves.batch_loss);
+    EXPECT_EQ(full->curves.validated_at, (std::vector<int>{4, 8, 12}));
+    EXPECT_EQ(resumed->curves.validated_at, full->curves.validated_at);
+    EXPECT_EQ(resumed->curves.validation_psnr_db, full->curves.validation_psnr_db);
+    EXPECT_EQ(resumed->initial_loss_mean, full->initial_loss_mean);
 }
 
 // The selection ends in the chosen variant's own fit on every frame: dropping the correctives

@@ -477,6 +477,8 @@ void PrintRunSummary(const std::string& capture_dir, const std::string& out) {
     const std::string& cd = capture_dir;
     const std::string& o = out;
     std::cout << "next:\n"
+              << "  groomlight report --capture " << cd << " --assets " << o << " -o " << o
+              << "_report    one HTML page: scores, contact sheet, curves, model choices\n"
               << "  groomlight eval --capture " << cd << " --assets " << o
               << "    every score per frame, beside the noise floors\n"
               << "  groomlight render --capture " << cd << " --assets " << o

@@ -31,8 +31,9 @@ struct ImportOptions {
     bool copy = false;  ///< copy every file rather than hard-link it
     /// A frame whose camera and light make more than this angle at the hair's centre (the mean
     /// of the strands' points) is marked back-lit, as synthetic captures mark theirs; the fits
-    /// skip such frames. 180 marks none.
-    double back_lit_degrees = 150;
+    /// skip such frames. 180 marks none. pbrt_lite's author calls its frame cam01_L015, at
+    /// about 149 degrees, back-lit (its hair is seen through transmission): 140 leaves a margin.
+    double back_lit_degrees = 140;
 };
 
 struct ImportReport {
