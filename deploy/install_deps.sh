@@ -2,8 +2,10 @@
 # Installs every Debian 12 package GroomLight needs to build, test and run.
 # Idempotent and non-interactive; run as root (or through sudo). chromium is for the test that
 # opens `groomlight report`'s page in a real browser (headless).
+# Usage: bash deploy/install_deps.sh [--build-only]
 set -euo pipefail
 
+# What building the two binaries needs (--build-only: the container's build stage).
 PACKAGES=(
   build-essential cmake ninja-build ccache pkg-config git
   libembree-dev libtbb-dev
@@ -11,13 +13,18 @@ PACKAGES=(
   libgrpc++-dev libprotobuf-dev protobuf-compiler protobuf-compiler-grpc
   libeigen3-dev libspdlog-dev libsqlite3-dev libssl-dev openssl libcli11-dev nlohmann-json3-dev
   libassimp-dev
-  libgtest-dev libgmock-dev libbenchmark-dev
-  python3 python3-matplotlib
-  clang-format
-  clang-14 libclang-rt-14-dev
-  systemd
-  chromium
 )
+# What the tests, benchmarks, fuzzing and checks need on top.
+if [ "${1:-}" != "--build-only" ]; then
+  PACKAGES+=(
+    libgtest-dev libgmock-dev libbenchmark-dev
+    python3 python3-matplotlib
+    clang-format
+    clang-14 libclang-rt-14-dev
+    systemd
+    chromium
+  )
+fi
 
 SUDO=""
 if [ "$(id -u)" -ne 0 ]; then SUDO="sudo"; fi
