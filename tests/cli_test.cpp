@@ -80,6 +80,34 @@ TEST(Cli, JsonOutputIsOnlyJson) {
     ASSERT_EQ(e.size(), 2u) << estimate.out;
     EXPECT_EQ(e[1]["stage"], 2);
     EXPECT_GT(e[0]["estimate"]["peak_bytes"].get<double>(), e[0]["estimate"]["memory"]["path caches"].get<double>());
+    // The smaller commands: one JSON line each, with the figures their text gives.
+    const std::string tiny = (dir / "tiny").string();
+    auto one_line = [](const std::string& args) {
+        Result result = RunCliStdout(args);
+        EXPECT_EQ(result.code, 0) << args << ": " << result.out;
+        auto lines = JsonLines(result.out);
+        EXPECT_EQ(lines.size(), 1u) << args << ": " << result.out;
+        return lines.empty() ? nlohmann::json() : lines[0];
+    };
+    EXPECT_EQ(one_line("strands convert " + tiny + "/hair.hair " + (dir / "h.data").string() + " --json")["wrote"],
+              (dir / "h.data").string());
+    EXPECT_EQ(one_line("bsdf eval --csv " + kData + "/../reference/pbrt_v3_hair_golden.csv --json")["rows"].size(),
+              one_line("bsdf eval --csv " + kData + "/../reference/pbrt_v3_hair_golden.csv --json --out " +
+                       (dir / "f.csv").string())["rows"]
+                  .get<size_t>());
+    EXPECT_EQ(one_line("bsdf plot --out " + (dir / "lobes.png").string() + " --width 64 --json")["height"], 32);
+    EXPECT_EQ(one_line("capture export " + tiny + " --format nerfstudio -o " + (dir / "transforms.json").string() +
+                       " --lights " + (dir / "lights.json").string() + " --json")["cameras"],
+              4);
+    std::filesystem::remove_all(dir / "imported");
+    Result imported = RunCliStdout("capture import --cameras " + (dir / "transforms.json").string() + " --lights " +
+                                   (dir / "lights.json").string() + " --frames '" + tiny +
+                                   "/images/{camera}_{light}.exr' --strands " + tiny + "/hair.hair --json -o " +
+                                   (dir / "imported").string());
+    auto doc = nlohmann::json::parse(imported.out, nullptr, false);
+    ASSERT_FALSE(doc.is_discarded()) << imported.out;
+    EXPECT_EQ(doc["imported"]["cameras"], 4);
+    EXPECT_TRUE(doc.contains("valid")) << imported.out;
 }
 
 TEST(Cli, VersionOnBothBinaries) {
@@ -277,8 +305,11 @@ TEST(Cli, CaptureImportFromEachFormatRendersAsTheOriginal) {
         for (const auto& f : imported["frames"]) {
             const std::string name = f["camera"].get<std::string>() + "_" + f["light"].get<std::string>();
             const bool back_lit = f.contains("extra") && f["extra"].value("back_lit", false);
-            if (name == "cam01_L015") EXPECT_TRUE(back_lit) << name;
-            if (name == "cam01_L011" || name == "cam04_L000") EXPECT_FALSE(back_lit) << name;
+            if (name == "cam01_L015") {
+                EXPECT_TRUE(back_lit) << name;
+            } else if (name == "cam01_L011" || name == "cam04_L000") {
+                EXPECT_FALSE(back_lit) << name;
+            }
         }
         ASSERT_EQ(imported["cameras"].size(), original["cameras"].size());
         for (size_t c = 0; c < original["cameras"].size(); ++c)

@@ -15,6 +15,7 @@ namespace {
 
 struct EvalArgs {
     std::string csv, out;
+    bool json = false;
 };
 
 struct PlotArgs {
@@ -23,6 +24,7 @@ struct PlotArgs {
     std::vector<double> sigma_a;
     double eumelanin = 1.3, pheomelanin = 0;
     int width = 360;
+    bool json = false;
 };
 
 int RunEval(const EvalArgs& args) {
@@ -43,6 +45,7 @@ int RunEval(const EvalArgs& args) {
         at.push_back(it->second);
     }
     std::ostringstream out;
+    nlohmann::json rows = nlohmann::json::array();  // --json: the same values
     out << "f_r,f_g,f_b,pdf\n";
     out.precision(9);
     size_t row = 1;
@@ -67,13 +70,17 @@ int RunEval(const EvalArgs& args) {
         Vec3d wo(v[8], v[9], v[10]), wi(v[11], v[12], v[13]);
         bsdf::Rgb<double> f = hair.Eval(wo, wi);
         out << f.x << "," << f.y << "," << f.z << "," << hair.Pdf(wo, wi) << "\n";
+        rows.push_back({{"f", {f.x, f.y, f.z}}, {"pdf", hair.Pdf(wo, wi)}});
     }
-    if (args.out.empty()) {
+    if (args.json && args.out.empty()) {
+        PrintJsonLine({{"rows", rows}});
+    } else if (args.out.empty()) {
         std::cout << out.str();
     } else {
         std::ofstream file(args.out);
         file << out.str();
         if (!file) return ReportError(absl::DataLossError(StrCat("'", args.out, "': write failed")));
+        if (args.json) PrintJsonLine({{"wrote", args.out}, {"rows", rows.size()}});
     }
     return 0;
 }
@@ -114,6 +121,10 @@ int RunPlot(const PlotArgs& args) {
     for (float& v : image.pixels) v = float(std::log1p(16 * v / peak) / std::log1p(16.0));
     Status s = capture::WritePng(args.out, image);
     if (!s.ok()) return ReportError(s);
+    if (args.json) {
+        PrintJsonLine({{"wrote", args.out}, {"width", w}, {"height", h}, {"peak", peak}});
+        return 0;
+    }
     std::cout << "wrote " << args.out << " (" << w << "x" << h << ", peak F " << peak
               << "; x: phi_i from -180 to 180 deg, y: theta_i from +90 (tip) to -90)\n";
     return 0;
@@ -131,6 +142,8 @@ void AddBsdfCommands(CLI::App& app, Runner& run) {
                                        "f includes 1/|cos theta_i| like pbrt's HairBSDF::f");
     e->add_option("--csv", eval->csv, "Input CSV")->required();
     e->add_option("--out", eval->out, "Output CSV (header f_r,f_g,f_b,pdf); default stdout");
+    e->add_flag("--json", eval->json,
+                "Print the rows as one JSON line ({\"rows\": [{f, pdf}]}), or with --out what was written");
     e->callback([eval, &run] { run = [eval] { return RunEval(*eval); }; });
 
     auto plot = std::make_shared<PlotArgs>();
@@ -145,6 +158,7 @@ void AddBsdfCommands(CLI::App& app, Runner& run) {
     p->add_option("--sigma-a", plot->sigma_a, "Absorption RGB per unit radius (overrides melanin)")->expected(3);
     p->add_option("--theta-o", plot->theta_o, "Viewing angle from the normal plane, degrees")->capture_default_str();
     p->add_option("--width", plot->width, "Image width (height = width / 2)")->check(CLI::Range(16, 4096));
+    p->add_flag("--json", plot->json, "Print one JSON line (the file, its size, the peak) instead of text");
     p->callback([plot, &run] { run = [plot] { return RunPlot(*plot); }; });
 }
 

@@ -20,7 +20,8 @@ struct CheckArgs {
     bool shallow = false;
 };
 
-int RunCheck(const CheckArgs& args) {
+// `imported`: with --json, what `capture import` made, printed in the same document.
+int RunCheck(const CheckArgs& args, const nlohmann::json* imported = nullptr) {
     capture::ManifestReport report;
     std::optional<capture::Capture> cap;
     const scene::CheckLevel level = args.shallow ? scene::CheckLevel::kManifest : scene::CheckLevel::kDeep;
@@ -37,6 +38,7 @@ int RunCheck(const CheckArgs& args) {
     const size_t test_frames = cap ? scene::FrameSplit(*cap).CountTest() : 0;
     if (args.json) {
         nlohmann::json j;
+        if (imported) j["imported"] = *imported;
         j["capture"] = args.dir;
         j["valid"] = report.ok();
         j["errors"] = nlohmann::json::array();
@@ -72,6 +74,7 @@ struct ImportArgs {
     std::string out;
     std::vector<double> head_albedo, intensity;
     std::string test_cameras, test_lights;
+    bool json = false;
 };
 
 std::vector<std::string> SplitList(const std::string& text) {
@@ -88,6 +91,14 @@ int RunImport(ImportArgs a) {
     a.options.test_lights = SplitList(a.test_lights);
     auto report = capture::ImportCapture(a.options, a.out);
     if (!report.ok()) return ReportError(report.status());
+    if (a.json) {
+        const nlohmann::json imported = {{"cameras", report->cameras},
+                                         {"lights", report->lights},
+                                         {"frames", report->frames},
+                                         {"missing", report->missing},
+                                         {"back_lit", report->back_lit}};
+        return RunCheck(CheckArgs{a.out, true, false}, &imported);
+    }
     std::cout << "imported " << a.out << ": " << report->cameras << " cameras, " << report->lights << " lights, "
               << report->frames << " frames (" << report->missing << " camera-light pairs have no image; "
               << report->back_lit << " back-lit, which the fits skip)\n";
@@ -98,6 +109,7 @@ int RunImport(ImportArgs a) {
 
 struct ExportArgs {
     std::string dir, format, out, lights;
+    bool json = false;
 };
 
 // The capture's cameras (and lights) in a lab's formats.
@@ -109,6 +121,14 @@ int RunExport(const ExportArgs& a) {
                                         : capture::WriteColmapBinary(cap->cameras, a.out);
     if (s.ok() && !a.lights.empty()) s = capture::WriteLightTableJson(cap->lights, a.lights);
     if (!s.ok()) return ReportError(s);
+    if (a.json) {
+        PrintJsonLine({{"wrote", a.out},
+                       {"format", a.format},
+                       {"cameras", cap->cameras.size()},
+                       {"lights_file", a.lights},
+                       {"lights", a.lights.empty() ? 0 : cap->lights.size()}});
+        return 0;
+    }
     std::cout << "wrote " << cap->cameras.size() << " cameras (" << a.format << ") to " << a.out
               << (a.lights.empty() ? "" : StrCat(" and ", cap->lights.size(), " lights to ", a.lights)) << "\n";
     return 0;
@@ -152,6 +172,7 @@ void AddImportCommand(CLI::App& capture, Runner& run) {
     cmd->add_option("--test-cameras", a->test_cameras, "Held-out camera ids, comma-separated");
     cmd->add_option("--test-lights", a->test_lights, "Held-out light ids, comma-separated");
     cmd->add_flag("--copy", o.copy, "Copy every file instead of hard-linking it");
+    cmd->add_flag("--json", a->json, "Print what was imported and the check of the result as one JSON document");
     cmd->add_option("-o,--out", a->out, "Capture folder to write (absent or empty)")->required();
     cmd->callback([a, &run] { run = [a] { return RunImport(*a); }; });
 
@@ -163,6 +184,7 @@ void AddImportCommand(CLI::App& capture, Runner& run) {
         ->required();
     ex->add_option("-o,--out", e->out, "transforms.json path, or the COLMAP model folder")->required();
     ex->add_option("--lights", e->lights, "Also write the lights as a JSON light table here");
+    ex->add_flag("--json", e->json, "Print one JSON line (what was written) instead of text");
     ex->callback([e, &run] { run = [e] { return RunExport(*e); }; });
 }
 

@@ -65,7 +65,7 @@ int RunStage1(const FitArgs& a, const capture::Capture& cap, pipeline::FitConfig
             if (!tty && p.iteration != p.total && (p.iteration * 10) / p.total == ((p.iteration - 1) * 10) / p.total)
                 return;
             std::string detail = StrCat("loss ", p.loss);
-            if (p.heldout_psnr_db != 0) detail += StrCat(", held-back frames ", Db(p.heldout_psnr_db));
+            if (p.heldout_psnr_db != 0) detail += StrCat(", ", HeldOutLabel("stage 1"), " ", Db(p.heldout_psnr_db));
             DrawBar(tty, p.phase.empty() ? "stage 1" : StrCat("stage 1, ", p.phase), p.iteration, p.total, detail,
                     p.elapsed_s, p.eta_s);
         };

@@ -20,4 +20,10 @@ void DrawBar(bool tty, const std::string& label, int step, int total, const std:
               << int(elapsed_s) << " s, ETA " << int(eta_s) << " s   " << (tty ? "" : "\n") << std::flush;
 }
 
+std::string HeldOutLabel(const std::string& stage) {
+    if (stage.rfind("stage 1", 0) == 0) return "held-out frames (estimate)";
+    if (stage == "stage 2: evaluate") return "held-out frames";  // the test frames, fresh renders
+    return "held-back frames";
+}
+
 }  // namespace groomlight::cli

@@ -120,8 +120,10 @@ int WatchToEnd(client::ServiceClient& c, const ConnectArgs& a, const std::string
             }
             if (!tty && tenth == last_tenth) return;
             last_tenth = tenth;
-            std::string detail = StrCat("loss ", p.loss());
-            if (p.heldout_psnr_db() != 0) detail += StrCat(", held-back frames ", Db(p.heldout_psnr_db()));
+            // Phases without a loss (stage 2's targets, its final evaluation) show none.
+            std::string detail = p.loss() != 0 ? StrCat("loss ", p.loss()) : "";
+            if (p.heldout_psnr_db() != 0)
+                detail += StrCat(detail.empty() ? "" : ", ", HeldOutLabel(p.stage()), " ", Db(p.heldout_psnr_db()));
             DrawBar(tty, p.stage(), p.iteration(), p.total_iterations(), detail, p.elapsed_s(), p.eta_s());
         } else if (e.has_checkpoint() && !tty) {
             std::cerr << name << ": checkpoint at iteration " << e.checkpoint().iteration() << "\n";

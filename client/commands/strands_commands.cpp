@@ -17,6 +17,7 @@ struct InfoArgs {
 
 struct ConvertArgs {
     std::string in, out;
+    bool json = false;
     double scale = 1.0;
     bool to_meters = false;
     uint32_t resample = 0;
@@ -73,6 +74,10 @@ int RunConvert(const ConvertArgs& args) {
     }
     Status written = geometry::WriteStrands(*set, args.out);
     if (!written.ok()) return ReportError(written);
+    if (args.json) {
+        PrintJsonLine({{"wrote", args.out}, {"strands", set->num_strands()}, {"points", set->num_points()}});
+        return 0;
+    }
     std::cout << "wrote " << set->num_strands() << " strands, " << set->num_points() << " points to " << args.out
               << "\n";
     return 0;
@@ -110,6 +115,7 @@ void AddStrandsCommands(CLI::App& app, Runner& run) {
         ->check(CLI::Range(2u, 100000u));
     conv_cmd->add_option("--ply-points-per-strand", conv->ply_points,
                          "For PLY point clouds without strand/edge elements");
+    conv_cmd->add_flag("--json", conv->json, "Print one JSON line (the file, strands, points) instead of text");
     conv_cmd->callback([conv, &run] { run = [conv] { return RunConvert(*conv); }; });
 }
 

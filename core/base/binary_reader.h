@@ -39,8 +39,11 @@ Status FsyncDirectory(const std::filesystem::path& dir);
 template <typename T>
 void AppendBytes(std::vector<uint8_t>& out, const T& value) {
     static_assert(std::is_trivially_copyable_v<T>);
-    const auto* p = reinterpret_cast<const uint8_t*>(&value);
-    out.insert(out.end(), p, p + sizeof(T));
+    // Byte by byte rather than a range insert: g++ 12 at -O3 warns falsely (stringop-overflow)
+    // on the inlined insert and resize.
+    uint8_t bytes[sizeof(T)];
+    std::memcpy(bytes, &value, sizeof(T));
+    for (uint8_t b : bytes) out.push_back(b);
 }
 
 class BinaryReader {

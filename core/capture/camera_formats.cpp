@@ -383,7 +383,7 @@ StatusOr<std::vector<Camera>> ReadCameras(const fs::path& path) {
 namespace {
 
 std::string LightId(size_t i) {
-    char buf[16];
+    char buf[24];  // "L" and any size_t
     std::snprintf(buf, sizeof buf, "L%03zu", i);
     return buf;
 }

@@ -156,7 +156,7 @@ StatusOr<StrandSet> ParseCyHair(const std::vector<uint8_t>& bytes, const std::st
 std::vector<uint8_t> EncodeCyHair(const StrandSet& set) {
     std::vector<uint8_t> out;
     out.reserve(128 + 2 * set.num_strands() + 16 * set.num_points());
-    out.insert(out.end(), {'H', 'A', 'I', 'R'});
+    for (char c : {'H', 'A', 'I', 'R'}) out.push_back(uint8_t(c));
     uint32_t arrays = kHairSegmentsBit | kHairPointsBit;
     if (!set.radius.empty()) arrays |= kHairThicknessBit;
     if (!set.color.empty()) arrays |= kHairColorsBit;
