@@ -541,7 +541,10 @@ TEST(Service, JobsDeleteAndGarbageCollectionKeepWhatIsInUse) {
     ASSERT_TRUE(finished.ok()) << finished.status();
     auto running = c.CreateJob(Spec(cap->name(), v1::STAGE_1, kLongConfig), "");
     ASSERT_TRUE(running.ok());
-    ASSERT_TRUE(WaitFor(c, running->name(), [](const v1::Job& j) { return j.state() == v1::RUNNING; }).ok());
+    // Running, with a checkpoint recorded (every 10 iterations), which a collection must keep.
+    ASSERT_TRUE(WaitFor(c, running->name(), [](const v1::Job& j) {
+                    return j.state() == v1::RUNNING && j.has_latest_checkpoint();
+                }).ok());
     auto refused = c.DeleteJob(running->name());
     EXPECT_EQ(refused.code(), absl::StatusCode::kFailedPrecondition) << refused;
     EXPECT_NE(std::string(refused.message()).find("cancel it first"), std::string::npos) << refused;
