@@ -100,6 +100,10 @@ int BlobStore::ExpirePartials(std::chrono::seconds max_age) {
 
 void BlobStore::Touch(const ContentDigest& d) {
     std::lock_guard lock(mu_);
+    TouchLocked(d);
+}
+
+void BlobStore::TouchLocked(const ContentDigest& d) {
     ::utimensat(AT_FDCWD, PathOf(d).c_str(), nullptr, 0);  // a missing blob stays missing
 }
 
@@ -248,7 +252,7 @@ StatusOr<ContentDigest> BlobStore::PutFile(const fs::path& file) {
     GROOMLIGHT_ASSIGN_OR_RETURN(ContentDigest d, DigestOfFile(file));
     std::lock_guard lock(mu_);
     if (Has(d)) {
-        ::utimensat(AT_FDCWD, PathOf(d).c_str(), nullptr, 0);  // used again: its age starts again
+        TouchLocked(d);  // used again: its age for garbage collection starts again
         return d;
     }
     fs::path tmp = root_ / "tmp" / (d.hash + ".put");

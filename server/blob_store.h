@@ -64,6 +64,7 @@ private:
     std::filesystem::path PartialPath(const std::string& key) const;
     std::filesystem::path DonePath(const std::string& key) const;
     Status Publish(const std::filesystem::path& tmp, const ContentDigest& d);
+    void TouchLocked(const ContentDigest& d);  ///< Touch, with mu_ held
 
     std::filesystem::path root_;
     int64_t max_blob_bytes_;

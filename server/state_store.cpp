@@ -109,6 +109,17 @@ int64_t NowUnixMs() {
 
 bool IsTerminal(v1::State s) { return s == v1::SUCCEEDED || s == v1::FAILED || s == v1::CANCELLED; }
 
+namespace {
+
+// A SELECT on the jobs of one owner that have not finished (IsTerminal's states, in SQL), with
+// `more` (" AND ..." and its own placeholders after the owner's) appended.
+std::string UnfinishedJobsSql(const char* columns, const char* more = "") {
+    return StrCat("SELECT ", columns, " FROM jobs WHERE owner = ? AND state NOT IN (", int(v1::SUCCEEDED), ", ",
+                  int(v1::FAILED), ", ", int(v1::CANCELLED), ")", more);
+}
+
+}  // namespace
+
 StatusOr<int64_t> ParseJobName(const std::string& name, const std::string& field) {
     const std::string prefix = "jobs/";
     if (name.rfind(prefix, 0) != 0 || name.size() == prefix.size() || name.size() > prefix.size() + 18)
@@ -169,28 +180,33 @@ StatusOr<std::unique_ptr<StateStore>> StateStore::Open(const std::filesystem::pa
     return s;
 }
 
+// Every blob reference in the store, with its owner, and every capture's manifest hash. The
+// caller holds mu_ where other threads may write.
+StatusOr<StateStore::OwnedReferences> StateStore::CollectReferences() {
+    OwnedReferences refs;
+    Stmt captures(db_, "SELECT capture FROM captures");
+    GROOMLIGHT_RETURN_IF_ERROR(captures.ok());
+    GROOMLIGHT_ASSIGN_OR_RETURN(auto capture_rows, CollectRows<v1::Capture>(captures, "capture"));
+    for (const v1::Capture& c : capture_rows) {
+        refs.manifests.insert(c.manifest_digest().hash());
+        for (const v1::FileEntry& f : c.manifest().files())
+            refs.blobs.push_back({c.owner(), {f.digest().hash(), f.digest().size_bytes()}});
+    }
+    Stmt jobs(db_, "SELECT job FROM jobs");
+    GROOMLIGHT_RETURN_IF_ERROR(jobs.ok());
+    GROOMLIGHT_ASSIGN_OR_RETURN(auto job_rows, CollectRows<v1::Job>(jobs, "job"));
+    for (const v1::Job& j : job_rows)
+        for (const ContentDigest& d : JobBlobs(j)) refs.blobs.push_back({j.owner(), d});
+    return refs;
+}
+
 // A store from before grants: each owner gets the blobs its captures and jobs reference.
 Status StateStore::GrantReferencedBlobs() {
-    std::vector<std::pair<std::string, ContentDigest>> grants;
-    {
-        Stmt st(db_, "SELECT capture FROM captures");
-        GROOMLIGHT_RETURN_IF_ERROR(st.ok());
-        GROOMLIGHT_ASSIGN_OR_RETURN(auto captures, CollectRows<v1::Capture>(st, "capture"));
-        for (const v1::Capture& c : captures)
-            for (const v1::FileEntry& f : c.manifest().files())
-                grants.push_back({c.owner(), {f.digest().hash(), f.digest().size_bytes()}});
-    }
-    {
-        Stmt st(db_, "SELECT job FROM jobs");
-        GROOMLIGHT_RETURN_IF_ERROR(st.ok());
-        GROOMLIGHT_ASSIGN_OR_RETURN(auto jobs, CollectRows<v1::Job>(st, "job"));
-        for (const v1::Job& j : jobs)
-            for (const ContentDigest& d : JobBlobs(j)) grants.push_back({j.owner(), d});
-    }
+    GROOMLIGHT_ASSIGN_OR_RETURN(OwnedReferences refs, CollectReferences());  // at open: nothing else runs
     std::lock_guard lock(mu_);
     Transaction tx(db_);
     GROOMLIGHT_RETURN_IF_ERROR(tx.begun());
-    for (const auto& [owner, d] : grants) GROOMLIGHT_RETURN_IF_ERROR(InsertGrant(owner, d));
+    for (const auto& [owner, d] : refs.blobs) GROOMLIGHT_RETURN_IF_ERROR(InsertGrant(owner, d));
     return tx.Commit();
 }
 
@@ -287,9 +303,9 @@ Status StateStore::DeleteJob(int64_t id) {
 
 StatusOr<int> StateStore::ActiveDependents(const std::string& owner, const std::string& job_name) {
     std::lock_guard lock(mu_);
-    Stmt st(db_, "SELECT job FROM jobs WHERE owner = ? AND state NOT IN (?, ?, ?)");
+    Stmt st(db_, UnfinishedJobsSql("job").c_str());
     GROOMLIGHT_RETURN_IF_ERROR(st.ok());
-    st.Bind(1, owner).Bind(2, int64_t(v1::SUCCEEDED)).Bind(3, int64_t(v1::FAILED)).Bind(4, int64_t(v1::CANCELLED));
+    st.Bind(1, owner);
     GROOMLIGHT_ASSIGN_OR_RETURN(auto jobs, CollectRows<v1::Job>(st, "job"));
     int n = 0;
     for (const v1::Job& j : jobs)
@@ -299,19 +315,10 @@ StatusOr<int> StateStore::ActiveDependents(const std::string& owner, const std::
 
 StatusOr<StateStore::References> StateStore::ReferencedBlobs() {
     std::lock_guard lock(mu_);
+    GROOMLIGHT_ASSIGN_OR_RETURN(OwnedReferences owned, CollectReferences());
     References refs;
-    Stmt captures(db_, "SELECT capture FROM captures");
-    GROOMLIGHT_RETURN_IF_ERROR(captures.ok());
-    GROOMLIGHT_ASSIGN_OR_RETURN(auto rows, CollectRows<v1::Capture>(captures, "capture"));
-    for (const v1::Capture& c : rows) {
-        refs.manifests.insert(c.manifest_digest().hash());
-        for (const v1::FileEntry& f : c.manifest().files()) refs.blobs.insert(f.digest().hash());
-    }
-    Stmt jobs(db_, "SELECT job FROM jobs");
-    GROOMLIGHT_RETURN_IF_ERROR(jobs.ok());
-    GROOMLIGHT_ASSIGN_OR_RETURN(auto job_rows, CollectRows<v1::Job>(jobs, "job"));
-    for (const v1::Job& j : job_rows)
-        for (const ContentDigest& d : JobBlobs(j)) refs.blobs.insert(d.hash);
+    refs.manifests = std::move(owned.manifests);
+    for (const auto& [owner, d] : owned.blobs) refs.blobs.insert(d.hash);
     return refs;
 }
 
@@ -330,13 +337,9 @@ Status StateStore::DropGrants(const std::vector<std::string>& hashes) {
 
 StatusOr<int> StateStore::ActiveJobsOnCapture(const std::string& owner, const std::string& name) {
     std::lock_guard lock(mu_);
-    Stmt st(db_, "SELECT COUNT(*) FROM jobs WHERE owner = ? AND capture = ? AND state NOT IN (?, ?, ?)");
+    Stmt st(db_, UnfinishedJobsSql("COUNT(*)", " AND capture = ?").c_str());
     GROOMLIGHT_RETURN_IF_ERROR(st.ok());
-    st.Bind(1, owner)
-        .Bind(2, name)
-        .Bind(3, int64_t(v1::SUCCEEDED))
-        .Bind(4, int64_t(v1::FAILED))
-        .Bind(5, int64_t(v1::CANCELLED));
+    st.Bind(1, owner).Bind(2, name);
     GROOMLIGHT_ASSIGN_OR_RETURN(bool row, st.Step());
     return row ? int(st.Int(0)) : 0;
 }

@@ -9,6 +9,7 @@
 #include <optional>
 #include <set>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "core/base/digest.h"
@@ -69,6 +70,11 @@ private:
     explicit StateStore(sqlite3* db) : db_(db) {}
     Status Exec(const char* sql);
     Status AppendEvents(int64_t job_id, std::vector<v1::JobEvent>& events);
+    struct OwnedReferences {
+        std::vector<std::pair<std::string, ContentDigest>> blobs;  ///< (owner, blob)
+        std::set<std::string> manifests;
+    };
+    StatusOr<OwnedReferences> CollectReferences();
     Status GrantReferencedBlobs();
     Status InsertGrant(const std::string& owner, const ContentDigest& d);
 

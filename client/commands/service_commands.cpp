@@ -284,6 +284,25 @@ void AddControlCommand(CLI::App& app, Runner& run, const std::shared_ptr<Connect
     }
 }
 
+// `PARENT delete NAME` through one client call: "deleted NAME", or {"deleted": NAME} with --json.
+void AddDeleteCommand(CLI::App& parent, Runner& run, const std::shared_ptr<ConnectArgs>& conn,
+                      const ClientFactory& client_of, const std::string& help, const std::string& positional,
+                      const std::string& positional_help, Status (client::ServiceClient::*remove)(const std::string&)) {
+    auto name = std::make_shared<std::string>();
+    CLI::App* del = parent.add_subcommand("delete", help);
+    del->add_option(positional, *name, positional_help)->required();
+    AddConnectOptions(del, *conn);
+    del->callback([=, &run] {
+        run = [=] {
+            Status s = (client_of().get()->*remove)(*name);
+            if (!s.ok()) return ReportError(s);
+            if (conn->json) PrintJsonLine({{"deleted", *name}});
+            else std::cout << "deleted " << *name << "\n";
+            return 0;
+        };
+    });
+}
+
 // groomlight captures list | delete NAME
 void AddCapturesCommand(CLI::App& app, Runner& run, const std::shared_ptr<ConnectArgs>& conn,
                         const ClientFactory& client_of) {
@@ -309,20 +328,9 @@ void AddCapturesCommand(CLI::App& app, Runner& run, const std::shared_ptr<Connec
             return 0;
         };
     });
-    auto name = std::make_shared<std::string>();
-    CLI::App* del = captures->add_subcommand(
-        "delete", "Delete a capture (refused while an unfinished job uses it); its blobs stay for other captures");
-    del->add_option("CAPTURE", *name, "Capture name (captures/HASH)")->required();
-    AddConnectOptions(del, *conn);
-    del->callback([=, &run] {
-        run = [=] {
-            Status s = client_of()->DeleteCapture(*name);
-            if (!s.ok()) return ReportError(s);
-            if (conn->json) PrintJsonLine({{"deleted", *name}});
-            else std::cout << "deleted " << *name << "\n";
-            return 0;
-        };
-    });
+    AddDeleteCommand(*captures, run, conn, client_of,
+                     "Delete a capture (refused while an unfinished job uses it); its blobs stay for other captures",
+                     "CAPTURE", "Capture name (captures/HASH)", &client::ServiceClient::DeleteCapture);
 }
 
 // groomlight jobs list (and jobs cancel|pause|resume|retry JOB, as the top-level commands)
@@ -331,22 +339,11 @@ void AddJobsCommand(CLI::App& app, Runner& run, const std::shared_ptr<ConnectArg
     CLI::App* jobs = app.add_subcommand("jobs", "List and control jobs");
     jobs->require_subcommand(1);
     AddControlCommand(*jobs, run, conn, client_of);
-    auto doomed = std::make_shared<std::string>();
-    CLI::App* del = jobs->add_subcommand(
-        "delete",
-        "Delete a finished job (succeeded, failed or cancelled) that no unfinished job depends on: its record, "
-        "events and logs go now, its bundle and checkpoints at the next garbage collection (groomlight gc)");
-    del->add_option("JOB", *doomed, "Job name (jobs/N)")->required();
-    AddConnectOptions(del, *conn);
-    del->callback([=, &run] {
-        run = [=] {
-            Status s = client_of()->DeleteJob(*doomed);
-            if (!s.ok()) return ReportError(s);
-            if (conn->json) PrintJsonLine({{"deleted", *doomed}});
-            else std::cout << "deleted " << *doomed << "\n";
-            return 0;
-        };
-    });
+    AddDeleteCommand(*jobs, run, conn, client_of,
+                     "Delete a finished job (succeeded, failed or cancelled) that no unfinished job depends on: its "
+                     "record, events and logs go now, its bundle and checkpoints at the next garbage collection "
+                     "(groomlight gc)",
+                     "JOB", "Job name (jobs/N)", &client::ServiceClient::DeleteJob);
     auto state = std::make_shared<std::string>();
     CLI::App* cmd = jobs->add_subcommand("list", "Your jobs, oldest first");
     cmd->add_option("--state", *state, "Only jobs in this state")

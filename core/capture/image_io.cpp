@@ -70,6 +70,14 @@ Status WriteWithOiio(const std::filesystem::path& path, const Image& image, OIIO
 
 }  // namespace
 
+Image ColourChannels(const Image& image) {
+    Image out(image.width, image.height, 3);
+    const size_t from = size_t(image.channels);
+    for (size_t i = 0, n = size_t(image.width) * size_t(image.height); i < n; ++i)
+        for (size_t c = 0; c < 3; ++c) out.pixels[3 * i + c] = image.pixels[from * i + std::min(c, from - 1)];
+    return out;
+}
+
 float SrgbToLinear(float c) { return c <= 0.04045f ? c / 12.92f : std::pow((c + 0.055f) / 1.055f, 2.4f); }
 
 float LinearToSrgb(float c) {

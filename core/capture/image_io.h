@@ -46,6 +46,10 @@ Status WriteExr(const std::filesystem::path& path, const Image& image, bool half
 /// Writes an 8-bit PNG; colour channels are sRGB-encoded and clamped unless `raw` (for masks).
 Status WritePng(const std::filesystem::path& path, const Image& image, bool raw = false);
 
+/// The colour channels alone (RGB of RGB(A); a one-channel image's value in all three): renders
+/// carry coverage in alpha, which a picture of them must not show.
+Image ColourChannels(const Image& image);
+
 float SrgbToLinear(float c);
 float LinearToSrgb(float c);
 

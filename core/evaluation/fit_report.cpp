@@ -49,16 +49,6 @@ capture::Image ErrorMap(const FrameImages& im, double gain) {
     return e;
 }
 
-// The colour channels alone: renders carry coverage in alpha, which would show the head as
-// transparent on the page.
-capture::Image Rgb(const capture::Image& im) {
-    capture::Image out(im.width, im.height, 3);
-    for (int y = 0; y < im.height; ++y)
-        for (int x = 0; x < im.width; ++x)
-            for (int c = 0; c < 3; ++c) out.at(x, y, c) = im.at(x, y, std::min(c, im.channels - 1));
-    return out;
-}
-
 // `count` frames spread evenly over `scored` (all of them when there are fewer).
 std::vector<size_t> SheetFrames(const std::vector<size_t>& scored, int count) {
     std::vector<size_t> chosen;
@@ -364,8 +354,8 @@ FrameImagesSink SheetSink(const std::vector<size_t>& chosen, const fs::path& dir
         SheetRow row{f, StrCat("images/frame_", f.frame, "_capture.png"),
                      StrCat("images/frame_", f.frame, "_prediction.png"),
                      StrCat("images/frame_", f.frame, "_error.png")};
-        error = capture::WritePng(dir / row.capture_png, Rgb(im.observed));
-        if (error.ok()) error = capture::WritePng(dir / row.prediction_png, Rgb(im.prediction));
+        error = capture::WritePng(dir / row.capture_png, capture::ColourChannels(im.observed));
+        if (error.ok()) error = capture::WritePng(dir / row.prediction_png, capture::ColourChannels(im.prediction));
         if (error.ok()) error = capture::WritePng(dir / row.error_png, ErrorMap(im, gain), true);
         rows.push_back(row);
     };

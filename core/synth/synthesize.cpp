@@ -42,13 +42,6 @@ uint64_t DirectoryBytes(const fs::path& dir) {
     return total;
 }
 
-capture::Image Rgb(const capture::Image& rgba) {
-    capture::Image out(rgba.width, rgba.height, 3);
-    for (size_t i = 0, n = size_t(rgba.width) * rgba.height; i < n; ++i)
-        for (size_t c = 0; c < 3; ++c) out.pixels[3 * i + c] = rgba.pixels[size_t(rgba.channels) * i + c];
-    return out;
-}
-
 void ScaleImage(capture::Image& image, float factor) {
     for (float& v : image.pixels) v *= factor;
 }
@@ -242,7 +235,7 @@ private:
     Status AddHeldOutFrame(size_t ci, size_t li, const std::string& mask_name, const capture::Image& mask,
                            const capture::Image& render_a, const capture::Image& render_b) {
         const float exposure = float(config_.imperfection.exposure);
-        capture::Image a = Rgb(render_a), b = Rgb(render_b);
+        capture::Image a = capture::ColourChannels(render_a), b = capture::ColourChannels(render_b);
         ScaleImage(a, exposure);
         ScaleImage(b, exposure);
         FrameFloor floor{rig_.cameras[ci].id, rig_.lights[li].id};
@@ -306,7 +299,7 @@ private:
         GROOMLIGHT_RETURN_IF_ERROR(capture::WritePng(tmp_ / mask_name, mask, true));
         const SensorNoise noise{imp.photons_per_unit, imp.read_noise};
         for (size_t k = 0; k < train.size(); ++k) {
-            capture::Image clean = Rgb(train_images[k]);
+            capture::Image clean = capture::ColourChannels(train_images[k]);
             ScaleImage(clean, float(imp.exposure));
             capture::Image observed = clean;
             AddSensorNoise(observed, noise, HashCombine(config_.seed, 1000000 + ci * 1000 + train[k]));
@@ -317,7 +310,7 @@ private:
         if (!test_camera && sheet_images_.size() < 4) {  // a few training cameras' first lights
             std::vector<capture::Image> row;
             for (size_t k = 0; k < std::min<size_t>(6, train_images.size()); ++k) {
-                row.push_back(Rgb(train_images[k]));
+                row.push_back(capture::ColourChannels(train_images[k]));
                 ScaleImage(row.back(), float(imp.exposure));
             }
             sheet_images_.push_back(std::move(row));
