@@ -1,5 +1,6 @@
 # One library target per concept; see docs/architecture.md. Nothing here links gRPC.
 add_subdirectory(base)
+add_subdirectory(parallel)
 add_subdirectory(geometry)
 add_subdirectory(capture)
 add_subdirectory(bsdf)

@@ -10,6 +10,13 @@ groomlight_add_gtest(groomlight_cli_tests SOURCES cli_test.cpp
   LIBS groomlight::geometry groomlight::capture nlohmann_json::nlohmann_json LABELS integration)
 add_dependencies(groomlight_cli_tests groomlight groomlightd)
 
+# Data-parallel fits under a real mpirun (Open MPI) on this machine.
+if(GROOMLIGHT_WITH_MPI)
+  groomlight_add_gtest(groomlight_mpi_tests SOURCES mpi_fit_test.cpp
+    LIBS groomlight::capture nlohmann_json::nlohmann_json LABELS integration COST 200)
+  add_dependencies(groomlight_mpi_tests groomlight)
+endif()
+
 # The service end to end: the real groomlightd on 127.0.0.1 port 0.
 groomlight_add_gtest(groomlight_service_tests SOURCES service_test.cpp
   LIBS groomlight::client_service groomlight::pipeline groomlight::synth groomlight::capture nlohmann_json::nlohmann_json

@@ -1,13 +1,19 @@
 // groomlight fit --local: fit both stages on this machine (the service runs the same jobs).
 #include <unistd.h>
 
+#include <tbb/global_control.h>
+
 #include <cmath>
+#include <cstdlib>
 #include <iostream>
+#include <optional>
+#include <thread>
 
 #include "client/commands/commands.h"
 #include "client/commands/progress.h"
 #include "core/base/strings.h"
 #include "core/capture/manifest.h"
+#include "core/parallel/communicator.h"
 #include "core/pipeline/fit_estimate.h"
 #include "core/pipeline/fit_job.h"
 
@@ -17,6 +23,7 @@ namespace {
 struct FitArgs {
     std::string capture, out, config, variant, checkpoint, stage = "both";
     std::optional<int> iterations;
+    int threads = 0;
     bool resume = false, quiet = false, estimate_only = false, json = false;
 };
 
@@ -50,13 +57,15 @@ Status PrintEstimate(const FitArgs& a, const capture::Capture& cap, const pipeli
     return Status();
 }
 
-int RunStage1(const FitArgs& a, const capture::Capture& cap, pipeline::FitConfig& config) {
+int RunStage1(const FitArgs& a, const capture::Capture& cap, pipeline::FitConfig& config,
+              const parallel::Communicator& comm) {
     stage1::Stage1Options& o = config.stage1;
     o.checkpoint =
         a.checkpoint.empty() ? std::filesystem::path(a.out) / "stage1.ckpt" : std::filesystem::path(a.checkpoint);
     if (o.checkpoint_every == 0) o.checkpoint_every = 25;
     stage1::Stage1Control control;
     control.resume = a.resume;
+    control.comm = &comm;
     if (!a.quiet) {
         bool tty = isatty(STDERR_FILENO) != 0;
         control.progress = [tty, last = std::string()](const stage1::Stage1Progress& p) mutable {
@@ -73,6 +82,7 @@ int RunStage1(const FitArgs& a, const capture::Capture& cap, pipeline::FitConfig
     auto result = pipeline::RunStage1Job(cap, config, a.out, "groomlight fit --local", control);
     if (!a.quiet) std::cerr << "\n";
     if (!result.ok()) return ReportError(result.status());
+    if (!comm.is_root()) return 0;  // the root reports and writes
     if (a.json) {
         const stage1::Stage1Params& q = result->params;
         PrintJsonLine(
@@ -103,9 +113,11 @@ int RunStage1(const FitArgs& a, const capture::Capture& cap, pipeline::FitConfig
     return 0;
 }
 
-int RunStage2(const FitArgs& a, const capture::Capture& cap, const pipeline::FitConfig& config) {
+int RunStage2(const FitArgs& a, const capture::Capture& cap, const pipeline::FitConfig& config,
+              const parallel::Communicator& comm) {
     stage2::Stage2Control control;
     control.resume = a.resume;
+    control.comm = &comm;
     if (!a.quiet) {
         bool tty = isatty(STDERR_FILENO) != 0;
         control.progress = [tty, last = std::string()](const stage2::Stage2Progress& p) mutable {
@@ -126,6 +138,7 @@ int RunStage2(const FitArgs& a, const capture::Capture& cap, const pipeline::Fit
     auto result = pipeline::RunStage2Job(cap, config, a.out, control);
     if (!a.quiet) std::cerr << "\n";
     if (!result.ok()) return ReportError(result.status());
+    if (!comm.is_root()) return 0;
     const stage2::Candidate& c = result->candidates[result->chosen];
     if (a.json) {
         PrintJsonLine({{"stage", 2},
@@ -161,7 +174,8 @@ int RunStage2(const FitArgs& a, const capture::Capture& cap, const pipeline::Fit
     return 0;
 }
 
-int RunFit(const FitArgs& a) {
+int RunFitOnThisRank(FitArgs a, const parallel::Communicator& comm) {
+    if (!comm.is_root()) a.quiet = true;  // one rank speaks
     if (a.stage != "1" && a.stage != "2" && a.stage != "both")
         return ReportError(absl::InvalidArgumentError(StrCat("--stage '", a.stage, "': expected 1, 2 or both")));
     auto cap = capture::LoadCapture(a.capture);
@@ -182,10 +196,34 @@ int RunFit(const FitArgs& a) {
     std::filesystem::create_directories(a.out, ec);
     if (ec) return ReportError(absl::PermissionDeniedError(StrCat("-o '", a.out, "': ", ec.message())));
     if (a.stage != "2") {
-        int rc = RunStage1(a, *cap, config);
+        int rc = RunStage1(a, *cap, config, comm);
         if (rc != 0 || a.stage == "1") return rc;
     }
-    return RunStage2(a, *cap, config);
+    comm.Barrier();  // the root's stage-1 bundle is written: every rank reads it
+    return RunStage2(a, *cap, config, comm);
+}
+
+// Threads per rank: --threads, else the cores shared among the ranks on this machine.
+size_t ThreadsPerRank(int requested) {
+    if (requested > 0) return size_t(requested);
+    size_t cores = std::max(1u, std::thread::hardware_concurrency()), local = 1;
+    for (const char* name : {"OMPI_COMM_WORLD_LOCAL_SIZE", "SLURM_NTASKS_PER_NODE", "MPI_LOCALNRANKS"})
+        if (const char* v = std::getenv(name); v && std::atoi(v) > 0) {
+            local = size_t(std::atoi(v));
+            break;
+        }
+    return std::max<size_t>(1, cores / local);
+}
+
+// Under mpirun or srun every rank runs this; a rank that fails ends them all (MPI_Abort), so
+// that no rank waits forever on a sum the failed one will never join.
+int RunFit(const FitArgs& a) {
+    const parallel::Communicator& comm = parallel::WorldCommunicator();
+    tbb::global_control threads(tbb::global_control::max_allowed_parallelism, ThreadsPerRank(a.threads));
+    int rc = RunFitOnThisRank(a, comm);
+    if (rc != 0 && comm.size() > 1) comm.Abort(rc);
+    parallel::FinishParallel();
+    return rc;
 }
 
 }  // namespace
@@ -198,7 +236,9 @@ void AddFitCommands(CLI::App& app, Runner& run) {
         "rotation correctives and light gains, by re-weighted cached path tracing), then stage 2 (a residual of "
         "dual-level SH on Gaussians along the strands, a linear solve with the model size chosen on held-back lights "
         "and a held-back camera, dropped when it gains nothing there); "
-        "writes the asset bundle.");
+        "writes the asset bundle. Under mpirun -np N (or srun) both stages split every frame's rows over the N "
+        "ranks (stage 1 sums its gradient each iteration, stage 2 its solver's A^T r and inner products); rank 0 "
+        "prints, checkpoints and writes the bundle.");
     cmd->add_option("--local", args->capture, "Capture directory to fit on this machine")->required();
     cmd->add_option("-o,--out", args->out, "Asset bundle directory to write (required unless --estimate)");
     cmd->add_option("--stage", args->stage,
@@ -215,6 +255,9 @@ void AddFitCommands(CLI::App& app, Runner& run) {
         "JSON fit configuration (iterations, batch, loss, volumes, rates, ...; stage-2 keys under \"stage2\")");
     cmd->add_option("--iterations", args->iterations, "Iterations (overrides --config)");
     cmd->add_option("--checkpoint", args->checkpoint, "Checkpoint file (default OUT/stage1.ckpt, every 25 iterations)");
+    cmd->add_option("--threads", args->threads,
+                    "Threads per process (default: every core, shared among the MPI ranks on this machine)")
+        ->check(CLI::Range(0, 4096));
     cmd->add_flag("--resume", args->resume, "Continue from the checkpoint when it exists");
     cmd->add_flag("--quiet", args->quiet, "No progress bar and no estimate");
     cmd->add_flag("--json", args->json,

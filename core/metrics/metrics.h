@@ -4,6 +4,7 @@
 // which the evaluation reports.
 #pragma once
 
+#include "core/base/pixel_share.h"
 #include "core/base/status.h"
 #include "core/capture/image_io.h"
 
@@ -19,6 +20,16 @@ struct MaskedError {
 /// an empty mask image means every pixel. Errors name the mismatching sizes.
 StatusOr<MaskedError> CompareMasked(const capture::Image& a, const capture::Image& b, const capture::Image& mask,
                                     double peak = 1.0);
+
+/// The sums behind CompareMasked over the rows `rows` owns, which the ranks of a data-parallel
+/// fit add up before FromSums.
+struct MaskedSums {
+    double squared_error = 0;  ///< over the masked pixels and the RGB channels
+    double pixels = 0;
+};
+StatusOr<MaskedSums> SumMaskedError(const capture::Image& a, const capture::Image& b, const capture::Image& mask,
+                                    PixelShare rows = {});
+MaskedError FromSums(const MaskedSums& sums, double peak = 1.0);
 
 /// Independent renders A and B of one frame, each with noise variance s^2: their difference has
 /// variance 2 s^2, so the PSNR of (A+B)/2 against the noise-free image is the pair PSNR plus

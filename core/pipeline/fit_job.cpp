@@ -7,6 +7,7 @@
 #include "core/bundle/asset_bundle.h"
 #include "core/bundle/provenance.h"
 #include "core/evaluation/heldout_eval.h"
+#include "core/parallel/communicator.h"
 #include "core/scene/frame_split.h"
 
 namespace groomlight::pipeline {
@@ -65,6 +66,7 @@ StatusOr<stage1::Stage1Result> RunStage1Job(const capture::Capture& capture, con
     std::filesystem::create_directories(out, ec);
     if (ec) return absl::PermissionDeniedError(StrCat("'", out.string(), "': ", ec.message()));
     GROOMLIGHT_ASSIGN_OR_RETURN(stage1::Stage1Result result, stage1::FitStage1(capture, config.stage1, control));
+    if (control.comm && !control.comm->is_root()) return result;  // every rank fitted the same; the root writes
     GROOMLIGHT_ASSIGN_OR_RETURN(std::string capture_digest, bundle::CaptureDigest(capture));
     // Nothing machine-specific (paths, hosts) goes in: a served fit and a local one of the same
     // capture and seed write the same bundle, up to the timing metrics.
@@ -87,7 +89,8 @@ StatusOr<stage1::Stage1Result> RunStage1Job(const capture::Capture& capture, con
                               {"stage1_final_loss_mean", result.final_loss_mean},
                               {"stage1_seconds", result.seconds},
                               {"stage1_peak_rss_mib", PeakRssMiB()},
-                              {"stage1_cache_refreshes", result.cache_refreshes}}},
+                              {"stage1_cache_refreshes", result.cache_refreshes},
+                              {"stage1_resumed_from", result.resumed_from}}},
                             {"curves", {{"stage1", CurvesJson(result.curves, config.stage1)}}}};
     const stage1::CorrectiveChoice& c = result.correctives;
     if (c.tried) {
@@ -132,6 +135,7 @@ StatusOr<stage2::Stage2Result> RunStage2Job(const capture::Capture& capture, con
     o.rr_depth = config.stage1.rr_depth;
     if (o.checkpoint.empty()) o.checkpoint = out / "stage2.ckpt";
     GROOMLIGHT_ASSIGN_OR_RETURN(stage2::Stage2Result result, stage2::FitStage2(capture, assets->stage1, o, control));
+    if (control.comm && !control.comm->is_root()) return result;  // the root writes
     bundle::Residual residual;
     if (!result.dropped) residual.model = result.model;
     residual.whole_image = result.whole_image;

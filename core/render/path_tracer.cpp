@@ -123,6 +123,7 @@ StatusOr<std::vector<capture::Image>> RenderChannels(const HairScene& scene, con
                 cancelled = true;
                 return;
             }
+            if (!settings.rows.OwnsRow(y)) continue;  // another rank's row: stays zero
             for (int x = 0; x < camera.width; ++x) {
                 std::fill(sum.begin(), sum.end(), Vec3d());
                 int covered = 0;

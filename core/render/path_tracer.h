@@ -14,6 +14,7 @@
 #include <optional>
 #include <vector>
 
+#include "core/base/pixel_share.h"
 #include "core/base/status.h"
 #include "core/base/vec.h"
 #include "core/capture/camera.h"
@@ -34,6 +35,8 @@ struct RenderSettings {
     bool jitter = true;  ///< false: every sample through the pixel centre
     Vec3f head_albedo = DefaultHeadAlbedo();  ///< linear Lambertian
     float shadow_epsilon = 1e-5f;  ///< metres, for head shading points
+    /// The rows this process renders (a rank of a data-parallel fit); the others stay zero.
+    PixelShare rows;
 };
 
 struct RenderStats {

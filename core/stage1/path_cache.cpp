@@ -9,6 +9,7 @@
 #include "core/base/rng.h"
 #include "core/bsdf/chiang_hair.h"
 #include "core/bsdf/hair_frame.h"
+#include "core/parallel/communicator.h"
 #include "core/render/hair_shading.h"
 #include "core/render/path_sampler.h"
 
@@ -122,6 +123,8 @@ constexpr size_t kBlockPixels = 128;
 
 }  // namespace
 
+PixelShare EngineContext::share() const { return comm ? comm->share() : PixelShare{}; }
+
 void PrepareStencils(EngineContext& ctx, const Stage1Params& params) {
     ctx.sigma_stencils.resize(ctx.point_uvw.size());
     ctx.rotation_stencils.resize(ctx.point_uvw.size());
@@ -216,6 +219,7 @@ CameraCache CameraCache::Build(const EngineContext& ctx, const Stage1Params& par
     cache.width_ = camera.width;
     cache.height_ = camera.height;
     cache.spp_ = spp;
+    cache.share_ = ctx.share();
     cache.words_ = (ctx.lights.size() + 63) / 64;
     const render::HairMaterial material = params.ToMaterial(ctx.point_uvw);
     const render::WalkSettings walk = ctx.walk(params);
@@ -234,6 +238,10 @@ CameraCache CameraCache::Build(const EngineContext& ctx, const Stage1Params& par
             PathRecorder recorder(ctx, cache.words_, lights, blk.recorded);
             for (size_t pixel = b * kBlockPixels; pixel < std::min(npix, (b + 1) * kBlockPixels); ++pixel) {
                 int x = int(pixel % size_t(camera.width)), y = int(pixel / size_t(camera.width));
+                if (!cache.OwnsPixel(pixel)) {  // another rank's row
+                    blk.pixel_paths.push_back(0);
+                    continue;
+                }
                 uint32_t before = uint32_t(blk.paths.size());
                 for (int s = 0; s < spp; ++s) {
                     // The renderer's pixel sample (x jitter, then y), then the shared walk.
@@ -337,7 +345,7 @@ public:
                 bo.pixels.assign(nl, 0);
                 bo.gain_grad.assign(nl, Vec3d());
                 for (size_t pixel = b * kBlockPixels; pixel < std::min(npix, (b + 1) * kBlockPixels); ++pixel)
-                    Pixel(pixel, sc, bo);
+                    if (cache_.OwnsPixel(pixel)) Pixel(pixel, sc, bo);
             }
         });
     }
@@ -544,6 +552,54 @@ size_t MaskedPixels(const capture::Image& mask) {
     return n;
 }
 
+// The gradients EvaluateLoss gathers per point and per group, before the chain rule.
+struct PointGradients {
+    const std::array<double, 4>& globals;
+    const Vec3d& head;
+    const std::vector<double>& gain;
+    const std::vector<double>& point_sigma;  // per point, 3 each
+    const std::vector<double>& point_rotation;
+};
+
+// Chain rule to the raw parameters: points -> texels (stencil weights) -> raw (exp, tanh).
+std::vector<double> RawGradient(const EngineContext& ctx, const Stage1Params& params, const PointGradients& g) {
+    std::vector<double> grad(params.size(), 0.0);
+    for (int j = 0; j < 4; ++j) grad[size_t(j)] = g.globals[size_t(j)] * params.GlobalJacobian(j);
+    TexelValues sig = SigmaTexels(params), rot = RotationTexels(params);
+    // One scatter for both volumes: point gradient x stencil weight x d texel / d raw.
+    auto scatter = [&](const std::vector<double>& point_grad, const std::vector<Stencil>& cached,
+                       const VolumeSize& size, const TexelValues& texels, size_t offset) {
+        for (size_t p = 0; p < ctx.point_uvw.size(); ++p) {
+            if (point_grad[3 * p] == 0 && point_grad[3 * p + 1] == 0 && point_grad[3 * p + 2] == 0) continue;
+            Stencil s = StencilOf(cached, size, ctx, p);
+            for (size_t k = 0; k < 8; ++k)
+                for (size_t c = 0; c < 3; ++c)
+                    grad[offset + 3 * s.texel[k] + c] +=
+                        point_grad[3 * p + c] * s.weight[k] * texels.jacobian[s.texel[k]][c];
+        }
+    };
+    scatter(g.point_sigma, ctx.sigma_stencils, params.sigma_size(), sig, params.sigma_offset());
+    scatter(g.point_rotation, ctx.rotation_stencils, params.rotation_size(), rot, params.rotation_offset());
+    for (size_t i = 0; i < g.gain.size(); ++i) grad[params.gain_offset() + i] = g.gain[i];
+    for (int c = 0; c < 3; ++c)
+        grad[params.head_offset() + size_t(c)] = g.head[size_t(c)] * params.HeadAlbedoJacobian(c);
+    return grad;
+}
+
+// With several ranks: the loss, counts and gradient summed over them (one reduction), so that
+// every rank takes the same step.
+void SumOverRanks(const EngineContext& ctx, EngineResult& result, double& spread_sum, uint64_t& spread_n) {
+    if (!ctx.comm || ctx.comm->size() == 1) return;
+    std::vector<double> sums{result.loss, double(result.nonfinite), spread_sum, double(spread_n)};
+    sums.insert(sums.end(), result.grad.begin(), result.grad.end());
+    ctx.comm->SumInPlace(sums);
+    result.loss = sums[0];
+    result.nonfinite = uint64_t(sums[1]);
+    spread_sum = sums[2];
+    spread_n = uint64_t(sums[3]);
+    std::copy(sums.begin() + 4, sums.end(), result.grad.begin());
+}
+
 }  // namespace
 
 EngineResult EvaluateLoss(const EngineContext& ctx, const Stage1Params& params, const std::vector<LossImage>& batch,
@@ -600,29 +656,10 @@ EngineResult EvaluateLoss(const EngineContext& ctx, const Stage1Params& params, 
             }
         }
     }
+    if (want_grad)
+        result.grad = RawGradient(ctx, params, {grad_globals, grad_head, grad_gain, grad_point_sigma, grad_point_rot});
+    SumOverRanks(ctx, result, spread_sum, spread_n);
     result.log_weight_spread = spread_n ? std::sqrt(spread_sum / double(spread_n)) : 0.0;
-    if (!want_grad) return result;
-    // Chain rule to the raw parameters: points -> texels (stencil weights) -> raw (exp, tanh).
-    result.grad.assign(params.size(), 0.0);
-    for (int j = 0; j < 4; ++j) result.grad[size_t(j)] = grad_globals[size_t(j)] * params.GlobalJacobian(j);
-    TexelValues sig = SigmaTexels(params), rot = RotationTexels(params);
-    // One scatter for both volumes: point gradient x stencil weight x d texel / d raw.
-    auto scatter = [&](const std::vector<double>& point_grad, const std::vector<Stencil>& cached,
-                       const VolumeSize& size, const TexelValues& texels, size_t offset) {
-        for (size_t p = 0; p < ctx.point_uvw.size(); ++p) {
-            if (point_grad[3 * p] == 0 && point_grad[3 * p + 1] == 0 && point_grad[3 * p + 2] == 0) continue;
-            Stencil s = StencilOf(cached, size, ctx, p);
-            for (size_t k = 0; k < 8; ++k)
-                for (size_t c = 0; c < 3; ++c)
-                    result.grad[offset + 3 * s.texel[k] + c] +=
-                        point_grad[3 * p + c] * s.weight[k] * texels.jacobian[s.texel[k]][c];
-        }
-    };
-    scatter(grad_point_sigma, ctx.sigma_stencils, params.sigma_size(), sig, params.sigma_offset());
-    scatter(grad_point_rot, ctx.rotation_stencils, params.rotation_size(), rot, params.rotation_offset());
-    for (size_t i = 0; i < grad_gain.size(); ++i) result.grad[params.gain_offset() + i] = grad_gain[i];
-    for (int c = 0; c < 3; ++c)
-        result.grad[params.head_offset() + size_t(c)] = grad_head[size_t(c)] * params.HeadAlbedoJacobian(c);
     return result;
 }
 

@@ -9,6 +9,7 @@
 #include <cstdint>
 #include <vector>
 
+#include "core/base/pixel_share.h"
 #include "core/base/status.h"
 #include "core/capture/camera.h"
 #include "core/capture/image_io.h"
@@ -16,6 +17,10 @@
 #include "core/stage1/stage1_params.h"
 #include "core/render/hair_scene.h"
 #include "core/render/walk_settings.h"
+
+namespace groomlight::parallel {
+class Communicator;
+}
 
 namespace groomlight::stage1 {
 
@@ -29,6 +34,10 @@ struct EngineContext {
     /// Per-point volume stencils (fixed for a fit: (u, v, w) never change); PrepareStencils
     /// fills them, and they are computed on the fly when absent.
     std::vector<Stencil> sigma_stencils, rotation_stencils;
+    /// The ranks of a data-parallel fit: the caches hold this rank's rows only, and EvaluateLoss
+    /// sums the loss and gradient over the ranks. Null: one process.
+    const parallel::Communicator* comm = nullptr;
+    PixelShare share() const;
 
     /// The walk the caches trace: the renderer's, with this context's bounces and the head
     /// albedo of `params`.
@@ -76,6 +85,8 @@ public:
     int width() const { return width_; }
     int height() const { return height_; }
     int spp() const { return spp_; }
+    /// Whether this rank traced the pixel (PixelShare); the others have no paths.
+    bool OwnsPixel(size_t pixel) const { return share_.OwnsRow(int(pixel / size_t(width_))); }
     size_t num_vertices() const { return vertices_.size(); }
     size_t bytes() const;
     bool Visible(size_t vertex, size_t light) const {
@@ -90,6 +101,7 @@ private:
     size_t camera_index_ = 0;
     Stage1Params sampling_params_;
     int width_ = 0, height_ = 0, spp_ = 1;
+    PixelShare share_;
     size_t words_ = 1;
     std::vector<CacheVertex> vertices_;
     std::vector<uint64_t> visibility_;
@@ -116,7 +128,8 @@ struct EngineResult {
 };
 
 /// Loss (and gradient) of a batch, by re-weighting the caches under `params`. Deterministic
-/// whatever the thread count (fixed pixel blocks reduced in order). With spp >= 2 the loss's
+/// whatever the thread count (fixed pixel blocks reduced in order); with several ranks, each
+/// sums its rows and the ranks' sums are added (ctx.comm), the same on every rank. With spp >= 2 the loss's
 /// adjoint comes from the even samples and the derivative of the image from the odd ones, so
 /// that the noise of one does not correlate with the other (the same samples for both bias a
 /// non-linear loss towards low-variance parameters).
@@ -125,7 +138,8 @@ EngineResult EvaluateLoss(const EngineContext& ctx, const Stage1Params& params, 
 
 /// The re-weighted estimate of one image (RGB), for validation and tests: the renderer's
 /// accumulation over the recorded paths, each continuation weight scaled by f(theta) / f(theta_0),
-/// so that at theta_0 it is the renderer's image with the cache's seed, bit for bit.
+/// so that at theta_0 it is the renderer's image with the cache's seed, bit for bit. Pixels of
+/// other ranks' rows are zero.
 capture::Image EstimateImage(const EngineContext& ctx, const Stage1Params& params, const CameraCache& cache,
                              size_t light);
 

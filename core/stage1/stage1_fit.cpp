@@ -12,6 +12,7 @@
 #include "core/base/rng.h"
 #include "core/base/strings.h"
 #include "core/metrics/metrics.h"
+#include "core/parallel/communicator.h"
 #include "core/geometry/head_mesh.h"
 #include "core/geometry/scalp_map.h"
 #include "core/geometry/strand_io.h"
@@ -25,6 +26,20 @@ using scene::FrameData;
 using scene::FrameSplit;
 
 namespace {
+
+// The mean PSNR of frames from each rank's sums (squared error, pixels; a pair per frame).
+StatusOr<HeldOutScore> MeanPsnrOverRanks(std::vector<double> sums, const parallel::Communicator* comm) {
+    if (comm) comm->SumInPlace(sums);
+    HeldOutScore score;
+    double sum = 0;
+    for (size_t k = 0; k + 1 < sums.size(); k += 2) {
+        sum += metrics::FromSums({sums[k], sums[k + 1]}).psnr_db;
+        ++score.frames;
+    }
+    if (score.frames == 0) return absl::InvalidArgumentError("no frames to score");
+    score.mean_psnr_db = sum / double(score.frames);
+    return score;
+}
 
 // Squared differences between neighbouring layers along w, on the raw values.
 double Smoothness(const Stage1Params& p, size_t offset, const VolumeSize& size, double weight,
@@ -50,15 +65,16 @@ double Smoothness(const Stage1Params& p, size_t offset, const VolumeSize& size, 
 
 StatusOr<HeldOutScore> RenderFrames(const capture::Capture& capture, const CaptureScene& cs, const Stage1Params& params,
                                     const std::vector<Vec3f>& point_uvw, const std::vector<bool>& scored, int spp,
-                                    int bounces, int rr_depth, uint64_t seed, const FrameData* data) {
+                                    int bounces, int rr_depth, uint64_t seed, const FrameData* data,
+                                    const parallel::Communicator* comm) {
     render::HairMaterial material = params.ToMaterial(point_uvw);
     render::RenderSettings settings;
     settings.spp = spp;
     settings.max_bounces = bounces;
     settings.rr_depth = rr_depth;
     settings.head_albedo = HeadAlbedoFor(capture, params);
-    HeldOutScore score;
-    double sum = 0;
+    if (comm) settings.rows = comm->share();
+    std::vector<double> sums;  // per scored frame: squared error, masked pixels (this rank's rows)
     for (size_t c = 0; c < capture.cameras.size(); ++c) {
         std::vector<size_t> frames;
         std::vector<capture::PointLight> lights;
@@ -82,14 +98,13 @@ StatusOr<HeldOutScore> RenderFrames(const capture::Capture& capture, const Captu
             const capture::Image& observed = data ? data->images[frames[k]] : read_image;
             const capture::Image& mask = data ? data->masks[frames[k]] : read_mask;
             for (float& v : images[k].pixels) v *= float(f.exposure);
-            GROOMLIGHT_ASSIGN_OR_RETURN(metrics::MaskedError e, metrics::CompareMasked(images[k], observed, mask));
-            sum += e.psnr_db;
-            ++score.frames;
+            GROOMLIGHT_ASSIGN_OR_RETURN(metrics::MaskedSums e,
+                                        metrics::SumMaskedError(images[k], observed, mask, settings.rows));
+            sums.push_back(e.squared_error);
+            sums.push_back(e.pixels);
         }
     }
-    if (score.frames == 0) return absl::InvalidArgumentError("no frames to score");
-    score.mean_psnr_db = sum / double(score.frames);
-    return score;
+    return MeanPsnrOverRanks(std::move(sums), comm);
 }
 
 StatusOr<HeldOutScore> RenderHeldOut(const capture::Capture& capture, const CaptureScene& cs,
@@ -133,6 +148,7 @@ public:
           start_(std::chrono::steady_clock::now()), log_(GetLogger("core.fit")),
           rng_(HashCombine(o.seed, 0x737461676531ULL)) {
         ctx_.scene = in.loaded.scene.get();
+        ctx_.comm = control.comm;
         ctx_.lights = capture.lights;
         ctx_.point_uvw = in.point_uvw;
         ctx_.max_bounces = o.bounces;
@@ -329,19 +345,18 @@ private:
     double Validate() {
         if (held_.empty()) return 0.0;
         if (o_.retrace_every_iteration) RetraceFor(held_, state_.refreshes++);
-        double sum = 0;
-        int n = 0;
+        std::vector<double> sums;  // per frame: squared error, masked pixels (this rank's rows)
         for (size_t i : held_) {
             const capture::Frame& f = capture_.frames[i];
             capture::Image est = EstimateImage(ctx_, params_, *caches_[f.camera], f.light);
             for (float& x : est.pixels) x *= float(f.exposure);
-            auto e = metrics::CompareMasked(est, in_.frame_data.images[i], in_.frame_data.masks[i]);
-            if (e.ok()) {
-                sum += e->psnr_db;
-                ++n;
-            }
+            auto e = metrics::SumMaskedError(est, in_.frame_data.images[i], in_.frame_data.masks[i], ctx_.share());
+            if (!e.ok()) continue;  // the same frames fail on every rank (sizes are checked up front)
+            sums.push_back(e->squared_error);
+            sums.push_back(e->pixels);
         }
-        return n ? sum / n : 0.0;
+        auto score = MeanPsnrOverRanks(std::move(sums), ctx_.comm);
+        return score.ok() ? score->mean_psnr_db : 0.0;
     }
 
     // The state at the start of iteration `iteration`: parameters, moments, RNG.
@@ -351,6 +366,7 @@ private:
         snap.raw = params_.raw();
         snap.rng_state = rng_.state();
         snap.rng_inc = rng_.increment();
+        if (ctx_.comm && !ctx_.comm->is_root()) return Status();  // every rank holds the same state
         GROOMLIGHT_RETURN_IF_ERROR(WriteCheckpoint(o_.checkpoint, selection_, snap));
         if (control_.checkpointed) control_.checkpointed(iteration);
         return Status();
@@ -504,13 +520,15 @@ Stage1Control PhaseControl(const Stage1Control& control, int phase, bool resume,
 
 // Mean radiance in the masks of `frames` (one camera) rendered at `bounces`.
 StatusOr<double> MaskedRadiance(const capture::Capture& capture, const FitInputs& in, const Stage1Params& params,
-                                const std::vector<size_t>& frames, int bounces, int rr_depth, int spp, uint64_t seed) {
+                                const std::vector<size_t>& frames, int bounces, int rr_depth, int spp, uint64_t seed,
+                                PixelShare rows) {
     render::RenderSettings settings;
     settings.spp = spp;
     settings.max_bounces = bounces;
     settings.rr_depth = rr_depth;  // roulette draws after a vertex: shallow renders stay prefixes
     settings.seed = seed;
     settings.head_albedo = HeadAlbedoFor(capture, params);
+    settings.rows = rows;
     std::vector<capture::PointLight> lights;
     for (size_t i : frames) {
         const size_t light = capture.frames[i].light;
@@ -525,7 +543,7 @@ StatusOr<double> MaskedRadiance(const capture::Capture& capture, const FitInputs
         const capture::Image& mask = in.frame_data.masks[frames[k]];
         for (int y = 0; y < mask.height; ++y)
             for (int x = 0; x < mask.width; ++x)
-                if (mask.at(x, y, 0) > 0.5f)
+                if (rows.OwnsRow(y) && mask.at(x, y, 0) > 0.5f)
                     for (int c = 0; c < 3; ++c) sum += images[k].at(x, y, c);
     }
     return sum;
@@ -548,11 +566,13 @@ StatusOr<BounceChoice> ChooseBounces(const capture::Capture& capture, const FitI
     so.checkpoint.clear();
     Stage1Control quiet;
     quiet.cancel = control.cancel;
+    quiet.comm = control.comm;
     GetLogger("core.fit")->info("stage 1: choosing the bounces ({} iterations at {})", so.iterations, so.bounces);
     GROOMLIGHT_ASSIGN_OR_RETURN(Stage1Result probe,
                                 RunFit(capture, in, so, quiet, std::vector<bool>(capture.lights.size(), false)));
     const FrameSplit split(capture);
     const std::set<size_t> lights = scene::EveryNth(split.train_lights(), o.selection_light_every);
+    const PixelShare rows = control.comm ? control.comm->share() : PixelShare{};
     std::vector<double> total(choice.candidates.size() + 1, 0.0);
     for (size_t cam = 0; cam < capture.cameras.size(); ++cam) {
         std::vector<size_t> frames;
@@ -565,10 +585,11 @@ StatusOr<BounceChoice> ChooseBounces(const capture::Capture& capture, const FitI
         for (size_t k = 0; k <= choice.candidates.size(); ++k) {
             const int b = k < choice.candidates.size() ? choice.candidates[k] : choice.reference;
             GROOMLIGHT_ASSIGN_OR_RETURN(
-                double sum, MaskedRadiance(capture, in, probe.params, frames, b, o.rr_depth, o.bounce_spp, seed));
+                double sum, MaskedRadiance(capture, in, probe.params, frames, b, o.rr_depth, o.bounce_spp, seed, rows));
             total[k] += sum;
         }
     }
+    if (control.comm) control.comm->SumInPlace(total);
     const double ref = total.back();
     choice.chosen = choice.candidates.back();
     for (size_t k = 0; k < choice.candidates.size(); ++k) {
@@ -651,7 +672,7 @@ StatusOr<Stage1Result> FitWithBounces(const capture::Capture& capture, const Fit
         GROOMLIGHT_ASSIGN_OR_RETURN(
             HeldOutScore s,
             RenderFrames(capture, loaded, r.params, point_uvw, held_back.scored, o.selection_spp, o.bounces, o.rr_depth,
-                         HashCombine(o.seed, 0x73656c), &frame_data));
+                         HashCombine(o.seed, 0x73656c), &frame_data, control.comm));
         (phase == 0 ? sel.choice.nocorr_db : sel.choice.full_db) = s.mean_psnr_db;
     }
     CorrectiveChoice& choice = sel.choice;

@@ -121,6 +121,10 @@ struct Stage1Control {
     bool resume = false;  ///< continue from options.checkpoint when it exists
     /// Called after each checkpoint is written (and renamed into place), with its iteration.
     std::function<void(int iteration)> checkpointed;
+    /// The ranks of a data-parallel fit (null: one process). Every rank runs the same fit on its
+    /// rows of every frame, with the same parameters after each step; only the root writes the
+    /// checkpoint and calls `checkpointed`.
+    const parallel::Communicator* comm = nullptr;
 };
 
 /// The outcome of the corrective selection (tried only for `full` with select_correctives).
@@ -177,11 +181,12 @@ StatusOr<HeldOutScore> RenderHeldOut(const capture::Capture& capture, const scen
                                      int bounces, int rr_depth, uint64_t seed = 7);
 
 /// RenderHeldOut's score over the frames marked in `scored` (images from `data` when given,
-/// else read from the capture).
+/// else read from the capture); with `comm`, each rank renders its rows and the scores add up.
 StatusOr<HeldOutScore> RenderFrames(const capture::Capture& capture, const scene::CaptureScene& scene,
                                     const Stage1Params& params, const std::vector<Vec3f>& point_uvw,
                                     const std::vector<bool>& scored, int spp, int bounces, int rr_depth, uint64_t seed,
-                                    const scene::FrameData* data = nullptr);
+                                    const scene::FrameData* data = nullptr,
+                                    const parallel::Communicator* comm = nullptr);
 
 StatusOr<Stage1Result> FitStage1(const capture::Capture& capture, const Stage1Options& options,
                                  const Stage1Control& control = {});

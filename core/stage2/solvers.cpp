@@ -40,6 +40,19 @@ void Axpy(double alpha, const Vector& b, Vector& a) {
     });
 }
 
+// An inner product in row space: this rank's rows, summed over the ranks.
+double RowDot(const LeastSquaresProblem& p, const Vector& a, const Vector& b) {
+    Vector s{Dot(a, b)};
+    if (p.sum_over_ranks) p.sum_over_ranks(s);
+    return s[0];
+}
+
+// x = A^T y over every rank's rows.
+void Adjoint(const LeastSquaresProblem& p, const Vector& y, Vector& x) {
+    p.adjoint(y, x);
+    if (p.sum_over_ranks) p.sum_over_ranks(x);
+}
+
 // Keeps the best held-out iterate and says when to stop for lack of progress.
 struct EarlyStop {
     const SolveControl& control;
@@ -160,7 +173,7 @@ SolveResult SolveCgls(const LeastSquaresProblem& p, const SolveControl& control)
     for (size_t i = 0; i < sqrt_ridge.size(); ++i) sqrt_ridge[i] = std::sqrt(p.ridge[i]);
     Vector y(n, 0.0), x(n, 0.0), r1 = *p.b, r2(has_ridge ? n : 0, 0.0), s(n), t(n), q1, q2(has_ridge ? n : 0);
     auto normal_residual = [&](Vector& out) {  // P^T (A^T r1 + sqrt(ridge) r2)
-        p.adjoint(r1, out);
+        Adjoint(p, r1, out);
         if (has_ridge)
             ForChunks(n, [&](size_t i0, size_t i1, size_t) {
                 for (size_t i = i0; i < i1; ++i) out[i] += sqrt_ridge[i] * r2[i];
@@ -171,7 +184,7 @@ SolveResult SolveCgls(const LeastSquaresProblem& p, const SolveControl& control)
     Vector dir = s;
     double gamma = Dot(s, s), gamma0 = gamma;
     EarlyStop stop{control, result};
-    stop.Record(0, Dot(r1, r1) / double(std::max<size_t>(1, p.rows)), x);
+    stop.Record(0, RowDot(p, r1, r1) / double(std::max<size_t>(1, p.rows)), x);
     for (int it = 1; it <= control.max_iterations && gamma > 0; ++it) {
         if (control.cancel && control.cancel->load()) {
             result.cancelled = true;
@@ -179,7 +192,7 @@ SolveResult SolveCgls(const LeastSquaresProblem& p, const SolveControl& control)
         }
         P.Apply(dir, t);
         p.apply(t, q1);
-        double qq = Dot(q1, q1);
+        double qq = RowDot(p, q1, q1);
         if (has_ridge) {
             ForChunks(n, [&](size_t i0, size_t i1, size_t) {
                 for (size_t i = i0; i < i1; ++i) q2[i] = sqrt_ridge[i] * t[i];
@@ -199,7 +212,7 @@ SolveResult SolveCgls(const LeastSquaresProblem& p, const SolveControl& control)
             for (size_t i = i0; i < i1; ++i) dir[i] = s[i] + beta * dir[i];
         });
         P.Apply(y, x);
-        if (stop.Record(it, Dot(r1, r1) / double(std::max<size_t>(1, p.rows)), x)) break;
+        if (stop.Record(it, RowDot(p, r1, r1) / double(std::max<size_t>(1, p.rows)), x)) break;
         if (gamma <= control.tolerance * control.tolerance * gamma0) break;
     }
     return result;
@@ -214,7 +227,7 @@ SolveResult SolveAdam(const LeastSquaresProblem& p, const SolveControl& control,
     auto train_loss = [&] {
         p.apply(x, res);
         for (size_t i = 0; i < res.size(); ++i) res[i] -= (*p.b)[i];
-        return Dot(res, res) / double(std::max<size_t>(1, p.rows));
+        return RowDot(p, res, res) / double(std::max<size_t>(1, p.rows));
     };
     stop.Record(0, train_loss(), x);
     for (int it = 1; it <= control.max_iterations; ++it) {
@@ -223,7 +236,7 @@ SolveResult SolveAdam(const LeastSquaresProblem& p, const SolveControl& control,
             break;
         }
         // res holds A x - b from the loss evaluation of the current x.
-        p.adjoint(res, grad);
+        Adjoint(p, res, grad);
         if (lr <= 0) {
             // Adam moves every coordinate by about the learning rate: scale it to the magnitude
             // of the Jacobi solution x_q = (A^T b)_q / diag_q (the first gradient is -2 A^T b).

@@ -28,6 +28,9 @@ struct LeastSquaresProblem {
     /// for CGLS's preconditioner instead of `diagonal` (empty: `diagonal` alone).
     size_t block = 0;
     Vector blocks;
+    /// With the rows spread over ranks: sums each rank's partial values (A^T y, row-space inner
+    /// products) over the ranks, in place. Null: the rows are all here.
+    std::function<void(Vector&)> sum_over_ranks;
 };
 
 struct SolveControl {

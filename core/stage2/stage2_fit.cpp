@@ -17,6 +17,7 @@
 #include "core/scene/frame_split.h"
 #include "core/stage1/stage1_fit.h"
 #include "core/geometry/scalp_map.h"
+#include "core/parallel/communicator.h"
 #include "core/render/path_tracer.h"
 #include "core/splat/sh.h"
 #include "core/stage2/light_visibility.h"
@@ -57,8 +58,9 @@ double PsnrOfMse(double mse) { return mse > 0 ? 10 * std::log10(1.0 / mse) : 99.
 
 // MSE per frame of the set's stage-1 image plus the residual `y` at its rows (y == nullptr:
 // stage 1 alone). Radiance is never negative: a signed residual is clipped where it would make it so.
-std::vector<double> FrameMse(const ResidualOperator& op, const FrameSet& set, const Vector* y) {
-    std::vector<double> mse(set.frames.size(), 0.0);
+std::vector<double> FrameMse(const ResidualOperator& op, const FrameSet& set, const Vector* y,
+                             const parallel::Communicator* comm) {
+    std::vector<double> sums(2 * set.frames.size(), 0.0);  // per frame: squared error, rows (this rank's)
     for (size_t n = 0; n < set.frames.size(); ++n) {
         size_t r0 = op.row_offset(n), r1 = op.row_offset(n + 1);
         double e = 0;
@@ -67,8 +69,12 @@ std::vector<double> FrameMse(const ResidualOperator& op, const FrameSet& set, co
             double d = predicted - (set.b[r] + set.stage1[r]);
             e += d * d;
         }
-        mse[n] = e / double(std::max<size_t>(1, r1 - r0));
+        sums[2 * n] = e;
+        sums[2 * n + 1] = double(r1 - r0);
     }
+    if (comm) comm->SumInPlace(sums);
+    std::vector<double> mse(set.frames.size(), 0.0);
+    for (size_t n = 0; n < mse.size(); ++n) mse[n] = sums[2 * n] / std::max(1.0, sums[2 * n + 1]);
     return mse;
 }
 
@@ -165,7 +171,8 @@ public:
     Stage2Fit(const capture::Capture& capture, const stage1::Stage1Params& stage1, const Stage2Options& o,
               const Stage2Control& control)
         : capture_(capture), stage1_(stage1), o_(o), control_(control), split_(capture),
-          start_(std::chrono::steady_clock::now()), log_(GetLogger("core.stage2")) {}
+          start_(std::chrono::steady_clock::now()), log_(GetLogger("core.stage2")),
+          rows_(control.comm ? control.comm->share() : PixelShare{}) {}
 
     StatusOr<Stage2Result> Run() {
         GROOMLIGHT_RETURN_IF_ERROR(CheckOptions(o_));
@@ -271,6 +278,7 @@ private:
             rs.max_bounces = o_.bounces;
             rs.rr_depth = o_.rr_depth;
             rs.head_albedo = stage1::HeadAlbedoFor(capture_, stage1_);
+            rs.rows = rows_;
             rs.seed = HashCombine(o_.seed, HashCombine(f0.camera, test ? 2 : role_[g[0]] == kValidate ? 3 : 1));
             GROOMLIGHT_ASSIGN_OR_RETURN(
                 auto rendered, render::RenderOlat(*scene_.scene, material, capture_.cameras[f0.camera], lights, rs));
@@ -295,6 +303,7 @@ private:
             const capture::Image& obs = data.images[i];
             const capture::Image* s1 = stage1_images[i].pixels.empty() ? nullptr : &stage1_images[i];
             for (int y = 0; y < mask.height; ++y) {
+                if (!rows_.OwnsRow(y)) continue;
                 for (int x = 0; x < mask.width; ++x) {
                     if (mask.at(x, y, 0) <= 0.5f) continue;
                     rf.pixels.push_back(uint32_t(y) * uint32_t(mask.width) + uint32_t(x));
@@ -341,18 +350,24 @@ private:
     // blocks fit the budget (Jacobi otherwise) and a Sobolev ridge, heavier on high bands.
     LeastSquaresProblem Problem(const ResidualConfig& config, double ridge, const ResidualOperator& A) const {
         LeastSquaresProblem p;
-        p.rows = A.rows();
         p.cols = A.cols();
         p.b = &sets_[kSolve].b;
         p.apply = [&A](const Vector& x, Vector& y) { A.Apply(x, y); };
         p.adjoint = [&A](const Vector& y, Vector& x) { A.ApplyAdjoint(y, x); };
+        if (control_.comm && control_.comm->size() > 1)
+            p.sum_over_ranks = [comm = control_.comm](Vector& v) { comm->SumInPlace(v); };
+        auto summed = [&p](Vector v) {
+            if (p.sum_over_ranks) p.sum_over_ranks(v);
+            return v;
+        };
+        p.rows = size_t(summed({double(A.rows())})[0]);
         if (A.cols() * A.block_size() <= o_.block_preconditioner_limit) {
             p.block = A.block_size();
-            p.blocks = A.ApproxBlockDiagonal();
+            p.blocks = summed(A.ApproxBlockDiagonal());
             p.diagonal.resize(p.cols);
             for (size_t q = 0; q < p.cols; ++q) p.diagonal[q] = p.blocks[q * p.block + q % p.block];
         } else {
-            p.diagonal = A.ApproxDiagonal();
+            p.diagonal = summed(A.ApproxDiagonal());
         }
         double mean = 0;
         size_t seen = 0;
@@ -386,7 +401,7 @@ private:
         // Stopping and selection score the held-back frames as the held-out ones are scored.
         sc.validate = [&](const Vector& x) {
             V.Apply(x, yv);
-            return GeometricMeanMse(FrameMse(V, sets_[kValidate], &yv));
+            return GeometricMeanMse(FrameMse(V, sets_[kValidate], &yv, control_.comm));
         };
         sc.progress = [&](int, double train, double held) {
             Report(final_solve ? "solve" : "select", evaluated_, planned_, train, PsnrOfMse(held));
@@ -443,7 +458,8 @@ private:
         // A candidate out of the tolerance of the best at its ridge is never picked.
         for (auto it = kept_.begin(); it != kept_.end();)
             it = done_[it->first].ridge != ridge_ || WithinOfBest(done_[it->first]) ? std::next(it) : kept_.erase(it);
-        if (!o_.checkpoint.empty()) GROOMLIGHT_RETURN_IF_ERROR(WriteCheckpoint(o_.checkpoint, done_));
+        if (!o_.checkpoint.empty() && (!control_.comm || control_.comm->is_root()))
+            GROOMLIGHT_RETURN_IF_ERROR(WriteCheckpoint(o_.checkpoint, done_));
         return &done_.back();
     }
 
@@ -587,7 +603,8 @@ private:
         ResidualOperator T(chosen, su.gaussians, su.cameras, su.Frames(test));
         Vector yt;
         T.Apply(result_.model.coeffs(), yt);
-        std::vector<double> mse1 = FrameMse(T, test, nullptr), mse2 = FrameMse(T, test, &yt);
+        std::vector<double> mse1 = FrameMse(T, test, nullptr, control_.comm),
+                            mse2 = FrameMse(T, test, &yt, control_.comm);
         double sum1 = 0, sum2 = 0;
         for (size_t n = 0; n < test.frames.size(); ++n) {
             HeldOutFrame h;
@@ -612,6 +629,7 @@ private:
     const scene::FrameSplit split_;
     const std::chrono::steady_clock::time_point start_;
     std::shared_ptr<spdlog::logger> log_;
+    const PixelShare rows_;  // this rank's pixel rows of every frame
     scene::CaptureScene scene_;
     std::vector<int> role_;
     FrameSet sets_[3];

@@ -18,6 +18,10 @@
 #include "core/stage2/residual_model.h"
 #include "core/stage2/solvers.h"
 
+namespace groomlight::parallel {
+class Communicator;
+}
+
 namespace groomlight::stage2 {
 
 enum class Solver { kCgls, kAdam };
@@ -74,6 +78,10 @@ struct Stage2Control {
     std::function<void(const Stage2Progress&)> progress;
     const std::atomic<bool>* cancel = nullptr;
     bool resume = false;  ///< skip the candidates recorded in options.checkpoint
+    /// The ranks of a data-parallel fit (null: one process): each holds the operator's rows of
+    /// its pixel rows (PixelShare) and the solver sums A^T r and the row-space inner products
+    /// over them; every rank selects the same model. Only the root writes the checkpoint.
+    const parallel::Communicator* comm = nullptr;
 };
 
 struct Candidate {

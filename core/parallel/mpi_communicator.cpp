@@ -1,0 +1,92 @@
+// The MPI world as a Communicator. Sums go to the root with MPI_Reduce and back with MPI_Bcast
+// rather than through MPI_Allreduce: an allreduce may round differently on different ranks,
+// and ranks whose parameters drift apart by one bit would fit different models.
+#include <mpi.h>
+
+#include <cstdlib>
+#include <string>
+
+#include "core/parallel/communicator.h"
+
+namespace groomlight::parallel {
+namespace {
+
+class MpiCommunicator final : public Communicator {
+public:
+    MpiCommunicator() {
+        int initialised = 0;
+        MPI_Initialized(&initialised);
+        if (!initialised) {
+            int provided = 0;
+            MPI_Init_thread(nullptr, nullptr, MPI_THREAD_SERIALIZED, &provided);
+            owns_ = true;
+        }
+        MPI_Comm_rank(MPI_COMM_WORLD, &rank_);
+        MPI_Comm_size(MPI_COMM_WORLD, &size_);
+    }
+    ~MpiCommunicator() override { Finish(); }
+
+    void Finish() {
+        int finalised = 0;
+        MPI_Finalized(&finalised);
+        if (owns_ && !finalised) MPI_Finalize();
+        owns_ = false;
+    }
+
+    int rank() const override { return rank_; }
+    int size() const override { return size_; }
+
+    void SumInPlace(std::vector<double>& values) const override {
+        values_reduced_ += values.size();
+        if (size_ == 1 || values.empty()) return;
+        const int n = int(values.size());
+        std::vector<double> sum(values.size(), 0.0);
+        MPI_Reduce(values.data(), sum.data(), n, MPI_DOUBLE, MPI_SUM, 0, MPI_COMM_WORLD);
+        if (rank_ == 0) values.swap(sum);
+        MPI_Bcast(values.data(), n, MPI_DOUBLE, 0, MPI_COMM_WORLD);
+    }
+
+    void Broadcast(std::string& bytes) const override {
+        if (size_ == 1) return;
+        unsigned long long n = bytes.size();
+        MPI_Bcast(&n, 1, MPI_UNSIGNED_LONG_LONG, 0, MPI_COMM_WORLD);
+        bytes.resize(size_t(n));
+        MPI_Bcast(bytes.data(), int(n), MPI_CHAR, 0, MPI_COMM_WORLD);
+    }
+
+    bool AnyFailed(bool failed) const override {
+        if (size_ == 1) return failed;
+        int local = failed ? 1 : 0, any = 0;
+        MPI_Allreduce(&local, &any, 1, MPI_INT, MPI_MAX, MPI_COMM_WORLD);
+        return any != 0;
+    }
+
+    void Barrier() const override {
+        if (size_ > 1) MPI_Barrier(MPI_COMM_WORLD);
+    }
+
+    [[noreturn]] void Abort(int exit_code) const override {
+        MPI_Abort(MPI_COMM_WORLD, exit_code);
+        std::_Exit(exit_code);
+    }
+
+private:
+    int rank_ = 0, size_ = 1;
+    bool owns_ = false;
+};
+
+MpiCommunicator* world = nullptr;
+
+}  // namespace
+
+const Communicator& WorldCommunicator() {
+    if (!LaunchedByMpi()) return SingleProcess();
+    if (!world) world = new MpiCommunicator();  // lives until FinishParallel (MPI_Finalize once)
+    return *world;
+}
+
+void FinishParallel() {
+    if (world) world->Finish();
+}
+
+}  // namespace groomlight::parallel
