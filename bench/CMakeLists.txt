@@ -38,3 +38,12 @@ target_link_libraries(bench_fit_estimate PRIVATE groomlight::pipeline groomlight
 target_include_directories(bench_fit_estimate PRIVATE ${PROJECT_SOURCE_DIR})
 target_compile_definitions(bench_fit_estimate PRIVATE GROOMLIGHT_BIN_DIR="${CMAKE_BINARY_DIR}/bin")
 add_dependencies(bench_fit_estimate groomlight)
+
+# Data-parallel fits under mpirun at 1 and 2 ranks (drives the groomlight tool).
+if(GROOMLIGHT_WITH_MPI)
+  add_executable(bench_mpi mpi_bench.cpp)
+  target_link_libraries(bench_mpi PRIVATE groomlight_bench_tools groomlight_warnings)
+  target_compile_definitions(bench_mpi PRIVATE GROOMLIGHT_BIN_DIR="${CMAKE_BINARY_DIR}/bin"
+    GROOMLIGHT_BENCH_DATA="${CMAKE_BINARY_DIR}/bench-data")
+  add_dependencies(bench_mpi groomlight)
+endif()

@@ -11,6 +11,7 @@
 
 #include "client/commands/commands.h"
 #include "client/commands/progress.h"
+#include "core/base/process_memory.h"
 #include "core/base/strings.h"
 #include "core/capture/manifest.h"
 #include "core/parallel/communicator.h"
@@ -57,8 +58,19 @@ Status PrintEstimate(const FitArgs& a, const capture::Capture& cap, const pipeli
     return Status();
 }
 
+// How a stage ran over the ranks, for --json (collective: every rank calls it): their number,
+// the doubles summed over them since `reduced_before` and each rank's peak memory.
+nlohmann::json RankFigures(const parallel::Communicator& comm, uint64_t reduced_before) {
+    const uint64_t reduced = comm.values_reduced() - reduced_before;
+    std::vector<double> peak(size_t(comm.size()), 0.0);
+    peak[size_t(comm.rank())] = PeakRssMiB();  // one rank per slot: the sum is exact
+    comm.SumInPlace(peak);
+    return {{"ranks", comm.size()}, {"bytes_reduced", reduced * sizeof(double)}, {"peak_rss_mib_per_rank", peak}};
+}
+
 int RunStage1(const FitArgs& a, const capture::Capture& cap, pipeline::FitConfig& config,
               const parallel::Communicator& comm) {
+    const uint64_t reduced_before = comm.values_reduced();
     stage1::Stage1Options& o = config.stage1;
     o.checkpoint =
         a.checkpoint.empty() ? std::filesystem::path(a.out) / "stage1.ckpt" : std::filesystem::path(a.checkpoint);
@@ -82,6 +94,7 @@ int RunStage1(const FitArgs& a, const capture::Capture& cap, pipeline::FitConfig
     auto result = pipeline::RunStage1Job(cap, config, a.out, "groomlight fit --local", control);
     if (!a.quiet) std::cerr << "\n";
     if (!result.ok()) return ReportError(result.status());
+    const nlohmann::json ranks = RankFigures(comm, reduced_before);
     if (!comm.is_root()) return 0;  // the root reports and writes
     if (a.json) {
         const stage1::Stage1Params& q = result->params;
@@ -98,6 +111,8 @@ int RunStage1(const FitArgs& a, const capture::Capture& cap, pipeline::FitConfig
              {"eta", q.eta()},
              {"bounces", result->bounces_used},
              {"correctives", result->correctives.tried ? (result->correctives.kept ? "kept" : "dropped") : "not tried"},
+             {"parameters", q.size()},
+             {"parallel", ranks},
              {"assets", a.out}});
         return 0;
     }
@@ -118,6 +133,7 @@ int RunStage2(const FitArgs& a, const capture::Capture& cap, const pipeline::Fit
     stage2::Stage2Control control;
     control.resume = a.resume;
     control.comm = &comm;
+    const uint64_t reduced_before = comm.values_reduced();
     if (!a.quiet) {
         bool tty = isatty(STDERR_FILENO) != 0;
         control.progress = [tty, last = std::string()](const stage2::Stage2Progress& p) mutable {
@@ -138,6 +154,7 @@ int RunStage2(const FitArgs& a, const capture::Capture& cap, const pipeline::Fit
     auto result = pipeline::RunStage2Job(cap, config, a.out, control);
     if (!a.quiet) std::cerr << "\n";
     if (!result.ok()) return ReportError(result.status());
+    const nlohmann::json ranks = RankFigures(comm, reduced_before);
     if (!comm.is_root()) return 0;
     const stage2::Candidate& c = result->candidates[result->chosen];
     if (a.json) {
@@ -150,6 +167,8 @@ int RunStage2(const FitArgs& a, const capture::Capture& cap, const pipeline::Fit
                        {"heldout_psnr_stage1_db", result->heldout_psnr_stage1_db},
                        {"heldout_psnr_db", result->heldout_psnr_db},
                        {"heldout_frames", result->heldout_frames},
+                       {"passes", result->passes},
+                       {"parallel", ranks},
                        {"assets", a.out}});
         return 0;
     }

@@ -8,6 +8,7 @@
 #include "core/base/rng.h"
 #include "core/base/strings.h"
 #include "core/evaluation/fitted_bundle.h"
+#include "core/parallel/communicator.h"
 #include "core/scene/frame_split.h"
 
 namespace groomlight::evaluation {
@@ -90,6 +91,23 @@ ScoreMeans MeanScores(const std::vector<FrameEval>& frames, const std::function<
     return m;
 }
 
+namespace {
+
+// A frame's identity in the report (its scores come later).
+FrameEval DescribeFrame(const capture::Capture& cap, const scene::FrameSplit& split, size_t frame) {
+    const capture::Frame& f = cap.frames[frame];
+    FrameEval e;
+    e.frame = frame;
+    e.camera = cap.cameras[f.camera].id;
+    e.light = cap.lights[f.light].id;
+    e.novel_view = split.IsNovelView(frame);
+    e.novel_light = split.IsNovelLight(frame);
+    e.back_lit = f.back_lit;
+    return e;
+}
+
+}  // namespace
+
 std::vector<size_t> ScoredFrames(const capture::Capture& cap, const EvalOptions& o) {
     const scene::FrameSplit split(cap);
     std::vector<size_t> scored;
@@ -99,6 +117,97 @@ std::vector<size_t> ScoredFrames(const capture::Capture& cap, const EvalOptions&
     }
     return scored;
 }
+
+namespace {
+
+// What scoring one camera's frames needs.
+struct CameraScoring {
+    const FittedBundle& bundle;
+    const scene::CaptureGroom& groom;
+    const scene::FrameSplit& split;
+    const EvalOptions& o;
+    const FrameImagesSink& images;
+    int bounces = 0;
+};
+
+// The frames of camera `c`: two renders each (their mean is the prediction, their difference the
+// floor), scored against the capture's images and, where the truth folder has them, the truth's
+// floor.
+Status ScoreCamera(const CameraScoring& in, size_t c, const std::vector<size_t>& frames, EvalReport& report) {
+    const capture::Capture& cap = in.groom.capture;
+    render::RenderSettings rs;
+    rs.spp = in.o.spp;
+    rs.max_bounces = in.bounces;
+    rs.rr_depth = in.o.rr_depth;
+    rs.seed = HashCombine(in.o.seed, HashCombine(c, 1));
+    render::RenderStats stats_a, stats_b;
+    GROOMLIGHT_ASSIGN_OR_RETURN(auto first, RenderBundleFrames(in.bundle, in.groom, frames, rs, &stats_a));
+    rs.seed = HashCombine(in.o.seed, HashCombine(c, 2));
+    GROOMLIGHT_ASSIGN_OR_RETURN(auto second, RenderBundleFrames(in.bundle, in.groom, frames, rs, &stats_b));
+    report.non_finite += stats_a.nonfinite_samples + stats_b.nonfinite_samples;
+    for (size_t k = 0; k < frames.size(); ++k) {
+        const capture::Frame& f = cap.frames[frames[k]];
+        FrameEval e = DescribeFrame(cap, in.split, frames[k]);
+        GROOMLIGHT_ASSIGN_OR_RETURN(capture::Image observed, capture::ReadFrameImage(cap, frames[k]));
+        GROOMLIGHT_ASSIGN_OR_RETURN(capture::Image mask, capture::ReadFrameMask(cap, frames[k]));
+        auto annotate = [&](const Status& s) { return Annotate(s, StrCat("frame ", frames[k], " (", f.image, ")")); };
+        const capture::Image prediction = MeanImage(first[k], second[k]);
+        auto score = metrics::CompareDisplay(observed, prediction, mask, &report.non_finite);
+        if (!score.ok()) return annotate(score.status());
+        e.score = *score;
+        auto linear = metrics::CompareMasked(observed, prediction, mask);
+        if (!linear.ok()) return annotate(linear.status());
+        e.linear_psnr_db = linear->psnr_db;
+        auto pred = metrics::CompareDisplay(first[k], second[k], mask, &report.non_finite);
+        if (!pred.ok()) return annotate(pred.status());
+        e.prediction_floor = *pred;
+        const std::string name = fs::path(f.image).filename().string();
+        const fs::path pa = cap.Resolve("truth/pair_a/" + name), pb = cap.Resolve("truth/pair_b/" + name);
+        if (fs::exists(pa) && fs::exists(pb)) {
+            GROOMLIGHT_ASSIGN_OR_RETURN(capture::Image ta, capture::ReadImage(pa));
+            GROOMLIGHT_ASSIGN_OR_RETURN(capture::Image tb, capture::ReadImage(pb));
+            auto truth = metrics::CompareDisplay(ta, tb, mask, &report.non_finite);
+            if (!truth.ok()) return annotate(truth.status());
+            e.truth_floor = *truth;
+        }
+        if (in.images) in.images(e, FrameImages{observed, prediction, mask});
+        report.frames.push_back(e);
+    }
+    return Status();
+}
+
+// With several ranks, each scored some cameras: every rank ends with every frame's scores, in
+// `order` (camera after camera, as one rank reports them). Each value has one rank that wrote it and zeros elsewhere, so the sum is exact.
+void ShareScores(const parallel::Communicator& comm, const capture::Capture& cap, const scene::FrameSplit& split,
+                 const std::vector<size_t>& order, EvalReport& report) {
+    constexpr size_t kValues = 12;
+    std::vector<double> v(kValues * order.size() + 1, 0.0);
+    std::vector<size_t> slot(cap.frames.size(), 0);
+    for (size_t k = 0; k < order.size(); ++k) slot[order[k]] = k;
+    for (const FrameEval& e : report.frames) {
+        double* x = &v[kValues * slot[e.frame]];
+        const metrics::DisplayScores t = e.truth_floor.value_or(metrics::DisplayScores{});
+        const double values[kValues] = {1, e.score.psnr_db, e.score.ssim, e.score.flip, e.linear_psnr_db,
+                                        e.prediction_floor.psnr_db, e.prediction_floor.ssim, e.prediction_floor.flip,
+                                        e.truth_floor ? 1.0 : 0.0, t.psnr_db, t.ssim, t.flip};
+        std::copy(values, values + kValues, x);
+    }
+    v.back() = double(report.non_finite);
+    comm.SumInPlace(v);
+    report.frames.clear();
+    for (size_t k = 0; k < order.size(); ++k) {
+        const double* x = &v[kValues * k];
+        FrameEval e = DescribeFrame(cap, split, order[k]);
+        e.score = {x[1], x[2], x[3]};
+        e.linear_psnr_db = x[4];
+        e.prediction_floor = {x[5], x[6], x[7]};
+        if (x[8] > 0) e.truth_floor = metrics::DisplayScores{x[9], x[10], x[11]};
+        report.frames.push_back(e);
+    }
+    report.non_finite = size_t(v.back());
+}
+
+}  // namespace
 
 StatusOr<EvalReport> EvaluateBundle(const fs::path& capture_dir, const fs::path& bundle_dir, const EvalOptions& o,
                                     const FrameImagesSink& images) {
@@ -113,66 +222,33 @@ StatusOr<EvalReport> EvaluateBundle(const fs::path& capture_dir, const fs::path&
     report.spp = o.spp;
     report.bounces = o.bounces > 0 ? o.bounces : bundle.bounces;
 
-    // The scored frames, grouped by camera (one OLAT pass renders a camera's frames).
+    // The scored frames, grouped by camera (one OLAT pass renders a camera's frames); with
+    // several ranks, the cameras are dealt round-robin over them.
     const scene::FrameSplit split(cap);
     std::vector<std::vector<size_t>> by_camera(cap.cameras.size());
     const std::vector<size_t> scored = ScoredFrames(cap, o);
     for (size_t i : scored) by_camera[cap.frames[i].camera].push_back(i);
     if (scored.empty())
         return absl::InvalidArgumentError(StrCat("capture '", capture_dir.string(), "': no frames in the split"));
-
-    int done = 0, total = 0;
+    const int rank = o.comm ? o.comm->rank() : 0, ranks = o.comm ? o.comm->size() : 1;
+    const CameraScoring in{bundle, groom, split, o, images, report.bounces};
+    int done = 0, total = 0, group = 0;
     for (const auto& g : by_camera) total += !g.empty();
-    for (size_t c = 0; c < by_camera.size(); ++c) {
-        const std::vector<size_t>& frames = by_camera[c];
-        if (frames.empty()) continue;
-        render::RenderSettings rs;
-        rs.spp = o.spp;
-        rs.max_bounces = report.bounces;
-        rs.rr_depth = o.rr_depth;
-        rs.seed = HashCombine(o.seed, HashCombine(c, 1));
-        render::RenderStats stats_a, stats_b;
-        GROOMLIGHT_ASSIGN_OR_RETURN(auto first, RenderBundleFrames(bundle, groom, frames, rs, &stats_a));
-        rs.seed = HashCombine(o.seed, HashCombine(c, 2));
-        GROOMLIGHT_ASSIGN_OR_RETURN(auto second, RenderBundleFrames(bundle, groom, frames, rs, &stats_b));
-        report.non_finite += stats_a.nonfinite_samples + stats_b.nonfinite_samples;
-        for (size_t k = 0; k < frames.size(); ++k) {
-            const capture::Frame& f = cap.frames[frames[k]];
-            FrameEval e;
-            e.frame = frames[k];
-            e.camera = cap.cameras[f.camera].id;
-            e.light = cap.lights[f.light].id;
-            e.novel_view = split.IsNovelView(frames[k]);
-            e.novel_light = split.IsNovelLight(frames[k]);
-            e.back_lit = f.back_lit;
-            GROOMLIGHT_ASSIGN_OR_RETURN(capture::Image observed, capture::ReadFrameImage(cap, frames[k]));
-            GROOMLIGHT_ASSIGN_OR_RETURN(capture::Image mask, capture::ReadFrameMask(cap, frames[k]));
-            auto annotate = [&](const Status& s) {
-                return Annotate(s, StrCat("frame ", frames[k], " (", f.image, ")"));
-            };
-            const capture::Image prediction = MeanImage(first[k], second[k]);
-            auto score = metrics::CompareDisplay(observed, prediction, mask, &report.non_finite);
-            if (!score.ok()) return annotate(score.status());
-            e.score = *score;
-            auto linear = metrics::CompareMasked(observed, prediction, mask);
-            if (!linear.ok()) return annotate(linear.status());
-            e.linear_psnr_db = linear->psnr_db;
-            auto pred = metrics::CompareDisplay(first[k], second[k], mask, &report.non_finite);
-            if (!pred.ok()) return annotate(pred.status());
-            e.prediction_floor = *pred;
-            const std::string name = fs::path(f.image).filename().string();
-            const fs::path pa = cap.Resolve("truth/pair_a/" + name), pb = cap.Resolve("truth/pair_b/" + name);
-            if (fs::exists(pa) && fs::exists(pb)) {
-                GROOMLIGHT_ASSIGN_OR_RETURN(capture::Image ta, capture::ReadImage(pa));
-                GROOMLIGHT_ASSIGN_OR_RETURN(capture::Image tb, capture::ReadImage(pb));
-                auto truth = metrics::CompareDisplay(ta, tb, mask, &report.non_finite);
-                if (!truth.ok()) return annotate(truth.status());
-                e.truth_floor = *truth;
-            }
-            if (images) images(e, FrameImages{observed, prediction, mask});
-            report.frames.push_back(e);
-        }
+    bool failed = false;
+    Status status;
+    for (size_t c = 0; c < by_camera.size() && !failed; ++c) {
+        if (by_camera[c].empty() || group++ % ranks != rank) continue;
+        status = ScoreCamera(in, c, by_camera[c], report);
+        failed = !status.ok();
         if (o.progress) o.progress(++done, total);
+    }
+    if (ranks > 1) {
+        if (o.comm->AnyFailed(failed)) return failed ? status : absl::AbortedError("eval: another rank failed");
+        std::vector<size_t> order;
+        for (const auto& g : by_camera) order.insert(order.end(), g.begin(), g.end());
+        ShareScores(*o.comm, cap, split, order, report);
+    } else if (failed) {
+        return status;
     }
     report.all = MeanScores(report.frames, [](const FrameEval&) { return true; });
     report.novel_lights = MeanScores(report.frames, [](const FrameEval& f) { return f.novel_light; });

@@ -17,6 +17,10 @@
 #include "core/capture/manifest.h"
 #include "core/metrics/metrics.h"
 
+namespace groomlight::parallel {
+class Communicator;
+}
+
 namespace groomlight::evaluation {
 
 enum class Split { kTest, kTrain, kAll };
@@ -31,6 +35,9 @@ struct EvalOptions {
     int rr_depth = 3;
     uint64_t seed = 7;
     std::function<void(int done, int total)> progress;  ///< per camera rendered
+    /// The ranks of a data-parallel fit (null: one process): each scores every N-th camera and
+    /// every rank gets every frame's scores (the images sink sees only this rank's frames).
+    const parallel::Communicator* comm = nullptr;
 };
 
 struct FrameEval;

@@ -3,6 +3,7 @@
 // and ranks whose parameters drift apart by one bit would fit different models.
 #include <mpi.h>
 
+#include <algorithm>
 #include <cstdlib>
 #include <string>
 
@@ -37,13 +38,18 @@ public:
     int size() const override { return size_; }
 
     void SumInPlace(std::vector<double>& values) const override {
-        values_reduced_ += values.size();
         if (size_ == 1 || values.empty()) return;
-        const int n = int(values.size());
-        std::vector<double> sum(values.size(), 0.0);
-        MPI_Reduce(values.data(), sum.data(), n, MPI_DOUBLE, MPI_SUM, 0, MPI_COMM_WORLD);
-        if (rank_ == 0) values.swap(sum);
-        MPI_Bcast(values.data(), n, MPI_DOUBLE, 0, MPI_COMM_WORLD);
+        values_reduced_ += values.size();
+        // In pieces that an int counts; in place on the root: a model-sized preconditioner is
+        // hundreds of MiB, not to be doubled.
+        constexpr size_t kPiece = size_t(1) << 28;
+        for (size_t at = 0; at < values.size(); at += kPiece) {
+            const int n = int(std::min(kPiece, values.size() - at));
+            double* piece = values.data() + at;
+            if (rank_ == 0) MPI_Reduce(MPI_IN_PLACE, piece, n, MPI_DOUBLE, MPI_SUM, 0, MPI_COMM_WORLD);
+            else MPI_Reduce(piece, nullptr, n, MPI_DOUBLE, MPI_SUM, 0, MPI_COMM_WORLD);
+            MPI_Bcast(piece, n, MPI_DOUBLE, 0, MPI_COMM_WORLD);
+        }
     }
 
     void Broadcast(std::string& bytes) const override {

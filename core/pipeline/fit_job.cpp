@@ -18,7 +18,7 @@ namespace {
 // alone: fresh renders, linear, in the masks), so the summary and `eval` agree. The fit's own
 // re-weighted validation estimate stays in the bundle under another name.
 Status ScoreHeldOut(const capture::Capture& capture, const std::filesystem::path& out, int spp, bundle::AssetBundle& b,
-                    stage1::Stage1Result& result) {
+                    stage1::Stage1Result& result, const parallel::Communicator* comm) {
     const scene::FrameSplit split(capture);
     size_t test = 0;
     for (size_t i = 0; i < capture.frames.size(); ++i) test += split.IsScoredTest(i);
@@ -28,6 +28,7 @@ Status ScoreHeldOut(const capture::Capture& capture, const std::filesystem::path
         evaluation::EvalOptions eo;
         eo.with_residual = false;
         eo.spp = spp;
+        eo.comm = comm;
         GROOMLIGHT_ASSIGN_OR_RETURN(evaluation::EvalReport report,
                                     evaluation::EvaluateBundle(capture.directory, out, eo));
         result.heldout_psnr_db = report.all.linear_psnr_db;
@@ -39,6 +40,7 @@ Status ScoreHeldOut(const capture::Capture& capture, const std::filesystem::path
                                      {"bounces", report.bounces},
                                      {"display_psnr_db", report.all.score.psnr_db}};
     }
+    if (comm && !comm->is_root()) return Status();  // the root writes
     GROOMLIGHT_RETURN_IF_ERROR(b.Merge(nlohmann::json{{"metrics", metrics}}.dump()));
     return bundle::WriteBundle(out, b);
 }
@@ -66,7 +68,12 @@ StatusOr<stage1::Stage1Result> RunStage1Job(const capture::Capture& capture, con
     std::filesystem::create_directories(out, ec);
     if (ec) return absl::PermissionDeniedError(StrCat("'", out.string(), "': ", ec.message()));
     GROOMLIGHT_ASSIGN_OR_RETURN(stage1::Stage1Result result, stage1::FitStage1(capture, config.stage1, control));
-    if (control.comm && !control.comm->is_root()) return result;  // every rank fitted the same; the root writes
+    bundle::AssetBundle b = bundle::Stage1Bundle(result.params, capture);
+    if (control.comm && !control.comm->is_root()) {  // every rank fitted the same; the root writes
+        if (control.comm->AnyFailed(false)) return absl::AbortedError("stage 1: the root could not write the bundle");
+        GROOMLIGHT_RETURN_IF_ERROR(ScoreHeldOut(capture, out, config.stage1.heldout_spp, b, result, control.comm));
+        return result;
+    }
     GROOMLIGHT_ASSIGN_OR_RETURN(std::string capture_digest, bundle::CaptureDigest(capture));
     // Nothing machine-specific (paths, hosts) goes in: a served fit and a local one of the same
     // capture and seed write the same bundle, up to the timing metrics.
@@ -113,10 +120,12 @@ StatusOr<stage1::Stage1Result> RunStage1Job(const capture::Capture& capture, con
             {"reference_bounces", bc.reference},
             {"tolerance", config.stage1.bounce_tolerance}};
     }
-    bundle::AssetBundle b = bundle::Stage1Bundle(result.params, capture);
-    GROOMLIGHT_RETURN_IF_ERROR(b.Merge(extra.dump()));
-    GROOMLIGHT_RETURN_IF_ERROR(bundle::WriteBundle(out, b));
-    GROOMLIGHT_RETURN_IF_ERROR(ScoreHeldOut(capture, out, config.stage1.heldout_spp, b, result));
+    Status written = b.Merge(extra.dump());
+    if (written.ok()) written = bundle::WriteBundle(out, b);
+    // The other ranks wait for the bundle, which they score with the root.
+    if (control.comm && control.comm->AnyFailed(!written.ok())) return written;
+    GROOMLIGHT_RETURN_IF_ERROR(written);
+    GROOMLIGHT_RETURN_IF_ERROR(ScoreHeldOut(capture, out, config.stage1.heldout_spp, b, result, control.comm));
     return result;
 }
 

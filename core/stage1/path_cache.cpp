@@ -221,7 +221,7 @@ CameraCache CameraCache::Build(const EngineContext& ctx, const Stage1Params& par
     cache.spp_ = spp;
     cache.share_ = ctx.share();
     cache.words_ = (ctx.lights.size() + 63) / 64;
-    const render::HairMaterial material = params.ToMaterial(ctx.point_uvw);
+    const render::HairMaterial material = params.ToMaterial(ctx.point_uvw, ctx.sigma_stencils, ctx.rotation_stencils);
     const render::WalkSettings walk = ctx.walk(params);
     size_t npix = size_t(camera.width) * size_t(camera.height);
     size_t blocks = (npix + kBlockPixels - 1) / kBlockPixels;
@@ -702,8 +702,9 @@ Vec3f PathRadiance(const CameraCache& cache, const CachedPath& path, size_t ligh
 
 capture::Image EstimateImage(const EngineContext& ctx, const Stage1Params& params, const CameraCache& cache,
                              size_t light) {
-    const render::HairMaterial material = params.ToMaterial(ctx.point_uvw);
-    const render::HairMaterial material0 = cache.sampling_params().ToMaterial(ctx.point_uvw);
+    const render::HairMaterial material = params.ToMaterial(ctx.point_uvw, ctx.sigma_stencils, ctx.rotation_stencils);
+    const render::HairMaterial material0 =
+        cache.sampling_params().ToMaterial(ctx.point_uvw, ctx.sigma_stencils, ctx.rotation_stencils);
     const render::WalkSettings walk = ctx.walk(params), walk0 = ctx.walk(cache.sampling_params());
     const capture::PointLight lit = params.GainedLight(ctx.lights[light], light);
     capture::Image image(cache.width(), cache.height(), 3);

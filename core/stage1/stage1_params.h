@@ -132,6 +132,9 @@ public:
     /// The renderer's material: globals plus per-point sigma_a and rotation from the volumes at
     /// the strands' (u, v, w).
     render::HairMaterial ToMaterial(const std::vector<Vec3f>& point_uvw) const;
+    /// The same with each point's stencils given (a fit's are fixed: (u, v, w) never change).
+    render::HairMaterial ToMaterial(const std::vector<Vec3f>& point_uvw, const std::vector<Stencil>& sigma_stencils,
+                                    const std::vector<Stencil>& rotation_stencils) const;
 
     static constexpr double kBetaMin = 0.02, kBetaMax = 0.98, kAlphaMax = 8.0, kEtaMin = 1.3, kEtaMax = 1.9;
     static constexpr double kAlbedoMin = 0.001, kAlbedoMax = 0.999;
