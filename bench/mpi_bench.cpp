@@ -2,7 +2,8 @@
 // and 2 ranks of one thread each (this machine has 2 cores), on synthetic captures. Prints, per
 // capture, stage and N: the median wall time per iteration (stage 1: per optimiser step; stage
 // 2: per solver pass), the parallel efficiency against N = 1 of the same run, the bytes summed
-// over the ranks per iteration, and each rank's peak memory.
+// over the ranks per iteration and the root's seconds in those sums (waits for the slowest rank
+// included), and each rank's peak memory.
 //
 //   bench_mpi [--captures small,demo] [--ranks 1,2] [--repeats 3] [--iterations 40] [--out DIR]
 //
@@ -59,7 +60,7 @@ json FitUnderMpirun(int ranks, const std::vector<std::string>& fit_args, const f
 
 struct Figures {
     std::vector<double> per_iteration_s;
-    double bytes_per_iteration = 0;
+    double bytes_per_iteration = 0, reduce_s_per_iteration = 0;
     std::vector<double> peak_mib;
 };
 
@@ -68,9 +69,9 @@ Figures Measure(const Args& a, int ranks, int stage, const fs::path& capture, co
                 const fs::path& config, const fs::path& log) {
     Figures f;
     for (int r = 0; r < a.repeats; ++r) {
-        std::vector<std::string> args{"fit",   "--local",   capture.string(),     "-o",      bundle.string(),
-                                      "--stage", std::to_string(stage), "--threads", "1", "--quiet", "--json",
-                                      "--config", config.string()};
+        std::vector<std::string> args{
+            "fit",       "--local", capture.string(), "-o",     bundle.string(), "--stage",      std::to_string(stage),
+            "--threads", "1",       "--quiet",        "--json", "--config",      config.string()};
         json j = FitUnderMpirun(ranks, args, log);
         if (j.is_null()) {
             std::fprintf(stderr, "fit failed (stage %d, %d ranks): see %s\n", stage, ranks, log.c_str());
@@ -79,6 +80,7 @@ Figures Measure(const Args& a, int ranks, int stage, const fs::path& capture, co
         const double steps = stage == 1 ? j["iterations"].get<double>() : j["passes"].get<double>();
         f.per_iteration_s.push_back(j["seconds"].get<double>() / steps);
         f.bytes_per_iteration = j["parallel"]["bytes_reduced"].get<double>() / steps;
+        f.reduce_s_per_iteration = j["parallel"]["seconds_reducing"].get<double>() / steps;
         f.peak_mib = j["parallel"]["peak_rss_mib_per_rank"].get<std::vector<double>>();
     }
     return f;
@@ -89,8 +91,9 @@ void PrintRow(const std::string& capture, int stage, int ranks, const Figures& f
     const double t = Median(f.per_iteration_s);
     std::string peaks;
     for (double m : f.peak_mib) peaks += StrCat(peaks.empty() ? "" : " / ", int(m + 0.5));
-    std::printf("%-6s  %d  %5d  %9.4f  %9.2f  %9.1f %%  %12.0f  %s\n", capture.c_str(), stage, ranks, t,
-                baseline / t, 100 * baseline / (t * ranks), f.bytes_per_iteration, peaks.c_str());
+    std::printf("%-6s  %d  %5d  %9.4f  %9.2f  %9.1f %%  %12.0f  %9.5f  %s\n", capture.c_str(), stage, ranks, t,
+                baseline / t, 100 * baseline / (t * ranks), f.bytes_per_iteration, f.reduce_s_per_iteration,
+                peaks.c_str());
 }
 
 Args Parse(int argc, char** argv) {
@@ -115,12 +118,11 @@ int main(int argc, char** argv) {
     const Args a = Parse(argc, argv);
     fs::create_directories(a.out);
     const fs::path log = a.out / "bench_mpi.log", config = a.out / "FIT.json";
-    WriteText(config, json{{"iterations", a.iterations},
-                           {"select_bounces", false},
-                           {"select_correctives", false},
-                           {"heldout_spp", 0}}
-                          .dump());
-    std::printf("capture stage ranks  s/iter     speed-up  efficiency  bytes/iter    peak MiB per rank\n");
+    WriteText(
+        config,
+        json{{"iterations", a.iterations}, {"select_bounces", false}, {"select_correctives", false}, {"heldout_spp", 0}}
+            .dump());
+    std::printf("capture stage ranks  s/iter     speed-up  efficiency  bytes/iter    s reducing  peak MiB per rank\n");
     for (const std::string& name : a.captures) {
         const fs::path capture = a.out / name;
         if (!EnsureCapture(capture, name, {}, 1, log)) {
@@ -128,7 +130,8 @@ int main(int argc, char** argv) {
             return 1;
         }
         std::map<int, Figures> stage1, stage2;
-        for (int n : a.ranks) stage1[n] = Measure(a, n, 1, capture, a.out / (name + "_np" + std::to_string(n)), config, log);
+        for (int n : a.ranks)
+            stage1[n] = Measure(a, n, 1, capture, a.out / (name + "_np" + std::to_string(n)), config, log);
         for (int n : a.ranks) {
             // Stage 2 starts from the N = 1 stage-1 bundle, so every N solves the same problem.
             const fs::path bundle = a.out / (name + "_s2_np" + std::to_string(n));
@@ -145,8 +148,9 @@ int main(int argc, char** argv) {
             for (int n : a.ranks) PrintRow(name, stage == &stage1 ? 1 : 2, n, (*stage)[n], baseline);
         }
     }
-    std::printf("(medians of %d runs; efficiency = T(1) / (N T(N)); bytes: doubles summed over the ranks, 0 at N = 1; "
-                "this process %.0f MiB)\n",
-                a.repeats, PeakRssMiB());
+    std::printf(
+        "(medians of %d runs; efficiency = T(1) / (N T(N)); bytes: doubles summed over the ranks, 0 at N = 1; "
+        "this process %.0f MiB)\n",
+        a.repeats, PeakRssMiB());
     return 0;
 }

@@ -13,6 +13,7 @@ PACKAGES=(
   libgrpc++-dev libprotobuf-dev protobuf-compiler protobuf-compiler-grpc
   libeigen3-dev libspdlog-dev libsqlite3-dev libssl-dev openssl libcli11-dev nlohmann-json3-dev
   libassimp-dev
+  libopenmpi-dev openmpi-bin
 )
 # What the tests, benchmarks, fuzzing and checks need on top.
 if [ "${1:-}" != "--build-only" ]; then

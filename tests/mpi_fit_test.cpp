@@ -47,7 +47,8 @@ fs::path TestDir(const std::string& name) {
 const fs::path& Tiny() {
     static const fs::path tiny = [] {
         fs::path dir = fs::path(GROOMLIGHT_TEST_OUTPUT) / "mpi" / "tiny";
-        EXPECT_EQ(RunShell(kBin + " synth --preset tiny --overwrite --quiet --out " + dir.string() + " > /dev/null"), 0);
+        EXPECT_EQ(RunShell(kBin + " synth --preset tiny --overwrite --quiet --out " + dir.string() + " > /dev/null"),
+                  0);
         return dir;
     }();
     return tiny;

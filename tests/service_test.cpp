@@ -194,7 +194,7 @@ nlohmann::json WithoutTimings(nlohmann::json j) {
         nlohmann::json out = nlohmann::json::object();
         for (auto it = j.begin(); it != j.end(); ++it)
             if (it.key().find("seconds") == std::string::npos && it.key().find("peak_rss") == std::string::npos &&
-                it.key() != "stage1_cache_refreshes")
+                it.key() != "stage1_cache_refreshes" && it.key() != "stage1_resumed_from")
                 out[it.key()] = WithoutTimings(it.value());
         return out;
     }
@@ -207,8 +207,8 @@ nlohmann::json WithoutTimings(nlohmann::json j) {
 }
 
 // Same fitted content: the volumes' pixels bit for bit (the EXR headers carry a write time),
-// residual.bin byte for byte, appearance.json (the curves included) up to timings, peak memory
-// and the cache-refresh count (a resumed run rebuilds its cache once more, from the same
+// residual.bin byte for byte, appearance.json (the curves included) up to timings, peak memory,
+// the iteration a run resumed from and the cache-refresh count (a resumed run rebuilds its cache once more, from the same
 // sampling parameters).
 // A stage-1 fit of tiny here, as the daemon runs it (same configuration, checkpoints every 10).
 void LocalStage1(const char* config_json, const fs::path& out, pipeline::FitConfig& config) {

@@ -1,12 +1,14 @@
 #include "core/stage1/path_cache.h"
 
 #include <cmath>
+#include <cstdlib>
 
 #include <gtest/gtest.h>
 
 #include "core/base/rng.h"
 #include "core/bsdf/chiang_hair.h"
 #include "core/metrics/metrics.h"
+#include "core/parallel/communicator.h"
 #include "core/geometry/head_mesh.h"
 #include "core/geometry/scalp_map.h"
 #include "core/geometry/strand_io.h"
@@ -257,6 +259,65 @@ TEST(Stage1Engine, GradientMatchesFiniteDifferencesOfFreshRenders) {
         EXPECT_NEAR(r.grad[i], fd, 0.1 * std::abs(fd) + 3 * noise + 1e-7)
             << GroupName(p.GroupOf(i)) << " parameter " << i << " (fd noise " << noise << ")";
     }
+}
+
+}  // namespace
+}  // namespace groomlight::stage1
+
+namespace groomlight::stage1 {
+namespace {
+
+// One rank of two as its own process sees it: its rows only, and sums that stay its own (the
+// test adds the two ranks' results itself, as the root's reduction would).
+class OneRankOfTwo final : public parallel::Communicator {
+public:
+    explicit OneRankOfTwo(int rank) : rank_(rank) {}
+    int rank() const override { return rank_; }
+    int size() const override { return 2; }
+    void SumInPlace(std::vector<double>&) const override {}
+    void Broadcast(std::string&) const override {}
+    bool AnyFailed(bool failed) const override { return failed; }
+    void Barrier() const override {}
+    [[noreturn]] void Abort(int exit_code) const override { std::exit(exit_code); }
+
+private:
+    int rank_;
+};
+
+// The data-parallel split: caches traced on each rank's rows hold every path of the whole cache
+// once, and the two ranks' losses and gradients add up to the whole batch's.
+TEST(Stage1Engine, TwoRanksRowsAddUpToTheWholeLossAndGradient) {
+    Fixture fx("ranks");
+    Stage1Params p = fx.Start();
+    CameraCache whole = CameraCache::Build(fx.ctx, p, fx.cap.cameras[0], 0, 2, 7);
+    std::vector<LossImage> batch;
+    for (size_t i = 0; i < fx.cap.frames.size(); ++i)
+        if (fx.cap.frames[i].camera == 0 && batch.size() < 3)
+            batch.push_back({&whole, fx.cap.frames[i].light, &fx.images[i], &fx.masks[i], 1.0});
+    const EngineResult all = EvaluateLoss(fx.ctx, p, batch, LossKind::kL1, true);
+    EngineResult sum;
+    sum.grad.assign(p.size(), 0.0);
+    size_t vertices = 0;
+    for (int rank : {0, 1}) {
+        const OneRankOfTwo comm(rank);
+        EngineContext ctx = fx.ctx;
+        ctx.comm = &comm;
+        CameraCache part = CameraCache::Build(ctx, p, fx.cap.cameras[0], 0, 2, 7);
+        vertices += part.num_vertices();
+        std::vector<LossImage> mine = batch;
+        for (LossImage& img : mine) img.cache = &part;
+        EngineResult r = EvaluateLoss(ctx, p, mine, LossKind::kL1, true);
+        sum.loss += r.loss;
+        for (size_t i = 0; i < p.size(); ++i) sum.grad[i] += r.grad[i];
+        ASSERT_GT(r.loss, 0.2 * all.loss) << "rank " << rank << " has too little of the image";
+    }
+    EXPECT_EQ(vertices, whole.num_vertices());
+    EXPECT_NEAR(sum.loss, all.loss, 1e-12 * all.loss);
+    double largest = 0;
+    for (double g : all.grad) largest = std::max(largest, std::abs(g));
+    ASSERT_GT(largest, 0);
+    for (size_t i = 0; i < p.size(); ++i)
+        EXPECT_NEAR(sum.grad[i], all.grad[i], 1e-10 * largest) << GroupName(p.GroupOf(i)) << " parameter " << i;
 }
 
 }  // namespace

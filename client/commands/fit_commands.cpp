@@ -60,17 +60,22 @@ Status PrintEstimate(const FitArgs& a, const capture::Capture& cap, const pipeli
 
 // How a stage ran over the ranks, for --json (collective: every rank calls it): their number,
 // the doubles summed over them since `reduced_before` and each rank's peak memory.
-nlohmann::json RankFigures(const parallel::Communicator& comm, uint64_t reduced_before) {
+nlohmann::json RankFigures(const parallel::Communicator& comm, uint64_t reduced_before, double reducing_before) {
     const uint64_t reduced = comm.values_reduced() - reduced_before;
+    const double reducing = comm.seconds_reducing() - reducing_before;  // the root's
     std::vector<double> peak(size_t(comm.size()), 0.0);
     peak[size_t(comm.rank())] = PeakRssMiB();  // one rank per slot: the sum is exact
     comm.SumInPlace(peak);
-    return {{"ranks", comm.size()}, {"bytes_reduced", reduced * sizeof(double)}, {"peak_rss_mib_per_rank", peak}};
+    return {{"ranks", comm.size()},
+            {"bytes_reduced", reduced * sizeof(double)},
+            {"seconds_reducing", reducing},
+            {"peak_rss_mib_per_rank", peak}};
 }
 
 int RunStage1(const FitArgs& a, const capture::Capture& cap, pipeline::FitConfig& config,
               const parallel::Communicator& comm) {
     const uint64_t reduced_before = comm.values_reduced();
+    const double reducing_before = comm.seconds_reducing();
     stage1::Stage1Options& o = config.stage1;
     o.checkpoint =
         a.checkpoint.empty() ? std::filesystem::path(a.out) / "stage1.ckpt" : std::filesystem::path(a.checkpoint);
@@ -94,7 +99,7 @@ int RunStage1(const FitArgs& a, const capture::Capture& cap, pipeline::FitConfig
     auto result = pipeline::RunStage1Job(cap, config, a.out, "groomlight fit --local", control);
     if (!a.quiet) std::cerr << "\n";
     if (!result.ok()) return ReportError(result.status());
-    const nlohmann::json ranks = RankFigures(comm, reduced_before);
+    const nlohmann::json ranks = RankFigures(comm, reduced_before, reducing_before);
     if (!comm.is_root()) return 0;  // the root reports and writes
     if (a.json) {
         const stage1::Stage1Params& q = result->params;
@@ -134,6 +139,7 @@ int RunStage2(const FitArgs& a, const capture::Capture& cap, const pipeline::Fit
     control.resume = a.resume;
     control.comm = &comm;
     const uint64_t reduced_before = comm.values_reduced();
+    const double reducing_before = comm.seconds_reducing();
     if (!a.quiet) {
         bool tty = isatty(STDERR_FILENO) != 0;
         control.progress = [tty, last = std::string()](const stage2::Stage2Progress& p) mutable {
@@ -154,7 +160,7 @@ int RunStage2(const FitArgs& a, const capture::Capture& cap, const pipeline::Fit
     auto result = pipeline::RunStage2Job(cap, config, a.out, control);
     if (!a.quiet) std::cerr << "\n";
     if (!result.ok()) return ReportError(result.status());
-    const nlohmann::json ranks = RankFigures(comm, reduced_before);
+    const nlohmann::json ranks = RankFigures(comm, reduced_before, reducing_before);
     if (!comm.is_root()) return 0;
     const stage2::Candidate& c = result->candidates[result->chosen];
     if (a.json) {

@@ -187,9 +187,18 @@ void ShareScores(const parallel::Communicator& comm, const capture::Capture& cap
     for (const FrameEval& e : report.frames) {
         double* x = &v[kValues * slot[e.frame]];
         const metrics::DisplayScores t = e.truth_floor.value_or(metrics::DisplayScores{});
-        const double values[kValues] = {1, e.score.psnr_db, e.score.ssim, e.score.flip, e.linear_psnr_db,
-                                        e.prediction_floor.psnr_db, e.prediction_floor.ssim, e.prediction_floor.flip,
-                                        e.truth_floor ? 1.0 : 0.0, t.psnr_db, t.ssim, t.flip};
+        const double values[kValues] = {1,
+                                        e.score.psnr_db,
+                                        e.score.ssim,
+                                        e.score.flip,
+                                        e.linear_psnr_db,
+                                        e.prediction_floor.psnr_db,
+                                        e.prediction_floor.ssim,
+                                        e.prediction_floor.flip,
+                                        e.truth_floor ? 1.0 : 0.0,
+                                        t.psnr_db,
+                                        t.ssim,
+                                        t.flip};
         std::copy(values, values + kValues, x);
     }
     v.back() = double(report.non_finite);

@@ -19,7 +19,8 @@ StatusOr<MaskedSums> SumMaskedError(const capture::Image& a, const capture::Imag
         for (int x = 0; x < a.width; ++x) {
             if (!Masked(mask, x, y)) continue;
             ++pixels;
-            for (int c = 0; c < 3; ++c) sums.squared_error += std::pow(double(a.at(x, y, c)) - double(b.at(x, y, c)), 2);
+            for (int c = 0; c < 3; ++c)
+                sums.squared_error += std::pow(double(a.at(x, y, c)) - double(b.at(x, y, c)), 2);
         }
     }
     sums.pixels = double(pixels);

@@ -32,11 +32,14 @@ public:
     /// Ends every rank of the job (a rank's error must not leave the others waiting).
     [[noreturn]] virtual void Abort(int exit_code) const = 0;
 
-    /// Doubles summed so far, for the benchmark's bytes per iteration.
+    /// Doubles summed over several ranks so far and the seconds it took (waiting for the slowest
+    /// rank included), for the benchmark's bytes and time per iteration.
     uint64_t values_reduced() const { return values_reduced_; }
+    double seconds_reducing() const { return seconds_reducing_; }
 
 protected:
     mutable uint64_t values_reduced_ = 0;
+    mutable double seconds_reducing_ = 0;
 };
 
 /// The communicator of a fit in one process.

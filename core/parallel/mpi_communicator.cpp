@@ -40,6 +40,7 @@ public:
     void SumInPlace(std::vector<double>& values) const override {
         if (size_ == 1 || values.empty()) return;
         values_reduced_ += values.size();
+        const double start = MPI_Wtime();
         // In pieces that an int counts; in place on the root: a model-sized preconditioner is
         // hundreds of MiB, not to be doubled.
         constexpr size_t kPiece = size_t(1) << 28;
@@ -50,6 +51,7 @@ public:
             else MPI_Reduce(piece, nullptr, n, MPI_DOUBLE, MPI_SUM, 0, MPI_COMM_WORLD);
             MPI_Bcast(piece, n, MPI_DOUBLE, 0, MPI_COMM_WORLD);
         }
+        seconds_reducing_ += MPI_Wtime() - start;
     }
 
     void Broadcast(std::string& bytes) const override {
