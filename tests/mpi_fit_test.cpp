@@ -102,8 +102,9 @@ void ExpectSameBundle(const fs::path& a, const fs::path& b, double tolerance) {
 
 TEST(MpiFit, TwoRanksFitTheBundleOneRankFits) {
     const fs::path dir = TestDir("same");
-    ASSERT_EQ(RunShell(Fit(1, dir / "one") + " > /dev/null"), 0);
-    ASSERT_EQ(RunShell(Fit(2, dir / "two") + " > /dev/null"), 0);
+    // Both stages with every selection on, at half the default iterations (CI's time).
+    ASSERT_EQ(RunShell(Fit(1, dir / "one", "--iterations 100") + " > /dev/null"), 0);
+    ASSERT_EQ(RunShell(Fit(2, dir / "two", "--iterations 100") + " > /dev/null"), 0);
     ExpectSameBundle(dir / "one", dir / "two", kRoundOff);
     // Not vacuous: the fit moved away from its start and the two bundles were written apart.
     const nlohmann::json two = ReadJson(dir / "two" / "appearance.json");
