@@ -275,7 +275,6 @@ public:
     int rank() const override { return rank_; }
     int size() const override { return 2; }
     void SumInPlace(std::vector<double>&) const override {}
-    void Broadcast(std::string&) const override {}
     bool AnyFailed(bool failed) const override { return failed; }
     void Barrier() const override {}
     [[noreturn]] void Abort(int exit_code) const override { std::exit(exit_code); }

@@ -8,7 +8,6 @@ namespace groomlight {
 struct PixelShare {
     int rank = 0, ranks = 1;
     bool OwnsRow(int row) const { return ranks <= 1 || row % ranks == rank; }
-    bool whole() const { return ranks <= 1; }
 };
 
 }  // namespace groomlight

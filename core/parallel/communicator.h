@@ -5,7 +5,6 @@
 
 #include <cstddef>
 #include <cstdint>
-#include <string>
 #include <vector>
 
 #include "core/base/pixel_share.h"
@@ -23,8 +22,6 @@ public:
     /// Element-wise sum over the ranks, in place; every rank ends with the same values (the
     /// root's reduction, broadcast), in an order fixed for a given number of ranks.
     virtual void SumInPlace(std::vector<double>& values) const = 0;
-    /// The root's bytes to every rank (resized there).
-    virtual void Broadcast(std::string& bytes) const = 0;
     /// True on every rank when `failed` is true on any: ranks agree to fail before anyone waits on
     /// a collective that a failed rank will never join.
     virtual bool AnyFailed(bool failed) const = 0;
@@ -41,6 +38,9 @@ protected:
     mutable uint64_t values_reduced_ = 0;
     mutable double seconds_reducing_ = 0;
 };
+
+/// The rows `comm` gives this rank; every row without one (a fit in one process).
+inline PixelShare ShareOf(const Communicator* comm) { return comm ? comm->share() : PixelShare{}; }
 
 /// The communicator of a fit in one process.
 const Communicator& SingleProcess();

@@ -5,7 +5,6 @@
 
 #include <algorithm>
 #include <cstdlib>
-#include <string>
 
 #include "core/parallel/communicator.h"
 
@@ -52,14 +51,6 @@ public:
             MPI_Bcast(piece, n, MPI_DOUBLE, 0, MPI_COMM_WORLD);
         }
         seconds_reducing_ += MPI_Wtime() - start;
-    }
-
-    void Broadcast(std::string& bytes) const override {
-        if (size_ == 1) return;
-        unsigned long long n = bytes.size();
-        MPI_Bcast(&n, 1, MPI_UNSIGNED_LONG_LONG, 0, MPI_COMM_WORLD);
-        bytes.resize(size_t(n));
-        MPI_Bcast(bytes.data(), int(n), MPI_CHAR, 0, MPI_COMM_WORLD);
     }
 
     bool AnyFailed(bool failed) const override {

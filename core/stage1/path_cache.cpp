@@ -37,31 +37,21 @@ struct TexelValues {
 
 TexelValues SigmaTexels(const Stage1Params& p) {
     TexelValues t;
-    for (size_t i = 0; i < p.sigma_size().texels(); ++i) {
-        Vec3d v(p.SigmaTexel(i, 0), p.SigmaTexel(i, 1), p.SigmaTexel(i, 2));
-        t.value.push_back(v);
-        t.jacobian.push_back(v);  // d exp(x) / dx = exp(x)
-    }
+    t.value = p.SigmaTexelValues();
+    t.jacobian = t.value;  // d exp(x) / dx = exp(x)
     return t;
 }
 
 TexelValues RotationTexels(const Stage1Params& p) {
     TexelValues t;
-    for (size_t i = 0; i < p.rotation_size().texels(); ++i) {
-        t.value.emplace_back(p.RotationTexel(i, 0), p.RotationTexel(i, 1), p.RotationTexel(i, 2));
+    t.value = p.RotationTexelValues();
+    for (size_t i = 0; i < t.value.size(); ++i)
         t.jacobian.emplace_back(p.RotationJacobian(i, 0), p.RotationJacobian(i, 1), p.RotationJacobian(i, 2));
-    }
     return t;
 }
 
 Stencil StencilOf(const std::vector<Stencil>& cached, const VolumeSize& size, const EngineContext& ctx, size_t p) {
-    return cached.size() == ctx.point_uvw.size() ? cached[p] : VolumeStencil(size, ctx.point_uvw[p]);
-}
-
-Vec3d Interpolate(const Stencil& s, const std::vector<Vec3d>& texels) {
-    Vec3d out;
-    for (size_t k = 0; k < 8; ++k) out += texels[s.texel[k]] * double(s.weight[k]);
-    return out;
+    return PointStencil(cached, size, ctx.point_uvw, p);
 }
 
 PointValues ComputePointValues(const EngineContext& ctx, const Stage1Params& params) {
@@ -72,8 +62,9 @@ PointValues ComputePointValues(const EngineContext& ctx, const Stage1Params& par
     TexelValues sig = SigmaTexels(params), rot = RotationTexels(params);
     tbb::parallel_for(tbb::blocked_range<size_t>(0, n, 4096), [&](const tbb::blocked_range<size_t>& r) {
         for (size_t p = r.begin(); p < r.end(); ++p) {
-            pv.sigma[p] = Interpolate(StencilOf(ctx.sigma_stencils, params.sigma_size(), ctx, p), sig.value);
-            pv.rotation[p] = Interpolate(StencilOf(ctx.rotation_stencils, params.rotation_size(), ctx, p), rot.value);
+            pv.sigma[p] = InterpolateTexels(StencilOf(ctx.sigma_stencils, params.sigma_size(), ctx, p), sig.value);
+            pv.rotation[p] =
+                InterpolateTexels(StencilOf(ctx.rotation_stencils, params.rotation_size(), ctx, p), rot.value);
         }
     });
     return pv;
@@ -123,7 +114,7 @@ constexpr size_t kBlockPixels = 128;
 
 }  // namespace
 
-PixelShare EngineContext::share() const { return comm ? comm->share() : PixelShare{}; }
+PixelShare EngineContext::share() const { return parallel::ShareOf(comm); }
 
 void PrepareStencils(EngineContext& ctx, const Stage1Params& params) {
     ctx.sigma_stencils.resize(ctx.point_uvw.size());

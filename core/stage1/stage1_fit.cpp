@@ -73,7 +73,7 @@ StatusOr<HeldOutScore> RenderFrames(const capture::Capture& capture, const Captu
     settings.max_bounces = bounces;
     settings.rr_depth = rr_depth;
     settings.head_albedo = HeadAlbedoFor(capture, params);
-    if (comm) settings.rows = comm->share();
+    settings.rows = parallel::ShareOf(comm);
     std::vector<double> sums;  // per scored frame: squared error, masked pixels (this rank's rows)
     for (size_t c = 0; c < capture.cameras.size(); ++c) {
         std::vector<size_t> frames;
@@ -572,7 +572,7 @@ StatusOr<BounceChoice> ChooseBounces(const capture::Capture& capture, const FitI
                                 RunFit(capture, in, so, quiet, std::vector<bool>(capture.lights.size(), false)));
     const FrameSplit split(capture);
     const std::set<size_t> lights = scene::EveryNth(split.train_lights(), o.selection_light_every);
-    const PixelShare rows = control.comm ? control.comm->share() : PixelShare{};
+    const PixelShare rows = parallel::ShareOf(control.comm);
     std::vector<double> total(choice.candidates.size() + 1, 0.0);
     for (size_t cam = 0; cam < capture.cameras.size(); ++cam) {
         std::vector<size_t> frames;

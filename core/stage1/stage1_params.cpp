@@ -149,11 +149,16 @@ Vec3d Stage1Params::SigmaAt(const Stencil& s) const {
     return out;
 }
 
-Vec3d Stage1Params::RotationAt(const Stencil& s) const {
-    Vec3d out;
-    for (size_t k = 0; k < 8; ++k)
-        for (int c = 0; c < 3; ++c) out[size_t(c)] += s.weight[k] * RotationTexel(s.texel[k], c);
-    return out;
+std::vector<Vec3d> Stage1Params::SigmaTexelValues() const {
+    std::vector<Vec3d> v(sigma_size_.texels());
+    for (size_t t = 0; t < v.size(); ++t) v[t] = {SigmaTexel(t, 0), SigmaTexel(t, 1), SigmaTexel(t, 2)};
+    return v;
+}
+
+std::vector<Vec3d> Stage1Params::RotationTexelValues() const {
+    std::vector<Vec3d> v(rotation_size_.texels());
+    for (size_t t = 0; t < v.size(); ++t) v[t] = {RotationTexel(t, 0), RotationTexel(t, 1), RotationTexel(t, 2)};
+    return v;
 }
 
 render::HairMaterial Stage1Params::ToMaterial(const std::vector<Vec3f>& point_uvw) const {
@@ -168,27 +173,17 @@ render::HairMaterial Stage1Params::ToMaterial(const std::vector<Vec3f>& point_uv
     m.beta_n = float(beta_n());
     m.alpha_degrees = float(alpha_degrees());
     m.eta = float(eta());
-    // Each texel's exp and tanh once, not once per point that reads it (a fit calls this for every
-    // cache it traces and every frame it validates): the same products in the same order as
-    // SigmaAt and RotationAt, so the same values.
-    std::vector<Vec3d> sigma(sigma_size_.texels()), rotation(rotation_size_.texels());
-    for (size_t t = 0; t < sigma.size(); ++t) sigma[t] = {SigmaTexel(t, 0), SigmaTexel(t, 1), SigmaTexel(t, 2)};
-    for (size_t t = 0; t < rotation.size(); ++t)
-        rotation[t] = {RotationTexel(t, 0), RotationTexel(t, 1), RotationTexel(t, 2)};
-    const bool cached = sigma_stencils.size() == point_uvw.size() && rotation_stencils.size() == point_uvw.size();
-    auto at = [](const std::vector<Vec3d>& texels, const Stencil& s) {
-        Vec3d out;
-        for (size_t k = 0; k < 8; ++k)
-            for (size_t c = 0; c < 3; ++c) out[c] += s.weight[k] * texels[s.texel[k]][c];
-        return Vec3f(out);
-    };
+    // Texel values once and cached stencils: a fit calls this for every cache it traces and every
+    // frame it validates.
+    const std::vector<Vec3d> sigma = SigmaTexelValues(), rotation = RotationTexelValues();
     m.point_sigma_a.resize(point_uvw.size());
     m.point_rotation.resize(point_uvw.size());
     tbb::parallel_for(tbb::blocked_range<size_t>(0, point_uvw.size(), 4096), [&](const tbb::blocked_range<size_t>& r) {
         for (size_t p = r.begin(); p < r.end(); ++p) {
-            m.point_sigma_a[p] = at(sigma, cached ? sigma_stencils[p] : VolumeStencil(sigma_size_, point_uvw[p]));
+            m.point_sigma_a[p] =
+                Vec3f(InterpolateTexels(PointStencil(sigma_stencils, sigma_size_, point_uvw, p), sigma));
             m.point_rotation[p] =
-                at(rotation, cached ? rotation_stencils[p] : VolumeStencil(rotation_size_, point_uvw[p]));
+                Vec3f(InterpolateTexels(PointStencil(rotation_stencils, rotation_size_, point_uvw, p), rotation));
         }
     });
     m.sigma_a =

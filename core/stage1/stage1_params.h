@@ -64,6 +64,17 @@ struct Stencil {
     std::array<float, 8> weight{};
 };
 Stencil VolumeStencil(const VolumeSize& size, const Vec3f& uvw);
+/// Point p's stencil: `cached[p]` when `cached` covers every point of `uvw`, else computed.
+inline Stencil PointStencil(const std::vector<Stencil>& cached, const VolumeSize& size, const std::vector<Vec3f>& uvw,
+                            size_t p) {
+    return cached.size() == uvw.size() ? cached[p] : VolumeStencil(size, uvw[p]);
+}
+/// A volume's value at a stencil, from its texels' values (SigmaTexelValues, RotationTexelValues).
+inline Vec3d InterpolateTexels(const Stencil& s, const std::vector<Vec3d>& texels) {
+    Vec3d out;
+    for (size_t k = 0; k < 8; ++k) out += texels[s.texel[k]] * double(s.weight[k]);
+    return out;
+}
 
 class Stage1Params {
 public:
@@ -106,6 +117,9 @@ public:
     double RotationJacobian(size_t texel, int c) const {
         return Jacobian(InfoOf(ParamId::kRotation), raw_[rotation_offset() + 3 * texel + size_t(c)], max_rotation_);
     }
+    /// Every texel's value, each exp or tanh evaluated once (not once per point that reads it).
+    std::vector<Vec3d> SigmaTexelValues() const;
+    std::vector<Vec3d> RotationTexelValues() const;
     double Gain(size_t light, int c) const { return std::exp(raw_[gain_offset() + 3 * light + size_t(c)]); }
     /// `light` (the capture's light number `index`) with its fitted gain applied, as renders take it.
     capture::PointLight GainedLight(const capture::PointLight& light, size_t index) const {
@@ -127,7 +141,6 @@ public:
     void SetHeadAlbedo(const Vec3d& albedo);
 
     Vec3d SigmaAt(const Stencil& s) const;
-    Vec3d RotationAt(const Stencil& s) const;
 
     /// The renderer's material: globals plus per-point sigma_a and rotation from the volumes at
     /// the strands' (u, v, w).

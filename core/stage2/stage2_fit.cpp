@@ -172,7 +172,7 @@ public:
               const Stage2Control& control)
         : capture_(capture), stage1_(stage1), o_(o), control_(control), split_(capture),
           start_(std::chrono::steady_clock::now()), log_(GetLogger("core.stage2")),
-          rows_(control.comm ? control.comm->share() : PixelShare{}) {}
+          rows_(parallel::ShareOf(control.comm)) {}
 
     StatusOr<Stage2Result> Run() {
         GROOMLIGHT_RETURN_IF_ERROR(CheckOptions(o_));
