@@ -23,6 +23,7 @@ if [ "${1:-}" != "--build-only" ]; then
     clang-format
     clang-14 libclang-rt-14-dev
     systemd
+    slurm-wlm munge libpmix-dev
     chromium
   )
 fi

@@ -182,7 +182,9 @@ StatusOr<int64_t> BlobStore::Append(const std::string& key, const ContentDigest&
             StrCat("blob of ", d.size, " bytes exceeds the server's limit of ", max_blob_bytes_));
     const int64_t committed = Committed(key);
     std::error_code ec;
-    if (committed == 0 && offset > 0 && fs::exists(DonePath(key), ec) && Has(d))
+    // Also at offset 0: a latecomer must not start a fresh partial under a key just completed,
+    // or writers still streaming that key would find it shrunk under them.
+    if (committed == 0 && fs::exists(DonePath(key), ec) && Has(d))
         return absl::AlreadyExistsError("a concurrent upload under this key has completed the blob");
     if (offset < 0 || offset > committed)
         return absl::InvalidArgumentError(

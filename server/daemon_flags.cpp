@@ -22,6 +22,20 @@ void AddDaemonFlags(CLI::App& app, DaemonFlags& f) {
     app.add_option("--stage2-workers", f.runner.stage2_workers, "Concurrent stage-2 fits")
         ->capture_default_str()
         ->check(CLI::Range(0, 256));
+    app.add_option("--executor", f.runner.executor,
+                   "Where fits run: 'local' (child processes here) or 'slurm' (each attempt an sbatch job that "
+                   "runs the fit with srun on FIT.json's resources: nodes, tasks, partition, time_limit; the "
+                   "cluster must share --state-dir)")
+        ->capture_default_str()
+        ->check(CLI::IsMember({"local", "slurm"}));
+    app.add_option("--slurm-mpi", f.runner.slurm.mpi, "srun --mpi type for a job's ranks (srun --mpi=list)")
+        ->capture_default_str()
+        ->check(CLI::IsMember({"pmix", "pmi2", "none"}));
+    app.add_option("--slurm-partition", f.runner.slurm.partition,
+                   "Partition for jobs whose FIT.json names none (default: the cluster's)");
+    app.add_option("--slurm-poll-s", f.runner.slurm.poll_s, "Seconds between squeue queries of a running job")
+        ->capture_default_str()
+        ->check(CLI::Range(0.1, 600.0));
     app.add_option("--threads-per-job", f.runner.threads_per_job,
                    "Threads per fit (0 = all cores; results do not depend on it)")
         ->capture_default_str()

@@ -4,11 +4,21 @@
 
 #include <cstdint>
 #include <filesystem>
+#include <string>
 
 namespace groomlight::server {
 
+/// The Slurm executor's settings (--executor slurm).
+struct SlurmOptions {
+    std::string mpi = "pmix";  ///< srun --mpi: how the fit's ranks find each other
+    std::string partition;  ///< for jobs whose FIT.json names none ("" = the cluster's default)
+    double poll_s = 1;  ///< seconds between squeue queries of a running attempt
+};
+
 struct RunnerOptions {
     std::filesystem::path state_dir;
+    std::string executor = "local";  ///< "local": child processes here; "slurm": sbatch jobs
+    SlurmOptions slurm;
     int stage1_workers = 1, stage2_workers = 1;
     int threads_per_job = 0;  ///< 0 = every core
     int64_t fit_memory_mib = 0;  ///< address-space limit of each fit process; 0 = none

@@ -3,7 +3,6 @@
 #include <fcntl.h>
 #include <poll.h>
 #include <signal.h>
-#include <spawn.h>
 #include <sys/prctl.h>
 #include <sys/resource.h>
 #include <sys/wait.h>
@@ -22,9 +21,9 @@
 #include "core/base/binary_reader.h"
 #include "core/base/log.h"
 #include "core/base/strings.h"
+#include "core/parallel/communicator.h"
 #include "core/pipeline/fit_job.h"
-
-extern char** environ;
+#include "server/command.h"
 
 namespace groomlight::server {
 
@@ -45,7 +44,9 @@ json SpecToJson(const FitAttemptSpec& s) {
             {"checkpoint_every", s.checkpoint_every},
             {"threads", s.threads},
             {"memory_limit_mib", s.memory_limit_mib},
-            {"parent_pid", int64_t(::getpid())}};
+            {"events_file", s.events_file.string()},
+            // A scheduler's child has no parent to check; the daemon's checks that it is its own.
+            {"parent_pid", s.events_file.empty() ? int64_t(::getpid()) : int64_t(0)}};
 }
 
 StatusOr<FitAttemptSpec> SpecFromJson(const json& j) {
@@ -60,6 +61,7 @@ StatusOr<FitAttemptSpec> SpecFromJson(const json& j) {
         s.checkpoint_every = j.at("checkpoint_every");
         s.threads = j.at("threads");
         s.memory_limit_mib = j.at("memory_limit_mib");
+        s.events_file = j.value("events_file", "");
     } catch (const json::exception& e) { return absl::InvalidArgumentError(StrCat("fit-process spec: ", e.what())); }
     return s;
 }
@@ -80,25 +82,40 @@ json ProgressToJson(const v1::Progress& p, bool force) {
 std::atomic<bool> g_interrupt{false};
 extern "C" void OnTerminate(int) { g_interrupt = true; }
 
-// One JSON object per line to the parent; several fit threads may report.
+// One JSON object per line to the parent (the pipe or the events file); several fit threads may
+// report. Under MPI only rank 0 reports, but any rank may say why it failed.
 class ParentPipe {
 public:
+    ParentPipe(int fd, bool root) : fd_(fd), root_(root) {}
     void Send(const json& message) {
+        if (root_) Write(message);
+    }
+    void SendError(const Status& status) {
+        Write({{"error", {{"code", int(status.code())}, {"message", std::string(status.message())}}}});
+    }
+    void Log(const std::string& text) { Send({{"log", text}}); }
+
+private:
+    void Write(const json& message) {
         const std::string line = message.dump(-1, ' ', false, json::error_handler_t::replace) + "\n";
         std::lock_guard lock(mu_);
         size_t done = 0;
-        while (done < line.size()) {
-            ssize_t n = ::write(kPipeFd, line.data() + done, line.size() - done);
+        while (fd_ >= 0 && done < line.size()) {
+            ssize_t n = ::write(fd_, line.data() + done, line.size() - done);
             if (n < 0 && errno == EINTR) continue;
             if (n <= 0) return;  // the parent is gone; the death signal follows
             done += size_t(n);
         }
     }
-    void Log(const std::string& text) { Send({{"log", text}}); }
 
-private:
     std::mutex mu_;
+    int fd_;
+    bool root_;
 };
+
+std::string Ranks(const parallel::Communicator& comm) {
+    return comm.size() > 1 ? StrCat(" on ", comm.size(), " MPI ranks") : "";
+}
 
 Status RunStage1InChild(const FitAttemptSpec& spec, const capture::Capture& cap, pipeline::FitConfig& config,
                         ParentPipe& pipe) {
@@ -108,6 +125,7 @@ Status RunStage1InChild(const FitAttemptSpec& spec, const capture::Capture& cap,
     stage1::Stage1Control control;
     control.cancel = &g_interrupt;
     control.resume = spec.resume;
+    control.comm = &parallel::WorldCommunicator();
     control.progress = [&](const stage1::Stage1Progress& p) {
         v1::Progress m = MakeProgress(p.phase.empty() ? "stage 1" : StrCat("stage 1, ", p.phase), p.iteration, p.total,
                                       p.loss, p.heldout_psnr_db, p.elapsed_s, p.eta_s);
@@ -125,7 +143,7 @@ Status RunStage1InChild(const FitAttemptSpec& spec, const capture::Capture& cap,
     GROOMLIGHT_ASSIGN_OR_RETURN(stage1::Stage1Result r,
                                 pipeline::RunStage1Job(cap, config, spec.out, "groomlightd", control));
     pipe.Log(StrCat("stage 1 done: ", r.iterations_run, " iterations (resumed from ", r.resumed_from, "), held-out ",
-                    r.heldout_psnr_db, " dB, ", r.seconds, " s"));
+                    r.heldout_psnr_db, " dB, ", r.seconds, " s", Ranks(*control.comm)));
     return Status();
 }
 
@@ -134,6 +152,7 @@ Status RunStage2InChild(const FitAttemptSpec& spec, const capture::Capture& cap,
     config.stage2.checkpoint = spec.checkpoint;
     stage2::Stage2Control control;
     control.cancel = &g_interrupt;
+    control.comm = &parallel::WorldCommunicator();
     control.resume = true;  // the candidates of an interrupted attempt are not solved again
     control.progress = [&](const stage2::Stage2Progress& p) {
         v1::Progress m =
@@ -142,7 +161,7 @@ Status RunStage2InChild(const FitAttemptSpec& spec, const capture::Capture& cap,
     };
     GROOMLIGHT_ASSIGN_OR_RETURN(stage2::Stage2Result r, pipeline::RunStage2Job(cap, config, spec.out, control));
     pipe.Log(StrCat("stage 2 done: ", r.model.config().ToString(), ", held-out ", r.heldout_psnr_stage1_db, " -> ",
-                    r.heldout_psnr_db, " dB, ", r.seconds, " s"));
+                    r.heldout_psnr_db, " dB, ", r.seconds, " s", Ranks(*control.comm)));
     return Status();
 }
 
@@ -156,44 +175,6 @@ Status RunInChild(const FitAttemptSpec& spec, ParentPipe& pipe) {
 
 // ---- the parent ----
 
-// What the child said on its pipe: events as they come, its error at the end.
-class ChildReports {
-public:
-    explicit ChildReports(const FitAttemptEvents& events) : events_(events) {}
-    void Feed(const char* data, size_t n) {
-        buffer_.append(data, n);
-        for (size_t eol; (eol = buffer_.find('\n')) != std::string::npos; buffer_.erase(0, eol + 1))
-            Dispatch(std::string_view(buffer_).substr(0, eol));
-    }
-    const std::optional<Status>& error() const { return error_; }
-
-private:
-    void Dispatch(std::string_view line) {
-        json j = json::parse(line, nullptr, false);
-        if (!j.is_object()) return events_.log(StrCat("fit process: unreadable report: ", line.substr(0, 200)));
-        if (j.contains("progress")) {
-            const json& p = j["progress"];
-            events_.progress(
-                MakeProgress(p.value("stage", ""), p.value("iteration", 0), p.value("total", 0), p.value("loss", 0.0),
-                             p.value("psnr", 0.0), p.value("elapsed", 0.0), p.value("eta", 0.0)),
-                p.value("force", false));
-        } else if (j.contains("checkpoint")) {
-            const json& c = j["checkpoint"];
-            events_.checkpoint(c.value("file", ""), c.value("iteration", 0));
-        } else if (j.contains("log")) {
-            events_.log(j["log"].is_string() ? j["log"].get<std::string>() : j["log"].dump());
-        } else if (j.contains("error")) {
-            const json& e = j["error"];
-            error_ =
-                Status(absl::StatusCode(e.value("code", int(absl::StatusCode::kInternal))), e.value("message", ""));
-        }
-    }
-
-    const FitAttemptEvents& events_;
-    std::string buffer_;
-    std::optional<Status> error_;
-};
-
 StatusOr<pid_t> SpawnChild(const fs::path& spec_file, int report_fd) {
     std::error_code ec;
     const fs::path exe = fs::read_symlink("/proc/self/exe", ec);
@@ -201,28 +182,14 @@ StatusOr<pid_t> SpawnChild(const fs::path& spec_file, int report_fd) {
     posix_spawn_file_actions_t fa;
     posix_spawn_file_actions_init(&fa);
     posix_spawn_file_actions_adddup2(&fa, report_fd, kPipeFd);
-    // The daemon blocks SIGTERM for its signal thread: the child must get it, with default actions.
-    posix_spawnattr_t attr;
-    posix_spawnattr_init(&attr);
-    sigset_t none, defaults;
-    sigemptyset(&none);
-    sigemptyset(&defaults);
-    for (int sig : {SIGTERM, SIGINT, SIGPIPE}) sigaddset(&defaults, sig);
-    posix_spawnattr_setsigmask(&attr, &none);
-    posix_spawnattr_setsigdefault(&attr, &defaults);
-    posix_spawnattr_setflags(&attr, POSIX_SPAWN_SETSIGMASK | POSIX_SPAWN_SETSIGDEF);
-    std::string exe_s = exe.string(), mode = "fit-process", spec_s = spec_file.string();
-    char* argv[] = {exe_s.data(), mode.data(), spec_s.data(), nullptr};
-    pid_t pid = 0;
-    int rc = posix_spawn(&pid, exe_s.c_str(), &fa, &attr, argv, environ);
+    auto pid = SpawnWithDefaultSignals({exe.string(), "fit-process", spec_file.string()}, &fa);
     posix_spawn_file_actions_destroy(&fa);
-    posix_spawnattr_destroy(&attr);
-    if (rc != 0) return absl::ResourceExhaustedError(StrCat("fit process: cannot start: ", std::strerror(rc)));
+    if (!pid.ok()) return absl::ResourceExhaustedError(StrCat("fit process: ", pid.status().message()));
     return pid;
 }
 
 // Reads reports until the child closes its pipe; interrupts it on request (SIGTERM, then SIGKILL).
-bool PumpReports(int fd, pid_t pid, ChildReports& reports, const std::atomic<bool>& interrupt, double grace_s) {
+bool PumpReports(int fd, pid_t pid, AttemptReports& reports, const std::atomic<bool>& interrupt, double grace_s) {
     using Clock = std::chrono::steady_clock;
     bool terminated = false;
     Clock::time_point asked;
@@ -245,7 +212,7 @@ bool PumpReports(int fd, pid_t pid, ChildReports& reports, const std::atomic<boo
 }
 
 // The attempt's result from how the child ended and what it reported.
-Status Outcome(int wait_status, bool interrupted, const ChildReports& reports) {
+Status Outcome(int wait_status, bool interrupted, const AttemptReports& reports) {
     if (WIFSIGNALED(wait_status)) {
         const int sig = WTERMSIG(wait_status);
         if (interrupted) return absl::CancelledError("interrupted");
@@ -259,6 +226,37 @@ Status Outcome(int wait_status, bool interrupted, const ChildReports& reports) {
 }
 
 }  // namespace
+
+void AttemptReports::Feed(const char* data, size_t n) {
+    buffer_.append(data, n);
+    for (size_t eol; (eol = buffer_.find('\n')) != std::string::npos; buffer_.erase(0, eol + 1))
+        Dispatch(std::string_view(buffer_).substr(0, eol));
+}
+
+void AttemptReports::Dispatch(std::string_view line) {
+    json j = json::parse(line, nullptr, false);
+    if (!j.is_object()) return events_.log(StrCat("fit process: unreadable report: ", line.substr(0, 200)));
+    if (j.contains("progress")) {
+        const json& p = j["progress"];
+        events_.progress(
+            MakeProgress(p.value("stage", ""), p.value("iteration", 0), p.value("total", 0), p.value("loss", 0.0),
+                         p.value("psnr", 0.0), p.value("elapsed", 0.0), p.value("eta", 0.0)),
+            p.value("force", false));
+    } else if (j.contains("checkpoint")) {
+        const json& c = j["checkpoint"];
+        events_.checkpoint(c.value("file", ""), c.value("iteration", 0));
+    } else if (j.contains("log")) {
+        events_.log(j["log"].is_string() ? j["log"].get<std::string>() : j["log"].dump());
+    } else if (j.contains("error") && !error_) {  // the first error is the cause; an abort's echoes follow it
+        const json& e = j["error"];
+        error_ = Status(absl::StatusCode(e.value("code", int(absl::StatusCode::kInternal))), e.value("message", ""));
+    }
+}
+
+Status WriteAttemptSpec(const FitAttemptSpec& spec, const fs::path& file) {
+    const std::string text = SpecToJson(spec).dump();
+    return WriteFileBytesAtomically(file, text.data(), text.size());
+}
 
 v1::Progress MakeProgress(const std::string& stage, int step, int total, double loss, double psnr, double elapsed,
                           double eta) {
@@ -277,8 +275,7 @@ Status RunFitAttempt(const FitAttemptSpec& spec, const FitAttemptEvents& events,
                      double grace_s) {
     fs::path spec_file = spec.out;
     spec_file += ".attempt.json";
-    const std::string text = SpecToJson(spec).dump();
-    GROOMLIGHT_RETURN_IF_ERROR(WriteFileBytesAtomically(spec_file, text.data(), text.size()));
+    GROOMLIGHT_RETURN_IF_ERROR(WriteAttemptSpec(spec, spec_file));
     int fds[2];
     if (::pipe2(fds, O_CLOEXEC) != 0)
         return absl::ResourceExhaustedError(StrCat("fit process: pipe: ", std::strerror(errno)));
@@ -288,7 +285,7 @@ Status RunFitAttempt(const FitAttemptSpec& spec, const FitAttemptEvents& events,
         ::close(fds[0]);
         return pid.status();
     }
-    ChildReports reports(events);
+    AttemptReports reports(events);
     const bool interrupted = PumpReports(fds[0], *pid, reports, interrupt, grace_s);
     ::close(fds[0]);
     int wait_status = 0;
@@ -296,34 +293,59 @@ Status RunFitAttempt(const FitAttemptSpec& spec, const FitAttemptEvents& events,
     return Outcome(wait_status, interrupted, reports);
 }
 
-int FitProcessMain(const fs::path& spec_file) {
-    ::prctl(PR_SET_PDEATHSIG, SIGKILL);  // never outlive the daemon
-    InitLogging("warn");
+namespace {
+
+// The spec, if it is one this process may run: the daemon's child checks that its parent wrote it.
+std::optional<FitAttemptSpec> ReadSpecForThisProcess(const fs::path& spec_file) {
     auto bytes = ReadFileBytes(spec_file, uint64_t{1} << 20);
     json j = bytes.ok() ? json::parse(bytes->begin(), bytes->end(), nullptr, false) : json();
-    if (!j.is_object() || j.value("parent_pid", int64_t(-1)) != int64_t(::getppid())) return 3;
+    if (!j.is_object()) return std::nullopt;
+    const int64_t parent = j.value("parent_pid", int64_t(-1));
+    if (parent != 0 && parent != int64_t(::getppid())) return std::nullopt;
+    if (parent != 0) ::prctl(PR_SET_PDEATHSIG, SIGKILL);  // never outlive the daemon
     auto spec = SpecFromJson(j);
-    if (!spec.ok()) return 3;
+    return spec.ok() ? std::optional(*spec) : std::nullopt;
+}
+
+// Rank 0 stops on SIGTERM at its next iteration and ends the others (MPI_Abort): ranks that each
+// stopped when their own signal came would wait forever in a sum the others left.
+void HandleTerminate(bool root) {
     struct sigaction sa {};
-    sa.sa_handler = OnTerminate;
+    sa.sa_handler = root ? OnTerminate : SIG_IGN;
     sigaction(SIGTERM, &sa, nullptr);
+}
+
+Status RunGuarded(const FitAttemptSpec& spec, ParentPipe& pipe) {
+    try {
+        return RunInChild(spec, pipe);
+    } catch (const std::bad_alloc&) {
+        return absl::ResourceExhaustedError(StrCat("out of memory: the fit needs more than the daemon's limit of ",
+                                                   spec.memory_limit_mib, " MiB (--fit-memory-mib)"));
+    }
+}
+
+}  // namespace
+
+int FitProcessMain(const fs::path& spec_file) {
+    InitLogging("warn");
+    std::optional<FitAttemptSpec> spec = ReadSpecForThisProcess(spec_file);
+    if (!spec) return 3;
+    const parallel::Communicator& comm = parallel::WorldCommunicator();
+    HandleTerminate(comm.is_root());
     if (spec->memory_limit_mib > 0) {
         rlimit limit{rlim_t(spec->memory_limit_mib) << 20, rlim_t(spec->memory_limit_mib) << 20};
         setrlimit(RLIMIT_AS, &limit);
     }
-    std::optional<tbb::global_control> threads;
-    if (spec->threads > 0) threads.emplace(tbb::global_control::max_allowed_parallelism, size_t(spec->threads));
-    ParentPipe pipe;
-    Status status;
-    try {
-        status = RunInChild(*spec, pipe);
-    } catch (const std::bad_alloc&) {
-        status = absl::ResourceExhaustedError(StrCat("out of memory: the fit needs more than the daemon's limit of ",
-                                                     spec->memory_limit_mib, " MiB (--fit-memory-mib)"));
-    }
-    if (status.ok()) return 0;
-    pipe.Send({{"error", {{"code", int(status.code())}, {"message", std::string(status.message())}}}});
-    return 1;
+    tbb::global_control threads(tbb::global_control::max_allowed_parallelism, parallel::ThreadsPerRank(spec->threads));
+    const int fd = spec->events_file.empty()
+        ? kPipeFd
+        : ::open(spec->events_file.c_str(), O_WRONLY | O_CREAT | O_APPEND | O_CLOEXEC, 0600);
+    ParentPipe pipe(fd, comm.is_root());
+    Status status = RunGuarded(*spec, pipe);
+    if (!status.ok()) pipe.SendError(status);
+    if (!status.ok() && comm.size() > 1) comm.Abort(1);
+    parallel::FinishParallel();
+    return status.ok() ? 0 : 1;
 }
 
 }  // namespace groomlight::server

@@ -1,14 +1,17 @@
 // The boundary around one fit attempt. The daemon runs each attempt in a child process
 // (`groomlightd fit-process SPEC`) under a memory limit, so that a crash, a runaway allocation or
 // a hang in the core ends that attempt and never the daemon. The child reports progress,
-// checkpoints and log lines on a pipe (file descriptor 3), one JSON object per line; the parent
-// turns them into job events and stores the checkpoints.
+// checkpoints and log lines on a pipe (file descriptor 3), or in an events file when a scheduler
+// started it, one JSON object per line; the parent turns them into job events and stores the
+// checkpoints.
 #pragma once
 
 #include <atomic>
 #include <cstdint>
 #include <filesystem>
 #include <functional>
+#include <optional>
+#include <string_view>
 #include <string>
 
 #include "core/base/status.h"
@@ -26,6 +29,9 @@ struct FitAttemptSpec {
     int checkpoint_every = 10;  ///< stage 1, unless the configuration says
     int threads = 0;  ///< 0 = every core
     int64_t memory_limit_mib = 0;  ///< address-space limit of the child; 0 = none
+    /// Where a scheduler runs the child (not the daemon's own child): its reports are appended
+    /// to this file instead of the pipe, by rank 0 (errors by any rank).
+    std::filesystem::path events_file;
 };
 
 struct FitAttemptEvents {
@@ -34,6 +40,24 @@ struct FitAttemptEvents {
     std::function<void(const std::filesystem::path& file, int iteration)> checkpoint;
     std::function<void(const std::string& line)> log;
 };
+
+/// The child's reports as they arrive, turned into `events`; its error once it has said one.
+class AttemptReports {
+public:
+    explicit AttemptReports(const FitAttemptEvents& events) : events_(events) {}
+    void Feed(const char* data, size_t n);
+    const std::optional<Status>& error() const { return error_; }
+
+private:
+    void Dispatch(std::string_view line);
+
+    const FitAttemptEvents& events_;
+    std::string buffer_;
+    std::optional<Status> error_;
+};
+
+/// Writes the spec file that `groomlightd fit-process` reads.
+Status WriteAttemptSpec(const FitAttemptSpec& spec, const std::filesystem::path& file);
 
 /// Runs the attempt in a child process and waits for it. While `interrupt` is set the child is
 /// asked to stop at its next iteration (SIGTERM), and killed after `grace_s`. Returns the child's

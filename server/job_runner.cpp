@@ -15,6 +15,7 @@
 #include "core/bundle/asset_bundle.h"
 #include "core/pipeline/fit_config.h"
 #include "server/fit_process.h"
+#include "server/slurm_executor.h"
 
 namespace groomlight::server {
 
@@ -333,7 +334,29 @@ Status JobRunner::RunAttempt(const v1::Job& job, Attempt& at) {
         StoreCheckpoint(at, file, iteration);
         fs::remove(file, ec);
     };
+    if (options_.executor == "slurm") return RunOnSlurm(job, at, config, spec, events);
     return RunFitAttempt(spec, events, at.running->interrupt);
+}
+
+// The same attempt as an sbatch job on the job's resources (FIT.json's "resources"); the cluster's
+// own limits replace the fit-process memory limit.
+Status JobRunner::RunOnSlurm(const v1::Job& job, const Attempt& at, const pipeline::FitConfig& config,
+                             FitAttemptSpec spec, const FitAttemptEvents& events) {
+    spec.memory_limit_mib = 0;
+    SlurmAttempt sa;
+    sa.job_name = StrCat("groomlight-", at.id);
+    sa.resources = config.resources;
+    sa.work_dir = at.job_dir;
+    sa.previous_job_id = job.slurm_job_id();
+    sa.submitted = [this, &at](const std::string& slurm_id) {
+        (void)Mutate(store_, at.id, [&](v1::Job& j, std::vector<v1::JobEvent>&) -> Status {
+            if (j.attempt() != at.number) return absl::AbortedError("superseded attempt");
+            j.set_slurm_job_id(slurm_id);
+            return Status();
+        });
+        Announce();
+    };
+    return RunFitAttemptOnSlurm(spec, sa, options_.slurm, events, at.running->interrupt);
 }
 
 // Stage 1: resumes from the job's latest checkpoint; each new one is stored as a blob.
@@ -425,7 +448,10 @@ void JobRunner::FailOrInterrupt(v1::Job& job, const Attempt& at, const Status& s
         at.log(reason);
         return;
     }
-    const bool retry = !Permanent(status) && at.number < job.spec().max_attempts();
+    // A job that lost its node (UNAVAILABLE) is not at fault: it gets more attempts, bounded so
+    // that a broken cluster still ends it.
+    const int allowed = job.spec().max_attempts() + (absl::IsUnavailable(status) ? kRequeuesForLostNodes : 0);
+    const bool retry = !Permanent(status) && at.number < allowed;
     job.mutable_error()->set_code(int(status.code()));
     job.mutable_error()->set_message(std::string(status.message()));
     (void)Transition(job, retry ? v1::QUEUED : v1::FAILED,

@@ -73,6 +73,8 @@ private:
     void RunJob(v1::Job job, int64_t id);
     std::function<void(const v1::Progress&, bool)> ThrottledProgress(const Attempt& attempt);
     Status RunAttempt(const v1::Job& job, Attempt& attempt);
+    Status RunOnSlurm(const v1::Job& job, const Attempt& attempt, const pipeline::FitConfig& config,
+                      FitAttemptSpec spec, const FitAttemptEvents& events);
     // One adapter per job kind: what its fit process needs.
     Status PrepareStage1(const v1::Job& job, const Attempt& attempt, FitAttemptSpec& spec);
     Status PrepareStage2(const v1::Job& job, const Attempt& attempt, FitAttemptSpec& spec);
@@ -86,6 +88,7 @@ private:
     /// A transition could not be stored even after retries: stop the daemon (SIGTERM to itself).
     void StoreFailed(const Status& status);
     static constexpr int kTransitionRetries = 6;
+    static constexpr int kRequeuesForLostNodes = 5;
 
     StateStore& store_;
     BlobStore& blobs_;

@@ -31,6 +31,7 @@
 #include "core/base/version.h"
 #include "server/daemon_flags.h"
 #include "server/service.h"
+#include "server/slurm_executor.h"
 
 using namespace groomlight;
 using namespace groomlight::server;
@@ -231,6 +232,12 @@ int Serve(DaemonFlags& f, const fs::path& root, const Auth& auth) {
     fs::create_directories(root / "captures", ec);
     CaptureLibrary captures(root / "captures", blobs);
     f.runner.state_dir = root;
+    if (f.runner.executor == "slurm") {
+        if (Status s = CheckSlurmReachable(); !s.ok()) {
+            std::cerr << "groomlightd: error: " << s.message() << "\n";
+            return 1;
+        }
+    }
     JobRunner runner(**store, blobs, captures, f.runner);
     GarbageCollector gc(**store, blobs, captures, std::chrono::seconds(int64_t(f.blob_gc_min_age_s)));
     // Transitional states are fixed before anything is served.
@@ -283,8 +290,9 @@ int Serve(DaemonFlags& f, const fs::path& root, const Auth& auth) {
         { std::ofstream(tmp) << port << "\n"; }
         fs::rename(tmp, f.port_file, ec);
     }
-    log->info("groomlightd serving on port {} (state {}, {} stage-1 and {} stage-2 workers{})", port, root.string(),
-              f.runner.stage1_workers, f.runner.stage2_workers, f.tls_cert.empty() ? "" : ", TLS");
+    log->info("groomlightd serving on port {} (state {}, {} stage-1 and {} stage-2 workers, {} executor{})", port,
+              root.string(), f.runner.stage1_workers, f.runner.stage2_workers, f.runner.executor,
+              f.tls_cert.empty() ? "" : ", TLS");
     auto reload_tokens = [&] {
         if (f.tokens.empty()) return log->warn("SIGHUP: there is no --tokens file to reload");
         auto fresh = Auth::FromTokensFile(f.tokens);

@@ -24,6 +24,15 @@ groomlight_add_gtest(groomlight_service_tests SOURCES service_test.cpp
 add_dependencies(groomlight_service_tests groomlightd)
 target_compile_definitions(groomlight_service_tests PRIVATE GROOMLIGHTD="$<TARGET_FILE:groomlightd>")
 
+# The Slurm executor against a real single-node cluster each test starts (tests/slurm_cluster.sh),
+# one test at a time.
+groomlight_add_gtest(groomlight_slurm_tests SOURCES slurm_test.cpp
+  LIBS groomlight::client_service groomlight::pipeline groomlight::synth groomlight::capture nlohmann_json::nlohmann_json
+  LABELS integration COST 100 LOCK slurm)
+add_dependencies(groomlight_slurm_tests groomlightd)
+target_compile_definitions(groomlight_slurm_tests PRIVATE GROOMLIGHTD="$<TARGET_FILE:groomlightd>"
+  SLURM_CLUSTER_SCRIPT="${CMAKE_CURRENT_SOURCE_DIR}/slurm_cluster.sh")
+
 # The stability suite's cases, one seed each (bench_stability runs 5).
 groomlight_add_gtest(groomlight_stability_tests SOURCES stability_test.cpp
   LIBS groomlight::evaluation groomlight::pipeline groomlight::synth LABELS slow COST 60)

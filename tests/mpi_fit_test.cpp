@@ -17,11 +17,12 @@
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
 
-#include "core/capture/image_io.h"
+#include "tests/bundle_compare.h"
 
 namespace {
 
 namespace fs = std::filesystem;
+using groomlight::ExpectBundlesWithin;
 const std::string kBin = std::string(GROOMLIGHT_BIN_DIR) + "/groomlight";
 // Root may run mpirun only when it says so; --oversubscribe lets 2 ranks share fewer cores.
 const std::string kMpirun = "mpirun --allow-run-as-root --oversubscribe --bind-to none";
@@ -64,48 +65,12 @@ nlohmann::json ReadJson(const fs::path& path) {
     return nlohmann::json::parse(in);
 }
 
-// Every number of two appearance.json files within `tolerance` (relative), timings and memory aside.
-void ExpectSameNumbers(const nlohmann::json& a, const nlohmann::json& b, const std::string& where, double tolerance) {
-    for (const char* differs : {"seconds", "rss", "resumed_from"})
-        if (where.find(differs) != std::string::npos) return;
-    ASSERT_EQ(a.type(), b.type()) << where;
-    if (a.is_object()) {
-        for (auto it = a.begin(); it != a.end(); ++it) {
-            ASSERT_TRUE(b.contains(it.key())) << where << "/" << it.key();
-            ExpectSameNumbers(it.value(), b[it.key()], where + "/" + it.key(), tolerance);
-        }
-    } else if (a.is_array()) {
-        ASSERT_EQ(a.size(), b.size()) << where;
-        for (size_t i = 0; i < a.size(); ++i) ExpectSameNumbers(a[i], b[i], where + "/" + std::to_string(i), tolerance);
-    } else if (a.is_number_float()) {
-        const double x = a.get<double>(), y = b.get<double>();
-        EXPECT_LE(std::abs(x - y), tolerance * std::max({std::abs(x), std::abs(y), 1e-6})) << where;
-    } else if (where.find("generator") == std::string::npos) {
-        EXPECT_EQ(a, b) << where;
-    }
-}
-
-void ExpectSameVolume(const fs::path& a, const fs::path& b, double tolerance) {
-    auto x = groomlight::capture::ReadImage(a), y = groomlight::capture::ReadImage(b);
-    ASSERT_TRUE(x.ok() && y.ok()) << a << " " << b;
-    ASSERT_EQ(x->pixels.size(), y->pixels.size());
-    for (size_t i = 0; i < x->pixels.size(); ++i)
-        EXPECT_LE(std::abs(x->pixels[i] - y->pixels[i]), tolerance * std::max(1e-6f, std::abs(x->pixels[i])))
-            << a << " texel value " << i;
-}
-
-void ExpectSameBundle(const fs::path& a, const fs::path& b, double tolerance) {
-    ExpectSameNumbers(ReadJson(a / "appearance.json"), ReadJson(b / "appearance.json"), "", tolerance);
-    ExpectSameVolume(a / "sigma_a.exr", b / "sigma_a.exr", tolerance);
-    ExpectSameVolume(a / "rotation.exr", b / "rotation.exr", tolerance);
-}
-
 TEST(MpiFit, TwoRanksFitTheBundleOneRankFits) {
     const fs::path dir = TestDir("same");
     // Both stages with every selection on, at half the default iterations (CI's time).
     ASSERT_EQ(RunShell(Fit(1, dir / "one", "--iterations 100") + " > /dev/null"), 0);
     ASSERT_EQ(RunShell(Fit(2, dir / "two", "--iterations 100") + " > /dev/null"), 0);
-    ExpectSameBundle(dir / "one", dir / "two", kRoundOff);
+    ExpectBundlesWithin(dir / "one", dir / "two", kRoundOff);
     // Not vacuous: the fit moved away from its start and the two bundles were written apart.
     const nlohmann::json two = ReadJson(dir / "two" / "appearance.json");
     EXPECT_GT(std::abs(two["stage1"]["beta_m"].get<double>() - 0.25), 0.01) << two["stage1"].dump();
@@ -156,7 +121,7 @@ TEST(MpiFit, AKilledRankEndsTheJobAndOneRankResumesItsCheckpoint) {
 
     ASSERT_EQ(RunShell(Fit(1, out, stage1 + " --resume") + " > /dev/null"), 0);
     EXPECT_GE(ReadJson(out / "appearance.json")["metrics"]["stage1_resumed_from"].get<int>(), 25);
-    ExpectSameBundle(dir / "whole", out, kRoundOff);
+    ExpectBundlesWithin(dir / "whole", out, kRoundOff);
 }
 
 }  // namespace

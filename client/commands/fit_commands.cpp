@@ -228,23 +228,11 @@ int RunFitOnThisRank(FitArgs a, const parallel::Communicator& comm) {
     return RunStage2(a, *cap, config, comm);
 }
 
-// Threads per rank: --threads, else the cores shared among the ranks on this machine.
-size_t ThreadsPerRank(int requested) {
-    if (requested > 0) return size_t(requested);
-    size_t cores = std::max(1u, std::thread::hardware_concurrency()), local = 1;
-    for (const char* name : {"OMPI_COMM_WORLD_LOCAL_SIZE", "SLURM_NTASKS_PER_NODE", "MPI_LOCALNRANKS"})
-        if (const char* v = std::getenv(name); v && std::atoi(v) > 0) {
-            local = size_t(std::atoi(v));
-            break;
-        }
-    return std::max<size_t>(1, cores / local);
-}
-
 // Under mpirun or srun every rank runs this; a rank that fails ends them all (MPI_Abort), so
 // that no rank waits forever on a sum the failed one will never join.
 int RunFit(const FitArgs& a) {
     const parallel::Communicator& comm = parallel::WorldCommunicator();
-    tbb::global_control threads(tbb::global_control::max_allowed_parallelism, ThreadsPerRank(a.threads));
+    tbb::global_control threads(tbb::global_control::max_allowed_parallelism, parallel::ThreadsPerRank(a.threads));
     int rc = RunFitOnThisRank(a, comm);
     if (rc != 0 && comm.size() > 1) comm.Abort(rc);
     parallel::FinishParallel();

@@ -91,6 +91,7 @@ void PrintJob(const v1::Job& j, bool json) {
         std::cout << "  " << j.progress().stage() << " " << j.progress().iteration() << "/"
                   << j.progress().total_iterations();
     if (j.has_latest_checkpoint()) std::cout << "  checkpoint @" << j.latest_checkpoint().iteration();
+    if (!j.slurm_job_id().empty()) std::cout << "  slurm job " << j.slurm_job_id();
     if (j.has_error()) std::cout << "  error: " << j.error().message();
     std::cout << "\n";
 }
@@ -134,28 +135,50 @@ int WatchToEnd(client::ServiceClient& c, const ConnectArgs& a, const std::string
     return job->state() == v1::SUCCEEDED ? 0 : 1;
 }
 
-StatusOr<std::string> ReadConfig(const std::string& path) {
-    if (path.empty()) return std::string();
-    std::ifstream in(path);
-    if (!in) return absl::NotFoundError(StrCat("--config '", path, "': cannot read"));
-    std::stringstream ss;
-    ss << in.rdbuf();
+// What a Slurm executor gives the job; each flag set overrides FIT.json's "resources".
+struct ResourceFlags {
+    int nodes = 0, tasks = 0;
+    std::string partition, time_limit;
+};
+
+// FIT.json (or {}) with the resource flags written into its "resources", checked as the server
+// will check it.
+StatusOr<std::string> ReadConfig(const std::string& path, const ResourceFlags& r) {
+    std::string text = "{}";
+    if (!path.empty()) {
+        std::ifstream in(path);
+        if (!in) return absl::NotFoundError(StrCat("--config '", path, "': cannot read"));
+        std::stringstream ss;
+        ss << in.rdbuf();
+        text = ss.str();
+    }
+    const std::string source = path.empty() ? "the resource flags" : StrCat("--config ", path);
     pipeline::FitConfig check;  // errors here, before anything is sent
-    GROOMLIGHT_RETURN_IF_ERROR(pipeline::ApplyFitConfigText(ss.str(), StrCat("--config ", path), check));
-    return ss.str();
+    GROOMLIGHT_RETURN_IF_ERROR(pipeline::ApplyFitConfigText(text, source, check));
+    if (r.nodes == 0 && r.tasks == 0 && r.partition.empty() && r.time_limit.empty()) return path.empty() ? "" : text;
+    nlohmann::json j = nlohmann::json::parse(text);
+    nlohmann::json& res = j["resources"];
+    if (r.nodes > 0) res["nodes"] = r.nodes;
+    if (r.tasks > 0) res["tasks"] = r.tasks;
+    if (!r.partition.empty()) res["partition"] = r.partition;
+    if (!r.time_limit.empty()) res["time_limit"] = r.time_limit;
+    text = j.dump();
+    GROOMLIGHT_RETURN_IF_ERROR(pipeline::ApplyFitConfigText(text, "--nodes/--tasks/--partition/--time-limit", check));
+    return text;
 }
 
 struct SubmitArgs {
     std::string capture, stage = "both", config, depends, request_id;
     int priority = 0, max_attempts = 0;
     bool validate_only = false;
+    ResourceFlags resources;
 };
 
 // Stage 1, stage 2 or both (stage 2 depending on the stage-1 job); returns the jobs.
 StatusOr<std::vector<v1::Job>> Submit(client::ServiceClient& c, const SubmitArgs& s) {
     if (s.stage != "1" && s.stage != "2" && s.stage != "both")
         return absl::InvalidArgumentError(StrCat("--stage '", s.stage, "': 1, 2 or both"));
-    GROOMLIGHT_ASSIGN_OR_RETURN(std::string config, ReadConfig(s.config));
+    GROOMLIGHT_ASSIGN_OR_RETURN(std::string config, ReadConfig(s.config, s.resources));
     std::vector<v1::Job> out;
     v1::JobSpec spec;
     spec.set_capture(s.capture);
@@ -230,6 +253,16 @@ void AddSubmitCommand(CLI::App& app, Runner& run, const std::shared_ptr<ConnectA
     cmd->add_option("--max-attempts", s->max_attempts, "Attempts before the job fails (0 = the server's default)");
     cmd->add_option("--request-id", s->request_id, "Idempotency key: repeating the submit returns the same jobs");
     cmd->add_flag("--validate-only", s->validate_only, "Check the request without queueing anything");
+    const char* on_slurm = " (a daemon with --executor slurm; overrides FIT.json's resources)";
+    cmd->add_option("--nodes", s->resources.nodes, StrCat("Nodes of the job's Slurm allocation", on_slurm))
+        ->check(CLI::Range(1, 4096));
+    cmd->add_option("--tasks", s->resources.tasks, StrCat("MPI ranks of the fit, over its nodes", on_slurm))
+        ->check(CLI::Range(1, 65536));
+    cmd->add_option("--partition", s->resources.partition, StrCat("Slurm partition", on_slurm));
+    cmd->add_option("--time-limit", s->resources.time_limit,
+                    StrCat("Slurm time limit (MINUTES, H:MM:SS or D-HH:MM:SS); an attempt past it resumes from its "
+                           "checkpoint in the next",
+                           on_slurm));
     AddConnectOptions(cmd, *conn);
     cmd->callback([=, &run] {
         run = [=] {

@@ -52,6 +52,10 @@ const Communicator& WorldCommunicator();
 /// True when a launcher started this process as one of several ranks (its environment says so).
 bool LaunchedByMpi();
 
+/// Threads for each rank: `requested` when positive, else the cores shared by the ranks that a
+/// launcher (mpirun, srun) put on this node.
+size_t ThreadsPerRank(int requested);
+
 /// Finalises MPI when WorldCommunicator() initialised it (call before a normal exit).
 void FinishParallel();
 

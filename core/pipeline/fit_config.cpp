@@ -1,6 +1,7 @@
 #include "core/pipeline/fit_config.h"
 
 #include <algorithm>
+#include <cctype>
 #include <functional>
 
 #include <nlohmann/json.hpp>
@@ -15,6 +16,7 @@ namespace {
 using nlohmann::json;
 using S1 = stage1::Stage1Options;
 using S2 = stage2::Stage2Options;
+using Res = ClusterResources;
 
 // One key of FIT.json: how it is read into the options and written back from them, so that
 // the file's keys are listed once (reading, and the full configuration a bundle records).
@@ -130,6 +132,26 @@ Field<Options> Triple(const char* key, Vec3d Options::*member, Range range) {
             }};
 }
 
+// A short name of the characters in `allowed` (besides letters and digits): what reaches a
+// scheduler's command line.
+template <typename Options>
+Field<Options> Word(const char* key, std::string Options::*member, const std::string& allowed) {
+    return {key,
+            [member, allowed](const json& v, Options& o) {
+                const std::string text = v.get<std::string>();
+                const bool ok =
+                    text.size() <= 64 && std::all_of(text.begin(), text.end(), [&](char c) {
+                        return std::isalnum(static_cast<unsigned char>(c)) || allowed.find(c) != allowed.npos;
+                    });
+                if (!ok)
+                    return absl::InvalidArgumentError(
+                        StrCat("must be at most 64 letters, digits or '", allowed, "', found ", v.dump()));
+                o.*member = text;
+                return Status();
+            },
+            [member](const Options& o) { return json(o.*member); }};
+}
+
 // The variants by the names stage 1 gives them.
 std::vector<std::pair<std::string, stage1::Variant>> VariantChoices() {
     std::vector<std::pair<std::string, stage1::Variant>> out;
@@ -232,6 +254,15 @@ const std::vector<Field<S2>>& Stage2Fields() {
     };
     return fields;
 }
+const std::vector<Field<Res>>& ResourceFields() {
+    static const std::vector<Field<Res>> fields = {
+        GROOMLIGHT_FIELD(Res, nodes, 1, 4096),
+        GROOMLIGHT_FIELD(Res, tasks, 1, 65536),
+        Word<Res>("partition", &Res::partition, "_-."),
+        Word<Res>("time_limit", &Res::time_limit, ":-"),
+    };
+    return fields;
+}
 #undef GROOMLIGHT_FLAG
 #undef GROOMLIGHT_FIELD
 
@@ -244,7 +275,7 @@ Status ApplyFields(const std::string& path, const std::string& prefix, const jso
             StrCat("'", path, "': ", prefix.empty() ? "not a JSON object" : prefix + " must be an object"));
     for (auto it = j.begin(); it != j.end(); ++it) {
         const std::string& k = it.key();
-        if (prefix.empty() && k == "stage2") continue;
+        if (prefix.empty() && (k == "stage2" || k == "resources")) continue;
         auto f =
             std::find_if(fields.begin(), fields.end(), [&](const Field<Options>& field) { return k == field.key; });
         if (f == fields.end()) return absl::InvalidArgumentError(StrCat("'", path, "': unknown key ", prefix, "/", k));
@@ -274,6 +305,12 @@ Status ApplyFitConfigText(const std::string& text, const std::string& source, Fi
     GROOMLIGHT_RETURN_IF_ERROR(ApplyFields(source, "", j, Stage1Fields(), config.stage1));
     if (j.is_object() && j.contains("stage2"))
         GROOMLIGHT_RETURN_IF_ERROR(ApplyFields(source, "/stage2", j["stage2"], Stage2Fields(), config.stage2));
+    if (j.is_object() && j.contains("resources"))
+        GROOMLIGHT_RETURN_IF_ERROR(
+            ApplyFields(source, "/resources", j["resources"], ResourceFields(), config.resources));
+    if (config.resources.tasks < config.resources.nodes)
+        return absl::InvalidArgumentError(StrCat("'", source, "': /resources/tasks (", config.resources.tasks,
+                                                 ") must be at least /resources/nodes (", config.resources.nodes, ")"));
     return Status();
 }
 

@@ -80,5 +80,30 @@ TEST(FitConfig, DeepNestingIsRefusedBeforeParsing) {
     EXPECT_NE(MessageOf(deep).find("JSON nests deeper than 64 levels"), std::string::npos);
 }
 
+// What a scheduler gets: read with the fit's other keys, checked by value (it reaches sbatch's
+// command line), and left out of what a bundle records.
+TEST(FitConfig, ResourcesAreReadCheckedAndNotRecorded) {
+    FitConfig c;
+    ASSERT_TRUE(
+        ApplyFitConfigText(
+            R"({"iterations": 5, "resources": {"nodes": 2, "tasks": 4, "partition": "gpu-a.1", "time_limit": "1-02:00:00"}})",
+            "t", c)
+            .ok());
+    EXPECT_EQ(c.resources.nodes, 2);
+    EXPECT_EQ(c.resources.tasks, 4);
+    EXPECT_EQ(c.resources.partition, "gpu-a.1");
+    EXPECT_EQ(c.resources.time_limit, "1-02:00:00");
+    EXPECT_FALSE(nlohmann::json::parse(FitConfigToJson(c)).contains("resources"));
+    EXPECT_NE(MessageOf(R"({"resources": {"partition": "a b; rm -rf /"}})").find("/resources/partition must be"),
+              std::string::npos);
+    EXPECT_NE(MessageOf(R"j({"resources": {"time_limit": "$(id)"}})j").find("/resources/time_limit must be"),
+              std::string::npos);
+    EXPECT_NE(MessageOf(R"({"resources": {"tasks": 0}})").find("/resources/tasks must be in [1, 65536]"),
+              std::string::npos);
+    EXPECT_NE(MessageOf(R"({"resources": {"nodes": 3, "tasks": 2}})").find("must be at least /resources/nodes"),
+              std::string::npos);
+    EXPECT_NE(MessageOf(R"({"resources": {"cpus": 3}})").find("unknown key /resources/cpus"), std::string::npos);
+}
+
 }  // namespace
 }  // namespace groomlight::pipeline
