@@ -33,6 +33,10 @@ add_dependencies(groomlight_slurm_tests groomlightd)
 target_compile_definitions(groomlight_slurm_tests PRIVATE GROOMLIGHTD="$<TARGET_FILE:groomlightd>"
   SLURM_CLUSTER_SCRIPT="${CMAKE_CURRENT_SOURCE_DIR}/slurm_cluster.sh")
 
+# A head albedo texture through stage 1 and its held-out scoring (tiny, two short fits).
+groomlight_add_gtest(groomlight_head_texture_tests SOURCES head_texture_fit_test.cpp
+  LIBS groomlight::pipeline groomlight::synth groomlight::capture nlohmann_json::nlohmann_json LABELS integration)
+
 # The stability suite's cases, one seed each (bench_stability runs 5).
 groomlight_add_gtest(groomlight_stability_tests SOURCES stability_test.cpp
   LIBS groomlight::evaluation groomlight::pipeline groomlight::synth LABELS slow COST 60)

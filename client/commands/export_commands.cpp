@@ -43,6 +43,7 @@ int RunExportPbrt(const ExportArgs& a) {
     in.material = &material;
     in.head = scene->head ? &*scene->head : nullptr;
     in.head_albedo = stage1::HeadAlbedoFor(*cap, assets->stage1);
+    if (scene->head_texture) in.head_albedo_texture = fs::absolute(cap->Resolve(cap->head->albedo_texture)).string();
     in.spp = a.spp;
     in.max_depth = a.max_depth;
     in.image = fs::path(a.out).stem().string() + ".exr";

@@ -123,6 +123,7 @@ int RenderSequence(const RenderArgs& a) {
 struct RenderInputs {
     geometry::StrandSet strands;
     std::optional<geometry::HeadMesh> head;
+    std::shared_ptr<const render::HeadTexture> head_texture;  ///< the capture's, when it names one
     std::optional<capture::Capture> cap;
     double radius = 0;
     std::optional<geometry::StrandSet> capture_strands;  ///< the capture's groom when other strands render
@@ -151,6 +152,7 @@ Status LoadGeometry(const RenderArgs& a, RenderInputs& in) {
         if (in.cap->head) {
             GROOMLIGHT_ASSIGN_OR_RETURN(in.head, geometry::ReadHeadMesh(in.cap->Resolve(in.cap->head->mesh)));
             in.head->Scale(float(in.cap->head->scale_to_meters));
+            GROOMLIGHT_ASSIGN_OR_RETURN(in.head_texture, scene::LoadHeadTexture(*in.cap, *in.head));
         }
     } else {
         if (a.strands.empty()) return absl::InvalidArgumentError("give --strands FILE or --capture DIR");
@@ -438,6 +440,7 @@ int RunRender(const RenderArgs& a) {
     if (in.cap) {  // the manifest's albedo, else the bundle's fitted one
         settings.head_albedo =
             in.assets ? stage1::HeadAlbedoFor(*in.cap, in.assets->stage1) : scene::HeadAlbedo(*in.cap);
+        settings.head_texture = in.head_texture.get();
     }
     const render::RenderControl control = ProgressBar(a.quiet);
     // PNG frames: --png's, or beside the EXRs when only the MP4 asks for them.

@@ -443,6 +443,11 @@ void ParseHead(ObjectChecker& root, Capture& capture, const ManifestOptions& opt
             report.Add("/head/albedo", "each value must be in [0, 1] (a linear Lambertian albedo)");
         ref.albedo = Vec3d((*a)[0], (*a)[1], (*a)[2]);
     }
+    if (auto t = h.String("albedo_texture", false)) {
+        ref.albedo_texture = *t;
+        CheckFile(capture, *t, "/head/albedo_texture", options, report);
+        if (ref.albedo) report.Add("/head/albedo_texture", "state albedo or albedo_texture, not both");
+    }
     h.RejectUnknownKeys();
     capture.head = ref;
 }
@@ -558,6 +563,7 @@ std::string CaptureManifestToJson(const Capture& c) {
     if (c.head) {
         doc["head"] = {{"mesh", c.head->mesh}, {"scale_to_meters", c.head->scale_to_meters}};
         if (c.head->albedo) doc["head"]["albedo"] = {c.head->albedo->x, c.head->albedo->y, c.head->albedo->z};
+        if (!c.head->albedo_texture.empty()) doc["head"]["albedo_texture"] = c.head->albedo_texture;
     }
     doc["splits"] = {{"test_cameras", c.splits.test_cameras}, {"test_lights", c.splits.test_lights}};
     if (!c.extra_json.empty()) doc["extra"] = json::parse(c.extra_json, nullptr, false);
@@ -623,7 +629,29 @@ void CheckCaptureFiles(const Capture& capture, ManifestReport& report) {
     if (capture.head) {
         auto head = geometry::ReadHeadMesh(capture.Resolve(capture.head->mesh));
         if (!head.ok()) report.Add("/head/mesh", std::string(head.status().message()));
+        if (!capture.head->albedo_texture.empty()) {
+            auto texture = ReadImage(capture.Resolve(capture.head->albedo_texture));
+            const std::string problem = !texture.ok() ? std::string(texture.status().message())
+                : head.ok()                           ? HeadTextureProblem(*texture, head->has_uvs())
+                                                      : "";
+            if (!problem.empty()) report.Add("/head/albedo_texture", problem);
+        }
     }
+}
+
+std::string HeadTextureProblem(const Image& image, bool mesh_has_uvs) {
+    if (!mesh_has_uvs) return "the head mesh has no texture coordinates to map it with";
+    if (image.channels != 3 && image.channels != 4)
+        return StrCat("needs 3 or 4 channels (linear RGB), found ", image.channels);
+    if (image.width < 1 || image.height < 1) return "the image is empty";
+    size_t outside = 0;
+    for (size_t i = 0; i < size_t(image.width) * size_t(image.height); ++i)
+        for (int c = 0; c < 3; ++c) {
+            const float v = image.pixels[i * size_t(image.channels) + size_t(c)];
+            outside += !(v >= 0.f && v <= 1.f);
+        }
+    if (outside > 0) return StrCat(outside, " values lie outside [0, 1] (a linear albedo) or are not finite");
+    return "";
 }
 
 StatusOr<Image> ReadFrameImage(const Capture& capture, size_t frame) {

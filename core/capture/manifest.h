@@ -49,7 +49,15 @@ struct HeadReference {
     double scale_to_meters = 1.0;
     /// The head's linear Lambertian albedo (RGB in [0, 1]) when the manifest states it.
     std::optional<Vec3d> albedo;
+    /// Or an image of it over the mesh's texture coordinates (linear RGB in [0, 1]); "" = none.
+    std::string albedo_texture;
+    bool albedo_stated() const { return albedo || !albedo_texture.empty(); }
 };
+
+struct Image;
+/// What is wrong with `image` as the head's albedo texture ("" = nothing): it needs a mesh with
+/// texture coordinates, 3 or 4 channels, and finite values in [0, 1].
+std::string HeadTextureProblem(const Image& image, bool mesh_has_uvs);
 
 struct Splits {
     std::vector<std::string> test_cameras;

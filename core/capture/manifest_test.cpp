@@ -279,6 +279,50 @@ TEST_F(ManifestTest, HeadAlbedoIsReadCheckedAndWrittenBack) {
     ExpectIssue(Validate(doc), "/head/albedo", "wrong shape");
 }
 
+// The head's albedo texture: read and written back; a missing file, a mesh without texture
+// coordinates, a wrong channel count or values outside [0, 1] are named at /head/albedo_texture.
+TEST_F(ManifestTest, HeadAlbedoTextureIsReadCheckedAndWrittenBack) {
+    std::ofstream(dir_ / "head.obj") << "v 0 0 0\nv 1 0 0\nv 0 1 0\nvt 0 0\nvt 1 0\nvt 0 1\nf 1/1 2/2 3/3\n";
+    std::ofstream(dir_ / "flat.obj") << "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n";
+    Image texture(4, 4, 3);
+    std::fill(texture.pixels.begin(), texture.pixels.end(), 0.4f);
+    ASSERT_TRUE(WriteExr(dir_ / "albedo.exr", texture, false).ok());
+    json doc = doc_;
+    doc["head"] = {{"mesh", "head.obj"}, {"albedo_texture", "albedo.exr"}};
+    ManifestReport report;
+    auto cap = ParseCaptureManifest(doc.dump(), dir_, {}, report);
+    ASSERT_TRUE(cap.has_value()) << report.ToStatus("manifest");
+    EXPECT_EQ(cap->head->albedo_texture, "albedo.exr");
+    EXPECT_TRUE(cap->head->albedo_stated());
+    ManifestReport again;
+    auto back = ParseCaptureManifest(CaptureManifestToJson(*cap), dir_, {}, again);
+    ASSERT_TRUE(back.has_value()) << again.ToStatus("written back");
+    EXPECT_EQ(back->head->albedo_texture, "albedo.exr");
+    auto files_problem = [&](const json& d) {
+        std::ofstream(dir_ / "capture.json") << d.dump();
+        auto loaded = LoadCapture(dir_);
+        EXPECT_TRUE(loaded.ok()) << loaded.status();
+        ManifestReport r;
+        if (loaded.ok()) CheckCaptureFiles(*loaded, r);
+        return r;
+    };
+    EXPECT_TRUE(files_problem(doc).ok());
+    json both = doc;
+    both["head"]["albedo"] = {0.3, 0.3, 0.3};
+    ExpectIssue(Validate(both), "/head/albedo_texture", "not both");
+    json missing = doc;
+    missing["head"]["albedo_texture"] = "nowhere.exr";
+    ExpectIssue(Validate(missing), "/head/albedo_texture", "file not found");
+    json flat = doc;
+    flat["head"]["mesh"] = "flat.obj";
+    ExpectIssue(files_problem(flat), "/head/albedo_texture", "no texture coordinates");
+    ASSERT_TRUE(WriteExr(dir_ / "albedo.exr", Image(4, 4, 2), false).ok());
+    ExpectIssue(files_problem(doc), "/head/albedo_texture", "3 or 4 channels");
+    texture.pixels[7] = 1.25f;
+    ASSERT_TRUE(WriteExr(dir_ / "albedo.exr", texture, false).ok());
+    ExpectIssue(files_problem(doc), "/head/albedo_texture", "1 values lie outside [0, 1]");
+}
+
 TEST_F(ManifestTest, CurveBasisDefaultsToCatmullRomAndIsChecked) {
     ManifestReport report;
     auto cap = ParseCaptureManifest(doc_.dump(), dir_, {}, report);

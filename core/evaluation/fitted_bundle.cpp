@@ -56,6 +56,7 @@ StatusOr<std::vector<capture::Image>> RenderBundleFrames(const FittedBundle& bun
     if (frames.empty()) return std::vector<capture::Image>{};
     render::RenderSettings with_head = settings;  // the head as the capture states it, or as fitted
     with_head.head_albedo = stage1::HeadAlbedoFor(cap, bundle.stage1);
+    with_head.head_texture = groom.scene.head_texture.get();
     const size_t camera = cap.frames[frames[0]].camera;
     std::vector<capture::PointLight> lights;
     for (size_t i : frames) {

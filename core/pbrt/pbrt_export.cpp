@@ -155,14 +155,32 @@ void WriteLightsAndMaterials(std::string& out, const PbrtSceneInput& in, const A
     }
 }
 
+// The head: a diffuse mesh, its reflectance uniform or an image over its UVs (bilinear,
+// repeating, as the renderer looks it up).
 void WriteHead(std::string& out, const PbrtSceneInput& in) {
     if (!in.head || in.head->triangles.empty()) return;
-    out += "AttributeBegin\nMaterial \"diffuse\" \"rgb reflectance\" [ ";
-    Nums(out, {in.head_albedo.x, in.head_albedo.y, in.head_albedo.z});
-    out += " ]\nShape \"trianglemesh\" \"point3 P\" [ ";
+    const bool textured = !in.head_albedo_texture.empty() && in.head->has_uvs();
+    out += "AttributeBegin\n";
+    if (textured) {
+        out += StrCat("Texture \"head_albedo\" \"spectrum\" \"imagemap\" \"string filename\" [ \"",
+                      in.head_albedo_texture, "\" ] \"string encoding\" [ \"linear\" ]\n",
+                      "Material \"diffuse\" \"texture reflectance\" [ \"head_albedo\" ]\n");
+    } else {
+        out += "Material \"diffuse\" \"rgb reflectance\" [ ";
+        Nums(out, {in.head_albedo.x, in.head_albedo.y, in.head_albedo.z});
+        out += " ]\n";
+    }
+    out += "Shape \"trianglemesh\" \"point3 P\" [ ";
     for (const Vec3f& p : in.head->positions) {
         Nums(out, {p.x, p.y, p.z});
         out += ' ';
+    }
+    if (textured) {
+        out += "] \"point2 uv\" [ ";
+        for (const Vec2f& t : in.head->uvs) {
+            Nums(out, {t.x, t.y});
+            out += ' ';
+        }
     }
     out += "] \"integer indices\" [ ";
     for (const auto& t : in.head->triangles) out += StrCat(t[0], " ", t[1], " ", t[2], " ");

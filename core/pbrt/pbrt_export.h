@@ -44,6 +44,8 @@ struct PbrtSceneInput {
     const render::HairMaterial* material = nullptr;
     const geometry::HeadMesh* head = nullptr;  ///< optional, a diffuse occluder
     Vec3f head_albedo = render::DefaultHeadAlbedo();
+    /// The head's albedo image (linear) instead, over the mesh's UVs: an absolute path.
+    std::string head_albedo_texture;
     std::optional<capture::Camera> camera;  ///< none: the file has no camera (pbrt's default)
     std::vector<capture::PointLight> lights;
     int spp = 64, max_depth = 8;

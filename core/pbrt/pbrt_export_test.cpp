@@ -117,6 +117,42 @@ TEST(PbrtExport, SintelSceneParsesAndKeepsGeometryAndAbsorption) {
     EXPECT_EQ(meshes, 1u);
 }
 
+// A head with an albedo texture: an imagemap texture feeds the diffuse reflectance, and the
+// mesh carries its UVs, one pair per vertex, as read.
+TEST(PbrtExport, ATexturedHeadCarriesItsImageAndUvs) {
+    auto head = geometry::ReadHeadMesh(kData / "sintel/head.obj");
+    ASSERT_TRUE(head.ok() && head->has_uvs()) << head.status();
+    geometry::StrandSet strands =
+        geometry::SubsampleStrands(*geometry::ReadStrands(kData / "sintel/sintel_hair_16pt.tfx"), 5, 3);
+    render::HairMaterial m;
+    PbrtSceneInput in;
+    in.strands = &strands;
+    in.material = &m;
+    in.head = &*head;
+    in.head_albedo_texture = "/captures/x/head_albedo.exr";
+    fs::path file = fs::path(GROOMLIGHT_TEST_OUTPUT) / "pbrt_export" / "textured.pbrt";
+    fs::create_directories(file.parent_path());
+    ASSERT_TRUE(WritePbrtScene(file, in, 1).ok());
+    PbrtParse parse = ParsePbrtScene(ReadText(file));
+    for (const std::string& e : parse.errors) ADD_FAILURE() << e;
+    bool texture = false, textured_material = false;
+    for (const PbrtStatement& st : parse.statements) {
+        if (st.directive == "Texture" && st.Find("filename"))
+            texture = st.Find("filename")->strings == std::vector<std::string>{"/captures/x/head_albedo.exr"};
+        if (st.directive == "Material" && st.kind == "diffuse" && st.Find("reflectance"))
+            textured_material = st.Find("reflectance")->type == "texture" &&
+                st.Find("reflectance")->strings == std::vector<std::string>{"head_albedo"};
+        if (st.directive != "Shape" || st.kind != "trianglemesh") continue;
+        const PbrtParameter* uv = st.Find("uv");
+        ASSERT_NE(uv, nullptr);
+        ASSERT_EQ(uv->numbers.size(), 2 * head->uvs.size());
+        EXPECT_NEAR(uv->numbers[2], head->uvs[1].x, 1e-6);
+        EXPECT_NEAR(uv->numbers[3], head->uvs[1].y, 1e-6);
+    }
+    EXPECT_TRUE(texture);
+    EXPECT_TRUE(textured_material);
+}
+
 TEST(PbrtExport, OneMaterialHoldsTheGeometricMean) {
     AbsorptionGroups g = GroupAbsorption({Vec3d(1, 2, 4), Vec3d(4, 8, 1)}, 1);
     ASSERT_EQ(g.sigma_a.size(), 1u);

@@ -85,7 +85,8 @@ StatusOr<stage1::Stage1Result> RunStage1Job(const capture::Capture& capture, con
                               {"head_albedo",
                                !capture.head                             ? "no head"
                                    : stage1::HeadAlbedoIsFitted(capture) ? "fitted"
-                                                                         : "from the manifest"},
+                                   : capture.head->albedo                ? "from the manifest"
+                                                                         : "the manifest's albedo_texture"},
                               {"generator", generator},
                               {"capture_digest", capture_digest},
                               {"software", bundle::SoftwareVersion()},

@@ -1,4 +1,4 @@
-add_library(groomlight_render hair_scene.cpp environment.cpp hair_shading.cpp path_tracer.cpp)
+add_library(groomlight_render hair_scene.cpp head_texture.cpp environment.cpp hair_shading.cpp path_tracer.cpp)
 add_library(groomlight::render ALIAS groomlight_render)
 target_link_libraries(groomlight_render
   PUBLIC groomlight::geometry groomlight::capture groomlight::bsdf

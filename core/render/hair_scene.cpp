@@ -237,6 +237,9 @@ SurfaceHit HairScene::Intersect(const Vec3f& org, const Vec3f& dir, float tnear,
     if (rh.hit.geomID == head_geometry_) {
         hit.kind = SurfaceHit::Kind::kHead;
         hit.normal = Dot(ng, d) > 0 ? -ng : ng;
+        hit.point = rh.hit.primID;
+        hit.u = rh.hit.u;
+        hit.v = rh.hit.v;
         return hit;
     }
     hit.kind = SurfaceHit::Kind::kHair;

@@ -43,6 +43,8 @@ struct SurfaceHit {
     Vec3f tangent;  ///< unit fibre direction, root to tip
     Vec3f normal;  ///< unit: hair = geometric normal made orthogonal to the tangent; head = faces the ray
     float h = 0;  ///< signed offset across the fibre, in [-1, 1]
+    // Head: `point` is the triangle and (u, v) the barycentrics of its second and third vertices.
+    float v = 0;
 };
 
 class HairScene {

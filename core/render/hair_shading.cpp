@@ -1,5 +1,7 @@
 #include "core/render/hair_shading.h"
 
+#include "core/render/head_texture.h"
+
 #include <algorithm>
 #include <cmath>
 
@@ -35,11 +37,12 @@ Status CheckMaterial(const HairMaterial& material, const geometry::StrandSet& st
     return Status();
 }
 
-VertexShading ShadeVertex(const SurfaceHit& hit, const Vec3f& wo, const HairMaterial& m, const Vec3f& head_albedo) {
+VertexShading ShadeVertex(const SurfaceHit& hit, const Vec3f& wo, const HairMaterial& m, const Vec3f& head_albedo,
+                          const HeadTexture* head_texture) {
     VertexShading s;
     s.hair = hit.kind == SurfaceHit::Kind::kHair;
     s.normal = hit.normal;
-    s.head_albedo = head_albedo;
+    s.head_albedo = !s.hair && head_texture ? head_texture->At(hit.point, hit.u, hit.v) : head_albedo;
     if (!s.hair) return s;
     s.strand = hit.strand;
     s.hook = m.hook;

@@ -18,6 +18,8 @@
 
 namespace groomlight::render {
 
+class HeadTexture;
+
 /// What a vertex scatters toward any direction, prepared once for every light and the
 /// continuation.
 struct VertexShading {
@@ -32,9 +34,10 @@ struct VertexShading {
     const HairShadingHook* hook = nullptr;
 };
 
-/// `wo` is the unit direction toward the previous vertex.
+/// `wo` is the unit direction toward the previous vertex. The head's albedo is `head_texture`'s
+/// at the hit when there is one, else `head_albedo`.
 VertexShading ShadeVertex(const SurfaceHit& hit, const Vec3f& wo, const HairMaterial& material,
-                          const Vec3f& head_albedo);
+                          const Vec3f& head_albedo, const HeadTexture* head_texture);
 
 /// F(wo, wi) = f |cos| for hair, albedo / pi |cos| for the head, toward the world direction
 /// `wi`. `pdf` (when given) gets the density of sampling wi; `extra` gets the hook's lobe.

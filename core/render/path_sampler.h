@@ -59,7 +59,7 @@ void WalkCameraPath(const HairScene& scene, const HairMaterial& material, const 
         v.origin = hair ? hit.position : hit.position + hit.normal * settings.shadow_epsilon;
         v.self = hair ? hit.strand : kNoStrand;
         v.beta = beta;
-        const VertexShading shading = ShadeVertex(hit, v.wo, material, settings.head_albedo);
+        const VertexShading shading = ShadeVertex(hit, v.wo, material, settings.head_albedo, settings.head_texture);
         v.shading = &shading;
         visitor.Vertex(v, rng);
         if (depth + 1 >= settings.max_bounces) return;

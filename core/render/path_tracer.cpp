@@ -94,7 +94,9 @@ private:
     bool hit_hair_ = false;
 };
 
-WalkSettings WalkOf(const RenderSettings& s) { return {s.max_bounces, s.rr_depth, s.shadow_epsilon, s.head_albedo}; }
+WalkSettings WalkOf(const RenderSettings& s) {
+    return {s.max_bounces, s.rr_depth, s.shadow_epsilon, s.head_albedo, s.head_texture};
+}
 
 // The shared pixel loop: `channels` images, filled as Li's channels.
 StatusOr<std::vector<capture::Image>> RenderChannels(const HairScene& scene, const HairMaterial& material,

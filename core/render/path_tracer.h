@@ -34,6 +34,7 @@ struct RenderSettings {
     uint64_t seed = 1;
     bool jitter = true;  ///< false: every sample through the pixel centre
     Vec3f head_albedo = DefaultHeadAlbedo();  ///< linear Lambertian
+    const HeadTexture* head_texture = nullptr;  ///< set: the head's albedo over its UVs instead
     float shadow_epsilon = 1e-5f;  ///< metres, for head shading points
     /// The rows this process renders (a rank of a data-parallel fit); the others stay zero.
     PixelShare rows;

@@ -1,4 +1,8 @@
+// The renderer against analytic cases (direct light, furnace, OLAT sharing), and the head's
+// albedo texture.
 #include "core/render/path_tracer.h"
+
+#include <cmath>
 
 #include <tbb/global_control.h>
 #include <tbb/task_arena.h>
@@ -10,6 +14,7 @@
 #include "core/bsdf/hair_frame.h"
 #include "core/geometry/head_mesh.h"
 #include "core/geometry/strand_io.h"
+#include "core/render/head_texture.h"
 
 namespace groomlight::render {
 namespace {
@@ -20,6 +25,15 @@ geometry::StrandSet SintelSubset(size_t count) {
     auto set = geometry::ReadStrands(kData / "sintel/sintel_hair_16pt.tfx");
     EXPECT_TRUE(set.ok());
     return geometry::SubsampleStrands(*set, count, 11);
+}
+
+// One ray through each pixel centre, direct light only: what the analytic checks compute.
+RenderSettings DirectLightOnly() {
+    RenderSettings settings;
+    settings.spp = 1;
+    settings.max_bounces = 1;
+    settings.jitter = false;
+    return settings;
 }
 
 capture::Camera FrontCamera(int size) {
@@ -119,10 +133,7 @@ TEST(PathTracer, OneBounceEqualsDirectLighting) {
     capture::PointLight light{"L", {0.3, 1.9, 0.6}, {2, 2, 2}};
     Lighting lighting;
     lighting.point_lights = {light};
-    RenderSettings settings;
-    settings.spp = 1;
-    settings.max_bounces = 1;
-    settings.jitter = false;
+    RenderSettings settings = DirectLightOnly();
     capture::Camera cam = FrontCamera(48);
     auto image = RenderImage(**scene, m, cam, lighting, settings);
     ASSERT_TRUE(image.ok());
@@ -313,6 +324,115 @@ TEST(Environment, ImportanceSamplingPdfIntegratesToOneAndMatches) {
     }
     EXPECT_NEAR(pdf_int / n, 1.0, 0.02);
     EXPECT_NEAR(importance / n, uniform / n, 0.02 * uniform / n);
+}
+
+// ---- the head albedo texture ----
+
+// A square of side 0.2 m facing +z at z = 0, centred on (0, 1.55): u runs with x, v with y.
+geometry::HeadMesh Square() {
+    geometry::HeadMesh m;
+    m.positions = {{-0.1f, 1.45f, 0.f}, {0.1f, 1.45f, 0.f}, {0.1f, 1.65f, 0.f}, {-0.1f, 1.65f, 0.f}};
+    m.uvs = {{0.f, 0.f}, {1.f, 0.f}, {1.f, 1.f}, {0.f, 1.f}};
+    m.triangles = {{0, 1, 2}, {0, 2, 3}};
+    return m;
+}
+
+// 2 x 2 texels: rows top to bottom as stored in the file.
+capture::Image FourTexels() {
+    capture::Image im(2, 2, 3);
+    const float texels[4][3] = {{0.8f, 0.1f, 0.1f}, {0.1f, 0.8f, 0.1f}, {0.1f, 0.1f, 0.8f}, {0.5f, 0.5f, 0.5f}};
+    for (int i = 0; i < 4; ++i)
+        for (int c = 0; c < 3; ++c) im.pixels[size_t(i) * 3 + c] = texels[i][c];
+    return im;
+}
+
+// The texture's bilinear value at (s, t), written out for the test: texel centres at
+// half-integers, t = 0 on the last row, repeating.
+Vec3f ExpectedAlbedo(const capture::Image& im, double s, double t) {
+    auto texel = [&](int x, int y) {
+        x = ((x % im.width) + im.width) % im.width;
+        y = ((y % im.height) + im.height) % im.height;
+        const float* p = &im.pixels[(size_t(y) * im.width + x) * 3];
+        return Vec3d(p[0], p[1], p[2]);
+    };
+    const double fx = s * im.width - 0.5, fy = (1 - t) * im.height - 0.5;
+    const int x = int(std::floor(fx)), y = int(std::floor(fy));
+    const double ax = fx - x, ay = fy - y;
+    return Vec3f((texel(x, y) * (1 - ax) + texel(x + 1, y) * ax) * (1 - ay) +
+                 (texel(x, y + 1) * (1 - ax) + texel(x + 1, y + 1) * ax) * ay);
+}
+
+TEST(HeadTexture, LooksUpTexelsWithVUpAndRepeats) {
+    auto t = HeadTexture::Create(FourTexels(), Square(), "test");
+    ASSERT_TRUE(t.ok()) << t.status();
+    // Triangle 1 is (0, 2, 3): uv = b1 (1, 1) + b2 (0, 1). At (0.25, 0.75), the top-left texel's
+    // centre: v = 1 is the image's first row.
+    const Vec3f top_left = (*t)->At(1, 0.25f, 0.5f);
+    EXPECT_NEAR(top_left.x, 0.8f, 1e-6);
+    EXPECT_NEAR(top_left.y, 0.1f, 1e-6);
+    // Triangle 0 is (0, 1, 2): uv = b1 (1, 0) + b2 (1, 1). At (0.75, 0.25): the bottom-right texel.
+    EXPECT_NEAR((*t)->At(0, 0.5f, 0.25f).x, 0.5f, 1e-6);
+    // At (0.25, 0), between the bottom row and the top row it repeats into.
+    const Vec3f wrapped = (*t)->At(0, 0.25f, 0.f), expected = ExpectedAlbedo(FourTexels(), 0.25, 0.0);
+    for (int c = 0; c < 3; ++c) EXPECT_NEAR(wrapped[c], expected[c], 1e-6) << c;
+    EXPECT_NEAR(wrapped.x, (0.8f + 0.1f) / 2, 1e-6);
+    EXPECT_NEAR((*t)->mean().x, (0.8f + 0.1f + 0.1f + 0.5f) / 4, 1e-6);
+}
+
+TEST(HeadTexture, RefusesWhatCannotBeAnAlbedo) {
+    geometry::HeadMesh no_uvs = Square();
+    no_uvs.uvs.clear();
+    EXPECT_NE(HeadTexture::Create(FourTexels(), no_uvs, "/head/albedo_texture")
+                  .status()
+                  .message()
+                  .find("/head/albedo_texture: the head mesh has no texture coordinates"),
+              std::string::npos);
+    capture::Image two(2, 2, 2);
+    EXPECT_NE(HeadTexture::Create(two, Square(), "f").status().message().find("3 or 4 channels"), std::string::npos);
+    capture::Image bright = FourTexels();
+    bright.pixels[4] = 1.5f;
+    bright.pixels[5] = NAN;
+    EXPECT_NE(HeadTexture::Create(bright, Square(), "f").status().message().find("2 values lie outside [0, 1]"),
+              std::string::npos);
+}
+
+// Direct light only: every head pixel is albedo(uv) / pi * cos * I / d^2, with uv from where the
+// camera ray meets the square (computed here, not by the renderer).
+TEST(HeadTexture, OneBounceRenderShowsTheTexture) {
+    const geometry::HeadMesh square = Square();
+    auto scene = HairScene::Create(geometry::StrandSet{}, &square);
+    ASSERT_TRUE(scene.ok()) << scene.status();
+    auto texture = HeadTexture::Create(FourTexels(), square, "test");
+    ASSERT_TRUE(texture.ok());
+    capture::PointLight light{"L", {0.05, 1.6, 0.5}, {1, 1, 1}};
+    Lighting lighting;
+    lighting.point_lights = {light};
+    RenderSettings settings = DirectLightOnly();
+    settings.head_texture = texture->get();
+    const capture::Camera cam =
+        capture::Camera::LookAt("front", 32, 32, {0.0, 1.55, 0.5}, {0.0, 1.55, 0.0}, {0, 1, 0}, 30);
+    auto image = RenderImage(**scene, HairMaterial{}, cam, lighting, settings);
+    ASSERT_TRUE(image.ok()) << image.status();
+    double worst = 0;
+    int head_pixels = 0;
+    for (int y = 0; y < 32; ++y)
+        for (int x = 0; x < 32; ++x) {
+            const Vec3d dir = cam.PixelDirection(x, y), org = cam.Position();
+            const double t = -org.z / dir.z;  // the plane z = 0
+            const Vec3d p = org + dir * t;
+            const double s = (p.x + 0.1) / 0.2, v = (p.y - 1.45) / 0.2;
+            if (!(s > 0.01 && s < 0.99 && v > 0.01 && v < 0.99)) continue;  // clear of the edges
+            ++head_pixels;
+            const Vec3d to = light.position - p;
+            const double d = Length(to), cosine = to.z / d;
+            const Vec3f albedo = ExpectedAlbedo(FourTexels(), s, v);
+            for (int c = 0; c < 3; ++c) {
+                const double expect = albedo[c] / M_PI * cosine * light.intensity[c] / (d * d);
+                worst = std::max(worst, std::abs(image->at(x, y, c) - expect) / expect);
+            }
+        }
+    EXPECT_GT(head_pixels, 200);
+    EXPECT_LT(worst, 1e-3);
 }
 
 }  // namespace

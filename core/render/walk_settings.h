@@ -6,6 +6,8 @@
 
 namespace groomlight::render {
 
+class HeadTexture;
+
 /// The head's albedo where nothing states it (a capture's manifest may: scene::HeadAlbedo).
 inline Vec3f DefaultHeadAlbedo() { return {0.35f, 0.25f, 0.2f}; }
 
@@ -14,6 +16,7 @@ struct WalkSettings {
     int rr_depth = 5;  ///< Russian roulette from this bounce on (>= max_bounces: never)
     float shadow_epsilon = 1e-5f;  ///< metres: rays leave the head this far along its normal
     Vec3f head_albedo = DefaultHeadAlbedo();
+    const HeadTexture* head_texture = nullptr;  ///< set: the head's albedo varies over it (head_albedo unused)
 };
 
 }  // namespace groomlight::render

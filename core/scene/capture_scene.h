@@ -15,6 +15,7 @@
 #include "core/geometry/scalp_map.h"
 #include "core/geometry/strands.h"
 #include "core/render/hair_scene.h"
+#include "core/render/head_texture.h"
 
 namespace groomlight::scene {
 
@@ -24,15 +25,25 @@ Vec3f HeadAlbedo(const capture::Capture& capture);
 /// The capture's reference strands, converted to metres (the manifest's scale_to_meters).
 StatusOr<geometry::StrandSet> LoadStrandsInMeters(const capture::Capture& capture);
 
+/// The head's albedo texture (null when the manifest names none), checked against `head`, the
+/// capture's mesh; errors name /head/albedo_texture and the file.
+StatusOr<std::shared_ptr<const render::HeadTexture>> LoadHeadTexture(const capture::Capture& capture,
+                                                                     const geometry::HeadMesh& head);
+
 /// The capture's reference strands (metres), head and their Embree scene.
 struct CaptureScene {
     geometry::StrandSet strands;
     std::optional<geometry::HeadMesh> head;
     std::unique_ptr<render::HairScene> scene;
+    /// The head's albedo over its UVs, when the manifest gives head.albedo_texture.
+    std::shared_ptr<const render::HeadTexture> head_texture;
 
     const geometry::HeadMesh* head_or_null() const { return head ? &*head : nullptr; }
 };
 StatusOr<CaptureScene> LoadCaptureScene(const capture::Capture& capture);
+
+/// HeadAlbedo, or the texture's mean when the scene has one (what records and reports show).
+Vec3f HeadAlbedo(const capture::Capture& capture, const CaptureScene& scene);
 
 /// A capture's groom as the fit saw it: the capture, its strands and head in metres, and the
 /// scalp map the volumes are indexed by.

@@ -1,5 +1,7 @@
 #include "core/stage1/path_cache.h"
 
+#include "core/render/head_texture.h"
+
 #include <algorithm>
 #include <cmath>
 
@@ -136,7 +138,7 @@ render::SurfaceHit CacheVertex::AsHit() const {
     hit.position = position;
     hit.point = point;
     hit.u = u;
-    hit.h = h;
+    (hair ? hit.h : hit.v) = h;
     hit.tangent = tangent;
     hit.normal = normal;
     return hit;
@@ -165,7 +167,7 @@ public:
         v.hair = pv.shading->hair;
         v.point = hit.point;
         v.u = hit.u;
-        v.h = hit.h;
+        v.h = v.hair ? hit.h : hit.v;
         v.tangent = hit.tangent;
         v.normal = hit.normal;
         v.wo = pv.wo;
@@ -395,8 +397,9 @@ private:
                 Vec3<D> F;
                 if (v.hair) F = EvalF(*sh, lp.wi);
                 else {
+                    const Vec3d a = HeadAlbedoAt(v);
                     double c = std::max(0.0, double(Dot(lp.wi, v.normal))) / kPi;
-                    F = Vec3<D>(D(head_.x * c), D(head_.y * c), D(head_.z * c));
+                    F = Vec3<D>(D(a.x * c), D(a.y * c), D(a.z * c));
                 }
                 for (int c = 0; c < 3; ++c) t.F[c] = F[size_t(c)];
                 t.C = Mul(Mul(beta, Vec3d(F.x.v, F.y.v, F.z.v)), t.light);
@@ -409,7 +412,10 @@ private:
             Vec3<D> w;
             const float rr = v.rr();  // float, as the walk applied it
             if (v.hair) w = EvalF(*sh, v.wi) * (double(rr) / double(v.pdf0));
-            else w = Vec3<D>(D(head_.x * rr), D(head_.y * rr), D(head_.z * rr));
+            else {
+                const Vec3d a = HeadAlbedoAt(v);
+                w = Vec3<D>(D(a.x * rr), D(a.y * rr), D(a.z * rr));
+            }
             for (int c = 0; c < 3; ++c) st.w[c] = w[size_t(c)];
             beta = Mul(beta, Vec3d(w.x.v, w.y.v, w.z.v));
             const float lum0 = float(bsdf::Luminance(Vec3d(v.weight0)));
@@ -534,6 +540,11 @@ private:
     const bool want_grad_, split_;
     const double inv_spp_;
     const DualLobes lobes_;
+    // The head's albedo at a vertex: the texture's there, else the (fitted or stated) uniform one.
+    Vec3d HeadAlbedoAt(const CacheVertex& v) const {
+        return ctx_.head_texture ? Vec3d(ctx_.head_texture->At(v.point, v.u, v.h)) : head_;
+    }
+
     const Vec3d head_;  ///< the head's albedo (float, as the walk uses it)
 };
 
@@ -675,7 +686,7 @@ Vec3f PathRadiance(const CameraCache& cache, const CachedPath& path, size_t ligh
     for (uint32_t vi = path.first; vi < path.first + path.count; ++vi) {
         const CacheVertex& v = cache.vertices()[vi];
         const render::SurfaceHit hit = v.AsHit();
-        const render::VertexShading sh = render::ShadeVertex(hit, v.wo, material, walk.head_albedo);
+        const render::VertexShading sh = render::ShadeVertex(hit, v.wo, material, walk.head_albedo, walk.head_texture);
         render::LightPath lp = render::ToLight(v.position, lit.position);
         if (cache.Visible(vi, light) && lp.ok) {
             float extra = 0;
@@ -683,7 +694,8 @@ Vec3f PathRadiance(const CameraCache& cache, const CachedPath& path, size_t ligh
             if (F.x > 0 || F.y > 0 || F.z > 0) L += Mul(Mul(beta, F), Vec3f(lit.intensity)) / lp.d2;
         }
         if (!v.has_next) break;
-        const render::VertexShading sh0 = render::ShadeVertex(hit, v.wo, material0, walk0.head_albedo);
+        const render::VertexShading sh0 =
+            render::ShadeVertex(hit, v.wo, material0, walk0.head_albedo, walk0.head_texture);
         beta = Mul(beta, ReweightedContinuation(v, sh, sh0)) / v.rr_probability;
     }
     return L;

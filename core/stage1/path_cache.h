@@ -37,15 +37,18 @@ struct EngineContext {
     /// The ranks of a data-parallel fit: the caches hold this rank's rows only, and EvaluateLoss
     /// sums the loss and gradient over the ranks. Null: one process.
     const parallel::Communicator* comm = nullptr;
+    /// The head's albedo texture when the capture states one (never fitted).
+    const render::HeadTexture* head_texture = nullptr;
     PixelShare share() const;
 
     /// The walk the caches trace: the renderer's, with this context's bounces and the head
-    /// albedo of `params`.
+    /// albedo of `params` (or the context's texture).
     render::WalkSettings walk(const Stage1Params& params) const {
         render::WalkSettings w;
         w.max_bounces = max_bounces;
         w.rr_depth = rr_depth;
         w.head_albedo = Vec3f(params.HeadAlbedo());
+        w.head_texture = head_texture;
         return w;
     }
 };
@@ -55,8 +58,8 @@ void PrepareStencils(EngineContext& ctx, const Stage1Params& params);
 /// What the walk visited at one vertex, under theta_0.
 struct CacheVertex {
     bool hair = true;
-    uint32_t point = 0;  ///< first point of the hit segment
-    float u = 0, h = 0;
+    uint32_t point = 0;  ///< first point of the hit segment; the head: its triangle
+    float u = 0, h = 0;  ///< the head: the barycentrics of the triangle's second and third vertices
     Vec3f position, tangent, normal, wo, wi;  ///< wi: sampled continuation (when has_next)
     Vec3f weight0;  ///< the walk's continuation weight F / pdf under theta_0
     float pdf0 = 0;  ///< pdf of wi under theta_0

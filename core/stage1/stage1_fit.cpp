@@ -73,6 +73,7 @@ StatusOr<HeldOutScore> RenderFrames(const capture::Capture& capture, const Captu
     settings.max_bounces = bounces;
     settings.rr_depth = rr_depth;
     settings.head_albedo = HeadAlbedoFor(capture, params);
+    settings.head_texture = cs.head_texture.get();
     settings.rows = parallel::ShareOf(comm);
     std::vector<double> sums;  // per scored frame: squared error, masked pixels (this rank's rows)
     for (size_t c = 0; c < capture.cameras.size(); ++c) {
@@ -148,6 +149,7 @@ public:
           start_(std::chrono::steady_clock::now()), log_(GetLogger("core.fit")),
           rng_(HashCombine(o.seed, 0x737461676531ULL)) {
         ctx_.scene = in.loaded.scene.get();
+        ctx_.head_texture = in.loaded.head_texture.get();
         ctx_.comm = control.comm;
         ctx_.lights = capture.lights;
         ctx_.point_uvw = in.point_uvw;
@@ -161,7 +163,7 @@ public:
         params_.Initialise(o.start_beta_m, o.start_beta_n, o.start_alpha, o.start_eta, o.start_sigma_a);
         // The head's albedo: the manifest's, fixed, or fitted from the start where it states none.
         fit_head_ = HeadAlbedoIsFitted(capture);
-        params_.SetHeadAlbedo(fit_head_ ? o.start_head_albedo : Vec3d(scene::HeadAlbedo(capture)));
+        params_.SetHeadAlbedo(fit_head_ ? o.start_head_albedo : Vec3d(scene::HeadAlbedo(capture, in.loaded)));
         PrepareStencils(ctx_, params_);
         AssignFrames(held_back_light);
     }
@@ -528,6 +530,7 @@ StatusOr<double> MaskedRadiance(const capture::Capture& capture, const FitInputs
     settings.rr_depth = rr_depth;  // roulette draws after a vertex: shallow renders stay prefixes
     settings.seed = seed;
     settings.head_albedo = HeadAlbedoFor(capture, params);
+    settings.head_texture = in.loaded.head_texture.get();
     settings.rows = rows;
     std::vector<capture::PointLight> lights;
     for (size_t i : frames) {

@@ -100,8 +100,11 @@ struct Stage1Options {
     Vec3d start_head_albedo{0.3, 0.3, 0.3};  ///< where the manifest states no albedo
 };
 
-/// Stage 1 fits the head's albedo when the capture has a head whose manifest states none.
-inline bool HeadAlbedoIsFitted(const capture::Capture& capture) { return capture.head && !capture.head->albedo; }
+/// Stage 1 fits the head's albedo when the capture has a head whose manifest states none (no
+/// albedo and no albedo texture).
+inline bool HeadAlbedoIsFitted(const capture::Capture& capture) {
+    return capture.head && !capture.head->albedo_stated();
+}
 /// The head's albedo when rendering a fit on `capture`: the manifest's where it states one,
 /// else the fitted one.
 inline Vec3f HeadAlbedoFor(const capture::Capture& capture, const Stage1Params& params) {

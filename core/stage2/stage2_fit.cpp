@@ -278,6 +278,7 @@ private:
             rs.max_bounces = o_.bounces;
             rs.rr_depth = o_.rr_depth;
             rs.head_albedo = stage1::HeadAlbedoFor(capture_, stage1_);
+            rs.head_texture = scene_.head_texture.get();
             rs.rows = rows_;
             rs.seed = HashCombine(o_.seed, HashCombine(f0.camera, test ? 2 : role_[g[0]] == kValidate ? 3 : 1));
             GROOMLIGHT_ASSIGN_OR_RETURN(
