@@ -21,8 +21,8 @@ NLOHMANN_DEFINE_TYPE_NON_INTRUSIVE_WITH_DEFAULT(ImperfectionConfig, tangent_degr
                                                 exposure, photons_per_unit, read_noise)
 NLOHMANN_DEFINE_TYPE_NON_INTRUSIVE_WITH_DEFAULT(RenderBudget, train_spp, truth_spp, bounces, rr_depth)
 NLOHMANN_DEFINE_TYPE_NON_INTRUSIVE_WITH_DEFAULT(SynthConfig, preset, strands, head, head_albedo, declare_head_albedo,
-                                                scale_to_meters, radius, max_strands, seed, rig, appearance,
-                                                imperfection, render)
+                                                head_albedo_texture, scale_to_meters, radius, max_strands, seed, rig,
+                                                appearance, imperfection, render)
 
 namespace {
 

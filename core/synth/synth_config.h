@@ -66,6 +66,9 @@ struct SynthConfig {
     std::string head;  ///< head mesh, "" = none
     std::vector<double> head_albedo{0.35, 0.25, 0.2};  ///< the truth head's linear Lambertian albedo
     bool declare_head_albedo = true;  ///< false: the manifest leaves it for stage 1 to fit
+    /// true: the truth head's albedo varies over the mesh's UVs (head_albedo times a smooth pattern
+    /// between 0.5 and 1), declared as head_albedo.exr; the mesh must have texture coordinates.
+    bool head_albedo_texture = false;
     double scale_to_meters = 1.0;  ///< of both the strands and the head
     double radius = 4.0e-5;  ///< fibre radius, metres
     int max_strands = 0;  ///< sub-sample to this many (0 = all)

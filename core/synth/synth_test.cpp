@@ -68,6 +68,33 @@ TEST(Synth, TinyPassesTheCaptureCheck) {
     for (const auto& f : report.floors) EXPECT_TRUE(std::isfinite(f.floor_psnr_db)) << f.camera << " " << f.light;
 }
 
+// A truth head texture: declared as the capture's albedo_texture with the truth's own values,
+// and refused, naming the field, for a mesh without texture coordinates.
+TEST(Synth, AHeadTextureIsDeclaredWithTheTruthsValuesAndNeedsUvs) {
+    const fs::path dir = Make("head-texture", Tiny({"head=sintel/head.obj", "head_albedo_texture=true"}));
+    capture::ManifestReport issues;
+    auto cap = capture::LoadCapture(dir, {}, &issues);
+    ASSERT_TRUE(cap.ok()) << cap.status();
+    capture::CheckCaptureFiles(*cap, issues);
+    EXPECT_TRUE(issues.ok()) << issues.ToStatus("textured tiny");
+    ASSERT_TRUE(cap->head);
+    EXPECT_FALSE(cap->head->albedo);
+    EXPECT_EQ(cap->head->albedo_texture, "head_albedo.exr");
+    auto image = capture::ReadImage(dir / "head_albedo.exr");
+    ASSERT_TRUE(image.ok());
+    ASSERT_EQ(image->width, 64);
+    // head_albedo (0.35, 0.25, 0.2) times 0.75 + 0.25 cos(4 pi s) cos(2 pi t): 0.75 on average.
+    double mean_red = 0;
+    for (size_t i = 0; i < image->pixels.size(); i += 3) mean_red += image->pixels[i];
+    EXPECT_NEAR(mean_red / (64 * 64), 0.35 * 0.75, 1e-6);
+    SynthControl control;
+    control.overwrite = true;
+    auto refused = Synthesize(Tiny({"head_albedo_texture=true"}), kOut / "head-texture-no-uvs", kData, control);
+    ASSERT_FALSE(refused.ok());
+    EXPECT_NE(refused.status().message().find("head_albedo_texture: the head mesh"), std::string::npos)
+        << refused.status();
+}
+
 TEST(Synth, EnsurePresetCaptureMakesItOnce) {
     fs::path dir = kOut / "ensure-tiny";
     fs::remove_all(dir);

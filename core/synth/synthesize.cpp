@@ -10,10 +10,12 @@
 #include "core/base/binary_reader.h"
 #include "core/base/rng.h"
 #include "core/base/strings.h"
+#include "core/bsdf/chiang_hair.h"
 #include "core/metrics/metrics.h"
 #include "core/geometry/head_mesh.h"
 #include "core/geometry/strand_io.h"
 #include "core/render/hair_scene.h"
+#include "core/render/head_texture.h"
 #include "core/render/path_tracer.h"
 #include "core/synth/hair_mask.h"
 #include "core/synth/imperfection.h"
@@ -138,11 +140,33 @@ private:
         if (!config_.head.empty()) {
             GROOMLIGHT_ASSIGN_OR_RETURN(head_, geometry::ReadHeadMesh(ResolveData(config_.head, data_dir_)));
             head_->Scale(float(config_.scale_to_meters));
+            if (config_.head_albedo_texture) GROOMLIGHT_RETURN_IF_ERROR(MakeHeadTexture());
         }
         geometry::StrandStats stats = geometry::ComputeStats(truth_strands_);
         center_ = (Vec3d(stats.bbox_min) + Vec3d(stats.bbox_max)) * 0.5;
         radius_ = 0.5 * Length(Vec3d(stats.bbox_max) - Vec3d(stats.bbox_min));
         GROOMLIGHT_ASSIGN_OR_RETURN(rig_, BuildRig(config_.rig, center_, radius_, data_dir_));
+        return Status();
+    }
+
+    // The truth head's albedo over its UVs: head_albedo times 0.75 + 0.25 cos(4 pi s) cos(2 pi t),
+    // smooth enough for a coarse fitted texture to follow, varied enough to matter.
+    Status MakeHeadTexture() {
+        if (!head_->has_uvs())
+            return absl::InvalidArgumentError(
+                StrCat("head_albedo_texture: the head mesh '", config_.head, "' has no texture coordinates"));
+        constexpr int kSide = 64;
+        head_texture_image_ = capture::Image(kSide, kSide, 3);
+        const Vec3d albedo = HeadAlbedo();
+        for (int y = 0; y < kSide; ++y)
+            for (int x = 0; x < kSide; ++x) {
+                const double s = (x + 0.5) / kSide, t = 1 - (y + 0.5) / kSide;
+                const double f = 0.75 + 0.25 * std::cos(4 * bsdf::kPi * s) * std::cos(2 * bsdf::kPi * t);
+                for (int c = 0; c < 3; ++c)
+                    head_texture_image_.pixels[(size_t(y) * kSide + x) * 3 + c] = float(albedo[size_t(c)] * f);
+            }
+        GROOMLIGHT_ASSIGN_OR_RETURN(head_texture_,
+                                    render::HeadTexture::Create(head_texture_image_, *head_, "head_albedo_texture"));
         return Status();
     }
 
@@ -184,7 +208,8 @@ private:
         cap_.hair = {"hair.hair", 1.0, config_.radius};
         // The head's albedo is the one the truth is rendered with (or left for stage 1 to fit).
         if (head_) cap_.head = capture::HeadReference{"head.obj", 1.0, std::nullopt};
-        if (head_ && config_.declare_head_albedo) cap_.head->albedo = HeadAlbedo();
+        if (head_ && config_.declare_head_albedo && head_texture_) cap_.head->albedo_texture = "head_albedo.exr";
+        else if (head_ && config_.declare_head_albedo) cap_.head->albedo = HeadAlbedo();
         for (size_t c : rig_.test_cameras) cap_.splits.test_cameras.push_back(rig_.cameras[c].id);
         for (size_t l : rig_.test_lights) cap_.splits.test_lights.push_back(rig_.lights[l].id);
         report_.strands = truth_strands_.num_strands();
@@ -208,6 +233,7 @@ private:
         s.rr_depth = config_.render.rr_depth;
         s.seed = HashCombine(config_.seed, 100 + 3 * ci + stream);
         s.head_albedo = Vec3f(HeadAlbedo());
+        s.head_texture = head_texture_.get();
         return s;
     }
     Vec3d HeadAlbedo() const { return {config_.head_albedo[0], config_.head_albedo[1], config_.head_albedo[2]}; }
@@ -338,6 +364,10 @@ private:
         GROOMLIGHT_RETURN_IF_ERROR(geometry::WriteStrands(written_strands_, tmp_ / "hair.hair"));
         GROOMLIGHT_RETURN_IF_ERROR(geometry::WriteStrands(truth_strands_, tmp_ / "truth/hair.hair"));
         if (head_) GROOMLIGHT_RETURN_IF_ERROR(geometry::WriteHeadMeshObj(*head_, tmp_ / "head.obj"));
+        if (head_texture_) {  // full float: the capture's texture is the truth's, value for value
+            GROOMLIGHT_RETURN_IF_ERROR(capture::WriteExr(tmp_ / "head_albedo.exr", head_texture_image_, false));
+            GROOMLIGHT_RETURN_IF_ERROR(capture::WriteExr(tmp_ / "truth/head_albedo.exr", head_texture_image_, false));
+        }
         GROOMLIGHT_RETURN_IF_ERROR(WriteTruthAppearance(tmp_ / "truth/appearance.bin", truth_));
         json synthetic = {{"generator", "groomlight synth"},
                           {"preset", config_.preset},
@@ -422,6 +452,8 @@ private:
     render::HairMaterial truth_material_;
     std::vector<capture::PointLight> written_lights_;
     std::unique_ptr<render::HairScene> scene_, head_scene_;
+    capture::Image head_texture_image_;
+    std::shared_ptr<const render::HeadTexture> head_texture_;
     fs::path final_dir_, tmp_;
     Cleanup cleanup_;
     capture::Capture cap_;
