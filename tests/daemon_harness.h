@@ -227,6 +227,19 @@ void DownloadTo(client::ServiceClient& c, const v1::Job& job, const fs::path& di
     ASSERT_TRUE(c.Download(job, dir).ok());
 }
 
+void ExpectSameBundle(const fs::path& a, const fs::path& b);
+
+// A job that was interrupted and resumed, downloaded as `name`-assets, against a stage-1 fit of
+// tiny here with the same configuration that nothing interrupted (`name`-local).
+void ExpectTheBundleOfAnUninterruptedFit(client::ServiceClient& c, const v1::Job& job, const char* config_json,
+                                         const std::string& name) {
+    const fs::path served = kOut / (name + "-assets"), local = kOut / (name + "-local");
+    DownloadTo(c, job, served);
+    pipeline::FitConfig config;
+    LocalStage1(config_json, local, config);
+    ExpectSameBundle(served, local);
+}
+
 void ExpectSameBundle(const fs::path& a, const fs::path& b) {
     for (const char* f : {"sigma_a.exr", "rotation.exr"}) {
         auto ia = capture::ReadImage(a / f), ib = capture::ReadImage(b / f);

@@ -976,12 +976,7 @@ TEST(Service, Kill9DuringStage1ResumesFromItsCheckpoint) {
     auto list = c2.ListJobs(100, "", v1::STATE_UNSPECIFIED);
     EXPECT_EQ(list->jobs_size(), 1);
     // The resumed fit ends where an uninterrupted one does.
-    fs::path served = kOut / "kill9-assets";
-    DownloadTo(c2, *done, served);
-    pipeline::FitConfig config;
-    fs::path local = kOut / "kill9-local";
-    LocalStage1(kLongConfig, local, config);
-    ExpectSameBundle(served, local);
+    ExpectTheBundleOfAnUninterruptedFit(c2, *done, kLongConfig, "kill9");
 }
 
 TEST(Service, WatchReconnectsWithoutMissingEventsAndStreamsLeaveNothingBehind) {

@@ -178,12 +178,7 @@ TEST(Slurm, AJobWhoseNodeFailsIsSubmittedAgainAndResumesFromItsCheckpoint) {
     std::cerr << "node down after checkpoint " << mid->latest_checkpoint().iteration() << " (Slurm job "
               << mid->slurm_job_id() << "); Slurm job " << done->slurm_job_id() << " resumed from iteration "
               << done->resumed_from_iteration() << "\n";
-    fs::path served = kOut / "node-fail-assets";
-    DownloadTo(c, *done, served);
-    pipeline::FitConfig local_config;
-    fs::path local = kOut / "node-fail-local";
-    LocalStage1(config, local, local_config);
-    ExpectSameBundle(served, local);
+    ExpectTheBundleOfAnUninterruptedFit(c, *done, config, "node-fail");
 }
 
 }  // namespace

@@ -27,8 +27,6 @@ public:
     Vec3f At(uint32_t triangle, float b1, float b2) const;
     /// The texture's mean albedo (what a uniform head would need to look alike on average).
     Vec3f mean() const { return mean_; }
-    int width() const { return width_; }
-    int height() const { return height_; }
 
 private:
     HeadTexture() = default;

@@ -386,6 +386,7 @@ private:
         st.sample = sample;
         std::optional<DualShading> sh;
         if (v.hair) sh = Shade(v, params_, pv_, lobes_);
+        const Vec3d albedo = v.hair ? Vec3d() : HeadAlbedoAt(v);  // once per vertex, as the hair's shading
         for (size_t k = 0; k < lights_.size(); ++k) {
             LightTerm t;
             const size_t light = lights_[k].image->light;
@@ -397,9 +398,8 @@ private:
                 Vec3<D> F;
                 if (v.hair) F = EvalF(*sh, lp.wi);
                 else {
-                    const Vec3d a = HeadAlbedoAt(v);
                     double c = std::max(0.0, double(Dot(lp.wi, v.normal))) / kPi;
-                    F = Vec3<D>(D(a.x * c), D(a.y * c), D(a.z * c));
+                    F = Vec3<D>(D(albedo.x * c), D(albedo.y * c), D(albedo.z * c));
                 }
                 for (int c = 0; c < 3; ++c) t.F[c] = F[size_t(c)];
                 t.C = Mul(Mul(beta, Vec3d(F.x.v, F.y.v, F.z.v)), t.light);
@@ -412,10 +412,7 @@ private:
             Vec3<D> w;
             const float rr = v.rr();  // float, as the walk applied it
             if (v.hair) w = EvalF(*sh, v.wi) * (double(rr) / double(v.pdf0));
-            else {
-                const Vec3d a = HeadAlbedoAt(v);
-                w = Vec3<D>(D(a.x * rr), D(a.y * rr), D(a.z * rr));
-            }
+            else w = Vec3<D>(D(albedo.x * rr), D(albedo.y * rr), D(albedo.z * rr));
             for (int c = 0; c < 3; ++c) st.w[c] = w[size_t(c)];
             beta = Mul(beta, Vec3d(w.x.v, w.y.v, w.z.v));
             const float lum0 = float(bsdf::Luminance(Vec3d(v.weight0)));
