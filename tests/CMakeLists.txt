@@ -62,3 +62,7 @@ set_tests_properties(groomlight_function_lengths PROPERTIES LABELS unit)
 # Our renderer against frames pbrt-v3 rendered with a known scene (about a minute on two cores).
 groomlight_add_gtest(groomlight_pbrt_fidelity_tests SOURCES pbrt_fidelity_test.cpp
   LIBS groomlight::pbrt groomlight::scene groomlight::metrics nlohmann_json::nlohmann_json LABELS slow)
+
+# Stage 1's defaults on the pbrt-v3 capture against its truth (about 40 s on two cores).
+groomlight_add_gtest(groomlight_pbrt_recovery_tests SOURCES pbrt_recovery_test.cpp
+  LIBS groomlight::stage1 nlohmann_json::nlohmann_json LABELS slow COST 300)

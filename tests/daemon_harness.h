@@ -172,8 +172,10 @@ v1::JobSpec Spec(const std::string& capture, v1::Stage stage, const std::string&
 }
 
 constexpr const char* kQuickConfig =
-    R"({"iterations": 40, "stage2": {"select": false, "view_degree": 1, "light_degree": 0, "anchors": 2, "strand_fraction": 0.5}})";
-constexpr const char* kLongConfig = R"({"iterations": 400, "validate_every": 0, "patience": 0})";
+    R"({"iterations": 40, "cache_spp": 4, "refresh_every": 50,
+        "stage2": {"select": false, "view_degree": 1, "light_degree": 0, "anchors": 2, "strand_fraction": 0.5}})";
+constexpr const char* kLongConfig =
+    R"({"iterations": 400, "validate_every": 0, "patience": 0, "cache_spp": 4, "refresh_every": 50})";
 
 // Waits until `pred(job)` or the timeout.
 StatusOr<v1::Job> WaitFor(client::ServiceClient& c, const std::string& name,

@@ -18,6 +18,7 @@
 #include <nlohmann/json.hpp>
 
 #include "tests/bundle_compare.h"
+#include "tests/cheap_fit.h"
 
 namespace {
 
@@ -55,9 +56,20 @@ const fs::path& Tiny() {
     return tiny;
 }
 
+// FIT.json of these fits: the plumbing tests' cheap cache (tests/cheap_fit.h).
+const fs::path& CheapConfig() {
+    static const fs::path path = [] {
+        fs::path p = fs::path(GROOMLIGHT_TEST_OUTPUT) / "mpi" / "cheap_fit.json";
+        fs::create_directories(p.parent_path());
+        std::ofstream(p) << "{" << groomlight::kCheapCacheKeys << "}\n";
+        return p;
+    }();
+    return path;
+}
+
 std::string Fit(int ranks, const fs::path& out, const std::string& extra = "") {
     return kMpirun + " -np " + std::to_string(ranks) + " " + kBin + " fit --local " + Tiny().string() + " -o " +
-        out.string() + " --quiet --threads 1 " + extra;
+        out.string() + " --quiet --threads 1 --config " + CheapConfig().string() + " " + extra;
 }
 
 nlohmann::json ReadJson(const fs::path& path) {

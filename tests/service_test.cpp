@@ -549,7 +549,8 @@ TEST(Service, AFitProcessThatDiesFailsOnlyItsAttempt) {
     auto c = d.Client();
     auto cap = c.UploadCapture(TinyCapture());
     ASSERT_TRUE(cap.ok()) << cap.status();
-    const char* config = R"({"iterations": 60, "validate_every": 0, "patience": 0})";
+    const char* config =
+        R"({"iterations": 60, "validate_every": 0, "patience": 0, "cache_spp": 4, "refresh_every": 50})";
     auto job = c.CreateJob(Spec(cap->name(), v1::STAGE_1, config), "");
     ASSERT_TRUE(job.ok()) << job.status();
     auto mid = WaitFor(
@@ -690,8 +691,10 @@ TEST(Service, AStateDiskThatFillsDuringAFitStopsTheDaemonForRecovery) {
     auto c = d->Client();
     auto cap = c.UploadCapture(TinyCapture());
     ASSERT_TRUE(cap.ok()) << cap.status();
-    auto job =
-        c.CreateJob(Spec(cap->name(), v1::STAGE_1, R"({"iterations": 60, "validate_every": 0, "patience": 0})"), "");
+    auto job = c.CreateJob(
+        Spec(cap->name(), v1::STAGE_1,
+             R"({"iterations": 60, "validate_every": 0, "patience": 0, "cache_spp": 4, "refresh_every": 50})"),
+        "");
     ASSERT_TRUE(job.ok()) << job.status();
     auto mid = WaitFor(
         c, job->name(), [](const v1::Job& j) { return j.latest_checkpoint().iteration() >= 10; }, 120);
@@ -730,7 +733,8 @@ TEST(Service, SixteenClientsThenKill9DuringUploadsAndFits) {
     threads.clear();
     for (const auto& cap : caps) ASSERT_TRUE(cap.ok()) << cap.status();
     const double upload_s = std::chrono::duration<double>(Clock::now() - t0).count();
-    const char* config = R"({"iterations": 20, "validate_every": 0, "patience": 0})";
+    const char* config =
+        R"({"iterations": 20, "validate_every": 0, "patience": 0, "cache_spp": 4, "refresh_every": 50})";
     std::vector<std::string> jobs;
     auto c = d->Client();
     for (int i = 0; i < 4; ++i) {

@@ -91,7 +91,8 @@ TEST(Slurm, AJobRunsOnSrunTasksAndItsWatcherSeesWhatALocalJobShows) {
     ASSERT_TRUE(on_slurm.Start()) << on_slurm.log();
     ASSERT_TRUE(local.Start()) << local.log();
     const std::string config =
-        R"({"iterations": 40, "stage2": {"select": false}, "resources": {"nodes": 1, "tasks": 2}})";
+        R"({"iterations": 40, "cache_spp": 4, "refresh_every": 50, "stage2": {"select": false},
+            "resources": {"nodes": 1, "tasks": 2}})";
     v1::Job jobs[2];
     Seen seen[2];
     fs::path assets[2] = {kOut / "events-slurm-assets", kOut / "events-local-assets"};
@@ -150,7 +151,8 @@ TEST(Slurm, CancelReachesScancel) {
 // it new work.)
 TEST(Slurm, AJobWhoseNodeFailsIsSubmittedAgainAndResumesFromItsCheckpoint) {
     REQUIRE_CLUSTER();
-    const char* config = R"({"iterations": 200, "validate_every": 0, "patience": 0})";
+    const char* config =
+        R"({"iterations": 200, "validate_every": 0, "patience": 0, "cache_spp": 4, "refresh_every": 50})";
     Daemon d(FreshState("node-fail"), SlurmDaemonFlags());
     ASSERT_TRUE(d.Start()) << d.log();
     auto c = d.Client();

@@ -13,6 +13,7 @@
 #include "core/evaluation/heldout_eval.h"
 #include "core/pipeline/fit_job.h"
 #include "core/synth/synthesize.h"
+#include "tests/cheap_fit.h"
 
 namespace groomlight {
 namespace {
@@ -26,14 +27,35 @@ constexpr double kMinPsnrDb = 20.0;  // any case, sRGB PSNR in the hair mask
 constexpr double kTangentMaxDropDb = 3.0;
 // Fitting back-lit frames too against skipping them: 24.12 against 24.60 dB.
 constexpr double kBackLitMaxDropDb = 1.5;
+// A batch loss that ends above this multiple of its start asks for the start's held-out score.
+constexpr double kLossGrowth = 1.25;
 
 struct Outcome {
     bool ok = false;
     double psnr_db = 0;
     double beta_m = 0, beta_n = 0, eta = 0;
     double initial_loss = 0, final_loss = 0;
+    double start_psnr_db = -1;  ///< the start's held-out score, measured when the batch loss grew
     size_t non_finite = 0;
 };
+
+// The held-out score (as RunCase's) of the fit's start: one iteration with every rate at zero.
+double StartPsnr(const fs::path& dir, const capture::Capture& cap, pipeline::FitConfig fit) {
+    const fs::path bundle = dir.string() + ".start";
+    fit.stage1.iterations = 1;
+    fit.stage1.lr_globals = fit.stage1.lr_sigma = fit.stage1.lr_rotation = fit.stage1.lr_gains = 0;
+    fit.stage1.lr_head_albedo = 0;
+    fit.stage1.select_bounces = fit.stage1.select_correctives = false;
+    fs::remove_all(bundle);
+    auto r = pipeline::RunStage1Job(cap, fit, bundle, "stability test, start", {});
+    EXPECT_TRUE(r.ok()) << r.status();
+    if (!r.ok()) return -1;
+    evaluation::EvalOptions eo;
+    eo.spp = 32;
+    auto e = evaluation::EvaluateBundle(dir, bundle, eo);
+    EXPECT_TRUE(e.ok()) << e.status();
+    return e.ok() ? e->all.score.psnr_db : -1;
+}
 
 Outcome RunCase(const std::string& name, const std::vector<std::string>& overrides,
                 const std::string& fit_json = "{}") {
@@ -52,6 +74,7 @@ Outcome RunCase(const std::string& name, const std::vector<std::string>& overrid
     auto cap = capture::LoadCapture(dir);
     pipeline::FitConfig fit;
     fit.stage1.variant = stage1::Variant::kNoCorr;
+    UseCheapCache(fit.stage1);  // robustness at the cost CI affords; FIT.json may override
     EXPECT_TRUE(pipeline::ApplyFitConfigText(fit_json, name, fit).ok());
     fit.stage1.heldout_spp = 0;  // scored below at 32 spp
     fs::remove_all(bundle);
@@ -71,20 +94,24 @@ Outcome RunCase(const std::string& name, const std::vector<std::string>& overrid
     out.initial_loss = r->initial_loss_mean;
     out.final_loss = r->final_loss_mean;
     out.non_finite = e->non_finite;
+    if (out.final_loss >= kLossGrowth * out.initial_loss) out.start_psnr_db = StartPsnr(dir, *cap, fit);
     std::cerr << name << ": held-out " << out.psnr_db << " dB, beta_m " << out.beta_m << " beta_n " << out.beta_n
               << " eta " << out.eta << ", batch loss " << out.initial_loss << " -> " << out.final_loss << "\n";
     return out;
 }
 
-// No divergence: a finite score, no non-finite render values, a batch loss that did not grow.
-// The batch-loss means (first and last 10 iterations, on different random batches) are noisy:
-// in bench_stability one seed of five ended about 10 % above its start at every level, with its
-// held-out PSNR in line with the others. A diverging fit multiplies its loss.
+// No divergence: a finite score, no non-finite render values, and a batch loss that did not grow
+// or else a held-out score above the start's. The batch-loss means (first and last 10
+// iterations, on different random batches) are noisy: in bench_stability one seed of five ended
+// about 10 % above its start at every level, with its held-out PSNR in line with the others. On
+// light hair with L2 the batch loss grew by half while the held-out score rose from 20.18 dB
+// (the start) to 22.40 dB, so there the score decides.
 void ExpectConverged(const Outcome& o) {
     ASSERT_TRUE(o.ok);
     EXPECT_TRUE(std::isfinite(o.psnr_db));
     EXPECT_EQ(o.non_finite, 0u);
-    EXPECT_LT(o.final_loss, 1.25 * o.initial_loss);
+    if (o.start_psnr_db < 0) EXPECT_LT(o.final_loss, kLossGrowth * o.initial_loss);
+    else EXPECT_GT(o.psnr_db, o.start_psnr_db + 0.5) << "the batch loss grew and the score did not rise";
 }
 
 TEST(Stability, MisalignedStrandsCostAccuracyGracefully) {

@@ -132,9 +132,10 @@ TEST(Stage1Fit, ResumeFromACheckpointGivesTheSameParameters) {
     o.sigma_volume = {2, 3, 3};
     o.rotation_volume = {2, 3, 3};
     o.validate_every = 4;  // the final fit's validation curve, carried by the checkpoint too
+    o.tail_cache_spp = 2;  // from iteration 6 on: both cuts below resume a 2-spp cache
     auto full = FitStage1(cap, o);
     ASSERT_TRUE(full.ok()) << full.status();
-    ASSERT_TRUE(full->correctives.tried);  // `full` runs the corrective selection first: three fits
+    ASSERT_TRUE(full->correctives.tried);  // `full` runs the model selection first: four fits
     // Interrupted after the 7th iteration of the selection's full fit (the cancellation
     // checkpoints exactly there), resumed and interrupted again after the final fit's 7th, then
     // resumed to the end: each resume continues in the phase it was stopped in, with the scores
@@ -156,7 +157,7 @@ TEST(Stage1Fit, ResumeFromACheckpointGivesTheSameParameters) {
     control.resume = true;
     cancel = false;
     first_progress = -1;
-    cut_at = 2 * o.iterations + 7;
+    cut_at = 3 * o.iterations + 7;
     auto cut_again = FitStage1(cap, o, control);
     ASSERT_FALSE(cut_again.ok());
     EXPECT_EQ(first_progress, o.iterations + 8);
@@ -165,10 +166,12 @@ TEST(Stage1Fit, ResumeFromACheckpointGivesTheSameParameters) {
     cut_at = -1;
     auto resumed = FitStage1(cap, o, control);
     ASSERT_TRUE(resumed.ok()) << resumed.status();
-    EXPECT_EQ(first_progress, 2 * o.iterations + 8);
-    EXPECT_EQ(resumed->resumed_from, 2 * o.iterations + 7);
+    EXPECT_EQ(first_progress, 3 * o.iterations + 8);
+    EXPECT_EQ(resumed->resumed_from, 3 * o.iterations + 7);
     EXPECT_EQ(resumed->params.raw(), full->params.raw());
     EXPECT_EQ(resumed->correctives.kept, full->correctives.kept);
+    EXPECT_EQ(resumed->correctives.volume_kept, full->correctives.volume_kept);
+    EXPECT_EQ(resumed->correctives.orig_db, full->correctives.orig_db);
     EXPECT_EQ(resumed->correctives.full_db, full->correctives.full_db);
     EXPECT_EQ(resumed->correctives.nocorr_db, full->correctives.nocorr_db);
     // The curves came through the checkpoint: the whole final fit's, as if never stopped.
@@ -180,39 +183,51 @@ TEST(Stage1Fit, ResumeFromACheckpointGivesTheSameParameters) {
     EXPECT_EQ(resumed->initial_loss_mean, full->initial_loss_mean);
 }
 
-// The selection ends in the chosen variant's own fit on every frame: dropping the correctives
-// gives exactly the nocorr fit, keeping them exactly the full fit without a selection.
-TEST(Stage1Fit, CorrectiveSelectionEndsInTheChosenVariantsOwnFit) {
+// The selection ends in the chosen model's own fit on every frame: when no larger model gains
+// enough, exactly the orig fit; when each step up is kept whatever it scores, exactly the full fit
+// without a selection; without the homogeneous candidate and nothing gaining, the nocorr fit.
+TEST(Stage1Fit, ModelSelectionEndsInTheChosenVariantsOwnFit) {
     capture::Capture cap = CleanTiny("select");
     Stage1Options o = Quick(10, 3);
     o.sigma_volume = {2, 3, 3};
     o.rotation_volume = {2, 3, 3};
-    o.corrective_tolerance_db = 1e9;  // nothing gains that much: dropped
-    auto dropped = FitStage1(cap, o);
-    ASSERT_TRUE(dropped.ok()) << dropped.status();
-    ASSERT_TRUE(dropped->correctives.tried);
-    EXPECT_FALSE(dropped->correctives.kept);
-    EXPECT_GT(dropped->correctives.frames, 0);
-    EXPECT_TRUE(std::isfinite(dropped->correctives.full_db) && std::isfinite(dropped->correctives.nocorr_db));
-    Stage1Options nocorr = o;
-    nocorr.variant = Variant::kNoCorr;
-    auto plain_nocorr = FitStage1(cap, nocorr);
-    ASSERT_TRUE(plain_nocorr.ok());
-    EXPECT_FALSE(plain_nocorr->correctives.tried);
-    EXPECT_EQ(dropped->params.raw(), plain_nocorr->params.raw());
+    auto plain = [&](Variant variant, bool select) {
+        Stage1Options p = o;
+        p.variant = variant;
+        p.select_correctives = select;
+        auto r = FitStage1(cap, p);
+        EXPECT_TRUE(r.ok()) << r.status();
+        EXPECT_FALSE(r->correctives.tried);
+        return r->params.raw();
+    };
+    o.corrective_tolerance_db = 1e9;  // nothing gains that much: the smallest model
+    auto smallest = FitStage1(cap, o);
+    ASSERT_TRUE(smallest.ok()) << smallest.status();
+    const CorrectiveChoice& c = smallest->correctives;
+    ASSERT_TRUE(c.tried && c.volume_tried);
+    EXPECT_FALSE(c.kept);
+    EXPECT_FALSE(c.volume_kept);
+    EXPECT_GT(c.frames, 0);
+    EXPECT_TRUE(std::isfinite(c.orig_db) && std::isfinite(c.full_db) && std::isfinite(c.nocorr_db));
+    EXPECT_EQ(smallest->params.raw(), plain(Variant::kOrig, true));
 
-    o.corrective_tolerance_db = -1e9;  // kept whatever they score
+    Stage1Options without_homogeneous = o;
+    without_homogeneous.select_volume = false;
+    auto dropped = FitStage1(cap, without_homogeneous);
+    ASSERT_TRUE(dropped.ok());
+    EXPECT_FALSE(dropped->correctives.volume_tried);
+    EXPECT_FALSE(dropped->correctives.kept);
+    EXPECT_EQ(dropped->correctives.full_db, c.full_db);  // the same candidate fits
+    EXPECT_EQ(dropped->params.raw(), plain(Variant::kNoCorr, true));
+
+    o.corrective_tolerance_db = -1e9;  // each step up kept whatever it scores
     auto kept = FitStage1(cap, o);
     ASSERT_TRUE(kept.ok());
-    EXPECT_TRUE(kept->correctives.kept);
-    EXPECT_EQ(kept->correctives.full_db, dropped->correctives.full_db);  // the same selection fits
-    Stage1Options unselected = o;
-    unselected.select_correctives = false;
-    auto plain_full = FitStage1(cap, unselected);
-    ASSERT_TRUE(plain_full.ok());
-    EXPECT_EQ(kept->params.raw(), plain_full->params.raw());
-    EXPECT_EQ(kept->params.raw().size(), plain_full->params.raw().size());
-    EXPECT_GT(kept->params.raw().size(), dropped->params.raw().size());  // the rotation volume is there
+    EXPECT_TRUE(kept->correctives.kept && kept->correctives.volume_kept);
+    const std::vector<double> full = plain(Variant::kFull, false);
+    EXPECT_EQ(kept->params.raw(), full);
+    EXPECT_GT(full.size(), dropped->params.raw().size());  // the rotation volume is there
+    EXPECT_GT(dropped->params.raw().size(), smallest->params.raw().size());  // and the absorption volume
 }
 
 TEST(Stage1Fit, BadCapturesFailBeforeAnyLongWork) {

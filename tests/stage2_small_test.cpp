@@ -13,6 +13,7 @@
 #include "core/stage1/stage1_fit.h"
 #include "core/stage2/stage2_fit.h"
 #include "core/synth/synthesize.h"
+#include "tests/cheap_fit.h"
 #include "tests/small_capture.h"
 
 namespace groomlight::stage2 {
@@ -25,6 +26,7 @@ TEST(Stage2Small, ResidualBeatsStage1AndTheWholeImageBaseline) {
     ASSERT_TRUE(cap.ok()) << cap.status();
     stage1::Stage1Options s1o;
     s1o.iterations = 150;
+    UseCheapCache(s1o);  // stage 2's gain over a stage-1 fit, not stage 1's recovery
     s1o.select_bounces = false;  // stage 2 below renders at the default depth
     auto s1 = stage1::FitStage1(*cap, s1o);
     ASSERT_TRUE(s1.ok()) << s1.status();

@@ -116,6 +116,7 @@ int RunStage1(const FitArgs& a, const capture::Capture& cap, pipeline::FitConfig
              {"eta", q.eta()},
              {"bounces", result->bounces_used},
              {"correctives", result->correctives.tried ? (result->correctives.kept ? "kept" : "dropped") : "not tried"},
+             {"absorption", result->params.sigma_size().texels() > 1 ? "volume" : "homogeneous"},
              {"parameters", q.size()},
              {"parallel", ranks},
              {"assets", a.out}});
@@ -127,6 +128,9 @@ int RunStage1(const FitArgs& a, const capture::Capture& cap, pipeline::FitConfig
               << "  beta_m " << result->params.beta_m() << ", beta_n " << result->params.beta_n() << ", alpha "
               << result->params.alpha_degrees() << " deg, eta " << result->params.eta() << "\n"
               << "  assets   " << a.out << "/appearance.json, sigma_a.exr, rotation.exr\n";
+    if (const stage1::CorrectiveChoice& c = result->correctives; c.tried && c.volume_tried)
+        std::cout << "  absorption " << (c.volume_kept ? "volume" : "homogeneous") << ": " << Db(c.nocorr_db)
+                  << " with the volume, " << Db(c.orig_db) << " homogeneous, on " << c.frames << " held-back frames\n";
     if (const stage1::CorrectiveChoice& c = result->correctives; c.tried)
         std::cout << "  rotation correctives " << (c.kept ? "kept" : "dropped") << ": " << Db(c.full_db) << " with, "
                   << Db(c.nocorr_db) << " without, on " << c.frames << " held-back frames\n";
@@ -259,9 +263,9 @@ void AddFitCommands(CLI::App& app, Runner& run) {
         ->check(CLI::IsMember({"1", "2", "both"}))
         ->capture_default_str();
     cmd->add_option("--variant", args->variant,
-                    "orig (homogeneous sigma_a), nocorr (volume), full (the default: volume, plus the rotation "
-                    "correctives if they "
-                    "gain on held-back training lights; three fits, see select_correctives in FIT.json)")
+                    "orig (homogeneous sigma_a), nocorr (volume), full (the default: the smallest of homogeneous, "
+                    "volume, and volume with rotation correctives whose larger steps gain nothing on held-back "
+                    "training lights; four fits, see select_correctives and select_volume in FIT.json)")
         ->check(CLI::IsMember({"orig", "nocorr", "full"}));
     cmd->add_option(
         "--config", args->config,

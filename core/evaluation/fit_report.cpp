@@ -269,6 +269,12 @@ std::string ChoiceTable(const json& doc) {
         why += StrCat("(tolerance ", Fixed(100 * Number(bounces, "/tolerance"), 2), " %): the fewest within it");
     }
     s += Row({"bounces", At(doc, "/model/bounces").dump(), why});
+    const json& absorption = At(doc, "/absorption");
+    if (!absorption.is_null())
+        s += Row({"absorption", absorption["volume_kept"].get<bool>() ? "volume" : "homogeneous",
+                  StrCat("held-back lights: ", Fixed(Number(absorption, "/heldback_psnr_volume_db"), 3),
+                         " dB with the volume, ", Fixed(Number(absorption, "/heldback_psnr_homogeneous_db"), 3),
+                         " dB homogeneous (need +", Fixed(Number(absorption, "/tolerance_db"), 3), " dB)")});
     const json& corr = At(doc, "/correctives");
     if (!corr.is_null())
         s += Row({"rotation correctives", corr["kept"].get<bool>() ? "kept" : "dropped",

@@ -185,6 +185,7 @@ const std::vector<Field<S1>>& Stage1Fields() {
         GROOMLIGHT_FIELD(S1, smooth_sigma, 0, kWeightMax),
         GROOMLIGHT_FIELD(S1, smooth_rotation, 0, kWeightMax),
         GROOMLIGHT_FIELD(S1, cache_spp, 1, kMaxSamplesPerPixel),
+        GROOMLIGHT_FIELD(S1, tail_cache_spp, 0, kMaxSamplesPerPixel),
         GROOMLIGHT_FIELD(S1, refresh_every, 0, 100000),
         GROOMLIGHT_FIELD(S1, refresh_spread, 0, 100),
         GROOMLIGHT_FLAG(S1, retrace_every_iteration),
@@ -207,6 +208,7 @@ const std::vector<Field<S1>>& Stage1Fields() {
         GROOMLIGHT_FIELD(S1, bounce_spp, 1, kMaxSamplesPerPixel),
         GROOMLIGHT_FIELD(S1, heldout_spp, 0, kMaxSamplesPerPixel),
         GROOMLIGHT_FLAG(S1, select_correctives),
+        GROOMLIGHT_FLAG(S1, select_volume),
         GROOMLIGHT_FLAG(S1, use_back_lit),
         GROOMLIGHT_FIELD(S1, selection_light_every, 2, 100000),  // 1 would hold back every light
         GROOMLIGHT_FIELD(S1, selection_spp, 1, kMaxSamplesPerPixel),

@@ -84,7 +84,7 @@ double FrameBytes(const capture::Capture& capture) {
 }
 
 // Core-seconds of rendering `lights` lights of a camera at `spp` and `depth`.
-double RenderSeconds(uint64_t covered, int spp, int depth, size_t lights) {
+double RenderSeconds(uint64_t covered, double spp, int depth, size_t lights) {
     return double(covered) * spp * depth * (kSecondsPerVertex + double(lights) * kSecondsPerLightAtVertex);
 }
 
@@ -133,15 +133,20 @@ FitEstimate EstimateStage1(const capture::Capture& capture, const SceneExtent& e
     const double per_path =
         double(depth) * double(sizeof(stage1::CacheVertex) + 8 * words) + double(sizeof(stage1::CachedPath));
     double caches = 0, largest = 0, vertices = 0, traced = 0, cameras_used = 0;
+    // Memory at the larger of the two sample counts; time at their mean over the run.
+    const int most_spp = std::max(o.cache_spp, o.tail_cache_spp);
+    const double mean_spp = o.tail_cache_spp > 0
+        ? o.average_from * o.cache_spp + (1 - o.average_from) * o.tail_cache_spp
+        : double(o.cache_spp);
     for (size_t c = 0; c < cams.size(); ++c) {
         if (cams[c].train.empty()) continue;
         const capture::Camera& cam = capture.cameras[c];
-        const double paths = double(extent.covered_pixels[c]) * o.cache_spp;
+        const double paths = double(extent.covered_pixels[c]) * most_spp;
         const double bytes = paths * per_path + (double(cam.width) * cam.height + 1) * sizeof(uint32_t);
         caches += bytes;
         largest = std::max(largest, bytes);
-        vertices += paths * depth;
-        traced += RenderSeconds(extent.covered_pixels[c], o.cache_spp, depth, cams[c].train_lights.size());
+        vertices += paths * depth * mean_spp / most_spp;
+        traced += RenderSeconds(extent.covered_pixels[c], mean_spp, depth, cams[c].train_lights.size());
         cameras_used += 1;
     }
     est.memory = {{"program", kProgramBytes},
@@ -149,12 +154,12 @@ FitEstimate EstimateStage1(const capture::Capture& capture, const SceneExtent& e
                   {"path caches", caches},
                   {"a cache being rebuilt", 2 * largest},
                   {"geometry", double(extent.points) * 128 + double(extent.head_triangles) * 96}};
-    // Fits: the bounce probe (an eighth of the iterations), the two corrective fits and the final.
+    // Fits: the bounce probe (an eighth of the iterations), the selection's candidates and the final.
     const int refreshes = 1 + (o.refresh_every > 0 ? (o.iterations - 1) / o.refresh_every : o.iterations);
     const double fit_seconds = refreshes * traced +
         double(o.iterations) * o.batch * (cameras_used > 0 ? vertices / cameras_used : 0) * kSecondsPerLossVertex;
     double fits = 1;
-    if (o.select_correctives && o.variant == stage1::Variant::kFull) fits += 2;
+    if (o.select_correctives && o.variant == stage1::Variant::kFull) fits += o.select_volume ? 3 : 2;
     if (o.select_bounces && o.bounce_candidates.size() > 1) fits += 1.0 / 8;
     est.core_seconds = fits * fit_seconds;
     for (size_t c = 0; c < cams.size(); ++c) {

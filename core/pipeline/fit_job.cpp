@@ -102,13 +102,19 @@ StatusOr<stage1::Stage1Result> RunStage1Job(const capture::Capture& capture, con
                             {"curves", {{"stage1", CurvesJson(result.curves, config.stage1)}}}};
     const stage1::CorrectiveChoice& c = result.correctives;
     if (c.tried) {
-        // Model economy: whether the correctives paid on this scene, and by how much.
+        // Model economy: whether the volume and the correctives paid on this scene, and by how much.
         extra["correctives"] = {{"selected_by", "held-back training lights (every n-th), fresh renders"},
                                 {"kept", c.kept},
                                 {"heldback_psnr_with_db", c.full_db},
                                 {"heldback_psnr_without_db", c.nocorr_db},
                                 {"tolerance_db", config.stage1.corrective_tolerance_db},
                                 {"frames", c.frames}};
+        if (c.volume_tried)
+            extra["absorption"] = {{"selected_by", "held-back training lights (every n-th), fresh renders"},
+                                   {"volume_kept", c.volume_kept},
+                                   {"heldback_psnr_volume_db", c.nocorr_db},
+                                   {"heldback_psnr_homogeneous_db", c.orig_db},
+                                   {"tolerance_db", config.stage1.corrective_tolerance_db}};
     }
     // The walk's depth renders of this bundle use (chosen per scene unless FIT.json fixed it).
     extra["model"] = {{"bounces", result.bounces_used}};

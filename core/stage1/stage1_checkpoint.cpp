@@ -8,27 +8,38 @@
 namespace groomlight::stage1 {
 namespace {
 
-// Version 3 adds the curves; a version-2 checkpoint (no curves) still resumes.
-constexpr char kCheckpointMagic[8] = {'G', 'L', 'S', '1', 'C', 'K', 'P', '3'};
-constexpr char kCheckpointMagicV2[8] = {'G', 'L', 'S', '1', 'C', 'K', 'P', '2'};
+// Version 3 adds the curves; version 4 the volume mean's moments and the homogeneous candidate of
+// the selection. Versions 2 and 3 still resume (no curves; the moments at zero).
+constexpr char kCheckpointMagic[8] = {'G', 'L', 'S', '1', 'C', 'K', 'P', '4'};
 
-bool IsVersion2(const std::vector<uint8_t>& bytes) {
-    return bytes.size() >= 8 && std::equal(bytes.begin(), bytes.begin() + 8, kCheckpointMagicV2);
+// The version from the magic: 2 to 4, or 0 when it is none of them.
+int CheckpointVersion(const std::vector<uint8_t>& bytes) {
+    if (bytes.size() < 8 || !std::equal(bytes.begin(), bytes.begin() + 7, kCheckpointMagic)) return 0;
+    const int version = bytes[7] - '0';
+    return version >= 2 && version <= 4 ? version : 0;
 }
 
 // The selection part, read first.
-StatusOr<SelectionState> ReadCheckpointSelection(BinaryReader& r, const std::filesystem::path& path, bool v2) {
-    GROOMLIGHT_RETURN_IF_ERROR(r.ExpectMagic(std::string_view(v2 ? kCheckpointMagicV2 : kCheckpointMagic, 8),
-                                             "a stage-1 checkpoint (version 3)"));
+StatusOr<SelectionState> ReadCheckpointSelection(BinaryReader& r, const std::filesystem::path& path, int version) {
+    std::string magic(kCheckpointMagic, 8);
+    if (version > 0) magic[7] = char('0' + version);
+    GROOMLIGHT_RETURN_IF_ERROR(r.ExpectMagic(magic, "a stage-1 checkpoint (versions 2 to 4)"));
     SelectionState sel;
     GROOMLIGHT_ASSIGN_OR_RETURN(int64_t phase, r.Read<int64_t>("selection phase"));
-    if (phase < 0 || phase > 2)
-        return absl::InvalidArgumentError(StrCat(path.string(), ": selection phase ", phase, " is not 0, 1 or 2"));
+    // Before version 4 the selection had no homogeneous candidate: its phases 0-2 are 1-3 now.
+    if (version < 4) ++phase;
+    if (phase < 0 || phase > 3)
+        return absl::InvalidArgumentError(StrCat(path.string(), ": selection phase ", phase, " is not 0 to 3"));
     sel.phase = int(phase);
+    if (version >= 4) { GROOMLIGHT_ASSIGN_OR_RETURN(sel.choice.orig_db, r.Read<double>("homogeneous score")); }
     GROOMLIGHT_ASSIGN_OR_RETURN(sel.choice.nocorr_db, r.Read<double>("nocorr score"));
     GROOMLIGHT_ASSIGN_OR_RETURN(sel.choice.full_db, r.Read<double>("full score"));
     GROOMLIGHT_ASSIGN_OR_RETURN(uint8_t kept, r.Read<uint8_t>("correctives kept"));
     sel.choice.kept = kept != 0;
+    if (version >= 4) {
+        GROOMLIGHT_ASSIGN_OR_RETURN(uint8_t volume_kept, r.Read<uint8_t>("volume kept"));
+        sel.choice.volume_kept = volume_kept != 0;
+    }
     return sel;
 }
 
@@ -57,9 +68,11 @@ Status ReadCurves(BinaryReader& r, const std::filesystem::path& path, FitState& 
 Status WriteCheckpoint(const std::filesystem::path& path, const SelectionState& sel, const FitState& s) {
     std::vector<uint8_t> bytes(kCheckpointMagic, kCheckpointMagic + 8);
     AppendBytes(bytes, int64_t(sel.phase));
+    AppendBytes(bytes, sel.choice.orig_db);
     AppendBytes(bytes, sel.choice.nocorr_db);
     AppendBytes(bytes, sel.choice.full_db);
     AppendBytes(bytes, uint8_t(sel.choice.kept));
+    AppendBytes(bytes, uint8_t(sel.choice.volume_kept));
     AppendBytes(bytes, int64_t(s.iteration));
     AppendBytes(bytes, int64_t(s.refreshes));
     AppendBytes(bytes, int64_t(s.stale));
@@ -77,20 +90,24 @@ Status WriteCheckpoint(const std::filesystem::path& path, const SelectionState& 
         AppendBytes(bytes, int64_t(s.validated_at[i]));
         AppendBytes(bytes, s.validation_psnr_db[i]);
     }
+    for (const auto* moments : {&s.mean_m, &s.mean_v})
+        for (double x : *moments) AppendBytes(bytes, x);
+    AppendBytes(bytes, int64_t(s.cache_spp));
+    AppendBytes(bytes, s.spread);
     return WriteFileBytesAtomically(path, bytes.data(), bytes.size());
 }
 
 StatusOr<SelectionState> PeekCheckpointSelection(const std::filesystem::path& path) {
     GROOMLIGHT_ASSIGN_OR_RETURN(std::vector<uint8_t> bytes, ReadFileBytes(path));
     BinaryReader r(bytes, path.string());
-    return ReadCheckpointSelection(r, path, IsVersion2(bytes));
+    return ReadCheckpointSelection(r, path, CheckpointVersion(bytes));
 }
 
 StatusOr<FitState> ReadCheckpoint(const std::filesystem::path& path, size_t expected) {
     GROOMLIGHT_ASSIGN_OR_RETURN(std::vector<uint8_t> bytes, ReadFileBytes(path));
     BinaryReader r(bytes, path.string());
-    const bool v2 = IsVersion2(bytes);
-    GROOMLIGHT_RETURN_IF_ERROR(ReadCheckpointSelection(r, path, v2).status());
+    const int version = CheckpointVersion(bytes);
+    GROOMLIGHT_RETURN_IF_ERROR(ReadCheckpointSelection(r, path, version).status());
     FitState s;
     GROOMLIGHT_ASSIGN_OR_RETURN(int64_t it, r.Read<int64_t>("iteration"));
     GROOMLIGHT_ASSIGN_OR_RETURN(int64_t refreshes, r.Read<int64_t>("refreshes"));
@@ -108,7 +125,16 @@ StatusOr<FitState> ReadCheckpoint(const std::filesystem::path& path, size_t expe
     s.averaged = int(averaged);
     for (auto* vec : {&s.raw, &s.m, &s.v, &s.cache_raw, &s.average})
         GROOMLIGHT_RETURN_IF_ERROR(r.ReadArray(n, "parameters", *vec));
-    if (!v2) GROOMLIGHT_RETURN_IF_ERROR(ReadCurves(r, path, s));
+    if (version >= 3) GROOMLIGHT_RETURN_IF_ERROR(ReadCurves(r, path, s));
+    if (version >= 4) {
+        for (auto* moments : {&s.mean_m, &s.mean_v})
+            for (double& x : *moments) { GROOMLIGHT_ASSIGN_OR_RETURN(x, r.Read<double>("volume mean moment")); }
+        GROOMLIGHT_ASSIGN_OR_RETURN(int64_t spp, r.Read<int64_t>("cache spp"));
+        if (spp < 0 || spp > (1 << 20))
+            return absl::InvalidArgumentError(StrCat(path.string(), ": cache spp ", spp, " is out of range"));
+        s.cache_spp = int(spp);
+        GROOMLIGHT_ASSIGN_OR_RETURN(s.spread, r.Read<double>("re-weighting spread"));
+    }
     GROOMLIGHT_RETURN_IF_ERROR(r.ExpectEnd());
     return s;
 }

@@ -4,6 +4,7 @@
 // ends.
 #pragma once
 
+#include <array>
 #include <cstdint>
 #include <filesystem>
 #include <vector>
@@ -13,18 +14,22 @@
 
 namespace groomlight::stage1 {
 
-// Where a fit with a corrective selection stands: the phase whose optimiser state the checkpoint
-// holds (0: nocorr without the held-back lights, 1: full without them, 2: the final fit) and
-// the scores of the phases done. A fit without a selection is all phase 2.
+// Where a fit with a model selection stands: the phase whose optimiser state the checkpoint
+// holds (0: homogeneous, 1: volume, 2: volume and correctives, each without the held-back
+// lights; 3: the final fit) and the scores of the phases done. A fit without a selection is
+// all phase 3.
 struct SelectionState {
-    int phase = 2;
-    CorrectiveChoice choice;  ///< the scores so far, and once phase 2 is reached the decision
+    int phase = 3;
+    CorrectiveChoice choice;  ///< the scores so far, and once phase 3 is reached the decision
 };
 
 struct FitState {
     int iteration = 0, refreshes = 0, stale = 0;
     double best_psnr = -1e300;
     std::vector<double> raw, m, v, cache_raw, average;  ///< average: of the iterates in the tail
+    std::array<double, 3> mean_m{}, mean_v{};  ///< Adam's moments of the absorption volume's log-mean
+    int cache_spp = 0;  ///< the samples per pixel of the caches in use (0: not recorded)
+    double spread = 0;  ///< the last iteration's re-weighting spread (a refresh when it is large)
     int averaged = 0;
     uint64_t rng_state = 0, rng_inc = 0;
     /// The run's curves so far (FitCurves), carried so that a resumed fit reports the whole run.

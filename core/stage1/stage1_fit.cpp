@@ -27,6 +27,8 @@ using scene::FrameSplit;
 
 namespace {
 
+constexpr double kAdamB1 = 0.9, kAdamB2 = 0.999;
+
 // The mean PSNR of frames from each rank's sums (squared error, pixels; a pair per frame).
 StatusOr<HeldOutScore> MeanPsnrOverRanks(std::vector<double> sums, const parallel::Communicator* comm) {
     if (comm) comm->SumInPlace(sums);
@@ -218,6 +220,7 @@ private:
         GROOMLIGHT_ASSIGN_OR_RETURN(state_, ReadCheckpoint(o_.checkpoint, params_.size()));
         rng_.Restore(state_.rng_state, state_.rng_inc);
         params_.raw() = state_.raw;
+        if (state_.cache_spp == 0) state_.cache_spp = o_.cache_spp;  // a checkpoint before version 4
         log_->info("stage 1: resuming from {} at iteration {}", o_.checkpoint.string(), state_.iteration);
         result_.resumed_from = state_.iteration;
         return Status();
@@ -233,7 +236,7 @@ private:
         for (size_t c = 0; c < caches_.size(); ++c)
             if (which ? (*which)[c] : camera_used_[c])
                 caches_[c] = std::make_unique<CameraCache>(
-                    CameraCache::Build(ctx_, at, capture_.cameras[c], c, o_.cache_spp,
+                    CameraCache::Build(ctx_, at, capture_.cameras[c], c, state_.cache_spp,
                                        HashCombine(o_.seed, 1000 + uint64_t(refresh_index)), lights));
         size_t bytes = 0;
         for (const auto& c : caches_)
@@ -249,14 +252,24 @@ private:
             lights[capture_.frames[i].light] = true;
         }
         state_.cache_raw = params_.raw();
+        state_.cache_spp = CacheSppAt(state_.iteration);
         Rebuild(refresh_index, &cams, &lights);
     }
 
-    // A refresh before iteration `it`: the first, every refresh_every, or when re-weighting spreads.
+    // The caches' samples per pixel at iteration `it`: tail_cache_spp in the averaged tail.
+    int CacheSppAt(int it) const {
+        const bool tail = o_.tail_cache_spp > 0 && it >= int(o_.average_from * o_.iterations);
+        return tail ? o_.tail_cache_spp : o_.cache_spp;
+    }
+
+    // A refresh before iteration `it`: the first, every refresh_every, when re-weighting spreads,
+    // or when the tail's sample count begins.
     void RefreshCacheIfDue(int it) {
         if (o_.retrace_every_iteration) return;
-        if (have_cache_ && !(o_.refresh_every > 0 && it % o_.refresh_every == 0) && !(spread_ > o_.refresh_spread))
+        if (have_cache_ && !(o_.refresh_every > 0 && it % o_.refresh_every == 0) &&
+            !(state_.spread > o_.refresh_spread) && CacheSppAt(it) == state_.cache_spp)
             return;
+        state_.cache_spp = CacheSppAt(it);
         state_.cache_raw = params_.raw();
         Rebuild(state_.refreshes++);
         have_cache_ = true;
@@ -324,21 +337,56 @@ private:
     // Adam with an exponential learning-rate decay; the correctives stay frozen outside `full`.
     void AdamStep(const std::vector<double>& grad, int it) {
         double decay = std::pow(o_.final_lr_fraction, double(it) / std::max(1, o_.iterations - 1));
-        const double b1 = 0.9, b2 = 0.999, eps = 1e-8;
-        double c1 = 1 - std::pow(b1, it + 1), c2 = 1 - std::pow(b2, it + 1);
+        double c1 = 1 - std::pow(kAdamB1, it + 1), c2 = 1 - std::pow(kAdamB2, it + 1);
+        const std::vector<double> g_all = WithoutVolumeMean(grad);
         for (size_t i = 0; i < params_.size(); ++i) {
             Group g = params_.GroupOf(i);
             if ((g == Group::kRotation && o_.variant != Variant::kFull) || (g == Group::kHead && !fit_head_)) continue;
-            state_.m[i] = b1 * state_.m[i] + (1 - b1) * grad[i];
-            state_.v[i] = b2 * state_.v[i] + (1 - b2) * grad[i] * grad[i];
-            params_.raw()[i] -= LearningRate(g) * decay * (state_.m[i] / c1) / (std::sqrt(state_.v[i] / c2) + eps);
+            params_.raw()[i] -= LearningRate(g) * decay * AdamMove(state_.m[i], state_.v[i], g_all[i], c1, c2);
         }
+        StepVolumeMean(grad, LearningRate(Group::kSigma) * decay, c1, c2);
         // Tail averaging (Polyak-Ruppert): the mean of the iterates over the last part of the run
         // cancels most of the gradient noise that the iterates still carry.
         if (it >= int(o_.average_from * o_.iterations)) {
             ++state_.averaged;
             for (size_t i = 0; i < params_.size(); ++i)
                 state_.average[i] += (params_.raw()[i] - state_.average[i]) / state_.averaged;
+        }
+    }
+
+    // Adam's normalised move for one parameter, its moments updated with `grad`.
+    static double AdamMove(double& m, double& v, double grad, double c1, double c2) {
+        m = kAdamB1 * m + (1 - kAdamB1) * grad;
+        v = kAdamB2 * v + (1 - kAdamB2) * grad * grad;
+        return (m / c1) / (std::sqrt(v / c2) + 1e-8);
+    }
+
+    // `grad` with the absorption volume's mean gradient per channel taken out of its texels: the
+    // texels shape the volume and StepVolumeMean moves its level, so that the level does not
+    // move twice as fast as any other parameter.
+    std::vector<double> WithoutVolumeMean(std::vector<double> grad) const {
+        const size_t texels = sigma_size_.texels(), at = params_.sigma_offset();
+        if (texels < 2) return grad;
+        for (size_t c = 0; c < 3; ++c) {
+            double mean = 0;
+            for (size_t t = 0; t < texels; ++t) mean += grad[at + 3 * t + c] / double(texels);
+            for (size_t t = 0; t < texels; ++t) grad[at + 3 * t + c] -= mean;
+        }
+        return grad;
+    }
+
+    // The volume's log-mean per channel moves as one more parameter, beside its texels: each
+    // texel sees few pixels, and Adam scales a noisy gradient's steps down to almost nothing, so
+    // the texels alone kept the volume's overall absorption near its start (on pbrt_lite, +55 %
+    // in red after 200 iterations). The texels' summed gradient is steady enough to move it.
+    void StepVolumeMean(const std::vector<double>& grad, double lr, double c1, double c2) {
+        const size_t texels = sigma_size_.texels();
+        if (texels < 2) return;
+        for (size_t c = 0; c < 3; ++c) {
+            double sum = 0;
+            for (size_t t = 0; t < texels; ++t) sum += grad[params_.sigma_offset() + 3 * t + c];
+            const double move = lr * AdamMove(state_.mean_m[c], state_.mean_v[c], sum, c1, c2);
+            for (size_t t = 0; t < texels; ++t) params_.raw()[params_.sigma_offset() + 3 * t + c] -= move;
         }
     }
 
@@ -392,9 +440,9 @@ private:
         GROOMLIGHT_ASSIGN_OR_RETURN(EngineResult r, BatchLoss(chosen, it));
         loss_ = r.loss;
         state_.losses.push_back(loss_);
-        spread_ = r.log_weight_spread;
+        state_.spread = r.log_weight_spread;
         log_->debug("stage 1: iteration {} loss {:.6g} beta_m {:.4f} beta_n {:.4f} eta {:.4f} spread {:.3f}", it,
-                    r.loss, params_.beta_m(), params_.beta_n(), params_.eta(), spread_);
+                    r.loss, params_.beta_m(), params_.beta_n(), params_.eta(), state_.spread);
         AdamStep(r.grad, it);
         Stage1Progress prog{"", it + 1, o_.iterations, loss_, 0, 0, 0};
         const bool last = it + 1 == o_.iterations;
@@ -455,7 +503,7 @@ private:
     bool fit_head_ = false;  // the manifest states no head albedo
     FitState state_;
     Pcg32 rng_;
-    double spread_ = 0, loss_ = 0;
+    double loss_ = 0;
     Stage1Result result_;
 };
 
@@ -497,18 +545,26 @@ HeldBack HeldBackForSelection(const capture::Capture& capture, const Stage1Optio
     return h;
 }
 
-// A phase's control: progress and checkpoints counted over the three phases of a selection.
-Stage1Control PhaseControl(const Stage1Control& control, int phase, bool resume, int iterations, double before) {
+// The model selection's phases (SelectionState::phase): the three candidates, smallest first,
+// each fitted without the held-back lights, then the chosen one on every frame.
+constexpr int kFinalPhase = 3;
+constexpr Variant kCandidates[kFinalPhase] = {Variant::kOrig, Variant::kNoCorr, Variant::kFull};
+
+// A phase's control: progress and checkpoints counted over the phases a selection runs, from
+// `first` (1 when the homogeneous candidate is not tried) to the final fit.
+Stage1Control PhaseControl(const Stage1Control& control, int first, int phase, bool resume, int iterations,
+                           double before) {
     Stage1Control c = control;
     c.resume = resume;
-    const int offset = phase * iterations, total = 3 * iterations;
+    const int count = kFinalPhase + 1 - first, index = phase - first;
+    const int offset = index * iterations, total = count * iterations;
     if (control.progress)
-        c.progress = [&control, offset, total, before, phase](const Stage1Progress& p) {
-            static const char* kPhases[] = {"corrective selection: fit 1 of 3 (without correctives)",
-                                            "corrective selection: fit 2 of 3 (with correctives)",
-                                            "fit 3 of 3 (the chosen variant, on every training frame)"};
+        c.progress = [&control, offset, total, before, phase, index, count](const Stage1Progress& p) {
+            static const char* kWhat[] = {"homogeneous absorption", "absorption volume", "volume and correctives",
+                                          "the chosen model, on every training frame"};
             Stage1Progress q = p;
-            q.phase = kPhases[std::clamp(phase, 0, 2)];
+            q.phase = StrCat(phase < kFinalPhase ? "model selection: " : "", "fit ", index + 1, " of ", count, " (",
+                             kWhat[std::clamp(phase, 0, kFinalPhase)], ")");
             q.iteration = p.iteration + offset;
             q.total = total;
             q.elapsed_s = before + p.elapsed_s;
@@ -518,6 +574,17 @@ Stage1Control PhaseControl(const Stage1Control& control, int phase, bool resume,
     if (control.checkpointed)
         c.checkpointed = [&control, offset](int iteration) { control.checkpointed(iteration + offset); };
     return c;
+}
+
+// The smallest candidate that each larger one fails to beat by the tolerance: a step up the
+// ladder (homogeneous, volume, volume and correctives) is kept only when it pays.
+void ChooseModel(CorrectiveChoice& choice, int first, double tolerance_db) {
+    const double scores[kFinalPhase] = {choice.orig_db, choice.nocorr_db, choice.full_db};
+    int chosen = first;
+    for (int k = first + 1; k < kFinalPhase; ++k)
+        if (scores[k] >= scores[chosen] + tolerance_db) chosen = k;
+    choice.volume_kept = chosen >= 1;
+    choice.kept = chosen == 2;
 }
 
 // Mean radiance in the masks of `frames` (one camera) rendered at `bounces`.
@@ -649,51 +716,56 @@ StatusOr<Stage1Result> FitWithBounces(const capture::Capture& capture, const Fit
     const HeldBack held_back = HeldBackForSelection(capture, o);
     if (!held_back.any()) return RunFit(capture, in, o, control, none);
 
-    // Whether the correctives pay (DESIGN 4.5): nocorr and full fitted without the held-back
-    // lights and scored on their frames by fresh renders with common random numbers, so that
-    // the render noise cancels in the comparison; then the chosen variant on every frame. The
-    // three phases share the checkpoint, which says which phase it holds and what the phases
-    // before it scored, so a resumed fit continues in the phase it was stopped in.
+    // Which model pays (DESIGN 4.5): the candidates fitted without the held-back lights and
+    // scored on their frames by fresh renders with common random numbers, so that the render
+    // noise cancels in the comparison; then the chosen one on every frame. The phases share the
+    // checkpoint, which says which phase it holds and what the phases before it scored, so a
+    // resumed fit continues in the phase it was stopped in.
+    const int first = o.select_volume ? 0 : 1;
     SelectionState sel;
-    sel.phase = 0;
+    sel.phase = first;
     if (control.resume && !o.checkpoint.empty() && std::filesystem::exists(o.checkpoint)) {
         GROOMLIGHT_ASSIGN_OR_RETURN(sel, PeekCheckpointSelection(o.checkpoint));
     }
     const int resume_phase = control.resume ? sel.phase : -1;
     int resumed_from = 0;
-    for (int phase = sel.phase; phase < 2; ++phase) {
+    auto phase_control = [&](int phase) {
+        return PhaseControl(control, first, phase, phase == resume_phase, o.iterations, elapsed());
+    };
+    for (int phase = std::max(sel.phase, first); phase < kFinalPhase; ++phase) {
         Stage1Options so = o;
-        so.variant = phase == 0 ? Variant::kNoCorr : Variant::kFull;
+        so.variant = kCandidates[phase];
         so.validate_every = 0;
         so.patience = 0;
         sel.phase = phase;
-        GROOMLIGHT_ASSIGN_OR_RETURN(
-            Stage1Result r,
-            RunFit(capture, in, so, PhaseControl(control, phase, phase == resume_phase, o.iterations, elapsed()),
-                   held_back.lights, sel));
-        if (phase == resume_phase && r.resumed_from > 0) resumed_from = phase * o.iterations + r.resumed_from;
+        GROOMLIGHT_ASSIGN_OR_RETURN(Stage1Result r,
+                                    RunFit(capture, in, so, phase_control(phase), held_back.lights, sel));
+        if (phase == resume_phase && r.resumed_from > 0) resumed_from = (phase - first) * o.iterations + r.resumed_from;
         GROOMLIGHT_ASSIGN_OR_RETURN(
             HeldOutScore s,
             RenderFrames(capture, loaded, r.params, point_uvw, held_back.scored, o.selection_spp, o.bounces, o.rr_depth,
                          HashCombine(o.seed, 0x73656c), &frame_data, control.comm));
-        (phase == 0 ? sel.choice.nocorr_db : sel.choice.full_db) = s.mean_psnr_db;
+        (phase == 0 ? sel.choice.orig_db : phase == 1 ? sel.choice.nocorr_db : sel.choice.full_db) = s.mean_psnr_db;
     }
     CorrectiveChoice& choice = sel.choice;
-    if (sel.phase < 2) {  // both scored just now: decide
-        choice.kept = choice.full_db >= choice.nocorr_db + o.corrective_tolerance_db;
-        sel.phase = 2;
+    if (sel.phase < kFinalPhase) {  // every candidate scored just now: decide
+        ChooseModel(choice, first, o.corrective_tolerance_db);
+        sel.phase = kFinalPhase;
     }
     choice.tried = true;
+    choice.volume_tried = first == 0;
     choice.frames = held_back.frames;
+    const char* chosen = choice.kept ? "volume and correctives" : choice.volume_kept ? "volume" : "homogeneous";
     GetLogger("core.fit")
-        ->info("stage 1: correctives {} (held-back frames {:.3f} dB with, {:.3f} dB without, {} frames)",
-               choice.kept ? "kept" : "dropped", choice.full_db, choice.nocorr_db, choice.frames);
+        ->info(
+            "stage 1: {} (held-back frames: {:.3f} dB homogeneous, {:.3f} dB volume, {:.3f} with correctives, "
+            "{} frames)",
+            chosen, choice.orig_db, choice.nocorr_db, choice.full_db, choice.frames);
     Stage1Options fo = o;
-    fo.variant = choice.kept ? Variant::kFull : Variant::kNoCorr;
-    GROOMLIGHT_ASSIGN_OR_RETURN(
-        Stage1Result result,
-        RunFit(capture, in, fo, PhaseControl(control, 2, resume_phase == 2, o.iterations, elapsed()), none, sel));
-    if (resume_phase == 2 && result.resumed_from > 0) resumed_from = 2 * o.iterations + result.resumed_from;
+    fo.variant = choice.kept ? Variant::kFull : choice.volume_kept ? Variant::kNoCorr : Variant::kOrig;
+    GROOMLIGHT_ASSIGN_OR_RETURN(Stage1Result result, RunFit(capture, in, fo, phase_control(kFinalPhase), none, sel));
+    if (resume_phase == kFinalPhase && result.resumed_from > 0)
+        resumed_from = (kFinalPhase - first) * o.iterations + result.resumed_from;
     result.resumed_from = resumed_from;
     result.correctives = choice;
     return result;

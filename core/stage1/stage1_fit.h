@@ -51,6 +51,11 @@ struct Stage1Options {
     /// renders at selection_spp), and keeps the correctives only when they gain at least the
     /// tolerance; then it fits the chosen variant on every frame. Costs three fits.
     bool select_correctives = true;
+    /// With the selection, the homogeneous absorption (orig) is a candidate too, below the
+    /// volume: a step up (homogeneous, volume, volume and correctives) is kept only when it gains
+    /// the tolerance on the held-back frames. A fourth fit; on a homogeneous truth (pbrt_lite) or
+    /// light hair whose volume the capture does not resolve, the homogeneous model wins.
+    bool select_volume = true;
     int selection_light_every = 5, selection_spp = 64;
     double corrective_tolerance_db = 0.02;
     int iterations = 200, batch = 8;
@@ -68,13 +73,28 @@ struct Stage1Options {
     double lr_head_albedo = 0.03;
     double final_lr_fraction = 0.1;  ///< exponential decay to this fraction at the last iteration
     double average_from = 0.5;  ///< the result averages the iterates from this fraction of the run on
-    LossKind loss = LossKind::kL1;
+    /// L2: the mean minimises it, and Monte Carlo and photon noise are unbiased in the mean but
+    /// skewed, so L1 (the median) biases the fit. On pbrt_lite (64-spp pbrt frames) L1 ended at
+    /// sigma_a -80 % (+54 % with the volume stuck at its start), L2 within 7 %.
+    LossKind loss = LossKind::kL2;
     /// Back-lit frames (the manifest's back_lit) are skipped unless this is set: behind the hair
     /// the light reaches the camera through the fibres' edges and the head's silhouette, which the
     /// strand reconstruction places least well. The stability suite measures what they cost.
     bool use_back_lit = false;
     double smooth_sigma = 0.5, smooth_rotation = 10;  ///< weights of the squared w-differences
-    int cache_spp = 4, refresh_every = 50;
+    /// Fresh paths often, and enough of them: the noise of one cache pulls the fit along the
+    /// valley in which beta_n, eta and sigma_a trade off, and the tail average cancels it only
+    /// over many caches. On pbrt_lite (the default fit, three seeds) 4 spp every 50 iterations
+    /// ended at sigma_a +23 %; 8 every 10 within 11 % with eta 0.04 to 0.10 low; 16 every 10
+    /// within 9 % with eta 0.02 to 0.06 low, at about twice the time of 8. Tests that check
+    /// plumbing rather than accuracy ask for 4 every 50 (tests/cheap_fit.h).
+    int cache_spp = 16, refresh_every = 10;
+    /// From `average_from` on, the caches carry this many samples (0: cache_spp throughout), so
+    /// that the tail average sums fits to less noisy caches. Off by default: on pbrt_lite (the
+    /// default fit, three seeds) 32 in the tail moved beta_m, beta_n, eta and sigma_a by no more
+    /// than the seeds' spread (eta -0.065, -0.027, -0.014 against -0.064, -0.028, -0.019) and
+    /// cost 40 % more time.
+    int tail_cache_spp = 0;
     double refresh_spread = 0.7;  ///< refresh when RMS log re-weighting passes this
     bool retrace_every_iteration = false;
     int validate_every = 25, patience = 4;  ///< early stop after this many validations without gain
@@ -130,10 +150,12 @@ struct Stage1Control {
     const parallel::Communicator* comm = nullptr;
 };
 
-/// The outcome of the corrective selection (tried only for `full` with select_correctives).
+/// The outcome of the model selection (tried only for `full` with select_correctives): the
+/// absorption volume against a homogeneous absorption (when select_volume), and the correctives.
 struct CorrectiveChoice {
-    bool tried = false, kept = true;
-    double nocorr_db = 0, full_db = 0;  ///< mean PSNR on the held-back frames
+    bool tried = false, kept = true;  ///< kept: the correctives
+    bool volume_tried = false, volume_kept = true;
+    double orig_db = 0, nocorr_db = 0, full_db = 0;  ///< mean PSNR on the held-back frames
     int frames = 0;
 };
 
