@@ -2,7 +2,7 @@
 // with calibration error, noisy images): held-out PSNR from fresh renders of orig, nocorr and the
 // selected full. The paper's order (the volume well above homogeneous) held here only while a
 // homogeneous L1 fit was biased and the volume kept its start: with L2 and the volume's mean
-// free, orig 29.47, nocorr 29.44 dB (docs/evaluation.md). What must hold is the selection's
+// free, orig 29.47, nocorr 29.49 dB (docs/evaluation.md). What must hold is the selection's
 // promise: the model it picks scores as the best candidate does.
 #include <algorithm>
 #include <cmath>
