@@ -263,10 +263,10 @@ int main(int argc, char** argv) {
         "hair mask; each score is of the mean of two renders. Fit time and peak memory are those of "
         "`groomlight fit --local` on this machine (2 cores). Made by `build/bin/bench_table1`.\n";
     std::string economy =
-        "\n## Model economy\n\nThe capacity each capture's selection chose (stage 1: the correctives; "
-        "stage 2: l_v, l_l, k, strand fraction, ridge), against the paper's configuration (l = 3, k = 8, "
-        "every strand). The absorption volume's size is fixed, not selected: 4 x 8 x 8 texels. Each fit "
-        "chooses its bounces (`model/bounces`), and the evaluation renders at 4.\n\n"
+        "\n## Model economy\n\nThe capacity each capture's selection chose (stage 1: homogeneous "
+        "absorption or the 4 x 8 x 8 volume, and the correctives; stage 2: l_v, l_l, k, strand fraction, "
+        "ridge), against the paper's configuration (l = 3, k = 8, every strand). Each fit chooses its "
+        "bounces (`model/bounces`), and the evaluation renders at 4.\n\n"
         "| capture | absorption volume | correctives | l_v | l_l | k | strands | ridge | coefficients | paper's | "
         "held-out PSNR (chosen) | held-out PSNR (paper's) |\n|---|---|---|---|---|---|---|---|---|---|---|---|\n";
     json figures = json::array();
