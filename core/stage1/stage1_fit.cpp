@@ -1,6 +1,7 @@
 #include "core/stage1/stage1_fit.h"
 
 #include <algorithm>
+#include <array>
 #include <chrono>
 #include <cmath>
 #include <cstring>
@@ -338,13 +339,14 @@ private:
     void AdamStep(const std::vector<double>& grad, int it) {
         double decay = std::pow(o_.final_lr_fraction, double(it) / std::max(1, o_.iterations - 1));
         double c1 = 1 - std::pow(kAdamB1, it + 1), c2 = 1 - std::pow(kAdamB2, it + 1);
-        const std::vector<double> g_all = WithoutVolumeMean(grad);
+        const std::array<double, 3> level = VolumeGradientSums(grad);
+        const std::vector<double> shape = WithoutVolumeMean(grad, level);
         for (size_t i = 0; i < params_.size(); ++i) {
             Group g = params_.GroupOf(i);
             if ((g == Group::kRotation && o_.variant != Variant::kFull) || (g == Group::kHead && !fit_head_)) continue;
-            params_.raw()[i] -= LearningRate(g) * decay * AdamMove(state_.m[i], state_.v[i], g_all[i], c1, c2);
+            params_.raw()[i] -= LearningRate(g) * decay * AdamMove(state_.m[i], state_.v[i], shape[i], c1, c2);
         }
-        StepVolumeMean(grad, LearningRate(Group::kSigma) * decay, c1, c2);
+        StepVolumeMean(level, LearningRate(Group::kSigma) * decay, c1, c2);
         // Tail averaging (Polyak-Ruppert): the mean of the iterates over the last part of the run
         // cancels most of the gradient noise that the iterates still carry.
         if (it >= int(o_.average_from * o_.iterations)) {
@@ -361,32 +363,37 @@ private:
         return (m / c1) / (std::sqrt(v / c2) + 1e-8);
     }
 
-    // `grad` with the absorption volume's mean gradient per channel taken out of its texels: the
-    // texels shape the volume and StepVolumeMean moves its level, so that the level does not
-    // move twice as fast as any other parameter.
-    std::vector<double> WithoutVolumeMean(std::vector<double> grad) const {
+    // The absorption volume's gradient summed over its texels, per channel (zero without a volume).
+    std::array<double, 3> VolumeGradientSums(const std::vector<double>& grad) const {
+        std::array<double, 3> sums{};
+        const size_t texels = sigma_size_.texels(), at = params_.sigma_offset();
+        if (texels < 2) return sums;
+        for (size_t t = 0; t < texels; ++t)
+            for (size_t c = 0; c < 3; ++c) sums[c] += grad[at + 3 * t + c];
+        return sums;
+    }
+
+    // `grad` with the volume's mean gradient per channel (`sums` / texels) taken out of its
+    // texels: the texels shape the volume and StepVolumeMean moves its level, so that the level
+    // does not move twice as fast as any other parameter.
+    std::vector<double> WithoutVolumeMean(std::vector<double> grad, const std::array<double, 3>& sums) const {
         const size_t texels = sigma_size_.texels(), at = params_.sigma_offset();
         if (texels < 2) return grad;
-        for (size_t c = 0; c < 3; ++c) {
-            double mean = 0;
-            for (size_t t = 0; t < texels; ++t) mean += grad[at + 3 * t + c] / double(texels);
-            for (size_t t = 0; t < texels; ++t) grad[at + 3 * t + c] -= mean;
-        }
+        for (size_t t = 0; t < texels; ++t)
+            for (size_t c = 0; c < 3; ++c) grad[at + 3 * t + c] -= sums[c] / double(texels);
         return grad;
     }
 
     // The volume's log-mean per channel moves as one more parameter, beside its texels: each
     // texel sees few pixels, and Adam scales a noisy gradient's steps down to almost nothing, so
     // the texels alone kept the volume's overall absorption near its start (on pbrt_lite, +55 %
-    // in red after 200 iterations). The texels' summed gradient is steady enough to move it.
-    void StepVolumeMean(const std::vector<double>& grad, double lr, double c1, double c2) {
-        const size_t texels = sigma_size_.texels();
+    // in red after 200 iterations). The texels' summed gradient (`sums`) is steady enough to move it.
+    void StepVolumeMean(const std::array<double, 3>& sums, double lr, double c1, double c2) {
+        const size_t texels = sigma_size_.texels(), at = params_.sigma_offset();
         if (texels < 2) return;
         for (size_t c = 0; c < 3; ++c) {
-            double sum = 0;
-            for (size_t t = 0; t < texels; ++t) sum += grad[params_.sigma_offset() + 3 * t + c];
-            const double move = lr * AdamMove(state_.mean_m[c], state_.mean_v[c], sum, c1, c2);
-            for (size_t t = 0; t < texels; ++t) params_.raw()[params_.sigma_offset() + 3 * t + c] -= move;
+            const double move = lr * AdamMove(state_.mean_m[c], state_.mean_v[c], sums[c], c1, c2);
+            for (size_t t = 0; t < texels; ++t) params_.raw()[at + 3 * t + c] -= move;
         }
     }
 
