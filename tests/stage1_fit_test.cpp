@@ -129,14 +129,15 @@ TEST(Stage1Fit, ResumeFromACheckpointGivesTheSameParameters) {
     capture::Capture cap = CleanTiny("resume");
     Stage1Options o = Quick(12, 3);
     o.refresh_every = 5;
-    o.sigma_volume = {2, 3, 3};
+    o.sigma_volume = {2, 4, 4};  // and 1 x 2 x 2: two resolutions
     o.rotation_volume = {2, 3, 3};
     o.validate_every = 4;  // the final fit's validation curve, carried by the checkpoint too
     o.tail_cache_spp = 2;  // from iteration 6 on: both cuts below resume a 2-spp cache
     auto full = FitStage1(cap, o);
     ASSERT_TRUE(full.ok()) << full.status();
-    ASSERT_TRUE(full->correctives.tried);  // `full` runs the model selection first: four fits
-    // Interrupted after the 7th iteration of the selection's full fit (the cancellation
+    ASSERT_TRUE(full->correctives.tried);  // `full` runs the model selection first: five fits
+    ASSERT_EQ(full->correctives.volume_db.size(), 2u);
+    // Interrupted after the 7th iteration of the selection's coarse volume (the cancellation
     // checkpoints exactly there), resumed and interrupted again after the final fit's 7th, then
     // resumed to the end: each resume continues in the phase it was stopped in, with the scores
     // of the phases before it from the checkpoint, so its first progress is the next iteration.
@@ -157,7 +158,7 @@ TEST(Stage1Fit, ResumeFromACheckpointGivesTheSameParameters) {
     control.resume = true;
     cancel = false;
     first_progress = -1;
-    cut_at = 3 * o.iterations + 7;
+    cut_at = 4 * o.iterations + 7;
     auto cut_again = FitStage1(cap, o, control);
     ASSERT_FALSE(cut_again.ok());
     EXPECT_EQ(first_progress, o.iterations + 8);
@@ -166,14 +167,16 @@ TEST(Stage1Fit, ResumeFromACheckpointGivesTheSameParameters) {
     cut_at = -1;
     auto resumed = FitStage1(cap, o, control);
     ASSERT_TRUE(resumed.ok()) << resumed.status();
-    EXPECT_EQ(first_progress, 3 * o.iterations + 8);
-    EXPECT_EQ(resumed->resumed_from, 3 * o.iterations + 7);
+    EXPECT_EQ(first_progress, 4 * o.iterations + 8);
+    EXPECT_EQ(resumed->resumed_from, 4 * o.iterations + 7);
     EXPECT_EQ(resumed->params.raw(), full->params.raw());
     EXPECT_EQ(resumed->correctives.kept, full->correctives.kept);
     EXPECT_EQ(resumed->correctives.volume_kept, full->correctives.volume_kept);
     EXPECT_EQ(resumed->correctives.orig_db, full->correctives.orig_db);
     EXPECT_EQ(resumed->correctives.full_db, full->correctives.full_db);
     EXPECT_EQ(resumed->correctives.nocorr_db, full->correctives.nocorr_db);
+    EXPECT_EQ(resumed->correctives.volume_db, full->correctives.volume_db);
+    EXPECT_EQ(resumed->correctives.level, full->correctives.level);
     // The curves came through the checkpoint: the whole final fit's, as if never stopped.
     EXPECT_EQ(resumed->curves.batch_loss.size(), size_t(o.iterations));
     EXPECT_EQ(resumed->curves.batch_loss, full->curves.batch_loss);
@@ -185,16 +188,18 @@ TEST(Stage1Fit, ResumeFromACheckpointGivesTheSameParameters) {
 
 // The selection ends in the chosen model's own fit on every frame: when no larger model gains
 // enough, exactly the orig fit; when each step up is kept whatever it scores, exactly the full fit
-// without a selection; without the homogeneous candidate and nothing gaining, the nocorr fit.
+// at the finest volume without a selection; without the homogeneous candidate and nothing
+// gaining, the nocorr fit at the coarsest volume.
 TEST(Stage1Fit, ModelSelectionEndsInTheChosenVariantsOwnFit) {
     capture::Capture cap = CleanTiny("select");
     Stage1Options o = Quick(10, 3);
-    o.sigma_volume = {2, 3, 3};
+    o.sigma_volume = {2, 4, 4};  // the candidates: 1 x 2 x 2 and 2 x 4 x 4
     o.rotation_volume = {2, 3, 3};
-    auto plain = [&](Variant variant, bool select) {
+    auto plain = [&](Variant variant, VolumeSize sigma) {
         Stage1Options p = o;
         p.variant = variant;
-        p.select_correctives = select;
+        p.sigma_volume = sigma;
+        p.select_correctives = variant != Variant::kFull;
         auto r = FitStage1(cap, p);
         EXPECT_TRUE(r.ok()) << r.status();
         EXPECT_FALSE(r->correctives.tried);
@@ -208,8 +213,10 @@ TEST(Stage1Fit, ModelSelectionEndsInTheChosenVariantsOwnFit) {
     EXPECT_FALSE(c.kept);
     EXPECT_FALSE(c.volume_kept);
     EXPECT_GT(c.frames, 0);
-    EXPECT_TRUE(std::isfinite(c.orig_db) && std::isfinite(c.full_db) && std::isfinite(c.nocorr_db));
-    EXPECT_EQ(smallest->params.raw(), plain(Variant::kOrig, true));
+    ASSERT_EQ(c.volume_sizes.size(), 2u);
+    EXPECT_EQ(c.volume_sizes[0].texels(), 4u);
+    for (double db : {c.orig_db, c.full_db, c.volume_db[0], c.volume_db[1]}) EXPECT_TRUE(std::isfinite(db)) << db;
+    EXPECT_EQ(smallest->params.raw(), plain(Variant::kOrig, o.sigma_volume));
 
     Stage1Options without_homogeneous = o;
     without_homogeneous.select_volume = false;
@@ -217,17 +224,64 @@ TEST(Stage1Fit, ModelSelectionEndsInTheChosenVariantsOwnFit) {
     ASSERT_TRUE(dropped.ok());
     EXPECT_FALSE(dropped->correctives.volume_tried);
     EXPECT_FALSE(dropped->correctives.kept);
-    EXPECT_EQ(dropped->correctives.full_db, c.full_db);  // the same candidate fits
-    EXPECT_EQ(dropped->params.raw(), plain(Variant::kNoCorr, true));
+    EXPECT_EQ(dropped->correctives.level, 0);
+    EXPECT_EQ(dropped->correctives.volume_db, c.volume_db);  // the same candidate fits
+    EXPECT_EQ(dropped->params.raw(), plain(Variant::kNoCorr, c.volume_sizes[0]));
 
     o.corrective_tolerance_db = -1e9;  // each step up kept whatever it scores
     auto kept = FitStage1(cap, o);
     ASSERT_TRUE(kept.ok());
     EXPECT_TRUE(kept->correctives.kept && kept->correctives.volume_kept);
-    const std::vector<double> full = plain(Variant::kFull, false);
+    EXPECT_EQ(kept->correctives.level, 1);
+    const std::vector<double> full = plain(Variant::kFull, o.sigma_volume);
     EXPECT_EQ(kept->params.raw(), full);
-    EXPECT_GT(full.size(), dropped->params.raw().size());  // the rotation volume is there
+    EXPECT_GT(full.size(), dropped->params.raw().size());  // the finer volume and the rotations
     EXPECT_GT(dropped->params.raw().size(), smallest->params.raw().size());  // and the absorption volume
+}
+
+// A checkpoint written with fewer volume resolutions (as by an older version, which had one)
+// resumes with the coarser ones not fitted, and ends where the fewer resolutions' fit ends; one
+// with more is refused.
+TEST(Stage1Fit, ResumeFromACheckpointWithFewerVolumeResolutions) {
+    capture::Capture cap = CleanTiny("levels");
+    Stage1Options o = Quick(8, 3);
+    o.sigma_volume = {2, 4, 4};
+    o.rotation_volume = {2, 3, 3};
+    o.volume_levels = 1;
+    auto one = FitStage1(cap, o);
+    ASSERT_TRUE(one.ok()) << one.status();
+    o.checkpoint = fs::path(GROOMLIGHT_TEST_OUTPUT) / "stage1" / "levels.ckpt";
+    fs::remove(o.checkpoint);
+    o.checkpoint_every = 3;
+    std::atomic<bool> cancel{false};
+    Stage1Control control;
+    control.cancel = &cancel;
+    control.progress = [&](const Stage1Progress& p) { cancel = cancel || p.iteration == o.iterations + 4; };
+    ASSERT_EQ(FitStage1(cap, o, control).status().code(), absl::StatusCode::kCancelled);  // in the volume's fit
+    control.resume = true;
+    cancel = false;
+    control.progress = nullptr;
+    Stage1Options more = o;
+    more.volume_levels = 2;
+    auto resumed = FitStage1(cap, more, control);
+    ASSERT_TRUE(resumed.ok()) << resumed.status();
+    const CorrectiveChoice& c = resumed->correctives;
+    ASSERT_EQ(c.volume_db.size(), 2u);
+    EXPECT_EQ(c.volume_db[0], kNotFitted);
+    EXPECT_EQ(c.volume_db[1], one->correctives.volume_db[0]);
+    EXPECT_EQ(c.level, 1);
+    EXPECT_EQ(resumed->params.raw(), one->params.raw());
+    // The other way round: cut in a two-resolution fit's coarse volume, resumed with one.
+    fs::remove(o.checkpoint);
+    control.resume = false;
+    control.progress = [&](const Stage1Progress& p) { cancel = cancel || p.iteration == o.iterations + 4; };
+    ASSERT_EQ(FitStage1(cap, more, control).status().code(), absl::StatusCode::kCancelled);
+    control.resume = true;
+    cancel = false;
+    auto refused = FitStage1(cap, o, control);
+    ASSERT_FALSE(refused.ok());
+    EXPECT_EQ(refused.status().code(), absl::StatusCode::kFailedPrecondition);
+    EXPECT_NE(refused.status().message().find("2 volume resolutions"), std::string::npos) << refused.status();
 }
 
 TEST(Stage1Fit, BadCapturesFailBeforeAnyLongWork) {

@@ -72,6 +72,17 @@ nlohmann::json RankFigures(const parallel::Communicator& comm, uint64_t reduced_
             {"peak_rss_mib_per_rank", peak}};
 }
 
+// The absorption the model selection kept, with every candidate's score on the held-back frames.
+void PrintAbsorption(const stage1::CorrectiveChoice& c) {
+    auto size = [](const stage1::VolumeSize& v) { return StrCat(v.layers, "x", v.height, "x", v.width); };
+    const stage1::VolumeSize& kept = c.volume_sizes[size_t(c.level)];
+    std::cout << "  absorption " << (c.volume_kept ? "volume " + size(kept) : std::string("homogeneous")) << ":";
+    if (c.volume_tried) std::cout << " " << Db(c.orig_db) << " homogeneous,";
+    for (size_t k = 0; k < c.volume_sizes.size(); ++k)
+        if (c.volume_db[k] != stage1::kNotFitted) std::cout << " " << Db(c.volume_db[k]) << " " << size(c.volume_sizes[k]) << ",";
+    std::cout << " on " << c.frames << " held-back frames\n";
+}
+
 int RunStage1(const FitArgs& a, const capture::Capture& cap, pipeline::FitConfig& config,
               const parallel::Communicator& comm) {
     const uint64_t reduced_before = comm.values_reduced();
@@ -128,9 +139,7 @@ int RunStage1(const FitArgs& a, const capture::Capture& cap, pipeline::FitConfig
               << "  beta_m " << result->params.beta_m() << ", beta_n " << result->params.beta_n() << ", alpha "
               << result->params.alpha_degrees() << " deg, eta " << result->params.eta() << "\n"
               << "  assets   " << a.out << "/appearance.json, sigma_a.exr, rotation.exr\n";
-    if (const stage1::CorrectiveChoice& c = result->correctives; c.tried && c.volume_tried)
-        std::cout << "  absorption " << (c.volume_kept ? "volume" : "homogeneous") << ": " << Db(c.nocorr_db)
-                  << " with the volume, " << Db(c.orig_db) << " homogeneous, on " << c.frames << " held-back frames\n";
+    if (const stage1::CorrectiveChoice& c = result->correctives; c.tried) PrintAbsorption(c);
     if (const stage1::CorrectiveChoice& c = result->correctives; c.tried)
         std::cout << "  rotation correctives " << (c.kept ? "kept" : "dropped") << ": " << Db(c.full_db) << " with, "
                   << Db(c.nocorr_db) << " without, on " << c.frames << " held-back frames\n";

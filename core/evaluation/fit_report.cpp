@@ -258,6 +258,26 @@ std::string ParameterTable(const bundle::AssetBundle& b, const json& doc) {
     return s + "</table>\n";
 }
 
+// The absorption kept and every candidate's score (bundles before the resolution selection
+// have no resolutions).
+std::string AbsorptionRow(const json& a) {
+    auto size = [](const json& v) { return v.is_array() && v.size() == 3 ? StrCat(v[0], "x", v[1], "x", v[2]) : "?"; };
+    const json& volume_kept = At(a, "/volume_kept");
+    const bool volume = volume_kept.is_boolean() && volume_kept.get<bool>();
+    const std::string kept = volume ? StrCat("volume ", size(At(a, "/volume_size"))) : "homogeneous";
+    std::string why = "held-back lights:";
+    if (!At(a, "/heldback_psnr_homogeneous_db").is_null())
+        why += StrCat(" ", Fixed(Number(a, "/heldback_psnr_homogeneous_db"), 3), " dB homogeneous,");
+    const json& resolutions = At(a, "/resolutions");
+    if (resolutions.is_array())
+        for (const json& r : resolutions)
+            if (At(r, "/heldback_psnr_db").is_number())
+                why += StrCat(" ", Fixed(Number(r, "/heldback_psnr_db"), 3), " dB volume ", size(At(r, "/size")), ",");
+    if (!resolutions.is_array()) why += StrCat(" ", Fixed(Number(a, "/heldback_psnr_volume_db"), 3), " dB volume,");
+    why += StrCat(" a step up needs +", Fixed(Number(a, "/tolerance_db"), 3), " dB");
+    return Row({"absorption", kept, why});
+}
+
 std::string ChoiceTable(const json& doc) {
     std::string s = "<h3>The model chosen, and why</h3>\n<table><tr><th>choice</th><th>outcome</th><th>why</th></tr>\n";
     const json& bounces = At(doc, "/model/bounce_selection");
@@ -270,11 +290,7 @@ std::string ChoiceTable(const json& doc) {
     }
     s += Row({"bounces", At(doc, "/model/bounces").dump(), why});
     const json& absorption = At(doc, "/absorption");
-    if (!absorption.is_null())
-        s += Row({"absorption", absorption["volume_kept"].get<bool>() ? "volume" : "homogeneous",
-                  StrCat("held-back lights: ", Fixed(Number(absorption, "/heldback_psnr_volume_db"), 3),
-                         " dB with the volume, ", Fixed(Number(absorption, "/heldback_psnr_homogeneous_db"), 3),
-                         " dB homogeneous (need +", Fixed(Number(absorption, "/tolerance_db"), 3), " dB)")});
+    if (!absorption.is_null()) s += AbsorptionRow(absorption);
     const json& corr = At(doc, "/correctives");
     if (!corr.is_null())
         s += Row({"rotation correctives", corr["kept"].get<bool>() ? "kept" : "dropped",

@@ -209,6 +209,7 @@ const std::vector<Field<S1>>& Stage1Fields() {
         GROOMLIGHT_FIELD(S1, heldout_spp, 0, kMaxSamplesPerPixel),
         GROOMLIGHT_FLAG(S1, select_correctives),
         GROOMLIGHT_FLAG(S1, select_volume),
+        GROOMLIGHT_FIELD(S1, volume_levels, 1, 6),
         GROOMLIGHT_FLAG(S1, use_back_lit),
         GROOMLIGHT_FIELD(S1, selection_light_every, 2, 100000),  // 1 would hold back every light
         GROOMLIGHT_FIELD(S1, selection_spp, 1, kMaxSamplesPerPixel),

@@ -159,7 +159,8 @@ FitEstimate EstimateStage1(const capture::Capture& capture, const SceneExtent& e
     const double fit_seconds = refreshes * traced +
         double(o.iterations) * o.batch * (cameras_used > 0 ? vertices / cameras_used : 0) * kSecondsPerLossVertex;
     double fits = 1;
-    if (o.select_correctives && o.variant == stage1::Variant::kFull) fits += o.select_volume ? 3 : 2;
+    if (o.select_correctives && o.variant == stage1::Variant::kFull)
+        fits += (o.select_volume ? 2 : 1) + double(stage1::VolumeLevels(o.sigma_volume, o.volume_levels).size());
     if (o.select_bounces && o.bounce_candidates.size() > 1) fits += 1.0 / 8;
     est.core_seconds = fits * fit_seconds;
     for (size_t c = 0; c < cams.size(); ++c) {

@@ -59,6 +59,26 @@ nlohmann::json CurvesJson(const stage1::FitCurves& c, const stage1::Stage1Option
               {"psnr_db", c.validation_psnr_db}}}};
 }
 
+// The absorption the selection kept: homogeneous (when it was a candidate) or a volume, each
+// candidate resolution's score (null: not fitted, a phase an older checkpoint skipped).
+nlohmann::json AbsorptionJson(const stage1::CorrectiveChoice& c, double tolerance_db) {
+    auto size = [](const stage1::VolumeSize& v) { return nlohmann::json{v.layers, v.height, v.width}; };
+    nlohmann::json resolutions = nlohmann::json::array();
+    for (size_t k = 0; k < c.volume_sizes.size(); ++k) {
+        const double db = c.volume_db[k];
+        resolutions.push_back({{"size", size(c.volume_sizes[k])},
+                               {"heldback_psnr_db", db == stage1::kNotFitted ? nlohmann::json() : nlohmann::json(db)}});
+    }
+    nlohmann::json j = {{"selected_by", "held-back training lights (every n-th), fresh renders"},
+                        {"volume_kept", c.volume_kept},
+                        {"volume_size", size(c.volume_sizes[size_t(c.level)])},
+                        {"heldback_psnr_volume_db", c.nocorr_db},
+                        {"resolutions", resolutions},
+                        {"tolerance_db", tolerance_db}};
+    if (c.volume_tried) j["heldback_psnr_homogeneous_db"] = c.orig_db;
+    return j;
+}
+
 }  // namespace
 
 StatusOr<stage1::Stage1Result> RunStage1Job(const capture::Capture& capture, const FitConfig& config,
@@ -109,12 +129,7 @@ StatusOr<stage1::Stage1Result> RunStage1Job(const capture::Capture& capture, con
                                 {"heldback_psnr_without_db", c.nocorr_db},
                                 {"tolerance_db", config.stage1.corrective_tolerance_db},
                                 {"frames", c.frames}};
-        if (c.volume_tried)
-            extra["absorption"] = {{"selected_by", "held-back training lights (every n-th), fresh renders"},
-                                   {"volume_kept", c.volume_kept},
-                                   {"heldback_psnr_volume_db", c.nocorr_db},
-                                   {"heldback_psnr_homogeneous_db", c.orig_db},
-                                   {"tolerance_db", config.stage1.corrective_tolerance_db}};
+        extra["absorption"] = AbsorptionJson(c, config.stage1.corrective_tolerance_db);
     }
     // The walk's depth renders of this bundle use (chosen per scene unless FIT.json fixed it).
     extra["model"] = {{"bounces", result.bounces_used}};

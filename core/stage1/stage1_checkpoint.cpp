@@ -9,30 +9,39 @@ namespace groomlight::stage1 {
 namespace {
 
 // Version 3 adds the curves; version 4 the volume mean's moments and the homogeneous candidate of
-// the selection. Versions 2 and 3 still resume (no curves; the moments at zero).
-constexpr char kCheckpointMagic[8] = {'G', 'L', 'S', '1', 'C', 'K', 'P', '4'};
+// the selection; version 5 the volume's resolutions. Versions 2 to 4 still resume (no curves;
+// the moments at zero; one resolution).
+constexpr char kCheckpointMagic[8] = {'G', 'L', 'S', '1', 'C', 'K', 'P', '5'};
+constexpr int kMaxVolumeLevels = 64;
 
-// The version from the magic: 2 to 4, or 0 when it is none of them.
+// The version from the magic: 2 to 5, or 0 when it is none of them.
 int CheckpointVersion(const std::vector<uint8_t>& bytes) {
     if (bytes.size() < 8 || !std::equal(bytes.begin(), bytes.begin() + 7, kCheckpointMagic)) return 0;
     const int version = bytes[7] - '0';
-    return version >= 2 && version <= 4 ? version : 0;
+    return version >= 2 && version <= 5 ? version : 0;
+}
+
+// The volume scores: a count and the scores (version 5), or the one volume of older versions.
+Status ReadVolumeScores(BinaryReader& r, const std::filesystem::path& path, int version, CorrectiveChoice& c) {
+    uint64_t levels = 1;
+    if (version >= 5) { GROOMLIGHT_ASSIGN_OR_RETURN(levels, r.Read<uint64_t>("volume resolution count")); }
+    if (levels < 1 || levels > kMaxVolumeLevels)
+        return absl::InvalidArgumentError(
+            StrCat(path.string(), ": ", levels, " volume resolutions, not 1 to ", kMaxVolumeLevels));
+    return r.ReadArray(levels, "volume scores", c.volume_db);
 }
 
 // The selection part, read first.
 StatusOr<SelectionState> ReadCheckpointSelection(BinaryReader& r, const std::filesystem::path& path, int version) {
     std::string magic(kCheckpointMagic, 8);
     if (version > 0) magic[7] = char('0' + version);
-    GROOMLIGHT_RETURN_IF_ERROR(r.ExpectMagic(magic, "a stage-1 checkpoint (versions 2 to 4)"));
+    GROOMLIGHT_RETURN_IF_ERROR(r.ExpectMagic(magic, "a stage-1 checkpoint (versions 2 to 5)"));
     SelectionState sel;
     GROOMLIGHT_ASSIGN_OR_RETURN(int64_t phase, r.Read<int64_t>("selection phase"));
     // Before version 4 the selection had no homogeneous candidate: its phases 0-2 are 1-3 now.
     if (version < 4) ++phase;
-    if (phase < 0 || phase > 3)
-        return absl::InvalidArgumentError(StrCat(path.string(), ": selection phase ", phase, " is not 0 to 3"));
-    sel.phase = int(phase);
     if (version >= 4) { GROOMLIGHT_ASSIGN_OR_RETURN(sel.choice.orig_db, r.Read<double>("homogeneous score")); }
-    GROOMLIGHT_ASSIGN_OR_RETURN(sel.choice.nocorr_db, r.Read<double>("nocorr score"));
+    GROOMLIGHT_RETURN_IF_ERROR(ReadVolumeScores(r, path, version, sel.choice));
     GROOMLIGHT_ASSIGN_OR_RETURN(sel.choice.full_db, r.Read<double>("full score"));
     GROOMLIGHT_ASSIGN_OR_RETURN(uint8_t kept, r.Read<uint8_t>("correctives kept"));
     sel.choice.kept = kept != 0;
@@ -40,6 +49,17 @@ StatusOr<SelectionState> ReadCheckpointSelection(BinaryReader& r, const std::fil
         GROOMLIGHT_ASSIGN_OR_RETURN(uint8_t volume_kept, r.Read<uint8_t>("volume kept"));
         sel.choice.volume_kept = volume_kept != 0;
     }
+    if (version >= 5) {
+        GROOMLIGHT_ASSIGN_OR_RETURN(int64_t level, r.Read<int64_t>("volume level"));
+        if (level < 0 || level >= int64_t(sel.choice.volume_db.size()))
+            return absl::InvalidArgumentError(StrCat(path.string(), ": volume level ", level, " is out of range"));
+        sel.choice.level = int(level);
+    }
+    if (phase < SelectionState::kNoSelection || phase > sel.final_phase())
+        return absl::InvalidArgumentError(
+            StrCat(path.string(), ": selection phase ", phase, " is not -1 to ", sel.final_phase()));
+    sel.phase = int(phase);
+    sel.choice.nocorr_db = sel.choice.volume_db[size_t(sel.choice.level)];
     return sel;
 }
 
@@ -69,10 +89,15 @@ Status WriteCheckpoint(const std::filesystem::path& path, const SelectionState& 
     std::vector<uint8_t> bytes(kCheckpointMagic, kCheckpointMagic + 8);
     AppendBytes(bytes, int64_t(sel.phase));
     AppendBytes(bytes, sel.choice.orig_db);
-    AppendBytes(bytes, sel.choice.nocorr_db);
+    // A fit without a selection has no volume scores; one placeholder keeps the layout.
+    const std::vector<double> none{kNotFitted};
+    const std::vector<double>& volumes = sel.choice.volume_db.empty() ? none : sel.choice.volume_db;
+    AppendBytes(bytes, uint64_t(volumes.size()));
+    for (double x : volumes) AppendBytes(bytes, x);
     AppendBytes(bytes, sel.choice.full_db);
     AppendBytes(bytes, uint8_t(sel.choice.kept));
     AppendBytes(bytes, uint8_t(sel.choice.volume_kept));
+    AppendBytes(bytes, int64_t(sel.choice.level));
     AppendBytes(bytes, int64_t(s.iteration));
     AppendBytes(bytes, int64_t(s.refreshes));
     AppendBytes(bytes, int64_t(s.stale));

@@ -15,12 +15,15 @@
 namespace groomlight::stage1 {
 
 // Where a fit with a model selection stands: the phase whose optimiser state the checkpoint
-// holds (0: homogeneous, 1: volume, 2: volume and correctives, each without the held-back
-// lights; 3: the final fit) and the scores of the phases done. A fit without a selection is
-// all phase 3.
+// holds and the scores of the phases done. With L volume resolutions (choice.volume_db.size()),
+// phase 0 is homogeneous, 1 to L the volumes coarsest first, L + 1 volume and correctives (each
+// without the held-back lights), L + 2 the final fit. A fit without a selection has phase
+// kNoSelection.
 struct SelectionState {
-    int phase = 3;
-    CorrectiveChoice choice;  ///< the scores so far, and once phase 3 is reached the decision
+    static constexpr int kNoSelection = -1;
+    int phase = kNoSelection;
+    CorrectiveChoice choice;  ///< the scores so far, and once the final phase is reached the decision
+    int final_phase() const { return int(choice.volume_db.size()) + 2; }
 };
 
 struct FitState {

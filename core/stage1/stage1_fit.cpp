@@ -552,26 +552,18 @@ HeldBack HeldBackForSelection(const capture::Capture& capture, const Stage1Optio
     return h;
 }
 
-// The model selection's phases (SelectionState::phase): the three candidates, smallest first,
-// each fitted without the held-back lights, then the chosen one on every frame.
-constexpr int kFinalPhase = 3;
-constexpr Variant kCandidates[kFinalPhase] = {Variant::kOrig, Variant::kNoCorr, Variant::kFull};
-
 // A phase's control: progress and checkpoints counted over the phases a selection runs, from
-// `first` (1 when the homogeneous candidate is not tried) to the final fit.
-Stage1Control PhaseControl(const Stage1Control& control, int first, int phase, bool resume, int iterations,
-                           double before) {
+// `first` (1 when the homogeneous candidate is not tried) to the final fit, `last`.
+Stage1Control PhaseControl(const Stage1Control& control, int first, int phase, int last, std::string what,
+                           bool resume, int iterations, double before) {
     Stage1Control c = control;
     c.resume = resume;
-    const int count = kFinalPhase + 1 - first, index = phase - first;
+    const int count = last + 1 - first, index = phase - first;
     const int offset = index * iterations, total = count * iterations;
     if (control.progress)
-        c.progress = [&control, offset, total, before, phase, index, count](const Stage1Progress& p) {
-            static const char* kWhat[] = {"homogeneous absorption", "absorption volume", "volume and correctives",
-                                          "the chosen model, on every training frame"};
+        c.progress = [&control, offset, total, before, index, count, last, phase, what](const Stage1Progress& p) {
             Stage1Progress q = p;
-            q.phase = StrCat(phase < kFinalPhase ? "model selection: " : "", "fit ", index + 1, " of ", count, " (",
-                             kWhat[std::clamp(phase, 0, kFinalPhase)], ")");
+            q.phase = StrCat(phase < last ? "model selection: " : "", "fit ", index + 1, " of ", count, " (", what, ")");
             q.iteration = p.iteration + offset;
             q.total = total;
             q.elapsed_s = before + p.elapsed_s;
@@ -583,15 +575,51 @@ Stage1Control PhaseControl(const Stage1Control& control, int first, int phase, b
     return c;
 }
 
-// The smallest candidate that each larger one fails to beat by the tolerance: a step up the
-// ladder (homogeneous, volume, volume and correctives) is kept only when it pays.
-void ChooseModel(CorrectiveChoice& choice, int first, double tolerance_db) {
-    const double scores[kFinalPhase] = {choice.orig_db, choice.nocorr_db, choice.full_db};
-    int chosen = first;
-    for (int k = first + 1; k < kFinalPhase; ++k)
+// The smallest model that no larger one beats by the tolerance, walking up from `first`: a step
+// up is kept only when it gains the tolerance over the model kept so far.
+size_t Ladder(const std::vector<double>& scores, size_t first, double tolerance_db) {
+    size_t chosen = first;
+    for (size_t k = first + 1; k < scores.size(); ++k)
         if (scores[k] >= scores[chosen] + tolerance_db) chosen = k;
-    choice.volume_kept = chosen >= 1;
-    choice.kept = chosen == 2;
+    return chosen;
+}
+
+// The resolution the correctives' candidate uses: the volume kept so far, or, where the
+// homogeneous model leads, the ladder of the volumes alone.
+int CorrectiveLevel(const CorrectiveChoice& c, int first, double tolerance_db) {
+    std::vector<double> scores{c.orig_db};
+    scores.insert(scores.end(), c.volume_db.begin(), c.volume_db.end());
+    const size_t kept = Ladder(scores, size_t(first), tolerance_db);
+    return kept >= 1 ? int(kept) - 1 : int(Ladder(c.volume_db, 0, tolerance_db));
+}
+
+// The decision over the whole ladder (homogeneous, the volumes coarsest first, the correctives).
+void ChooseModel(CorrectiveChoice& c, int first, double tolerance_db) {
+    const int corrective_level = CorrectiveLevel(c, first, tolerance_db);
+    std::vector<double> scores{c.orig_db};
+    scores.insert(scores.end(), c.volume_db.begin(), c.volume_db.end());
+    scores.push_back(c.full_db);
+    const size_t chosen = Ladder(scores, size_t(first), tolerance_db);
+    c.kept = chosen == scores.size() - 1;
+    c.volume_kept = chosen >= 1;
+    c.level = c.kept || !c.volume_kept ? corrective_level : int(chosen) - 1;
+    c.nocorr_db = c.volume_db[size_t(c.level)];
+}
+
+// A checkpoint's selection on this fit's resolutions: one written with fewer (an older version's
+// one) holds the finest of them, and the coarser ones count as not fitted.
+Status AlignSelection(SelectionState& sel, size_t levels, const std::filesystem::path& checkpoint) {
+    const size_t stored = sel.choice.volume_db.size();
+    if (sel.phase == SelectionState::kNoSelection || stored > levels)
+        return absl::FailedPreconditionError(StrCat(checkpoint.string(), ": the checkpoint is of a fit with ",
+                                                    sel.phase == SelectionState::kNoSelection ? 0 : stored,
+                                                    " volume resolutions in its model selection, this fit has ",
+                                                    levels, "; start it afresh"));
+    const int shift = int(levels - stored);
+    sel.choice.volume_db.insert(sel.choice.volume_db.begin(), size_t(shift), kNotFitted);
+    if (sel.phase >= 1) sel.phase += shift;
+    sel.choice.level += shift;
+    return Status();
 }
 
 // Mean radiance in the masks of `frames` (one camera) rendered at `bounces`.
@@ -686,6 +714,18 @@ StatusOr<Stage1Result> FitWithBounces(const capture::Capture& capture, const Fit
 
 }  // namespace
 
+std::vector<VolumeSize> VolumeLevels(const VolumeSize& finest, int levels) {
+    std::vector<VolumeSize> sizes{finest};
+    auto half = [](int n) { return std::max(1, n / 2); };
+    while (int(sizes.size()) < levels) {
+        const VolumeSize& f = sizes.front();
+        const VolumeSize coarser{half(f.layers), half(f.height), half(f.width)};
+        if (coarser.texels() <= 1) break;  // one texel is the homogeneous candidate
+        sizes.insert(sizes.begin(), coarser);
+    }
+    return sizes;
+}
+
 StatusOr<Stage1Result> FitStage1(const capture::Capture& capture, const Stage1Options& options,
                                  const Stage1Control& control) {
     auto start = std::chrono::steady_clock::now();
@@ -728,51 +768,68 @@ StatusOr<Stage1Result> FitWithBounces(const capture::Capture& capture, const Fit
     // noise cancels in the comparison; then the chosen one on every frame. The phases share the
     // checkpoint, which says which phase it holds and what the phases before it scored, so a
     // resumed fit continues in the phase it was stopped in.
-    const int first = o.select_volume ? 0 : 1;
+    const std::vector<VolumeSize> sizes = VolumeLevels(o.sigma_volume, o.volume_levels);
+    const int first = o.select_volume ? 0 : 1, levels = int(sizes.size());
     SelectionState sel;
     sel.phase = first;
+    sel.choice.volume_db.assign(sizes.size(), kNotFitted);
     if (control.resume && !o.checkpoint.empty() && std::filesystem::exists(o.checkpoint)) {
         GROOMLIGHT_ASSIGN_OR_RETURN(sel, PeekCheckpointSelection(o.checkpoint));
+        GROOMLIGHT_RETURN_IF_ERROR(AlignSelection(sel, sizes.size(), o.checkpoint));
     }
-    const int resume_phase = control.resume ? sel.phase : -1;
+    CorrectiveChoice& choice = sel.choice;
+    const int last = sel.final_phase(), resume_phase = control.resume ? sel.phase : -1;
     int resumed_from = 0;
-    auto phase_control = [&](int phase) {
-        return PhaseControl(control, first, phase, phase == resume_phase, o.iterations, elapsed());
+    auto phase_control = [&](int phase, const std::string& what) {
+        return PhaseControl(control, first, phase, last, what, phase == resume_phase, o.iterations, elapsed());
     };
-    for (int phase = std::max(sel.phase, first); phase < kFinalPhase; ++phase) {
+    auto size_name = [](const VolumeSize& v) { return StrCat(v.layers, "x", v.height, "x", v.width); };
+    for (int phase = std::max(sel.phase, first); phase < last; ++phase) {
         Stage1Options so = o;
-        so.variant = kCandidates[phase];
         so.validate_every = 0;
         so.patience = 0;
+        so.variant = phase == 0 ? Variant::kOrig : phase <= levels ? Variant::kNoCorr : Variant::kFull;
+        const int level = phase <= levels ? phase - 1 : CorrectiveLevel(choice, first, o.corrective_tolerance_db);
+        if (phase >= 1) so.sigma_volume = sizes[size_t(level)];
+        const std::string what = phase == 0        ? "homogeneous absorption"
+                                 : phase <= levels ? StrCat("absorption volume ", size_name(so.sigma_volume))
+                                                   : StrCat("volume ", size_name(so.sigma_volume), " and correctives");
         sel.phase = phase;
         GROOMLIGHT_ASSIGN_OR_RETURN(Stage1Result r,
-                                    RunFit(capture, in, so, phase_control(phase), held_back.lights, sel));
+                                    RunFit(capture, in, so, phase_control(phase, what), held_back.lights, sel));
         if (phase == resume_phase && r.resumed_from > 0) resumed_from = (phase - first) * o.iterations + r.resumed_from;
         GROOMLIGHT_ASSIGN_OR_RETURN(
             HeldOutScore s,
             RenderFrames(capture, loaded, r.params, point_uvw, held_back.scored, o.selection_spp, o.bounces, o.rr_depth,
                          HashCombine(o.seed, 0x73656c), &frame_data, control.comm));
-        (phase == 0 ? sel.choice.orig_db : phase == 1 ? sel.choice.nocorr_db : sel.choice.full_db) = s.mean_psnr_db;
+        (phase == 0 ? choice.orig_db : phase <= levels ? choice.volume_db[size_t(level)] : choice.full_db) =
+            s.mean_psnr_db;
     }
-    CorrectiveChoice& choice = sel.choice;
-    if (sel.phase < kFinalPhase) {  // every candidate scored just now: decide
+    if (sel.phase < last) {  // every candidate scored just now: decide
         ChooseModel(choice, first, o.corrective_tolerance_db);
-        sel.phase = kFinalPhase;
+        sel.phase = last;
     }
     choice.tried = true;
     choice.volume_tried = first == 0;
+    choice.volume_sizes = sizes;
     choice.frames = held_back.frames;
-    const char* chosen = choice.kept ? "volume and correctives" : choice.volume_kept ? "volume" : "homogeneous";
-    GetLogger("core.fit")
-        ->info(
-            "stage 1: {} (held-back frames: {:.3f} dB homogeneous, {:.3f} dB volume, {:.3f} with correctives, "
-            "{} frames)",
-            chosen, choice.orig_db, choice.nocorr_db, choice.full_db, choice.frames);
     Stage1Options fo = o;
     fo.variant = choice.kept ? Variant::kFull : choice.volume_kept ? Variant::kNoCorr : Variant::kOrig;
-    GROOMLIGHT_ASSIGN_OR_RETURN(Stage1Result result, RunFit(capture, in, fo, phase_control(kFinalPhase), none, sel));
-    if (resume_phase == kFinalPhase && result.resumed_from > 0)
-        resumed_from = (kFinalPhase - first) * o.iterations + result.resumed_from;
+    fo.sigma_volume = sizes[size_t(choice.level)];
+    const std::string chosen = choice.kept ? StrCat("volume ", size_name(fo.sigma_volume), " and correctives")
+                               : choice.volume_kept ? StrCat("volume ", size_name(fo.sigma_volume))
+                                                    : std::string("homogeneous");
+    auto db = [](double x) { return x == kNotFitted ? std::string("not fitted") : fmt::format("{:.3f} dB", x); };
+    std::string volumes;
+    for (int k = 0; k < levels; ++k)
+        volumes += StrCat(", ", db(choice.volume_db[size_t(k)]), " volume ", size_name(sizes[size_t(k)]));
+    GetLogger("core.fit")
+        ->info("stage 1: {} (held-back frames: {} homogeneous{}, {} with correctives, {} frames)", chosen,
+               db(choice.orig_db), volumes, db(choice.full_db), choice.frames);
+    GROOMLIGHT_ASSIGN_OR_RETURN(Stage1Result result,
+                                RunFit(capture, in, fo, phase_control(last, "the chosen model, on every training frame"),
+                                       none, sel));
+    if (resume_phase == last && result.resumed_from > 0) resumed_from = (last - first) * o.iterations + result.resumed_from;
     result.resumed_from = resumed_from;
     result.correctives = choice;
     return result;

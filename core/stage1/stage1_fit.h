@@ -56,6 +56,10 @@ struct Stage1Options {
     /// the tolerance on the held-back frames. A fourth fit; on a homogeneous truth (pbrt_lite) or
     /// light hair whose volume the capture does not resolve, the homogeneous model wins.
     bool select_volume = true;
+    /// The volume's resolution is chosen the same way: the candidates are `sigma_volume` and its
+    /// halvings (every axis halved, at least 1), this many in all, coarsest first; each is one
+    /// more fit. 1: `sigma_volume` only.
+    int volume_levels = 2;
     int selection_light_every = 5, selection_spp = 64;
     double corrective_tolerance_db = 0.02;
     int iterations = 200, batch = 8;
@@ -155,9 +159,19 @@ struct Stage1Control {
 struct CorrectiveChoice {
     bool tried = false, kept = true;  ///< kept: the correctives
     bool volume_tried = false, volume_kept = true;
-    double orig_db = 0, nocorr_db = 0, full_db = 0;  ///< mean PSNR on the held-back frames
+    /// Mean PSNR on the held-back frames; nocorr_db is the chosen resolution's (volume_db[level]).
+    double orig_db = 0, nocorr_db = 0, full_db = 0;
+    std::vector<VolumeSize> volume_sizes;  ///< the candidate resolutions, coarsest first
+    std::vector<double> volume_db;  ///< their scores (kNotFitted: a phase an older checkpoint skipped)
+    int level = 0;  ///< the resolution of the volume kept, or of the correctives' candidate
     int frames = 0;
 };
+/// The score of a candidate that was not fitted (never chosen).
+inline constexpr double kNotFitted = -1e300;
+
+/// The selection's candidate resolutions: `finest` and its halvings, `levels` in all (fewer
+/// where a halving would leave one texel, the homogeneous candidate), coarsest first.
+std::vector<VolumeSize> VolumeLevels(const VolumeSize& finest, int levels);
 
 /// The outcome of the bounce selection.
 struct BounceChoice {
