@@ -502,6 +502,45 @@ void ExpectReportAgreesWithEval(const std::filesystem::path& cap, const std::fil
     ExpectPageRendersInChromium(out / "report.html", 9);
 }
 
+// `fit --variant full` says which model it kept and every candidate's held-back score, the bundle
+// records them (each absorption resolution), and `report` shows them.
+TEST(Cli, TheModelSelectionIsPrintedRecordedAndReported) {
+    auto root = std::filesystem::path(GROOMLIGHT_TEST_OUTPUT) / "cli";
+    auto cap = root / "select_tiny", assets = root / "select_tiny_assets", config = root / "select_fit.json";
+    ASSERT_EQ(RunCli("synth --preset tiny --quiet --overwrite --set render/train_spp=2 --set render/truth_spp=4 "
+                     "--out " + cap.string())
+                  .code,
+              0);
+    std::filesystem::remove_all(assets);
+    std::ofstream(config) << R"({"iterations": 6, "cache_spp": 2, "refresh_every": 50, "select_bounces": false,
+                                 "sigma_volume": [2, 4, 4], "selection_spp": 4, "heldout_spp": 4})";
+    Result fitted = RunCli("fit --local " + cap.string() + " -o " + assets.string() + " --stage 1 --config " +
+                           config.string());
+    ASSERT_EQ(fitted.code, 0) << fitted.out;
+    EXPECT_NE(fitted.out.find("fit 5 of 5 (the chosen model"), std::string::npos) << fitted.out;
+    const std::regex line("absorption (homogeneous|volume [0-9x]+): [0-9.-]+ dB homogeneous, [0-9.-]+ dB 1x2x2, "
+                          "[0-9.-]+ dB 2x4x4, on [0-9]+ held-back frames");
+    EXPECT_TRUE(std::regex_search(fitted.out, line)) << fitted.out;
+    const auto doc = nlohmann::json::parse(std::ifstream(assets / "appearance.json"));
+    const nlohmann::json& absorption = doc.at("absorption");
+    ASSERT_EQ(absorption.at("resolutions").size(), 2u) << absorption;
+    EXPECT_EQ(absorption["resolutions"][0]["size"], nlohmann::json({1, 2, 2}));
+    EXPECT_EQ(absorption["resolutions"][1]["size"], nlohmann::json({2, 4, 4}));
+    EXPECT_TRUE(absorption["resolutions"][1]["heldback_psnr_db"].is_number());
+    EXPECT_EQ(absorption.contains("volume_size"), absorption.at("volume_kept").get<bool>());
+    // The bundle's volume is the kept one: one texel when homogeneous won.
+    const nlohmann::json& sigma = doc.at("stage1").at("sigma_a").at("size");
+    const nlohmann::json kept_size = absorption.value("volume_size", nlohmann::json({1, 1, 1}));
+    EXPECT_EQ(nlohmann::json({sigma.at("layers"), sigma.at("height"), sigma.at("width")}), kept_size) << sigma;
+    Result r = RunCliStdout("report --capture " + cap.string() + " --assets " + assets.string() +
+                            " --spp 2 --quiet --sheet-frames 1 -o " + (root / "select_report").string());
+    ASSERT_EQ(r.code, 0) << r.out;
+    std::ifstream in(root / "select_report" / "report.html");
+    const std::string page((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+    EXPECT_TRUE(std::regex_search(page, std::regex("dB volume 1x2x2, [0-9.]+ dB volume 2x4x4, a step up needs")))
+        << "the report's absorption row";
+}
+
 // The local fitting path end to end: synth -> fit --local -> render --assets.
 TEST(Cli, FitLocalThenRenderWithTheAssets) {
     auto root = std::filesystem::path(GROOMLIGHT_TEST_OUTPUT) / "cli";

@@ -273,8 +273,9 @@ void AddFitCommands(CLI::App& app, Runner& run) {
         ->capture_default_str();
     cmd->add_option("--variant", args->variant,
                     "orig (homogeneous sigma_a), nocorr (volume), full (the default: the smallest of homogeneous, "
-                    "volume, and volume with rotation correctives whose larger steps gain nothing on held-back "
-                    "training lights; four fits, see select_correctives and select_volume in FIT.json)")
+                    "volume at two resolutions, and volume with rotation correctives whose larger steps gain "
+                    "nothing on held-back training lights; five fits, see select_correctives, select_volume and "
+                    "volume_levels in FIT.json)")
         ->check(CLI::IsMember({"orig", "nocorr", "full"}));
     cmd->add_option(
         "--config", args->config,

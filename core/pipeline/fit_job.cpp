@@ -71,11 +71,11 @@ nlohmann::json AbsorptionJson(const stage1::CorrectiveChoice& c, double toleranc
     }
     nlohmann::json j = {{"selected_by", "held-back training lights (every n-th), fresh renders"},
                         {"volume_kept", c.volume_kept},
-                        {"volume_size", size(c.volume_sizes[size_t(c.level)])},
                         {"heldback_psnr_volume_db", c.nocorr_db},
                         {"resolutions", resolutions},
                         {"tolerance_db", tolerance_db}};
     if (c.volume_tried) j["heldback_psnr_homogeneous_db"] = c.orig_db;
+    if (c.volume_kept) j["volume_size"] = size(c.volume_sizes[size_t(c.level)]);
     return j;
 }
 

@@ -49,7 +49,8 @@ struct Stage1Options {
     /// Whether the correctives pay is measured per scene (DESIGN 4.5): `full` first fits nocorr
     /// and full without every n-th training light, scores both on those lights' frames (fresh
     /// renders at selection_spp), and keeps the correctives only when they gain at least the
-    /// tolerance; then it fits the chosen variant on every frame. Costs three fits.
+    /// tolerance; then it fits the chosen variant on every frame. Costs a fit per candidate
+    /// (see select_volume and volume_levels) and the final one.
     bool select_correctives = true;
     /// With the selection, the homogeneous absorption (orig) is a candidate too, below the
     /// volume: a step up (homogeneous, volume, volume and correctives) is kept only when it gains
