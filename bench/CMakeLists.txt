@@ -47,3 +47,8 @@ if(GROOMLIGHT_WITH_MPI)
     GROOMLIGHT_BENCH_DATA="${CMAKE_BINARY_DIR}/bench-data")
   add_dependencies(bench_mpi groomlight)
 endif()
+
+find_package(Eigen3 3.3 REQUIRED NO_MODULE)
+add_executable(bench_gradient_bias gradient_bias_bench.cpp)
+target_link_libraries(bench_gradient_bias PRIVATE groomlight::stage1 groomlight::scene groomlight::geometry nlohmann_json::nlohmann_json Eigen3::Eigen groomlight_warnings)
+target_compile_definitions(bench_gradient_bias PRIVATE GROOMLIGHT_SHARED_DATA="${GROOMLIGHT_SHARED_DATA}")

@@ -606,6 +606,39 @@ void ChooseModel(CorrectiveChoice& c, int first, double tolerance_db) {
     c.nocorr_db = c.volume_db[size_t(c.level)];
 }
 
+std::string SizeName(const VolumeSize& v) { return StrCat(v.layers, "x", v.height, "x", v.width); }
+
+// The model a fit's options describe, as progress and the log name it.
+std::string ModelName(const Stage1Options& o) {
+    switch (o.variant) {
+        case Variant::kOrig: return "homogeneous absorption";
+        case Variant::kNoCorr: return StrCat("absorption volume ", SizeName(o.sigma_volume));
+        case Variant::kFull: return StrCat("volume ", SizeName(o.sigma_volume), " and correctives");
+    }
+    return "?";
+}
+
+// The options of the selection's candidate `phase` (0 homogeneous, 1 to `levels` the volumes,
+// then the correctives), its volume `size`; scored only at the end, so no validation.
+Stage1Options CandidateOptions(const Stage1Options& o, int phase, int levels, const VolumeSize& size) {
+    Stage1Options so = o;
+    so.validate_every = 0;
+    so.patience = 0;
+    so.variant = phase == 0 ? Variant::kOrig : phase <= levels ? Variant::kNoCorr : Variant::kFull;
+    so.sigma_volume = size;
+    return so;
+}
+
+void LogChoice(const CorrectiveChoice& c, const std::string& chosen) {
+    auto db = [](double x) { return x == kNotFitted ? std::string("not fitted") : fmt::format("{:.3f} dB", x); };
+    std::string volumes;
+    for (size_t k = 0; k < c.volume_sizes.size(); ++k)
+        volumes += StrCat(", ", db(c.volume_db[k]), " volume ", SizeName(c.volume_sizes[k]));
+    GetLogger("core.fit")
+        ->info("stage 1: {} (held-back frames: {} homogeneous{}, {} with correctives, {} frames)", chosen,
+               db(c.orig_db), volumes, db(c.full_db), c.frames);
+}
+
 // A checkpoint's selection on this fit's resolutions: one written with fewer (an older version's
 // one) holds the finest of them, and the coarser ones count as not fitted.
 Status AlignSelection(SelectionState& sel, size_t levels, const std::filesystem::path& checkpoint) {
@@ -783,20 +816,12 @@ StatusOr<Stage1Result> FitWithBounces(const capture::Capture& capture, const Fit
     auto phase_control = [&](int phase, const std::string& what) {
         return PhaseControl(control, first, phase, last, what, phase == resume_phase, o.iterations, elapsed());
     };
-    auto size_name = [](const VolumeSize& v) { return StrCat(v.layers, "x", v.height, "x", v.width); };
     for (int phase = std::max(sel.phase, first); phase < last; ++phase) {
-        Stage1Options so = o;
-        so.validate_every = 0;
-        so.patience = 0;
-        so.variant = phase == 0 ? Variant::kOrig : phase <= levels ? Variant::kNoCorr : Variant::kFull;
         const int level = phase <= levels ? phase - 1 : CorrectiveLevel(choice, first, o.corrective_tolerance_db);
-        if (phase >= 1) so.sigma_volume = sizes[size_t(level)];
-        const std::string what = phase == 0        ? "homogeneous absorption"
-                                 : phase <= levels ? StrCat("absorption volume ", size_name(so.sigma_volume))
-                                                   : StrCat("volume ", size_name(so.sigma_volume), " and correctives");
+        const Stage1Options so = CandidateOptions(o, phase, levels, sizes[size_t(std::max(level, 0))]);
         sel.phase = phase;
-        GROOMLIGHT_ASSIGN_OR_RETURN(Stage1Result r,
-                                    RunFit(capture, in, so, phase_control(phase, what), held_back.lights, sel));
+        GROOMLIGHT_ASSIGN_OR_RETURN(Stage1Result r, RunFit(capture, in, so, phase_control(phase, ModelName(so)),
+                                                           held_back.lights, sel));
         if (phase == resume_phase && r.resumed_from > 0) resumed_from = (phase - first) * o.iterations + r.resumed_from;
         GROOMLIGHT_ASSIGN_OR_RETURN(
             HeldOutScore s,
@@ -816,16 +841,7 @@ StatusOr<Stage1Result> FitWithBounces(const capture::Capture& capture, const Fit
     Stage1Options fo = o;
     fo.variant = choice.kept ? Variant::kFull : choice.volume_kept ? Variant::kNoCorr : Variant::kOrig;
     fo.sigma_volume = sizes[size_t(choice.level)];
-    const std::string chosen = choice.kept ? StrCat("volume ", size_name(fo.sigma_volume), " and correctives")
-                               : choice.volume_kept ? StrCat("volume ", size_name(fo.sigma_volume))
-                                                    : std::string("homogeneous");
-    auto db = [](double x) { return x == kNotFitted ? std::string("not fitted") : fmt::format("{:.3f} dB", x); };
-    std::string volumes;
-    for (int k = 0; k < levels; ++k)
-        volumes += StrCat(", ", db(choice.volume_db[size_t(k)]), " volume ", size_name(sizes[size_t(k)]));
-    GetLogger("core.fit")
-        ->info("stage 1: {} (held-back frames: {} homogeneous{}, {} with correctives, {} frames)", chosen,
-               db(choice.orig_db), volumes, db(choice.full_db), choice.frames);
+    LogChoice(choice, ModelName(fo));
     GROOMLIGHT_ASSIGN_OR_RETURN(Stage1Result result,
                                 RunFit(capture, in, fo, phase_control(last, "the chosen model, on every training frame"),
                                        none, sel));
