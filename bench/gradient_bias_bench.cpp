@@ -60,7 +60,7 @@ void PrintMeanGradient(const gl::stage1::EngineContext& ctx, const gl::capture::
         std::vector<double> sum(7, 0.0);
         for (int cam : group) {
             auto cache = gl::stage1::CameraCache::Build(ctx, truth, cap.cameras[size_t(cam)], size_t(cam), spp,
-                                                         gl::HashCombine(uint64_t(spp), uint64_t(k * 131 + cam)));
+                                                        gl::HashCombine(uint64_t(spp), uint64_t(k * 131 + cam)));
             std::vector<gl::stage1::LossImage> batch;
             for (size_t i = 0; i < cap.frames.size(); ++i)
                 if (int(cap.frames[i].camera) == cam && split.IsTrain(i))
@@ -95,12 +95,13 @@ int NewtonFromTruth(const gl::stage1::EngineContext& ctx, const gl::capture::Cap
     for (int k = 0; k < seeds; ++k) {
         std::vector<gl::stage1::CameraCache> caches;
         for (size_t cam = 0; cam < cap.cameras.size(); ++cam)
-            caches.push_back(gl::stage1::CameraCache::Build(ctx, truth, cap.cameras[cam], cam, spp,
-                                                             gl::HashCombine(uint64_t(spp), uint64_t(k * 131 + 7 * cam))));
+            caches.push_back(gl::stage1::CameraCache::Build(
+                ctx, truth, cap.cameras[cam], cam, spp, gl::HashCombine(uint64_t(spp), uint64_t(k * 131 + 7 * cam))));
         std::vector<gl::stage1::LossImage> batch;
         for (size_t i = 0; i < cap.frames.size(); ++i)
             if (split.IsTrain(i))
-                batch.push_back({&caches[cap.frames[i].camera], cap.frames[i].light, &frames.images[i], &frames.masks[i], 1.0});
+                batch.push_back(
+                    {&caches[cap.frames[i].camera], cap.frames[i].light, &frames.images[i], &frames.masks[i], 1.0});
         auto grad = [&](const gl::stage1::Stage1Params& p) {
             const auto r = gl::stage1::EvaluateLoss(ctx, p, batch, gl::stage1::LossKind::kL2, true);
             Eigen::Matrix<double, 7, 1> out;
@@ -125,11 +126,12 @@ int NewtonFromTruth(const gl::stage1::EngineContext& ctx, const gl::capture::Cap
     for (int j = 0; j < 7; ++j) std::printf(" %+.3f", eig.eigenvectors().col(0)[j]);
     gl::stage1::Stage1Params moved = truth;
     for (int j = 0; j < 7; ++j) moved.raw()[size_t(j)] += step[j];
-    std::printf("\nNewton step from the truth: beta_m %+.2f %%, beta_n %+.2f %%, alpha %+.3f deg, eta %+.4f, sigma_a %+.2f "
-                "/ %+.2f / %+.2f %%\n",
-                100 * (moved.beta_m() / truth.beta_m() - 1), 100 * (moved.beta_n() / truth.beta_n() - 1),
-                moved.alpha_degrees() - truth.alpha_degrees(), moved.eta() - truth.eta(), 100 * (std::exp(step[4]) - 1),
-                100 * (std::exp(step[5]) - 1), 100 * (std::exp(step[6]) - 1));
+    std::printf(
+        "\nNewton step from the truth: beta_m %+.2f %%, beta_n %+.2f %%, alpha %+.3f deg, eta %+.4f, sigma_a %+.2f "
+        "/ %+.2f / %+.2f %%\n",
+        100 * (moved.beta_m() / truth.beta_m() - 1), 100 * (moved.beta_n() / truth.beta_n() - 1),
+        moved.alpha_degrees() - truth.alpha_degrees(), moved.eta() - truth.eta(), 100 * (std::exp(step[4]) - 1),
+        100 * (std::exp(step[5]) - 1), 100 * (std::exp(step[6]) - 1));
     return 0;
 }
 
@@ -151,8 +153,9 @@ int main(int argc, char** argv) {
         else if (!std::strcmp(argv[i], "--eta")) a.eta = std::atof(next().c_str());
         else if (!std::strcmp(argv[i], "--sigma-scale")) a.sigma_scale = std::atof(next().c_str());
         else {
-            std::fprintf(stderr, "usage: bench_gradient_bias [--capture DIR] [--spp 2,8,32] [--samples N] "
-                                 "[--cameras N] [--bounces N]\n");
+            std::fprintf(stderr,
+                         "usage: bench_gradient_bias [--capture DIR] [--spp 2,8,32] [--samples N] "
+                         "[--cameras N] [--bounces N]\n");
             return 2;
         }
     }

@@ -164,7 +164,7 @@ int main(int argc, char** argv) {
             }
             ModeResult m = InChild(*cap, false, iterations, *v);
             const stage1::CorrectiveChoice& c = m.correctives;
-            std::string choice = c.tried ? StrCat(c.kept ? "kept" : "dropped", ": ", c.full_db, " / ", c.nocorr_db,
+            std::string choice = c.tried ? StrCat(c.kept ? "kept" : "dropped", ": ", c.full_db, " / ", c.without_db,
                                                   " dB over ", c.frames, " frames")
                                          : "";
             std::printf("%-8s %14.3f %12.1f %10.0f  %s\n", name.c_str(), m.heldout_db, m.total_s, m.peak_mib,

@@ -508,18 +508,20 @@ TEST(Cli, TheModelSelectionIsPrintedRecordedAndReported) {
     auto root = std::filesystem::path(GROOMLIGHT_TEST_OUTPUT) / "cli";
     auto cap = root / "select_tiny", assets = root / "select_tiny_assets", config = root / "select_fit.json";
     ASSERT_EQ(RunCli("synth --preset tiny --quiet --overwrite --set render/train_spp=2 --set render/truth_spp=4 "
-                     "--out " + cap.string())
+                     "--out " +
+                     cap.string())
                   .code,
               0);
     std::filesystem::remove_all(assets);
     std::ofstream(config) << R"({"iterations": 6, "cache_spp": 2, "refresh_every": 50, "select_bounces": false,
                                  "sigma_volume": [2, 4, 4], "selection_spp": 4, "heldout_spp": 4})";
-    Result fitted = RunCli("fit --local " + cap.string() + " -o " + assets.string() + " --stage 1 --config " +
-                           config.string());
+    Result fitted =
+        RunCli("fit --local " + cap.string() + " -o " + assets.string() + " --stage 1 --config " + config.string());
     ASSERT_EQ(fitted.code, 0) << fitted.out;
     EXPECT_NE(fitted.out.find("fit 5 of 5 (the chosen model"), std::string::npos) << fitted.out;
-    const std::regex line("absorption (homogeneous|volume [0-9x]+): [0-9.-]+ dB homogeneous, [0-9.-]+ dB 1x2x2, "
-                          "[0-9.-]+ dB 2x4x4, on [0-9]+ held-back frames");
+    const std::regex line(
+        "absorption (homogeneous|volume [0-9x]+): [0-9.-]+ dB homogeneous, [0-9.-]+ dB 1x2x2, "
+        "[0-9.-]+ dB 2x4x4, on [0-9]+ held-back frames");
     EXPECT_TRUE(std::regex_search(fitted.out, line)) << fitted.out;
     const auto doc = nlohmann::json::parse(std::ifstream(assets / "appearance.json"));
     const nlohmann::json& absorption = doc.at("absorption");

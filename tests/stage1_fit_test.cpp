@@ -176,6 +176,7 @@ TEST(Stage1Fit, ResumeFromACheckpointGivesTheSameParameters) {
     EXPECT_EQ(resumed->correctives.full_db, full->correctives.full_db);
     EXPECT_EQ(resumed->correctives.nocorr_db, full->correctives.nocorr_db);
     EXPECT_EQ(resumed->correctives.volume_db, full->correctives.volume_db);
+    EXPECT_EQ(resumed->correctives.without_db, full->correctives.without_db);
     EXPECT_EQ(resumed->correctives.level, full->correctives.level);
     // The curves came through the checkpoint: the whole final fit's, as if never stopped.
     EXPECT_EQ(resumed->curves.batch_loss.size(), size_t(o.iterations));
@@ -216,6 +217,7 @@ TEST(Stage1Fit, ModelSelectionEndsInTheChosenVariantsOwnFit) {
     ASSERT_EQ(c.volume_sizes.size(), 2u);
     EXPECT_EQ(c.volume_sizes[0].texels(), 4u);
     for (double db : {c.orig_db, c.full_db, c.volume_db[0], c.volume_db[1]}) EXPECT_TRUE(std::isfinite(db)) << db;
+    EXPECT_EQ(c.without_db, c.orig_db);  // the correctives had to beat the homogeneous model kept
     EXPECT_EQ(smallest->params.raw(), plain(Variant::kOrig, o.sigma_volume));
 
     Stage1Options without_homogeneous = o;
@@ -233,6 +235,7 @@ TEST(Stage1Fit, ModelSelectionEndsInTheChosenVariantsOwnFit) {
     ASSERT_TRUE(kept.ok());
     EXPECT_TRUE(kept->correctives.kept && kept->correctives.volume_kept);
     EXPECT_EQ(kept->correctives.level, 1);
+    EXPECT_EQ(kept->correctives.without_db, c.volume_db[1]);  // the finest volume, kept before them
     const std::vector<double> full = plain(Variant::kFull, o.sigma_volume);
     EXPECT_EQ(kept->params.raw(), full);
     EXPECT_GT(full.size(), dropped->params.raw().size());  // the finer volume and the rotations

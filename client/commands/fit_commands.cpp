@@ -79,7 +79,8 @@ void PrintAbsorption(const stage1::CorrectiveChoice& c) {
     std::cout << "  absorption " << (c.volume_kept ? "volume " + size(kept) : std::string("homogeneous")) << ":";
     if (c.volume_tried) std::cout << " " << Db(c.orig_db) << " homogeneous,";
     for (size_t k = 0; k < c.volume_sizes.size(); ++k)
-        if (c.volume_db[k] != stage1::kNotFitted) std::cout << " " << Db(c.volume_db[k]) << " " << size(c.volume_sizes[k]) << ",";
+        if (c.volume_db[k] != stage1::kNotFitted)
+            std::cout << " " << Db(c.volume_db[k]) << " " << size(c.volume_sizes[k]) << ",";
     std::cout << " on " << c.frames << " held-back frames\n";
 }
 
@@ -142,7 +143,7 @@ int RunStage1(const FitArgs& a, const capture::Capture& cap, pipeline::FitConfig
     if (const stage1::CorrectiveChoice& c = result->correctives; c.tried) PrintAbsorption(c);
     if (const stage1::CorrectiveChoice& c = result->correctives; c.tried)
         std::cout << "  rotation correctives " << (c.kept ? "kept" : "dropped") << ": " << Db(c.full_db) << " with, "
-                  << Db(c.nocorr_db) << " without, on " << c.frames << " held-back frames\n";
+                  << Db(c.without_db) << " without, on " << c.frames << " held-back frames\n";
     return 0;
 }
 

@@ -126,7 +126,7 @@ StatusOr<stage1::Stage1Result> RunStage1Job(const capture::Capture& capture, con
         extra["correctives"] = {{"selected_by", "held-back training lights (every n-th), fresh renders"},
                                 {"kept", c.kept},
                                 {"heldback_psnr_with_db", c.full_db},
-                                {"heldback_psnr_without_db", c.nocorr_db},
+                                {"heldback_psnr_without_db", c.without_db},
                                 {"tolerance_db", config.stage1.corrective_tolerance_db},
                                 {"frames", c.frames}};
         extra["absorption"] = AbsorptionJson(c, config.stage1.corrective_tolerance_db);

@@ -554,8 +554,8 @@ HeldBack HeldBackForSelection(const capture::Capture& capture, const Stage1Optio
 
 // A phase's control: progress and checkpoints counted over the phases a selection runs, from
 // `first` (1 when the homogeneous candidate is not tried) to the final fit, `last`.
-Stage1Control PhaseControl(const Stage1Control& control, int first, int phase, int last, std::string what,
-                           bool resume, int iterations, double before) {
+Stage1Control PhaseControl(const Stage1Control& control, int first, int phase, int last, std::string what, bool resume,
+                           int iterations, double before) {
     Stage1Control c = control;
     c.resume = resume;
     const int count = last + 1 - first, index = phase - first;
@@ -563,7 +563,8 @@ Stage1Control PhaseControl(const Stage1Control& control, int first, int phase, i
     if (control.progress)
         c.progress = [&control, offset, total, before, index, count, last, phase, what](const Stage1Progress& p) {
             Stage1Progress q = p;
-            q.phase = StrCat(phase < last ? "model selection: " : "", "fit ", index + 1, " of ", count, " (", what, ")");
+            q.phase =
+                StrCat(phase < last ? "model selection: " : "", "fit ", index + 1, " of ", count, " (", what, ")");
             q.iteration = p.iteration + offset;
             q.total = total;
             q.elapsed_s = before + p.elapsed_s;
@@ -591,6 +592,13 @@ int CorrectiveLevel(const CorrectiveChoice& c, int first, double tolerance_db) {
     scores.insert(scores.end(), c.volume_db.begin(), c.volume_db.end());
     const size_t kept = Ladder(scores, size_t(first), tolerance_db);
     return kept >= 1 ? int(kept) - 1 : int(Ladder(c.volume_db, 0, tolerance_db));
+}
+
+// The score of the model kept before the correctives' step: what they had to beat.
+double ScoreBeforeCorrectives(const CorrectiveChoice& c, int first, double tolerance_db) {
+    std::vector<double> scores{c.orig_db};
+    scores.insert(scores.end(), c.volume_db.begin(), c.volume_db.end());
+    return scores[Ladder(scores, size_t(first), tolerance_db)];
 }
 
 // The decision over the whole ladder (homogeneous, the volumes coarsest first, the correctives).
@@ -646,8 +654,8 @@ Status AlignSelection(SelectionState& sel, size_t levels, const std::filesystem:
     if (sel.phase == SelectionState::kNoSelection || stored > levels)
         return absl::FailedPreconditionError(StrCat(checkpoint.string(), ": the checkpoint is of a fit with ",
                                                     sel.phase == SelectionState::kNoSelection ? 0 : stored,
-                                                    " volume resolutions in its model selection, this fit has ",
-                                                    levels, "; start it afresh"));
+                                                    " volume resolutions in its model selection, this fit has ", levels,
+                                                    "; start it afresh"));
     const int shift = int(levels - stored);
     sel.choice.volume_db.insert(sel.choice.volume_db.begin(), size_t(shift), kNotFitted);
     if (sel.phase >= 1) sel.phase += shift;
@@ -820,20 +828,22 @@ StatusOr<Stage1Result> FitWithBounces(const capture::Capture& capture, const Fit
         const int level = phase <= levels ? phase - 1 : CorrectiveLevel(choice, first, o.corrective_tolerance_db);
         const Stage1Options so = CandidateOptions(o, phase, levels, sizes[size_t(std::max(level, 0))]);
         sel.phase = phase;
-        GROOMLIGHT_ASSIGN_OR_RETURN(Stage1Result r, RunFit(capture, in, so, phase_control(phase, ModelName(so)),
-                                                           held_back.lights, sel));
+        GROOMLIGHT_ASSIGN_OR_RETURN(
+            Stage1Result r, RunFit(capture, in, so, phase_control(phase, ModelName(so)), held_back.lights, sel));
         if (phase == resume_phase && r.resumed_from > 0) resumed_from = (phase - first) * o.iterations + r.resumed_from;
         GROOMLIGHT_ASSIGN_OR_RETURN(
             HeldOutScore s,
             RenderFrames(capture, loaded, r.params, point_uvw, held_back.scored, o.selection_spp, o.bounces, o.rr_depth,
                          HashCombine(o.seed, 0x73656c), &frame_data, control.comm));
-        (phase == 0 ? choice.orig_db : phase <= levels ? choice.volume_db[size_t(level)] : choice.full_db) =
-            s.mean_psnr_db;
+        (phase == 0            ? choice.orig_db
+             : phase <= levels ? choice.volume_db[size_t(level)]
+                               : choice.full_db) = s.mean_psnr_db;
     }
     if (sel.phase < last) {  // every candidate scored just now: decide
         ChooseModel(choice, first, o.corrective_tolerance_db);
         sel.phase = last;
     }
+    choice.without_db = ScoreBeforeCorrectives(choice, first, o.corrective_tolerance_db);
     choice.tried = true;
     choice.volume_tried = first == 0;
     choice.volume_sizes = sizes;
@@ -842,10 +852,11 @@ StatusOr<Stage1Result> FitWithBounces(const capture::Capture& capture, const Fit
     fo.variant = choice.kept ? Variant::kFull : choice.volume_kept ? Variant::kNoCorr : Variant::kOrig;
     fo.sigma_volume = sizes[size_t(choice.level)];
     LogChoice(choice, ModelName(fo));
-    GROOMLIGHT_ASSIGN_OR_RETURN(Stage1Result result,
-                                RunFit(capture, in, fo, phase_control(last, "the chosen model, on every training frame"),
-                                       none, sel));
-    if (resume_phase == last && result.resumed_from > 0) resumed_from = (last - first) * o.iterations + result.resumed_from;
+    GROOMLIGHT_ASSIGN_OR_RETURN(
+        Stage1Result result,
+        RunFit(capture, in, fo, phase_control(last, "the chosen model, on every training frame"), none, sel));
+    if (resume_phase == last && result.resumed_from > 0)
+        resumed_from = (last - first) * o.iterations + result.resumed_from;
     result.resumed_from = resumed_from;
     result.correctives = choice;
     return result;

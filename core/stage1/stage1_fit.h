@@ -165,6 +165,7 @@ struct CorrectiveChoice {
     std::vector<VolumeSize> volume_sizes;  ///< the candidate resolutions, coarsest first
     std::vector<double> volume_db;  ///< their scores (kNotFitted: a phase an older checkpoint skipped)
     int level = 0;  ///< the resolution of the volume kept, or of the correctives' candidate
+    double without_db = 0;  ///< the model the correctives' step had to beat (kept before it)
     int frames = 0;
 };
 /// The score of a candidate that was not fitted (never chosen).
