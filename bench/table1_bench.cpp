@@ -264,7 +264,7 @@ int main(int argc, char** argv) {
         "`groomlight fit --local` on this machine (2 cores). Made by `build/bin/bench_table1`.\n";
     std::string economy =
         "\n## Model economy\n\nThe capacity each capture's selection chose (stage 1: homogeneous "
-        "absorption or the 4 x 8 x 8 volume, and the correctives; stage 2: l_v, l_l, k, strand fraction, "
+        "absorption or a volume at the resolution chosen, and the correctives; stage 2: l_v, l_l, k, strand fraction, "
         "ridge), against the paper's configuration (l = 3, k = 8, every strand). Each fit chooses its "
         "bounces (`model/bounces`), and the evaluation renders at 4.\n\n"
         "| capture | absorption volume | correctives | l_v | l_l | k | strands | ridge | coefficients | paper's | "
