@@ -18,7 +18,11 @@ set(GROOMLIGHT_SHARED_DATA "${CMAKE_SOURCE_DIR}/../shared/data" CACHE PATH
 
 find_program(CCACHE_PROGRAM ccache)
 if(CCACHE_PROGRAM)
-  set(CMAKE_CXX_COMPILER_LAUNCHER "${CCACHE_PROGRAM}")
+  # Paths hashed relative to the checkout's parent, so that another clone of the repository
+  # (a fresh CI checkout) reuses what this machine has compiled.
+  get_filename_component(GROOMLIGHT_CHECKOUT_PARENT "${CMAKE_SOURCE_DIR}" DIRECTORY)
+  set(CMAKE_CXX_COMPILER_LAUNCHER "${CMAKE_COMMAND}" -E env "CCACHE_BASEDIR=${GROOMLIGHT_CHECKOUT_PARENT}"
+                                  "${CCACHE_PROGRAM}")
 endif()
 
 set(CMAKE_RUNTIME_OUTPUT_DIRECTORY "${CMAKE_BINARY_DIR}/bin")
