@@ -74,13 +74,13 @@ nlohmann::json RankFigures(const parallel::Communicator& comm, uint64_t reduced_
 
 // The absorption the model selection kept, with every candidate's score on the held-back frames.
 void PrintAbsorption(const stage1::CorrectiveChoice& c) {
-    auto size = [](const stage1::VolumeSize& v) { return StrCat(v.layers, "x", v.height, "x", v.width); };
     const stage1::VolumeSize& kept = c.volume_sizes[size_t(c.level)];
-    std::cout << "  absorption " << (c.volume_kept ? "volume " + size(kept) : std::string("homogeneous")) << ":";
+    std::cout << "  absorption "
+              << (c.volume_kept ? "volume " + stage1::VolumeSizeName(kept) : std::string("homogeneous")) << ":";
     if (c.volume_tried) std::cout << " " << Db(c.orig_db) << " homogeneous,";
     for (size_t k = 0; k < c.volume_sizes.size(); ++k)
         if (c.volume_db[k] != stage1::kNotFitted)
-            std::cout << " " << Db(c.volume_db[k]) << " " << size(c.volume_sizes[k]) << ",";
+            std::cout << " " << Db(c.volume_db[k]) << " " << stage1::VolumeSizeName(c.volume_sizes[k]) << ",";
     std::cout << " on " << c.frames << " held-back frames\n";
 }
 

@@ -585,27 +585,30 @@ size_t Ladder(const std::vector<double>& scores, size_t first, double tolerance_
     return chosen;
 }
 
+// The ladder's scores below the correctives: homogeneous, then the volumes coarsest first.
+std::vector<double> ScoresBelowCorrectives(const CorrectiveChoice& c) {
+    std::vector<double> scores{c.orig_db};
+    scores.insert(scores.end(), c.volume_db.begin(), c.volume_db.end());
+    return scores;
+}
+
 // The resolution the correctives' candidate uses: the volume kept so far, or, where the
 // homogeneous model leads, the ladder of the volumes alone.
 int CorrectiveLevel(const CorrectiveChoice& c, int first, double tolerance_db) {
-    std::vector<double> scores{c.orig_db};
-    scores.insert(scores.end(), c.volume_db.begin(), c.volume_db.end());
-    const size_t kept = Ladder(scores, size_t(first), tolerance_db);
+    const size_t kept = Ladder(ScoresBelowCorrectives(c), size_t(first), tolerance_db);
     return kept >= 1 ? int(kept) - 1 : int(Ladder(c.volume_db, 0, tolerance_db));
 }
 
 // The score of the model kept before the correctives' step: what they had to beat.
 double ScoreBeforeCorrectives(const CorrectiveChoice& c, int first, double tolerance_db) {
-    std::vector<double> scores{c.orig_db};
-    scores.insert(scores.end(), c.volume_db.begin(), c.volume_db.end());
+    const std::vector<double> scores = ScoresBelowCorrectives(c);
     return scores[Ladder(scores, size_t(first), tolerance_db)];
 }
 
 // The decision over the whole ladder (homogeneous, the volumes coarsest first, the correctives).
 void ChooseModel(CorrectiveChoice& c, int first, double tolerance_db) {
     const int corrective_level = CorrectiveLevel(c, first, tolerance_db);
-    std::vector<double> scores{c.orig_db};
-    scores.insert(scores.end(), c.volume_db.begin(), c.volume_db.end());
+    std::vector<double> scores = ScoresBelowCorrectives(c);
     scores.push_back(c.full_db);
     const size_t chosen = Ladder(scores, size_t(first), tolerance_db);
     c.kept = chosen == scores.size() - 1;
@@ -614,14 +617,12 @@ void ChooseModel(CorrectiveChoice& c, int first, double tolerance_db) {
     c.nocorr_db = c.volume_db[size_t(c.level)];
 }
 
-std::string SizeName(const VolumeSize& v) { return StrCat(v.layers, "x", v.height, "x", v.width); }
-
 // The model a fit's options describe, as progress and the log name it.
 std::string ModelName(const Stage1Options& o) {
     switch (o.variant) {
         case Variant::kOrig: return "homogeneous absorption";
-        case Variant::kNoCorr: return StrCat("absorption volume ", SizeName(o.sigma_volume));
-        case Variant::kFull: return StrCat("volume ", SizeName(o.sigma_volume), " and correctives");
+        case Variant::kNoCorr: return StrCat("absorption volume ", VolumeSizeName(o.sigma_volume));
+        case Variant::kFull: return StrCat("volume ", VolumeSizeName(o.sigma_volume), " and correctives");
     }
     return "?";
 }
@@ -641,7 +642,7 @@ void LogChoice(const CorrectiveChoice& c, const std::string& chosen) {
     auto db = [](double x) { return x == kNotFitted ? std::string("not fitted") : fmt::format("{:.3f} dB", x); };
     std::string volumes;
     for (size_t k = 0; k < c.volume_sizes.size(); ++k)
-        volumes += StrCat(", ", db(c.volume_db[k]), " volume ", SizeName(c.volume_sizes[k]));
+        volumes += StrCat(", ", db(c.volume_db[k]), " volume ", VolumeSizeName(c.volume_sizes[k]));
     GetLogger("core.fit")
         ->info("stage 1: {} (held-back frames: {} homogeneous{}, {} with correctives, {} frames)", chosen,
                db(c.orig_db), volumes, db(c.full_db), c.frames);
@@ -754,6 +755,8 @@ StatusOr<Stage1Result> FitWithBounces(const capture::Capture& capture, const Fit
                                       const Stage1Control& control);
 
 }  // namespace
+
+std::string VolumeSizeName(const VolumeSize& v) { return StrCat(v.layers, "x", v.height, "x", v.width); }
 
 std::vector<VolumeSize> VolumeLevels(const VolumeSize& finest, int levels) {
     std::vector<VolumeSize> sizes{finest};

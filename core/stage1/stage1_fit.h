@@ -174,6 +174,8 @@ inline constexpr double kNotFitted = -1e300;
 /// The selection's candidate resolutions: `finest` and its halvings, `levels` in all (fewer
 /// where a halving would leave one texel, the homogeneous candidate), coarsest first.
 std::vector<VolumeSize> VolumeLevels(const VolumeSize& finest, int levels);
+/// "4x8x8": layers x height x width, as logs, progress and `fit` name a volume.
+std::string VolumeSizeName(const VolumeSize& v);
 
 /// The outcome of the bounce selection.
 struct BounceChoice {
